@@ -1,0 +1,29 @@
+cmake_minimum_required(VERSION 3.25)
+project(imucal VERSION 0.1.0 LANGUAGES CXX)
+
+# A default build type only when none is given (multi-config generators choose their own).
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(IMUCAL_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(IMUCAL_BUILD_BENCH "Build the Google Benchmark programs and studies" ON)
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+include(cmake/imucal_target.cmake)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+
+add_subdirectory(estimator)
+add_subdirectory(simulation)
+add_subdirectory(hardware)
+add_subdirectory(app)
+
+if(IMUCAL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(IMUCAL_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

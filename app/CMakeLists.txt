@@ -1,0 +1,10 @@
+# The imucal command line: where estimator, simulation and hardware meet.
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+
+add_executable(imucal
+  main.cpp
+)
+target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal::hardware
+  CLI11::CLI11 nlohmann_json::nlohmann_json)
+imucal_configure_target(imucal)

@@ -1,0 +1,9 @@
+find_package(benchmark REQUIRED)
+
+# imucal_add_bench(<name> SOURCES <files...> LIBS <targets...>): a Google Benchmark program.
+function(imucal_add_bench name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} benchmark::benchmark benchmark::benchmark_main)
+  imucal_configure_target(${name})
+endfunction()

@@ -1,0 +1,9 @@
+# Pure math on Eigen: no I/O, no middleware.
+add_library(imucal_estimator
+  src/ellipsoid.cpp
+)
+add_library(imucal::estimator ALIAS imucal_estimator)
+target_include_directories(imucal_estimator PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(imucal_estimator PUBLIC Eigen3::Eigen)
+imucal_configure_target(imucal_estimator)

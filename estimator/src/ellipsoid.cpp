@@ -1,0 +1,1 @@
+#include <imucal/estimator/ellipsoid.hpp>

@@ -1,0 +1,9 @@
+# Sources of real samples: recorded logs now, devices later.
+add_library(imucal_hardware
+  src/sample_csv.cpp
+)
+add_library(imucal::hardware ALIAS imucal_hardware)
+target_include_directories(imucal_hardware PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(imucal_hardware PUBLIC imucal::estimator)
+imucal_configure_target(imucal_hardware)

@@ -1,0 +1,1 @@
+# Tests of app/ are registered here with imucal_add_test().

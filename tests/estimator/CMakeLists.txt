@@ -1,0 +1,1 @@
+# Tests of estimator/ are registered here with imucal_add_test().

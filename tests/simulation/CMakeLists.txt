@@ -1,0 +1,1 @@
+# Tests of simulation/ are registered here with imucal_add_test().
