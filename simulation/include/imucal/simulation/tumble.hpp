@@ -104,7 +104,9 @@ struct TumbleOptions {
   double distortion_cross = 0.04; ///< c in the same formula [1]
   double bias_fraction = 0.5;     ///< bias per axis ~ U(−f, f)·|v_world| [1]
 
-  /// Fix the truth instead of drawing it (noise σ and lsb_per_unit are then taken from here too).
+  /// Fix the truth instead of drawing it. Everything is then taken from the override, including
+  /// its v_world (which replaces gravity_world_g / field_world_uT), noise_sigma and lsb_per_unit.
+  /// Coverage::hemisphere always refers to the accelerometer's v_world direction.
   std::optional<SensorTruth> accel_truth;
   std::optional<SensorTruth> mag_truth;
 
