@@ -1,6 +1,10 @@
 # Pure math on Eigen: no I/O, no middleware.
 add_library(imucal_estimator
+  src/ellipse2d.cpp
   src/ellipsoid.cpp
+  src/ellipsoid_mle.cpp
+  src/naive.cpp
+  src/statistics.cpp
 )
 add_library(imucal::estimator ALIAS imucal_estimator)
 target_include_directories(imucal_estimator PUBLIC
