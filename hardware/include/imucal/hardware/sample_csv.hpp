@@ -25,9 +25,11 @@
 ///   blank named field (`33,2,` is "expected 3 values, found 2"), a value that is not a number,
 ///   `nan` or `inf`, a non-integer count in raw units (`92.958`), a time out of the int64 ns range.
 /// - Saturated (always dropped and counted): any sensor component at or beyond its full scale.
-///   Raw: a count on the int16 rails (>= 32767 or <= -32768), or whose converted value is at or
-///   beyond the full scale below. Engineering: |value| >= accel_range_g, gyro_range_dps or
-///   mag_range_uT.
+///   Engineering units: |value| >= accel_range_g, gyro_range_dps or mag_range_uT.
+///   Raw units: a count on the int16 rails (>= 32767 or <= -32768); for accel and gyro also a
+///   converted value at or beyond the range (a BNO055 at ±4 g clips at 4000 counts); for an
+///   AK8963 in 14-bit mode |count| >= 8190 (its measurement range); for a magnetometer with an
+///   explicit mag_lsb_per_uT also a converted value at or beyond mag_range_uT.
 /// - Zero (dropped and counted): every present sensor component is exactly 0, an artefact of
 ///   loggers that print an all-zero row before the first reading.
 #include <imucal/estimator/result.hpp>
@@ -88,7 +90,10 @@ namespace detail {
 struct Conversion {
   double factor = 1.0;       ///< engineering = multiply ? count * factor : count / factor
   bool multiply = false;     ///< (µT/LSB tables multiply, LSB/unit tables divide: exact as quoted)
-  double full_scale = 0.0;   ///< saturation limit in engineering units
+  double full_scale = 0.0;   ///< engineering units: saturated at |value| >= full_scale
+  double raw_full_scale = 0.0;       ///< raw units: saturated at |converted| >= this, or
+  std::int64_t count_hi = 32767;     ///<   at count >= count_hi, or
+  std::int64_t count_lo = -32768;    ///<   at count <= count_lo
 };
 }  // namespace detail
 
