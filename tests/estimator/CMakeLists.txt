@@ -1,1 +1,2 @@
 # Tests of estimator/ are registered here with imucal_add_test().
+imucal_add_test(estimator_basic_tests SOURCES test_ellipse2d.cpp test_naive.cpp test_statistics.cpp LIBS imucal::estimator)
