@@ -80,7 +80,10 @@ struct GyroTruth {
 
 enum class Coverage {
   full,        ///< attitudes over all of SO(3)
-  hemisphere,  ///< never upside down: the body-frame gravity direction has z > 0 in every sample
+  /// Never upside down: the body-frame gravity direction has z > 0 in every sample. The random
+  /// path is uniform on that half; the smooth path is turned back by a barrier rate
+  /// ω_s = k(g_z)·(e_z × g_b) below g_z = 0.25, and in practice stays above g_z ≈ 0.05.
+  hemisphere,
 };
 
 enum class Path {
@@ -114,10 +117,12 @@ struct TumbleOptions {
   /// RMS of |ω_b| of the random part of the motion [deg/s]. The rate of each axis is a sum of
   /// smooth_components sinusoids with random frequency in [smooth_freq_min_hz, smooth_freq_max_hz],
   /// random phase and Rayleigh-distributed amplitude.
-  double smooth_rate_rms_dps = 60.0;
-  int smooth_components = 4;
+  /// The defaults make a one-minute tumble hit about 90 % (at least 70 %) of 100 equal-area cells
+  /// of the sphere of body-gravity directions.
+  double smooth_rate_rms_dps = 75.0;
+  int smooth_components = 6;
   double smooth_freq_min_hz = 0.02;
-  double smooth_freq_max_hz = 0.25;
+  double smooth_freq_max_hz = 0.2;
   int smooth_substeps = 8;        ///< integration substeps per sample period (midpoint rule)
   /// Gyro truth draws: bias_i ~ U(−max, max), scale_i = 1 + U(−max, max), white noise σ.
   double gyro_bias_max_dps = 2.0;
