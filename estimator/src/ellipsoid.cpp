@@ -98,8 +98,11 @@ std::optional<FitError> checkCoverage(std::span<const Vec3> m, const EllipsoidCa
   const auto n = static_cast<double>(m.size());
   const double cloud_extent =
       std::sqrt(Eigen::SelfAdjointEigenSolver<Mat3>(cov / n, Eigen::EigenvaluesOnly).eigenvalues()(2));
-  const Eigen::JacobiSVD<Mat3> svd(cal.atilde());
-  const double largest_semi_axis = 1.0 / svd.singularValues()(2);
+  // Semi-axes of the fitted ellipsoid are the inverse singular values of Atilde.
+  const Mat3 AtA = cal.atilde().transpose() * cal.atilde();
+  const double smallest_sv = std::sqrt(std::max(
+      Eigen::SelfAdjointEigenSolver<Mat3>(AtA, Eigen::EigenvaluesOnly).eigenvalues()(0), 0.0));
+  const double largest_semi_axis = 1.0 / smallest_sv;
   const double thinnest_direction =
       Eigen::SelfAdjointEigenSolver<Mat3>(dirs / n, Eigen::EigenvaluesOnly).eigenvalues()(0);
   if (!std::isfinite(largest_semi_axis) || largest_semi_axis > 10.0 * cloud_extent ||
