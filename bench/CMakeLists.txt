@@ -7,3 +7,7 @@ function(imucal_add_bench name)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} benchmark::benchmark benchmark::benchmark_main)
   imucal_configure_target(${name})
 endfunction()
+
+imucal_add_bench(bench_csv SOURCES bench_csv.cpp LIBS imucal::hardware)
+
+imucal_add_bench(bench_ellipsoid SOURCES bench_ellipsoid.cpp LIBS imucal::estimator imucal::simulation)

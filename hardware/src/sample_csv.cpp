@@ -138,10 +138,11 @@ bool parseFixed(std::string_view s, int decimals, std::int64_t& out) {
   std::int64_t whole = 0;
   std::size_t i = 0;
   std::size_t digits = 0;
-  constexpr std::int64_t kLimit = std::numeric_limits<std::int64_t>::max() / 10;
+  constexpr std::int64_t kMax = std::numeric_limits<std::int64_t>::max();
   for (; i < s.size() && s[i] >= '0' && s[i] <= '9'; ++i, ++digits) {
-    if (whole > kLimit) return false;
-    whole = whole * 10 + (s[i] - '0');
+    const int d = s[i] - '0';
+    if (whole > (kMax - d) / 10) return false;
+    whole = whole * 10 + d;
   }
   std::int64_t frac = 0;
   int frac_digits = 0;
