@@ -714,6 +714,7 @@ Result<std::optional<std::string_view>, CsvError> SampleCsvReader::nextLine() {
     }
     const std::size_t n = std::fread(buf_.data() + end_, 1, buf_.size() - end_, file_.get());
     end_ += n;
+    read_bytes_ += n;
     if (n == 0) {
       if (std::ferror(file_.get()) != 0) {
         CsvError e = error(CsvError::Code::read_failed, std::string("read failed: ") + std::strerror(errno));
@@ -747,12 +748,19 @@ Result<SampleCsvReader, CsvError> SampleCsvReader::open(const std::filesystem::p
     return Unexpected{withFile(makeError(CsvError::Code::open_failed,
                                          std::string("cannot open: ") + std::strerror(errno)))};
   }
-  if (parser) return SampleCsvReader(std::move(f), file, std::move(*parser), options.skip_bad);
+  std::error_code size_error;
+  const std::uintmax_t bytes = std::filesystem::file_size(path, size_error);
+  if (parser) {
+    SampleCsvReader reader(std::move(f), file, std::move(*parser), options.skip_bad);
+    reader.file_bytes_ = size_error ? 0 : bytes;
+    return reader;
+  }
 
   // The header is the first line that is neither blank nor a comment.
   auto placeholder = SampleLineParser::fromColumns(std::vector<std::string>{"ax", "ay", "az"}, options.scale);
   if (!placeholder.ok()) return Unexpected{withFile(placeholder.error())};
   SampleCsvReader reader(std::move(f), file, std::move(placeholder).value(), options.skip_bad);
+  reader.file_bytes_ = size_error ? 0 : bytes;
   for (;;) {
     auto line = reader.nextLine();
     if (!line.ok()) return Unexpected{line.error()};
@@ -777,6 +785,19 @@ Result<SampleCsvReader, CsvError> SampleCsvReader::open(const std::filesystem::p
     reader.parser_ = std::move(header).value();
     return reader;
   }
+}
+
+std::size_t SampleCsvReader::estimatedRemainingLines() const {
+  const std::size_t buffered = end_ - begin_;
+  if (buffered == 0) return 0;
+  const std::size_t newlines = static_cast<std::size_t>(
+      std::count(buf_.begin() + static_cast<std::ptrdiff_t>(begin_), buf_.begin() + static_cast<std::ptrdiff_t>(end_), '\n'));
+  const std::uintmax_t consumed = read_bytes_ - buffered;
+  if (eof_ || file_bytes_ <= consumed) return newlines + 1;
+  const auto remaining = static_cast<double>(file_bytes_ - consumed);
+  const double per_byte = static_cast<double>(std::max<std::size_t>(newlines, 1)) / static_cast<double>(buffered);
+  constexpr double kCap = static_cast<double>(std::size_t{1} << 26U);  // a hint, not a promise
+  return static_cast<std::size_t>(std::min(remaining * per_byte + 1.0, kCap));
 }
 
 Result<std::optional<Sample>, CsvError> SampleCsvReader::next() {
@@ -826,10 +847,17 @@ Result<SampleLog, CsvError> readSampleCsv(const std::filesystem::path& path, con
   SampleCsvReader reader = std::move(opened).value();
   SampleLog log;
   log.channels = reader.channels();
+  // Reading the first sample fills the buffer, which gives the line-length estimate: one
+  // allocation instead of a doubling vector over a large file.
+  bool reserved = false;
   for (;;) {
     auto s = reader.next();
     if (!s.ok()) return Unexpected{s.error()};
     if (!s.value()) break;
+    if (!reserved) {
+      log.samples.reserve(reader.estimatedRemainingLines() + 1);
+      reserved = true;
+    }
     log.samples.push_back(*s.value());
   }
   log.drops = reader.drops();

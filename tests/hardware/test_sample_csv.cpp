@@ -498,6 +498,18 @@ TEST(SampleCsvReader, StreamsAcrossBufferRefills) {
   EXPECT_EQ(reader.line(), static_cast<std::size_t>(kRows));
 }
 
+TEST(SampleCsvReader, EstimatesTheRemainingLinesFromFileSizeAndLineLengths) {
+  std::string content;
+  constexpr int kRows = 100000;
+  for (int i = 0; i < kRows; ++i) content += std::to_string(i % 100 + 1) + ",-2,3\n";  // 7-9 bytes
+  auto opened = SampleCsvReader::open(writeTempFile(content), withColumns({"mx", "my", "mz"}, Units::raw));
+  ASSERT_TRUE(opened.ok());
+  SampleCsvReader reader = std::move(opened).value();
+  ASSERT_TRUE(reader.next().ok());
+  // Lines vary little in length, so a hint within 5 % is expected.
+  EXPECT_NEAR(static_cast<double>(reader.estimatedRemainingLines()), kRows - 1.0, 0.05 * kRows);
+}
+
 // --- Writer ------------------------------------------------------------------------------------
 
 std::vector<Sample> randomSamples(int n, std::uint8_t channels) {

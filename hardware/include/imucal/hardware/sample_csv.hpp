@@ -222,6 +222,9 @@ class SampleCsvReader {
   [[nodiscard]] std::uint8_t channels() const { return parser_.channels(); }
   /// The number of the last line read (1-based).
   [[nodiscard]] std::size_t line() const { return line_no_; }
+  /// An estimate of the lines still to read, from the file size and the line lengths seen in the
+  /// buffer: a hint for reserve(), not a count.
+  [[nodiscard]] std::size_t estimatedRemainingLines() const;
 
  private:
   struct FileCloser {
@@ -243,6 +246,8 @@ class SampleCsvReader {
   std::size_t begin_ = 0;  ///< start of the unread part of buf_
   std::size_t end_ = 0;    ///< end of the valid part of buf_
   std::size_t line_no_ = 0;
+  std::uintmax_t file_bytes_ = 0;  ///< size at open (0 if unknown)
+  std::uintmax_t read_bytes_ = 0;  ///< bytes read from the file so far
   DropCounts drops_;
 };
 
