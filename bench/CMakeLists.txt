@@ -9,3 +9,5 @@ function(imucal_add_bench name)
 endfunction()
 
 imucal_add_bench(bench_csv SOURCES bench_csv.cpp LIBS imucal::hardware)
+
+imucal_add_bench(bench_ellipsoid SOURCES bench_ellipsoid.cpp LIBS imucal::estimator imucal::simulation)
