@@ -4,6 +4,7 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <array>
+#include <cassert>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -196,15 +197,26 @@ class SmoothRate {
     k_ = k;
   }
 
-  [[nodiscard]] Vec3 operator()(double t) const {
-    Vec3 w = Vec3::Zero();
+  /// ω at the m midpoints t0 + (j + ½)·h, j = 0..m−1. One sin/cos per component at the first
+  /// midpoint, then the angle-addition recurrence (error ~m·1e-16, restarted every call).
+  void midpoints(double t0, double h, int m, std::vector<Vec3>& out) const {
+    out.assign(static_cast<std::size_t>(m), Vec3::Zero());
     for (int i = 0; i < 3; ++i) {
       for (int j = 0; j < k_; ++j) {
         const std::size_t n = static_cast<std::size_t>(i * k_ + j);
-        w(i) += amp_[n] * std::sin(2.0 * kPi * freq_[n] * t + phase_[n]);
+        const double w = 2.0 * kPi * freq_[n];
+        double sn = std::sin(w * (t0 + 0.5 * h) + phase_[n]);
+        double cs = std::cos(w * (t0 + 0.5 * h) + phase_[n]);
+        const double sd = std::sin(w * h);
+        const double cd = std::cos(w * h);
+        for (std::size_t q = 0; q < out.size(); ++q) {
+          out[q](i) += amp_[n] * sn;
+          const double sn1 = sn * cd + cs * sd;
+          cs = cs * cd - sn * sd;
+          sn = sn1;
+        }
       }
     }
-    return w;
   }
 
  private:
@@ -276,6 +288,7 @@ std::optional<std::string> TumbleOptions::validate() const {
 
 std::vector<Quat> randomAttitudes(std::size_t n, std::uint64_t seed, Coverage coverage,
                                   const Vec3& up_world) {
+  assert(up_world.norm() > 0 && "randomAttitudes: up_world must be non-zero");
   Rng rng(seed, Stream::path);
   const Vec3 up = up_world.normalized();
   std::vector<Quat> q;
@@ -292,88 +305,153 @@ std::vector<Quat> randomAttitudes(std::size_t n, std::uint64_t seed, Coverage co
   return q;
 }
 
-Result<TumbleData, std::string> simulateTumble(const TumbleOptions& o) {
-  if (auto e = o.validate()) return Unexpected(*e);
-
-  TumbleData d;
-  d.rate_hz = o.rate_hz;
-  {
+struct TumbleGenerator::Impl {
+  explicit Impl(const TumbleOptions& o)
+      : opt(o),
+        path_rng(o.seed, Stream::path),
+        noise_a(o.seed, Stream::accel_noise),
+        noise_m(o.seed, Stream::mag_noise),
+        noise_g(o.seed, Stream::gyro_noise) {
     Rng ra(o.seed, Stream::accel_truth);
     Rng rm(o.seed, Stream::mag_truth);
-    d.accel = o.accel_truth ? *o.accel_truth : drawTruth(ra, o.gravity_world_g, o, o.accel_lsb_per_g);
-    d.mag = o.mag_truth ? *o.mag_truth : drawTruth(rm, o.field_world_uT, o, o.mag_lsb_per_uT);
+    accel = o.accel_truth ? *o.accel_truth : drawTruth(ra, o.gravity_world_g, o, o.accel_lsb_per_g);
+    mag = o.mag_truth ? *o.mag_truth : drawTruth(rm, o.field_world_uT, o, o.mag_lsb_per_uT);
+    up_w = accel.v_world.normalized();
+    dt = 1.0 / o.rate_hz;
+    if (o.path == Path::smooth) {
+      Rng rg(o.seed, Stream::gyro_truth);
+      gyro = o.gyro_truth ? *o.gyro_truth : drawGyroTruth(rg, o);
+      rate.emplace(path_rng, o);
+      q = path_rng.uniformRotation();  // the attitude at t = −Δt
+      if (o.coverage == Coverage::hemisphere && (q.conjugate() * up_w).z() <= 0.0) q = q * flipX();
+    }
   }
-  const std::size_t n = o.samples;
-  const double dt = 1.0 / o.rate_hz;
-  const Vec3 up_w = d.accel.v_world.normalized();
 
-  // Attitudes.
-  if (o.path == Path::random) {
-    d.q_wb = randomAttitudes(n, o.seed, o.coverage, up_w);
-  } else {
-    Rng rg(o.seed, Stream::gyro_truth);
-    d.gyro = o.gyro_truth ? *o.gyro_truth : drawGyroTruth(rg, o);
-    Rng rp(o.seed, Stream::path);
-    const SmoothRate rate(rp, o);
-    Quat q = rp.uniformRotation();  // attitude at t = −Δt
-    if (o.coverage == Coverage::hemisphere && (q.conjugate() * up_w).z() <= 0.0) q = q * flipX();
-
-    d.q_wb.reserve(n);
-    d.omega_body_true_dps.reserve(n);
-    const int m = o.smooth_substeps;
-    const double h = dt / m;
-    for (std::size_t k = 0; k < n; ++k) {
-      const double t0 = (static_cast<double>(k) - 1.0) * dt;
-      const Quat q_prev = q;
-      for (int j = 0; j < m; ++j) {
-        // Midpoint rule: q ← q ⊗ Exp(ω(t + h/2)·h); the barrier uses the attitude at the start.
-        const double tm = t0 + (j + 0.5) * h;
-        Vec3 w = rate(tm);
-        if (o.coverage == Coverage::hemisphere) w += hemisphereSteer(q.conjugate() * up_w, w);
-        q = q * expQ(w * h);
-        q.normalize();
+  /// The next attitude and, on the smooth path, its mean body rate over the step [rad/s].
+  void advance(Quat& q_wb, Vec3& omega_rad) {
+    if (opt.path == Path::random) {
+      for (;;) {  // as randomAttitudes()
+        q_wb = path_rng.uniformRotation();
+        if (opt.coverage == Coverage::full) break;
+        const double gz = (q_wb.conjugate() * up_w).z();
+        if (gz == 0.0) continue;
+        if (gz < 0.0) q_wb = q_wb * flipX();
+        break;
       }
-      if (q.w() < 0) q.coeffs() = -q.coeffs();
-      d.q_wb.push_back(q);
-      // ω̄_k: the constant body rate that carries q_{k−1} into q_k in Δt.
-      d.omega_body_true_dps.push_back(logQ(q_prev.conjugate() * q) * (kDegPerRad / dt));
+      omega_rad.setZero();
+      return;
     }
+    const int m = opt.smooth_substeps;
+    const double h = dt / m;
+    const double t0 = (static_cast<double>(k) - 1.0) * dt;
+    rate->midpoints(t0, h, m, w_mid);
+    const Quat q_prev = q;
+    for (const Vec3& w_rand : w_mid) {
+      // Midpoint rule: q ← q ⊗ Exp(ω(t + h/2)·h); the barrier uses the attitude at the start.
+      Vec3 w = w_rand;
+      if (opt.coverage == Coverage::hemisphere) w += hemisphereSteer(q.conjugate() * up_w, w_rand);
+      q = q * expQ(w * h);
+      q.normalize();
+    }
+    if (q.w() < 0) q.coeffs() = -q.coeffs();
+    q_wb = q;
+    // ω̄_k: the constant body rate that carries q_{k−1} into q_k in Δt.
+    omega_rad = logQ(q_prev.conjugate() * q) / dt;
   }
 
-  // Measurements.
-  Rng na(o.seed, Stream::accel_noise);
-  Rng nm(o.seed, Stream::mag_noise);
-  Rng ng(o.seed, Stream::gyro_noise);
-  d.samples.resize(n);
-  d.accel_body_true.resize(n);
-  d.mag_body_true.resize(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    const Mat3 R_bw = d.q_wb[k].conjugate().toRotationMatrix();
-    const Vec3 a_b = R_bw * d.accel.v_world;
-    const Vec3 m_b = R_bw * d.mag.v_world;
-    if (o.coverage == Coverage::hemisphere && !(a_b.z() > 0.0)) {
-      return Unexpected(std::string("internal: hemisphere path left the upper half"));
-    }
-    d.accel_body_true[k] = a_b;
-    d.mag_body_true[k] = m_b;
+  TumbleStep next() {
+    TumbleStep st;
+    Vec3 omega_rad;
+    advance(st.q_wb, omega_rad);
+    const Mat3 R_bw = st.q_wb.conjugate().toRotationMatrix();
+    st.accel_body_true = R_bw * accel.v_world;
+    st.mag_body_true = R_bw * mag.v_world;
+    assert(opt.coverage == Coverage::full || st.accel_body_true.z() > 0.0);
 
-    Sample& s = d.samples[k];
-    s.t_ns = std::llround(static_cast<double>(k) * 1e9 / o.rate_hz);
-    s.accel_g = d.accel.D * a_b + d.accel.b + d.accel.noise_sigma * na.normal3();
-    s.mag_uT = d.mag.D * m_b + d.mag.b + d.mag.noise_sigma * nm.normal3();
-    if (o.quantise) {
-      s.accel_g = quantise(s.accel_g, d.accel.lsb_per_unit);
-      s.mag_uT = quantise(s.mag_uT, d.mag.lsb_per_unit);
+    Sample& s = st.sample;
+    s.t_ns = std::llround(static_cast<double>(k) * 1e9 / opt.rate_hz);
+    s.accel_g = accel.D * st.accel_body_true + accel.b + accel.noise_sigma * noise_a.normal3();
+    s.mag_uT = mag.D * st.mag_body_true + mag.b + mag.noise_sigma * noise_m.normal3();
+    if (opt.quantise) {
+      s.accel_g = quantise(s.accel_g, accel.lsb_per_unit);
+      s.mag_uT = quantise(s.mag_uT, mag.lsb_per_unit);
     }
     s.set(Channel::time);
     s.set(Channel::accel);
     s.set(Channel::mag);
-    if (d.gyro) {
-      const GyroTruth& g = *d.gyro;
-      s.gyro_dps = g.scale.cwiseProduct(d.omega_body_true_dps[k]) + g.bias_dps + g.noise_dps * ng.normal3();
-      if (o.quantise) s.gyro_dps = quantise(s.gyro_dps, g.lsb_per_unit);
+    if (gyro) {
+      st.omega_body_true_dps = omega_rad * kDegPerRad;
+      s.gyro_dps = gyro->scale.cwiseProduct(st.omega_body_true_dps) + gyro->bias_dps +
+                   gyro->noise_dps * noise_g.normal3();
+      if (opt.quantise) s.gyro_dps = quantise(s.gyro_dps, gyro->lsb_per_unit);
       s.set(Channel::gyro);
     }
+    ++k;
+    return st;
+  }
+
+  TumbleOptions opt;
+  SensorTruth accel;
+  SensorTruth mag;
+  std::optional<GyroTruth> gyro;
+  Vec3 up_w = Vec3::UnitZ();
+  double dt = 0;
+  Rng path_rng;
+  Rng noise_a;
+  Rng noise_m;
+  Rng noise_g;
+  std::optional<SmoothRate> rate;
+  Quat q = Quat::Identity();
+  std::vector<Vec3> w_mid;
+  std::size_t k = 0;
+};
+
+Result<TumbleGenerator, std::string> TumbleGenerator::create(const TumbleOptions& options) {
+  TumbleOptions o = options;
+  o.samples = std::max<std::size_t>(o.samples, 1);  // ignored here
+  if (auto e = o.validate()) return Unexpected(*e);
+  return TumbleGenerator(std::make_unique<Impl>(o));
+}
+
+TumbleGenerator::TumbleGenerator(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+TumbleGenerator::TumbleGenerator(TumbleGenerator&&) noexcept = default;
+TumbleGenerator& TumbleGenerator::operator=(TumbleGenerator&&) noexcept = default;
+TumbleGenerator::~TumbleGenerator() = default;
+
+TumbleStep TumbleGenerator::next() { return impl_->next(); }
+std::size_t TumbleGenerator::index() const { return impl_->k; }
+const SensorTruth& TumbleGenerator::accel() const { return impl_->accel; }
+const SensorTruth& TumbleGenerator::mag() const { return impl_->mag; }
+const std::optional<GyroTruth>& TumbleGenerator::gyro() const { return impl_->gyro; }
+double TumbleGenerator::rateHz() const { return impl_->opt.rate_hz; }
+
+Result<TumbleData, std::string> simulateTumble(const TumbleOptions& o) {
+  if (auto e = o.validate()) return Unexpected(*e);
+  auto gen = TumbleGenerator::create(o);
+  if (!gen.ok()) return Unexpected(gen.error());
+  TumbleGenerator g = std::move(gen).value();
+
+  TumbleData d;
+  d.rate_hz = o.rate_hz;
+  d.accel = g.accel();
+  d.mag = g.mag();
+  d.gyro = g.gyro();
+  const std::size_t n = o.samples;
+  d.samples.reserve(n);
+  d.q_wb.reserve(n);
+  d.accel_body_true.reserve(n);
+  d.mag_body_true.reserve(n);
+  if (d.gyro) d.omega_body_true_dps.reserve(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    TumbleStep st = g.next();
+    if (o.coverage == Coverage::hemisphere && !(st.accel_body_true.z() > 0.0)) {
+      return Unexpected(std::string("internal: hemisphere path left the upper half"));
+    }
+    d.samples.push_back(st.sample);
+    d.q_wb.push_back(st.q_wb);
+    d.accel_body_true.push_back(st.accel_body_true);
+    d.mag_body_true.push_back(st.mag_body_true);
+    if (d.gyro) d.omega_body_true_dps.push_back(st.omega_body_true_dps);
   }
   return d;
 }

@@ -420,9 +420,11 @@ TEST(SmoothPath, GyroTruthIsDrawnWithinItsOptionsAndCanBeFixed) {
   EXPECT_EQ(f.q_wb[5].coeffs(), d.q_wb[5].coeffs());
 }
 
-// The rate is smooth and of the requested size: RMS |ω| near smooth_rate_rms_dps over a minute,
-// and the angular acceleration bounded (no jumps between samples).
+// The rate is smooth and of the requested size: over one minute the RMS of |ω| is within 40 % of
+// smooth_rate_rms_dps (a minute holds only a few periods of the slowest components) and within
+// 10 % on average over seeds; the angular acceleration is bounded (no jumps between samples).
 TEST(SmoothPath, AngularRateIsSmoothAndOfTheRequestedSize) {
+  double mean_rms = 0;
   for (std::uint64_t seed = 1; seed <= 10; ++seed) {
     TumbleOptions o;
     o.path = Path::smooth;
@@ -443,10 +445,85 @@ TEST(SmoothPath, AngularRateIsSmoothAndOfTheRequestedSize) {
     const double rms = std::sqrt(ms);
     std::printf("seed %llu: rate RMS %.1f deg/s, max %.1f deg/s, max angular acceleration %.1f deg/s^2\n",
                 static_cast<unsigned long long>(seed), rms, max_rate, max_accel);
-    EXPECT_GT(rms, 30.0);
-    EXPECT_LT(rms, 90.0);
+    EXPECT_GT(rms, 0.6 * o.smooth_rate_rms_dps);
+    EXPECT_LT(rms, 1.4 * o.smooth_rate_rms_dps);
     EXPECT_LT(max_accel, 400.0);
+    mean_rms += rms / 10.0;
   }
+  EXPECT_NEAR(mean_rms, TumbleOptions{}.smooth_rate_rms_dps, 0.1 * TumbleOptions{}.smooth_rate_rms_dps);
+}
+
+}  // namespace
+}  // namespace imucal::sim
+
+namespace imucal::sim {
+namespace {
+
+// --- the streaming generator ------------------------------------------------------------------
+
+TEST(TumbleGenerator, ProducesExactlyTheBatchTumble) {
+  for (Path p : {Path::random, Path::smooth}) {
+    for (Coverage c : {Coverage::full, Coverage::hemisphere}) {
+      TumbleOptions o;
+      o.path = p;
+      o.coverage = c;
+      o.samples = 500;
+      const TumbleData d = simulate(o);
+      auto g = TumbleGenerator::create(o);
+      ASSERT_TRUE(g.ok());
+      TumbleGenerator gen = std::move(g).value();
+      EXPECT_EQ(gen.accel().D, d.accel.D);
+      EXPECT_EQ(gen.mag().b, d.mag.b);
+      EXPECT_EQ(gen.gyro().has_value(), d.gyro.has_value());
+      for (std::size_t k = 0; k < o.samples; ++k) {
+        ASSERT_EQ(gen.index(), k);
+        const TumbleStep st = gen.next();
+        ASSERT_EQ(st.sample.accel_g, d.samples[k].accel_g) << "sample " << k;
+        ASSERT_EQ(st.sample.mag_uT, d.samples[k].mag_uT) << "sample " << k;
+        ASSERT_EQ(st.sample.gyro_dps, d.samples[k].gyro_dps) << "sample " << k;
+        ASSERT_EQ(st.sample.t_ns, d.samples[k].t_ns);
+        ASSERT_EQ(st.q_wb.coeffs(), d.q_wb[k].coeffs());
+      }
+    }
+  }
+}
+
+// One hour at 50 Hz in constant memory: time stays exact, values finite, the path stays unit,
+// the hemisphere holds, and the gyro still integrates back to the attitude over the last minute.
+TEST(TumbleGenerator, OneHourSmoothHemisphereStreamStaysValid) {
+  TumbleOptions o;
+  o.path = Path::smooth;
+  o.coverage = Coverage::hemisphere;
+  o.quantise = false;
+  GyroTruth g;
+  g.noise_dps = 0.0;
+  o.gyro_truth = g;
+  auto made = TumbleGenerator::create(o);
+  ASSERT_TRUE(made.ok());
+  TumbleGenerator gen = std::move(made).value();
+  constexpr std::size_t kSamples = 180'000;
+  const double dt = 1.0 / gen.rateHz();
+  Quat q = Quat::Identity();
+  double worst = 0;
+  double zmin = 1;
+  for (std::size_t k = 0; k < kSamples; ++k) {
+    const TumbleStep st = gen.next();
+    ASSERT_TRUE(st.sample.accel_g.allFinite() && st.sample.mag_uT.allFinite() && st.sample.gyro_dps.allFinite());
+    ASSERT_GT(st.accel_body_true.z(), 0.0) << "sample " << k;
+    zmin = std::min(zmin, st.accel_body_true.z());
+    ASSERT_EQ(st.sample.t_ns, static_cast<std::int64_t>(k) * 20'000'000);
+    if (k == kSamples - 3000) q = st.q_wb;
+    if (k > kSamples - 3000) {
+      const Vec3 theta = st.sample.gyro_dps * (dt / kDegPerRad);
+      const double a = theta.norm();
+      q = q * Quat(Eigen::AngleAxisd(a, a > 0 ? Vec3(theta / a) : Vec3::UnitX()));
+      q.normalize();
+      worst = std::max(worst, test::angleBetween(q, st.q_wb));
+    }
+  }
+  std::printf("one hour: min body-gravity z %.4f, attitude error over the last minute %.3g rad\n", zmin,
+              worst);
+  EXPECT_LT(worst, 1e-9);
 }
 
 }  // namespace

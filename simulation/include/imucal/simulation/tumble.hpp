@@ -21,6 +21,14 @@
 ///     b_i = f·(2U − 1)·|v_w|           (f = 0.5, i.e. b_i ~ U(−0.5, 0.5)·|v_w|),
 ///     σ = 0.05·|v_w|.
 ///
+/// Smooth path
+/// -----------
+/// The random part of the body rate is, per axis i, ω_i(t) = Σ_j A_ij·sin(2π f_ij t + φ_ij)
+/// (TumbleOptions::smooth_*; the A_ij are scaled so that the time-mean of |ω|² is
+/// smooth_rate_rms_dps²). The attitude starts uniformly random at t = −Δt and is integrated with
+/// smooth_substeps midpoint steps per sample, q ← q ⊗ Exp(ω(t + h/2)·h); that discrete path *is*
+/// the truth (q_wb), and the gyro is derived from it as below, so gyro and attitude agree exactly.
+///
 /// Gyroscope model (smooth path only)
 /// ----------------------------------
 ///     gyro_k = diag(scale)·ω̄_k + bias + n_k,   n_k ~ N(0, noise² I₃)   [deg/s]
@@ -49,6 +57,7 @@
 #include <Eigen/Geometry>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -148,14 +157,53 @@ struct TumbleData {
   std::vector<Vec3> omega_body_true_dps;  ///< smooth path: the true ω̄_b,k [deg/s]; else empty
 };
 
-/// Simulates a tumble. Fails (with the reason) when the options are invalid.
+/// Simulates a tumble of options.samples samples. Fails (with the reason) when the options are
+/// invalid. Identical to taking options.samples steps of a TumbleGenerator.
 [[nodiscard]] Result<TumbleData, std::string> simulateTumble(const TumbleOptions& options);
+
+/// One step of a TumbleGenerator: a sample and its per-sample truth.
+struct TumbleStep {
+  Sample sample;
+  Quat q_wb = Quat::Identity();            ///< attitude (body → world)
+  Vec3 accel_body_true = Vec3::Zero();     ///< noise-free R_bw·accel v_world [g]
+  Vec3 mag_body_true = Vec3::Zero();       ///< noise-free R_bw·mag v_world [µT]
+  Vec3 omega_body_true_dps = Vec3::Zero(); ///< smooth path: ω̄_b of this sample [deg/s]; else 0
+};
+
+/// The same tumble as simulateTumble, one sample at a time in constant memory, for streams longer
+/// than is sensible to hold (hours at 100 Hz). options.samples is ignored: next() can be called
+/// without limit (t_ns = round(k·1e9/rate_hz) is exact while below 2^53 ns, about 104 days).
+/// Move-only.
+class TumbleGenerator {
+ public:
+  [[nodiscard]] static Result<TumbleGenerator, std::string> create(const TumbleOptions& options);
+
+  TumbleGenerator(TumbleGenerator&&) noexcept;
+  TumbleGenerator& operator=(TumbleGenerator&&) noexcept;
+  TumbleGenerator(const TumbleGenerator&) = delete;
+  TumbleGenerator& operator=(const TumbleGenerator&) = delete;
+  ~TumbleGenerator();
+
+  /// The next sample (index index() before the call) and its truth.
+  [[nodiscard]] TumbleStep next();
+  [[nodiscard]] std::size_t index() const;  ///< number of samples generated so far
+
+  [[nodiscard]] const SensorTruth& accel() const;
+  [[nodiscard]] const SensorTruth& mag() const;
+  [[nodiscard]] const std::optional<GyroTruth>& gyro() const;
+  [[nodiscard]] double rateHz() const;
+
+ private:
+  struct Impl;
+  explicit TumbleGenerator(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
 
 /// Uniformly distributed random attitudes (Haar measure on SO(3)): each a normalised 4D
 /// standard normal vector, as a unit quaternion with w >= 0. With Coverage::hemisphere, an
 /// attitude whose body-frame image of `up_world` has z <= 0 is composed with a half turn about
 /// the body x axis (left-invariance keeps the result uniform on that half). These are the
-/// attitudes of Path::random.
+/// attitudes of Path::random (same seed, same attitudes). up_world must be non-zero.
 [[nodiscard]] std::vector<Quat> randomAttitudes(std::size_t n, std::uint64_t seed,
                                                 Coverage coverage = Coverage::full,
                                                 const Vec3& up_world = Vec3::UnitZ());
