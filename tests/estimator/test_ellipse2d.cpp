@@ -101,18 +101,22 @@ TEST(AxisAlignedEllipseFit, RecoversWithinFewSigmaOverRootNOnNoisyPoints) {
   const std::size_t n = 2000;
   std::mt19937_64 rng(42);
   const auto p = sample(e, n, sigma, rng);
-  // Tolerances: centre and semi-axes each have a standard deviation of about σ·sqrt(2/N)
-  // (half of the points inform each); 5 of those, plus the O(σ²/s) bias of an algebraic fit.
+  // Tolerances: a centre coordinate or a semi-axis is informed by about half of the points, so its
+  // standard deviation is about sd = σ·sqrt(2/N). A Monte-Carlo run of this configuration
+  // (300 seeds) measured std 1.1·sd for the centre and 1.25·sd for the semi-axes, plus the O(σ²)
+  // bias of an algebraic fit on the semi-axes, |mean| <= 5·σ²/s2 (the major axis shrinks, the
+  // minor grows). Allow 5 standard deviations plus 6·σ²/s2.
   const double sd = sigma * std::sqrt(2.0 / static_cast<double>(n));
-  const double tol = 5.0 * sd + sigma * sigma / e.s2;
+  const double tol_centre = 5.0 * 1.2 * sd;
+  const double tol_axis = 5.0 * 1.3 * sd + 6.0 * sigma * sigma / e.s2;
   // Act
   const auto fit = fitAxisAlignedEllipse(p, R);
   // Assert
   ASSERT_TRUE(fit.ok());
-  EXPECT_NEAR(fit->centre.x(), e.centre.x(), tol);
-  EXPECT_NEAR(fit->centre.y(), e.centre.y(), tol);
-  EXPECT_NEAR(fit->semiAxes().x(), e.s1, tol);
-  EXPECT_NEAR(fit->semiAxes().y(), e.s2, tol);
+  EXPECT_NEAR(fit->centre.x(), e.centre.x(), tol_centre);
+  EXPECT_NEAR(fit->centre.y(), e.centre.y(), tol_centre);
+  EXPECT_NEAR(fit->semiAxes().x(), e.s1, tol_axis);
+  EXPECT_NEAR(fit->semiAxes().y(), e.s2, tol_axis);
   // The corrected norms scatter by about σ·R/s around R.
   EXPECT_NEAR(fit->residual_rms, sigma * R / std::sqrt(e.s1 * e.s2), 0.2 * sigma * R / e.s2);
 }
@@ -185,20 +189,57 @@ TEST(ConicEllipseFit, RecoversWithinFewSigmaOverRootNOnNoisyPoints) {
   const std::size_t n = 2000;
   std::mt19937_64 rng(4242);
   const auto p = sample(e, n, sigma, rng);
-  // Tolerances as for the axis-aligned fit; the angle moves the boundary by about
-  // (s1 − s2)·δθ, so its standard deviation is about σ·sqrt(8/N)/(s1 − s2).
+  // Tolerances with sd = σ·sqrt(2/N) as for the axis-aligned fit; a rotation δθ moves the
+  // boundary by up to (s1 − s2)·δθ, so the angle's scale is sd/(s1 − s2). A Monte-Carlo run of
+  // this configuration (300 seeds) measured std 1.05·sd (centre), 1.5·sd (semi-axes),
+  // 1.05·sd/(s1 − s2) (angle), and a semi-axis bias |mean| <= 2.1·σ²/s2. Allow 5 standard
+  // deviations plus 3·σ²/s2.
   const double sd = sigma * std::sqrt(2.0 / static_cast<double>(n));
-  const double tol = 5.0 * sd + sigma * sigma / e.s2;
-  const double tol_angle = 5.0 * sigma * std::sqrt(8.0 / static_cast<double>(n)) / (e.s1 - e.s2);
+  const double tol_centre = 5.0 * 1.1 * sd;
+  const double tol_axis = 5.0 * 1.5 * sd + 3.0 * sigma * sigma / e.s2;
+  const double tol_angle = 5.0 * 1.1 * sd / (e.s1 - e.s2);
   // Act
   const auto fit = fitConicEllipse(p, R);
   // Assert
   ASSERT_TRUE(fit.ok());
-  EXPECT_NEAR(fit->centre.x(), e.centre.x(), tol);
-  EXPECT_NEAR(fit->centre.y(), e.centre.y(), tol);
-  EXPECT_NEAR(fit->semi_axes(0), e.s1, tol);
-  EXPECT_NEAR(fit->semi_axes(1), e.s2, tol);
+  EXPECT_NEAR(fit->centre.x(), e.centre.x(), tol_centre);
+  EXPECT_NEAR(fit->centre.y(), e.centre.y(), tol_centre);
+  EXPECT_NEAR(fit->semi_axes(0), e.s1, tol_axis);
+  EXPECT_NEAR(fit->semi_axes(1), e.s2, tol_axis);
   EXPECT_NEAR(fit->angle, e.angle, tol_angle);
+}
+
+/// Points on the arc t in [0, arc) of an axis-aligned ellipse centred at the origin.
+std::vector<Vec2> arc(double s1, double s2, double arc_rad, std::size_t n, double sigma,
+                      std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> t(0.0, arc_rad);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::vector<Vec2> p(n);
+  for (auto& x : p) {
+    const double u = t(rng);
+    x = Vec2(s1 * std::cos(u), s2 * std::sin(u)) + sigma * Vec2(g(rng), g(rng));
+  }
+  return p;
+}
+
+TEST(ConicEllipseFit, FitsAHalfArcWithOnePercentNoise) {
+  std::mt19937_64 rng(5);
+  const double sigma = 0.4;  // 1 % of the major semi-axis
+  const auto p = arc(40.0, 30.0, std::numbers::pi, 500, sigma, rng);
+  const auto fit = fitConicEllipse(p, 1.0);
+  ASSERT_TRUE(fit.ok()) << fit.error().message;
+  // |corrected| − 1 scatters by about σ/s (between σ/40 and σ/30).
+  EXPECT_LT(fit->residual_rms, 1.5 * sigma / 30.0);
+}
+
+TEST(ConicEllipseFit, RejectsANoisyQuarterArcWhoseBestConicIsAHyperbola) {
+  // 5 % noise on a quarter arc: the unconstrained least-squares conic is not an ellipse, and an
+  // ellipse forced through the points would be a garbage fit.
+  std::mt19937_64 rng(1);
+  const auto p = arc(40.0, 30.0, std::numbers::pi / 2, 500, 2.0, rng);
+  const auto fit = fitConicEllipse(p, 1.0);
+  ASSERT_FALSE(fit.ok());
+  EXPECT_EQ(fit.error().code, FitError::Code::not_an_ellipsoid);
 }
 
 TEST(CompareNorms, ReportsRawAndCorrectedNormStatistics) {

@@ -23,7 +23,8 @@
 ///     ellipse-specific fit returns an ellipse even for points on a hyperbola, the unconstrained
 ///     algebraic fit (‖θ‖ = 1 on the same scaled points) is also computed, and the input is
 ///     rejected as not_an_ellipsoid when that best conic is not an ellipse (b² − 4ac >= 0 or an
-///     empty/imaginary ellipse). Writing the fitted conic as (p − c)ᵀ·Q·(p − c) = 1, the semi-axes
+///     empty/imaginary ellipse); in practice this rejects short noisy arcs (a quarter arc with 5 %
+///     noise) while a half arc with a few % noise passes. Writing the fitted conic as (p − c)ᵀ·Q·(p − c) = 1, the semi-axes
 ///     are 1/sqrt(eig(Q)) and A2 = R·Q^(1/2), the symmetric positive-definite square root: the
 ///     correction that adds no rotation (any rotation on the left is unobservable).
 ///

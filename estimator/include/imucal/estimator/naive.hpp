@@ -20,6 +20,10 @@
 ///     Percentiles use linear interpolation between order statistics (Hyndman & Fan 1996,
 ///     definition 7, NumPy's default): with the sorted values x_(0..n−1) and h = (n − 1)·p/100,
 ///     P(p) = x_(⌊h⌋) + (h − ⌊h⌋)·(x_(⌊h⌋+1) − x_(⌊h⌋)).
+///     The percentiles are not pushed back out: for directions uniform on the sphere each
+///     coordinate is uniform on [−1, 1] (Archimedes), so the p-th percentiles sit at
+///     ±(1 − 2p/100) of the true half-range and the scale comes out (1 − 2p/100) too small
+///     (2 % at p = 1 %); real tumbles are not uniform, so no fixed correction is applied.
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/fit_error.hpp>
 #include <imucal/estimator/result.hpp>
