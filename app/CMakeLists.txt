@@ -4,6 +4,12 @@ find_package(nlohmann_json 3.10 REQUIRED)
 
 add_executable(imucal
   main.cpp
+  input.cpp
+  json_io.cpp
+  calibrate.cpp
+  cmd_calibrate.cpp
+  cmd_simulate.cpp
+  cmd_fit2d.cpp
 )
 target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal::hardware
   CLI11::CLI11 nlohmann_json::nlohmann_json)

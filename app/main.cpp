@@ -1,7 +1,31 @@
-#include <CLI/CLI.hpp>
+// imucal: calibrate 9-DOF IMUs (accelerometer, gyroscope, magnetometer).
+#include "commands.hpp"
+
+#include <iostream>
+#include <vector>
 
 int main(int argc, char** argv) {
-  CLI::App app{"imucal: calibrate 9-DOF IMUs"};
-  CLI11_PARSE(app, argc, argv);
-  return 0;
+  using namespace imucal::app;
+  CLI::App root{
+      "imucal: calibrate 9-DOF IMUs (accelerometer in g, gyroscope in deg/s, magnetometer in uT).\n"
+      "Sample files are CSV with a header naming columns from t,ax,ay,az,gx,gy,gz,mx,my,mz,temp\n"
+      "(t in s), or headerless with --columns. Run 'imucal COMMAND --help' for each command."};
+  root.require_subcommand(1);
+  std::vector<Command> commands{addDemoCommand(root), addSimulateCommand(root),
+                                addCalibrateCommand(root), addFit2dCommand(root),
+                                addTwoPointCommand(root)};
+  try {
+    root.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return root.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return root.exit(e);
+  } catch (const CLI::ParseError& e) {
+    root.exit(e);
+    return kExitUsage;
+  }
+  for (const Command& c : commands) {
+    if (c.cmd->parsed()) return c.run();
+  }
+  return kExitUsage;
 }

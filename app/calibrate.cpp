@@ -1,0 +1,189 @@
+#include "calibrate.hpp"
+
+#include <cstdio>
+#include <ostream>
+
+namespace imucal::app {
+
+bool CalibrationReport::allSucceeded() const {
+  for (const SensorReport& s : sensors) {
+    for (const MethodResult& m : s.methods) {
+      if (!m.fit) return false;
+    }
+  }
+  return true;
+}
+
+const EllipsoidFit* CalibrationReport::chosen(Sensor s) const {
+  for (const SensorReport& r : sensors) {
+    if (r.sensor != s) continue;
+    const EllipsoidFit* first = nullptr;
+    for (const MethodResult& m : r.methods) {
+      if (!m.fit) continue;
+      if (m.method == EllipsoidMethod::mle) return &*m.fit;
+      if (first == nullptr) first = &*m.fit;
+    }
+    return first;
+  }
+  return nullptr;
+}
+
+std::vector<Vec3> vectorsOf(std::span<const Sample> samples, Sensor s) {
+  std::vector<Vec3> v;
+  v.reserve(samples.size());
+  for (const Sample& x : samples) {
+    if (x.has(channelOf(s))) v.push_back(x.vec(s));
+  }
+  return v;
+}
+
+CalibrationReport runCalibration(std::span<const Sample> train,
+                                 std::optional<std::span<const Sample>> valid,
+                                 const SensorTruthFile* truth, const CalibrateSettings& settings) {
+  CalibrationReport report;
+  for (Sensor sensor : settings.sensors) {
+    SensorReport sr;
+    sr.sensor = sensor;
+    if (sensor == Sensor::mag && settings.field_uT) {
+      sr.radius = *settings.field_uT;
+      sr.radius_unit = "uT";
+    } else if (sensor == Sensor::mag) {
+      sr.radius_unit = "field units";
+    } else {
+      sr.radius_unit = "g";
+    }
+    const std::vector<Vec3> m = vectorsOf(train, sensor);
+    std::vector<Vec3> mv;
+    if (valid) mv = vectorsOf(*valid, sensor);
+    sr.raw_train = normStats(m);
+    if (valid) sr.raw_valid = normStats(mv);
+    const std::optional<sim::SensorTruth>* t = nullptr;
+    if (truth != nullptr) t = sensor == Sensor::accel ? &truth->accel : &truth->mag;
+
+    for (EllipsoidMethod method : settings.methods) {
+      MethodResult mr;
+      mr.method = method;
+      EllipsoidFitOptions opt;
+      opt.radius = sr.radius;
+      opt.lab_iterations = settings.lab_iterations;
+      opt.naive_percentile = settings.naive_percentile;
+      auto fit = fitEllipsoid(m, method, opt);
+      if (!fit) {
+        mr.error = fit.error().message;
+      } else {
+        mr.fit = fit.value();
+        mr.train = normStats(m, mr.fit->cal);
+        if (valid) mr.valid = normStats(mv, mr.fit->cal);
+        if (t != nullptr && t->has_value()) {
+          const sim::SensorTruth& truth_s = **t;
+          mr.bias_error = biasError(mr.fit->cal.b, truth_s.b);
+          mr.matrix_error =
+              rotationFreeMatrixError(mr.fit->cal.atilde(), truth_s.D, truth_s.v_world.norm());
+        }
+      }
+      sr.methods.push_back(std::move(mr));
+    }
+    report.sensors.push_back(std::move(sr));
+  }
+  return report;
+}
+
+namespace {
+
+void printRow(std::ostream& out, const char* label, const NormStats& train,
+              const std::optional<NormStats>& valid, const std::optional<double>& bias_error,
+              const std::optional<double>& matrix_error) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "  %-8s %12.6f %12.6f", label, train.mean, train.std);
+  out << buf;
+  if (valid) {
+    std::snprintf(buf, sizeof buf, " %12.6f %12.6f", valid->mean, valid->std);
+  } else {
+    std::snprintf(buf, sizeof buf, " %12s %12s", "-", "-");
+  }
+  out << buf;
+  if (bias_error) {
+    std::snprintf(buf, sizeof buf, " %12.6f %12.6f", *bias_error, matrix_error.value_or(0.0));
+    out << buf;
+  }
+  out << '\n';
+}
+
+Json statsJson(const NormStats& s) {
+  return {{"n", s.n}, {"mean", s.mean}, {"std", s.std}, {"min", s.min}, {"max", s.max}};
+}
+
+}  // namespace
+
+void printTable(std::ostream& out, const CalibrationReport& report) {
+  for (const SensorReport& s : report.sensors) {
+    const bool has_truth = !s.methods.empty() && s.methods.front().bias_error.has_value();
+    out << name(s.sensor) << ": norm of the raw vectors in " << unit(s.sensor)
+        << ", of the corrected vectors in " << s.radius_unit << " (std with N-1)\n";
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "  %-8s %12s %12s %12s %12s", "method", "train mean",
+                  "train std", "valid mean", "valid std");
+    out << buf;
+    if (has_truth) {
+      std::string bias_head = std::string("|db| [") + unit(s.sensor) + "]";
+      std::snprintf(buf, sizeof buf, " %12s %12s", bias_head.c_str(), "|dA| (rel)");
+      out << buf;
+    }
+    out << '\n';
+    printRow(out, "raw", s.raw_train, s.raw_valid, std::nullopt, std::nullopt);
+    for (const MethodResult& m : s.methods) {
+      if (!m.fit) {
+        out << "  " << name(m.method) << ": failed: " << m.error << '\n';
+        continue;
+      }
+      printRow(out, name(m.method), m.train, m.valid, m.bias_error, m.matrix_error);
+    }
+  }
+}
+
+Json reportJson(const CalibrationReport& report) {
+  Json j;
+  j["format"] = "imucal.calibration-report/1";
+  for (const SensorReport& s : report.sensors) {
+    Json e;
+    e["radius"] = s.radius;
+    e["radius_unit"] = s.radius_unit;
+    e["raw"] = {{"train", statsJson(s.raw_train)}};
+    if (s.raw_valid) e["raw"]["valid"] = statsJson(*s.raw_valid);
+    for (const MethodResult& m : s.methods) {
+      Json r;
+      if (!m.fit) {
+        r["error"] = m.error;
+      } else {
+        r["A"] = toJson(m.fit->cal.A);
+        r["b"] = toJson(m.fit->cal.b);
+        r["Atilde"] = toJson(m.fit->cal.atilde());
+        r["Btilde"] = toJson(m.fit->cal.btilde());
+        r["residual_rms"] = m.fit->residual_rms;
+        r["iterations"] = m.fit->iterations;
+        r["train"] = statsJson(m.train);
+        if (m.valid) r["valid"] = statsJson(*m.valid);
+        if (m.bias_error) r["bias_error"] = *m.bias_error;
+        if (m.matrix_error) r["matrix_error"] = *m.matrix_error;
+      }
+      e["methods"][name(m.method)] = r;
+    }
+    j[name(s.sensor)] = e;
+  }
+  return j;
+}
+
+Json paramsJson(const CalibrationReport& report, const hw::DropCounts& drops) {
+  Json j;
+  j["format"] = "imucal.params/1";
+  j["model"] = "corrected = A (m - b), |corrected| = radius; corrected / radius = Atilde m + Btilde";
+  j["units"] = {{"accel", "g"}, {"mag", "uT"}};
+  for (const SensorReport& s : report.sensors) {
+    if (const EllipsoidFit* fit = report.chosen(s.sensor)) {
+      j[name(s.sensor)] = paramsEntry(*fit, drops);
+    }
+  }
+  return j;
+}
+
+}  // namespace imucal::app

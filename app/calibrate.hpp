@@ -1,0 +1,70 @@
+#pragma once
+// The offline calibration job: fit every requested sensor with every requested method, and
+// compare the methods on training and validation data (the lab's table), and against the truth
+// of a simulation when it is known.
+#include "json_io.hpp"
+
+#include <imucal/estimator/ellipsoid.hpp>
+#include <imucal/estimator/statistics.hpp>
+
+#include <iosfwd>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace imucal::app {
+
+struct CalibrateSettings {
+  std::vector<Sensor> sensors{Sensor::accel, Sensor::mag};
+  std::vector<EllipsoidMethod> methods{EllipsoidMethod::naive, EllipsoidMethod::lab,
+                                       EllipsoidMethod::mle};
+  int lab_iterations = 20;
+  double naive_percentile = 1.0;   ///< [%]
+  std::optional<double> field_uT;  ///< magnetometer radius [µT]; 1 (field units) when absent
+};
+
+struct MethodResult {
+  EllipsoidMethod method = EllipsoidMethod::mle;
+  std::optional<EllipsoidFit> fit;  ///< absent when the fit failed
+  std::string error;                ///< why it failed
+  NormStats train;                  ///< corrected norms on the training data [radius unit]
+  std::optional<NormStats> valid;   ///< and on the validation data
+  std::optional<double> bias_error;    ///< |b − b_true| [sensor unit]
+  std::optional<double> matrix_error;  ///< rotation-free ‖S − I‖_F
+};
+
+struct SensorReport {
+  Sensor sensor = Sensor::accel;
+  double radius = 1.0;              ///< reference magnitude of the corrected vectors
+  std::string radius_unit;          ///< "g", "uT" or "field units"
+  NormStats raw_train;              ///< raw norms [sensor unit]
+  std::optional<NormStats> raw_valid;
+  std::vector<MethodResult> methods;
+};
+
+struct CalibrationReport {
+  std::vector<SensorReport> sensors;
+  [[nodiscard]] bool allSucceeded() const;
+  /// The fit to save for a sensor: mle when it was run and succeeded, else the first success.
+  [[nodiscard]] const EllipsoidFit* chosen(Sensor s) const;
+};
+
+/// Vectors of one sensor, from the samples that carry it.
+[[nodiscard]] std::vector<Vec3> vectorsOf(std::span<const Sample> samples, Sensor s);
+
+[[nodiscard]] CalibrationReport runCalibration(std::span<const Sample> train,
+                                               std::optional<std::span<const Sample>> valid,
+                                               const SensorTruthFile* truth,
+                                               const CalibrateSettings& settings);
+
+/// The lab's table: per sensor and method, norm mean and std on training and validation data,
+/// and with truth the parameter errors.
+void printTable(std::ostream& out, const CalibrationReport& report);
+
+[[nodiscard]] Json reportJson(const CalibrationReport& report);
+
+/// An imucal.params/1 document with the chosen fit of every sensor.
+[[nodiscard]] Json paramsJson(const CalibrationReport& report, const hw::DropCounts& drops);
+
+}  // namespace imucal::app

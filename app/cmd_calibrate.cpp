@@ -1,0 +1,231 @@
+// imucal calibrate FILE ...  and  imucal demo
+#include <imucal/simulation/tumble.hpp>
+
+#include <iostream>
+#include <memory>
+
+#include "calibrate.hpp"
+#include "commands.hpp"
+#include "input.hpp"
+
+namespace imucal::app {
+
+namespace {
+
+struct CalibrateArgs {
+  std::string file;
+  std::string sensor = "all";
+  std::string method = "all";
+  int iterations = 20;
+  double percentile = 1.0;
+  std::optional<double> field_uT;
+  std::string validate;
+  std::string truth;
+  std::string out;
+  bool json = false;
+  InputOptions input;
+};
+
+CalibrateSettings settingsFrom(const std::string& sensor, const std::string& method,
+                               int iterations, double percentile,
+                               std::optional<double> field_uT) {
+  CalibrateSettings s;
+  if (sensor == "accel") s.sensors = {Sensor::accel};
+  if (sensor == "mag") s.sensors = {Sensor::mag};
+  if (method != "all") s.methods = {*parseEllipsoidMethod(method)};
+  s.lab_iterations = iterations;
+  s.naive_percentile = percentile;
+  s.field_uT = field_uT;
+  return s;
+}
+
+void addMethodOptions(CLI::App* cmd, std::string& method, int& iterations, double& percentile,
+                      std::optional<double>& field_uT) {
+  cmd->add_option("--method", method,
+                  "naive (per-axis percentile extremes), lab (iterative least squares of "
+                  "Dorveaux et al. 2009, as in the lab), mle (geometric maximum likelihood), or "
+                  "all")
+      ->check(CLI::IsMember({"naive", "lab", "mle", "all"}))
+      ->capture_default_str();
+  cmd->add_option("--iterations", iterations, "Iterations of the lab method")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--percentile", percentile,
+                  "Naive method: robust extremes are the p-th and (100-p)-th percentiles [%]")
+      ->check(CLI::Range(0.0, 49.9))
+      ->capture_default_str();
+  cmd->add_option("--field", field_uT,
+                  "Magnitude of the local magnetic field [uT]: the corrected magnetometer vectors "
+                  "then have this length (default: 1, in field units)")
+      ->check(CLI::PositiveNumber);
+}
+
+int runCalibrate(const CalibrateArgs& a) {
+  auto train = loadSamples(a.file, a.input);
+  if (!train) {
+    std::cerr << "imucal calibrate: " << train.error() << '\n';
+    return kExitFailed;
+  }
+  std::optional<hw::SampleLog> valid;
+  if (!a.validate.empty()) {
+    auto v = loadSamples(a.validate, a.input);
+    if (!v) {
+      std::cerr << "imucal calibrate: " << v.error() << '\n';
+      return kExitFailed;
+    }
+    valid = std::move(v).value();
+  }
+  std::optional<SensorTruthFile> truth;
+  if (!a.truth.empty()) {
+    auto t = readTruth(a.truth);
+    if (!t) {
+      std::cerr << "imucal calibrate: " << t.error() << '\n';
+      return kExitFailed;
+    }
+    truth = t.value();
+  }
+  CalibrateSettings settings = settingsFrom(a.sensor, a.method, a.iterations, a.percentile, a.field_uT);
+  // Keep the sensors the file has; asking for one it lacks is an error.
+  std::vector<Sensor> present;
+  for (Sensor s : settings.sensors) {
+    if ((train.value().channels & static_cast<std::uint8_t>(channelOf(s))) != 0) {
+      present.push_back(s);
+    } else if (a.sensor != "all") {
+      std::cerr << "imucal calibrate: " << a.file << " has no " << name(s) << " columns ("
+                << (s == Sensor::accel ? "ax,ay,az" : "mx,my,mz") << ")\n";
+      return kExitFailed;
+    }
+  }
+  if (present.empty()) {
+    std::cerr << "imucal calibrate: " << a.file
+              << " has neither accelerometer (ax,ay,az) nor magnetometer (mx,my,mz) columns\n";
+    return kExitFailed;
+  }
+  settings.sensors = present;
+  std::optional<std::span<const Sample>> vspan;
+  if (valid) vspan = std::span<const Sample>(valid->samples);
+  const CalibrationReport report =
+      runCalibration(train.value().samples, vspan, truth ? &*truth : nullptr, settings);
+
+  if (a.json) {
+    std::cout << reportJson(report).dump(2) << '\n';
+  } else {
+    printTable(std::cout, report);
+  }
+  for (const SensorReport& s : report.sensors) {
+    for (const MethodResult& m : s.methods) {
+      if (!m.fit) {
+        std::cerr << "imucal calibrate: " << name(s.sensor) << " " << name(m.method)
+                  << " failed: " << m.error << '\n';
+      }
+    }
+  }
+  if (!a.out.empty()) {
+    // Write only a complete set: every requested sensor has a fit to save.
+    for (const SensorReport& s : report.sensors) {
+      if (report.chosen(s.sensor) == nullptr) {
+        std::cerr << "imucal calibrate: not writing " << a.out << ": no " << name(s.sensor)
+                  << " calibration succeeded (the existing file, if any, is left as it was)\n";
+        return kExitFailed;
+      }
+    }
+    auto w = writeFileAtomically(a.out, paramsJson(report, train.value().drops).dump(2) + "\n");
+    if (!w) {
+      std::cerr << "imucal calibrate: " << w.error() << '\n';
+      return kExitFailed;
+    }
+    std::cerr << "wrote " << a.out << '\n';
+  }
+  return report.allSucceeded() ? kExitOk : kExitFailed;
+}
+
+}  // namespace
+
+Command addCalibrateCommand(CLI::App& root) {
+  auto a = std::make_shared<CalibrateArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "calibrate",
+      "Fit the accelerometer and/or magnetometer ellipsoid of a tumble log with one or all "
+      "methods and print the norm mean and std before and after (training, and validation with "
+      "--validate); with --truth the parameter errors; with --out save the calibration");
+  cmd->add_option("FILE", a->file, "Tumble sample file (CSV)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--sensor", a->sensor, "accel, mag, or all (those the file has)")
+      ->check(CLI::IsMember({"accel", "mag", "all"}))
+      ->capture_default_str();
+  addMethodOptions(cmd, a->method, a->iterations, a->percentile, a->field_uT);
+  cmd->add_option("--validate", a->validate,
+                  "Validation file: apply the training calibration to it and report its norms")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--truth", a->truth,
+                  "Truth of a simulation (imucal.truth/1, from 'imucal simulate --truth'): report "
+                  "the bias error |b - b_true| and the rotation-free matrix error")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--out", a->out,
+                  "Write the calibration (imucal.params/1 JSON; mle when --method all); an "
+                  "existing file is replaced only by a complete, successful one");
+  cmd->add_flag("--json", a->json, "Print the results as JSON instead of the table");
+  addInputOptions(*cmd, a->input);
+  return {cmd, [a] { return runCalibrate(*a); }};
+}
+
+namespace {
+
+struct DemoArgs {
+  std::size_t samples = 1000;
+  std::uint64_t seed = 1;
+  std::string coverage = "full";
+  std::string method = "all";
+  int iterations = 20;
+  double percentile = 1.0;
+  std::optional<double> field_uT;
+};
+
+int runDemo(const DemoArgs& a) {
+  sim::TumbleOptions o;
+  o.samples = 2 * a.samples;
+  o.seed = a.seed;
+  o.coverage = a.coverage == "hemisphere" ? sim::Coverage::hemisphere : sim::Coverage::full;
+  auto data = sim::simulateTumble(o);
+  if (!data) {
+    std::cerr << "imucal demo: " << data.error() << '\n';
+    return kExitFailed;
+  }
+  const std::span<const Sample> all(data.value().samples);
+  const auto train = all.first(a.samples);
+  const auto valid = all.subspan(a.samples);
+  SensorTruthFile truth{data.value().accel, data.value().mag};
+  const double field = data.value().mag.v_world.norm();
+  CalibrateSettings s = settingsFrom("all", a.method, a.iterations, a.percentile,
+                                     a.field_uT.value_or(field));
+  std::cout << "imucal demo: simulated tumble (the lab's model: distortion D = I + 0.2 diag(U-0.5) "
+               "+ 0.04 (U-0.5), bias U(-0.5,0.5)|v|, noise 5 % of |v|, 16-bit counts), "
+            << a.samples << " training and " << a.samples << " validation samples, seed "
+            << a.seed << ", " << a.coverage << " coverage.\n"
+            << "Errors against the truth: |db| = |b - b_true|, |dA| = ||S - I||_F with "
+               "A D |v| = R S (the rotation a tumble cannot see removed).\n\n";
+  const CalibrationReport report = runCalibration(train, valid, &truth, s);
+  printTable(std::cout, report);
+  return report.allSucceeded() ? kExitOk : kExitFailed;
+}
+
+}  // namespace
+
+Command addDemoCommand(CLI::App& root) {
+  auto a = std::make_shared<DemoArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "demo",
+      "Simulate a tumble (accelerometer and magnetometer), calibrate it with every method and "
+      "print the lab's comparison table on training and validation data, with the errors "
+      "against the known truth");
+  cmd->add_option("--samples", a->samples, "Training samples (as many again for validation)")
+      ->check(CLI::Range(10, 10000000))
+      ->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Random seed")->capture_default_str();
+  cmd->add_option("--coverage", a->coverage, "full, or hemisphere (never upside down)")
+      ->check(CLI::IsMember({"full", "hemisphere"}))
+      ->capture_default_str();
+  addMethodOptions(cmd, a->method, a->iterations, a->percentile, a->field_uT);
+  return {cmd, [a] { return runDemo(*a); }};
+}
+
+}  // namespace imucal::app

@@ -1,0 +1,155 @@
+// imucal simulate --case lab|partial|ellipse2d ...
+#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/simulation/tumble.hpp>
+
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include "commands.hpp"
+#include "json_io.hpp"
+
+namespace imucal::app {
+
+namespace {
+
+struct SimulateArgs {
+  std::string scenario = "lab";
+  std::size_t samples = 1000;
+  std::uint64_t seed = 1;
+  std::string out;
+  std::string truth;
+  std::string units = "eng";
+  std::string path = "random";
+  double noise = 0.05;
+  double rate_hz = 50.0;
+};
+
+int fail(const std::string& msg) {
+  std::cerr << "imucal simulate: " << msg << '\n';
+  return kExitFailed;
+}
+
+/// The lab's hypothetical 2D sensor: a magnetometer turned in the horizontal plane (mz = 0).
+int simulateEllipse(const SimulateArgs& a) {
+  sim::Ellipse2dOptions o;
+  o.samples = a.samples;
+  o.seed = a.seed;
+  o.noise_sigma = a.noise * o.radius;
+  auto data = sim::simulateEllipse2d(o);
+  if (!data) return fail(data.error());
+  std::vector<Sample> samples;
+  samples.reserve(data.value().points.size());
+  for (std::size_t i = 0; i < data.value().points.size(); ++i) {
+    Sample s;
+    s.t_ns = static_cast<std::int64_t>(static_cast<double>(i) * 1e9 / a.rate_hz);
+    s.mag_uT << data.value().points[i], 0.0;
+    s.set(Channel::time);
+    s.set(Channel::mag);
+    samples.push_back(s);
+  }
+  std::ostringstream csv;
+  csv << "# imucal simulate --case ellipse2d: a 2D sensor in mx,my (mz unused, 0); "
+         "(x-x0)^2/a^2 + (y-y0)^2/b^2 = R^2 with R = "
+      << data.value().truth.radius << "\n";
+  auto w = hw::writeSampleCsv(csv, samples,
+                              static_cast<std::uint8_t>(static_cast<std::uint8_t>(Channel::time) |
+                                                        static_cast<std::uint8_t>(Channel::mag)),
+                              hw::Units::engineering);
+  if (!w) return fail(w.error().describe());
+  auto ok = writeFileAtomically(a.out, csv.str());
+  if (!ok) return fail(ok.error());
+  if (!a.truth.empty()) {
+    const sim::Ellipse2dTruth& t = data.value().truth;
+    Json j{{"format", "imucal.truth/1"},
+           {"ellipse2d",
+            {{"x0", t.center(0)}, {"y0", t.center(1)}, {"a", t.semi_axes(0)}, {"b", t.semi_axes(1)},
+             {"rotation_rad", t.rotation_rad}, {"radius", t.radius}, {"noise_sigma", t.noise_sigma}}}};
+    auto tw = writeFileAtomically(a.truth, j.dump(2) + "\n");
+    if (!tw) return fail(tw.error());
+  }
+  std::cerr << "wrote " << samples.size() << " samples to " << a.out << '\n';
+  return kExitOk;
+}
+
+int runSimulate(const SimulateArgs& a) {
+  if (a.scenario == "ellipse2d") return simulateEllipse(a);
+  sim::TumbleOptions o;
+  o.samples = a.samples;
+  o.seed = a.seed;
+  o.coverage = a.scenario == "partial" ? sim::Coverage::hemisphere : sim::Coverage::full;
+  o.path = a.path == "smooth" ? sim::Path::smooth : sim::Path::random;
+  o.noise_fraction = a.noise;
+  o.rate_hz = a.rate_hz;
+  hw::ScaleOptions scale;  // MPU-9250 defaults: ±2 g, ±250 deg/s, 16-bit AK8963
+  if (a.units == "raw") {
+    // Quantise to the counts the file will hold, so that reading it back is exact.
+    scale.units = hw::Units::raw;
+    o.accel_lsb_per_g = 16384.0;
+    o.mag_lsb_per_uT = 1.0 / 0.15;
+    scale.gyro_range_dps = 2000;
+  }
+  auto data = sim::simulateTumble(o);
+  if (!data) return fail(data.error());
+  std::uint8_t channels = static_cast<std::uint8_t>(Channel::time) |
+                          static_cast<std::uint8_t>(Channel::accel) |
+                          static_cast<std::uint8_t>(Channel::mag);
+  if (data.value().gyro) channels |= static_cast<std::uint8_t>(Channel::gyro);
+  std::ostringstream csv;
+  csv << "# imucal simulate --case " << a.scenario << " --seed " << a.seed << " --samples "
+      << a.samples << " --path " << a.path << "; units: "
+      << (a.units == "raw" ? "raw counts (accel 16384 LSB/g, gyro 16.4 LSB/(deg/s), mag 0.15 uT/LSB)"
+                           : "t s, accel g, gyro deg/s, mag uT")
+      << "\n";
+  auto w = hw::writeSampleCsv(csv, data.value().samples, channels, scale);
+  if (!w) return fail(w.error().describe());
+  auto ok = writeFileAtomically(a.out, csv.str());
+  if (!ok) return fail(ok.error());
+  if (!a.truth.empty()) {
+    auto tw = writeFileAtomically(a.truth, truthJson(data.value(), o).dump(2) + "\n");
+    if (!tw) return fail(tw.error());
+  }
+  std::cerr << "wrote " << data.value().samples.size() << " samples to " << a.out
+            << (a.units == "raw" ? " (raw counts: read back with --units raw --gyro-range 2000)" : "")
+            << '\n';
+  return kExitOk;
+}
+
+}  // namespace
+
+Command addSimulateCommand(CLI::App& root) {
+  auto a = std::make_shared<SimulateArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "simulate",
+      "Write simulated data with known truth: 'lab' is the lab's tumble (accel and mag seen "
+      "through random attitudes with distortion, bias, 5 % noise, 16-bit counts), 'partial' the "
+      "same never turned upside down (a hemisphere), 'ellipse2d' the lab's 2D sensor");
+  cmd->add_option("--case", a->scenario, "lab, partial or ellipse2d")
+      ->check(CLI::IsMember({"lab", "partial", "ellipse2d"}))
+      ->capture_default_str();
+  cmd->add_option("--samples", a->samples, "Number of samples")
+      ->check(CLI::Range(1, 100000000))
+      ->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Random seed (same seed, same data)")->capture_default_str();
+  cmd->add_option("--out", a->out, "Output sample file (CSV with header)")->required();
+  cmd->add_option("--truth", a->truth, "Also write the truth (imucal.truth/1 JSON)");
+  cmd->add_option("--units", a->units,
+                  "eng (g, deg/s, uT) or raw (MPU-9250 counts: 16384 LSB/g, 16.4 LSB/(deg/s) at "
+                  "2000 deg/s, 0.15 uT/LSB)")
+      ->check(CLI::IsMember({"eng", "raw"}))
+      ->capture_default_str();
+  cmd->add_option("--path", a->path,
+                  "random: independent random attitudes (the lab's); smooth: a smooth random "
+                  "rotation sampled at --rate with consistent gyro samples")
+      ->check(CLI::IsMember({"random", "smooth"}))
+      ->capture_default_str();
+  cmd->add_option("--noise", a->noise, "Noise standard deviation as a fraction of |v|")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--rate", a->rate_hz, "Sample rate [Hz]")
+      ->check(CLI::Range(0.001, 100000.0))
+      ->capture_default_str();
+  return {cmd, [a] { return runSimulate(*a); }};
+}
+
+}  // namespace imucal::app

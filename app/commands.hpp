@@ -1,0 +1,24 @@
+#pragma once
+// The imucal subcommands. Each adds itself to the root app and returns how to run it; only
+// app/ turns errors into exit codes (0 success, 1 the job failed, 2 bad usage).
+#include <CLI/CLI.hpp>
+#include <functional>
+
+namespace imucal::app {
+
+struct Command {
+  CLI::App* cmd = nullptr;
+  std::function<int()> run;
+};
+
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitFailed = 1;
+inline constexpr int kExitUsage = 2;
+
+Command addSimulateCommand(CLI::App& root);
+Command addCalibrateCommand(CLI::App& root);
+Command addDemoCommand(CLI::App& root);
+Command addFit2dCommand(CLI::App& root);
+Command addTwoPointCommand(CLI::App& root);
+
+}  // namespace imucal::app

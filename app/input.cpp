@@ -1,0 +1,77 @@
+#include "input.hpp"
+
+#include <iostream>
+
+namespace imucal::app {
+
+void addInputOptions(CLI::App& cmd, InputOptions& opt) {
+  cmd.add_option("--units", opt.units,
+                 "Units of the values in the file: eng (t s, accel g, gyro deg/s, mag uT, temp "
+                 "degC) or raw (integer sensor counts, converted by the ranges below)")
+      ->check(CLI::IsMember({"eng", "raw"}))
+      ->capture_default_str();
+  cmd.add_option("--device", opt.device,
+                 "Raw-count scale preset: mpu9250, icm20948 (accel 16384 LSB/g at 2 g, gyro 131 "
+                 "LSB/(deg/s) at 250 deg/s, mag 0.15 uT/LSB) or bno055 (1 mg/LSB, 16 LSB/(deg/s), "
+                 "16 LSB/uT); explicit options below override it")
+      ->check(CLI::IsMember({"mpu9250", "icm20948", "bno055"}));
+  cmd.add_option("--accel-range", opt.accel_range_g, "Accelerometer full scale [g]: 2, 4, 8 or 16 (default 2 for raw counts, 16 for g)")
+      ->check(CLI::IsMember({2, 4, 8, 16}));
+  cmd.add_option("--gyro-range", opt.gyro_range_dps,
+                 "Gyroscope full scale [deg/s]: 250, 500, 1000 or 2000 (default 250 for raw counts, 2000 for deg/s)")
+      ->check(CLI::IsMember({250, 500, 1000, 2000}));
+  cmd.add_option("--mag-bits", opt.mag_bits,
+                 "AK8963 magnetometer resolution: 16 (0.15 uT/LSB) or 14 (0.6 uT/LSB)")
+      ->check(CLI::IsMember({14, 16}))
+      ->capture_default_str();
+  cmd.add_option("--accel-lsb-per-g", opt.accel_lsb_per_g,
+                 "Accelerometer sensitivity [LSB/g], for other sensors");
+  cmd.add_option("--gyro-lsb-per-dps", opt.gyro_lsb_per_dps,
+                 "Gyroscope sensitivity [LSB per deg/s], for other sensors");
+  cmd.add_option("--mag-lsb-per-uT", opt.mag_lsb_per_uT,
+                 "Magnetometer sensitivity [LSB/uT], for other sensors");
+  cmd.add_option("--columns", opt.columns,
+                 "Column names of a file without a header, comma-separated, from t (s), t_ms, "
+                 "ax,ay,az, gx,gy,gz, mx,my,mz, temp; _ skips a column (e.g. mx,my,mz)");
+  cmd.add_flag("--skip-bad", opt.skip_bad,
+               "Skip and count malformed lines instead of stopping at the first");
+}
+
+Result<hw::CsvOptions, std::string> csvOptions(const InputOptions& opt) {
+  hw::CsvOptions csv;
+  if (!opt.device.empty()) {
+    auto preset = hw::devicePreset(opt.device);
+    if (!preset) return Unexpected{"unknown device '" + opt.device + "'"};
+    csv.scale = *preset;
+  }
+  csv.scale.units = opt.units == "raw" ? hw::Units::raw : hw::Units::engineering;
+  const bool raw = csv.scale.units == hw::Units::raw;
+  csv.scale.accel_range_g = opt.accel_range_g.value_or(raw ? 2 : 16);
+  csv.scale.gyro_range_dps = opt.gyro_range_dps.value_or(raw ? 250 : 2000);
+  csv.scale.mag_bits = opt.mag_bits;
+  if (opt.accel_lsb_per_g) csv.scale.accel_lsb_per_g = opt.accel_lsb_per_g;
+  if (opt.gyro_lsb_per_dps) csv.scale.gyro_lsb_per_dps = opt.gyro_lsb_per_dps;
+  if (opt.mag_lsb_per_uT) csv.scale.mag_lsb_per_uT = opt.mag_lsb_per_uT;
+  if (auto why = csv.scale.validate()) return Unexpected{*why};
+  if (!opt.columns.empty()) csv.columns = hw::splitColumnList(opt.columns);
+  csv.skip_bad = opt.skip_bad;
+  return csv;
+}
+
+Result<hw::SampleLog, std::string> loadSamples(const std::string& path, const InputOptions& opt) {
+  auto csv = csvOptions(opt);
+  if (!csv) return Unexpected{csv.error()};
+  auto log = hw::readSampleCsv(path, csv.value());
+  if (!log) {
+    std::string msg = log.error().describe();
+    if (log.error().code == hw::CsvError::Code::malformed_line) {
+      msg += " (use --skip-bad to skip and count malformed lines)";
+    }
+    return Unexpected{msg};
+  }
+  std::cerr << path << ": " << log.value().samples.size() << " samples; "
+            << log.value().drops.summary() << '\n';
+  return std::move(log).value();
+}
+
+}  // namespace imucal::app

@@ -1,0 +1,39 @@
+#pragma once
+// Command-line options for reading sample files, shared by every command that reads one.
+#include <imucal/hardware/sample_csv.hpp>
+
+#include <CLI/CLI.hpp>
+#include <optional>
+#include <string>
+
+namespace imucal::app {
+
+struct InputOptions {
+  std::string units = "eng";  ///< eng | raw
+  std::string device;         ///< mpu9250 | icm20948 | bno055 (raw scale presets)
+  /// Full-scale ranges. When not given: the MPU-9250 power-on ranges (2 g, 250 deg/s) for raw
+  /// counts, and the widest (16 g, 2000 deg/s) for engineering units, so that saturation is only
+  /// flagged where a value cannot be real.
+  std::optional<int> accel_range_g;
+  std::optional<int> gyro_range_dps;
+  int mag_bits = 16;
+  std::optional<double> accel_lsb_per_g;
+  std::optional<double> gyro_lsb_per_dps;
+  std::optional<double> mag_lsb_per_uT;
+  std::string columns;        ///< comma-separated, for files without a header
+  bool skip_bad = false;
+};
+
+/// Adds --units, --device, --accel-range, --gyro-range, --mag-bits, --accel-lsb-per-g,
+/// --gyro-lsb-per-dps, --mag-lsb-per-uT, --columns and --skip-bad to a command.
+void addInputOptions(CLI::App& cmd, InputOptions& opt);
+
+/// The reader's options, or why they are invalid.
+[[nodiscard]] Result<hw::CsvOptions, std::string> csvOptions(const InputOptions& opt);
+
+/// Reads a whole sample file and prints what was dropped, on stderr, as one line prefixed by the
+/// file name. Errors carry the file and line.
+[[nodiscard]] Result<hw::SampleLog, std::string> loadSamples(const std::string& path,
+                                                             const InputOptions& opt);
+
+}  // namespace imucal::app

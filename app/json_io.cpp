@@ -1,0 +1,151 @@
+#include "json_io.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
+
+namespace imucal::app {
+
+Json toJson(const Mat3& m) {
+  Json rows = Json::array();
+  for (int i = 0; i < 3; ++i) rows.push_back({m(i, 0), m(i, 1), m(i, 2)});
+  return rows;
+}
+
+Json toJson(const Vec3& v) { return Json::array({v(0), v(1), v(2)}); }
+
+Result<Vec3, std::string> vec3FromJson(const Json& j, const std::string& where) {
+  if (!j.is_array() || j.size() != 3) return Unexpected{where + ": expected an array of 3 numbers"};
+  Vec3 v;
+  for (int i = 0; i < 3; ++i) {
+    const Json& e = j[static_cast<std::size_t>(i)];
+    if (!e.is_number() || !std::isfinite(e.get<double>())) {
+      return Unexpected{where + ": element " + std::to_string(i) + " is not a finite number"};
+    }
+    v(i) = e.get<double>();
+  }
+  return v;
+}
+
+Result<Mat3, std::string> mat3FromJson(const Json& j, const std::string& where) {
+  if (!j.is_array() || j.size() != 3) return Unexpected{where + ": expected 3 rows of 3 numbers"};
+  Mat3 m;
+  for (int i = 0; i < 3; ++i) {
+    auto row = vec3FromJson(j[static_cast<std::size_t>(i)], where + " row " + std::to_string(i));
+    if (!row) return Unexpected{row.error()};
+    m.row(i) = row.value().transpose();
+  }
+  return m;
+}
+
+Json paramsEntry(const EllipsoidFit& fit, const hw::DropCounts& drops) {
+  Json e;
+  e["A"] = toJson(fit.cal.A);
+  e["b"] = toJson(fit.cal.b);
+  e["radius"] = fit.cal.radius;
+  e["Atilde"] = toJson(fit.cal.atilde());
+  e["Btilde"] = toJson(fit.cal.btilde());
+  e["method"] = name(fit.method);
+  e["samples"] = fit.samples;
+  e["residual_rms"] = fit.residual_rms;
+  if (fit.method == EllipsoidMethod::mle) {
+    e["noise_sigma"] = fit.noise_sigma;
+    e["b_std"] = toJson(fit.bias_std);
+  }
+  e["dropped"] = {{"saturated", drops.saturated}, {"malformed", drops.malformed},
+                  {"zero", drops.zero}};
+  return e;
+}
+
+namespace {
+Json truthEntry(const sim::SensorTruth& t) {
+  return {{"D", toJson(t.D)},
+          {"b", toJson(t.b)},
+          {"v_world", toJson(t.v_world)},
+          {"noise_sigma", t.noise_sigma},
+          {"lsb_per_unit", t.lsb_per_unit}};
+}
+
+Result<sim::SensorTruth, std::string> truthFrom(const Json& j, const std::string& where) {
+  if (!j.is_object()) return Unexpected{where + ": expected an object"};
+  sim::SensorTruth t;
+  for (const char* key : {"D", "b", "v_world"}) {
+    if (!j.contains(key)) return Unexpected{where + ": missing \"" + key + "\""};
+  }
+  auto D = mat3FromJson(j["D"], where + ".D");
+  if (!D) return Unexpected{D.error()};
+  auto b = vec3FromJson(j["b"], where + ".b");
+  if (!b) return Unexpected{b.error()};
+  auto v = vec3FromJson(j["v_world"], where + ".v_world");
+  if (!v) return Unexpected{v.error()};
+  t.D = D.value();
+  t.b = b.value();
+  t.v_world = v.value();
+  if (j.contains("noise_sigma") && j["noise_sigma"].is_number()) {
+    t.noise_sigma = j["noise_sigma"].get<double>();
+  }
+  return t;
+}
+}  // namespace
+
+Json truthJson(const sim::TumbleData& data, const sim::TumbleOptions& options) {
+  Json j;
+  j["format"] = "imucal.truth/1";
+  j["model"] = "m = D * v_body + b + n, n ~ N(0, noise_sigma^2 I); ideal correction A = inv(D)";
+  j["seed"] = options.seed;
+  j["samples"] = data.samples.size();
+  j["accel"] = truthEntry(data.accel);
+  j["mag"] = truthEntry(data.mag);
+  if (data.gyro) {
+    j["gyro"] = {{"bias_dps", toJson(data.gyro->bias_dps)},
+                 {"scale", toJson(data.gyro->scale)},
+                 {"noise_dps", data.gyro->noise_dps}};
+  }
+  return j;
+}
+
+Result<SensorTruthFile, std::string> readTruth(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) return Unexpected{path.string() + ": cannot open the truth file"};
+  Json j = Json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) return Unexpected{path.string() + ": not valid JSON"};
+  if (!j.is_object() || j.value("format", "") != "imucal.truth/1") {
+    return Unexpected{path.string() + ": not an imucal.truth/1 file"};
+  }
+  SensorTruthFile f;
+  for (const char* key : {"accel", "mag"}) {
+    if (!j.contains(key)) continue;
+    auto t = truthFrom(j[key], path.string() + ": " + key);
+    if (!t) return Unexpected{t.error()};
+    (std::string(key) == "accel" ? f.accel : f.mag) = t.value();
+  }
+  return f;
+}
+
+Result<bool, std::string> writeFileAtomically(const std::filesystem::path& path,
+                                              const std::string& text) {
+  const std::filesystem::path tmp =
+      path.string() + ".tmp." + std::to_string(static_cast<long>(::getpid()));
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return Unexpected{tmp.string() + ": cannot create"};
+    out << text;
+    out.flush();
+    if (!out) {
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);
+      return Unexpected{tmp.string() + ": write failed"};
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    return Unexpected{path.string() + ": cannot replace: " + ec.message()};
+  }
+  return true;
+}
+
+}  // namespace imucal::app

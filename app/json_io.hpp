@@ -1,0 +1,39 @@
+#pragma once
+// The params and truth files (JSON), and writing any file without ever leaving a half-written
+// or bad one in place of a good one.
+#include <imucal/estimator/ellipsoid.hpp>
+#include <imucal/estimator/result.hpp>
+#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/simulation/tumble.hpp>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+namespace imucal::app {
+
+using Json = nlohmann::ordered_json;
+
+[[nodiscard]] Json toJson(const Mat3& m);
+[[nodiscard]] Json toJson(const Vec3& v);
+[[nodiscard]] Result<Mat3, std::string> mat3FromJson(const Json& j, const std::string& where);
+[[nodiscard]] Result<Vec3, std::string> vec3FromJson(const Json& j, const std::string& where);
+
+/// One sensor's entry of an imucal.params/1 file.
+[[nodiscard]] Json paramsEntry(const EllipsoidFit& fit, const hw::DropCounts& drops);
+
+/// The truth of a simulation (imucal.truth/1): per sensor D, b, v_world, noise_sigma.
+[[nodiscard]] Json truthJson(const sim::TumbleData& data, const sim::TumbleOptions& options);
+struct SensorTruthFile {
+  std::optional<sim::SensorTruth> accel;
+  std::optional<sim::SensorTruth> mag;
+};
+[[nodiscard]] Result<SensorTruthFile, std::string> readTruth(const std::filesystem::path& path);
+
+/// Writes text to path through a temporary file in the same folder and a rename, so a reader
+/// (or a crash) never sees a partial file and an existing file is replaced only by a complete one.
+[[nodiscard]] Result<bool, std::string> writeFileAtomically(const std::filesystem::path& path,
+                                                            const std::string& text);
+
+}  // namespace imucal::app
