@@ -436,7 +436,8 @@ std::string DropCounts::summary() const {
 // Line parser
 
 Result<SampleLineParser, CsvError> SampleLineParser::build(std::vector<Column> columns,
-                                                           const ScaleOptions& scale) {
+                                                           const ScaleOptions& scale,
+                                                           bool partial_axes) {
   if (auto why = scale.validate()) return Unexpected{makeError(CsvError::Code::bad_options, *why)};
   SampleLineParser p;
   std::array<int, 13> seen{};
@@ -471,7 +472,7 @@ Result<SampleLineParser, CsvError> SampleLineParser::build(std::vector<Column> c
       }
     }
     const auto sensor = static_cast<Sensor>(s);
-    if (count != 0 && count != 3) {
+    if (count != 0 && count != 3 && !partial_axes) {
       const auto c0 = static_cast<Column>(first);
       return Unexpected{makeError(
           CsvError::Code::bad_columns,
@@ -479,7 +480,7 @@ Result<SampleLineParser, CsvError> SampleLineParser::build(std::vector<Column> c
               std::string(columnName(static_cast<Column>(first + 1))) + ", " +
               std::string(columnName(static_cast<Column>(first + 2))) + "; found only " + found)};
     }
-    if (count == 3) p.channels_ = static_cast<std::uint8_t>(p.channels_ | static_cast<std::uint8_t>(channelOf(sensor)));
+    if (count != 0) p.channels_ = static_cast<std::uint8_t>(p.channels_ | static_cast<std::uint8_t>(channelOf(sensor)));
     p.conv_[s] = conversionFor(sensor, scale);
   }
   if (has(Column::t) || has(Column::t_ms)) {
@@ -496,7 +497,8 @@ Result<SampleLineParser, CsvError> SampleLineParser::build(std::vector<Column> c
 }
 
 Result<SampleLineParser, CsvError> SampleLineParser::fromColumns(std::span<const std::string> names,
-                                                                 const ScaleOptions& scale) {
+                                                                 const ScaleOptions& scale,
+                                                                 bool partial_axes) {
   std::vector<Column> columns;
   columns.reserve(names.size());
   for (const std::string& n : names) {
@@ -508,11 +510,12 @@ Result<SampleLineParser, CsvError> SampleLineParser::fromColumns(std::span<const
     }
     columns.push_back(*c);
   }
-  return build(std::move(columns), scale);
+  return build(std::move(columns), scale, partial_axes);
 }
 
 Result<SampleLineParser, CsvError> SampleLineParser::fromHeader(std::string_view header_line,
-                                                                const ScaleOptions& scale) {
+                                                                const ScaleOptions& scale,
+                                                                bool partial_axes) {
   while (!header_line.empty() && (header_line.back() == '\r' || header_line.back() == '\n')) {
     header_line.remove_suffix(1);
   }
@@ -520,7 +523,7 @@ Result<SampleLineParser, CsvError> SampleLineParser::fromHeader(std::string_view
   FieldCursor cursor(header_line, hasDelimiter(header_line));
   std::string_view field;
   while (cursor.next(field)) columns.push_back(columnFromHeaderName(field).value_or(Column::ignore));
-  auto r = build(std::move(columns), scale);
+  auto r = build(std::move(columns), scale, partial_axes);
   if (!r.ok()) {
     CsvError e = r.error();
     e.message = "header '" + std::string(trim(header_line).substr(0, 80)) + "': " + e.message;
@@ -739,7 +742,7 @@ Result<SampleCsvReader, CsvError> SampleCsvReader::open(const std::filesystem::p
   // With columns given the layout is known before the file is opened.
   std::optional<SampleLineParser> parser;
   if (!options.columns.empty()) {
-    auto p = SampleLineParser::fromColumns(options.columns, options.scale);
+    auto p = SampleLineParser::fromColumns(options.columns, options.scale, options.partial_axes);
     if (!p.ok()) return Unexpected{withFile(p.error())};
     parser.emplace(std::move(p).value());
   }
@@ -778,7 +781,7 @@ Result<SampleCsvReader, CsvError> SampleCsvReader::open(const std::filesystem::p
       continue;
     }
     if (kind.kind == LineKind::comment) continue;
-    auto header = SampleLineParser::fromHeader(text, options.scale);
+    auto header = SampleLineParser::fromHeader(text, options.scale, options.partial_axes);
     if (!header.ok()) {
       return Unexpected{reader.error(header.error().code, header.error().message)};
     }

@@ -182,5 +182,26 @@ TEST(RealEngineeringLog, HeaderFileInGReadsAllRows) {
   EXPECT_EQ(r->samples.front().accel_g, Vec3(-0.020752, -0.14209, -0.972778));
 }
 
+// icm20948-jsantiago-2021/Lab3_part4_a_X_o+.csv: a PuTTY banner, 4 blank lines, then 1000
+// single-column accel X counts of a two-point capture (mean 16592.9 counts by awk).
+TEST(RealIcm20948TwoPointCapture, SingleAxisColumnReadsWithPartialAxes) {
+  IMUCAL_REAL_DATA_OR_SKIP(path, "icm20948-jsantiago-2021/Lab3_part4_a_X_o+.csv");
+  CsvOptions o = preset("icm20948", {"ax"}, false);
+  EXPECT_FALSE(readSampleCsv(path, o).ok()) << "a lone axis is refused unless asked for";
+  o.partial_axes = true;
+  const auto r = readSampleCsv(path, o);
+  ASSERT_TRUE(r.ok()) << r.error().describe();
+  ASSERT_EQ(r->samples.size(), 1000U);
+  EXPECT_EQ(r->channels, kAccel);
+  EXPECT_EQ(r->drops.preamble, 1U);
+  EXPECT_EQ(r->drops.empty, 4U);
+  double sum = 0;
+  for (const Sample& s : r->samples) {
+    sum += s.accel_g.x();
+    EXPECT_EQ(s.accel_g.y(), 0.0);
+  }
+  EXPECT_NEAR(sum / 1000.0, 16592.9 / 16384.0, 1e-4);
+}
+
 }  // namespace
 }  // namespace imucal::hw

@@ -159,6 +159,9 @@ struct CsvOptions {
   std::vector<std::string> columns;  ///< empty: the file's first line is a header naming them
   bool skip_bad = false;             ///< count and skip malformed lines instead of stopping
   ScaleOptions scale;
+  /// Accept a sensor with only some of its axes (e.g. the single-axis captures of a two-point
+  /// calibration); the missing axes read 0. Off by default: a tumble needs all three.
+  bool partial_axes = false;
 };
 
 /// The result of parsing one line.
@@ -184,10 +187,12 @@ class SampleLineParser {
  public:
   /// Columns named by the caller; every name must be known (see columnFromName()).
   static Result<SampleLineParser, CsvError> fromColumns(std::span<const std::string> names,
-                                                        const ScaleOptions& scale);
+                                                        const ScaleOptions& scale,
+                                                        bool partial_axes = false);
   /// Columns named by a header line, leniently (see columnFromHeaderName()); unknown names ignored.
   static Result<SampleLineParser, CsvError> fromHeader(std::string_view header_line,
-                                                       const ScaleOptions& scale);
+                                                       const ScaleOptions& scale,
+                                                       bool partial_axes = false);
 
   /// Parses one line (without its line ending; a trailing '\r' is ignored).
   [[nodiscard]] ParsedLine parse(std::string_view line) const;
@@ -198,7 +203,7 @@ class SampleLineParser {
 
  private:
   static Result<SampleLineParser, CsvError> build(std::vector<Column> columns,
-                                                  const ScaleOptions& scale);
+                                                  const ScaleOptions& scale, bool partial_axes);
 
   std::vector<Column> columns_;
   std::size_t needed_ = 0;  ///< fields needed: index of the last named column + 1
