@@ -11,3 +11,12 @@ endfunction()
 imucal_add_bench(bench_csv SOURCES bench_csv.cpp LIBS imucal::hardware)
 
 imucal_add_bench(bench_ellipsoid SOURCES bench_ellipsoid.cpp LIBS imucal::estimator imucal::simulation)
+
+# The Monte-Carlo efficiency study: a plain program (exit code 1 when mle misses its targets).
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+add_executable(study_ellipsoid_efficiency study_ellipsoid_efficiency.cpp)
+target_include_directories(study_ellipsoid_efficiency PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+target_link_libraries(study_ellipsoid_efficiency PRIVATE imucal::estimator imucal::simulation
+                      CLI11::CLI11 nlohmann_json::nlohmann_json)
+imucal_configure_target(study_ellipsoid_efficiency)
