@@ -10,6 +10,7 @@ add_executable(imucal
   cmd_calibrate.cpp
   cmd_simulate.cpp
   cmd_fit2d.cpp
+  cmd_two_point.cpp
 )
 target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal::hardware
   CLI11::CLI11 nlohmann_json::nlohmann_json)

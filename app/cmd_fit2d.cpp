@@ -104,9 +104,4 @@ Command addFit2dCommand(CLI::App& root) {
   return {cmd, [a] { return runFit2d(*a); }};
 }
 
-Command addTwoPointCommand(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("two-point", "(not yet available)");
-  return {cmd, [] { return kExitFailed; }};
-}
-
 }  // namespace imucal::app

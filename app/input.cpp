@@ -44,7 +44,8 @@ Result<hw::CsvOptions, std::string> csvOptions(const InputOptions& opt) {
     if (!preset) return Unexpected{"unknown device '" + opt.device + "'"};
     csv.scale = *preset;
   }
-  csv.scale.units = opt.units == "raw" ? hw::Units::raw : hw::Units::engineering;
+  const bool raw_units = opt.units == "raw" || (opt.units.empty() && !opt.device.empty());
+  csv.scale.units = raw_units ? hw::Units::raw : hw::Units::engineering;
   const bool raw = csv.scale.units == hw::Units::raw;
   csv.scale.accel_range_g = opt.accel_range_g.value_or(raw ? 2 : 16);
   csv.scale.gyro_range_dps = opt.gyro_range_dps.value_or(raw ? 250 : 2000);

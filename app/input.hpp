@@ -9,7 +9,7 @@
 namespace imucal::app {
 
 struct InputOptions {
-  std::string units = "eng";  ///< eng | raw
+  std::string units;          ///< eng | raw; empty: raw with --device, else eng
   std::string device;         ///< mpu9250 | icm20948 | bno055 (raw scale presets)
   /// Full-scale ranges. When not given: the MPU-9250 power-on ranges (2 g, 250 deg/s) for raw
   /// counts, and the widest (16 g, 2000 deg/s) for engineering units, so that saturation is only

@@ -1,0 +1,117 @@
+// imucal two-point UP DOWN --sensor accel|mag --axis x|y|z [--reference R]
+#include <imucal/estimator/naive.hpp>
+
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include "commands.hpp"
+#include "input.hpp"
+#include "json_io.hpp"
+
+namespace imucal::app {
+
+namespace {
+
+struct TwoPointArgs {
+  std::string up;
+  std::string down;
+  std::string sensor = "accel";
+  std::string axis = "x";
+  std::optional<double> reference;
+  bool json = false;
+  InputOptions input;
+};
+
+Result<std::vector<double>, std::string> axisValues(const std::string& path, const InputOptions& in,
+                                                    Sensor sensor, int axis) {
+  auto csv = csvOptions(in);
+  if (!csv) return Unexpected{csv.error()};
+  csv.value().partial_axes = true;  // a capture may hold only the axis under calibration
+  auto log = hw::readSampleCsv(path, csv.value());
+  if (!log) return Unexpected{log.error().describe()};
+  std::cerr << path << ": " << log.value().samples.size() << " samples; "
+            << log.value().drops.summary() << '\n';
+  std::vector<double> v;
+  for (const Sample& s : log.value().samples) {
+    if (s.has(channelOf(sensor))) v.push_back(s.vec(sensor)(axis));
+  }
+  if (v.empty()) return Unexpected{path + ": no " + std::string(name(sensor)) + " samples"};
+  return v;
+}
+
+int runTwoPoint(const TwoPointArgs& a) {
+  const Sensor sensor = a.sensor == "mag" ? Sensor::mag : Sensor::accel;
+  const int axis = a.axis[0] - 'x';
+  if (sensor == Sensor::mag && !a.reference) {
+    std::cerr << "imucal two-point: for the magnetometer give --reference, the component of the "
+                 "local field along the axis [uT] (e.g. the vertical or the horizontal component)\n";
+    return kExitUsage;
+  }
+  const double reference = a.reference.value_or(1.0);
+  auto up = axisValues(a.up, a.input, sensor, axis);
+  if (!up) {
+    std::cerr << "imucal two-point: " << up.error() << '\n';
+    return kExitFailed;
+  }
+  auto down = axisValues(a.down, a.input, sensor, axis);
+  if (!down) {
+    std::cerr << "imucal two-point: " << down.error() << '\n';
+    return kExitFailed;
+  }
+  auto r = twoPointAxis(up.value(), down.value(), reference);
+  if (!r) {
+    std::cerr << "imucal two-point: " << r.error().message << '\n';
+    return kExitFailed;
+  }
+  const TwoPointAxis& t = r.value();
+  const std::string u = unit(sensor);
+  if (a.json) {
+    Json j{{"sensor", name(sensor)},   {"axis", a.axis},
+           {"reference", reference},   {"offset", t.offset},
+           {"offset_std", t.offset_std}, {"scale", t.scale},
+           {"scale_std", t.scale_std}, {"up_mean", t.up_mean},
+           {"down_mean", t.down_mean}, {"n_up", t.n_up},
+           {"n_down", t.n_down},       {"units", {{"offset", u}, {"scale", u + " per reference unit"}}}};
+    std::cout << j.dump(2) << '\n';
+  } else {
+    std::printf("%s %s two-point against reference %g:\n", name(sensor), a.axis.c_str(), reference);
+    std::printf("  up mean   %14.6f %s (n = %zu)\n  down mean %14.6f %s (n = %zu)\n", t.up_mean,
+                u.c_str(), t.n_up, t.down_mean, u.c_str(), t.n_down);
+    std::printf("  offset    %14.6f +- %.6f %s\n  scale     %14.6f +- %.6f %s per reference unit\n",
+                t.offset, t.offset_std, u.c_str(), t.scale, t.scale_std, u.c_str());
+    std::printf("  corrected = (reading - offset) / scale\n");
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+Command addTwoPointCommand(CLI::App& root) {
+  auto a = std::make_shared<TwoPointArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "two-point",
+      "Naive per-axis calibration from two static captures, the axis pointing up (along the "
+      "reference) and then down: offset = (up + down)/2, scale = (up - down)/(2 reference), "
+      "with standard errors");
+  cmd->add_option("UP", a->up, "Capture with the axis along the reference (CSV)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("DOWN", a->down, "Capture with the axis against the reference (CSV)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--sensor", a->sensor, "accel or mag")
+      ->check(CLI::IsMember({"accel", "mag"}))
+      ->capture_default_str();
+  cmd->add_option("--axis", a->axis, "x, y or z")
+      ->check(CLI::IsMember({"x", "y", "z"}))
+      ->capture_default_str();
+  cmd->add_option("--reference", a->reference,
+                  "Reference component along the axis: 1 g for the accelerometer (default), the "
+                  "local field component in uT for the magnetometer (required)");
+  cmd->add_flag("--json", a->json, "Print the result as JSON");
+  addInputOptions(*cmd, a->input);
+  return {cmd, [a] { return runTwoPoint(*a); }};
+}
+
+}  // namespace imucal::app
