@@ -1,1 +1,9 @@
 # Tests of app/ are registered here with imucal_add_test().
+# End-to-end tests of the imucal command line: they run the built executable (IMUCAL_BINARY_DIR)
+# and check its exit codes, its output and the files it writes.
+find_package(nlohmann_json 3.10 REQUIRED)
+
+imucal_add_test(app_tests
+  SOURCES test_cli.cpp
+  LIBS imucal::hardware nlohmann_json::nlohmann_json)
+add_dependencies(app_tests imucal)
