@@ -15,7 +15,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cerrno>
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -223,12 +225,12 @@ void writeCap(const fs::path& p, std::size_t n, double half_angle_deg, double si
 // ------------------------------------------------------------------------------------------------
 // 1. The lab acceptance fixture: the xzhou magnetometer tumble, raw AK8963 counts × 0.15 µT.
 
-using LabFixture = Cli;
+using CliLabFixture = Cli;
 
 const std::vector<std::string> kLabFixtureArgs{"--columns", "mx,my,mz", "--units", "raw",
                                                "--method",  "lab"};
 
-TEST_F(LabFixture, LabMethodReproducesTheLabsAtildeAndBtildeTo1e8PerElement) {
+TEST_F(CliLabFixture, LabMethodReproducesTheLabsAtildeAndBtildeTo1e8PerElement) {
   IMUCAL_REAL_DATA_OR_SKIP(csv, "mpu9250-xzhou-2020/part8_tumble_mag_2min.csv");
   std::vector<std::string> args{"calibrate", csv.string(), "--skip-bad", "--json"};
   args.insert(args.end(), kLabFixtureArgs.begin(), kLabFixtureArgs.end());
@@ -248,7 +250,7 @@ TEST_F(LabFixture, LabMethodReproducesTheLabsAtildeAndBtildeTo1e8PerElement) {
   EXPECT_EQ(lab.at("iterations").get<int>(), 20);
 }
 
-TEST_F(LabFixture, NormsBeforeAndAfterMatchTheLabsTableTo1e6) {
+TEST_F(CliLabFixture, NormsBeforeAndAfterMatchTheLabsTableTo1e6) {
   IMUCAL_REAL_DATA_OR_SKIP(csv, "mpu9250-xzhou-2020/part8_tumble_mag_2min.csv");
   std::vector<std::string> args{"calibrate", csv.string(), "--skip-bad", "--json"};
   args.insert(args.end(), kLabFixtureArgs.begin(), kLabFixtureArgs.end());
@@ -264,7 +266,7 @@ TEST_F(LabFixture, NormsBeforeAndAfterMatchTheLabsTableTo1e6) {
   EXPECT_EQ(after.at("n").get<int>(), 4683);
 }
 
-TEST_F(LabFixture, SkipBadReportsTheTruncatedLastLineOnStderr) {
+TEST_F(CliLabFixture, SkipBadReportsTheTruncatedLastLineOnStderr) {
   IMUCAL_REAL_DATA_OR_SKIP(csv, "mpu9250-xzhou-2020/part8_tumble_mag_2min.csv");
   std::vector<std::string> args{"calibrate", csv.string(), "--skip-bad", "--json"};
   args.insert(args.end(), kLabFixtureArgs.begin(), kLabFixtureArgs.end());
@@ -274,7 +276,7 @@ TEST_F(LabFixture, SkipBadReportsTheTruncatedLastLineOnStderr) {
       << r.err;
 }
 
-TEST_F(LabFixture, WithoutSkipBadTheTruncatedLineStopsWithFileAndLine) {
+TEST_F(CliLabFixture, WithoutSkipBadTheTruncatedLineStopsWithFileAndLine) {
   IMUCAL_REAL_DATA_OR_SKIP(csv, "mpu9250-xzhou-2020/part8_tumble_mag_2min.csv");
   std::vector<std::string> args{"calibrate", csv.string(), "--json"};
   args.insert(args.end(), kLabFixtureArgs.begin(), kLabFixtureArgs.end());
@@ -291,7 +293,7 @@ TEST_F(LabFixture, WithoutSkipBadTheTruncatedLineStopsWithFileAndLine) {
 // One simulation of 4000 samples (seed 7) is split into two files of 2000: the first half trains,
 // the second half validates; both halves share the truth (same seed, same D and b).
 
-class RoundTrip : public Cli {
+class CliRoundTrip : public Cli {
  protected:
   static constexpr std::size_t kN = 2000;
   void SetUp() override {
@@ -308,7 +310,7 @@ class RoundTrip : public Cli {
   }
 };
 
-TEST_F(RoundTrip, MleBiasErrorIsBelowFourTimesTheBiasFloor) {
+TEST_F(CliRoundTrip, MleBiasErrorIsBelowFourTimesTheBiasFloor) {
   const Json j = calibrate({"--method", "mle", "--truth", file("truth.json").string()});
   // With full coverage of a near-sphere the bias floor is about 3σ/√N (issue 2, Acceptance).
   const double floor_accel = 3.0 * kAccelSigma_g / std::sqrt(double(kN));  // 3.4e-3 g
@@ -319,7 +321,7 @@ TEST_F(RoundTrip, MleBiasErrorIsBelowFourTimesTheBiasFloor) {
   EXPECT_LT(j.at("mag").at("methods").at("mle").at("bias_error").get<double>(), 4.0 * floor_mag);
 }
 
-TEST_F(RoundTrip, MleCorrectedNormStdIsWithin15PercentOfTheNoiseOnTrainingAndValidationData) {
+TEST_F(CliRoundTrip, MleCorrectedNormStdIsWithin15PercentOfTheNoiseOnTrainingAndValidationData) {
   const Json j = calibrate({"--method", "mle", "--validate", file("valid.csv").string()});
   // In radius units (1 g; 1 field unit = |field|) the noise is σ/|v| = 0.05 for both sensors;
   // A ≈ D⁻¹ rescales it by the distortion, at most ±10 % (D = I + 0.2·diag(U − 0.5) + ...).
@@ -336,7 +338,7 @@ TEST_F(RoundTrip, MleCorrectedNormStdIsWithin15PercentOfTheNoiseOnTrainingAndVal
   }
 }
 
-TEST_F(RoundTrip, RawCountFileGivesTheSameFitAsEngineeringUnitsWithinQuantisation) {
+TEST_F(CliRoundTrip, RawCountFileGivesTheSameFitAsEngineeringUnitsWithinQuantisation) {
   // Same seed, same truth and noise; the files differ only in their quantisation (eng: the
   // simulator's 16383.5 LSB/g; raw: 16384 LSB/g, 0.15 µT/LSB), about 1 LSB = 6e-5 g per value.
   ASSERT_NO_FATAL_FAILURE(simulate("lab", kN, 7, file("eng.csv")));
@@ -358,7 +360,7 @@ TEST_F(RoundTrip, RawCountFileGivesTheSameFitAsEngineeringUnitsWithinQuantisatio
 // ------------------------------------------------------------------------------------------------
 // 3. The params file (imucal.params/1).
 
-class ParamsFile : public Cli {
+class CliParamsFile : public Cli {
  protected:
   static constexpr std::size_t kN = 2000;
   void SetUp() override {
@@ -391,7 +393,7 @@ bool isVector3(const Json& j) {
          std::all_of(j.begin(), j.end(), [](const Json& e) { return e.is_number(); });
 }
 
-TEST_F(ParamsFile, HasTheSchemaOfTheIssue) {
+TEST_F(CliParamsFile, HasTheSchemaOfTheIssue) {
   const Json j = writeParams({});
   EXPECT_EQ(j.at("format"), "imucal.params/1");
   for (const char* sensor : {"accel", "mag"}) {
@@ -414,7 +416,7 @@ TEST_F(ParamsFile, HasTheSchemaOfTheIssue) {
   EXPECT_EQ(j.at("mag").at("radius").get<double>(), 1.0) << "without --field, 1 field unit";
 }
 
-TEST_F(ParamsFile, CorrectionByABAgreesWithTheLabsAtildeBtildeForm) {
+TEST_F(CliParamsFile, CorrectionByABAgreesWithTheLabsAtildeBtildeForm) {
   const Json j = writeParams({});
   const std::vector<imucal::Sample> samples = readSamples(file("train.csv"));
   ASSERT_EQ(samples.size(), kN);
@@ -443,7 +445,7 @@ TEST_F(ParamsFile, CorrectionByABAgreesWithTheLabsAtildeBtildeForm) {
   }
 }
 
-TEST_F(ParamsFile, FieldOptionMakesTheMagRadiusAndTheCorrectedMagNormsThatField) {
+TEST_F(CliParamsFile, FieldOptionMakesTheMagRadiusAndTheCorrectedMagNormsThatField) {
   const Json j = writeParams({"--field", "47.0"});
   EXPECT_EQ(j.at("mag").at("radius").get<double>(), 47.0);
   EXPECT_EQ(j.at("accel").at("radius").get<double>(), 1.0) << "--field is for the magnetometer";
@@ -460,7 +462,7 @@ TEST_F(ParamsFile, FieldOptionMakesTheMagRadiusAndTheCorrectedMagNormsThatField)
 // ------------------------------------------------------------------------------------------------
 // 4. Bad input: a clear message, a non-zero exit, and never an overwritten calibration.
 
-class BadInput : public Cli {
+class CliBadInput : public Cli {
  protected:
   void SetUp() override {
     Cli::SetUp();
@@ -495,7 +497,7 @@ class BadInput : public Cli {
   std::string good_params_;
 };
 
-TEST_F(BadInput, SensorHeldInOneOrientationFailsAndKeepsTheParamsFile) {
+TEST_F(CliBadInput, SensorHeldInOneOrientationFailsAndKeepsTheParamsFile) {
   // 500 samples of one orientation with the lab's 5 % noise: a small cluster, not an ellipsoid.
   writeCap(file("cluster.csv"), 500, 0.0, 0.05, 3);
   const RunResult r = calibrateOntoGoodParams(file("cluster.csv"));
@@ -504,7 +506,7 @@ TEST_F(BadInput, SensorHeldInOneOrientationFailsAndKeepsTheParamsFile) {
   EXPECT_NE(r.err.find("not writing " + params().string()), std::string::npos) << r.err;
 }
 
-TEST_F(BadInput, SamplesInAPlaneFailWithAPlaneMessageAndKeepTheParamsFile) {
+TEST_F(CliBadInput, SamplesInAPlaneFailWithAPlaneMessageAndKeepTheParamsFile) {
   // The sensor turned about z only: every sample has az = 0.
   std::ostringstream csv;
   csv << "ax,ay,az\n";
@@ -518,7 +520,7 @@ TEST_F(BadInput, SamplesInAPlaneFailWithAPlaneMessageAndKeepTheParamsFile) {
   EXPECT_NE(r.err.find("plane"), std::string::npos) << r.err;
 }
 
-TEST_F(BadInput, EmptyFileFailsNamingTheFileAndKeepsTheParamsFile) {
+TEST_F(CliBadInput, EmptyFileFailsNamingTheFileAndKeepsTheParamsFile) {
   writeFile(file("empty.csv"), "");
   const RunResult r = calibrateOntoGoodParams(file("empty.csv"));
   EXPECT_EQ(r.exit_code, 1);
@@ -526,14 +528,14 @@ TEST_F(BadInput, EmptyFileFailsNamingTheFileAndKeepsTheParamsFile) {
   EXPECT_NE(r.err.find("header"), std::string::npos) << r.err;
 }
 
-TEST_F(BadInput, EmptyHeaderlessLogFailsWithTooFewSamples) {
+TEST_F(CliBadInput, EmptyHeaderlessLogFailsWithTooFewSamples) {
   writeFile(file("empty.csv"), "");
   const RunResult r = calibrateOntoGoodParams(file("empty.csv"), {"--columns", "ax,ay,az"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("got 0"), std::string::npos) << r.err;
 }
 
-TEST_F(BadInput, NanIsAMalformedLineReportedWithItsLineNumber) {
+TEST_F(CliBadInput, NanIsAMalformedLineReportedWithItsLineNumber) {
   writeCap(file("tumble.csv"), 100, 180.0, 0.05, 5);
   // Line 1 is the header; make data line 42 (file line 43) carry a NaN.
   std::istringstream in(readFile(file("tumble.csv")));
@@ -547,7 +549,7 @@ TEST_F(BadInput, NanIsAMalformedLineReportedWithItsLineNumber) {
   EXPECT_NE(r.err.find("not a finite number"), std::string::npos) << r.err;
 }
 
-TEST_F(BadInput, NanLineIsSkippedAndCountedWithSkipBad) {
+TEST_F(CliBadInput, NanLineIsSkippedAndCountedWithSkipBad) {
   writeCap(file("tumble.csv"), 100, 180.0, 0.05, 5);
   std::string text = readFile(file("tumble.csv")) + "0.1,inf,0.3\n";  // file line 102
   writeFile(file("inf.csv"), text);
@@ -556,7 +558,7 @@ TEST_F(BadInput, NanLineIsSkippedAndCountedWithSkipBad) {
   EXPECT_NE(r.err.find("100 samples; dropped 1 malformed (line 102)"), std::string::npos) << r.err;
 }
 
-TEST_F(BadInput, FewerThanTenSamplesFailNamingTheCountAndKeepTheParamsFile) {
+TEST_F(CliBadInput, FewerThanTenSamplesFailNamingTheCountAndKeepTheParamsFile) {
   writeCap(file("few.csv"), 7, 180.0, 0.05, 9);
   const RunResult r = calibrateOntoGoodParams(file("few.csv"));
   EXPECT_EQ(r.exit_code, 1);
@@ -567,7 +569,7 @@ TEST_F(BadInput, FewerThanTenSamplesFailNamingTheCountAndKeepTheParamsFile) {
 // A 20° cap: the sensor tipped by at most 20° (3 % of the sphere) with the lab's 5 % noise. The
 // 9 ellipsoid parameters are not determined by such data. As of 71b48c4/31ded1f, naive and mle
 // fail on it but lab "succeeds" with a corrected std of ~0.2 (4σ).
-TEST_F(BadInput, PartialFailureWithMethodAllKeepsTheParamsFile) {
+TEST_F(CliBadInput, PartialFailureWithMethodAllKeepsTheParamsFile) {
   writeCap(file("cap.csv"), 500, 20.0, 0.05, 11);
   const Json report = [&] {
     const RunResult r = run({"calibrate", file("cap.csv").string(), "--json"});
@@ -591,13 +593,13 @@ TEST_F(BadInput, PartialFailureWithMethodAllKeepsTheParamsFile) {
   // is decided by report.allSucceeded(); so this run exits 1 yet replaces the good calibration.
 }
 
-TEST_F(BadInput, LabFitOfATwentyDegreeCapIsRejectedNotReturnedAsAGarbageFit) {
+TEST_F(CliBadInput, LabFitOfATwentyDegreeCapIsRejectedNotReturnedAsAGarbageFit) {
   // Issue 2, Acceptance: "Degenerate input (... all samples in a plane or in a small cluster ...)
   // gives a clear error and a non-zero exit, never a garbage fit."
   // FINDING (estimator/src/ellipsoid.cpp, checkCoverage): the lab fit of this cap passes every
   // gate (residual ~0.2 of the radius < 0.25), exits 0, and its corrected std is ~4σ.
   writeCap(file("cap.csv"), 500, 20.0, 0.05, 11);
-  const RunResult r = calibrateOntoGoodParams(file("cap.csv"), {"--method", "lab"});
+  const RunResult r = run({"calibrate", file("cap.csv").string(), "--method", "lab"});
   EXPECT_NE(r.exit_code, 0) << "a 20-degree cap was accepted by --method lab:\n" << r.out << r.err;
 }
 
@@ -605,7 +607,7 @@ TEST_F(BadInput, LabFitOfATwentyDegreeCapIsRejectedNotReturnedAsAGarbageFit) {
 // 5. fit2d on the simulated 2D sensor: centre (0.3, −0.2), semi-axes (1.2, 0.8), R = 1,
 //    rotation 0, σ = 0.05·R per axis (simulate's default --noise).
 
-using Fit2d = Cli;
+using CliFit2d = Cli;
 
 struct Fit2dOutput {
   double x0 = NAN, y0 = NAN, a = NAN, b = NAN;
@@ -630,7 +632,7 @@ Fit2dOutput parseFit2d(const std::string& out) {
   return f;
 }
 
-TEST_F(Fit2d, TwoStepFitRecoversTheSimulatedCentreAndSemiAxes) {
+TEST_F(CliFit2d, TwoStepFitRecoversTheSimulatedCentreAndSemiAxes) {
   constexpr std::size_t kN = 2000;
   constexpr double kSigma = 0.05;
   ASSERT_NO_FATAL_FAILURE(simulate("ellipse2d", kN, 3, file("e.csv")));
@@ -649,7 +651,7 @@ TEST_F(Fit2d, TwoStepFitRecoversTheSimulatedCentreAndSemiAxes) {
   EXPECT_NEAR(f.b, 0.8, tol_axis) << r.out;
 }
 
-TEST_F(Fit2d, CorrectedNormStdIsNearTheNoiseAndFarBelowTheRawStd) {
+TEST_F(CliFit2d, CorrectedNormStdIsNearTheNoiseAndFarBelowTheRawStd) {
   constexpr std::size_t kN = 2000;
   constexpr double kSigma = 0.05;
   ASSERT_NO_FATAL_FAILURE(simulate("ellipse2d", kN, 3, file("e.csv")));
@@ -667,7 +669,7 @@ TEST_F(Fit2d, CorrectedNormStdIsNearTheNoiseAndFarBelowTheRawStd) {
 // ------------------------------------------------------------------------------------------------
 // 6. demo: the lab's table on a simulated tumble.
 
-using Demo = Cli;
+using CliDemo = Cli;
 
 struct Row {
   double train_mean = NAN, train_std = NAN, valid_mean = NAN, valid_std = NAN;
@@ -692,7 +694,7 @@ std::map<std::string, std::map<std::string, Row>> parseTable(const std::string& 
   return t;
 }
 
-TEST_F(Demo, PrintsRawNaiveLabAndMleRowsForAccelAndMag) {
+TEST_F(CliDemo, PrintsRawNaiveLabAndMleRowsForAccelAndMag) {
   const RunResult r = run({"demo"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto table = parseTable(r.out);
@@ -704,7 +706,7 @@ TEST_F(Demo, PrintsRawNaiveLabAndMleRowsForAccelAndMag) {
   }
 }
 
-TEST_F(Demo, MleAccelTrainStdIsWithin15PercentOfTheNoise) {
+TEST_F(CliDemo, MleAccelTrainStdIsWithin15PercentOfTheNoise) {
   const RunResult r = run({"demo"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto table = parseTable(r.out);
@@ -716,7 +718,7 @@ TEST_F(Demo, MleAccelTrainStdIsWithin15PercentOfTheNoise) {
   EXPECT_GT(table.at("accel").at("raw").train_std, 4.0 * kAccelSigma_g);
 }
 
-TEST_F(Demo, MagRowsAreInMicroteslaOfTheSimulatedField) {
+TEST_F(CliDemo, MagRowsAreInMicroteslaOfTheSimulatedField) {
   const RunResult r = run({"demo"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto table = parseTable(r.out);
@@ -732,9 +734,9 @@ TEST_F(Demo, MagRowsAreInMicroteslaOfTheSimulatedField) {
 // ------------------------------------------------------------------------------------------------
 // 7. Usage: CLI11 parse errors exit with 2 (app/commands.hpp: 0 ok, 1 the job failed, 2 usage).
 
-using Usage = Cli;
+using CliUsage = Cli;
 
-TEST_F(Usage, UnknownOptionExitsWith2NamingTheOption) {
+TEST_F(CliUsage, UnknownOptionExitsWith2NamingTheOption) {
   ASSERT_NO_FATAL_FAILURE(simulate("lab", 100, 1, file("s.csv")));
   const RunResult r = run({"calibrate", file("s.csv").string(), "--no-such-option"});
   EXPECT_EQ(r.exit_code, 2);
@@ -742,45 +744,45 @@ TEST_F(Usage, UnknownOptionExitsWith2NamingTheOption) {
   EXPECT_EQ(r.out, "");
 }
 
-TEST_F(Usage, UnknownSubcommandExitsWith2) {
+TEST_F(CliUsage, UnknownSubcommandExitsWith2) {
   const RunResult r = run({"no-such-command"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_FALSE(r.err.empty());
 }
 
-TEST_F(Usage, NoSubcommandExitsWith2) {
+TEST_F(CliUsage, NoSubcommandExitsWith2) {
   const RunResult r = run({});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("subcommand"), std::string::npos) << r.err;
 }
 
-TEST_F(Usage, MissingFileArgumentExitsWith2) {
+TEST_F(CliUsage, MissingFileArgumentExitsWith2) {
   const RunResult r = run({"calibrate"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("FILE is required"), std::string::npos) << r.err;
 }
 
-TEST_F(Usage, NonexistentFileExitsWith2NamingIt) {
+TEST_F(CliUsage, NonexistentFileExitsWith2NamingIt) {
   const RunResult r = run({"calibrate", file("absent.csv").string()});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("absent.csv"), std::string::npos) << r.err;
 }
 
-TEST_F(Usage, Fit2dWithoutRadiusExitsWith2) {
+TEST_F(CliUsage, Fit2dWithoutRadiusExitsWith2) {
   ASSERT_NO_FATAL_FAILURE(simulate("ellipse2d", 100, 1, file("e.csv")));
   const RunResult r = run({"fit2d", file("e.csv").string()});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--radius"), std::string::npos) << r.err;
 }
 
-TEST_F(Usage, InvalidChoiceExitsWith2) {
+TEST_F(CliUsage, InvalidChoiceExitsWith2) {
   ASSERT_NO_FATAL_FAILURE(simulate("lab", 100, 1, file("s.csv")));
   const RunResult r = run({"calibrate", file("s.csv").string(), "--method", "magic"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("magic"), std::string::npos) << r.err;
 }
 
-TEST_F(Usage, HelpExitsZeroAndStatesTheUnits) {
+TEST_F(CliUsage, HelpExitsZeroAndStatesTheUnits) {
   const RunResult r = run({"--help"});
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_NE(r.out.find("accelerometer in g"), std::string::npos) << r.out;
@@ -788,7 +790,7 @@ TEST_F(Usage, HelpExitsZeroAndStatesTheUnits) {
   EXPECT_NE(r.out.find("uT"), std::string::npos) << r.out;
 }
 
-TEST_F(Usage, EveryCommandHasHelpThatExitsZero) {
+TEST_F(CliUsage, EveryCommandHasHelpThatExitsZero) {
   for (const char* cmd : {"demo", "simulate", "calibrate", "fit2d"}) {
     SCOPED_TRACE(cmd);
     const RunResult r = run({cmd, "--help"});
