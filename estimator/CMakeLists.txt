@@ -3,8 +3,10 @@ add_library(imucal_estimator
   src/ellipse2d.cpp
   src/ellipsoid.cpp
   src/ellipsoid_mle.cpp
+  src/gyro_filter.cpp
   src/naive.cpp
   src/statistics.cpp
+  src/stillness.cpp
 )
 add_library(imucal::estimator ALIAS imucal_estimator)
 target_include_directories(imucal_estimator PUBLIC
