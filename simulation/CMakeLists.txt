@@ -1,6 +1,7 @@
 # Synthetic sources with known truth; depends on the estimator's types only.
 add_library(imucal_simulation
   src/tumble.cpp
+  src/scenario.cpp
 )
 add_library(imucal::simulation ALIAS imucal_simulation)
 target_include_directories(imucal_simulation PUBLIC

@@ -40,8 +40,9 @@
 ///    plus noise (and plus any time-varying effect).
 ///  - rotate: about one body axis e at a constant rate ρ through the angle θ, then still for the
 ///    rest of the segment: q_wb,k = q_wb,s ⊗ Exp(e·φ_k), φ_k = sign(θ)·min(ρ·(k − s + 1)·Δt, |θ|)
-///    with q_wb,s the attitude before the segment, so the last moving interval may be partial.
-///    Needs |θ|/ρ ≤ duration.
+///    with q_wb,s the attitude before the segment, so the last of the n = ⌈|θ|·rate/ρ⌉ moving
+///    intervals may be partial (a fraction within 1e-9 of a whole step counts as whole), and the
+///    gyro of sample k is e·(φ_k − φ_k−1)/Δt. Needs n ≤ the segment's sample count.
 /// With `repeat` the list repeats cyclically (the tumble keeps evolving on the global clock, it
 /// does not replay); without it the last segment extends beyond the schedule.
 ///
