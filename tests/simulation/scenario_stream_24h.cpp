@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
   const long rss_before_kb = ru.ru_maxrss;
+  long rss_1h_kb = 0;
 
   const auto t0 = std::chrono::steady_clock::now();
   std::size_t n = 0;
@@ -46,6 +47,10 @@ int main(int argc, char** argv) {
     max_norm_err = std::max(max_norm_err, std::abs(st.q_wb.norm() - 1.0));
     checksum += s.mag_uT.x() + s.gyro_dps.y();  // keeps the work observable
     ++n;
+    if (n == static_cast<std::size_t>(3600.0 * rate)) {  // after the first simulated hour
+      getrusage(RUSAGE_SELF, &ru);
+      rss_1h_kb = ru.ru_maxrss;
+    }
   }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   getrusage(RUSAGE_SELF, &ru);
@@ -53,7 +58,8 @@ int main(int argc, char** argv) {
   std::printf("run time           %.2f s (%.3f us per sample, %.2f M samples/s)\n", secs,
               1e6 * secs / static_cast<double>(n), static_cast<double>(n) / secs / 1e6);
   std::printf("generator memory   %zu bytes before, %zu after\n", bytes_before, g.memoryBytes());
-  std::printf("peak RSS           %ld kB before the stream, %ld kB after\n", rss_before_kb, ru.ru_maxrss);
+  std::printf("peak RSS           %ld kB before the stream, %ld kB after 1 h, %ld kB at the end\n",
+              rss_before_kb, rss_1h_kb, ru.ru_maxrss);
   std::printf("non-finite samples %zu, max | |q| - 1 | = %.3g, checksum %.6g\n", not_finite,
               max_norm_err, checksum);
   return not_finite == 0 && g.memoryBytes() == bytes_before ? 0 : 1;
