@@ -100,6 +100,38 @@ TEST(ScenarioOptions, DefaultServiceScenarioHasTheDocumentedTimeline) {
   EXPECT_GT((g.gyro().scale - Vec3::Ones()).norm(), 0.0);
 }
 
+TEST(ScenarioOptions, DefaultServiceScenarioEventsHappenAtTheDocumentedTimesEveryCycle) {
+  ScenarioGenerator g = make(defaultServiceScenario());
+  const double field = g.mag().v_world.norm();
+  const Vec3 b0 = g.mag().b;
+  std::size_t disturbed = 0;
+  std::size_t still = 0;
+  // The drift ends with the cycle (170 + 600 = 770 s): it reaches Δ at the first sample of
+  // cycle 1 and is back at b at the first sample of cycle 2.
+  for (std::size_t k = 0; k <= 2U * 38500U; ++k) {
+    const ScenarioStep st = g.next();
+    if (k == 38500U) {
+      EXPECT_NEAR((st.mag_bias_uT - b0).norm(), 0.2 * field, 1e-12 * field);
+    }
+    if (k == 2U * 38500U) {
+      EXPECT_MATRIX_NEAR(st.mag_bias_uT, b0, 1e-12 * field);
+      break;
+    }
+    const double tau = static_cast<double>(k % 38500U) / 50.0;  // cycle clock [s]
+    const bool in_still = (tau >= 60.0 && tau < 80.0) || (tau >= 140.0 && tau < 170.0);
+    ASSERT_EQ(st.still, in_still) << "t = " << tau << " s in cycle " << st.cycle;
+    ASSERT_EQ(st.disturbed, tau >= 107.5 && tau < 112.5) << "t = " << tau << " s";
+    if (st.disturbed) {
+      EXPECT_NEAR(st.mag_disturbance_body_uT.norm(), 2.0 * field, 1e-12 * field);
+    }
+    ASSERT_TRUE(st.sample.has(Channel::temp));
+    disturbed += st.disturbed ? 1U : 0U;
+    still += st.still ? 1U : 0U;
+  }
+  EXPECT_EQ(disturbed, 2U * 250U);
+  EXPECT_EQ(still, 2U * 50U * 50U);
+}
+
 TEST(ScenarioOptions, InvalidOptionsAreRejectedWithTheReason) {
   ScenarioOptions o;
   ASSERT_TRUE(o.validate().has_value());
@@ -441,51 +473,79 @@ TEST(ScenarioHardIron, WithRepeatTheDriftReturnsInOddCycles) {
   }
 }
 
-TEST(ScenarioHardIron, GaussMarkovWalkReachesItsPredictedVarianceOverManySeeds) {
-  // h(0) = 0, so Var h(t) = σ²·(1 − exp(−2t/τ)) per axis; at t = τ: σ²·(1 − e⁻²).
+TEST(ScenarioHardIron, GaussMarkovWalkHasItsPredictedVarianceOverManySeeds) {
+  // h(0) = 0, so Var h(t) = σ²·(1 − exp(−2t/τ)) per axis; at t = τ: σ²·(1 − e⁻²). Over m samples
+  // the innovation h_k − φ^m·h_{k−m} is N(0, σ²(1 − φ^{2m})) and independent of the past, so the
+  // windows of one stream are independent draws: 30 seeds × 100 windows × 3 axes = 9000 degrees of
+  // freedom, a ±5 % band at 99.9 % (a 10 % error in the variance fails).
   const double sigma = 2.0;
   const double tau = 5.0;
-  const int seeds = 200;
+  const double rate = 10.0;
+  const int m = 50;  // τ·rate: windows of τ
+  const int windows = 100;
+  const int seeds = 30;
+  const double phi_m = std::exp(-m / rate / tau);
+  const double var = sigma * sigma * (1.0 - phi_m * phi_m);
+  double sum_first = 0;  // the first window, from h(0) = 0
   double sum_sq = 0;
   for (int s = 0; s < seeds; ++s) {
-    ScenarioOptions o = noiseFree({Segment::still(10.0)});
+    ScenarioOptions o = noiseFree({Segment::still(m * windows / rate + 1.0)});
     o.base.seed = 1000 + static_cast<std::uint64_t>(s);
+    o.base.rate_hz = rate;
     o.hard_iron_walk = HardIronWalk{sigma, tau};
     ScenarioGenerator g = make(o);
-    ScenarioStep st;
-    for (int k = 0; k <= 250; ++k) st = g.next();  // sample 250: t = 5 s
-    sum_sq += (st.mag_bias_uT - g.mag().b).squaredNorm();
+    Vec3 h_prev = g.next().mag_bias_uT - g.mag().b;
+    EXPECT_EQ(h_prev, Vec3::Zero());
+    for (int w = 0; w < windows; ++w) {
+      ScenarioStep st;
+      for (int k = 0; k < m; ++k) st = g.next();
+      const Vec3 h = st.mag_bias_uT - g.mag().b;
+      sum_sq += (h - phi_m * h_prev).squaredNorm();
+      if (w == 0) sum_first += h.squaredNorm();
+      h_prev = h;
+    }
   }
-  const double var = sigma * sigma * (1.0 - std::exp(-2.0 * 250.0 / 50.0 / tau));
-  const auto [lo, hi] = test::chiSquareBand(3.0 * seeds, kZ);
+  const auto [lo, hi] = test::chiSquareBand(3.0 * seeds * windows, kZ);
   EXPECT_GT(sum_sq / var, lo);
   EXPECT_LT(sum_sq / var, hi);
+  const auto [lo1, hi1] = test::chiSquareBand(3.0 * seeds, kZ);
+  EXPECT_GT(sum_first / var, lo1);
+  EXPECT_LT(sum_first / var, hi1);
 }
 
 // --- gyro ---------------------------------------------------------------------------------------
 
 TEST(ScenarioGyro, BiasRandomWalkIncrementOverTHasVarianceSigmaSquaredTOverManySeeds) {
+  // Increments over disjoint intervals of T are independent N(0, σ²T) per axis (whatever the
+  // rate): 30 seeds × 100 intervals × 3 axes = 9000 degrees of freedom, a ±5 % band at 99.9 %.
   const double sigma = 0.003;  // deg/s/√s
-  const double T = 10.0;       // 1000 samples at 100 Hz
-  const int seeds = 200;
+  const double rate = 10.0;
+  const int m = 100;           // T = 10 s
+  const double T = m / rate;
+  const int intervals = 100;
+  const int seeds = 30;
   double sum_sq = 0;
   for (int s = 0; s < seeds; ++s) {
-    ScenarioOptions o = noiseFree({Segment::still(11.0)});
+    ScenarioOptions o = noiseFree({Segment::still(T * intervals + 1.0)});
     o.base.seed = 5000 + static_cast<std::uint64_t>(s);
-    o.base.rate_hz = 100.0;
+    o.base.rate_hz = rate;
     o.gyro.bias_rrw_dps_per_sqrt_s = sigma;
     ScenarioGenerator g = make(o);
     const ScenarioStep first = g.next();
     EXPECT_EQ(first.gyro_bias_dps, g.gyro().bias_dps);  // the walk starts at the initial bias
-    ScenarioStep st;
-    for (int k = 0; k < 1000; ++k) {
-      st = g.next();
-      // Noise-free and still: the gyro reads exactly the current bias.
-      ASSERT_EQ(st.sample.gyro_dps, st.gyro_bias_dps);
+    Vec3 prev = first.gyro_bias_dps;
+    for (int i = 0; i < intervals; ++i) {
+      ScenarioStep st;
+      for (int k = 0; k < m; ++k) {
+        st = g.next();
+        // Noise-free and still: the gyro reads exactly the current bias.
+        ASSERT_EQ(st.sample.gyro_dps, st.gyro_bias_dps);
+      }
+      sum_sq += (st.gyro_bias_dps - prev).squaredNorm();
+      prev = st.gyro_bias_dps;
     }
-    sum_sq += (st.gyro_bias_dps - first.gyro_bias_dps).squaredNorm();
   }
-  const auto [lo, hi] = test::chiSquareBand(3.0 * seeds, kZ);
+  const auto [lo, hi] = test::chiSquareBand(3.0 * seeds * intervals, kZ);
   const double ratio = sum_sq / (sigma * sigma * T);
   EXPECT_GT(ratio, lo);
   EXPECT_LT(ratio, hi);
@@ -515,24 +575,30 @@ TEST(ScenarioGyro, AngleRandomWalkIsConvertedToThePerSampleNoiseAndIntegratesToA
     EXPECT_GT(sum_sq / (sigma * sigma), lo);
     EXPECT_LT(sum_sq / (sigma * sigma), hi);
   }
-  // (b) the meaning of ARW: the integrated angle after t has std ARW·√(t / 1 h);
-  // t = 36 s → 0.1·ARW, over 100 seeds × 3 axes.
+  // (b) the meaning of ARW: the integrated angle over t has std ARW·√(t / 1 h), whatever the rate;
+  // t = 36 s → 0.1·ARW. Disjoint windows are independent: 10 seeds × 100 windows × 3 axes at
+  // 10 Hz = 3000 degrees of freedom, a ±9 % band at 99.9 %.
   {
-    const int seeds = 100;
+    const double rate_b = 10.0;
+    const int m = 360;  // 36 s
+    const int windows = 100;
+    const int seeds = 10;
     double sum_sq = 0;
     for (int s = 0; s < seeds; ++s) {
-      ScenarioOptions o = noiseFree({Segment::still(36.0)});
+      ScenarioOptions o = noiseFree({Segment::still(36.0 * windows)});
       o.base.seed = 9000 + static_cast<std::uint64_t>(s);
-      o.base.rate_hz = rate;
+      o.base.rate_hz = rate_b;
       o.base.gyro_truth->bias_dps = Vec3::Zero();
       o.gyro.arw_deg_per_sqrt_h = arw;
       ScenarioGenerator g = make(o);
-      Vec3 angle = Vec3::Zero();
-      while (!g.done()) angle += g.next().sample.gyro_dps / rate;
-      sum_sq += angle.squaredNorm();
+      for (int w = 0; w < windows; ++w) {
+        Vec3 angle = Vec3::Zero();
+        for (int k = 0; k < m; ++k) angle += g.next().sample.gyro_dps / rate_b;
+        sum_sq += angle.squaredNorm();
+      }
     }
     const double var = arw * arw * 36.0 / 3600.0;
-    const auto [lo, hi] = test::chiSquareBand(3.0 * seeds, kZ);
+    const auto [lo, hi] = test::chiSquareBand(3.0 * seeds * windows, kZ);
     EXPECT_GT(sum_sq / var, lo);
     EXPECT_LT(sum_sq / var, hi);
   }

@@ -73,7 +73,9 @@
 ///    (ARW ≈ 0.85 deg/√h at 50 Hz), bias random walk 2·10⁻⁴ deg/s/√s;
 ///  - temperature: 25 °C ramping to 35 °C over the first hour, then constant;
 ///  - accel and mag: the lab's draws (D, b, σ = 5 %), quantised;
-///  - repeat = true, duration_s unset: an endless stream; set duration_s to bound it.
+///  - repeat = true, duration_s unset: an endless stream; set duration_s to bound it. The drift
+///    reaches b + Δ at 770 s (the first sample of the next cycle) and, as every linear drift with
+///    repeat, goes back to b over 170–770 s of the next cycle, and so on (bounded over 24 h).
 #include <imucal/estimator/result.hpp>
 #include <imucal/estimator/types.hpp>
 #include <imucal/simulation/tumble.hpp>
