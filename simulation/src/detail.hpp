@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <random>
@@ -205,20 +206,31 @@ class SmoothRate {
     const double f = ms > 0 ? target / std::sqrt(ms) : 0.0;
     for (double& a : amp_) a *= f;
     k_ = k;
+    sd_.assign(amp_.size(), 0.0);
+    cd_.assign(amp_.size(), 0.0);
   }
 
   /// ω at the m midpoints t0 + (j + ½)·h, j = 0..m−1. One sin/cos per component at the first
   /// midpoint, then the angle-addition recurrence (error ~m·1e-16, restarted every call).
+  /// sin(ω·h) and cos(ω·h) depend on h only and are cached (bit-identical to recomputing them).
   void midpoints(double t0, double h, int m, std::vector<Vec3>& out) const {
     out.assign(static_cast<std::size_t>(m), Vec3::Zero());
+    if (h != cached_h_) {
+      for (std::size_t n = 0; n < amp_.size(); ++n) {
+        const double w = 2.0 * kPi * freq_[n];
+        sd_[n] = std::sin(w * h);
+        cd_[n] = std::cos(w * h);
+      }
+      cached_h_ = h;
+    }
     for (int i = 0; i < 3; ++i) {
       for (int j = 0; j < k_; ++j) {
         const std::size_t n = static_cast<std::size_t>(i * k_ + j);
         const double w = 2.0 * kPi * freq_[n];
         double sn = std::sin(w * (t0 + 0.5 * h) + phase_[n]);
         double cs = std::cos(w * (t0 + 0.5 * h) + phase_[n]);
-        const double sd = std::sin(w * h);
-        const double cd = std::cos(w * h);
+        const double sd = sd_[n];
+        const double cd = cd_[n];
         for (std::size_t q = 0; q < out.size(); ++q) {
           out[q](i) += amp_[n] * sn;
           const double sn1 = sn * cd + cs * sd;
@@ -231,11 +243,14 @@ class SmoothRate {
 
   /// Heap bytes held (capacity of the component tables); fixed after construction.
   [[nodiscard]] std::size_t heapBytes() const {
-    return (amp_.capacity() + freq_.capacity() + phase_.capacity()) * sizeof(double);
+    return (amp_.capacity() + freq_.capacity() + phase_.capacity() + sd_.capacity() +
+            cd_.capacity()) * sizeof(double);
   }
 
  private:
   std::vector<double> amp_, freq_, phase_;
+  mutable std::vector<double> sd_, cd_;  // sin(ω·h), cos(ω·h) of cached_h_
+  mutable double cached_h_ = std::numeric_limits<double>::quiet_NaN();
   int k_ = 0;
 };
 
