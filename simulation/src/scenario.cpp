@@ -2,7 +2,6 @@
 #include <imucal/simulation/scenario.hpp>
 
 #include <algorithm>
-#include <cassert>
 #include <cmath>
 
 #include "detail.hpp"

@@ -71,7 +71,7 @@
 ///
 ///  - gyro: bias drawn U(±2 deg/s), scale 1 + U(±3 %), white noise 0.1 deg/s per sample
 ///    (ARW ≈ 0.85 deg/√h at 50 Hz), bias random walk 2·10⁻⁴ deg/s/√s;
-///  - temperature: 25 °C ramping to 35 °C over the first hour, then constant;
+///  - temperature: 25 °C ramping to 35 °C over the first hour, then constant, noise 0.02 °C;
 ///  - accel and mag: the lab's draws (D, b, σ = 5 %), quantised;
 ///  - repeat = true, duration_s unset: an endless stream; set duration_s to bound it. The drift
 ///    reaches b + Δ at 770 s (the first sample of the next cycle) and, as every linear drift with
