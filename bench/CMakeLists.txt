@@ -20,3 +20,5 @@ target_include_directories(study_ellipsoid_efficiency PRIVATE ${PROJECT_SOURCE_D
 target_link_libraries(study_ellipsoid_efficiency PRIVATE imucal::estimator imucal::simulation
                       CLI11::CLI11 nlohmann_json::nlohmann_json)
 imucal_configure_target(study_ellipsoid_efficiency)
+
+imucal_add_bench(bench_gyro SOURCES bench_gyro.cpp LIBS imucal::estimator imucal::simulation)

@@ -24,13 +24,74 @@ std::string fmt(const char* what, double v) {
   return os.str();
 }
 
-void symmetrise(Mat9& P) { P = 0.5 * (P + P.transpose()).eval(); }
-
-bool diagonalPositive(const Mat9& P) {
-  for (int i = 0; i < 9; ++i) {
-    if (!(std::isfinite(P(i, i)) && P(i, i) > 0.0)) return false;
+/// Correlations that only decay (e.g. attitude–scale during stillness, where the scale is
+/// unobservable, shrink by a constant factor per update) would reach subnormal numbers, whose
+/// arithmetic is about 100× slower; off-diagonal entries below 1e−200, far below any meaningful
+/// covariance in these units, are set to zero (symmetrically). Run every 256 updates: a
+/// correlation needs thousands of updates to decay from 1e−200 to the subnormal range.
+void flushTiny(Mat9& P) {
+  for (int j = 0; j < 9; ++j) {
+    for (int i = j + 1; i < 9; ++i) {
+      if (std::abs(P(i, j)) < 1e-200) {
+        P(i, j) = 0.0;
+        P(j, i) = 0.0;
+      }
+    }
   }
-  return P.allFinite();
+}
+
+/// Positive diagonal and every entry finite (a NaN or infinity anywhere makes the sum non-finite).
+bool diagonalPositive(const Mat9& P) {
+  if (!(P.diagonal().array() > 0.0).all()) return false;
+  return std::isfinite(P.sum());
+}
+
+enum class RowsOutcome { applied, gate, numerical };
+
+/// M scalar measurements y_i = H_i·δx + v_i, v_i ~ N(0, r_i) independent, where each row H_i is
+/// zero except for the three entries H_c(i, ·) in columns c..c+2 (all rows linearised at the same
+/// nominal state). First the joint gate yᵀS⁻¹y <= gate with S = H·P·Hᵀ + diag(r) factorised by
+/// Cholesky; then the rows are applied one after the other (exact for a diagonal R), each with the
+/// Joseph form
+///     P ← (I − k·hᵀ)·P·(I − k·hᵀ)ᵀ + r·k·kᵀ,   k = P·h / (hᵀ·P·h + r),
+/// written out as two rank-one corrections per column:
+///     P_ij ← P_ij − k_i·(Ph)_j − (APh)_i·k_j + r·k_i·k_j,   APh = (I − k·hᵀ)·P·h,
+/// about 250 flops per row instead of two dense 9×9 products; P is re-symmetrised at the end.
+/// P may be left modified when the outcome is `numerical` (callers pass a copy); dx only changes
+/// when the outcome is `applied`.
+template <int M>
+RowsOutcome sequentialUpdate(Mat9& P, Vec9& dx, int c, const Eigen::Matrix<double, M, 3>& Hc,
+                             const Eigen::Matrix<double, M, 1>& y,
+                             const Eigen::Matrix<double, M, 1>& r, double gate, bool dry_run) {
+  using MatM = Eigen::Matrix<double, M, M>;
+  const Mat3 Pcc = P.block<3, 3>(c, c);
+  MatM S = Hc.lazyProduct(Pcc).eval().lazyProduct(Hc.transpose());
+  S.diagonal() += r;
+  const Eigen::LLT<MatM> llt(S);
+  if (llt.info() != Eigen::Success || !S.allFinite()) return RowsOutcome::numerical;
+  const double nis = y.dot(llt.solve(y));
+  if (!(nis <= gate)) return RowsOutcome::gate;
+  if (dry_run) return RowsOutcome::applied;
+
+  Vec9 d = dx;
+  for (int m = 0; m < M; ++m) {
+    const Vec3 h = Hc.row(m).transpose();
+    const Vec9 Ph = P.middleCols<3>(c).lazyProduct(h);
+    const double hph = h.dot(Ph.segment<3>(c));
+    const double sm = hph + r[m];
+    if (!(sm > 0.0) || !std::isfinite(sm)) return RowsOutcome::numerical;
+    const Vec9 k = Ph / sm;
+    const double innov = y[m] - h.dot(d.segment<3>(c));
+    d += k * innov;
+    const Vec9 APh = Ph - k * hph;
+    // Column by column (vectorised): P_·j ← P_·j − k·((Ph)_j − r·k_j) − APh·k_j.
+    for (int j = 0; j < 9; ++j) {
+      P.col(j) -= k * (Ph[j] - r[m] * k[j]) + APh * k[j];
+    }
+  }
+  P = 0.5 * (P + P.transpose()).eval();
+  dx = d;
+  return RowsOutcome::applied;
 }
 
 }  // namespace
@@ -96,12 +157,28 @@ Quat propagate(const Quat& q_wb, const Vec3& gyro_dps, const Vec3& bias_dps, con
   const Vec3 w = bodyRate(gyro_dps, bias_dps, scale, want_f ? &d_b : nullptr,
                           want_f ? &d_s : nullptr);
   const Vec3 step = w * dt_s;
-  const Quat dq = expQuat(step);
+  const double a = step.norm();
+  Quat dq;
+  double c1 = 0.5, c2 = 1.0 / 6.0;  // J_r = I − c1·[φ]× + c2·[φ]×²
+  if (a < 1e-5) {
+    dq = expQuat(step);
+    c1 = 0.5 - a * a / 24.0;
+    c2 = 1.0 / 6.0 - a * a / 120.0;
+  } else {
+    // One sincos of a/2 gives Exp and J_r: sin a = 2·s·c, 1 − cos a = 2·s².
+    const double sh = std::sin(0.5 * a), ch = std::cos(0.5 * a);
+    const Vec3 v = (sh / a) * step;
+    dq = Quat(ch, v.x(), v.y(), v.z());
+    c1 = 2.0 * sh * sh / (a * a);
+    c2 = (a - 2.0 * sh * ch) / (a * a * a);
+  }
   if (phi != nullptr) *phi = dq.toRotationMatrix().transpose();  // Exp(−φ)
   if (want_f) {
-    const Mat3 jr_dt = rightJacobian(step) * dt_s;
-    if (f_bias != nullptr) *f_bias = jr_dt * d_b;
-    if (f_scale != nullptr) *f_scale = jr_dt * d_s;
+    const Mat3 K = skew(step);
+    const Mat3 jr_dt = (Mat3::Identity() - c1 * K + c2 * (K * K)) * dt_s;
+    // d_b and d_s are diagonal: scale the columns.
+    if (f_bias != nullptr) *f_bias = jr_dt * d_b.diagonal().asDiagonal();
+    if (f_scale != nullptr) *f_scale = jr_dt * d_s.diagonal().asDiagonal();
   }
   return (q_wb * dq).normalized();
 }
@@ -137,8 +214,10 @@ std::optional<std::string> GyroFilterOptions::validate() const {
   if (!positive(mag_direction_std_rad)) return fmt("mag_direction_std_rad must be > 0 [rad], got", mag_direction_std_rad);
   if (!(positive(accel_norm_tolerance) && accel_norm_tolerance < 1)) return fmt("accel_norm_tolerance must be in (0, 1), got", accel_norm_tolerance);
   if (!(positive(mag_norm_tolerance) && mag_norm_tolerance < 1)) return fmt("mag_norm_tolerance must be in (0, 1), got", mag_norm_tolerance);
-  if (!positive(gate_chi2)) return fmt("gate_chi2 must be > 0, got", gate_chi2);
+  if (!positive(direction_gate_chi2)) return fmt("direction_gate_chi2 must be > 0, got", direction_gate_chi2);
+  if (!positive(bias_gate_chi2)) return fmt("bias_gate_chi2 must be > 0, got", bias_gate_chi2);
   if (!positive(max_dt_s)) return fmt("max_dt_s must be > 0 [s], got", max_dt_s);
+  if (reset_after_rejections < 1) return fmt("reset_after_rejections must be >= 1, got", reset_after_rejections);
   if (auto why = stillness.validate()) return "stillness: " + *why;
   return std::nullopt;
 }
@@ -165,13 +244,11 @@ Vec3 GyroFilter::fieldWorld() const {
   return {std::sqrt(std::max(0.0, 1.0 - c * c)), 0.0, c};
 }
 
-void GyroFilter::initialise(const Vec3& a_dir, const std::optional<Vec3>& m_dir) {
+Quat GyroFilter::triad(const Vec3& a_dir, const std::optional<Vec3>& m_dir) {
   // TRIAD: the world axes seen in the body are x = horizontal field, y = z × x, z = up.
   Vec3 x_b;
   if (m_dir && (*m_dir - m_dir->dot(a_dir) * a_dir).norm() > 1e-3) {
     x_b = (*m_dir - m_dir->dot(a_dir) * a_dir).normalized();
-    dip_sum_ = m_dir->dot(a_dir);
-    dip_n_ = 1;
   } else {
     const Vec3 e = std::abs(a_dir.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
     x_b = (e - e.dot(a_dir) * a_dir).normalized();
@@ -180,7 +257,15 @@ void GyroFilter::initialise(const Vec3& a_dir, const std::optional<Vec3>& m_dir)
   R_bw.col(0) = x_b;
   R_bw.col(1) = a_dir.cross(x_b);
   R_bw.col(2) = a_dir;
-  q_wb_ = Quat(Mat3(R_bw.transpose())).normalized();
+  return Quat(Mat3(R_bw.transpose())).normalized();
+}
+
+void GyroFilter::initialise(const Vec3& a_dir, const std::optional<Vec3>& m_dir) {
+  q_wb_ = triad(a_dir, m_dir);
+  if (m_dir) {
+    dip_sum_ = m_dir->dot(a_dir);
+    dip_n_ = 1;
+  }
   P_.setZero();
   P_.topLeftCorner<3, 3>().diagonal().setConstant(
       options_.initial_attitude_std_rad * options_.initial_attitude_std_rad);
@@ -189,6 +274,19 @@ void GyroFilter::initialise(const Vec3& a_dir, const std::optional<Vec3>& m_dir)
   P_.bottomRightCorner<3, 3>().diagonal().setConstant(options_.initial_scale_std *
                                                       options_.initial_scale_std);
   initialised_ = true;
+}
+
+void GyroFilter::resetAttitude(const Vec3& a_dir, const std::optional<Vec3>& m_dir) {
+  // The attitude is lost (every gravity direction rejected for a while): start it again from the
+  // current pair; bias and scale and their covariance are kept, their correlation with the
+  // attitude dropped.
+  q_wb_ = triad(a_dir, m_dir);
+  P_.topRows<3>().setZero();
+  P_.leftCols<3>().setZero();
+  P_.topLeftCorner<3, 3>().diagonal().setConstant(
+      options_.initial_attitude_std_rad * options_.initial_attitude_std_rad);
+  accel_gated_run_ = 0;
+  ++counters_.attitude_resets;
 }
 
 GyroUpdateStatus GyroFilter::predict(const Sample& s, bool zero_rate) {
@@ -218,12 +316,12 @@ GyroUpdateStatus GyroFilter::predict(const Sample& s, bool zero_rate) {
     Mat3 phi, f_b, f_s;
     q_wb_ = gyro::propagate(q_wb_, s.gyro_dps, bias_dps_, scale_, dt, &phi, &f_b, &f_s);
     // Only the attitude rows of F differ from I: T = F_θ·P (3×9), then P_θθ = T·F_θᵀ.
-    Mat39 T = phi * P_.topRows<3>();
-    T.noalias() += f_b * P_.middleRows<3>(3);
-    T.noalias() += f_s * P_.bottomRows<3>(3);
-    Mat3 ptt = T.leftCols<3>() * phi.transpose();
-    ptt.noalias() += T.middleCols<3>(3) * f_b.transpose();
-    ptt.noalias() += T.rightCols<3>() * f_s.transpose();
+    Mat39 T = phi.lazyProduct(P_.topRows<3>());
+    T.noalias() += f_b.lazyProduct(P_.middleRows<3>(3));
+    T.noalias() += f_s.lazyProduct(P_.bottomRows<3>(3));
+    Mat3 ptt = T.leftCols<3>().lazyProduct(phi.transpose());
+    ptt.noalias() += T.middleCols<3>(3).lazyProduct(f_b.transpose());
+    ptt.noalias() += T.rightCols<3>().lazyProduct(f_s.transpose());
     P_.topLeftCorner<3, 3>() = 0.5 * (ptt + ptt.transpose());
     P_.topRightCorner<3, 6>() = T.rightCols<6>();
     P_.bottomLeftCorner<6, 3>() = T.rightCols<6>().transpose();
@@ -239,79 +337,59 @@ GyroUpdateStatus GyroFilter::predict(const Sample& s, bool zero_rate) {
 GyroUpdateStatus GyroFilter::updateDirection(const Vec3& z, const Vec3& u_w, double sigma) {
   Mat3 Ht;
   const Vec3 h = gyro::bodyDirection(q_wb_, u_w, &Ht);
-  const Vec3 y = z - h;
-  const Mat39 HP = Ht * P_.topRows<3>();  // H·P with H = [H_θ 0 0]
-  Mat3 S = HP.leftCols<3>() * Ht.transpose();
-  S.diagonal().array() += sigma * sigma;
-  const Eigen::LLT<Mat3> llt(S);
-  if (llt.info() != Eigen::Success) {
+  // Only the two components of z − h in the tangent plane of h carry information (both are unit
+  // vectors); project value and Jacobian on an orthonormal tangent basis (e1, e2).
+  const Vec3 a = std::abs(h.x()) < 0.6 ? Vec3::UnitX() : (std::abs(h.y()) < 0.6 ? Vec3::UnitY() : Vec3::UnitZ());
+  const Vec3 e1 = h.cross(a).normalized();
+  const Vec3 e2 = h.cross(e1);
+  Eigen::Matrix<double, 2, 3> E;
+  E.row(0) = e1.transpose();
+  E.row(1) = e2.transpose();
+  const Eigen::Matrix<double, 2, 3> H2 = E * Ht;
+  const Eigen::Vector2d y = E * (z - h);
+  Mat9 Pn = P_;
+  Vec9 dx = Vec9::Zero();
+  const auto out = sequentialUpdate<2>(Pn, dx, 0, H2, y, Eigen::Vector2d::Constant(sigma * sigma),
+                                       options_.direction_gate_chi2, false);
+  if (out == RowsOutcome::gate) return GyroUpdateStatus::rejected_gate;
+  if (out == RowsOutcome::numerical) {
     ++counters_.rejected_numerical;
     return GyroUpdateStatus::rejected_numerical;
   }
-  const double nis = y.dot(llt.solve(y));
-  if (!(nis <= options_.gate_chi2)) return GyroUpdateStatus::rejected_gate;
-  const Mat93 K = llt.solve(HP).transpose();  // K = P·Hᵀ·S⁻¹
-  // Joseph form with A = I − K·H = I − L·[I 0 0], L = K·H_θ:
-  //   A·P = P − L·P_θ·,   (A·P)·Aᵀ = A·P − (A·P)_·θ·Lᵀ,   + σ²·K·Kᵀ.
-  const Mat93 L = K * Ht;
-  Mat9 AP = P_;
-  AP.noalias() -= L * P_.topRows<3>();
-  Mat9 Pn = AP;
-  Pn.noalias() -= AP.leftCols<3>() * L.transpose();
-  Pn.noalias() += (sigma * sigma) * K * K.transpose();
-  symmetrise(Pn);
-  if (!diagonalPositive(Pn)) {
+  return commitCorrection(Pn, dx);
+}
+
+GyroUpdateStatus GyroFilter::updateBias(const Vec3& z, const Vec3& r_var, bool dry_run) {
+  Mat9 Pn = P_;
+  Vec9 dx = Vec9::Zero();
+  const auto out = sequentialUpdate<3>(Pn, dx, 3, Mat3::Identity(), Vec3(z - bias_dps_), r_var,
+                                       options_.bias_gate_chi2, dry_run);
+  if (out == RowsOutcome::gate) return GyroUpdateStatus::rejected_gate;
+  if (out == RowsOutcome::numerical) {
+    if (!dry_run) ++counters_.rejected_numerical;
+    return GyroUpdateStatus::rejected_numerical;
+  }
+  if (dry_run) return GyroUpdateStatus::applied;
+  return commitCorrection(Pn, dx);
+}
+
+GyroUpdateStatus GyroFilter::commitCorrection(Mat9& Pn, const Vec9& dx) {
+  if (!diagonalPositive(Pn) || !dx.allFinite()) {
     ++counters_.rejected_numerical;
     return GyroUpdateStatus::rejected_numerical;
   }
-  const Vec9 dx = K * y;
+  if ((++updates_since_flush_ & 255U) == 0) flushTiny(Pn);
   const Vec3 dtheta = dx.head<3>();
   q_wb_ = (q_wb_ * gyro::expQuat(dtheta)).normalized();
   bias_dps_ += dx.segment<3>(3);
   scale_ += dx.tail<3>();
   // Reset of the error to the new nominal: δθ⁺ = G·δθ, G = I − ½[δθ]×.
   const Mat3 G = Mat3::Identity() - 0.5 * gyro::skew(dtheta);
-  Pn.topLeftCorner<3, 3>() = (G * Pn.topLeftCorner<3, 3>() * G.transpose()).eval();
-  Pn.topRightCorner<3, 6>() = (G * Pn.topRightCorner<3, 6>()).eval();
-  Pn.bottomLeftCorner<6, 3>() = Pn.topRightCorner<3, 6>().transpose();
-  P_ = Pn;
-  return GyroUpdateStatus::applied;
-}
-
-GyroUpdateStatus GyroFilter::updateBias(const Vec3& z, const Vec3& r_var, bool dry_run) {
-  const Vec3 y = z - bias_dps_;
-  const Mat39 HP = P_.middleRows<3>(3);  // H = [0 I 0]
-  Mat3 S = HP.middleCols<3>(3);
-  S.diagonal() += r_var;
-  const Eigen::LLT<Mat3> llt(S);
-  if (llt.info() != Eigen::Success) {
-    if (!dry_run) ++counters_.rejected_numerical;
-    return GyroUpdateStatus::rejected_numerical;
-  }
-  const double nis = y.dot(llt.solve(y));
-  if (!(nis <= options_.gate_chi2)) return GyroUpdateStatus::rejected_gate;
-  if (dry_run) return GyroUpdateStatus::applied;
-  const Mat93 K = llt.solve(HP).transpose();
-  // Joseph form with A = I − K·[0 I 0].
-  Mat9 AP = P_;
-  AP.noalias() -= K * HP;
-  Mat9 Pn = AP;
-  Pn.noalias() -= AP.middleCols<3>(3) * K.transpose();
-  Pn.noalias() += K * r_var.asDiagonal() * K.transpose();
-  symmetrise(Pn);
-  if (!diagonalPositive(Pn)) {
-    ++counters_.rejected_numerical;
-    return GyroUpdateStatus::rejected_numerical;
-  }
-  const Vec9 dx = K * y;
-  const Vec3 dtheta = dx.head<3>();
-  q_wb_ = (q_wb_ * gyro::expQuat(dtheta)).normalized();
-  bias_dps_ += dx.segment<3>(3);
-  scale_ += dx.tail<3>();
-  const Mat3 G = Mat3::Identity() - 0.5 * gyro::skew(dtheta);
-  Pn.topLeftCorner<3, 3>() = (G * Pn.topLeftCorner<3, 3>() * G.transpose()).eval();
-  Pn.topRightCorner<3, 6>() = (G * Pn.topRightCorner<3, 6>()).eval();
-  Pn.bottomLeftCorner<6, 3>() = Pn.topRightCorner<3, 6>().transpose();
+  const Mat3 ptt = G.lazyProduct(Pn.topLeftCorner<3, 3>()).eval().lazyProduct(G.transpose());
+  const Eigen::Matrix<double, 3, 6> pte = G.lazyProduct(Pn.topRightCorner<3, 6>());
+  Pn.topLeftCorner<3, 3>() = 0.5 * (ptt + ptt.transpose());
+  Pn.topRightCorner<3, 6>() = pte;
+  Pn.bottomLeftCorner<6, 3>() = pte.transpose();
   P_ = Pn;
   return GyroUpdateStatus::applied;
 }
@@ -408,8 +486,18 @@ GyroStepReport GyroFilter::update(const Sample& s) {
   }
   if (a_corr) {
     r.accel = updateDirection(a_corr->normalized(), Vec3::UnitZ(), options_.accel_direction_std_rad);
-    if (r.accel == GyroUpdateStatus::applied) ++counters_.accel_applied;
-    if (r.accel == GyroUpdateStatus::rejected_gate) ++counters_.accel_rejected_gate;
+    if (r.accel == GyroUpdateStatus::applied) {
+      ++counters_.accel_applied;
+      accel_gated_run_ = 0;
+    }
+    if (r.accel == GyroUpdateStatus::rejected_gate) {
+      ++counters_.accel_rejected_gate;
+      if (++accel_gated_run_ >= options_.reset_after_rejections) {
+        resetAttitude(a_corr->normalized(),
+                      m_corr ? std::optional<Vec3>(m_corr->normalized()) : std::nullopt);
+        return r;
+      }
+    }
   }
   // 4. Magnetometer: field direction; the dip is learnt from pairs that both pass.
   if (m_corr) {

@@ -22,7 +22,8 @@
 ///
 /// Direction updates (calibrated sensors, unit vectors):
 ///     z = c/|c|,  c = A·(m − b_cal),    h(q) = R_wbᵀ·u_w,    H_θ = [h]×   (∂h/∂δθ),
-///     R = σ_dir²·I₃.
+/// projected on an orthonormal basis E = (e1, e2) of the tangent plane at h (the radial part of
+/// z − h is second order and carries no information): y = E·(z − h), H = E·H_θ, R = σ_dir²·I₂.
 /// The accelerometer's specific force is used only when | |c|/radius − 1 | <= accel_norm_tolerance
 /// (no linear acceleration); u_w = e_z of the filter's world frame.
 ///
@@ -45,9 +46,14 @@
 /// the attitude, so the sample is used once). A zero-rate innovation outside the gate (the motion
 /// restarted) falls back to the ordinary prediction.
 ///
-/// Every update is gated: NIS = yᵀS⁻¹y <= gate_chi2 (S factorised by Cholesky, never inverted);
-/// the covariance update is the Joseph form (I − KH)P(I − KH)ᵀ + KRKᵀ evaluated by blocks, then
-/// re-symmetrised. A rejected measurement (non-finite, norm, gate, failed factorisation, or a
+/// Lost attitude: after reset_after_rejections consecutive gated gravity directions (a jump, a
+/// long gap) the attitude restarts from the current pair (TRIAD), keeping bias and scale.
+///
+/// Every update is gated: NIS = yᵀS⁻¹y <= direction_gate_chi2 (2 dof) or bias_gate_chi2 (3 dof),
+/// S factorised by Cholesky, never inverted. R is diagonal, so the rows are then applied as
+/// sequential scalar updates, each in Joseph form (I − khᵀ)P(I − khᵀ)ᵀ + r·kkᵀ written entry by
+/// entry on the lower triangle and mirrored (symmetric by construction; only the three non-zero
+/// entries of each h are used). A rejected measurement (non-finite, norm, gate, failed factorisation, or a
 /// non-positive diagonal after the update) leaves state and covariance untouched and is counted.
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/result.hpp>
@@ -103,8 +109,12 @@ struct GyroFilterOptions {
   double mag_direction_std_rad = 0.03;     ///< σ of the calibrated field direction [rad]
   double accel_norm_tolerance = 0.1;       ///< accept accel when | |a|/r − 1 | <= this [1]
   double mag_norm_tolerance = 0.15;        ///< accept mag when | |m|/r − 1 | <= this [1]
-  double gate_chi2 = 16.27;                ///< innovation gate, χ²₃ at 99.9 % [1]
+  double direction_gate_chi2 = 13.82;      ///< accel/mag innovation gate, χ²₂ at 99.9 % [1]
+  double bias_gate_chi2 = 16.27;           ///< still-bias/zero-rate gate, χ²₃ at 99.9 % [1]
   double max_dt_s = 0.5;                   ///< larger time steps are gaps [s]
+  /// After this many consecutive gravity directions rejected by the gate the attitude is taken
+  /// as lost and restarted from the current accel/mag pair (TRIAD) [samples].
+  int reset_after_rejections = 100;
   bool use_mag = true;                     ///< use the magnetometer's field direction
   bool use_stillness = true;               ///< use the stillness detector's bias
   StillnessOptions stillness;              ///< options of the internal stillness detector
@@ -121,7 +131,7 @@ enum class GyroUpdateStatus : std::uint8_t {
   rejected_nonfinite,   ///< NaN or infinity in the sample (the whole sample is rejected)
   rejected_dt,          ///< Δt <= 0 or > max_dt_s
   rejected_norm,        ///< | |v|/r − 1 | above the tolerance
-  rejected_gate,        ///< NIS above gate_chi2
+  rejected_gate,        ///< NIS above the gate (direction_gate_chi2 or bias_gate_chi2)
   rejected_numerical,   ///< Cholesky of S failed, or the updated covariance was not positive
 };
 [[nodiscard]] const char* name(GyroUpdateStatus s);
@@ -145,6 +155,7 @@ struct GyroFilterCounters {
   std::int64_t still_bias_applied = 0;   ///< committed still-period means applied
   std::int64_t zero_rate_applied = 0, zero_rate_rejected_gate = 0;
   std::int64_t rejected_numerical = 0;   ///< failed Cholesky or non-positive covariance
+  std::int64_t attitude_resets = 0;      ///< restarts after reset_after_rejections gated accels
 };
 
 struct GyroEstimate {
@@ -184,12 +195,16 @@ class GyroFilter {
  private:
   GyroFilter(const GyroFilterOptions& options, StillnessDetector detector,
              const EllipsoidCalibration& accel_cal, const EllipsoidCalibration& mag_cal);
+  [[nodiscard]] static Quat triad(const Vec3& accel_dir, const std::optional<Vec3>& mag_dir);
   void initialise(const Vec3& accel_dir, const std::optional<Vec3>& mag_dir);
+  void resetAttitude(const Vec3& accel_dir, const std::optional<Vec3>& mag_dir);
   GyroUpdateStatus predict(const Sample& s, bool zero_rate);
   /// Direction update with H = [H_θ 0 0].
   GyroUpdateStatus updateDirection(const Vec3& z, const Vec3& u_w, double sigma);
   /// Bias measurement z = b + v, v ~ N(0, diag(r_var)), H = [0 I 0].
   GyroUpdateStatus updateBias(const Vec3& z, const Vec3& r_var, bool dry_run = false);
+  /// Checks Pn, injects dx into the nominal state and resets the attitude error; P_ = Pn.
+  GyroUpdateStatus commitCorrection(Mat9& Pn, const Vec9& dx);
   [[nodiscard]] Vec3 fieldWorld() const;
 
   GyroFilterOptions options_;
@@ -205,6 +220,8 @@ class GyroFilter {
   double dip_sum_ = 0.0;   // Σ (a·m)/(r_a r_m)
   std::int64_t dip_n_ = 0;
   std::int64_t still_period_seen_ = -1;  // detector commit count already applied
+  int accel_gated_run_ = 0;               // consecutive gravity directions rejected by the gate
+  std::uint32_t updates_since_flush_ = 0; // see flushTiny() in the source
   GyroFilterCounters counters_;
 };
 
