@@ -42,11 +42,15 @@ void flushTiny(Mat9& P) {
 
 /// Positive diagonal and every entry finite (a NaN or infinity anywhere makes the sum non-finite).
 bool diagonalPositive(const Mat9& P) {
-  if (!(P.diagonal().array() > 0.0).all()) return false;
-  return std::isfinite(P.sum());
+  double sum = 0.0;
+  bool positive = true;
+  for (int i = 0; i < 81; ++i) sum += P.data()[i];
+  for (int i = 0; i < 9; ++i) positive = positive && P(i, i) > 0.0;
+  return positive && std::isfinite(sum);
 }
 
 enum class RowsOutcome { applied, gate, numerical };
+
 
 /// M scalar measurements y_i = H_i·δx + v_i, v_i ~ N(0, r_i) independent, where each row H_i is
 /// zero except for the three entries H_c(i, ·) in columns c..c+2 (all rows linearised at the same
@@ -57,24 +61,28 @@ enum class RowsOutcome { applied, gate, numerical };
 /// written out as two rank-one corrections per column:
 ///     P_ij ← P_ij − k_i·(Ph)_j − (APh)_i·k_j + r·k_i·k_j,   APh = (I − k·hᵀ)·P·h,
 /// about 250 flops per row instead of two dense 9×9 products; P is re-symmetrised at the end.
-/// P may be left modified when the outcome is `numerical` (callers pass a copy); dx only changes
-/// when the outcome is `applied`.
 template <int M>
-RowsOutcome sequentialUpdate(Mat9& P, Vec9& dx, int c, const Eigen::Matrix<double, M, 3>& Hc,
-                             const Eigen::Matrix<double, M, 1>& y,
-                             const Eigen::Matrix<double, M, 1>& r, double gate, bool dry_run) {
+RowsOutcome gateRows(const Mat9& P, int c, const Eigen::Matrix<double, M, 3>& Hc,
+                     const Eigen::Matrix<double, M, 1>& y, const Eigen::Matrix<double, M, 1>& r,
+                     double gate) {
   using MatM = Eigen::Matrix<double, M, M>;
   const Mat3 Pcc = P.block<3, 3>(c, c);
   MatM S = Hc.lazyProduct(Pcc).eval().lazyProduct(Hc.transpose());
   S.diagonal() += r;
   const Eigen::LLT<MatM> llt(S);
-  if (llt.info() != Eigen::Success || !S.allFinite()) return RowsOutcome::numerical;
+  if (llt.info() != Eigen::Success || !std::isfinite(S.sum())) return RowsOutcome::numerical;
   const double nis = y.dot(llt.solve(y));
-  if (!(nis <= gate)) return RowsOutcome::gate;
-  if (dry_run) return RowsOutcome::applied;
+  return nis <= gate ? RowsOutcome::applied : RowsOutcome::gate;
+}
 
+/// Applies the first n (<= M) rows; see above. Returns numerical when a scalar innovation
+/// variance is not positive (P is then partly updated: callers pass a copy).
+template <int M>
+RowsOutcome applyRows(Mat9& P, Vec9& dx, int c, const Eigen::Matrix<double, M, 3>& Hc,
+                      const Eigen::Matrix<double, M, 1>& y, const Eigen::Matrix<double, M, 1>& r,
+                      int n) {
   Vec9 d = dx;
-  for (int m = 0; m < M; ++m) {
+  for (int m = 0; m < n; ++m) {
     const Vec3 h = Hc.row(m).transpose();
     const Vec9 Ph = P.middleCols<3>(c).lazyProduct(h);
     const double hph = h.dot(Ph.segment<3>(c));
@@ -334,47 +342,85 @@ GyroUpdateStatus GyroFilter::predict(const Sample& s, bool zero_rate) {
   return GyroUpdateStatus::applied;
 }
 
-GyroUpdateStatus GyroFilter::updateDirection(const Vec3& z, const Vec3& u_w, double sigma) {
+GyroFilter::DirectionRows GyroFilter::directionRows(const Vec3& z, const Vec3& u_w,
+                                                    double sigma) const {
   Mat3 Ht;
   const Vec3 h = gyro::bodyDirection(q_wb_, u_w, &Ht);
   // Only the two components of z − h in the tangent plane of h carry information (both are unit
   // vectors); project value and Jacobian on an orthonormal tangent basis (e1, e2).
-  const Vec3 a = std::abs(h.x()) < 0.6 ? Vec3::UnitX() : (std::abs(h.y()) < 0.6 ? Vec3::UnitY() : Vec3::UnitZ());
+  const Vec3 a = std::abs(h.x()) < 0.6 ? Vec3::UnitX()
+                                       : (std::abs(h.y()) < 0.6 ? Vec3::UnitY() : Vec3::UnitZ());
   const Vec3 e1 = h.cross(a).normalized();
   const Vec3 e2 = h.cross(e1);
-  Eigen::Matrix<double, 2, 3> E;
-  E.row(0) = e1.transpose();
-  E.row(1) = e2.transpose();
-  const Eigen::Matrix<double, 2, 3> H2 = E * Ht;
-  const Eigen::Vector2d y = E * (z - h);
+  DirectionRows d;
+  d.H.row(0) = e1.transpose() * Ht;
+  d.H.row(1) = e2.transpose() * Ht;
+  d.y = Eigen::Vector2d(e1.dot(z - h), e2.dot(z - h));
+  d.r = Eigen::Vector2d::Constant(sigma * sigma);
+  return d;
+}
+
+void GyroFilter::updateDirections(const std::optional<Vec3>& z_a, const std::optional<Vec3>& z_m,
+                                  GyroStepReport& report) {
+  // Each direction is gated on its own against the prior; the accepted rows (2 or 4) are then
+  // applied in one sequence and one correction.
+  Eigen::Matrix<double, 4, 3> H;
+  Eigen::Vector4d y, r;
+  int n = 0;
+  auto add = [&](const DirectionRows& d, GyroUpdateStatus& status) {
+    const RowsOutcome g = gateRows<2>(P_, 0, d.H, d.y, d.r, options_.direction_gate_chi2);
+    if (g == RowsOutcome::gate) {
+      status = GyroUpdateStatus::rejected_gate;
+    } else if (g == RowsOutcome::numerical) {
+      status = GyroUpdateStatus::rejected_numerical;
+      ++counters_.rejected_numerical;
+    } else {
+      H.middleRows<2>(n) = d.H;
+      y.segment<2>(n) = d.y;
+      r.segment<2>(n) = d.r;
+      n += 2;
+      status = GyroUpdateStatus::applied;
+    }
+  };
+  if (z_a) add(directionRows(*z_a, Vec3::UnitZ(), options_.accel_direction_std_rad), report.accel);
+  if (z_m) add(directionRows(*z_m, fieldWorld(), options_.mag_direction_std_rad), report.mag);
+  if (n == 0) return;
   Mat9 Pn = P_;
   Vec9 dx = Vec9::Zero();
-  const auto out = sequentialUpdate<2>(Pn, dx, 0, H2, y, Eigen::Vector2d::Constant(sigma * sigma),
-                                       options_.direction_gate_chi2, false);
-  if (out == RowsOutcome::gate) return GyroUpdateStatus::rejected_gate;
-  if (out == RowsOutcome::numerical) {
+  GyroUpdateStatus out = GyroUpdateStatus::applied;
+  if (applyRows<4>(Pn, dx, 0, H, y, r, n) != RowsOutcome::applied) {
+    ++counters_.rejected_numerical;
+    out = GyroUpdateStatus::rejected_numerical;
+  } else {
+    out = commitCorrection(Pn, dx);
+  }
+  if (out != GyroUpdateStatus::applied) {
+    if (report.accel == GyroUpdateStatus::applied) report.accel = out;
+    if (report.mag == GyroUpdateStatus::applied) report.mag = out;
+  }
+}
+
+GyroUpdateStatus GyroFilter::updateBias(const Vec3& z, const Vec3& r_var, bool dry_run) {
+  const Vec3 y = z - bias_dps_;
+  const Mat3 H = Mat3::Identity();
+  const RowsOutcome g = gateRows<3>(P_, 3, H, y, r_var, options_.bias_gate_chi2);
+  if (g == RowsOutcome::gate) return GyroUpdateStatus::rejected_gate;
+  if (g == RowsOutcome::numerical) {
+    if (!dry_run) ++counters_.rejected_numerical;
+    return GyroUpdateStatus::rejected_numerical;
+  }
+  if (dry_run) return GyroUpdateStatus::applied;
+  Mat9 Pn = P_;
+  Vec9 dx = Vec9::Zero();
+  if (applyRows<3>(Pn, dx, 3, H, y, r_var, 3) != RowsOutcome::applied) {
     ++counters_.rejected_numerical;
     return GyroUpdateStatus::rejected_numerical;
   }
   return commitCorrection(Pn, dx);
 }
 
-GyroUpdateStatus GyroFilter::updateBias(const Vec3& z, const Vec3& r_var, bool dry_run) {
-  Mat9 Pn = P_;
-  Vec9 dx = Vec9::Zero();
-  const auto out = sequentialUpdate<3>(Pn, dx, 3, Mat3::Identity(), Vec3(z - bias_dps_), r_var,
-                                       options_.bias_gate_chi2, dry_run);
-  if (out == RowsOutcome::gate) return GyroUpdateStatus::rejected_gate;
-  if (out == RowsOutcome::numerical) {
-    if (!dry_run) ++counters_.rejected_numerical;
-    return GyroUpdateStatus::rejected_numerical;
-  }
-  if (dry_run) return GyroUpdateStatus::applied;
-  return commitCorrection(Pn, dx);
-}
-
 GyroUpdateStatus GyroFilter::commitCorrection(Mat9& Pn, const Vec9& dx) {
-  if (!diagonalPositive(Pn) || !dx.allFinite()) {
+  if (!diagonalPositive(Pn) || !std::isfinite(dx.sum())) {
     ++counters_.rejected_numerical;
     return GyroUpdateStatus::rejected_numerical;
   }
@@ -384,12 +430,21 @@ GyroUpdateStatus GyroFilter::commitCorrection(Mat9& Pn, const Vec9& dx) {
   bias_dps_ += dx.segment<3>(3);
   scale_ += dx.tail<3>();
   // Reset of the error to the new nominal: δθ⁺ = G·δθ, G = I − ½[δθ]×.
-  const Mat3 G = Mat3::Identity() - 0.5 * gyro::skew(dtheta);
-  const Mat3 ptt = G.lazyProduct(Pn.topLeftCorner<3, 3>()).eval().lazyProduct(G.transpose());
-  const Eigen::Matrix<double, 3, 6> pte = G.lazyProduct(Pn.topRightCorner<3, 6>());
+  // G·v = v − ½·δθ × v: T = G·P_θ· column by column, then P_θθ = T_θθ·Gᵀ row by row.
+  const Vec3 half = 0.5 * dtheta;
+  Eigen::Matrix<double, 3, 9> T;
+  for (int j = 0; j < 9; ++j) {
+    const Vec3 v = Pn.block<3, 1>(0, j);
+    T.col(j) = v - half.cross(v);
+  }
+  Mat3 ptt;
+  for (int i = 0; i < 3; ++i) {
+    const Vec3 v = T.block<1, 3>(i, 0).transpose();
+    ptt.row(i) = (v - half.cross(v)).transpose();
+  }
   Pn.topLeftCorner<3, 3>() = 0.5 * (ptt + ptt.transpose());
-  Pn.topRightCorner<3, 6>() = pte;
-  Pn.bottomLeftCorner<6, 3>() = pte.transpose();
+  Pn.topRightCorner<3, 6>() = T.rightCols<6>();
+  Pn.bottomLeftCorner<6, 3>() = T.rightCols<6>().transpose();
   P_ = Pn;
   return GyroUpdateStatus::applied;
 }
@@ -484,8 +539,9 @@ GyroStepReport GyroFilter::update(const Sample& s) {
     }
     return r;
   }
+  updateDirections(a_corr ? std::optional<Vec3>(a_corr->normalized()) : std::nullopt,
+                   m_corr ? std::optional<Vec3>(m_corr->normalized()) : std::nullopt, r);
   if (a_corr) {
-    r.accel = updateDirection(a_corr->normalized(), Vec3::UnitZ(), options_.accel_direction_std_rad);
     if (r.accel == GyroUpdateStatus::applied) {
       ++counters_.accel_applied;
       accel_gated_run_ = 0;
@@ -495,16 +551,14 @@ GyroStepReport GyroFilter::update(const Sample& s) {
       if (++accel_gated_run_ >= options_.reset_after_rejections) {
         resetAttitude(a_corr->normalized(),
                       m_corr ? std::optional<Vec3>(m_corr->normalized()) : std::nullopt);
-        return r;
       }
     }
   }
-  // 4. Magnetometer: field direction; the dip is learnt from pairs that both pass.
+  // The dip is learnt from pairs that both pass every check.
   if (m_corr) {
-    r.mag = updateDirection(m_corr->normalized(), fieldWorld(), options_.mag_direction_std_rad);
     if (r.mag == GyroUpdateStatus::applied) {
       ++counters_.mag_applied;
-      if (a_corr) {
+      if (r.accel == GyroUpdateStatus::applied) {
         dip_sum_ += a_corr->dot(*m_corr) / (accel_cal_.radius * mag_cal_.radius);
         ++dip_n_;
       }

@@ -199,8 +199,16 @@ class GyroFilter {
   void initialise(const Vec3& accel_dir, const std::optional<Vec3>& mag_dir);
   void resetAttitude(const Vec3& accel_dir, const std::optional<Vec3>& mag_dir);
   GyroUpdateStatus predict(const Sample& s, bool zero_rate);
-  /// Direction update with H = [H_θ 0 0].
-  GyroUpdateStatus updateDirection(const Vec3& z, const Vec3& u_w, double sigma);
+  /// A direction measurement projected on the tangent plane: y = E·(z − h), H = E·H_θ (θ columns).
+  struct DirectionRows {
+    Eigen::Matrix<double, 2, 3> H;
+    Eigen::Vector2d y;
+    Eigen::Vector2d r;
+  };
+  [[nodiscard]] DirectionRows directionRows(const Vec3& z, const Vec3& u_w, double sigma) const;
+  /// Gates the accel and mag directions separately, applies the accepted ones together.
+  void updateDirections(const std::optional<Vec3>& z_accel, const std::optional<Vec3>& z_mag,
+                        GyroStepReport& report);
   /// Bias measurement z = b + v, v ~ N(0, diag(r_var)), H = [0 I 0].
   GyroUpdateStatus updateBias(const Vec3& z, const Vec3& r_var, bool dry_run = false);
   /// Checks Pn, injects dx into the nominal state and resets the attitude error; P_ = Pn.
