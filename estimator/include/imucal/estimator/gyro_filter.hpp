@@ -51,10 +51,13 @@
 ///
 /// Every update is gated: NIS = yᵀS⁻¹y <= direction_gate_chi2 (2 dof) or bias_gate_chi2 (3 dof),
 /// S factorised by Cholesky, never inverted. R is diagonal, so the rows are then applied as
-/// sequential scalar updates, each in Joseph form (I − khᵀ)P(I − khᵀ)ᵀ + r·kkᵀ written entry by
-/// entry on the lower triangle and mirrored (symmetric by construction; only the three non-zero
-/// entries of each h are used). A rejected measurement (non-finite, norm, gate, failed factorisation, or a
-/// non-positive diagonal after the update) leaves state and covariance untouched and is counted.
+/// sequential scalar updates, each in Joseph form (I − khᵀ)P(I − khᵀ)ᵀ + r·kkᵀ written out as two
+/// rank-one corrections per column (only the three non-zero entries of each h are used), then P is
+/// re-symmetrised. The accel and mag directions are gated separately against the prior and their
+/// accepted rows applied in one sequence. After each correction the error is reset to the new
+/// nominal, P_θ· ← G·P_θ·, G = I − ½[δθ]×. A rejected measurement (non-finite, norm, gate, failed
+/// factorisation, or a non-positive diagonal after the update) leaves state and covariance
+/// untouched and is counted.
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/result.hpp>
 #include <imucal/estimator/stillness.hpp>
