@@ -46,7 +46,8 @@ struct SensorReport {
 struct CalibrationReport {
   std::vector<SensorReport> sensors;
   [[nodiscard]] bool allSucceeded() const;
-  /// The fit to save for a sensor: mle when it was run and succeeded, else the first success.
+  /// The fit to save for a sensor: mle when it was run and succeeded, else the first success
+  /// (--out writes only when every fit succeeded).
   [[nodiscard]] const EllipsoidFit* chosen(Sensor s) const;
 };
 

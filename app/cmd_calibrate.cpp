@@ -121,13 +121,12 @@ int runCalibrate(const CalibrateArgs& a) {
     }
   }
   if (!a.out.empty()) {
-    // Write only a complete set: every requested sensor has a fit to save.
-    for (const SensorReport& s : report.sensors) {
-      if (report.chosen(s.sensor) == nullptr) {
-        std::cerr << "imucal calibrate: not writing " << a.out << ": no " << name(s.sensor)
-                  << " calibration succeeded (the existing file, if any, is left as it was)\n";
-        return kExitFailed;
-      }
+    // Write only a complete, successful set: one failed method is reason enough to doubt the
+    // others on the same data, and a good file must never be replaced by a doubtful one.
+    if (!report.allSucceeded()) {
+      std::cerr << "imucal calibrate: not writing " << a.out
+                << ": a calibration failed (the existing file, if any, is left as it was)\n";
+      return kExitFailed;
     }
     auto w = writeFileAtomically(a.out, paramsJson(report, train.value().drops).dump(2) + "\n");
     if (!w) {

@@ -132,31 +132,51 @@ double residualRms(std::span<const Vec3> m, const EllipsoidCalibration& cal) {
 /// Dorveaux et al. (2009): with the current correction y = A·m + B, solve the linear least
 /// squares min Σ |A_k·y + B_k − y/|y||² for A_k (3×3) and B_k (3), then A ← A_k·A,
 /// B ← A_k·B + B_k. The 12 unknowns split by output row into three problems that share the
-/// 4×4 normal matrix Σ [y;1][y;1]ᵀ, so one factorisation serves all three.
+/// 4×4 normal matrix H = Σ [y;1][y;1]ᵀ, so one factorisation serves all three. Since
+/// [y;1] = P·[m;1] with P = [A B; 0 1], H = P·(Σ [m;1][m;1]ᵀ)·Pᵀ comes from moments of the raw
+/// data computed once; only the projections y/|y| need a pass over the samples per iteration.
 Result<EllipsoidFit, FitError> fitLab(std::span<const Vec3> m, const EllipsoidFitOptions& opt) {
+  using Mat4 = Eigen::Matrix4d;
+  using Mat43 = Eigen::Matrix<double, 4, 3>;
   Vec3 mean = Vec3::Zero();
   for (const Vec3& x : m) mean += x;
   mean /= static_cast<double>(m.size());
+  // Moments of [m − mean; 1] (centred for accuracy): Hc = Σ [d;1][d;1]ᵀ, d = m − mean.
+  Mat4 Hc = Mat4::Zero();
+  for (const Vec3& x : m) {
+    const Vec3 d = x - mean;
+    Hc.topLeftCorner<3, 3>().noalias() += d * d.transpose();
+    Hc.topRightCorner<3, 1>() += d;
+  }
+  Hc.bottomLeftCorner<1, 3>() = Hc.topRightCorner<3, 1>().transpose();
+  Hc(3, 3) = static_cast<double>(m.size());
 
   Mat3 A = Mat3::Identity();
   Vec3 B = -mean;
   EllipsoidFit fit;
-  using Mat4 = Eigen::Matrix4d;
-  using Mat43 = Eigen::Matrix<double, 4, 3>;
-  using Vec4 = Eigen::Vector4d;
   for (int k = 0; k < opt.lab_iterations; ++k) {
-    Mat4 H = Mat4::Zero();
-    Mat43 G = Mat43::Zero();
+    // In terms of d: y = A·d + (A·mean + B) =: A·d + c.
+    const Vec3 c = A * mean + B;
+    Mat4 P = Mat4::Identity();
+    P.topLeftCorner<3, 3>() = A;
+    P.topRightCorner<3, 1>() = c;
+    const Mat4 H = P * Hc * P.transpose();
+    // G = Σ [y;1]·(y/|y|)ᵀ = P·Σ [d;1]·(y/|y|)ᵀ.
+    Mat3 Gd = Mat3::Zero();
+    Vec3 Gs = Vec3::Zero();
     for (const Vec3& x : m) {
-      const Vec3 y = A * x + B;
+      const Vec3 d = x - mean;
+      const Vec3 y = A * d + c;
       const double ny = y.norm();
       if (!(ny > 0.0)) continue;  // a sample exactly at the centre has no projection
-      Vec4 h;
-      h << y, 1.0;
-      H.selfadjointView<Eigen::Lower>().rankUpdate(h);
-      G.noalias() += h * (y / ny).transpose();
+      const Vec3 p = y / ny;
+      Gd.noalias() += d * p.transpose();
+      Gs += p;
     }
-    H = H.selfadjointView<Eigen::Lower>();
+    Mat43 Gm;
+    Gm.topRows<3>() = Gd;
+    Gm.row(3) = Gs.transpose();
+    const Mat43 G = P * Gm;
     const Eigen::LDLT<Mat4> ldlt(H);
     if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0)) {
       return fail(FitError::Code::planar, "lab: the normal equations are singular");
@@ -182,14 +202,56 @@ Result<EllipsoidFit, FitError> fitLab(std::span<const Vec3> m, const EllipsoidFi
   return fit;
 }
 
+/// Whether the data determine an ellipsoid at all, judged by the geometric fit (on at most 2000
+/// evenly spaced samples when another method was asked for): it must converge, and its bias must
+/// be known to better than a tenth of the radius. Methods that cannot tell by themselves (the
+/// lab iteration shrinks towards a small sphere on a cap and reports a plausible fit) are held to
+/// the same standard.
+std::optional<FitError> checkDetermined(std::span<const Vec3> m, const MleSolution* own) {
+  std::optional<MleSolution> sub_fit;
+  double std_scale = 1.0;
+  if (own == nullptr) {
+    const std::size_t stride = (m.size() + 1999) / 2000;
+    std::vector<Vec3> sub;
+    sub.reserve(m.size() / stride + 1);
+    for (std::size_t i = 0; i < m.size(); i += stride) sub.push_back(m[i]);
+    auto r = fitEllipsoidMle(sub);
+    if (!r) {
+      return FitError{FitError::Code::clustered,
+                      "the data do not determine an ellipsoid (the geometric fit fails: " +
+                          r.error().message + "): tumble the sensor through more orientations"};
+    }
+    sub_fit = r.value();
+    own = &*sub_fit;
+    std_scale = std::sqrt(static_cast<double>(sub.size()) / static_cast<double>(m.size()));
+  }
+  const double radius_sensor = 1.0 / std::cbrt(std::abs(own->T.determinant()));
+  const double bias_std =
+      std_scale * own->covariance.topLeftCorner<3, 3>().diagonal().cwiseSqrt().maxCoeff();
+  if (!(bias_std < 0.1 * radius_sensor)) {
+    std::ostringstream os;
+    os << "the samples cover too small a part of the ellipsoid to determine it (bias std "
+       << bias_std / radius_sensor << " of the radius): tumble the sensor through more orientations";
+    return FitError{FitError::Code::clustered, os.str()};
+  }
+  return std::nullopt;
+}
+
 Result<EllipsoidFit, FitError> fitMleMethod(std::span<const Vec3> m,
                                             const EllipsoidFitOptions& opt) {
   MleOptions mo;
   mo.max_iterations = opt.max_iterations;
   mo.correct_noise_bias = opt.correct_noise_bias;
   auto r = fitEllipsoidMle(m, mo);
-  if (!r) return Unexpected{r.error()};
+  if (!r) {
+    FitError e = r.error();
+    if (e.code == FitError::Code::no_convergence) {
+      e.message += ": the samples may cover too small a part of the ellipsoid";
+    }
+    return Unexpected{e};
+  }
   const MleSolution& s = r.value();
+  if (auto err = checkDetermined(m, &s)) return Unexpected{*err};
   EllipsoidFit fit;
   fit.cal.A = opt.radius * s.T;
   fit.cal.b = s.b;
@@ -221,6 +283,9 @@ Result<EllipsoidFit, FitError> fitEllipsoid(std::span<const Vec3> m, EllipsoidMe
                                             const EllipsoidFitOptions& options) {
   if (auto why = options.validate()) return fail(FitError::Code::invalid_options, *why);
   if (auto err = checkInput(m)) return Unexpected{*err};
+  if (method != EllipsoidMethod::mle) {
+    if (auto err = checkDetermined(m, nullptr)) return Unexpected{*err};
+  }
   Result<EllipsoidFit, FitError> fit = fail(FitError::Code::invalid_options, "unknown method");
   switch (method) {
     case EllipsoidMethod::lab: fit = fitLab(m, options); break;

@@ -569,35 +569,45 @@ TEST_F(CliBadInput, FewerThanTenSamplesFailNamingTheCountAndKeepTheParamsFile) {
 // A 20° cap: the sensor tipped by at most 20° (3 % of the sphere) with the lab's 5 % noise. The
 // 9 ellipsoid parameters are not determined by such data. As of 71b48c4/31ded1f, naive and mle
 // fail on it but lab "succeeds" with a corrected std of ~0.2 (4σ).
-TEST_F(CliBadInput, PartialFailureWithMethodAllKeepsTheParamsFile) {
-  writeCap(file("cap.csv"), 500, 20.0, 0.05, 11);
-  const Json report = [&] {
-    const RunResult r = run({"calibrate", file("cap.csv").string(), "--json"});
-    return Json::parse(r.out, nullptr, false);
-  }();
-  ASSERT_FALSE(report.is_discarded());
-  const Json& methods = report.at("accel").at("methods");
-  const bool some_failed = methods.at("mle").contains("error") || methods.at("naive").contains("error") ||
-                           methods.at("lab").contains("error");
-  const bool some_succeeded = !methods.at("mle").contains("error") ||
-                              !methods.at("naive").contains("error") ||
-                              !methods.at("lab").contains("error");
-  ASSERT_TRUE(some_failed && some_succeeded)
-      << "precondition: this input should make some methods fail and others succeed:\n"
-      << methods.dump(2);
-  const RunResult r = calibrateOntoGoodParams(file("cap.csv"));
+TEST_F(CliBadInput, OneSensorFailingKeepsTheParamsFile) {
+  // A log whose accelerometer tumbled over the whole sphere but whose magnetometer saw only a
+  // 20-degree cap: the accel fits succeed, the mag fits fail, and the good file must survive.
+  std::mt19937_64 rng(12);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double cmin = std::cos(20.0 * 3.14159265358979323846 / 180.0);
+  {
+    std::ofstream out(file("mixed.csv"), std::ios::trunc);
+    out.precision(9);
+    out << "ax,ay,az,mx,my,mz\n";
+    for (int i = 0; i < 1000; ++i) {
+      Eigen::Vector3d a(g(rng), g(rng), g(rng));
+      a = a.normalized() * 1.0;
+      const double c = cmin + (1.0 - cmin) * u(rng);
+      const double sn = std::sqrt(std::max(0.0, 1.0 - c * c));
+      const double phi = 2.0 * 3.14159265358979323846 * u(rng);
+      out << a(0) + 0.05 * g(rng) << ',' << a(1) + 0.05 * g(rng) << ',' << a(2) + 0.05 * g(rng) << ','
+          << 40 * (sn * std::cos(phi)) + 2 * g(rng) << ',' << 40 * (sn * std::sin(phi)) + 2 * g(rng)
+          << ',' << 40 * c + 2 * g(rng) << '\n';
+    }
+  }
+  const RunResult probe = run({"calibrate", file("mixed.csv").string(), "--json"});
+  const Json report = Json::parse(probe.out, nullptr, false);
+  ASSERT_FALSE(report.is_discarded()) << probe.err;
+  ASSERT_FALSE(report.at("accel").at("methods").at("mle").contains("error"))
+      << "precondition: the accelerometer fits";
+  ASSERT_TRUE(report.at("mag").at("methods").at("mle").contains("error"))
+      << "precondition: the magnetometer cap does not fit";
+  const RunResult r = calibrateOntoGoodParams(file("mixed.csv"));
   EXPECT_NE(r.exit_code, 0);
-  // The --help of --out: "an existing file is replaced only by a complete, successful one".
-  // BUG (app/cmd_calibrate.cpp, runCalibrate): the params file is written when *some* method of
-  // each sensor succeeded (report.chosen falls back to the first success), before the exit code
-  // is decided by report.allSucceeded(); so this run exits 1 yet replaces the good calibration.
+  EXPECT_NE(r.err.find("not writing"), std::string::npos) << r.err;
 }
 
 TEST_F(CliBadInput, LabFitOfATwentyDegreeCapIsRejectedNotReturnedAsAGarbageFit) {
   // Issue 2, Acceptance: "Degenerate input (... all samples in a plane or in a small cluster ...)
   // gives a clear error and a non-zero exit, never a garbage fit."
-  // FINDING (estimator/src/ellipsoid.cpp, checkCoverage): the lab fit of this cap passes every
-  // gate (residual ~0.2 of the radius < 0.25), exits 0, and its corrected std is ~4σ.
+  // The lab iteration shrinks towards a small sphere on a cap and reports a plausible fit; the
+  // geometric fit's verdict on whether the data determine an ellipsoid applies to every method.
   writeCap(file("cap.csv"), 500, 20.0, 0.05, 11);
   const RunResult r = run({"calibrate", file("cap.csv").string(), "--method", "lab"});
   EXPECT_NE(r.exit_code, 0) << "a 20-degree cap was accepted by --method lab:\n" << r.out << r.err;
