@@ -4,6 +4,7 @@ add_library(imucal_estimator
   src/ellipsoid.cpp
   src/ellipsoid_mle.cpp
   src/gyro_filter.cpp
+  src/online_ellipsoid.cpp
   src/naive.cpp
   src/statistics.cpp
   src/stillness.cpp

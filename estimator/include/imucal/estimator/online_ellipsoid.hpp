@@ -1,0 +1,162 @@
+#pragma once
+/// Recursive ellipsoid calibration of an accelerometer or magnetometer, sample by sample, in
+/// constant time and memory.
+///
+/// Design: recursive adjusted least squares (ALS) on exact sufficient statistics.
+/// -------------------------------------------------------------------------------
+/// With x = (m − o)/s (a fixed origin o and scale s chosen from the first sample, for
+/// conditioning) the surface is the quadric θᵀφ(x) = 0 with
+///     φ(x) = (x², y², z², xy, xz, yz, x, y, z, 1).
+/// The plain scatter Σ φφᵀ is biased by the noise: for x = x₀ + n, n ~ N(0, σ²I), E[x²] = x₀² + σ²
+/// and so on. ALS (Kukush, Markovsky & Van Huffel 2004) replaces every monomial x^a·y^b·z^c of
+/// φφᵀ by the product of Hermite polynomials h_a(x)·h_b(y)·h_c(z), whose expectation is exactly
+/// x₀^a·y₀^b·z₀^c:
+///     h₀ = 1, h₁ = x, h₂ = x² − σ², h₃ = x³ − 3σ²x, h₄ = x⁴ − 6σ²x² + 3σ⁴.
+/// The corrected scatter is then a polynomial in σ²,
+///     Ψ(σ²) = Ψ₀ + σ²·Ψ₁ + σ⁴·Ψ₂,
+/// whose entries are linear in the 35 power sums M_abc = Σ w_i·x_i^a·y_i^b·z_i^c (a+b+c ≤ 4):
+/// these are the only state the estimator accumulates per sample (about 100 flops). The estimate
+/// is the null vector of Ψ(σ̂²) at the smallest σ̂² ≥ 0 that makes it singular: first from the
+/// generalised eigenproblem −Ψ₁·v = μ·Ψ₀·v (σ̂² = 1/μ_max), then refined by Newton steps on the
+/// smallest eigenvalue of the full Ψ(σ²). The noise level σ̂ comes out of the same solve. A and b
+/// follow from the quadric: (x − c)ᵀQ(x − c) = k, T = (Q/k)^½ (symmetric, as the batch mle), so
+/// the result is comparable with fitEllipsoid's mle.
+///
+/// Covariance: the information of the geometric residual r (ellipsoidResidual) is accumulated per
+/// accepted sample, Σ g·gᵀ with g = ∂r/∂θ at the latest estimate, and Cov = σ̂²·(Σ g gᵀ)⁻¹
+/// (solved, not inverted). ALS is first-order efficient, so this is its covariance too.
+///
+/// Robustness:
+///  - Non-finite samples are rejected and counted; the state is untouched.
+///  - No excitation: a sliding window compares the mean of the last `still_window` samples with
+///    the mean of the window before; when they differ by less than `still_sigmas` standard errors
+///    (σ̂·√(2/W)) the attitude is not changing and the sample is not accumulated (counted as
+///    still). Forgetting (below) advances only with accepted samples, so the statistics neither
+///    drift nor fade while the sensor rests.
+///  - Outliers (a magnet nearby): once the estimate is calibrated, a sample whose residual r
+///    exceeds `gate_sigmas` times its predicted standard deviation √(σ̂² + gᵀ·Cov·g) is rejected
+///    and counted; the state is untouched.
+///  - Drift: exponential forgetting with time constant `forgetting_time_s` of accepted time
+///    (infinite by default), so a slowly drifting hard iron is tracked.
+///  - Partial coverage: pseudo-observations of a prior ellipsoid (14 points on it, total weight
+///    `prior_weight` samples) hold the parameters the data cannot observe at the prior; coverage
+///    is reported as the fraction of 54 direction cells (a cube map of the corrected direction)
+///    that hold at least `coverage_min_weight` samples.
+#include <imucal/estimator/ellipsoid.hpp>
+#include <imucal/estimator/ellipsoid_mle.hpp>
+#include <imucal/estimator/types.hpp>
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+
+namespace imucal {
+
+struct OnlineEllipsoidOptions {
+  double radius = 1.0;              ///< radius of the corrected vectors [radius unit]
+  double forgetting_time_s = 0.0;   ///< time constant of forgetting [s of accepted data]; 0 = none
+  int still_window = 25;            ///< samples per window of the stillness test (2..256)
+  double still_sigmas = 4.0;        ///< stillness threshold in standard errors of a window mean
+  double gate_sigmas = 5.0;         ///< innovation gate [standard deviations]; 0 disables
+  int solve_interval = 100;         ///< re-solve after this many accepted samples
+  int min_samples = 50;             ///< accepted samples before the first solve
+  double initial_noise_fraction = 0.05;  ///< σ guess before the first solve, fraction of |m|
+  double prior_weight = 0.01;       ///< total weight of the prior, in samples (> 0)
+  std::optional<EllipsoidCalibration> prior;  ///< prior ellipsoid; default: a sphere about 0
+  double calibrated_bias_std = 0.02;  ///< calibrated when every bias std < this × radius in sensor units
+  double calibrated_coverage = 0.5;   ///< ... and coverage at least this
+  double coverage_min_weight = 3.0;
+
+  [[nodiscard]] std::optional<std::string> validate() const;
+};
+
+enum class UpdateStatus : std::uint8_t {
+  applied,             ///< accumulated into the statistics
+  rejected_nonfinite,  ///< a NaN or Inf component, or a non-increasing time stamp
+  rejected_still,      ///< the attitude is not changing: no new information
+  rejected_gate,       ///< the residual failed the innovation gate (an outlier)
+};
+[[nodiscard]] const char* name(UpdateStatus s);
+
+enum class OnlineState : std::uint8_t {
+  collecting,  ///< no estimate yet
+  converging,  ///< an estimate, not yet good enough to publish
+  calibrated,  ///< bias std and coverage meet the thresholds
+};
+[[nodiscard]] const char* name(OnlineState s);
+
+struct OnlineCounters {
+  std::uint64_t applied = 0;
+  std::uint64_t rejected_nonfinite = 0;
+  std::uint64_t rejected_still = 0;
+  std::uint64_t rejected_gate = 0;
+  std::uint64_t solves = 0;
+  std::uint64_t failed_solves = 0;
+};
+
+struct OnlineEstimate {
+  OnlineState state = OnlineState::collecting;
+  EllipsoidCalibration cal;         ///< corrected = A·(m − b)
+  Mat9 covariance = Mat9::Zero();   ///< of θ = (b, T) as in packEllipsoid [sensor units]
+  Vec3 bias_std = Vec3::Zero();     ///< [sensor unit]
+  double noise_sigma = 0.0;         ///< σ̂ [sensor unit]
+  double coverage = 0.0;            ///< fraction of direction cells seen [0, 1]
+  double samples = 0.0;             ///< effective number of accepted samples (after forgetting)
+  std::string reason;               ///< why the state is what it is, in words
+};
+
+class OnlineEllipsoid {
+ public:
+  explicit OnlineEllipsoid(const OnlineEllipsoidOptions& options = {});
+
+  /// One measurement m [sensor unit] at time t_ns [ns]. O(1); re-solves every solve_interval
+  /// accepted samples (a 10×10 eigenproblem).
+  UpdateStatus update(const Vec3& m, std::int64_t t_ns);
+
+  /// The latest estimate (solved at the last interval). Call solve() first for a fresh one.
+  [[nodiscard]] const OnlineEstimate& estimate() const { return estimate_; }
+  /// Solves now from the statistics so far; false when there is not yet an ellipsoid.
+  bool solve();
+
+  [[nodiscard]] const OnlineCounters& counters() const { return counters_; }
+  [[nodiscard]] const OnlineEllipsoidOptions& options() const { return opt_; }
+
+ private:
+  static constexpr int kMoments = 35;
+  static constexpr int kWindow = 256;
+  static constexpr int kCells = 54;
+
+  void accumulate(const Vec3& x_scaled, double weight, double decay);
+  bool stillNow(const Vec3& m);
+  double sigmaGuess() const;
+  void updateCoverage(const Vec3& m, double decay);
+  void refreshState();
+
+  OnlineEllipsoidOptions opt_;
+  bool initialised_ = false;
+  Vec3 origin_ = Vec3::Zero();  ///< o of x = (m − o)/s
+  double scale_ = 1.0;          ///< s
+  std::array<double, kMoments> moments_{};  ///< Σ w·x^a y^b z^c, scaled frame
+  Mat9 info_ = Mat9::Zero();    ///< Σ g·gᵀ of the geometric residual, sensor units
+  double weight_sum_ = 0.0;     ///< Σ w (effective samples)
+  std::int64_t last_t_ns_ = 0;
+  bool have_t_ = false;
+  std::uint64_t since_solve_ = 0;
+
+  // Stillness: ring of the last 2W samples with running sums of both windows.
+  std::array<Vec3, 2 * kWindow> ring_{};
+  int ring_count_ = 0;
+  int ring_head_ = 0;
+  Vec3 sum_recent_ = Vec3::Zero();
+  Vec3 sum_older_ = Vec3::Zero();
+
+  std::array<double, kCells> cells_{};
+
+  bool have_estimate_ = false;
+  Vec9 theta_ = Vec9::Zero();   ///< (b, T) of the latest estimate, sensor units
+  OnlineEstimate estimate_;
+  OnlineCounters counters_;
+};
+
+}  // namespace imucal

@@ -1,0 +1,386 @@
+#include <imucal/estimator/online_ellipsoid.hpp>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <cmath>
+#include <limits>
+
+namespace imucal {
+
+namespace {
+
+using Vec10 = Eigen::Matrix<double, 10, 1>;
+using Mat10 = Eigen::Matrix<double, 10, 10>;
+
+/// Index of the power sum x^a y^b z^c (a + b + c ≤ 4) in the 35 moments.
+struct MomentIndex {
+  std::array<std::array<std::array<int, 5>, 5>, 5> idx{};
+  std::array<std::array<int, 3>, 35> exps{};
+  constexpr MomentIndex() {
+    int k = 0;
+    for (int a = 0; a <= 4; ++a) {
+      for (int b = 0; a + b <= 4; ++b) {
+        for (int c = 0; a + b + c <= 4; ++c) {
+          idx[a][b][c] = k;
+          exps[k] = {a, b, c};
+          ++k;
+        }
+      }
+    }
+  }
+};
+constexpr MomentIndex kIndex{};
+
+/// Exponents of φ = (x², y², z², xy, xz, yz, x, y, z, 1).
+constexpr std::array<std::array<int, 3>, 10> kPhi = {
+    {{2, 0, 0}, {0, 2, 0}, {0, 0, 2}, {1, 1, 0}, {1, 0, 1}, {0, 1, 1}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {0, 0, 0}}};
+
+/// h_k(x) = Σ_p kHermite[k][p]·σ^{2p}·x^{k−2p}: E[h_k(x₀ + n)] = x₀^k for n ~ N(0, σ²).
+constexpr std::array<std::array<double, 3>, 5> kHermite = {
+    {{1, 0, 0}, {1, 0, 0}, {1, -1, 0}, {1, -3, 0}, {1, -6, 3}}};
+
+/// Ψ_p: the coefficient of σ^{2p} in the corrected scatter, from the power sums.
+std::array<Mat10, 3> correctedScatter(const std::array<double, 35>& M) {
+  std::array<Mat10, 3> psi{Mat10::Zero(), Mat10::Zero(), Mat10::Zero()};
+  for (int j = 0; j < 10; ++j) {
+    for (int k = j; k < 10; ++k) {
+      const int a = kPhi[j][0] + kPhi[k][0];
+      const int b = kPhi[j][1] + kPhi[k][1];
+      const int c = kPhi[j][2] + kPhi[k][2];
+      for (int p = 0; 2 * p <= a; ++p) {
+        for (int q = 0; 2 * q <= b; ++q) {
+          for (int r = 0; 2 * r <= c; ++r) {
+            const double coef = kHermite[a][p] * kHermite[b][q] * kHermite[c][r];
+            if (coef == 0.0) continue;
+            psi[p + q + r](j, k) += coef * M[kIndex.idx[a - 2 * p][b - 2 * q][c - 2 * r]];
+          }
+        }
+      }
+    }
+  }
+  for (Mat10& m : psi) m = m.selfadjointView<Eigen::Upper>();
+  return psi;
+}
+
+Vec10 phi(const Vec3& x) {
+  Vec10 f;
+  f << x(0) * x(0), x(1) * x(1), x(2) * x(2), x(0) * x(1), x(0) * x(2), x(1) * x(2), x(0), x(1),
+      x(2), 1.0;
+  return f;
+}
+
+/// Cell of a direction in a 6-face × 3×3 cube map.
+int cellOf(const Vec3& u) {
+  int axis = 0;
+  u.cwiseAbs().maxCoeff(&axis);
+  const double m = u(axis);
+  const int face = 2 * axis + (m < 0 ? 1 : 0);
+  const double s = u((axis + 1) % 3) / std::abs(m);  // in [−1, 1]
+  const double t = u((axis + 2) % 3) / std::abs(m);
+  const auto bin = [](double v) { return std::min(2, std::max(0, static_cast<int>((v + 1.0) * 1.5))); };
+  return face * 9 + bin(s) * 3 + bin(t);
+}
+
+/// 14 points on the unit sphere: the 6 axes and the 8 cube diagonals.
+std::array<Vec3, 14> priorDirections() {
+  std::array<Vec3, 14> d;
+  int k = 0;
+  for (int i = 0; i < 3; ++i) {
+    d[k++] = Vec3::Unit(i);
+    d[k++] = -Vec3::Unit(i);
+  }
+  for (int sx = -1; sx <= 1; sx += 2) {
+    for (int sy = -1; sy <= 1; sy += 2) {
+      for (int sz = -1; sz <= 1; sz += 2) d[k++] = Vec3(sx, sy, sz).normalized();
+    }
+  }
+  return d;
+}
+
+Mat3 sqrtSpd(const Mat3& M) {
+  const Eigen::SelfAdjointEigenSolver<Mat3> es(M);
+  return es.eigenvectors() * es.eigenvalues().cwiseSqrt().asDiagonal() * es.eigenvectors().transpose();
+}
+
+}  // namespace
+
+std::optional<std::string> OnlineEllipsoidOptions::validate() const {
+  if (!(radius > 0.0) || !std::isfinite(radius)) return "radius must be positive";
+  if (!(forgetting_time_s >= 0.0)) return "forgetting time must be >= 0 s (0 = none)";
+  if (still_window < 2 || still_window > 256) return "still window must be 2..256 samples";
+  if (!(still_sigmas >= 0.0)) return "still threshold must be >= 0";
+  if (!(gate_sigmas >= 0.0)) return "gate must be >= 0 (0 disables)";
+  if (solve_interval < 1) return "solve interval must be >= 1";
+  if (min_samples < 10) return "at least 10 samples are needed before the first solve";
+  if (!(initial_noise_fraction > 0.0)) return "initial noise fraction must be positive";
+  if (!(prior_weight > 0.0)) return "prior weight must be positive";
+  if (!(calibrated_bias_std > 0.0)) return "calibrated bias threshold must be positive";
+  return std::nullopt;
+}
+
+const char* name(UpdateStatus s) {
+  switch (s) {
+    case UpdateStatus::applied: return "applied";
+    case UpdateStatus::rejected_nonfinite: return "rejected: non-finite or bad time";
+    case UpdateStatus::rejected_still: return "rejected: no motion";
+    case UpdateStatus::rejected_gate: return "rejected: outlier";
+  }
+  return "unknown";
+}
+
+const char* name(OnlineState s) {
+  switch (s) {
+    case OnlineState::collecting: return "collecting";
+    case OnlineState::converging: return "converging";
+    case OnlineState::calibrated: return "calibrated";
+  }
+  return "unknown";
+}
+
+OnlineEllipsoid::OnlineEllipsoid(const OnlineEllipsoidOptions& options) : opt_(options) {
+  estimate_.cal.radius = opt_.radius;
+  estimate_.reason = "no samples yet";
+}
+
+double OnlineEllipsoid::sigmaGuess() const {
+  if (have_estimate_) return estimate_.noise_sigma;
+  return opt_.initial_noise_fraction * scale_;
+}
+
+bool OnlineEllipsoid::stillNow(const Vec3& m) {
+  const int W = opt_.still_window;
+  const int cap = 2 * W;
+  // The sample leaving the recent window moves to the older one; the oldest leaves.
+  const int slot = ring_head_;
+  if (ring_count_ >= W) {
+    const Vec3& mid = ring_[static_cast<std::size_t>((slot - W + cap) % cap)];
+    sum_recent_ -= mid;
+    sum_older_ += mid;
+  }
+  if (ring_count_ >= cap) sum_older_ -= ring_[static_cast<std::size_t>(slot)];
+  ring_[static_cast<std::size_t>(slot)] = m;
+  sum_recent_ += m;
+  ring_head_ = (slot + 1) % cap;
+  if (ring_count_ < cap) ++ring_count_;
+  if (ring_head_ == 0) {
+    // Recompute both sums exactly once per lap, so rounding cannot accumulate over days.
+    sum_recent_.setZero();
+    sum_older_.setZero();
+    for (int i = 0; i < std::min(ring_count_, W); ++i) {
+      sum_recent_ += ring_[static_cast<std::size_t>((ring_head_ - 1 - i + cap) % cap)];
+    }
+    for (int i = W; i < ring_count_; ++i) {
+      sum_older_ += ring_[static_cast<std::size_t>((ring_head_ - 1 - i + cap) % cap)];
+    }
+  }
+  if (ring_count_ < cap) return false;  // not enough history: assume motion
+  const Vec3 diff = (sum_recent_ - sum_older_) / static_cast<double>(W);
+  const double se = sigmaGuess() * std::sqrt(2.0 / W);
+  return diff.norm() < opt_.still_sigmas * se;
+}
+
+void OnlineEllipsoid::accumulate(const Vec3& x, double weight, double decay) {
+  std::array<double, 5> px{1, 0, 0, 0, 0};
+  std::array<double, 5> py{1, 0, 0, 0, 0};
+  std::array<double, 5> pz{1, 0, 0, 0, 0};
+  for (int i = 1; i <= 4; ++i) {
+    px[i] = px[i - 1] * x(0);
+    py[i] = py[i - 1] * x(1);
+    pz[i] = pz[i - 1] * x(2);
+  }
+  for (int k = 0; k < kMoments; ++k) {
+    const auto& e = kIndex.exps[static_cast<std::size_t>(k)];
+    moments_[static_cast<std::size_t>(k)] =
+        decay * moments_[static_cast<std::size_t>(k)] + weight * px[e[0]] * py[e[1]] * pz[e[2]];
+  }
+  weight_sum_ = decay * weight_sum_ + weight;
+}
+
+void OnlineEllipsoid::updateCoverage(const Vec3& m, double decay) {
+  for (double& c : cells_) c *= decay;
+  Vec3 u;
+  if (have_estimate_) {
+    u = estimate_.cal.correct(m);
+  } else {
+    u = m - origin_;
+  }
+  if (u.squaredNorm() > 0.0) cells_[static_cast<std::size_t>(cellOf(u))] += 1.0;
+}
+
+UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
+  if (!m.allFinite() || (have_t_ && t_ns <= last_t_ns_)) {
+    ++counters_.rejected_nonfinite;
+    return UpdateStatus::rejected_nonfinite;
+  }
+  if (!initialised_) {
+    // The scaled frame: origin at 0 and the first sample's norm as unit keep |x| = O(1) for any
+    // bias up to a few times the radius, without knowing the centre yet.
+    origin_.setZero();
+    scale_ = m.norm() > 0.0 ? m.norm() : 1.0;
+    initialised_ = true;
+  }
+  const double dt_s = have_t_ ? static_cast<double>(t_ns - last_t_ns_) * 1e-9 : 0.0;
+  last_t_ns_ = t_ns;
+  have_t_ = true;
+
+  if (stillNow(m)) {
+    ++counters_.rejected_still;
+    return UpdateStatus::rejected_still;
+  }
+
+  Vec9 g = Vec9::Zero();
+  if (have_estimate_) {
+    const double r = ellipsoidResidual(theta_, m, &g);
+    if (opt_.gate_sigmas > 0.0 && estimate_.state == OnlineState::calibrated) {
+      const double var = estimate_.noise_sigma * estimate_.noise_sigma +
+                         g.dot(estimate_.covariance * g);
+      if (r * r > opt_.gate_sigmas * opt_.gate_sigmas * var) {
+        ++counters_.rejected_gate;
+        return UpdateStatus::rejected_gate;
+      }
+    }
+  }
+
+  // Forgetting advances with accepted time only (a gap counts as at most one second).
+  double decay = 1.0;
+  if (opt_.forgetting_time_s > 0.0) decay = std::exp(-std::min(dt_s, 1.0) / opt_.forgetting_time_s);
+  accumulate((m - origin_) / scale_, 1.0, decay);
+  info_ *= decay;
+  if (have_estimate_) info_.selfadjointView<Eigen::Lower>().rankUpdate(g);
+  updateCoverage(m, decay);
+  ++counters_.applied;
+  ++since_solve_;
+  if ((!have_estimate_ && weight_sum_ >= opt_.min_samples && since_solve_ >= 25) ||
+      (have_estimate_ && since_solve_ >= static_cast<std::uint64_t>(opt_.solve_interval))) {
+    solve();
+  }
+  return UpdateStatus::applied;
+}
+
+bool OnlineEllipsoid::solve() {
+  since_solve_ = 0;
+  if (weight_sum_ < 10.0) return false;
+  ++counters_.solves;
+  auto psi = correctedScatter(moments_);
+  // Prior: pseudo-observations of the prior ellipsoid, noise-free (no σ² correction).
+  EllipsoidCalibration prior;
+  if (opt_.prior) {
+    prior = *opt_.prior;
+  } else {
+    prior.A = Mat3::Identity() / scale_;
+    prior.b = Vec3::Zero();
+    prior.radius = 1.0;
+  }
+  const Mat3 Ainv = prior.atilde().inverse();
+  const auto dirs = priorDirections();
+  const double w_prior = opt_.prior_weight / static_cast<double>(dirs.size());
+  std::array<Vec3, 14> prior_points;
+  for (std::size_t i = 0; i < dirs.size(); ++i) {
+    prior_points[i] = prior.b + Ainv * dirs[i];
+    const Vec10 f = phi((prior_points[i] - origin_) / scale_);
+    psi[0].noalias() += w_prior * f * f.transpose();
+  }
+
+  // σ² from the generalised eigenproblem (−Ψ₁)·v = μ·Ψ₀·v, then Newton on λ_min(Ψ(σ²)).
+  Eigen::GeneralizedSelfAdjointEigenSolver<Mat10> ges(-psi[1], psi[0]);
+  if (ges.info() != Eigen::Success || !(ges.eigenvalues()(9) > 0.0)) {
+    ++counters_.failed_solves;
+    estimate_.reason = "the statistics do not yet determine an ellipsoid";
+    return false;
+  }
+  double s2 = 1.0 / ges.eigenvalues()(9);
+  Vec10 v = ges.eigenvectors().col(9);
+  for (int it = 0; it < 3; ++it) {
+    const Mat10 P = psi[0] + s2 * psi[1] + s2 * s2 * psi[2];
+    const Eigen::SelfAdjointEigenSolver<Mat10> es(P);
+    v = es.eigenvectors().col(0);
+    const double lam = es.eigenvalues()(0);
+    const double dlam = v.dot((psi[1] + 2.0 * s2 * psi[2]) * v);
+    if (!(dlam < 0.0)) break;
+    const double step = -lam / dlam;
+    s2 += step;
+    if (std::abs(step) < 1e-12 * s2) break;
+  }
+  if (!(s2 > 0.0) || !v.allFinite()) {
+    ++counters_.failed_solves;
+    estimate_.reason = "no positive noise level fits the statistics";
+    return false;
+  }
+  // Quadric xᵀQx + lᵀx + j = 0 in the scaled frame.
+  Mat3 Q;
+  Q << v(0), v(3) / 2, v(4) / 2, v(3) / 2, v(1), v(5) / 2, v(4) / 2, v(5) / 2, v(2);
+  const Vec3 l(v(6), v(7), v(8));
+  const Eigen::FullPivLU<Mat3> lu(Q);
+  if (!lu.isInvertible()) {
+    ++counters_.failed_solves;
+    estimate_.reason = "the fitted quadric is degenerate";
+    return false;
+  }
+  const Vec3 c = -0.5 * lu.solve(l);
+  const double k = c.dot(Q * c) - v(9);
+  const Mat3 Mn = Q / k;
+  if (!std::isfinite(k) || Eigen::LLT<Mat3>(Mn).info() != Eigen::Success) {
+    ++counters_.failed_solves;
+    estimate_.reason = "the fitted quadric is not an ellipsoid yet";
+    return false;
+  }
+  const Mat3 T = sqrtSpd(Mn) / scale_;
+  const Vec3 b = origin_ + scale_ * c;
+  const bool first = !have_estimate_;
+  theta_ = packEllipsoid(T, b);
+  have_estimate_ = true;
+  estimate_.cal.A = opt_.radius * T;
+  estimate_.cal.b = b;
+  estimate_.cal.radius = opt_.radius;
+  estimate_.noise_sigma = std::sqrt(s2) * scale_;
+
+  if (first) {
+    // Samples before the first estimate had no linearisation point: their information is left
+    // out, which makes the covariance slightly conservative (by min_samples / N).
+    info_.setZero();
+  }
+  Mat9 info = info_.selfadjointView<Eigen::Lower>();
+  // The prior's own information.
+  Vec9 g;
+  for (const Vec3& p : prior_points) {
+    (void)ellipsoidResidual(theta_, p, &g);
+    info.noalias() += w_prior * g * g.transpose();
+  }
+  const Eigen::LDLT<Mat9> ldlt(info);
+  if (ldlt.info() == Eigen::Success && ldlt.vectorD().minCoeff() > 0.0) {
+    Mat9 cov = s2 * scale_ * scale_ * ldlt.solve(Mat9::Identity());
+    estimate_.covariance = 0.5 * (cov + cov.transpose());
+    estimate_.bias_std = estimate_.covariance.topLeftCorner<3, 3>().diagonal().cwiseSqrt();
+  }
+  refreshState();
+  return true;
+}
+
+void OnlineEllipsoid::refreshState() {
+  int seen = 0;
+  for (double c : cells_) seen += c >= opt_.coverage_min_weight ? 1 : 0;
+  estimate_.coverage = static_cast<double>(seen) / kCells;
+  estimate_.samples = weight_sum_;
+  if (!have_estimate_) {
+    estimate_.state = OnlineState::collecting;
+    return;
+  }
+  // Bias threshold in sensor units: a fraction of the fitted radius in sensor units.
+  const double radius_sensor = 1.0 / std::cbrt(std::abs(Mat3(estimate_.cal.atilde()).determinant()));
+  const double limit = opt_.calibrated_bias_std * radius_sensor;
+  if (estimate_.bias_std.maxCoeff() > limit) {
+    estimate_.state = OnlineState::converging;
+    estimate_.reason = "bias not yet determined (std " + std::to_string(estimate_.bias_std.maxCoeff()) +
+                       " > " + std::to_string(limit) + ")";
+  } else if (estimate_.coverage < opt_.calibrated_coverage) {
+    estimate_.state = OnlineState::converging;
+    estimate_.reason = "low coverage (" + std::to_string(static_cast<int>(100 * estimate_.coverage)) +
+                       " % of directions): keep rotating";
+  } else {
+    estimate_.state = OnlineState::calibrated;
+    estimate_.reason = "bias and coverage meet the thresholds";
+  }
+}
+
+}  // namespace imucal
