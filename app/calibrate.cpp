@@ -1,5 +1,6 @@
 #include "calibrate.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <ostream>
 
@@ -41,6 +42,18 @@ CalibrationReport runCalibration(std::span<const Sample> train,
                                  std::optional<std::span<const Sample>> valid,
                                  const SensorTruthFile* truth, const CalibrateSettings& settings) {
   CalibrationReport report;
+  std::optional<OnlineRun> online;
+  if (std::find(settings.methods.begin(), settings.methods.end(), EllipsoidMethod::online) !=
+      settings.methods.end()) {
+    OnlineSettings os;
+    os.accel_radius = 1.0;
+    os.mag_radius = settings.field_uT.value_or(1.0);
+    os.rate_hz = settings.rate_hz;
+    os.forgetting_time_s = settings.forgetting_time_s;
+    os.trace_every = settings.trace_every;
+    online = runOnline(train, os, settings.trace);
+    if (online->gyro) report.gyro = GyroReport{online->gyro->estimate(), online->gyro->counters()};
+  }
   for (Sensor sensor : settings.sensors) {
     SensorReport sr;
     sr.sensor = sensor;
@@ -67,7 +80,17 @@ CalibrationReport runCalibration(std::span<const Sample> train,
       opt.radius = sr.radius;
       opt.lab_iterations = settings.lab_iterations;
       opt.naive_percentile = settings.naive_percentile;
-      auto fit = fitEllipsoid(m, method, opt);
+      Result<EllipsoidFit, FitError> fit =
+          Unexpected{FitError{FitError::Code::too_few_samples, "no samples of this sensor"}};
+      if (method == EllipsoidMethod::online) {
+        const auto& est = sensor == Sensor::accel ? online->accel : online->mag;
+        if (est) {
+          fit = est->fit();
+          if (fit) fit.value().residual_rms = residualRms(m, fit.value().cal);
+        }
+      } else {
+        fit = fitEllipsoid(m, method, opt);
+      }
       if (!fit) {
         mr.error = fit.error().message;
       } else {
@@ -139,7 +162,30 @@ void printTable(std::ostream& out, const CalibrationReport& report) {
       printRow(out, name(m.method), m.train, m.valid, m.bias_error, m.matrix_error);
     }
   }
+  if (report.gyro) {
+    const GyroEstimate& g = report.gyro->estimate;
+    char buf[256];
+    out << "gyro (online filter: attitude, bias, scale; true rate = (reading - bias) / scale)\n";
+    std::snprintf(buf, sizeof buf, "  bias  [deg/s] %10.5f %10.5f %10.5f   std %8.5f %8.5f %8.5f\n",
+                  g.bias_dps(0), g.bias_dps(1), g.bias_dps(2), g.bias_std_dps(0), g.bias_std_dps(1),
+                  g.bias_std_dps(2));
+    out << buf;
+    std::snprintf(buf, sizeof buf, "  scale [1]     %10.5f %10.5f %10.5f   std %8.5f %8.5f %8.5f\n",
+                  g.scale(0), g.scale(1), g.scale(2), g.scale_std(0), g.scale_std(1), g.scale_std(2));
+    out << buf;
+  }
 }
+
+namespace {
+Json gyroJson(const GyroReport& g) {
+  return {{"bias", toJson(g.estimate.bias_dps)},
+          {"bias_std", toJson(g.estimate.bias_std_dps)},
+          {"scale", toJson(g.estimate.scale)},
+          {"scale_std", toJson(g.estimate.scale_std)},
+          {"model", "true rate = (reading - bias) / scale, per axis, deg/s"},
+          {"predictions", g.counters.predictions}};
+}
+}  // namespace
 
 Json reportJson(const CalibrationReport& report) {
   Json j;
@@ -170,8 +216,10 @@ Json reportJson(const CalibrationReport& report) {
     }
     j[name(s.sensor)] = e;
   }
+  if (report.gyro) j["gyro"] = gyroJson(*report.gyro);
   return j;
 }
+
 
 Json paramsJson(const CalibrationReport& report, const hw::DropCounts& drops) {
   Json j;
@@ -183,6 +231,7 @@ Json paramsJson(const CalibrationReport& report, const hw::DropCounts& drops) {
       j[name(s.sensor)] = paramsEntry(*fit, drops);
     }
   }
+  if (report.gyro) j["gyro"] = gyroJson(*report.gyro);
   return j;
 }
 

@@ -3,6 +3,7 @@
 // compare the methods on training and validation data (the lab's table), and against the truth
 // of a simulation when it is known.
 #include "json_io.hpp"
+#include "online.hpp"
 
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/statistics.hpp>
@@ -18,10 +19,14 @@ namespace imucal::app {
 struct CalibrateSettings {
   std::vector<Sensor> sensors{Sensor::accel, Sensor::mag};
   std::vector<EllipsoidMethod> methods{EllipsoidMethod::naive, EllipsoidMethod::lab,
-                                       EllipsoidMethod::mle};
+                                       EllipsoidMethod::mle, EllipsoidMethod::online};
   int lab_iterations = 20;
   double naive_percentile = 1.0;   ///< [%]
   std::optional<double> field_uT;  ///< magnetometer radius [µT]; 1 (field units) when absent
+  double rate_hz = 50.0;           ///< online: sample rate of logs without a time column [Hz]
+  double forgetting_time_s = 0.0;  ///< online: forgetting time constant [s]; 0 = none
+  std::ostream* trace = nullptr;   ///< online: where to write the trace CSV
+  std::size_t trace_every = 50;    ///< online: samples between trace rows
 };
 
 struct MethodResult {
@@ -43,8 +48,14 @@ struct SensorReport {
   std::vector<MethodResult> methods;
 };
 
+struct GyroReport {
+  GyroEstimate estimate;
+  GyroFilterCounters counters;
+};
+
 struct CalibrationReport {
   std::vector<SensorReport> sensors;
+  std::optional<GyroReport> gyro;  ///< online, when the samples carry a gyro
   [[nodiscard]] bool allSucceeded() const;
   /// The fit to save for a sensor: mle when it was run and succeeded, else the first success
   /// (--out writes only when every fit succeeded).

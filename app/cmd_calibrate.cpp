@@ -1,7 +1,9 @@
 // imucal calibrate FILE ...  and  imucal demo
 #include <imucal/simulation/tumble.hpp>
 
+#include <algorithm>
 #include <iostream>
+#include <sstream>
 #include <memory>
 
 #include "calibrate.hpp"
@@ -22,6 +24,10 @@ struct CalibrateArgs {
   std::string validate;
   std::string truth;
   std::string out;
+  std::string trace;
+  std::size_t trace_every = 50;
+  double rate_hz = 50.0;
+  double forgetting_s = 0.0;
   bool json = false;
   InputOptions input;
 };
@@ -43,9 +49,10 @@ void addMethodOptions(CLI::App* cmd, std::string& method, int& iterations, doubl
                       std::optional<double>& field_uT) {
   cmd->add_option("--method", method,
                   "naive (per-axis percentile extremes), lab (iterative least squares of "
-                  "Dorveaux et al. 2009, as in the lab), mle (geometric maximum likelihood), or "
-                  "all")
-      ->check(CLI::IsMember({"naive", "lab", "mle", "all"}))
+                  "Dorveaux et al. 2009, as in the lab), mle (geometric maximum likelihood), "
+                  "online (the recursive estimators sample by sample, with the gyro filter when "
+                  "the file has gyro columns), or all")
+      ->check(CLI::IsMember({"naive", "lab", "mle", "online", "all"}))
       ->capture_default_str();
   cmd->add_option("--iterations", iterations, "Iterations of the lab method")
       ->check(CLI::Range(1, 100000))
@@ -85,6 +92,11 @@ int runCalibrate(const CalibrateArgs& a) {
     truth = t.value();
   }
   CalibrateSettings settings = settingsFrom(a.sensor, a.method, a.iterations, a.percentile, a.field_uT);
+  settings.rate_hz = a.rate_hz;
+  settings.forgetting_time_s = a.forgetting_s;
+  settings.trace_every = a.trace_every;
+  std::ostringstream trace;
+  if (!a.trace.empty()) settings.trace = &trace;
   // Keep the sensors the file has; asking for one it lacks is an error.
   std::vector<Sensor> present;
   for (Sensor s : settings.sensors) {
@@ -107,6 +119,17 @@ int runCalibrate(const CalibrateArgs& a) {
   const CalibrationReport report =
       runCalibration(train.value().samples, vspan, truth ? &*truth : nullptr, settings);
 
+  if (!a.trace.empty()) {
+    if (settings.trace != nullptr && std::find(settings.methods.begin(), settings.methods.end(),
+                                               EllipsoidMethod::online) == settings.methods.end()) {
+      std::cerr << "imucal calibrate: --trace needs --method online (or all)\n";
+    } else if (auto w = writeFileAtomically(a.trace, trace.str()); !w) {
+      std::cerr << "imucal calibrate: " << w.error() << '\n';
+      return kExitFailed;
+    } else {
+      std::cerr << "wrote " << a.trace << '\n';
+    }
+  }
   if (a.json) {
     std::cout << reportJson(report).dump(2) << '\n';
   } else {
@@ -163,6 +186,21 @@ Command addCalibrateCommand(CLI::App& root) {
                   "Write the calibration (imucal.params/1 JSON; mle when --method all); an "
                   "existing file is replaced only by a complete, successful one");
   cmd->add_flag("--json", a->json, "Print the results as JSON instead of the table");
+  cmd->add_option("--trace", a->trace,
+                  "online: write the estimates and their standard deviations every --trace-every "
+                  "samples (CSV), to plot the convergence");
+  cmd->add_option("--trace-every", a->trace_every, "online: samples between trace rows")
+      ->check(CLI::Range(1, 100000000))
+      ->capture_default_str();
+  cmd->add_option("--rate", a->rate_hz,
+                  "online: sample rate of a log without a time column [Hz]")
+      ->check(CLI::Range(0.001, 1e6))
+      ->capture_default_str();
+  cmd->add_option("--forgetting", a->forgetting_s,
+                  "online: time constant of forgetting [s of motion], to track a drifting hard "
+                  "iron; 0 = remember everything")
+      ->check(CLI::Range(0.0, 1e9))
+      ->capture_default_str();
   addInputOptions(*cmd, a->input);
   return {cmd, [a] { return runCalibrate(*a); }};
 }

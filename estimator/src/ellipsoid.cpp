@@ -1,6 +1,7 @@
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/ellipsoid_mle.hpp>
 #include <imucal/estimator/naive.hpp>
+#include <imucal/estimator/online_ellipsoid.hpp>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -24,6 +25,7 @@ const char* name(EllipsoidMethod m) {
     case EllipsoidMethod::naive: return "naive";
     case EllipsoidMethod::lab: return "lab";
     case EllipsoidMethod::mle: return "mle";
+    case EllipsoidMethod::online: return "online";
   }
   return "unknown";
 }
@@ -32,6 +34,7 @@ std::optional<EllipsoidMethod> parseEllipsoidMethod(const std::string& s) {
   if (s == "naive") return EllipsoidMethod::naive;
   if (s == "lab") return EllipsoidMethod::lab;
   if (s == "mle") return EllipsoidMethod::mle;
+  if (s == "online") return EllipsoidMethod::online;
   return std::nullopt;
 }
 
@@ -43,6 +46,15 @@ std::optional<std::string> EllipsoidFitOptions::validate() const {
     return "naive percentile must be in [0, 50)";
   }
   return std::nullopt;
+}
+
+double residualRms(std::span<const Vec3> m, const EllipsoidCalibration& cal) {
+  double sum = 0.0;
+  for (const Vec3& x : m) {
+    const double r = cal.correct(x).norm() - cal.radius;
+    sum += r * r;
+  }
+  return std::sqrt(sum / static_cast<double>(m.size()));
 }
 
 namespace {
@@ -120,14 +132,6 @@ std::optional<FitError> checkCoverage(std::span<const Vec3> m, const EllipsoidCa
   return std::nullopt;
 }
 
-double residualRms(std::span<const Vec3> m, const EllipsoidCalibration& cal) {
-  double sum = 0.0;
-  for (const Vec3& x : m) {
-    const double r = cal.correct(x).norm() - cal.radius;
-    sum += r * r;
-  }
-  return std::sqrt(sum / static_cast<double>(m.size()));
-}
 
 /// Dorveaux et al. (2009): with the current correction y = A·m + B, solve the linear least
 /// squares min Σ |A_k·y + B_k − y/|y||² for A_k (3×3) and B_k (3), then A ← A_k·A,
@@ -277,6 +281,19 @@ Result<EllipsoidFit, FitError> fitNaiveMethod(std::span<const Vec3> m,
   return fit;
 }
 
+Result<EllipsoidFit, FitError> fitOnlineMethod(std::span<const Vec3> m,
+                                               const EllipsoidFitOptions& opt) {
+  OnlineEllipsoidOptions oo;
+  oo.radius = opt.radius;
+  OnlineEllipsoid est(oo);
+  constexpr std::int64_t kStepNs = 20'000'000;  // a nominal 50 Hz
+  for (std::size_t i = 0; i < m.size(); ++i) (void)est.update(m[i], static_cast<std::int64_t>(i) * kStepNs);
+  (void)est.solve();
+  auto fit = est.fit();
+  if (fit) fit.value().residual_rms = residualRms(m, fit.value().cal);
+  return fit;
+}
+
 }  // namespace
 
 Result<EllipsoidFit, FitError> fitEllipsoid(std::span<const Vec3> m, EllipsoidMethod method,
@@ -291,6 +308,7 @@ Result<EllipsoidFit, FitError> fitEllipsoid(std::span<const Vec3> m, EllipsoidMe
     case EllipsoidMethod::lab: fit = fitLab(m, options); break;
     case EllipsoidMethod::mle: fit = fitMleMethod(m, options); break;
     case EllipsoidMethod::naive: fit = fitNaiveMethod(m, options); break;
+    case EllipsoidMethod::online: fit = fitOnlineMethod(m, options); break;
   }
   if (!fit) return fit;
   if (auto err = checkCoverage(m, fit.value().cal, fit.value().residual_rms)) return Unexpected{*err};

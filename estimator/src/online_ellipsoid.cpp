@@ -357,6 +357,20 @@ bool OnlineEllipsoid::solve() {
   return true;
 }
 
+Result<EllipsoidFit, FitError> OnlineEllipsoid::fit() const {
+  if (!have_estimate_) {
+    return Unexpected{FitError{FitError::Code::no_convergence, "online: " + estimate_.reason}};
+  }
+  EllipsoidFit f;
+  f.cal = estimate_.cal;
+  f.method = EllipsoidMethod::online;
+  f.samples = counters_.applied;
+  f.iterations = static_cast<int>(counters_.solves);
+  f.noise_sigma = estimate_.noise_sigma;
+  f.bias_std = estimate_.bias_std;
+  return f;
+}
+
 void OnlineEllipsoid::refreshState() {
   int seen = 0;
   for (double c : cells_) seen += c >= opt_.coverage_min_weight ? 1 : 0;

@@ -16,6 +16,7 @@
 ///  - naive: per-axis scale and offset from robust extremes (percentiles) of each axis.
 ///  - lab:   the iterative least squares of Dorveaux et al. (2009), "Iterative calibration method
 ///           for inertial and magnetic sensors", as the lab uses it (A general 3×3).
+///  - online: the recursive adjusted least squares of online_ellipsoid.hpp, sample by sample.
 ///  - mle:   geometric maximum likelihood: an ellipsoid-specific algebraic start (Li & Griffiths
 ///           2004), then Levenberg–Marquardt on the first-order orthogonal distance over b (3) and
 ///           a symmetric positive-definite A (6), with the O(σ²) bias of the fitted size removed.
@@ -45,7 +46,9 @@ struct EllipsoidCalibration {
                                                         double radius);
 };
 
-enum class EllipsoidMethod { naive, lab, mle };
+/// online: the recursive estimator of online_ellipsoid.hpp run over the samples in order (at a
+/// nominal 50 Hz when fitted here; the app feeds it the log's own time stamps).
+enum class EllipsoidMethod { naive, lab, mle, online };
 [[nodiscard]] const char* name(EllipsoidMethod m);
 [[nodiscard]] std::optional<EllipsoidMethod> parseEllipsoidMethod(const std::string& s);
 
@@ -74,6 +77,9 @@ struct EllipsoidFit {
   /// lab with keep_history: (Atilde, Btilde) after each iteration.
   std::vector<std::pair<Mat3, Vec3>> history;
 };
+
+/// RMS of |corrected| − radius over the samples [radius unit].
+[[nodiscard]] double residualRms(std::span<const Vec3> m, const EllipsoidCalibration& cal);
 
 /// Fits an ellipsoid to the samples with the given method. Fails with a FitError on fewer
 /// samples than needed, non-finite values, planar or clustered data, or a non-ellipsoid.

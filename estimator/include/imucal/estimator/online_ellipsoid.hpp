@@ -120,6 +120,9 @@ class OnlineEllipsoid {
   bool solve();
 
   [[nodiscard]] const OnlineCounters& counters() const { return counters_; }
+  /// The latest estimate as a fit result (residual_rms left 0: it needs the data); fails with the
+  /// estimate's reason while there is none.
+  [[nodiscard]] Result<EllipsoidFit, FitError> fit() const;
   [[nodiscard]] const OnlineEllipsoidOptions& options() const { return opt_; }
 
  private:
