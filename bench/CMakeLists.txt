@@ -22,3 +22,12 @@ target_link_libraries(study_ellipsoid_efficiency PRIVATE imucal::estimator imuca
 imucal_configure_target(study_ellipsoid_efficiency)
 
 imucal_add_bench(bench_gyro SOURCES bench_gyro.cpp LIBS imucal::estimator imucal::simulation)
+
+# Online ellipsoid estimator (issue 3): ns per update() and per solve(), and its Monte-Carlo study
+# (exit code 1 when the online estimate misses its ratio targets, 4 when only NEES misses).
+imucal_add_bench(bench_online SOURCES bench_online.cpp LIBS imucal::estimator imucal::simulation)
+add_executable(study_online_efficiency study_online_efficiency.cpp)
+target_include_directories(study_online_efficiency PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+target_link_libraries(study_online_efficiency PRIVATE imucal::estimator imucal::simulation
+                      CLI11::CLI11 nlohmann_json::nlohmann_json)
+imucal_configure_target(study_online_efficiency)
