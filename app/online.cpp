@@ -1,5 +1,7 @@
 #include "online.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <ostream>
 
 namespace imucal::app {
@@ -37,6 +39,12 @@ void traceGyro(std::ostream& out, double t_s, const GyroFilter& g) {
   out << '\n';
 }
 
+/// Standard deviation of a corrected direction [rad]: the noise relative to the radius.
+double directionStd(const OnlineEstimate& e) {
+  const double radius_sensor = 1.0 / std::cbrt(std::abs(e.cal.atilde().determinant()));
+  return std::max(1e-3, e.noise_sigma / radius_sensor);
+}
+
 }  // namespace
 
 OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& settings,
@@ -55,16 +63,9 @@ OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& setti
     eo.radius = settings.mag_radius;
     run.mag.emplace(eo);
   }
-  if (has(Channel::gyro) && has(Channel::accel)) {
-    GyroFilterOptions go;
-    go.use_mag = has(Channel::mag);
-    auto g = GyroFilter::create(go);
-    if (g) run.gyro.emplace(std::move(g).value());
-  }
+  const bool want_gyro = has(Channel::gyro) && has(Channel::accel);
   if (trace != nullptr) traceHeader(*trace);
   const double dt_ns = 1e9 / settings.rate_hz;
-  bool accel_cal = false;
-  bool mag_cal = false;
   for (std::size_t i = 0; i < samples.size(); ++i) {
     Sample s = samples[i];
     if (!s.has(Channel::time)) {
@@ -77,22 +78,26 @@ OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& setti
     if (run.mag && s.has(Channel::mag)) {
       (void)run.mag->update(s.mag_uT, s.t_ns);
     }
+    if (want_gyro && !run.gyro) {
+      // The gyro filter needs calibrated directions: it starts once the accelerometer (and the
+      // magnetometer, when there is one) is calibrated, with their direction noise as estimated.
+      const bool accel_ok = run.accel->estimate().state == OnlineState::calibrated;
+      const bool mag_ok = !run.mag || run.mag->estimate().state == OnlineState::calibrated;
+      if (accel_ok && mag_ok) {
+        GyroFilterOptions go;
+        go.accel_direction_std_rad = directionStd(run.accel->estimate());
+        if (run.mag) go.mag_direction_std_rad = directionStd(run.mag->estimate());
+        go.use_mag = run.mag.has_value();
+        auto g = GyroFilter::create(go, run.accel->estimate().cal,
+                                    run.mag ? run.mag->estimate().cal : EllipsoidCalibration{});
+        if (g) run.gyro.emplace(std::move(g).value());
+      }
+    }
     if (run.gyro) {
-      // The gyro filter needs calibrated directions: hand it each calibration once it is
-      // accepted, and refresh it as the estimate improves.
-      if (run.accel && run.accel->estimate().state == OnlineState::calibrated) {
-        run.gyro->setAccelCalibration(run.accel->estimate().cal);
-        accel_cal = true;
-      }
-      if (run.mag && run.mag->estimate().state == OnlineState::calibrated) {
-        run.gyro->setMagCalibration(run.mag->estimate().cal);
-        mag_cal = true;
-      }
-      if (accel_cal) {
-        Sample g = s;
-        if (!mag_cal) g.present = static_cast<std::uint8_t>(g.present & ~static_cast<std::uint8_t>(Channel::mag));
-        (void)run.gyro->update(g);
-      }
+      // Keep the filter's calibrations current as the estimates improve.
+      run.gyro->setAccelCalibration(run.accel->estimate().cal);
+      if (run.mag) run.gyro->setMagCalibration(run.mag->estimate().cal);
+      (void)run.gyro->update(s);
     }
     ++run.samples;
     if (trace != nullptr && (i + 1) % settings.trace_every == 0) {
