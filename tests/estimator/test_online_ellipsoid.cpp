@@ -1,0 +1,542 @@
+// The online ellipsoid estimator (online_ellipsoid.hpp, issue 3 requirement 1): accuracy against
+// the Cramér–Rao bound and honesty of its covariance on the simulated lab case, and its behaviour
+// under no excitation, outliers, drift, partial coverage and bad input.
+//
+// Statistical tolerances. With K seeds of an estimator whose RMS bias error is ρ times the bound,
+// Σ_k |b̂_k − b_k|² / (ρ²·Σ_k tr C_k) is approximately χ²(3K)/(3K) (3 axes per seed, treated as
+// independent with their own bound). An estimator exactly at ρ then exceeds
+// ρ·sqrt(χ²_{0.999}(3K)/(3K)) with probability 0.1 %: for K = 8, 3K = 24, χ²_{0.999}(24) = 51.18,
+// sqrt(51.18/24) = 1.46 (the batch test's factor). So "within 1.2× the CRB" is asserted as
+// ratio < 1.2 × 1.46 = 1.75 and "within 1.5×" as ratio < 1.5 × 1.46 = 2.19.
+// NEES: with honest covariances P_k and Gaussian errors, Σ_k e_kᵀP_k⁻¹e_k ~ χ²(3K); its mean over
+// K seeds lies in [χ²_{0.0005}(3K)/K, χ²_{0.9995}(3K)/K] with probability 99.9 % (Wilson–Hilferty
+// quantiles below; for K = 8: [1.04, 6.73]).
+#include <imucal/estimator/online_ellipsoid.hpp>
+
+#include <gtest/gtest.h>
+
+#include <imucal/estimator/ellipsoid_mle.hpp>
+#include <imucal/simulation/scenario.hpp>
+#include <imucal/simulation/tumble.hpp>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "crb_reference.hpp"
+#include "eigen_near.hpp"
+
+namespace imucal {
+namespace {
+
+constexpr double kZ999 = 3.2905;  // two-sided 99.9 % normal quantile
+constexpr double kRatioChi2Factor = 1.46;  // sqrt(χ²_{0.999}(24)/24), 8 seeds × 3 axes
+
+/// Quantile of χ²(k) at the normal quantile z (Wilson–Hilferty; 0.1 % accurate for k ≥ 20).
+double chi2Quantile(double k, double z) {
+  const double h = 2.0 / (9.0 * k);
+  const double c = 1.0 - h + z * std::sqrt(h);
+  return k * c * c * c;
+}
+
+bool allFinite(const OnlineEstimate& e) {
+  return e.cal.A.allFinite() && e.cal.b.allFinite() && e.covariance.allFinite() &&
+         e.bias_std.allFinite() && std::isfinite(e.noise_sigma) && std::isfinite(e.coverage);
+}
+
+Mat3 biasCov(const OnlineEstimate& e) { return e.covariance.topLeftCorner<3, 3>(); }
+
+// --- accuracy ---------------------------------------------------------------------------------
+
+struct MonteCarlo {
+  double ratio = 0;      ///< RMS bias error / CRB RMS over the seeds
+  double nees_mean = 0;  ///< mean over the seeds of eᵀ·P_b⁻¹·e
+  int seeds = 0;
+};
+
+/// Runs the accelerometer of the lab case (σ = 5 %, N samples at 50 Hz, in time order) through a
+/// fresh OnlineEllipsoid per seed and compares with the truth and the independent bound.
+MonteCarlo runAccel(sim::Coverage coverage, sim::Path path, std::uint64_t first_seed, int seeds,
+                    std::size_t n = 3000) {
+  MonteCarlo mc;
+  double sum_sq = 0;
+  double sum_crb = 0;
+  double sum_nees = 0;
+  for (int k = 0; k < seeds; ++k) {
+    sim::TumbleOptions o;
+    o.samples = n;
+    o.seed = first_seed + static_cast<std::uint64_t>(k);
+    o.coverage = coverage;
+    o.path = path;
+    o.rate_hz = 50.0;
+    auto data = sim::simulateTumble(o);
+    EXPECT_TRUE(data.ok());
+    if (!data.ok()) return mc;
+    const sim::TumbleData& d = data.value();
+    OnlineEllipsoid est;
+    for (const Sample& s : d.samples) (void)est.update(s.accel_g, s.t_ns);
+    EXPECT_TRUE(est.solve()) << "seed " << o.seed << ": " << est.estimate().reason;
+    const OnlineEstimate& e = est.estimate();
+    EXPECT_TRUE(allFinite(e)) << "seed " << o.seed;
+    const Vec3 err = e.cal.b - d.accel.b;
+    sum_sq += err.squaredNorm();
+    sum_crb += test::biasCramerRao(d.accel.D, d.accel_body_true, d.accel.noise_sigma).trace();
+    sum_nees += err.dot(Eigen::LDLT<Mat3>(biasCov(e)).solve(err));  // solve, don't invert
+  }
+  mc.seeds = seeds;
+  mc.ratio = std::sqrt(sum_sq / sum_crb);
+  mc.nees_mean = sum_nees / seeds;
+  return mc;
+}
+
+void expectNeesConsistent(const MonteCarlo& mc, const char* what) {
+  const double k = 3.0 * mc.seeds;
+  const double lo = chi2Quantile(k, -kZ999) / mc.seeds;
+  const double hi = chi2Quantile(k, kZ999) / mc.seeds;
+  EXPECT_GT(mc.nees_mean, lo) << what << ": NEES mean " << mc.nees_mean
+                              << " below its 99.9 % band: the reported bias covariance is too large";
+  EXPECT_LT(mc.nees_mean, hi) << what << ": NEES mean " << mc.nees_mean << " above its 99.9 % band ["
+                              << lo << ", " << hi << "]: the reported bias covariance is over-confident";
+}
+
+TEST(OnlineEllipsoidAccuracy, SmoothTumbleFullCoverageWithin1p2CramerRao) {
+  const MonteCarlo mc = runAccel(sim::Coverage::full, sim::Path::smooth, 1, 8);
+  EXPECT_LT(mc.ratio, 1.2 * kRatioChi2Factor) << "RMS bias error / CRB = " << mc.ratio;
+  EXPECT_GT(mc.ratio, 0.5) << "suspiciously below the bound: " << mc.ratio;
+  expectNeesConsistent(mc, "full coverage, smooth path");
+}
+
+TEST(OnlineEllipsoidAccuracy, RandomAttitudesFullCoverageWithin1p2CramerRao) {
+  const MonteCarlo mc = runAccel(sim::Coverage::full, sim::Path::random, 101, 8);
+  EXPECT_LT(mc.ratio, 1.2 * kRatioChi2Factor) << "RMS bias error / CRB = " << mc.ratio;
+  EXPECT_GT(mc.ratio, 0.5) << "suspiciously below the bound: " << mc.ratio;
+  expectNeesConsistent(mc, "full coverage, random attitudes");
+}
+
+TEST(OnlineEllipsoidAccuracy, SmoothTumbleHemisphereWithin1p5CramerRao) {
+  const MonteCarlo mc = runAccel(sim::Coverage::hemisphere, sim::Path::smooth, 201, 8);
+  EXPECT_LT(mc.ratio, 1.5 * kRatioChi2Factor) << "RMS bias error / CRB = " << mc.ratio;
+}
+
+TEST(OnlineEllipsoidAccuracy, SmoothTumbleHemisphereCovarianceIsHonest) {
+  // Issue 3 Acceptance: the NEES lies in its χ² band on the hemisphere as well.
+  const MonteCarlo mc = runAccel(sim::Coverage::hemisphere, sim::Path::smooth, 201, 8);
+  expectNeesConsistent(mc, "hemisphere, smooth path");
+}
+
+TEST(OnlineEllipsoidAccuracy, RandomAttitudesHemisphereWithin1p5CramerRao) {
+  const MonteCarlo mc = runAccel(sim::Coverage::hemisphere, sim::Path::random, 301, 8);
+  EXPECT_LT(mc.ratio, 1.5 * kRatioChi2Factor) << "RMS bias error / CRB = " << mc.ratio;
+  expectNeesConsistent(mc, "hemisphere, random attitudes");
+}
+
+// --- no excitation ------------------------------------------------------------------------------
+
+sim::ScenarioGenerator makeScenario(const sim::ScenarioOptions& o) {
+  auto r = sim::ScenarioGenerator::create(o);
+  EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error());
+  return std::move(r).value();
+}
+
+/// A full tumble of 60 s (3000 samples at 50 Hz) followed by one hour stationary (180 000
+/// samples of one attitude plus noise), the accelerometer only.
+void tumbleThenHourStill(const OnlineEllipsoidOptions& opt) {
+  sim::ScenarioOptions so;
+  so.base.seed = 17;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(60.0), sim::Segment::still(3600.0)};
+  sim::ScenarioGenerator gen = makeScenario(so);
+  ASSERT_EQ(gen.totalSamples(), std::optional<std::size_t>(183'000));
+  const std::size_t tumble_samples = gen.spans()[0].count;
+
+  OnlineEllipsoid est(opt);
+  std::uint64_t still_samples = 0;
+  std::uint64_t still_rejected = 0;
+  OnlineEstimate after_tumble;
+  double max_bias_std_during_still = 0;
+  while (!gen.done()) {
+    const sim::ScenarioStep step = gen.next();
+    const UpdateStatus st = est.update(step.sample.accel_g, step.sample.t_ns);
+    if (gen.index() == tumble_samples) {
+      ASSERT_TRUE(est.solve()) << est.estimate().reason;
+      after_tumble = est.estimate();
+    }
+    if (step.kind == sim::SegmentKind::still) {
+      ++still_samples;
+      still_rejected += st == UpdateStatus::rejected_still ? 1 : 0;
+      if (still_samples % 10'000 == 0) {
+        ASSERT_TRUE(est.solve());
+        max_bias_std_during_still = std::max(max_bias_std_during_still, est.estimate().bias_std.maxCoeff());
+        ASSERT_TRUE(allFinite(est.estimate()));
+      }
+    }
+  }
+  ASSERT_TRUE(est.solve());
+  const OnlineEstimate& end = est.estimate();
+  ASSERT_TRUE(allFinite(end));
+  ASSERT_EQ(after_tumble.state, OnlineState::calibrated) << after_tumble.reason;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LT(std::abs(end.cal.b(i) - after_tumble.cal.b(i)), after_tumble.bias_std(i))
+        << "bias axis " << i << " walked during one hour of stillness: from " << after_tumble.cal.b(i)
+        << " to " << end.cal.b(i) << " g (std " << after_tumble.bias_std(i) << " g)";
+    // Bounded covariance: the bias std does not grow while nothing is learned (10 % slack for the
+    // relinearisation of the information at each solve).
+    EXPECT_LT(end.bias_std(i), 1.1 * after_tumble.bias_std(i)) << "axis " << i;
+  }
+  EXPECT_LT(max_bias_std_during_still, 1.1 * after_tumble.bias_std.maxCoeff());
+  EXPECT_EQ(end.state, OnlineState::calibrated) << end.reason;
+  // Most stationary samples carry no information and are reported so; the first 2·W samples of
+  // the still segment cannot yet be told apart from motion.
+  EXPECT_GT(static_cast<double>(still_rejected), 0.99 * static_cast<double>(still_samples))
+      << still_rejected << " of " << still_samples << " stationary samples rejected_still";
+}
+
+TEST(OnlineEllipsoidNoExcitation, AnHourStillAfterATumbleMovesTheBiasLessThanItsStd) {
+  tumbleThenHourStill({});
+}
+
+TEST(OnlineEllipsoidNoExcitation, WithForgettingTheCovarianceDoesNotBlowUpWhileStill) {
+  OnlineEllipsoidOptions opt;
+  opt.forgetting_time_s = 60.0;
+  tumbleThenHourStill(opt);
+}
+
+// --- outliers -----------------------------------------------------------------------------------
+
+/// Magnetometer through a 120 s tumble with a world-fixed disturbance of factor·|F| over
+/// [90 s, 95 s). Reports the estimate just before and just after the disturbance.
+void disturbanceLeavesEstimate(double factor) {
+  sim::ScenarioOptions so;
+  so.base.seed = 23;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(120.0)};
+  sim::MagDisturbance dist;
+  dist.t0_s = 90.0;
+  dist.duration_s = 5.0;
+  dist.factor = factor;
+  dist.direction = Vec3(1.0, -0.5, 0.3);
+  so.disturbances = {dist};
+  sim::ScenarioGenerator gen = makeScenario(so);
+  OnlineEllipsoidOptions opt;
+  opt.radius = gen.mag().radius();
+  OnlineEllipsoid est(opt);
+
+  OnlineEstimate before;
+  bool have_before = false;
+  std::uint64_t disturbed = 0;
+  std::uint64_t disturbed_gated = 0;
+  std::uint64_t clean_gated = 0;
+  OnlineEstimate after;
+  bool have_after = false;
+  while (!gen.done()) {
+    const sim::ScenarioStep step = gen.next();
+    if (step.disturbed && !have_before) {
+      ASSERT_TRUE(est.solve());
+      before = est.estimate();
+      have_before = true;
+      ASSERT_EQ(before.state, OnlineState::calibrated) << before.reason;
+    }
+    const UpdateStatus st = est.update(step.sample.mag_uT, step.sample.t_ns);
+    if (step.disturbed) {
+      ++disturbed;
+      disturbed_gated += st == UpdateStatus::rejected_gate ? 1 : 0;
+    } else {
+      clean_gated += st == UpdateStatus::rejected_gate ? 1 : 0;
+    }
+    if (!step.disturbed && disturbed > 0 && !have_after) {
+      ASSERT_TRUE(est.solve());
+      after = est.estimate();  // at the first sample after the disturbance
+      have_after = true;
+    }
+  }
+  ASSERT_TRUE(have_before);
+  ASSERT_TRUE(have_after);
+  ASSERT_EQ(disturbed, 250U);  // 5 s at 50 Hz
+  EXPECT_EQ(est.counters().rejected_gate, disturbed_gated + clean_gated);
+  // With the extra field the measured vector is off the calibrated sphere by a large fraction of
+  // |F| (≥ 0.3·|F| for these factors and directions, ≫ the 5σ = 0.25·|F| gate) for most attitudes,
+  // so nearly every disturbed sample is gated; a clean sample fails a 5σ gate with probability
+  // 6·10⁻⁷, so of the ~5750 clean ones essentially none should.
+  EXPECT_GT(static_cast<double>(disturbed_gated), 0.95 * static_cast<double>(disturbed))
+      << "factor " << factor << ": only " << disturbed_gated << " of " << disturbed << " gated";
+  EXPECT_LT(clean_gated, 20U) << "factor " << factor;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LT(std::abs(after.cal.b(i) - before.cal.b(i)), 3.0 * before.bias_std(i))
+        << "factor " << factor << ", axis " << i << ": " << before.cal.b(i) << " → " << after.cal.b(i)
+        << " µT (std " << before.bias_std(i) << ")";
+  }
+  const OnlineEstimate& end = est.estimate();
+  EXPECT_EQ(end.state, OnlineState::calibrated) << end.reason;
+}
+
+TEST(OnlineEllipsoidOutliers, DisturbanceOfOnceTheFieldIsGatedAndLeavesTheBias) {
+  disturbanceLeavesEstimate(1.0);
+}
+TEST(OnlineEllipsoidOutliers, DisturbanceOfTwiceTheFieldIsGatedAndLeavesTheBias) {
+  disturbanceLeavesEstimate(2.0);
+}
+TEST(OnlineEllipsoidOutliers, DisturbanceOfThreeTimesTheFieldIsGatedAndLeavesTheBias) {
+  disturbanceLeavesEstimate(3.0);
+}
+
+// --- drift --------------------------------------------------------------------------------------
+
+/// Final |b̂ − b(t)| [µT] after 60 s of tumbling at the initial hard iron and 600 s during which
+/// it drifts linearly by 0.2·|F| (continuous tumbling throughout).
+double driftError(double forgetting_time_s, double* field_uT) {
+  sim::ScenarioOptions so;
+  so.base.seed = 29;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(660.0)};
+  sim::ScenarioGenerator gen0 = makeScenario(so);
+  const double field = gen0.mag().radius();
+  *field_uT = field;
+  sim::HardIronDrift drift;
+  drift.t0_s = 60.0;
+  drift.duration_s = 600.0;
+  drift.delta_uT = 0.2 * field * Vec3(0.6, -0.48, 0.64);  // unit direction
+  so.hard_iron_drift = drift;
+  sim::ScenarioGenerator gen = makeScenario(so);
+  OnlineEllipsoidOptions opt;
+  opt.radius = field;
+  opt.forgetting_time_s = forgetting_time_s;
+  OnlineEllipsoid est(opt);
+  Vec3 bias_now = Vec3::Zero();
+  while (!gen.done()) {
+    const sim::ScenarioStep step = gen.next();
+    (void)est.update(step.sample.mag_uT, step.sample.t_ns);
+    bias_now = step.mag_bias_uT;
+  }
+  EXPECT_TRUE(est.solve());
+  EXPECT_TRUE(allFinite(est.estimate()));
+  return (est.estimate().cal.b - bias_now).norm();
+}
+
+TEST(OnlineEllipsoidDrift, ForgettingTracksADriftingHardIron) {
+  // Exponential forgetting with time constant τ is a weighted fit whose centre follows the
+  // weighted mean of the drifting centre: a ramp of rate r is tracked with a lag τ·r. Here
+  // r = 0.2·|F|/600 s and τ = 60 s, so the lag is 0.02·|F| (≈ 0.95 µT). The noise of the fit with
+  // an effective window of 2τ·50 Hz = 6000 samples is ≈ 3σ/√6000 ≈ 0.04·σ per axis (σ = 5 % of |F|),
+  // i.e. 0.2 % of |F|: so |error| < 0.03·|F| leaves a 50 % margin on the lag and > 5 noise σ.
+  double field = 0;
+  const double err = driftError(60.0, &field);
+  EXPECT_LT(err, 0.03 * field) << "with τ = 60 s the bias error is " << err << " µT = "
+                               << 100 * err / field << " % of |F|";
+}
+
+TEST(OnlineEllipsoidDrift, WithoutForgettingTheEstimateLagsFarBehind) {
+  // Without forgetting the fit averages the whole history (60 s at b₀, 600 s of ramp): its centre
+  // is near b₀ + 0.45·Δ, 0.55·Δ = 11 % of |F| behind — or further when the gate freezes it.
+  double field = 0;
+  const double err = driftError(0.0, &field);
+  EXPECT_GT(err, 0.05 * field) << "without forgetting the bias error is only " << err << " µT";
+}
+
+TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConverging) {
+  // Issue 3 requirement 2: "back to converging when new data disagree with the accepted
+  // calibration, e.g. after the board was re-magnetised". A step of 0.5·|F| after 90 s.
+  sim::ScenarioOptions so;
+  so.base.seed = 31;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(150.0)};
+  sim::ScenarioGenerator gen0 = makeScenario(so);
+  const double field = gen0.mag().radius();
+  sim::HardIronDrift step_change;
+  step_change.t0_s = 90.0;
+  step_change.duration_s = 0.02;  // one sample
+  step_change.delta_uT = 0.5 * field * Vec3(0.0, 0.6, 0.8);
+  so.hard_iron_drift = step_change;
+  sim::ScenarioGenerator gen = makeScenario(so);
+  OnlineEllipsoidOptions opt;
+  opt.radius = field;
+  OnlineEllipsoid est(opt);
+  bool calibrated_before = false;
+  while (!gen.done()) {
+    const sim::ScenarioStep s = gen.next();
+    if (gen.index() == 4500) {
+      ASSERT_TRUE(est.solve());
+      calibrated_before = est.estimate().state == OnlineState::calibrated;
+    }
+    (void)est.update(s.sample.mag_uT, s.sample.t_ns);
+  }
+  (void)est.solve();
+  ASSERT_TRUE(calibrated_before);
+  EXPECT_NE(est.estimate().state, OnlineState::calibrated)
+      << "60 s after the board was re-magnetised (|Δb| = " << 0.5 * field << " µT) the stale "
+      << "calibration is still reported calibrated; " << est.counters().rejected_gate
+      << " samples were gated, reason: " << est.estimate().reason;
+}
+
+// --- partial coverage ---------------------------------------------------------------------------
+
+/// Rotation about the body x axis only, gravity perpendicular to it plus a wobble of ±wobble_deg:
+/// the directions sweep a thin band around a great circle (noise σ = 5 %). Checks after every
+/// 100 samples for 2 minutes at 50 Hz.
+void thinBand(double wobble_deg) {
+  sim::SensorTruth t;
+  t.D << 1.05, 0.01, -0.02, 0.01, 0.95, 0.015, -0.02, 0.015, 1.02;
+  t.b = Vec3(0.1, -0.15, 0.2);
+  const double sigma = 0.05;
+  const double pi = 3.14159265358979323846;
+  std::mt19937_64 rng(41);
+  std::normal_distribution<double> noise(0.0, sigma);
+  const OnlineEllipsoidOptions opt;
+  OnlineEllipsoid est(opt);
+  int first_calibrated = -1;
+  double max_coverage = 0;
+  const int n = 6000;
+  for (int k = 0; k < n; ++k) {
+    const double t_s = k / 50.0;
+    const double phi = 0.4 * pi * t_s;  // 0.2 rev/s about x
+    const double wobble = wobble_deg * pi / 180.0 * std::sin(0.7 * t_s);
+    const Vec3 v(std::sin(wobble), std::cos(wobble) * std::cos(phi), std::cos(wobble) * std::sin(phi));
+    const Vec3 m = t.D * v + t.b + Vec3(noise(rng), noise(rng), noise(rng));
+    (void)est.update(m, static_cast<std::int64_t>(k) * 20'000'000);
+    if (k % 100 == 99) {
+      (void)est.solve();
+      ASSERT_TRUE(allFinite(est.estimate())) << "non-finite estimate after " << k + 1 << " samples";
+      max_coverage = std::max(max_coverage, est.estimate().coverage);
+      if (first_calibrated < 0 && est.estimate().state == OnlineState::calibrated) first_calibrated = k + 1;
+    }
+  }
+  const OnlineEstimate& e = est.estimate();
+  // A band around a great circle lies in 12 of the 54 cube-map cells (4 faces × 3): ≈ 22 %.
+  EXPECT_LT(max_coverage, opt.calibrated_coverage)
+      << "wobble " << wobble_deg << "°: a thin band reported as " << 100 * max_coverage
+      << " % coverage (corrected with the estimate's own A, A(0,0) = " << e.cal.A(0, 0) << ")";
+  EXPECT_EQ(first_calibrated, -1) << "wobble " << wobble_deg << "°: a thin band reported calibrated after "
+                                  << first_calibrated << " samples";
+  EXPECT_FALSE(e.reason.empty());
+  // Never collapse: an observed direction keeps its size ...
+  const Vec3 c_obs = e.cal.correct(t.D * Vec3(0, 1, 0) + t.b);
+  EXPECT_NEAR(c_obs.norm(), 1.0, 0.1) << "wobble " << wobble_deg << "°: corrected norm of an observed direction";
+  // ... and the unobserved axis is held near the prior (a unit sphere about 0; the truth is within
+  // 5 % of it), not stretched or squashed by the noise.
+  const double unobserved_scale = (e.cal.A * t.D * Vec3::UnitX()).norm();
+  EXPECT_NEAR(unobserved_scale, 1.0, 0.3)
+      << "wobble " << wobble_deg << "°: |A·D·e_x| along the unobserved axis (prior: about 1)";
+  // The bias along the axis of rotation is not determined by the data: its reported std must say
+  // so (at least the 'calibrated' threshold 0.02 g), not claim a precision the data cannot give.
+  EXPECT_GT(e.bias_std(0), opt.calibrated_bias_std)
+      << "wobble " << wobble_deg << "°: bias std along the unobserved axis " << e.bias_std(0)
+      << " g, bias estimate " << e.cal.b(0) << " g (truth " << t.b(0) << ")";
+}
+
+TEST(OnlineEllipsoidPartialCoverage, APlanarCircleNeverCollapsesAndIsNotCalibrated) { thinBand(0.0); }
+
+TEST(OnlineEllipsoidPartialCoverage, AThinBandNeverCollapsesAndIsNotCalibrated) { thinBand(3.0); }
+
+// --- bad input ----------------------------------------------------------------------------------
+
+TEST(OnlineEllipsoidInput, NonFiniteSamplesAndNonIncreasingTimesAreRejectedAndLeaveTheState) {
+  sim::TumbleOptions o;
+  o.samples = 1200;
+  o.seed = 43;
+  o.path = sim::Path::smooth;
+  auto data = sim::simulateTumble(o);
+  ASSERT_TRUE(data.ok());
+  const auto& s = data.value().samples;
+  OnlineEllipsoid clean;
+  OnlineEllipsoid dirty;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  std::uint64_t bad = 0;
+  for (std::size_t k = 0; k < s.size(); ++k) {
+    EXPECT_EQ(clean.update(s[k].accel_g, s[k].t_ns), dirty.update(s[k].accel_g, s[k].t_ns));
+    if (k % 97 == 5) {
+      const OnlineEstimate before = dirty.estimate();
+      const std::int64_t t_next = s[k].t_ns + 1;  // a valid time: only the value is bad
+      EXPECT_EQ(dirty.update(Vec3(nan, 0, 1), t_next), UpdateStatus::rejected_nonfinite);
+      EXPECT_EQ(dirty.update(Vec3(0, inf, 1), t_next), UpdateStatus::rejected_nonfinite);
+      EXPECT_EQ(dirty.update(Vec3(0, 0, -inf), t_next), UpdateStatus::rejected_nonfinite);
+      EXPECT_EQ(dirty.update(s[k].accel_g, s[k].t_ns), UpdateStatus::rejected_nonfinite)
+          << "a repeated time stamp";
+      EXPECT_EQ(dirty.update(s[k].accel_g, s[k].t_ns - 1'000'000), UpdateStatus::rejected_nonfinite)
+          << "a time stamp going back";
+      bad += 5;
+      EXPECT_EQ(dirty.estimate().cal.b, before.cal.b);
+      EXPECT_EQ(dirty.estimate().covariance, before.covariance);
+      EXPECT_EQ(dirty.estimate().state, before.state);
+    }
+  }
+  EXPECT_EQ(dirty.counters().rejected_nonfinite, bad);
+  EXPECT_EQ(clean.counters().rejected_nonfinite, 0U);
+  EXPECT_EQ(dirty.counters().applied, clean.counters().applied);
+  EXPECT_EQ(dirty.counters().rejected_still, clean.counters().rejected_still);
+  ASSERT_TRUE(clean.solve());
+  ASSERT_TRUE(dirty.solve());
+  // The rejected samples left no trace at all: the two estimators agree bit for bit.
+  EXPECT_EQ(dirty.estimate().cal.A, clean.estimate().cal.A);
+  EXPECT_EQ(dirty.estimate().cal.b, clean.estimate().cal.b);
+  EXPECT_EQ(dirty.estimate().covariance, clean.estimate().covariance);
+  EXPECT_EQ(dirty.estimate().coverage, clean.estimate().coverage);
+}
+
+TEST(OnlineEllipsoidInput, BeforeAnySampleThereIsNoEstimateAndTheReasonSaysSo) {
+  OnlineEllipsoid est;
+  EXPECT_EQ(est.estimate().state, OnlineState::collecting);
+  EXPECT_FALSE(est.estimate().reason.empty());
+  EXPECT_FALSE(est.solve());
+  EXPECT_EQ(est.estimate().state, OnlineState::collecting);
+}
+
+// --- options ------------------------------------------------------------------------------------
+
+TEST(OnlineEllipsoidOptions, DefaultsAreValid) {
+  const auto why = OnlineEllipsoidOptions{}.validate();
+  EXPECT_FALSE(why.has_value()) << *why;
+}
+
+TEST(OnlineEllipsoidOptions, ValidateSaysWhichOptionIsWrong) {
+  struct Bad {
+    void (*set)(OnlineEllipsoidOptions&);
+    const char* word;  ///< expected in the message
+  };
+  const Bad cases[] = {
+      {[](OnlineEllipsoidOptions& o) { o.radius = 0.0; }, "radius"},
+      {[](OnlineEllipsoidOptions& o) { o.radius = std::numeric_limits<double>::infinity(); }, "radius"},
+      {[](OnlineEllipsoidOptions& o) { o.forgetting_time_s = -1.0; }, "forgetting"},
+      {[](OnlineEllipsoidOptions& o) { o.still_window = 1; }, "window"},
+      {[](OnlineEllipsoidOptions& o) { o.still_window = 257; }, "window"},
+      {[](OnlineEllipsoidOptions& o) { o.still_sigmas = -1.0; }, "still"},
+      {[](OnlineEllipsoidOptions& o) { o.gate_sigmas = -1.0; }, "gate"},
+      {[](OnlineEllipsoidOptions& o) { o.solve_interval = 0; }, "interval"},
+      {[](OnlineEllipsoidOptions& o) { o.min_samples = 5; }, "samples"},
+      {[](OnlineEllipsoidOptions& o) { o.initial_noise_fraction = 0.0; }, "noise"},
+      {[](OnlineEllipsoidOptions& o) { o.prior_weight = 0.0; }, "prior"},
+      {[](OnlineEllipsoidOptions& o) { o.calibrated_bias_std = 0.0; }, "bias"},
+      {[](OnlineEllipsoidOptions& o) { o.forgetting_time_s = std::numeric_limits<double>::quiet_NaN(); },
+       "forgetting"},
+  };
+  for (const Bad& c : cases) {
+    OnlineEllipsoidOptions o;
+    c.set(o);
+    const auto why = o.validate();
+    ASSERT_TRUE(why.has_value()) << "accepted an invalid option (expected a message about '" << c.word << "')";
+    EXPECT_NE(why->find(c.word), std::string::npos) << "message '" << *why << "' does not name " << c.word;
+  }
+}
+
+TEST(OnlineEllipsoidOptions, ValidateRejectsCoverageThresholdsOutsideTheirRange) {
+  // A coverage threshold above 1 can never be met, and a cell weight of 0 counts every cell as
+  // seen (coverage 100 % from the first sample): both are wrong options validate() should name.
+  OnlineEllipsoidOptions o;
+  o.calibrated_coverage = 1.5;
+  EXPECT_TRUE(o.validate().has_value()) << "calibrated_coverage = 1.5 (a fraction) accepted";
+  o = {};
+  o.calibrated_coverage = -0.1;
+  EXPECT_TRUE(o.validate().has_value()) << "calibrated_coverage = -0.1 accepted";
+  o = {};
+  o.coverage_min_weight = 0.0;
+  EXPECT_TRUE(o.validate().has_value()) << "coverage_min_weight = 0 accepted";
+  o = {};
+  o.prior = EllipsoidCalibration{Mat3::Zero(), Vec3::Zero(), 1.0};
+  EXPECT_TRUE(o.validate().has_value()) << "a singular prior ellipsoid (A = 0) accepted";
+}
+
+}  // namespace
+}  // namespace imucal
