@@ -25,6 +25,7 @@
 #include <cstdint>
 #include <limits>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "crb_reference.hpp"
@@ -90,6 +91,8 @@ MonteCarlo runAccel(sim::Coverage coverage, sim::Path path, std::uint64_t first_
   mc.seeds = seeds;
   mc.ratio = std::sqrt(sum_sq / sum_crb);
   mc.nees_mean = sum_nees / seeds;
+  ::testing::Test::RecordProperty("ratio_to_crb", std::to_string(mc.ratio));
+  ::testing::Test::RecordProperty("nees_mean", std::to_string(mc.nees_mean));
   return mc;
 }
 
@@ -179,6 +182,13 @@ void tumbleThenHourStill(const OnlineEllipsoidOptions& opt) {
   const OnlineEstimate& end = est.estimate();
   ASSERT_TRUE(allFinite(end));
   ASSERT_EQ(after_tumble.state, OnlineState::calibrated) << after_tumble.reason;
+  ::testing::Test::RecordProperty(
+      "max_bias_move_in_std",
+      std::to_string((end.cal.b - after_tumble.cal.b).cwiseQuotient(after_tumble.bias_std).cwiseAbs().maxCoeff()));
+  ::testing::Test::RecordProperty("bias_std_end_over_start",
+                                  std::to_string(end.bias_std.maxCoeff() / after_tumble.bias_std.maxCoeff()));
+  ::testing::Test::RecordProperty("still_rejected_fraction",
+                                  std::to_string(static_cast<double>(still_rejected) / static_cast<double>(still_samples)));
   for (int i = 0; i < 3; ++i) {
     EXPECT_LT(std::abs(end.cal.b(i) - after_tumble.cal.b(i)), after_tumble.bias_std(i))
         << "bias axis " << i << " walked during one hour of stillness: from " << after_tumble.cal.b(i)
@@ -256,6 +266,11 @@ void disturbanceLeavesEstimate(double factor) {
   ASSERT_TRUE(have_before);
   ASSERT_TRUE(have_after);
   ASSERT_EQ(disturbed, 250U);  // 5 s at 50 Hz
+  ::testing::Test::RecordProperty("disturbed_gated", static_cast<int>(disturbed_gated));
+  ::testing::Test::RecordProperty("clean_gated", static_cast<int>(clean_gated));
+  ::testing::Test::RecordProperty(
+      "max_bias_move_in_std",
+      std::to_string((after.cal.b - before.cal.b).cwiseQuotient(before.bias_std).cwiseAbs().maxCoeff()));
   EXPECT_EQ(est.counters().rejected_gate, disturbed_gated + clean_gated);
   // With the extra field the measured vector is off the calibrated sphere by a large fraction of
   // |F| (≥ 0.3·|F| for these factors and directions, ≫ the 5σ = 0.25·|F| gate) for most attitudes,
@@ -313,7 +328,10 @@ double driftError(double forgetting_time_s, double* field_uT) {
   }
   EXPECT_TRUE(est.solve());
   EXPECT_TRUE(allFinite(est.estimate()));
-  return (est.estimate().cal.b - bias_now).norm();
+  const double err = (est.estimate().cal.b - bias_now).norm();
+  ::testing::Test::RecordProperty("bias_error_percent_of_field", std::to_string(100 * err / field));
+  ::testing::Test::RecordProperty("rejected_gate", static_cast<int>(est.counters().rejected_gate));
+  return err;
 }
 
 TEST(OnlineEllipsoidDrift, ForgettingTracksADriftingHardIron) {
@@ -355,8 +373,10 @@ TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConverging) {
   opt.radius = field;
   OnlineEllipsoid est(opt);
   bool calibrated_before = false;
+  Vec3 bias_now = Vec3::Zero();
   while (!gen.done()) {
     const sim::ScenarioStep s = gen.next();
+    bias_now = s.mag_bias_uT;
     if (gen.index() == 4500) {
       ASSERT_TRUE(est.solve());
       calibrated_before = est.estimate().state == OnlineState::calibrated;
@@ -368,7 +388,8 @@ TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConverging) {
   EXPECT_NE(est.estimate().state, OnlineState::calibrated)
       << "60 s after the board was re-magnetised (|Δb| = " << 0.5 * field << " µT) the stale "
       << "calibration is still reported calibrated; " << est.counters().rejected_gate
-      << " samples were gated, reason: " << est.estimate().reason;
+      << " samples were gated, bias error against the new hard iron "
+      << (est.estimate().cal.b - bias_now).norm() << " µT, reason: " << est.estimate().reason;
 }
 
 // --- partial coverage ---------------------------------------------------------------------------
