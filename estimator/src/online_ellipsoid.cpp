@@ -116,6 +116,17 @@ std::optional<std::string> OnlineEllipsoidOptions::validate() const {
   if (!(initial_noise_fraction > 0.0)) return "initial noise fraction must be positive";
   if (!(prior_weight > 0.0)) return "prior weight must be positive";
   if (!(calibrated_bias_std > 0.0)) return "calibrated bias threshold must be positive";
+  if (!(calibrated_coverage >= 0.0 && calibrated_coverage <= 1.0)) {
+    return "calibrated coverage must be a fraction in [0, 1]";
+  }
+  if (!(coverage_min_weight > 0.0)) return "coverage cell weight must be positive";
+  if (reset_after_gated < 1) return "reset after gated samples must be at least 1";
+  if (prior) {
+    if (!prior->A.allFinite() || !prior->b.allFinite() || !(prior->radius > 0.0) ||
+        !(std::abs(prior->A.determinant()) > 0.0)) {
+      return "the prior must be a finite calibration with an invertible A and a positive radius";
+    }
+  }
   return std::nullopt;
 }
 
@@ -229,25 +240,30 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     return UpdateStatus::rejected_still;
   }
 
-  Vec9 g = Vec9::Zero();
-  if (have_estimate_) {
+  if (have_estimate_ && opt_.gate_sigmas > 0.0 && estimate_.state == OnlineState::calibrated) {
+    Vec9 g;
     const double r = ellipsoidResidual(theta_, m, &g);
-    if (opt_.gate_sigmas > 0.0 && estimate_.state == OnlineState::calibrated) {
+    {
       const double var = estimate_.noise_sigma * estimate_.noise_sigma +
                          g.dot(estimate_.covariance * g);
       if (r * r > opt_.gate_sigmas * opt_.gate_sigmas * var) {
         ++counters_.rejected_gate;
+        if (++gated_in_a_row_ >= static_cast<std::uint64_t>(opt_.reset_after_gated)) {
+          // Not a passing disturbance: the sensor itself changed (re-magnetised, remounted).
+          // Start again from nothing rather than defend a calibration that no longer holds.
+          restart("the field changed: " + std::to_string(gated_in_a_row_) +
+                  " samples in a row failed the gate; calibrating again");
+        }
         return UpdateStatus::rejected_gate;
       }
     }
   }
+  gated_in_a_row_ = 0;
 
   // Forgetting advances with accepted time only (a gap counts as at most one second).
   double decay = 1.0;
   if (opt_.forgetting_time_s > 0.0) decay = std::exp(-std::min(dt_s, 1.0) / opt_.forgetting_time_s);
   accumulate((m - origin_) / scale_, 1.0, decay);
-  info_ *= decay;
-  if (have_estimate_) info_.selfadjointView<Eigen::Lower>().rankUpdate(g);
   updateCoverage(m, decay);
   ++counters_.applied;
   ++since_solve_;
@@ -260,9 +276,69 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
 
 bool OnlineEllipsoid::solve() {
   since_solve_ = 0;
+  const bool ok = solveOnce();
+  if (!ok && have_estimate_ && estimate_.state == OnlineState::calibrated) {
+    estimate_.state = OnlineState::converging;  // the reason says why the solve failed
+  }
+  return ok;
+}
+
+void OnlineEllipsoid::restart(const std::string& why) {
+  const OnlineCounters counters = counters_;
+  *this = OnlineEllipsoid(opt_);
+  counters_ = counters;
+  estimate_.reason = why;
+}
+
+Mat9 OnlineEllipsoid::informationAt(const Vec9& theta, const Mat10& psi, double s2) const {
+  // θ (sensor units) → the algebraic coefficients of f(x) = |T·(s·x + o − b)|² − 1 in the scaled
+  // frame x = (m − o)/s, ordered as φ.
+  const auto algebraic = [this](const Vec9& th) {
+    Mat3 T;
+    Vec3 b;
+    unpackEllipsoid(th, T, b);
+    const Mat3 M = T * T;
+    const Vec3 c = origin_ - b;
+    const double s = scale_;
+    const Vec3 lin = 2.0 * s * (M * c);
+    Vec10 a;
+    a << s * s * M(0, 0), s * s * M(1, 1), s * s * M(2, 2), 2 * s * s * M(0, 1), 2 * s * s * M(0, 2),
+        2 * s * s * M(1, 2), lin(0), lin(1), lin(2), c.dot(M * c) - 1.0;
+    return a;
+  };
+  Eigen::Matrix<double, 10, 9> J;
+  for (int i = 0; i < 9; ++i) {
+    const double h = 1e-6 * std::max(1.0, std::abs(theta(i)));
+    Vec9 tp = theta;
+    Vec9 tm = theta;
+    tp(i) += h;
+    tm(i) -= h;
+    J.col(i) = (algebraic(tp) - algebraic(tm)) / (2.0 * h);
+  }
+  // mean |∇_m f|² = 4·mean |M·(s·x + c)|² from the moments of degree ≤ 2 (noise-corrected).
+  Mat3 T;
+  Vec3 b;
+  unpackEllipsoid(theta, T, b);
+  const Mat3 M2 = (T * T) * (T * T);
+  const Vec3 c = origin_ - b;
+  const double w = weight_sum_;
+  const auto mom = [this](int a, int bb, int cc) { return moments_[static_cast<std::size_t>(kIndex.idx[a][bb][cc])]; };
+  Mat3 Sxx;
+  Sxx << mom(2, 0, 0), mom(1, 1, 0), mom(1, 0, 1), mom(1, 1, 0), mom(0, 2, 0), mom(0, 1, 1),
+      mom(1, 0, 1), mom(0, 1, 1), mom(0, 0, 2);
+  Sxx -= s2 * w * Mat3::Identity();
+  const Vec3 Sx(mom(1, 0, 0), mom(0, 1, 0), mom(0, 0, 1));
+  const double s = scale_;
+  const double grad2 = 4.0 * (s * s * (M2.cwiseProduct(Sxx)).sum() + 2.0 * s * Sx.dot(M2 * c) +
+                              w * c.dot(M2 * c)) / w;
+  return J.transpose() * psi * J / grad2;
+}
+
+bool OnlineEllipsoid::solveOnce() {
   if (weight_sum_ < 10.0) return false;
   ++counters_.solves;
   auto psi = correctedScatter(moments_);
+  const std::array<Mat10, 3> psi_parts = psi;  // the data alone, without the prior
   // Prior: pseudo-observations of the prior ellipsoid, noise-free (no σ² correction).
   EllipsoidCalibration prior;
   if (opt_.prior) {
@@ -325,6 +401,7 @@ bool OnlineEllipsoid::solve() {
     estimate_.reason = "the fitted quadric is not an ellipsoid yet";
     return false;
   }
+  const Mat10 psi_data = psi_parts[0] + s2 * psi_parts[1] + s2 * s2 * psi_parts[2];
   const Mat3 T = sqrtSpd(Mn) / scale_;
   const Vec3 b = origin_ + scale_ * c;
   const bool first = !have_estimate_;
@@ -335,13 +412,11 @@ bool OnlineEllipsoid::solve() {
   estimate_.cal.radius = opt_.radius;
   estimate_.noise_sigma = std::sqrt(s2) * scale_;
 
-  if (first) {
-    // Samples before the first estimate had no linearisation point: their information is left
-    // out, which makes the covariance slightly conservative (by min_samples / N).
-    info_.setZero();
-  }
-  Mat9 info = info_.selfadjointView<Eigen::Lower>();
-  // The prior's own information.
+  (void)first;
+  // Information of the geometric residual r ≈ f/|∇f| of the samples, from the same statistics:
+  // Σ ∂r∂rᵀ = Jᵀ·(Σ φφᵀ/|∇f|²)·J ≈ Jᵀ·Ψ(σ̂²)·J / mean|∇f|², with J = ∂θ_alg/∂θ. Computed afresh
+  // at every solve, so it is always linearised at the current estimate.
+  Mat9 info = informationAt(theta_, psi_data, s2);
   Vec9 g;
   for (const Vec3& p : prior_points) {
     (void)ellipsoidResidual(theta_, p, &g);

@@ -22,9 +22,11 @@
 /// follow from the quadric: (x − c)ᵀQ(x − c) = k, T = (Q/k)^½ (symmetric, as the batch mle), so
 /// the result is comparable with fitEllipsoid's mle.
 ///
-/// Covariance: the information of the geometric residual r (ellipsoidResidual) is accumulated per
-/// accepted sample, Σ g·gᵀ with g = ∂r/∂θ at the latest estimate, and Cov = σ̂²·(Σ g gᵀ)⁻¹
-/// (solved, not inverted). ALS is first-order efficient, so this is its covariance too.
+/// Covariance: the information of the geometric residual r ≈ f/|∇f| comes from the same
+/// statistics at every solve, Σ ∂r∂rᵀ ≈ Jᵀ·Ψ(σ̂²)·J / mean|∇f|² with J = ∂θ_alg/∂θ at the current
+/// estimate (so it is never linearised at an old one), and Cov = σ̂²·(Σ ∂r∂rᵀ)⁻¹ (solved, not
+/// inverted). Weighting every sample by the mean |∇f|² instead of its own is exact for a sphere
+/// and off by the relative spread of |∇f|² (a few % for the lab's distortions).
 ///
 /// Robustness:
 ///  - Non-finite samples are rejected and counted; the state is untouched.
@@ -36,6 +38,8 @@
 ///  - Outliers (a magnet nearby): once the estimate is calibrated, a sample whose residual r
 ///    exceeds `gate_sigmas` times its predicted standard deviation √(σ̂² + gᵀ·Cov·g) is rejected
 ///    and counted; the state is untouched.
+///  - A changed sensor (re-magnetised): `reset_after_gated` gated samples in a row restart the
+///    estimator from nothing, with the reason in the estimate.
 ///  - Drift: exponential forgetting with time constant `forgetting_time_s` of accepted time
 ///    (infinite by default), so a slowly drifting hard iron is tracked.
 ///  - Partial coverage: pseudo-observations of a prior ellipsoid (14 points on it, total weight
@@ -67,6 +71,9 @@ struct OnlineEllipsoidOptions {
   double calibrated_bias_std = 0.02;  ///< calibrated when every bias std < this × radius in sensor units
   double calibrated_coverage = 0.5;   ///< ... and coverage at least this
   double coverage_min_weight = 3.0;
+  /// This many samples in a row failing the gate mean the sensor changed (re-magnetised): the
+  /// estimator starts again [samples].
+  int reset_after_gated = 500;
 
   [[nodiscard]] std::optional<std::string> validate() const;
 };
@@ -135,13 +142,17 @@ class OnlineEllipsoid {
   double sigmaGuess() const;
   void updateCoverage(const Vec3& m, double decay);
   void refreshState();
+  bool solveOnce();
+  void restart(const std::string& why);
+  [[nodiscard]] Mat9 informationAt(const Vec9& theta, const Eigen::Matrix<double, 10, 10>& psi,
+                                   double s2) const;
 
   OnlineEllipsoidOptions opt_;
   bool initialised_ = false;
   Vec3 origin_ = Vec3::Zero();  ///< o of x = (m − o)/s
   double scale_ = 1.0;          ///< s
   std::array<double, kMoments> moments_{};  ///< Σ w·x^a y^b z^c, scaled frame
-  Mat9 info_ = Mat9::Zero();    ///< Σ g·gᵀ of the geometric residual, sensor units
+  std::uint64_t gated_in_a_row_ = 0;
   double weight_sum_ = 0.0;     ///< Σ w (effective samples)
   std::int64_t last_t_ns_ = 0;
   bool have_t_ = false;
