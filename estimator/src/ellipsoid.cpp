@@ -145,15 +145,20 @@ Result<EllipsoidFit, FitError> fitLab(std::span<const Vec3> m, const EllipsoidFi
   Vec3 mean = Vec3::Zero();
   for (const Vec3& x : m) mean += x;
   mean /= static_cast<double>(m.size());
-  // Moments of [m − mean; 1] (centred for accuracy): Hc = Σ [d;1][d;1]ᵀ, d = m − mean.
-  Mat4 Hc = Mat4::Zero();
-  for (const Vec3& x : m) {
-    const Vec3 d = x - mean;
-    Hc.topLeftCorner<3, 3>().noalias() += d * d.transpose();
-    Hc.topRightCorner<3, 1>() += d;
+  // Centred samples d = m − mean, stored by coordinate so the per-iteration pass vectorises.
+  const std::size_t n = m.size();
+  std::vector<double> dx(n), dy(n), dz(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    dx[i] = m[i](0) - mean(0);
+    dy[i] = m[i](1) - mean(1);
+    dz[i] = m[i](2) - mean(2);
   }
-  Hc.bottomLeftCorner<1, 3>() = Hc.topRightCorner<3, 1>().transpose();
-  Hc(3, 3) = static_cast<double>(m.size());
+  // Moments of [d; 1]: Hc = Σ [d;1][d;1]ᵀ (Σd = 0 up to rounding, kept for exactness).
+  Mat4 Hc = Mat4::Zero();
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector4d h(dx[i], dy[i], dz[i], 1.0);
+    Hc.noalias() += h * h.transpose();
+  }
 
   Mat3 A = Mat3::Identity();
   Vec3 B = -mean;
@@ -165,18 +170,27 @@ Result<EllipsoidFit, FitError> fitLab(std::span<const Vec3> m, const EllipsoidFi
     P.topLeftCorner<3, 3>() = A;
     P.topRightCorner<3, 1>() = c;
     const Mat4 H = P * Hc * P.transpose();
-    // G = Σ [y;1]·(y/|y|)ᵀ = P·Σ [d;1]·(y/|y|)ᵀ.
-    Mat3 Gd = Mat3::Zero();
-    Vec3 Gs = Vec3::Zero();
-    for (const Vec3& x : m) {
-      const Vec3 d = x - mean;
-      const Vec3 y = A * d + c;
-      const double ny = y.norm();
-      if (!(ny > 0.0)) continue;  // a sample exactly at the centre has no projection
-      const Vec3 p = y / ny;
-      Gd.noalias() += d * p.transpose();
-      Gs += p;
+    // G = Σ [y;1]·(y/|y|)ᵀ = P·Σ [d;1]·(y/|y|)ᵀ: twelve sums over the samples.
+    const double a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a10 = A(1, 0), a11 = A(1, 1),
+                 a12 = A(1, 2), a20 = A(2, 0), a21 = A(2, 1), a22 = A(2, 2);
+    const double c0 = c(0), c1 = c(1), c2 = c(2);
+    double g[12] = {};
+    for (std::size_t i = 0; i < n; ++i) {
+      const double y0 = a00 * dx[i] + a01 * dy[i] + a02 * dz[i] + c0;
+      const double y1 = a10 * dx[i] + a11 * dy[i] + a12 * dz[i] + c1;
+      const double y2 = a20 * dx[i] + a21 * dy[i] + a22 * dz[i] + c2;
+      const double n2 = y0 * y0 + y1 * y1 + y2 * y2;
+      // A sample exactly at the centre has no projection (1/|y| taken as 0).
+      const double inv = n2 > 0.0 ? 1.0 / std::sqrt(n2) : 0.0;
+      const double p0 = y0 * inv, p1 = y1 * inv, p2 = y2 * inv;
+      g[0] += dx[i] * p0; g[1] += dx[i] * p1; g[2] += dx[i] * p2;
+      g[3] += dy[i] * p0; g[4] += dy[i] * p1; g[5] += dy[i] * p2;
+      g[6] += dz[i] * p0; g[7] += dz[i] * p1; g[8] += dz[i] * p2;
+      g[9] += p0;         g[10] += p1;        g[11] += p2;
     }
+    Mat3 Gd;
+    Gd << g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8];
+    const Vec3 Gs(g[9], g[10], g[11]);
     Mat43 Gm;
     Gm.topRows<3>() = Gd;
     Gm.row(3) = Gs.transpose();
