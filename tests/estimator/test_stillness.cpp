@@ -11,23 +11,12 @@
 #include <random>
 #include <vector>
 
+#include "normal.hpp"
+
 namespace imucal {
 namespace {
 
-/// Standard normal variates from the raw 64-bit output (Box–Muller): reproducible everywhere.
-class Normal {
- public:
-  explicit Normal(std::uint64_t seed) : rng_(seed) {}
-  double operator()() {
-    const double u1 = (static_cast<double>(rng_() >> 11U) + 0.5) * 0x1.0p-53;
-    const double u2 = static_cast<double>(rng_() >> 11U) * 0x1.0p-53;
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
-  }
-  Vec3 vec(double sigma) { return sigma * Vec3((*this)(), (*this)(), (*this)()); }
-
- private:
-  std::mt19937_64 rng_;
-};
+using test::Normal;
 
 constexpr double kRateHz = 100.0;
 
