@@ -1,7 +1,6 @@
 // imucal calibrate FILE ...  and  imucal demo
 #include <imucal/simulation/tumble.hpp>
 
-#include <algorithm>
 #include <iostream>
 #include <sstream>
 #include <memory>
@@ -68,6 +67,11 @@ void addMethodOptions(CLI::App* cmd, std::string& method, int& iterations, doubl
 }
 
 int runCalibrate(const CalibrateArgs& a) {
+  if (!a.trace.empty() && a.method != "online" && a.method != "all") {
+    std::cerr << "imucal calibrate: --trace traces the online estimators: use --method online "
+                 "(or all)\n";
+    return kExitUsage;
+  }
   auto train = loadSamples(a.file, a.input);
   if (!train) {
     std::cerr << "imucal calibrate: " << train.error() << '\n';
@@ -120,15 +124,11 @@ int runCalibrate(const CalibrateArgs& a) {
       runCalibration(train.value().samples, vspan, truth ? &*truth : nullptr, settings);
 
   if (!a.trace.empty()) {
-    if (settings.trace != nullptr && std::find(settings.methods.begin(), settings.methods.end(),
-                                               EllipsoidMethod::online) == settings.methods.end()) {
-      std::cerr << "imucal calibrate: --trace needs --method online (or all)\n";
-    } else if (auto w = writeFileAtomically(a.trace, trace.str()); !w) {
+    if (auto w = writeFileAtomically(a.trace, trace.str()); !w) {
       std::cerr << "imucal calibrate: " << w.error() << '\n';
       return kExitFailed;
-    } else {
-      std::cerr << "wrote " << a.trace << '\n';
     }
+    std::cerr << "wrote " << a.trace << '\n';
   }
   if (a.json) {
     std::cout << reportJson(report).dump(2) << '\n';

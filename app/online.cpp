@@ -1,7 +1,6 @@
 #include "online.hpp"
 
 #include <algorithm>
-#include <cmath>
 #include <ostream>
 
 namespace imucal::app {
@@ -41,8 +40,7 @@ void traceGyro(std::ostream& out, double t_s, const GyroFilter& g) {
 
 /// Standard deviation of a corrected direction [rad]: the noise relative to the radius.
 double directionStd(const OnlineEstimate& e) {
-  const double radius_sensor = 1.0 / std::cbrt(std::abs(e.cal.atilde().determinant()));
-  return std::max(1e-3, e.noise_sigma / radius_sensor);
+  return std::max(1e-3, e.noise_sigma / e.cal.sensorRadius());
 }
 
 }  // namespace
@@ -66,6 +64,8 @@ OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& setti
   const bool want_gyro = has(Channel::gyro) && has(Channel::accel);
   if (trace != nullptr) traceHeader(*trace);
   const double dt_ns = 1e9 / settings.rate_hz;
+  std::uint64_t accel_solves = 0;
+  std::uint64_t mag_solves = 0;
   for (std::size_t i = 0; i < samples.size(); ++i) {
     Sample s = samples[i];
     if (!s.has(Channel::time)) {
@@ -94,12 +94,17 @@ OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& setti
       }
     }
     if (run.gyro) {
-      // Keep the filter's calibrations current as the estimates improve.
-      run.gyro->setAccelCalibration(run.accel->estimate().cal);
-      if (run.mag) run.gyro->setMagCalibration(run.mag->estimate().cal);
+      // Keep the filter's calibrations current: hand them over after each new solve.
+      if (run.accel->counters().solves != accel_solves) {
+        accel_solves = run.accel->counters().solves;
+        run.gyro->setAccelCalibration(run.accel->estimate().cal);
+      }
+      if (run.mag && run.mag->counters().solves != mag_solves) {
+        mag_solves = run.mag->counters().solves;
+        run.gyro->setMagCalibration(run.mag->estimate().cal);
+      }
       (void)run.gyro->update(s);
     }
-    ++run.samples;
     if (trace != nullptr && (i + 1) % settings.trace_every == 0) {
       const double t_s = static_cast<double>(s.t_ns) * 1e-9;
       if (run.accel) traceEllipsoid(*trace, t_s, "accel", *run.accel);

@@ -23,7 +23,6 @@ struct OnlineRun {
   std::optional<OnlineEllipsoid> accel;
   std::optional<OnlineEllipsoid> mag;
   std::optional<GyroFilter> gyro;
-  std::size_t samples = 0;
 };
 
 /// Runs every estimator the samples have data for. With trace, writes a CSV row per sensor every

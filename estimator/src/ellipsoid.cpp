@@ -20,6 +20,10 @@ EllipsoidCalibration EllipsoidCalibration::fromLabForm(const Mat3& Atilde, const
   return cal;
 }
 
+double EllipsoidCalibration::sensorRadius() const {
+  return 1.0 / std::cbrt(std::abs(atilde().determinant()));
+}
+
 const char* name(EllipsoidMethod m) {
   switch (m) {
     case EllipsoidMethod::naive: return "naive";
@@ -243,7 +247,7 @@ std::optional<FitError> checkDetermined(std::span<const Vec3> m, const MleSoluti
     own = &*sub_fit;
     std_scale = std::sqrt(static_cast<double>(sub.size()) / static_cast<double>(m.size()));
   }
-  const double radius_sensor = 1.0 / std::cbrt(std::abs(own->T.determinant()));
+  const double radius_sensor = EllipsoidCalibration{own->T, own->b, 1.0}.sensorRadius();
   const double bias_std =
       std_scale * own->covariance.topLeftCorner<3, 3>().diagonal().cwiseSqrt().maxCoeff();
   if (!(bias_std < 0.1 * radius_sensor)) {

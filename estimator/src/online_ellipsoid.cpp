@@ -243,19 +243,17 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
   if (have_estimate_ && opt_.gate_sigmas > 0.0 && estimate_.state == OnlineState::calibrated) {
     Vec9 g;
     const double r = ellipsoidResidual(theta_, m, &g);
-    {
-      const double var = estimate_.noise_sigma * estimate_.noise_sigma +
-                         g.dot(estimate_.covariance * g);
-      if (r * r > opt_.gate_sigmas * opt_.gate_sigmas * var) {
-        ++counters_.rejected_gate;
-        if (++gated_in_a_row_ >= static_cast<std::uint64_t>(opt_.reset_after_gated)) {
-          // Not a passing disturbance: the sensor itself changed (re-magnetised, remounted).
-          // Start again from nothing rather than defend a calibration that no longer holds.
-          restart("the field changed: " + std::to_string(gated_in_a_row_) +
-                  " samples in a row failed the gate; calibrating again");
-        }
-        return UpdateStatus::rejected_gate;
+    const double var = estimate_.noise_sigma * estimate_.noise_sigma +
+                       g.dot(estimate_.covariance * g);
+    if (r * r > opt_.gate_sigmas * opt_.gate_sigmas * var) {
+      ++counters_.rejected_gate;
+      if (++gated_in_a_row_ >= static_cast<std::uint64_t>(opt_.reset_after_gated)) {
+        // Not a passing disturbance: the sensor itself changed (re-magnetised, remounted).
+        // Start again from nothing rather than defend a calibration that no longer holds.
+        restart("the field changed: " + std::to_string(gated_in_a_row_) +
+                " samples in a row failed the gate; calibrating again");
       }
+      return UpdateStatus::rejected_gate;
     }
   }
   gated_in_a_row_ = 0;
@@ -404,7 +402,6 @@ bool OnlineEllipsoid::solveOnce() {
   const Mat10 psi_data = psi_parts[0] + s2 * psi_parts[1] + s2 * s2 * psi_parts[2];
   const Mat3 T = sqrtSpd(Mn) / scale_;
   const Vec3 b = origin_ + scale_ * c;
-  const bool first = !have_estimate_;
   theta_ = packEllipsoid(T, b);
   have_estimate_ = true;
   estimate_.cal.A = opt_.radius * T;
@@ -412,7 +409,6 @@ bool OnlineEllipsoid::solveOnce() {
   estimate_.cal.radius = opt_.radius;
   estimate_.noise_sigma = std::sqrt(s2) * scale_;
 
-  (void)first;
   // Information of the geometric residual r ≈ f/|∇f| of the samples, from the same statistics:
   // Σ ∂r∂rᵀ = Jᵀ·(Σ φφᵀ/|∇f|²)·J ≈ Jᵀ·Ψ(σ̂²)·J / mean|∇f|², with J = ∂θ_alg/∂θ. Computed afresh
   // at every solve, so it is always linearised at the current estimate.
@@ -456,7 +452,7 @@ void OnlineEllipsoid::refreshState() {
     return;
   }
   // Bias threshold in sensor units: a fraction of the fitted radius in sensor units.
-  const double radius_sensor = 1.0 / std::cbrt(std::abs(Mat3(estimate_.cal.atilde()).determinant()));
+  const double radius_sensor = estimate_.cal.sensorRadius();
   const double limit = opt_.calibrated_bias_std * radius_sensor;
   if (estimate_.bias_std.maxCoeff() > limit) {
     estimate_.state = OnlineState::converging;

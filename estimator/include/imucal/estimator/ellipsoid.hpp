@@ -41,6 +41,9 @@ struct EllipsoidCalibration {
   /// The lab's form: corrected / radius = Atilde·m + Btilde.
   [[nodiscard]] Mat3 atilde() const { return A / radius; }
   [[nodiscard]] Vec3 btilde() const { return -(A * b) / radius; }
+  /// Size of the fitted ellipsoid in sensor units: the geometric mean of its semi-axes,
+  /// 1/∛|det Atilde|.
+  [[nodiscard]] double sensorRadius() const;
   /// From the lab's form; Atilde must be invertible.
   [[nodiscard]] static EllipsoidCalibration fromLabForm(const Mat3& Atilde, const Vec3& Btilde,
                                                         double radius);
