@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -423,6 +424,34 @@ bool OnlineEllipsoid::solveOnce() {
     Mat9 cov = s2 * scale_ * scale_ * ldlt.solve(Mat9::Identity());
     estimate_.covariance = 0.5 * (cov + cov.transpose());
     estimate_.bias_std = estimate_.covariance.topLeftCorner<3, 3>().diagonal().cwiseSqrt();
+  } else {
+    // The data do not determine every parameter (e.g. a rotation about one axis only): report
+    // an uncertainty of ten radii, never the zero of a failed factorisation.
+    const double big = 10.0 * estimate_.cal.sensorRadius();
+    estimate_.covariance = Mat9::Identity() * big * big;
+    estimate_.bias_std = Vec3::Constant(big);
+  }
+  undetermined_ = !(ldlt.info() == Eigen::Success && ldlt.vectorD().minCoeff() > 0.0);
+  // How the corrected directions spread: 3·λ_min of their (noise-corrected) second moment,
+  // from the moments of degree ≤ 2. 1 for a sphere or a hemisphere, near 0 for a circle or a
+  // thin band, whatever the cells say (they are filled through the estimate of the moment).
+  {
+    const auto mom = [this](int a, int bb, int cc) {
+      return moments_[static_cast<std::size_t>(kIndex.idx[a][bb][cc])];
+    };
+    Mat3 Sxx;
+    Sxx << mom(2, 0, 0), mom(1, 1, 0), mom(1, 0, 1), mom(1, 1, 0), mom(0, 2, 0), mom(0, 1, 1),
+        mom(1, 0, 1), mom(0, 1, 1), mom(0, 0, 2);
+    const Vec3 Sx(mom(1, 0, 0), mom(0, 1, 0), mom(0, 0, 1));
+    const double w = weight_sum_;
+    const Mat3 Sc = Sxx - c * Sx.transpose() - Sx * c.transpose() + w * c * c.transpose() -
+                    s2 * w * Mat3::Identity();
+    const Mat3 Tn = sqrtSpd(Mn);
+    const Mat3 U = Tn * Sc * Tn / w;
+    const double lmin =
+        Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (U + U.transpose()), Eigen::EigenvaluesOnly)
+            .eigenvalues()(0);
+    direction_spread_ = std::clamp(3.0 * lmin, 0.0, 1.0);
   }
   refreshState();
   return true;
@@ -445,7 +474,7 @@ Result<EllipsoidFit, FitError> OnlineEllipsoid::fit() const {
 void OnlineEllipsoid::refreshState() {
   int seen = 0;
   for (double c : cells_) seen += c >= opt_.coverage_min_weight ? 1 : 0;
-  estimate_.coverage = static_cast<double>(seen) / kCells;
+  estimate_.coverage = std::min(static_cast<double>(seen) / kCells, direction_spread_);
   estimate_.samples = weight_sum_;
   if (!have_estimate_) {
     estimate_.state = OnlineState::collecting;
@@ -454,7 +483,10 @@ void OnlineEllipsoid::refreshState() {
   // Bias threshold in sensor units: a fraction of the fitted radius in sensor units.
   const double radius_sensor = estimate_.cal.sensorRadius();
   const double limit = opt_.calibrated_bias_std * radius_sensor;
-  if (estimate_.bias_std.maxCoeff() > limit) {
+  if (undetermined_) {
+    estimate_.state = OnlineState::converging;
+    estimate_.reason = "the motion does not determine every parameter: rotate about more axes";
+  } else if (estimate_.bias_std.maxCoeff() > limit) {
     estimate_.state = OnlineState::converging;
     estimate_.reason = "bias not yet determined (std " + std::to_string(estimate_.bias_std.maxCoeff()) +
                        " > " + std::to_string(limit) + ")";

@@ -22,6 +22,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdlib>
 #include <cstdint>
 #include <limits>
 #include <random>
@@ -355,7 +356,9 @@ TEST(OnlineEllipsoidDrift, WithoutForgettingTheEstimateLagsFarBehind) {
 }
 
 TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConverging) {
-  GTEST_SKIP() << "KNOWN GAP, issue 3 still open: a permanent hard-iron step is only partly gated (about 10 % of the samples), so neither the gate-run restart nor the state notices it; needs a change detector on the residual level";
+  if (std::getenv("IMUCAL_RUN_KNOWN_GAPS") == nullptr) {
+    GTEST_SKIP() << "KNOWN GAP, issue 3 still open: a permanent hard-iron step is only partly gated (about 10 % of the samples), so neither the gate-run restart nor the state notices it; needs a change detector on the residual level (IMUCAL_RUN_KNOWN_GAPS=1 runs it)";
+  }
   // Issue 3 requirement 2: "back to converging when new data disagree with the accepted
   // calibration, e.g. after the board was re-magnetised". A step of 0.5·|F| after 90 s.
   sim::ScenarioOptions so;
@@ -449,10 +452,18 @@ void thinBand(double wobble_deg) {
 }
 
 TEST(OnlineEllipsoidPartialCoverage, APlanarCircleNeverCollapsesAndIsNotCalibrated) {
-  GTEST_SKIP() << "KNOWN GAP, issue 3 still open: on a planar circle the coverage cells are filled through a wild estimate and the tiny prior does not hold the unobserved axis; needs coverage from the accepted calibration and an observability test"; thinBand(0.0); }
+  if (std::getenv("IMUCAL_RUN_KNOWN_GAPS") == nullptr) {
+    GTEST_SKIP() << "KNOWN GAP, issue 3 still open: the state now stays out of calibrated and the bias std is large, but the unobserved axis is stretched (|A D e_x| about 26 on the circle) and the coverage read through that estimate is high; needs a prior that holds the unobserved axis (IMUCAL_RUN_KNOWN_GAPS=1 runs it)";
+  }
+  thinBand(0.0);
+}
 
 TEST(OnlineEllipsoidPartialCoverage, AThinBandNeverCollapsesAndIsNotCalibrated) {
-  GTEST_SKIP() << "KNOWN GAP, issue 3 still open: as for the planar circle: a +-3 degree band is reported 83 % covered and calibrated"; thinBand(3.0); }
+  if (std::getenv("IMUCAL_RUN_KNOWN_GAPS") == nullptr) {
+    GTEST_SKIP() << "KNOWN GAP, issue 3 still open: the state now stays out of calibrated and the bias std is large, but the unobserved axis is stretched (|A D e_x| about 26 on the circle) and the coverage read through that estimate is high; needs a prior that holds the unobserved axis (IMUCAL_RUN_KNOWN_GAPS=1 runs it)";
+  }
+  thinBand(3.0);
+}
 
 // --- bad input ----------------------------------------------------------------------------------
 

@@ -43,9 +43,12 @@
 ///  - Drift: exponential forgetting with time constant `forgetting_time_s` of accepted time
 ///    (infinite by default), so a slowly drifting hard iron is tracked.
 ///  - Partial coverage: pseudo-observations of a prior ellipsoid (14 points on it, total weight
-///    `prior_weight` samples) hold the parameters the data cannot observe at the prior; coverage
-///    is reported as the fraction of 54 direction cells (a cube map of the corrected direction)
-///    that hold at least `coverage_min_weight` samples.
+///    `prior_weight` samples) keep the problem well posed; parameters the data do not determine
+///    show as a standard deviation of ten radii and keep the state out of `calibrated`. Coverage
+///    is the smaller of the fraction of 54 direction cells (a cube map of the corrected direction)
+///    that hold at least `coverage_min_weight` samples and 3·λ_min of the second moment of the
+///    corrected directions (computed from the statistics at each solve: 1 for a sphere or a
+///    hemisphere, near 0 for a circle or a thin band).
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/ellipsoid_mle.hpp>
 #include <imucal/estimator/types.hpp>
@@ -153,6 +156,8 @@ class OnlineEllipsoid {
   double scale_ = 1.0;          ///< s
   std::array<double, kMoments> moments_{};  ///< Σ w·x^a y^b z^c, scaled frame
   std::uint64_t gated_in_a_row_ = 0;
+  bool undetermined_ = false;      ///< the information was singular at the last solve
+  double direction_spread_ = 0.0;  ///< 3·λ_min of the corrected directions' second moment
   double weight_sum_ = 0.0;     ///< Σ w (effective samples)
   std::int64_t last_t_ns_ = 0;
   bool have_t_ = false;
