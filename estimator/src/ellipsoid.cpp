@@ -6,8 +6,11 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <array>
 #include <cmath>
 #include <sstream>
+
+#include "lab_pass.hpp"
 
 namespace imucal {
 
@@ -175,23 +178,10 @@ Result<EllipsoidFit, FitError> fitLab(std::span<const Vec3> m, const EllipsoidFi
     P.topRightCorner<3, 1>() = c;
     const Mat4 H = P * Hc * P.transpose();
     // G = Σ [y;1]·(y/|y|)ᵀ = P·Σ [d;1]·(y/|y|)ᵀ: twelve sums over the samples.
-    const double a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a10 = A(1, 0), a11 = A(1, 1),
-                 a12 = A(1, 2), a20 = A(2, 0), a21 = A(2, 1), a22 = A(2, 2);
-    const double c0 = c(0), c1 = c(1), c2 = c(2);
-    double g[12] = {};
-    for (std::size_t i = 0; i < n; ++i) {
-      const double y0 = a00 * dx[i] + a01 * dy[i] + a02 * dz[i] + c0;
-      const double y1 = a10 * dx[i] + a11 * dy[i] + a12 * dz[i] + c1;
-      const double y2 = a20 * dx[i] + a21 * dy[i] + a22 * dz[i] + c2;
-      const double n2 = y0 * y0 + y1 * y1 + y2 * y2;
-      // A sample exactly at the centre has no projection (1/|y| taken as 0).
-      const double inv = n2 > 0.0 ? 1.0 / std::sqrt(n2) : 0.0;
-      const double p0 = y0 * inv, p1 = y1 * inv, p2 = y2 * inv;
-      g[0] += dx[i] * p0; g[1] += dx[i] * p1; g[2] += dx[i] * p2;
-      g[3] += dy[i] * p0; g[4] += dy[i] * p1; g[5] += dy[i] * p2;
-      g[6] += dz[i] * p0; g[7] += dz[i] * p1; g[8] += dz[i] * p2;
-      g[9] += p0;         g[10] += p1;        g[11] += p2;
-    }
+    const std::array<double, 9> a{A(0, 0), A(0, 1), A(0, 2), A(1, 0), A(1, 1),
+                                  A(1, 2), A(2, 0), A(2, 1), A(2, 2)};
+    const std::array<double, 12> g =
+        detail::labProjectionSums(dx.data(), dy.data(), dz.data(), n, a, {c(0), c(1), c(2)});
     Mat3 Gd;
     Gd << g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8];
     const Vec3 Gs(g[9], g[10], g[11]);
@@ -224,8 +214,12 @@ Result<EllipsoidFit, FitError> fitLab(std::span<const Vec3> m, const EllipsoidFi
   return fit;
 }
 
-/// Whether the data determine an ellipsoid at all, judged by the geometric fit (on at most 2000
-/// evenly spaced samples when another method was asked for): it must converge, and its bias must
+/// Samples of the geometric fit that checks a non-mle method's data: enough to judge a bias std of
+/// a tenth of the radius many times over, few enough to cost about 1.4 ms.
+constexpr std::size_t kDeterminacySamples = 1000;
+
+/// Whether the data determine an ellipsoid at all, judged by the geometric fit (on at most
+/// kDeterminacySamples evenly spaced samples when another method was asked for): it must converge, and its bias must
 /// be known to better than a tenth of the radius. Methods that cannot tell by themselves (the
 /// lab iteration shrinks towards a small sphere on a cap and reports a plausible fit) are held to
 /// the same standard.
@@ -233,7 +227,7 @@ std::optional<FitError> checkDetermined(std::span<const Vec3> m, const MleSoluti
   std::optional<MleSolution> sub_fit;
   double std_scale = 1.0;
   if (own == nullptr) {
-    const std::size_t stride = (m.size() + 1999) / 2000;
+    const std::size_t stride = (m.size() + kDeterminacySamples - 1) / kDeterminacySamples;
     std::vector<Vec3> sub;
     sub.reserve(m.size() / stride + 1);
     for (std::size_t i = 0; i < m.size(); i += stride) sub.push_back(m[i]);
