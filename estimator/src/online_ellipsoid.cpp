@@ -73,8 +73,10 @@ Vec10 phi(const Vec3& x) {
 
 /// Cell of a direction in a 6-face × 3×3 cube map.
 int cellOf(const Vec3& u) {
-  int axis = 0;
-  u.cwiseAbs().maxCoeff(&axis);
+  const double ax = std::abs(u(0));
+  const double ay = std::abs(u(1));
+  const double az = std::abs(u(2));
+  const int axis = ax >= ay ? (ax >= az ? 0 : 2) : (ay >= az ? 1 : 2);
   const double m = u(axis);
   const int face = 2 * axis + (m < 0 ? 1 : 0);
   const double s = u((axis + 1) % 3) / std::abs(m);  // in [−1, 1]
@@ -99,9 +101,13 @@ std::array<Vec3, 14> priorDirections() {
   return d;
 }
 
-Mat3 sqrtSpd(const Mat3& M) {
-  const Eigen::SelfAdjointEigenSolver<Mat3> es(M);
-  return es.eigenvectors() * es.eigenvalues().cwiseSqrt().asDiagonal() * es.eigenvectors().transpose();
+/// M^½ of a symmetric positive definite 3×3 matrix, and optionally λ_min(M^½).
+Mat3 sqrtSpd(const Mat3& M, double* lambda_min_sqrt = nullptr) {
+  Eigen::SelfAdjointEigenSolver<Mat3> es;
+  es.computeDirect(M);
+  const Vec3 root = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+  if (lambda_min_sqrt != nullptr) *lambda_min_sqrt = root.minCoeff();
+  return es.eigenvectors() * root.asDiagonal() * es.eigenvectors().transpose();
 }
 
 }  // namespace
@@ -166,14 +172,15 @@ bool OnlineEllipsoid::stillNow(const Vec3& m) {
   // The sample leaving the recent window moves to the older one; the oldest leaves.
   const int slot = ring_head_;
   if (ring_count_ >= W) {
-    const Vec3& mid = ring_[static_cast<std::size_t>((slot - W + cap) % cap)];
+    const int mid_slot = slot >= W ? slot - W : slot - W + cap;
+    const Vec3& mid = ring_[static_cast<std::size_t>(mid_slot)];
     sum_recent_ -= mid;
     sum_older_ += mid;
   }
   if (ring_count_ >= cap) sum_older_ -= ring_[static_cast<std::size_t>(slot)];
   ring_[static_cast<std::size_t>(slot)] = m;
   sum_recent_ += m;
-  ring_head_ = (slot + 1) % cap;
+  ring_head_ = slot + 1 == cap ? 0 : slot + 1;
   if (ring_count_ < cap) ++ring_count_;
   if (ring_head_ == 0) {
     // Recompute both sums exactly once per lap, so rounding cannot accumulate over days.
@@ -187,35 +194,36 @@ bool OnlineEllipsoid::stillNow(const Vec3& m) {
     }
   }
   if (ring_count_ < cap) return false;  // not enough history: assume motion
-  const Vec3 diff = (sum_recent_ - sum_older_) / static_cast<double>(W);
-  const double se = sigmaGuess() * std::sqrt(2.0 / W);
-  return diff.norm() < opt_.still_sigmas * se;
+  // |mean_recent − mean_older| < still_sigmas·σ̂·√(2/W), squared and times W².
+  if (still_threshold_sq_ < 0.0) {
+    const double se = sigmaGuess() * std::sqrt(2.0 / W);
+    still_threshold_sq_ = opt_.still_sigmas * opt_.still_sigmas * se * se * W * W;
+  }
+  return (sum_recent_ - sum_older_).squaredNorm() < still_threshold_sq_;
 }
 
 void OnlineEllipsoid::accumulate(const Vec3& x, double weight, double decay) {
-  std::array<double, 5> px{1, 0, 0, 0, 0};
-  std::array<double, 5> py{1, 0, 0, 0, 0};
-  std::array<double, 5> pz{1, 0, 0, 0, 0};
-  for (int i = 1; i <= 4; ++i) {
-    px[i] = px[i - 1] * x(0);
-    py[i] = py[i - 1] * x(1);
-    pz[i] = pz[i - 1] * x(2);
+  const double px[5] = {1.0, x(0), x(0) * x(0), x(0) * x(0) * x(0), x(0) * x(0) * x(0) * x(0)};
+  const double py[5] = {1.0, x(1), x(1) * x(1), x(1) * x(1) * x(1), x(1) * x(1) * x(1) * x(1)};
+  const double pz[5] = {weight, weight * x(2), weight * x(2) * x(2), weight * x(2) * x(2) * x(2),
+                        weight * x(2) * x(2) * x(2) * x(2)};
+  if (decay != 1.0) {
+    for (double& v : moments_) v *= decay;
   }
-  for (int k = 0; k < kMoments; ++k) {
-    const auto& e = kIndex.exps[static_cast<std::size_t>(k)];
-    moments_[static_cast<std::size_t>(k)] =
-        decay * moments_[static_cast<std::size_t>(k)] + weight * px[e[0]] * py[e[1]] * pz[e[2]];
+  // The order of kIndex: a, then b, then c ascending with a + b + c ≤ 4.
+  double* M = moments_.data();
+  for (int a = 0; a <= 4; ++a) {
+    for (int b = 0; a + b <= 4; ++b) {
+      const double pab = px[a] * py[b];
+      for (int c = 0; a + b + c <= 4; ++c) *M++ += pab * pz[c];
+    }
   }
   weight_sum_ = decay * weight_sum_ + weight;
 }
 
-void OnlineEllipsoid::updateCoverage(const Vec3& m, double decay) {
-  for (double& c : cells_) c *= decay;
-  Vec3 u;
-  if (have_estimate_) {
-    u = estimate_.cal.correct(m);
-  } else {
-    u = m - origin_;
+void OnlineEllipsoid::updateCoverage(const Vec3& u, double decay) {
+  if (decay != 1.0) {
+    for (double& c : cells_) c *= decay;
   }
   if (u.squaredNorm() > 0.0) cells_[static_cast<std::size_t>(cellOf(u))] += 1.0;
 }
@@ -230,6 +238,7 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     // bias up to a few times the radius, without knowing the centre yet.
     origin_.setZero();
     scale_ = m.norm() > 0.0 ? m.norm() : 1.0;
+    inv_scale_ = 1.0 / scale_;
     initialised_ = true;
   }
   const double dt_s = have_t_ ? static_cast<double>(t_ns - last_t_ns_) * 1e-9 : 0.0;
@@ -241,20 +250,33 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     return UpdateStatus::rejected_still;
   }
 
+  // z = T·(m − b): the corrected direction (corrected = radius·z), for the gate and the cells.
+  Vec3 z;
+  if (have_estimate_) {
+    z = T_ * (m - estimate_.cal.b);
+  } else {
+    z = m - origin_;
+  }
   if (have_estimate_ && opt_.gate_sigmas > 0.0 && estimate_.state == OnlineState::calibrated) {
-    Vec9 g;
-    const double r = ellipsoidResidual(theta_, m, &g);
-    const double var = estimate_.noise_sigma * estimate_.noise_sigma +
-                       g.dot(estimate_.covariance * g);
-    if (r * r > opt_.gate_sigmas * opt_.gate_sigmas * var) {
-      ++counters_.rejected_gate;
-      if (++gated_in_a_row_ >= static_cast<std::uint64_t>(opt_.reset_after_gated)) {
-        // Not a passing disturbance: the sensor itself changed (re-magnetised, remounted).
-        // Start again from nothing rather than defend a calibration that no longer holds.
-        restart("the field changed: " + std::to_string(gated_in_a_row_) +
-                " samples in a row failed the gate; calibrating again");
+    // The residual r = (|z| − 1)/|T·ẑ| and |T·ẑ| ≥ λ_min(T), the predicted variance
+    // σ̂² + gᵀ·Cov·g ≥ σ̂²: so (|z| − 1)² < k²·σ̂²·λ_min(T)² passes the full gate for certain,
+    // and only the rest (a few per mille of clean samples) needs the gradient and Cov.
+    const double d = z.norm() - 1.0;
+    if (!(d * d < gate_fast_sq_)) {
+      Vec9 g;
+      const double r = ellipsoidResidual(theta_, m, &g);
+      const double var = estimate_.noise_sigma * estimate_.noise_sigma +
+                         g.dot(estimate_.covariance * g);
+      if (r * r > opt_.gate_sigmas * opt_.gate_sigmas * var) {
+        ++counters_.rejected_gate;
+        if (++gated_in_a_row_ >= static_cast<std::uint64_t>(opt_.reset_after_gated)) {
+          // Not a passing disturbance: the sensor itself changed (re-magnetised, remounted).
+          // Start again from nothing rather than defend a calibration that no longer holds.
+          restart("the field changed: " + std::to_string(gated_in_a_row_) +
+                  " samples in a row failed the gate; calibrating again");
+        }
+        return UpdateStatus::rejected_gate;
       }
-      return UpdateStatus::rejected_gate;
     }
   }
   gated_in_a_row_ = 0;
@@ -262,8 +284,8 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
   // Forgetting advances with accepted time only (a gap counts as at most one second).
   double decay = 1.0;
   if (opt_.forgetting_time_s > 0.0) decay = std::exp(-std::min(dt_s, 1.0) / opt_.forgetting_time_s);
-  accumulate((m - origin_) / scale_, 1.0, decay);
-  updateCoverage(m, decay);
+  accumulate((m - origin_) * inv_scale_, 1.0, decay);
+  updateCoverage(z, decay);
   ++counters_.applied;
   ++since_solve_;
   if ((!have_estimate_ && weight_sum_ >= opt_.min_samples && since_solve_ >= 25) ||
@@ -333,6 +355,73 @@ Mat9 OnlineEllipsoid::informationAt(const Vec9& theta, const Mat10& psi, double 
   return J.transpose() * psi * J / grad2;
 }
 
+namespace {
+
+Mat10 pencil(const std::array<Mat10, 3>& psi, double s2) { return psi[0] + s2 * psi[1] + (s2 * s2) * psi[2]; }
+
+}  // namespace
+
+/// Cold start: σ² = 1/μ_max of the generalised eigenproblem (−Ψ₁)·v = μ·Ψ₀·v, then Newton on
+/// λ_min(Ψ(σ²)) with full eigendecompositions.
+bool OnlineEllipsoid::coldNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v) {
+  Eigen::GeneralizedSelfAdjointEigenSolver<Mat10> ges(-psi[1], psi[0]);
+  if (ges.info() != Eigen::Success || !(ges.eigenvalues()(9) > 0.0)) return false;
+  s2 = 1.0 / ges.eigenvalues()(9);
+  v = ges.eigenvectors().col(9);
+  for (int it = 0; it < 3; ++it) {
+    const Eigen::SelfAdjointEigenSolver<Mat10> es(pencil(psi, s2));
+    v = es.eigenvectors().col(0);
+    const double lam = es.eigenvalues()(0);
+    const double dlam = v.dot((psi[1] + 2.0 * s2 * psi[2]) * v);
+    if (!(dlam < 0.0)) break;
+    const double step = -lam / dlam;
+    s2 += step;
+    if (std::abs(step) < 1e-12 * s2) break;
+  }
+  v.normalize();
+  return true;
+}
+
+/// Warm start: the Rayleigh functional iteration of the quadratic eigenproblem Ψ(σ²)·v = 0. For
+/// the current v, σ² is the smallest positive root of vᵀΨ₀v + σ²·vᵀΨ₁v + σ⁴·vᵀΨ₂v = 0; then v
+/// takes one inverse-iteration step v ← Ψ(σ²)⁻¹·Ψ′(σ²)·v (LDLT, no eigendecomposition).
+/// Converges in 2–3 steps from the last solve's (σ², v). Accepted only if Ψ(σ²·(1 − 10⁻⁶)) is
+/// positive definite, i.e. no smaller σ² makes Ψ singular; otherwise the caller starts cold.
+bool OnlineEllipsoid::refineNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v) const {
+  Vec10 u = v.normalized();
+  double s = s2;
+  bool converged = false;
+  for (int it = 0; it < 6; ++it) {
+    const double a = u.dot(psi[0] * u);
+    const double bq = u.dot(psi[1] * u);
+    const double c = u.dot(psi[2] * u);
+    const double disc = bq * bq - 4.0 * a * c;
+    if (!(a > 0.0) || !(bq < 0.0) || !(disc >= 0.0)) return false;
+    const double s_new = 2.0 * a / (-bq + std::sqrt(disc));  // the root nearest −a/b, stably
+    const Mat10 P = pencil(psi, s_new);
+    const Eigen::LDLT<Mat10> ldlt(P);
+    Vec10 w = ldlt.solve((psi[1] + 2.0 * s_new * psi[2]) * u);
+    const double wn = w.norm();
+    if (!(wn > 0.0) || !std::isfinite(wn)) return false;
+    w /= wn;
+    if (w.dot(u) < 0.0) w = -w;
+    const double du = (w - u).norm();
+    const double ds = std::abs(s_new - s);
+    u = w;
+    s = s_new;
+    if (du < 1e-10 && ds < 1e-12 * s) {
+      converged = true;
+      break;
+    }
+  }
+  if (!converged) return false;
+  // The root must be the smallest: just below it Ψ is still positive definite.
+  if (Eigen::LLT<Mat10>(pencil(psi, s * (1.0 - 1e-6))).info() != Eigen::Success) return false;
+  s2 = s;
+  v = u;
+  return true;
+}
+
 bool OnlineEllipsoid::solveOnce() {
   if (weight_sum_ < 10.0) return false;
   ++counters_.solves;
@@ -357,25 +446,16 @@ bool OnlineEllipsoid::solveOnce() {
     psi[0].noalias() += w_prior * f * f.transpose();
   }
 
-  // σ² from the generalised eigenproblem (−Ψ₁)·v = μ·Ψ₀·v, then Newton on λ_min(Ψ(σ²)).
-  Eigen::GeneralizedSelfAdjointEigenSolver<Mat10> ges(-psi[1], psi[0]);
-  if (ges.info() != Eigen::Success || !(ges.eigenvalues()(9) > 0.0)) {
-    ++counters_.failed_solves;
-    estimate_.reason = "the statistics do not yet determine an ellipsoid";
-    return false;
-  }
-  double s2 = 1.0 / ges.eigenvalues()(9);
-  Vec10 v = ges.eigenvectors().col(9);
-  for (int it = 0; it < 3; ++it) {
-    const Mat10 P = psi[0] + s2 * psi[1] + s2 * s2 * psi[2];
-    const Eigen::SelfAdjointEigenSolver<Mat10> es(P);
-    v = es.eigenvectors().col(0);
-    const double lam = es.eigenvalues()(0);
-    const double dlam = v.dot((psi[1] + 2.0 * s2 * psi[2]) * v);
-    if (!(dlam < 0.0)) break;
-    const double step = -lam / dlam;
-    s2 += step;
-    if (std::abs(step) < 1e-12 * s2) break;
+  // σ² and the null vector: warm-started from the last solve when there is one (the statistics
+  // change little between solves), else from the generalised eigenproblem.
+  double s2 = s2_last_;
+  Vec10 v = v_last_;
+  if (!(have_estimate_ && s2 > 0.0 && refineNullVector(psi, s2, v))) {
+    if (!coldNullVector(psi, s2, v)) {
+      ++counters_.failed_solves;
+      estimate_.reason = "the statistics do not yet determine an ellipsoid";
+      return false;
+    }
   }
   if (!(s2 > 0.0) || !v.allFinite()) {
     ++counters_.failed_solves;
@@ -401,10 +481,19 @@ bool OnlineEllipsoid::solveOnce() {
     return false;
   }
   const Mat10 psi_data = psi_parts[0] + s2 * psi_parts[1] + s2 * s2 * psi_parts[2];
-  const Mat3 T = sqrtSpd(Mn) / scale_;
+  double lam_min_tn = 0.0;
+  const Mat3 Tn = sqrtSpd(Mn, &lam_min_tn);  // T in the scaled frame
+  const Mat3 T = Tn / scale_;
   const Vec3 b = origin_ + scale_ * c;
   theta_ = packEllipsoid(T, b);
   have_estimate_ = true;
+  s2_last_ = s2;
+  v_last_ = v;
+  T_ = T;
+  const double sigma_sensor = std::sqrt(s2) * scale_;
+  const double lam_min_t = lam_min_tn / scale_;
+  gate_fast_sq_ = opt_.gate_sigmas * opt_.gate_sigmas * sigma_sensor * sigma_sensor * lam_min_t * lam_min_t;
+  still_threshold_sq_ = -1.0;  // σ̂ changed: recompute the stillness threshold
   estimate_.cal.A = opt_.radius * T;
   estimate_.cal.b = b;
   estimate_.cal.radius = opt_.radius;
@@ -446,7 +535,6 @@ bool OnlineEllipsoid::solveOnce() {
     const double w = weight_sum_;
     const Mat3 Sc = Sxx - c * Sx.transpose() - Sx * c.transpose() + w * c * c.transpose() -
                     s2 * w * Mat3::Identity();
-    const Mat3 Tn = sqrtSpd(Mn);
     const Mat3 U = Tn * Sc * Tn / w;
     const double lmin =
         Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (U + U.transpose()), Eigen::EigenvaluesOnly)

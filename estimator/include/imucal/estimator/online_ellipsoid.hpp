@@ -146,6 +146,10 @@ class OnlineEllipsoid {
   void updateCoverage(const Vec3& m, double decay);
   void refreshState();
   bool solveOnce();
+  using Vec10 = Eigen::Matrix<double, 10, 1>;
+  using Mat10 = Eigen::Matrix<double, 10, 10>;
+  static bool coldNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v);
+  bool refineNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v) const;
   void restart(const std::string& why);
   [[nodiscard]] Mat9 informationAt(const Vec9& theta, const Eigen::Matrix<double, 10, 10>& psi,
                                    double s2) const;
@@ -154,6 +158,7 @@ class OnlineEllipsoid {
   bool initialised_ = false;
   Vec3 origin_ = Vec3::Zero();  ///< o of x = (m − o)/s
   double scale_ = 1.0;          ///< s
+  double inv_scale_ = 1.0;      ///< 1/s
   std::array<double, kMoments> moments_{};  ///< Σ w·x^a y^b z^c, scaled frame
   std::uint64_t gated_in_a_row_ = 0;
   bool undetermined_ = false;      ///< the information was singular at the last solve
@@ -174,6 +179,12 @@ class OnlineEllipsoid {
 
   bool have_estimate_ = false;
   Vec9 theta_ = Vec9::Zero();   ///< (b, T) of the latest estimate, sensor units
+  Mat3 T_ = Mat3::Identity();   ///< T of theta_ (corrected = radius·T·(m − b))
+  double s2_last_ = 0.0;        ///< σ̂² of the last solve, scaled frame (warm start)
+  Vec10 v_last_ = Vec10::Zero();  ///< null vector of the last solve (warm start)
+  /// k²·σ̂²·λ_min(T)²: below it a squared |z| − 1 passes the gate for certain.
+  double gate_fast_sq_ = 0.0;
+  double still_threshold_sq_ = -1.0;  ///< cached stillness threshold (< 0: recompute)
   OnlineEstimate estimate_;
   OnlineCounters counters_;
 };
