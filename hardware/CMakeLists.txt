@@ -1,6 +1,12 @@
 # Sources of real samples: recorded logs now, devices later.
 add_library(imucal_hardware
   src/sample_csv.cpp
+  src/waker.cpp
+  src/line_framer.cpp
+  src/replay_source.cpp
+  src/serial_source.cpp
+  src/linux_i2c_bus.cpp
+  src/mpu9250.cpp
 )
 add_library(imucal::hardware ALIAS imucal_hardware)
 target_include_directories(imucal_hardware PUBLIC
