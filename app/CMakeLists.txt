@@ -11,6 +11,7 @@ add_executable(imucal
   cmd_simulate.cpp
   cmd_fit2d.cpp
   cmd_two_point.cpp
+  cmd_gyro.cpp
   online.cpp
 )
 target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal::hardware

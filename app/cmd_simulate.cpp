@@ -1,5 +1,6 @@
 // imucal simulate --case lab|partial|ellipse2d ...
 #include <imucal/hardware/sample_csv.hpp>
+#include <imucal/simulation/gyro_cases.hpp>
 #include <imucal/simulation/tumble.hpp>
 
 #include <iostream>
@@ -23,6 +24,8 @@ struct SimulateArgs {
   std::string path = "random";
   double noise = 0.05;
   double rate_hz = 50.0;
+  double duration_s = 3600.0;  // gyro cases
+  double angle_deg = 180.0;    // rotation case
 };
 
 int fail(const std::string& msg) {
@@ -74,6 +77,14 @@ int simulateEllipse(const SimulateArgs& a) {
 
 int runSimulate(const SimulateArgs& a) {
   if (a.scenario == "ellipse2d") return simulateEllipse(a);
+  if (a.scenario == "stationary" || a.scenario == "rotation") {  // gyro cases (cmd_gyro.cpp)
+    sim::GyroCaseOptions g;
+    g.seed = a.seed;
+    g.rate_hz = a.rate_hz;
+    g.duration_s = a.duration_s;
+    g.angle_deg = a.angle_deg;
+    return simulateGyroCase(a.scenario, g, a.out, a.truth);
+  }
   sim::TumbleOptions o;
   o.samples = a.samples;
   o.seed = a.seed;
@@ -123,9 +134,12 @@ Command addSimulateCommand(CLI::App& root) {
       "simulate",
       "Write simulated data with known truth: 'lab' is the lab's tumble (accel and mag seen "
       "through random attitudes with distortion, bias, 5 % noise, 16-bit counts), 'partial' the "
-      "same never turned upside down (a hemisphere), 'ellipse2d' the lab's 2D sensor");
-  cmd->add_option("--case", a->scenario, "lab, partial or ellipse2d")
-      ->check(CLI::IsMember({"lab", "partial", "ellipse2d"}))
+      "same never turned upside down (a hemisphere), 'ellipse2d' the lab's 2D sensor; "
+      "'stationary' a still gyro log (bias random walk, angle random walk, temperature ramp) "
+      "of --duration, 'rotation' a gyro log with +-angle rotations about x, y, z through "
+      "--angle with a true scale factor per axis (docs/gyro.md)");
+  cmd->add_option("--case", a->scenario, "lab, partial, ellipse2d, stationary or rotation")
+      ->check(CLI::IsMember({"lab", "partial", "ellipse2d", "stationary", "rotation"}))
       ->capture_default_str();
   cmd->add_option("--samples", a->samples, "Number of samples")
       ->check(CLI::Range(1, 100000000))
@@ -148,6 +162,12 @@ Command addSimulateCommand(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--rate", a->rate_hz, "Sample rate [Hz]")
       ->check(CLI::Range(0.001, 100000.0))
+      ->capture_default_str();
+  cmd->add_option("--duration", a->duration_s, "stationary: length of the log [s]")
+      ->check(CLI::Range(0.001, 1e7))
+      ->capture_default_str();
+  cmd->add_option("--angle", a->angle_deg, "rotation: angle of each rotation [deg]")
+      ->check(CLI::Range(1.0, 3600.0))
       ->capture_default_str();
   return {cmd, [a] { return runSimulate(*a); }};
 }

@@ -3,6 +3,7 @@
 // app/ turns errors into exit codes (0 success, 1 the job failed, 2 bad usage).
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <string>
 
 namespace imucal::app {
 
@@ -20,5 +21,16 @@ Command addCalibrateCommand(CLI::App& root);
 Command addDemoCommand(CLI::App& root);
 Command addFit2dCommand(CLI::App& root);
 Command addTwoPointCommand(CLI::App& root);
+Command addGyroCommand(CLI::App& root);  // cmd_gyro.cpp (issue 6)
+
+}  // namespace imucal::app
+
+namespace imucal::sim {
+struct GyroCaseOptions;
+}
+namespace imucal::app {
+/// imucal simulate --case stationary|rotation (cmd_gyro.cpp): writes the log and the truth.
+int simulateGyroCase(const std::string& scenario, const sim::GyroCaseOptions& options,
+                     const std::string& out, const std::string& truth);
 
 }  // namespace imucal::app

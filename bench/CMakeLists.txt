@@ -31,3 +31,6 @@ target_include_directories(study_online_efficiency PRIVATE ${PROJECT_SOURCE_DIR}
 target_link_libraries(study_online_efficiency PRIVATE imucal::estimator imucal::simulation
                       CLI11::CLI11 nlohmann_json::nlohmann_json)
 imucal_configure_target(study_online_efficiency)
+
+# Gyro characterisation (issue 6): the overlapping Allan deviation of a 1-hour log.
+imucal_add_bench(bench_allan SOURCES bench_allan.cpp LIBS imucal::estimator imucal::simulation)

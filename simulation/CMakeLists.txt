@@ -2,6 +2,7 @@
 add_library(imucal_simulation
   src/tumble.cpp
   src/scenario.cpp
+  src/gyro_cases.cpp
 )
 add_library(imucal::simulation ALIAS imucal_simulation)
 target_include_directories(imucal_simulation PUBLIC

@@ -7,3 +7,5 @@ imucal_add_test(app_tests
   SOURCES test_cli.cpp
   LIBS imucal::hardware nlohmann_json::nlohmann_json)
 add_dependencies(app_tests imucal)
+imucal_add_test(app_gyro_tests SOURCES test_cli_gyro.cpp LIBS imucal::hardware nlohmann_json::nlohmann_json)
+add_dependencies(app_gyro_tests imucal)

@@ -1,0 +1,595 @@
+// imucal gyro bias|drift|allan|scale FILE ... (issue 6), and the gyro cases of imucal simulate.
+#include <imucal/estimator/gyro_characterisation.hpp>
+#include <imucal/simulation/gyro_cases.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <limits>
+#include <memory>
+#include <sstream>
+
+#include "commands.hpp"
+#include "input.hpp"
+#include "json_io.hpp"
+
+namespace imucal::app {
+
+namespace {
+
+constexpr const char* kAxisName[3] = {"x", "y", "z"};
+
+/// Options every gyro subcommand shares.
+struct GyroCommon {
+  std::string file;
+  std::optional<double> rate_hz;
+  std::optional<double> duration_s;
+  bool json = false;
+  InputOptions input;
+};
+
+/// A gyro log as the characterisation functions take it.
+struct GyroLog {
+  std::vector<Vec3> rate_dps;
+  std::vector<double> t_s;       ///< per sample, from the file's time stamps or k·dt
+  double dt_s = 0.0;             ///< nominal sample interval
+  std::array<bool, 3> axes{true, true, true};  ///< gyro axes present in the file
+  std::string rate_source;       ///< how dt was found, for the report
+};
+
+int fail(const std::string& sub, const std::string& msg) {
+  std::cerr << "imucal gyro " << sub << ": " << msg << '\n';
+  return kExitFailed;
+}
+
+Result<GyroLog, std::string> loadGyro(const GyroCommon& c) {
+  auto csv = csvOptions(c.input);
+  if (!csv) return Unexpected{csv.error()};
+  GyroLog g;
+  if (!csv.value().columns.empty()) {
+    g.axes = {false, false, false};
+    for (const std::string& name : csv.value().columns) {
+      const auto col = hw::columnFromName(name);
+      if (col == hw::Column::gx) g.axes[0] = true;
+      if (col == hw::Column::gy) g.axes[1] = true;
+      if (col == hw::Column::gz) g.axes[2] = true;
+    }
+    if (!g.axes[0] && !g.axes[1] && !g.axes[2]) {
+      return Unexpected{std::string("--columns names no gyro column (gx, gy, gz)")};
+    }
+    // A capture of one axis (e.g. 'reading, 0' files): the missing axes read 0 and are not
+    // reported.
+    csv.value().partial_axes = !(g.axes[0] && g.axes[1] && g.axes[2]);
+  }
+  auto log = hw::readSampleCsv(c.file, csv.value());
+  if (!log) {
+    std::string msg = log.error().describe();
+    if (log.error().code == hw::CsvError::Code::malformed_line) {
+      msg += " (use --skip-bad to skip and count malformed lines)";
+    }
+    return Unexpected{msg};
+  }
+  const hw::SampleLog& l = log.value();
+  std::cerr << c.file << ": " << l.samples.size() << " samples; " << l.drops.summary() << '\n';
+  if ((l.channels & static_cast<std::uint8_t>(Channel::gyro)) == 0) {
+    return Unexpected{c.file + ": no gyro columns (name them with --columns gx,gy,gz)"};
+  }
+  const bool timed = (l.channels & static_cast<std::uint8_t>(Channel::time)) != 0;
+  g.rate_dps.reserve(l.samples.size());
+  for (const Sample& s : l.samples) g.rate_dps.push_back(s.gyro_dps);
+  const std::size_t n = g.rate_dps.size();
+  if (n < 3) return Unexpected{c.file + ": fewer than 3 gyro samples"};
+  if (c.rate_hz) {
+    g.dt_s = 1.0 / *c.rate_hz;
+    g.rate_source = "--rate";
+  } else if (c.duration_s) {
+    g.dt_s = *c.duration_s / static_cast<double>(n);
+    g.rate_source = "--duration (samples / duration)";
+  } else if (timed) {
+    std::vector<double> d;
+    for (std::size_t k = 0; k + 1 < n; ++k) {
+      d.push_back(static_cast<double>(l.samples[k + 1].t_ns - l.samples[k].t_ns) * 1e-9);
+    }
+    std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
+    g.dt_s = d[d.size() / 2];
+    if (!(g.dt_s > 0.0)) {
+      return Unexpected{c.file + ": the time stamps do not increase (median step " +
+                        std::to_string(g.dt_s) + " s); give --rate"};
+    }
+    g.rate_source = "the file's time stamps (median step)";
+  } else {
+    g.dt_s = 1.0 / 50.0;
+    g.rate_source = "assumed 50 Hz (no time column; give --rate or --duration)";
+  }
+  g.t_s.resize(n);
+  bool use_stamps = timed && !c.rate_hz && !c.duration_s;
+  if (use_stamps) {
+    for (std::size_t k = 0; k + 1 < n; ++k) {
+      if (l.samples[k + 1].t_ns <= l.samples[k].t_ns) {
+        std::cerr << c.file << ": time stamps not increasing after sample " << k
+                  << "; using the nominal interval instead\n";
+        use_stamps = false;
+        break;
+      }
+    }
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    g.t_s[k] = use_stamps ? static_cast<double>(l.samples[k].t_ns - l.samples[0].t_ns) * 1e-9
+                          : static_cast<double>(k) * g.dt_s;
+  }
+  std::cerr << c.file << ": " << n << " gyro samples at " << 1.0 / g.dt_s << " Hz ("
+            << g.rate_source << "), " << static_cast<double>(n) * g.dt_s << " s\n";
+  return g;
+}
+
+/// A per-axis array in JSON with null for the axes the file does not hold or the data do not show.
+Json axisArray(const std::array<std::optional<double>, 3>& v, const std::array<bool, 3>& axes) {
+  Json j = Json::array();
+  for (std::size_t a = 0; a < 3; ++a) {
+    if (axes[a] && v[a]) j.push_back(*v[a]);
+    else j.push_back(nullptr);
+  }
+  return j;
+}
+Json axisArray(const Vec3& v, const std::array<bool, 3>& axes) {
+  return axisArray(std::array<std::optional<double>, 3>{v(0), v(1), v(2)}, axes);
+}
+
+std::string fmt(const std::optional<double>& v, const char* f = "%10.4f") {
+  if (!v) return "         -";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, *v);
+  return buf;
+}
+
+void addCommon(CLI::App& cmd, GyroCommon& c) {
+  cmd.add_option("FILE", c.file, "Gyro log (CSV; gx,gy,gz in deg/s, or raw counts with --device)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd.add_option("--rate", c.rate_hz,
+                 "Sample rate [Hz]; default: from the file's time column, else 50 Hz")
+      ->check(CLI::Range(1e-6, 1e7));
+  cmd.add_option("--duration", c.duration_s,
+                 "Known length of the log [s] (e.g. 3600 for a free-running one-hour log): "
+                 "rate = samples / duration")
+      ->check(CLI::Range(1e-6, 1e9));
+  cmd.add_flag("--json", c.json, "Print the result as JSON (keys carry their units)");
+  addInputOptions(cmd, c.input);
+}
+
+// --- bias -------------------------------------------------------------------------------------
+
+struct BiasArgs {
+  GyroCommon c;
+  GyroBiasOptions o;
+};
+
+int runBias(const BiasArgs& a) {
+  auto g = loadGyro(a.c);
+  if (!g) return fail("bias", g.error());
+  auto b = estimateGyroBias(g.value().rate_dps, g.value().dt_s, a.o);
+  if (!b) return fail("bias", b.error());
+  const GyroBias& r = b.value();
+  const auto& ax = g.value().axes;
+  if (a.c.json) {
+    Json j{{"bias_dps", axisArray(r.bias_dps, ax)},
+           {"stderr_dps", axisArray(r.stderr_dps, ax)},
+           {"std_dps", axisArray(r.std_dps, ax)},
+           {"samples", r.samples},
+           {"skip_s", a.o.skip_s},
+           {"window_s", r.duration_s},
+           {"rate_hz", 1.0 / g.value().dt_s}};
+    std::cout << j.dump(2) << '\n';
+    return kExitOk;
+  }
+  std::printf("gyro bias over %.3f s (%zu samples) after skipping %.3f s, at %.4g Hz:\n",
+              r.duration_s, r.samples, a.o.skip_s, 1.0 / g.value().dt_s);
+  std::printf("  axis   bias [deg/s]   std err [deg/s]   sample std [deg/s]\n");
+  for (int j = 0; j < 3; ++j) {
+    if (!ax[static_cast<std::size_t>(j)]) continue;
+    std::printf("  %s    %12.6f   %15.6f   %18.6f\n", kAxisName[j], r.bias_dps(j),
+                r.stderr_dps(j), r.std_dps(j));
+  }
+  std::printf("  (standard error = std/sqrt(N), for white noise)\n");
+  return kExitOk;
+}
+
+// --- drift ------------------------------------------------------------------------------------
+
+struct DriftArgs {
+  GyroCommon c;
+  GyroDriftOptions o;
+};
+
+int runDrift(const DriftArgs& a) {
+  auto g = loadGyro(a.c);
+  if (!g) return fail("drift", g.error());
+  auto d = analyseGyroDrift(g.value().rate_dps, g.value().dt_s, a.o);
+  if (!d) return fail("drift", d.error());
+  const GyroDrift& r = d.value();
+  const auto& ax = g.value().axes;
+  if (a.c.json) {
+    Json bias = Json::array();
+    Json angle = Json::array();
+    for (std::size_t j = 0; j < 3; ++j) {
+      bias.push_back(ax[j] ? Json(r.bias_dps[j]) : Json(nullptr));
+      angle.push_back(ax[j] ? Json(r.angle_deg[j]) : Json(nullptr));
+    }
+    Json j{{"drift_deg_per_h", axisArray(r.drift_deg_per_h, ax)},
+           {"final_angle_deg", axisArray(r.final_angle_deg, ax)},
+           {"reference_bias_dps", axisArray(r.reference_bias_dps, ax)},
+           {"reference_s", a.o.reference_s},
+           {"bias_range_dps", axisArray(r.bias_range_dps, ax)},
+           {"window_s", a.o.window_s},
+           {"t_s", r.t_s},
+           {"bias_dps", bias},
+           {"angle_deg", angle},
+           {"duration_s", r.duration_s},
+           {"skip_s", a.o.skip_s},
+           {"samples", r.samples},
+           {"rate_hz", 1.0 / g.value().dt_s}};
+    std::cout << j.dump(2) << '\n';
+    return kExitOk;
+  }
+  std::printf("gyro drift over %.1f s (%zu samples, %.4g Hz), bias of the first %.1f s "
+              "subtracted:\n",
+              r.duration_s, r.samples, 1.0 / g.value().dt_s, a.o.reference_s);
+  std::printf("  axis   ref bias [deg/s]   angle [deg]   drift [deg/h]   moving-mean range "
+              "[deg/s]\n");
+  for (int j = 0; j < 3; ++j) {
+    if (!ax[static_cast<std::size_t>(j)]) continue;
+    std::printf("  %s    %16.6f   %11.3f   %13.3f   %24.6f\n", kAxisName[j],
+                r.reference_bias_dps(j), r.final_angle_deg(j), r.drift_deg_per_h(j),
+                r.bias_range_dps(j));
+  }
+  std::printf("  moving mean over %.1f s windows:\n      t [s]", a.o.window_s);
+  for (int j = 0; j < 3; ++j) {
+    if (ax[static_cast<std::size_t>(j)]) std::printf("   bias %s [deg/s]  angle %s [deg]", kAxisName[j], kAxisName[j]);
+  }
+  std::printf("\n");
+  const std::size_t stride = std::max<std::size_t>(1, r.t_s.size() / 30);
+  for (std::size_t i = 0; i < r.t_s.size(); i += stride) {
+    std::printf("  %9.1f", r.t_s[i]);
+    for (std::size_t j = 0; j < 3; ++j) {
+      if (ax[j]) std::printf("   %14.6f  %14.3f", r.bias_dps[j][i], r.angle_deg[j][i]);
+    }
+    std::printf("\n");
+  }
+  return kExitOk;
+}
+
+// --- allan ------------------------------------------------------------------------------------
+
+struct AllanArgs {
+  GyroCommon c;
+  double skip_s = 0.0;
+  AllanOptions o;
+};
+
+int runAllan(const AllanArgs& a) {
+  auto g = loadGyro(a.c);
+  if (!g) return fail("allan", g.error());
+  const std::size_t first = static_cast<std::size_t>(std::llround(a.skip_s / g.value().dt_s));
+  if (first >= g.value().rate_dps.size()) return fail("allan", "the skip is longer than the log");
+  const std::span<const Vec3> rates = std::span<const Vec3>(g.value().rate_dps).subspan(first);
+  auto ad = allanDeviation(rates, g.value().dt_s, a.o);
+  if (!ad) return fail("allan", ad.error());
+  const AllanDeviation& r = ad.value();
+  const NoiseCoefficients c = fitNoiseCoefficients(r, a.o);
+  const auto& ax = g.value().axes;
+  if (a.c.json) {
+    Json adev = Json::array();
+    Json lo = Json::array();
+    Json hi = Json::array();
+    for (std::size_t j = 0; j < 3; ++j) {
+      adev.push_back(ax[j] ? Json(r.adev_dps[j]) : Json(nullptr));
+      lo.push_back(ax[j] ? Json(r.lo_dps[j]) : Json(nullptr));
+      hi.push_back(ax[j] ? Json(r.hi_dps[j]) : Json(nullptr));
+    }
+    Json j{{"tau_s", r.tau_s},
+           {"adev_dps", adev},
+           {"arw_deg_per_sqrt_h", axisArray(c.arw_deg_per_sqrt_h, ax)},
+           {"bias_instability_deg_per_h", axisArray(c.bias_instability_deg_per_h, ax)},
+           {"rrw_deg_per_h_per_sqrt_h", axisArray(c.rrw_deg_per_h_per_sqrt_h, ax)},
+           {"bias_instability_tau_s", axisArray(c.bias_instability_tau_s, ax)},
+           {"adev_lo_dps", lo},
+           {"adev_hi_dps", hi},
+           {"edf", r.edf},
+           {"confidence", a.o.confidence},
+           {"samples", r.samples},
+           {"rate_hz", 1.0 / r.dt_s}};
+    std::cout << j.dump(2) << '\n';
+    return kExitOk;
+  }
+  std::printf("overlapping Allan deviation of %zu samples at %.4g Hz (%.1f s), %.1f %% "
+              "confidence intervals:\n",
+              r.samples, 1.0 / r.dt_s, static_cast<double>(r.samples) * r.dt_s,
+              100.0 * a.o.confidence);
+  std::printf("      tau [s]");
+  for (int j = 0; j < 3; ++j) {
+    if (ax[static_cast<std::size_t>(j)]) std::printf("   adev %s [deg/s] (interval)        ", kAxisName[j]);
+  }
+  std::printf("\n");
+  for (std::size_t i = 0; i < r.tau_s.size(); ++i) {
+    std::printf("  %11.4f", r.tau_s[i]);
+    for (std::size_t j = 0; j < 3; ++j) {
+      if (ax[j]) std::printf("   %.4e (%.4e..%.4e)", r.adev_dps[j][i], r.lo_dps[j][i], r.hi_dps[j][i]);
+    }
+    std::printf("\n");
+  }
+  std::printf("  axis   ARW [deg/sqrt(h)]   bias instability [deg/h] (at tau [s])   RRW "
+              "[deg/h/sqrt(h)]\n");
+  for (std::size_t j = 0; j < 3; ++j) {
+    if (!ax[j]) continue;
+    std::printf("  %s    %17s   %24s (%10s)   %20s\n", kAxisName[j],
+                fmt(c.arw_deg_per_sqrt_h[j]).c_str(), fmt(c.bias_instability_deg_per_h[j]).c_str(),
+                fmt(c.bias_instability_tau_s[j], "%10.2f").c_str(),
+                fmt(c.rrw_deg_per_h_per_sqrt_h[j]).c_str());
+  }
+  std::printf("  (- : not shown by the data: no -1/2 or +1/2 slope region, or no minimum)\n");
+  return kExitOk;
+}
+
+// --- scale ------------------------------------------------------------------------------------
+
+struct ScaleArgs {
+  GyroCommon c;
+  GyroScaleOptions o;
+  std::string bias_file;
+  double bias_skip_s = 0.0;
+};
+
+int runScale(const ScaleArgs& a) {
+  auto g = loadGyro(a.c);
+  if (!g) return fail("scale", g.error());
+  GyroScaleOptions o = a.o;
+  if (!a.bias_file.empty()) {
+    GyroCommon bc = a.c;
+    bc.file = a.bias_file;
+    bc.duration_s.reset();
+    auto bg = loadGyro(bc);
+    if (!bg) return fail("scale", bg.error());
+    GyroBiasOptions bo;
+    bo.skip_s = a.bias_skip_s;
+    bo.window_s = 0.0;
+    auto b = estimateGyroBias(bg.value().rate_dps, bg.value().dt_s, bo);
+    if (!b) return fail("scale", a.bias_file + ": " + b.error());
+    o.fallback_bias_dps = b.value().bias_dps;
+  }
+  auto s = gyroScaleFromRotations(g.value().rate_dps, g.value().t_s, o);
+  if (!s) return fail("scale", s.error());
+  const GyroScale& r = s.value();
+  const auto& ax = g.value().axes;
+  const std::vector<double>& t = g.value().t_s;
+  auto rotJson = [&](const GyroRotation& q) {
+    return Json{{"axis", kAxisName[q.axis]},
+                {"angle_deg", q.angle_deg},
+                {"integrated_deg", q.integrated_deg},
+                {"scale", q.scale},
+                {"peak_rate_dps", q.peak_rate_dps},
+                {"integrated_std_deg", q.integrated_std_deg},
+                {"scale_std", q.scale_std},
+                {"integrated_all_axes_deg", toJson(q.other_axes_deg)},
+                {"bias_dps", toJson(q.bias_dps)},
+                {"t_begin_s", q.t_begin_s},
+                {"t_end_s", q.t_end_s}};
+  };
+  if (a.c.json) {
+    Json rots = Json::array();
+    for (const GyroRotation& q : r.rotations) rots.push_back(rotJson(q));
+    Json ign = Json::array();
+    for (const GyroRotation& q : r.ignored) ign.push_back(rotJson(q));
+    Json segs = Json::array();
+    for (const SignalSegment& sg : r.segmentation.segments) {
+      segs.push_back({{"static", sg.is_static},
+                      {"begin_s", t[sg.begin]},
+                      {"end_s", t[sg.end - 1]},
+                      {"samples", sg.size()}});
+    }
+    Json j{{"bias_dps", axisArray(r.bias_dps, ax)},
+           {"rotations", rots},
+           {"scale", axisArray(r.scale, ax)},
+           {"angle_deg", o.angle_deg},
+           {"ignored", ign},
+           {"segments", segs},
+           {"noise_sigma_dps", toJson(r.segmentation.noise_sigma)},
+           {"rate_hz", 1.0 / g.value().dt_s},
+           {"model", "true rate = scale * (reading - bias)"}};
+    std::cout << j.dump(2) << '\n';
+    return kExitOk;
+  }
+  std::printf("gyro scale factor by angle integration, known angle %.3f deg (true rate = K * "
+              "(reading - bias)):\n",
+              o.angle_deg);
+  std::printf("  segments:");
+  for (const SignalSegment& sg : r.segmentation.segments) {
+    std::printf(" %s %.2f-%.2f s;", sg.is_static ? "static" : "moving", t[sg.begin], t[sg.end - 1]);
+  }
+  std::printf("\n  bias of the static samples [deg/s]: %.6f %.6f %.6f\n", r.bias_dps(0),
+              r.bias_dps(1), r.bias_dps(2));
+  std::printf("  axis   t [s]            angle [deg]   integrated [deg]        K     +-      "
+              "peak rate [deg/s]\n");
+  for (const GyroRotation& q : r.rotations) {
+    std::printf("  %s    %6.2f-%6.2f   %11.3f   %11.3f +- %5.3f   %8.5f %.5f   %10.2f\n",
+                kAxisName[q.axis], q.t_begin_s, q.t_end_s, q.angle_deg, q.integrated_deg,
+                q.integrated_std_deg, q.scale, q.scale_std, q.peak_rate_dps);
+  }
+  for (const GyroRotation& q : r.ignored) {
+    std::printf("  ignored: %s %.2f-%.2f s integrates to %.3f deg (below %.0f %% of the angle)\n",
+                kAxisName[q.axis], q.t_begin_s, q.t_end_s, q.integrated_deg,
+                100.0 * o.min_fraction);
+  }
+  std::printf("  K per axis: %s %s %s\n", fmt(r.scale[0], "%.5f").c_str(),
+              fmt(r.scale[1], "%.5f").c_str(), fmt(r.scale[2], "%.5f").c_str());
+  return kExitOk;
+}
+
+}  // namespace
+
+Command addGyroCommand(CLI::App& root) {
+  CLI::App* cmd = root.add_subcommand(
+      "gyro",
+      "Gyroscope characterisation from logs: bias, drift, Allan deviation, scale factor "
+      "(rates in deg/s, time in s)");
+  cmd->require_subcommand(1);
+
+  auto b = std::make_shared<BiasArgs>();
+  CLI::App* cb = cmd->add_subcommand(
+      "bias", "Bias per axis [deg/s] of a stationary log after a warm-up, with its standard error");
+  addCommon(*cb, b->c);
+  cb->add_option("--skip", b->o.skip_s, "Warm-up skipped at the start [s]")
+      ->check(CLI::Range(0.0, 1e9))
+      ->capture_default_str();
+  cb->add_option("--window", b->o.window_s,
+                 "Averaging time after the skip [s]; 0 = the rest of the log")
+      ->check(CLI::Range(0.0, 1e9))
+      ->capture_default_str();
+
+  auto d = std::make_shared<DriftArgs>();
+  CLI::App* cd = cmd->add_subcommand(
+      "drift",
+      "Bias over time of a long stationary log (moving mean [deg/s]) and the integrated angle "
+      "after subtracting the bias of the first 10 s, as drift [deg/h] per axis");
+  addCommon(*cd, d->c);
+  cd->add_option("--skip", d->o.skip_s, "Warm-up skipped at the start [s]")
+      ->check(CLI::Range(0.0, 1e9))
+      ->capture_default_str();
+  cd->add_option("--window", d->o.window_s, "Moving-mean window [s]")
+      ->check(CLI::Range(1e-9, 1e9))
+      ->capture_default_str();
+  cd->add_option("--step", d->o.step_s, "Spacing of the moving-mean points [s]; 0 = the window")
+      ->check(CLI::Range(0.0, 1e9))
+      ->capture_default_str();
+  cd->add_option("--reference", d->o.reference_s,
+                 "The bias subtracted is the mean of the first REFERENCE seconds [s]")
+      ->check(CLI::Range(1e-9, 1e9))
+      ->capture_default_str();
+
+  auto al = std::make_shared<AllanArgs>();
+  CLI::App* ca = cmd->add_subcommand(
+      "allan",
+      "Overlapping Allan deviation [deg/s] at log-spaced cluster times [s] with confidence "
+      "intervals; angle random walk [deg/sqrt(h)], bias instability [deg/h], rate random walk "
+      "[deg/h/sqrt(h)]");
+  addCommon(*ca, al->c);
+  ca->add_option("--skip", al->skip_s, "Warm-up skipped at the start [s]")
+      ->check(CLI::Range(0.0, 1e9))
+      ->capture_default_str();
+  ca->add_option("--per-decade", al->o.points_per_decade, "Cluster times per decade of tau")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  ca->add_option("--confidence", al->o.confidence,
+                 "Two-sided confidence of the intervals (0.6827 = 1 sigma)")
+      ->check(CLI::Range(0.01, 0.999))
+      ->capture_default_str();
+
+  auto sc = std::make_shared<ScaleArgs>();
+  CLI::App* cs = cmd->add_subcommand(
+      "scale",
+      "Scale factor K (true rate = K * (reading - bias)) by integrating rotations through a "
+      "known angle [deg] between static periods, per axis and per rotation, against the peak "
+      "rate [deg/s]");
+  addCommon(*cs, sc->c);
+  cs->add_option("--angle", sc->o.angle_deg, "Known angle of each rotation [deg]")
+      ->check(CLI::Range(1e-6, 1e6))
+      ->capture_default_str();
+  cs->add_option("--bias-file", sc->bias_file,
+                 "Stationary log whose mean is the bias where a rotation has no static period "
+                 "before or after it (same reader options and rate)")
+      ->check(CLI::ExistingFile);
+  cs->add_option("--bias-skip", sc->bias_skip_s, "Warm-up skipped in the --bias-file [s]")
+      ->check(CLI::Range(0.0, 1e9))
+      ->capture_default_str();
+  cs->add_option("--static-window", sc->o.segments.window_s,
+                 "Window of the static/moving detector [s]")
+      ->check(CLI::Range(1e-6, 1e6))
+      ->capture_default_str();
+  cs->add_option("--min-static", sc->o.segments.min_static_s,
+                 "Shortest static period [s]; shorter pauses count as motion")
+      ->check(CLI::Range(0.0, 1e6))
+      ->capture_default_str();
+  cs->add_option("--min-fraction", sc->o.min_fraction,
+                 "A rotation integrates to at least this fraction of the angle; smaller motions "
+                 "are reported as ignored")
+      ->check(CLI::Range(0.01, 1.0))
+      ->capture_default_str();
+
+  CLI::App* subs[4] = {cb, cd, ca, cs};
+  return {cmd, [b, d, al, sc, subs]() -> int {
+            if (subs[0]->parsed()) return runBias(*b);
+            if (subs[1]->parsed()) return runDrift(*d);
+            if (subs[2]->parsed()) return runAllan(*al);
+            if (subs[3]->parsed()) return runScale(*sc);
+            return kExitUsage;
+          }};
+}
+
+// --- imucal simulate --case stationary|rotation --------------------------------------------
+
+int simulateGyroCase(const std::string& scenario, const sim::GyroCaseOptions& o,
+                     const std::string& out, const std::string& truth) {
+  auto c = scenario == "rotation" ? sim::simulateGyroRotation(o) : sim::simulateGyroStationary(o);
+  if (!c) {
+    std::cerr << "imucal simulate: " << c.error() << '\n';
+    return kExitFailed;
+  }
+  const auto channels = static_cast<std::uint8_t>(static_cast<std::uint8_t>(Channel::time) |
+                                                  static_cast<std::uint8_t>(Channel::gyro) |
+                                                  static_cast<std::uint8_t>(Channel::temp));
+  std::ostringstream csv;
+  csv << "# imucal simulate --case " << scenario << " --seed " << o.seed << " --rate "
+      << o.rate_hz << ": t s, gyro deg/s, temp degC; reading = rate/K + bias + noise\n";
+  auto w = hw::writeSampleCsv(csv, c.value().samples, channels, hw::Units::engineering);
+  if (!w) {
+    std::cerr << "imucal simulate: " << w.error().describe() << '\n';
+    return kExitFailed;
+  }
+  auto ok = writeFileAtomically(out, csv.str());
+  if (!ok) {
+    std::cerr << "imucal simulate: " << ok.error() << '\n';
+    return kExitFailed;
+  }
+  if (!truth.empty()) {
+    const sim::GyroCase& g = c.value();
+    Vec3 mean = Vec3::Zero();
+    for (const Vec3& b : g.bias_dps) mean += b;
+    mean /= static_cast<double>(g.bias_dps.size());
+    Json rots = Json::array();
+    for (const sim::SimulatedRotation& q : g.rotations) {
+      rots.push_back({{"axis", kAxisName[q.axis]},
+                      {"angle_deg", q.angle_deg},
+                      {"peak_rate_dps", q.peak_rate_dps},
+                      {"t_begin_s", q.t_begin_s},
+                      {"t_end_s", q.t_end_s}});
+    }
+    const double t_end = static_cast<double>(g.bias_dps.size()) * g.dt_s;
+    Json j{{"format", "imucal.truth/1"},
+           {"gyro",
+            {{"case", scenario},
+             {"rate_hz", o.rate_hz},
+             {"samples", g.samples.size()},
+             {"duration_s", t_end},
+             {"model", "reading = rate/scale + bias(t) + temp_coeff*(T - T0) + white noise"},
+             {"scale", toJson(o.scale)},
+             {"bias0_dps", toJson(o.bias0_dps)},
+             {"bias_mean_dps", toJson(mean)},
+             {"bias_end_dps", toJson(g.bias_dps.back())},
+             {"arw_deg_per_sqrt_h", toJson(o.arw_deg_per_sqrt_h)},
+             {"white_sigma_dps", toJson(Vec3(o.arw_deg_per_sqrt_h / 60.0 * std::sqrt(o.rate_hz)))},
+             {"rrw_deg_per_h_per_sqrt_h", toJson(o.rrw_deg_per_h_per_sqrt_h)},
+             {"temp0_c", o.temp0_c},
+             {"temp_ramp_c_per_h", o.temp_ramp_c_per_h},
+             {"temp_coeff_dps_per_c", toJson(o.temp_coeff_dps_per_c)},
+             {"rotations", rots}}}};
+    auto tw = writeFileAtomically(truth, j.dump(2) + "\n");
+    if (!tw) {
+      std::cerr << "imucal simulate: " << tw.error() << '\n';
+      return kExitFailed;
+    }
+  }
+  std::cerr << "wrote " << c.value().samples.size() << " samples to " << out << '\n';
+  return kExitOk;
+}
+
+}  // namespace imucal::app

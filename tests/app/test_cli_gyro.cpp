@@ -1,0 +1,281 @@
+// End-to-end specifications of `imucal gyro bias|drift|allan|scale` and
+// `imucal simulate --case stationary|rotation` (issue 6). Each test runs the built executable in a
+// folder of its own. Simulated truth (simulation/gyro_cases.hpp): white noise σ = N/√dt with
+// N = 0.6 deg/√h, i.e. σ = 0.1 deg/s at 100 Hz; tolerances follow from σ and the sample counts.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cerrno>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "real_data.hpp"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::json;
+
+const std::string kImucal = IMUCAL_BINARY_DIR "/imucal";
+constexpr double kSigma100Hz = 0.6 / 60.0 * 10.0;  // deg/s per sample at 100 Hz
+
+std::string readFile(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+void writeFile(const fs::path& p, const std::string& text) {
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out << text;
+}
+
+struct RunResult {
+  int exit_code = -1;  ///< the child's exit status, or -1 when it did not exit normally
+  std::string out;     ///< its stdout
+  std::string err;     ///< its stderr
+};
+
+class CliGyro : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("imucal_app_gyro_tests." + std::to_string(static_cast<long>(::getpid())) + "." +
+            info->test_suite_name() + "." + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  [[nodiscard]] fs::path file(const std::string& name) const { return dir_ / name; }
+
+  /// Runs `imucal args...` with stdin from /dev/null, stdout and stderr captured to files.
+  RunResult run(const std::vector<std::string>& args) {
+    const int k = runs_++;
+    const fs::path out = file("run" + std::to_string(k) + ".stdout");
+    const fs::path err = file("run" + std::to_string(k) + ".stderr");
+    std::vector<std::string> argv_s{kImucal};
+    argv_s.insert(argv_s.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (std::string& s : argv_s) argv.push_back(s.data());
+    argv.push_back(nullptr);
+
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    pid_t pid = 0;
+    const int rc = posix_spawn(&pid, kImucal.c_str(), &fa, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    RunResult r;
+    if (rc != 0) {
+      ADD_FAILURE() << "cannot start " << kImucal << ": " << std::strerror(rc);
+      return r;
+    }
+    int status = 0;
+    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
+    r.out = readFile(out);
+    r.err = readFile(err);
+    return r;
+  }
+
+  /// `imucal simulate --case c --samples n --seed s --out f [extra...]`, which must succeed.
+  void simulate(const std::string& scenario, std::size_t n, std::uint64_t seed, const fs::path& out,
+                std::vector<std::string> extra = {}) {
+    std::vector<std::string> args{"simulate",    "--case", scenario, "--samples",
+                                  std::to_string(n), "--seed", std::to_string(seed),
+                                  "--out",       out.string()};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const RunResult r = run(args);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+  }
+
+  /// Runs a command that must succeed and print JSON; returns the parsed document.
+  Json runJson(const std::vector<std::string>& args) {
+    const RunResult r = run(args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    Json j = Json::parse(r.out, nullptr, /*allow_exceptions=*/false);
+    EXPECT_FALSE(j.is_discarded()) << "not JSON:\n" << r.out;
+    return j;
+  }
+
+  fs::path dir_;
+  int runs_ = 0;
+};
+
+
+TEST_F(CliGyro, BiasJsonRecoversTheSimulatedBias) {
+  const fs::path log = file("still.csv");
+  const fs::path truth = file("truth.json");
+  ASSERT_EQ(run({"simulate", "--case", "stationary", "--duration", "60", "--rate", "100", "--seed",
+                 "3", "--out", log.string(), "--truth", truth.string()})
+                .exit_code,
+            0);
+  const Json t = Json::parse(readFile(truth));
+  const Json j = runJson({"gyro", "bias", log.string(), "--window", "0", "--json"});
+  ASSERT_TRUE(j.contains("bias_dps") && j.contains("stderr_dps")) << j.dump();
+  EXPECT_EQ(j["samples"].get<int>(), 6000);
+  EXPECT_NEAR(j["rate_hz"].get<double>(), 100.0, 1e-6);
+  for (std::size_t a = 0; a < 3; ++a) {
+    // The truth's mean bias over the same 60 s; 4 standard errors of 6000 samples.
+    EXPECT_NEAR(j["bias_dps"][a].get<double>(), t["gyro"]["bias_mean_dps"][a].get<double>(),
+                4.0 * kSigma100Hz / std::sqrt(6000.0));
+    EXPECT_NEAR(j["stderr_dps"][a].get<double>(), kSigma100Hz / std::sqrt(6000.0),
+                0.1 * kSigma100Hz / std::sqrt(6000.0));
+  }
+}
+
+TEST_F(CliGyro, AllanJsonHasTheIssueKeysAndRecoversTheArw) {
+  const fs::path log = file("still.csv");
+  ASSERT_EQ(run({"simulate", "--case", "stationary", "--duration", "900", "--rate", "100",
+                 "--seed", "4", "--out", log.string()})
+                .exit_code,
+            0);
+  const Json j = runJson({"gyro", "allan", log.string(), "--json"});
+  for (const char* k : {"tau_s", "adev_dps", "arw_deg_per_sqrt_h", "bias_instability_deg_per_h",
+                        "rrw_deg_per_h_per_sqrt_h"}) {
+    ASSERT_TRUE(j.contains(k)) << k;
+  }
+  const std::size_t n_tau = j["tau_s"].size();
+  ASSERT_GT(n_tau, 40U);  // 10 per decade from 0.01 s to 450 s
+  ASSERT_EQ(j["adev_dps"].size(), 3U);
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_EQ(j["adev_dps"][a].size(), n_tau);
+    // 15 min at 100 Hz: edf ≈ 1350 at τ = 1 s, ±3 % per point; the issue's 10 %.
+    EXPECT_NEAR(j["arw_deg_per_sqrt_h"][a].get<double>(), 0.6, 0.06) << a;
+  }
+  EXPECT_EQ(j["bias_instability_deg_per_h"].size(), 3U);
+  EXPECT_EQ(j["rrw_deg_per_h_per_sqrt_h"].size(), 3U);
+}
+
+TEST_F(CliGyro, DriftJsonReportsDegreesPerHourPerAxis) {
+  const fs::path log = file("still.csv");
+  ASSERT_EQ(run({"simulate", "--case", "stationary", "--duration", "600", "--rate", "50",
+                 "--seed", "5", "--out", log.string()})
+                .exit_code,
+            0);
+  const Json j = runJson({"gyro", "drift", log.string(), "--window", "60", "--json"});
+  ASSERT_TRUE(j.contains("drift_deg_per_h") && j.contains("t_s") && j.contains("bias_dps"));
+  EXPECT_EQ(j["t_s"].size(), 10U);
+  EXPECT_EQ(j["bias_dps"][0].size(), 10U);
+  EXPECT_EQ(j["drift_deg_per_h"].size(), 3U);
+}
+
+TEST_F(CliGyro, ScaleJsonFindsEveryRotationAndTheTrueScale) {
+  const fs::path log = file("rot.csv");
+  const fs::path truth = file("truth.json");
+  ASSERT_EQ(run({"simulate", "--case", "rotation", "--rate", "100", "--seed", "6", "--out",
+                 log.string(), "--truth", truth.string()})
+                .exit_code,
+            0);
+  const Json t = Json::parse(readFile(truth));
+  const Json j = runJson({"gyro", "scale", log.string(), "--angle", "180", "--json"});
+  ASSERT_TRUE(j.contains("bias_dps") && j.contains("rotations") && j.contains("scale"));
+  const Json& rot = j["rotations"];
+  const Json& tr = t["gyro"]["rotations"];
+  ASSERT_EQ(rot.size(), tr.size());
+  for (std::size_t i = 0; i < rot.size(); ++i) {
+    EXPECT_EQ(rot[i]["axis"], tr[i]["axis"]);
+    EXPECT_DOUBLE_EQ(rot[i]["angle_deg"].get<double>(), tr[i]["angle_deg"].get<double>());
+    for (const char* k : {"integrated_deg", "scale", "peak_rate_dps"}) {
+      EXPECT_TRUE(rot[i].contains(k)) << k;
+    }
+  }
+  // Per axis the mean of two rotations of 2..4 s; the integrated angle's error is about
+  // σ·dt·√n ⊕ σ_b·T (≈ 0.06° + 0.02°): 4σ of K is < 0.002. Take 0.003.
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_NEAR(j["scale"][a].get<double>(), t["gyro"]["scale"][a].get<double>(), 0.003) << a;
+  }
+}
+
+TEST_F(CliGyro, HelpTextsGiveTheUnits) {
+  const auto allan = run({"gyro", "allan", "--help"});
+  EXPECT_EQ(allan.exit_code, 0);
+  EXPECT_NE(allan.out.find("deg/sqrt(h)"), std::string::npos) << allan.out;
+  EXPECT_NE(allan.out.find("deg/h"), std::string::npos);
+  const auto scale = run({"gyro", "scale", "--help"});
+  EXPECT_NE(scale.out.find("[deg]"), std::string::npos) << scale.out;
+  const auto bias = run({"gyro", "bias", "--help"});
+  EXPECT_NE(bias.out.find("[deg/s]"), std::string::npos) << bias.out;
+  EXPECT_NE(bias.out.find("--skip"), std::string::npos);
+}
+
+TEST_F(CliGyro, RawCountsWithATruncatedLastLineNeedSkipBad) {
+  // An MPU-9250 log as the lab's board prints it: counts at 131 LSB/(deg/s), CRLF, no header,
+  // the last line cut off.
+  std::string text;
+  long sum[3] = {0, 0, 0};
+  for (int k = 0; k < 200; ++k) {
+    const long v[3] = {-380 + k % 9, 150 - k % 5, 10 + k % 3};
+    for (int a = 0; a < 3; ++a) sum[a] += v[a];
+    text += std::to_string(v[0]) + "," + std::to_string(v[1]) + "," + std::to_string(v[2]) + "\r\n";
+  }
+  text += "-3,,";
+  const fs::path log = file("raw.csv");
+  writeFile(log, text);
+  const auto bad = run({"gyro", "bias", log.string(), "--device", "mpu9250", "--columns",
+                        "gx,gy,gz", "--window", "0"});
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("raw.csv:201"), std::string::npos) << bad.err;
+  const Json j = runJson({"gyro", "bias", log.string(), "--device", "mpu9250", "--columns",
+                          "gx,gy,gz", "--window", "0", "--skip-bad", "--json"});
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_NEAR(j["bias_dps"][a].get<double>(), static_cast<double>(sum[a]) / 200.0 / 131.0, 1e-12);
+  }
+}
+
+TEST_F(CliGyro, RealTenSecondLogBiasIsTheMeanOfItsCounts) {
+  IMUCAL_REAL_DATA_OR_SKIP(path, "mpu9250-xzhou-2020/GYRO_DATA.csv");
+  // An independent mean of the file's counts (CRLF, no header, all rows complete).
+  std::ifstream in(path);
+  std::string line;
+  double sum[3] = {0, 0, 0};
+  int n = 0;
+  while (std::getline(in, line)) {
+    int v[3];
+    if (std::sscanf(line.c_str(), "%d,%d,%d", &v[0], &v[1], &v[2]) == 3) {
+      for (int a = 0; a < 3; ++a) sum[a] += v[a];
+      ++n;
+    }
+  }
+  ASSERT_EQ(n, 501);
+  const Json j = runJson({"gyro", "bias", path.string(), "--device", "mpu9250", "--columns",
+                          "gx,gy,gz", "--window", "0", "--json"});
+  EXPECT_EQ(j["samples"].get<int>(), n);
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_NEAR(j["bias_dps"][a].get<double>(), sum[a] / n / 131.0, 1e-9);
+  }
+}
+
+TEST_F(CliGyro, RealRotationLogsFindOneRotationAboutTheNamedAxis) {
+  IMUCAL_REAL_DATA_OR_SKIP(z, "icm20948-jsantiago-2021/Lab3_part6_gyro_Z_-180.csv");
+  const Json j = runJson({"gyro", "scale", z.string(), "--device", "icm20948", "--columns",
+                          "gx,gy,gz", "--angle", "180", "--json"});
+  ASSERT_GE(j["rotations"].size(), 1U) << j.dump();
+  for (const Json& r : j["rotations"]) EXPECT_EQ(r["axis"], "z");
+}
+
+}  // namespace
