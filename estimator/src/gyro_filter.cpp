@@ -1,8 +1,9 @@
-// Error-state Kalman filter of attitude, gyro bias and gyro scale: see gyro_filter.hpp for the
-// model, the equations and the numerics.
+// Error-state Kalman filter of attitude, gyro bias, gyro scale and the accel/mag frame
+// misalignments: see gyro_filter.hpp for the model, the equations and the numerics.
 #include <imucal/estimator/gyro_filter.hpp>
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 
 #include <algorithm>
 #include <cmath>
@@ -14,9 +15,8 @@ namespace imucal {
 namespace {
 
 constexpr double kDegToRad = std::numbers::pi / 180.0;
-
-using Mat39 = Eigen::Matrix<double, 3, 9>;
-using Mat93 = Eigen::Matrix<double, 9, 3>;
+constexpr int N = kGyroStates;
+constexpr int kTheta = 0, kBias = 3, kScale = 6, kAlphaA = 9, kAlphaM = 12;
 
 std::string fmt(const char* what, double v) {
   std::ostringstream os;
@@ -27,11 +27,11 @@ std::string fmt(const char* what, double v) {
 /// Correlations that only decay (e.g. attitude–scale during stillness, where the scale is
 /// unobservable, shrink by a constant factor per update) would reach subnormal numbers, whose
 /// arithmetic is about 100× slower; off-diagonal entries below 1e−200, far below any meaningful
-/// covariance in these units, are set to zero (symmetrically). Run every 256 updates: a
+/// covariance in these units, are set to zero (symmetrically). Run every 256 corrections: a
 /// correlation needs thousands of updates to decay from 1e−200 to the subnormal range.
-void flushTiny(Mat9& P) {
-  for (int j = 0; j < 9; ++j) {
-    for (int i = j + 1; i < 9; ++i) {
+void flushTiny(GyroCovariance& P) {
+  for (int j = 0; j < N; ++j) {
+    for (int i = j + 1; i < N; ++i) {
       if (std::abs(P(i, j)) < 1e-200) {
         P(i, j) = 0.0;
         P(j, i) = 0.0;
@@ -41,33 +41,24 @@ void flushTiny(Mat9& P) {
 }
 
 /// Positive diagonal and every entry finite (a NaN or infinity anywhere makes the sum non-finite).
-bool diagonalPositive(const Mat9& P) {
-  double sum = 0.0;
+bool diagonalPositive(const GyroCovariance& P) {
+  const double sum = P.sum();
   bool positive = true;
-  for (int i = 0; i < 81; ++i) sum += P.data()[i];
-  for (int i = 0; i < 9; ++i) positive = positive && P(i, i) > 0.0;
+  for (int i = 0; i < N; ++i) positive = positive && P(i, i) > 0.0;
   return positive && std::isfinite(sum);
 }
 
 enum class RowsOutcome { applied, gate, numerical };
 
-
-/// M scalar measurements y_i = H_i·δx + v_i, v_i ~ N(0, r_i) independent, where each row H_i is
-/// zero except for the three entries H_c(i, ·) in columns c..c+2 (all rows linearised at the same
-/// nominal state). First the joint gate yᵀS⁻¹y <= gate with S = H·P·Hᵀ + diag(r) factorised by
-/// Cholesky; then the rows are applied one after the other (exact for a diagonal R), each with the
-/// Joseph form
-///     P ← (I − k·hᵀ)·P·(I − k·hᵀ)ᵀ + r·k·kᵀ,   k = P·h / (hᵀ·P·h + r),
-/// written out as two rank-one corrections per column:
-///     P_ij ← P_ij − k_i·(Ph)_j − (APh)_i·k_j + r·k_i·k_j,   APh = (I − k·hᵀ)·P·h,
-/// about 250 flops per row instead of two dense 9×9 products; P is re-symmetrised at the end.
+/// M scalar measurements y_i = h_iᵀ·δx + v_i, v_i ~ N(0, r_i) independent (all rows linearised
+/// at the same nominal state). PH = P·Hᵀ is given (N×M). The joint gate yᵀS⁻¹y <= gate with
+/// S = H·P·Hᵀ + diag(r) factorised by Cholesky.
 template <int M>
-RowsOutcome gateRows(const Mat9& P, int c, const Eigen::Matrix<double, M, 3>& Hc,
+RowsOutcome gateRows(const Eigen::Matrix<double, N, M>& PH, const Eigen::Matrix<double, M, N>& H,
                      const Eigen::Matrix<double, M, 1>& y, const Eigen::Matrix<double, M, 1>& r,
                      double gate) {
   using MatM = Eigen::Matrix<double, M, M>;
-  const Mat3 Pcc = P.block<3, 3>(c, c);
-  MatM S = Hc.lazyProduct(Pcc).eval().lazyProduct(Hc.transpose());
+  MatM S = H * PH;
   S.diagonal() += r;
   const Eigen::LLT<MatM> llt(S);
   if (llt.info() != Eigen::Success || !std::isfinite(S.sum())) return RowsOutcome::numerical;
@@ -75,31 +66,55 @@ RowsOutcome gateRows(const Mat9& P, int c, const Eigen::Matrix<double, M, 3>& Hc
   return nis <= gate ? RowsOutcome::applied : RowsOutcome::gate;
 }
 
-/// Applies the first n (<= M) rows; see above. Returns numerical when a scalar innovation
-/// variance is not positive (P is then partly updated: callers pass a copy).
-template <int M>
-RowsOutcome applyRows(Mat9& P, Vec9& dx, int c, const Eigen::Matrix<double, M, 3>& Hc,
-                      const Eigen::Matrix<double, M, 1>& y, const Eigen::Matrix<double, M, 1>& r,
-                      int n) {
-  Vec9 d = dx;
-  for (int m = 0; m < n; ++m) {
-    const Vec3 h = Hc.row(m).transpose();
-    const Vec9 Ph = P.middleCols<3>(c).lazyProduct(h);
-    const double hph = h.dot(Ph.segment<3>(c));
-    const double sm = hph + r[m];
-    if (!(sm > 0.0) || !std::isfinite(sm)) return RowsOutcome::numerical;
-    const Vec9 k = Ph / sm;
-    const double innov = y[m] - h.dot(d.segment<3>(c));
-    d += k * innov;
-    const Vec9 APh = Ph - k * hph;
-    // Column by column (vectorised): P_·j ← P_·j − k·((Ph)_j − r·k_j) − APh·k_j.
-    for (int j = 0; j < 9; ++j) {
-      P.col(j) -= k * (Ph[j] - r[m] * k[j]) + APh * k[j];
-    }
+/// A measurement row h that is zero except for h1 in columns c1..c1+2 and, when c2 >= 0, h2 in
+/// columns c2..c2+2.
+struct SparseRow {
+  int c1 = 0;
+  Vec3 h1 = Vec3::Zero();
+  int c2 = -1;
+  Vec3 h2 = Vec3::Zero();
+};
+
+/// One scalar row applied to (P, d): k = P·h/σ², σ² = hᵀPh + r, d += k·(y − hᵀd), and the Joseph
+/// form with this optimal gain, P − σ²·kkᵀ (see the header). Returns false when σ² is not
+/// positive (P is then partly updated: callers pass a copy).
+bool applyRow(GyroCovariance& P, GyroStateVec& d, const SparseRow& row, double y, double r) {
+  GyroStateVec Ph = P.middleCols<3>(row.c1).lazyProduct(row.h1);
+  double hd = row.h1.dot(d.segment<3>(row.c1));
+  if (row.c2 >= 0) {
+    Ph.noalias() += P.middleCols<3>(row.c2).lazyProduct(row.h2);
+    hd += row.h2.dot(d.segment<3>(row.c2));
   }
-  P = 0.5 * (P + P.transpose()).eval();
-  dx = d;
-  return RowsOutcome::applied;
+  double hph = row.h1.dot(Ph.segment<3>(row.c1));
+  if (row.c2 >= 0) hph += row.h2.dot(Ph.segment<3>(row.c2));
+  const double s2 = hph + r;
+  if (!(s2 > 0.0) || !std::isfinite(s2)) return false;
+  const GyroStateVec k = Ph / s2;
+  d += k * (y - hd);
+  P.noalias() -= k.lazyProduct(Ph.transpose());
+  return true;
+}
+
+/// Tangent basis (e1, e2) at the unit vector h.
+void tangentBasis(const Vec3& h, Vec3& e1, Vec3& e2) {
+  const Vec3 a = std::abs(h.x()) < 0.6 ? Vec3::UnitX()
+                                       : (std::abs(h.y()) < 0.6 ? Vec3::UnitY() : Vec3::UnitZ());
+  e1 = h.cross(a).normalized();
+  e2 = h.cross(e1);
+}
+
+/// Exp(φ) for the per-sample step: a series below 0.1 rad (error < 1e−15), sincos above.
+Quat stepQuat(const Vec3& phi) {
+  const double a2 = phi.squaredNorm();
+  if (a2 < 1e-2) {
+    const double a4 = a2 * a2;
+    const double c = 1.0 - a2 / 8.0 + a4 / 384.0 - a4 * a2 / 46080.0;
+    const double sa = 0.5 - a2 / 48.0 + a4 / 3840.0 - a4 * a2 / 645120.0;  // sin(a/2)/a
+    return Quat(c, sa * phi.x(), sa * phi.y(), sa * phi.z());
+  }
+  const double a = std::sqrt(a2);
+  const double sa = std::sin(0.5 * a) / a;
+  return Quat(std::cos(0.5 * a), sa * phi.x(), sa * phi.y(), sa * phi.z());
 }
 
 }  // namespace
@@ -205,6 +220,7 @@ const char* name(GyroUpdateStatus s) {
     case GyroUpdateStatus::rejected_norm: return "rejected_norm";
     case GyroUpdateStatus::rejected_gate: return "rejected_gate";
     case GyroUpdateStatus::rejected_numerical: return "rejected_numerical";
+    case GyroUpdateStatus::accumulated: return "accumulated";
   }
   return "?";
 }
@@ -225,6 +241,8 @@ std::optional<std::string> GyroFilterOptions::validate() const {
   if (!positive(direction_gate_chi2)) return fmt("direction_gate_chi2 must be > 0, got", direction_gate_chi2);
   if (!positive(bias_gate_chi2)) return fmt("bias_gate_chi2 must be > 0, got", bias_gate_chi2);
   if (!positive(max_dt_s)) return fmt("max_dt_s must be > 0 [s], got", max_dt_s);
+  if (!positive(initial_misalignment_std_rad)) return fmt("initial_misalignment_std_rad must be > 0 [rad], got", initial_misalignment_std_rad);
+  if (!(positive(update_interval_s) && update_interval_s <= 10.0)) return fmt("update_interval_s must be in (0, 10] [s], got", update_interval_s);
   if (reset_after_rejections < 1) return fmt("reset_after_rejections must be >= 1, got", reset_after_rejections);
   if (auto why = stillness.validate()) return "stillness: " + *why;
   return std::nullopt;
@@ -247,6 +265,38 @@ GyroFilter::GyroFilter(const GyroFilterOptions& options, StillnessDetector detec
                        const EllipsoidCalibration& accel_cal, const EllipsoidCalibration& mag_cal)
     : options_(options), detector_(std::move(detector)), accel_cal_(accel_cal), mag_cal_(mag_cal) {}
 
+namespace {
+/// The rotation vector of the rotation part of M ≈ I (first order of the polar decomposition).
+Vec3 rotationPart(const Mat3& M) {
+  return 0.5 * Vec3(M(2, 1) - M(1, 2), M(0, 2) - M(2, 0), M(1, 0) - M(0, 1));
+}
+bool usable(const EllipsoidCalibration& c) {
+  return c.radius > 0 && c.A.allFinite() && c.b.allFinite() && std::isfinite(c.radius);
+}
+}  // namespace
+
+void GyroFilter::setAccelCalibration(const EllipsoidCalibration& cal) {
+  if (initialised_ && usable(cal) && usable(accel_cal_)) {
+    const Eigen::FullPivLU<Mat3> lu(accel_cal_.A);
+    if (lu.isInvertible()) {
+      const Vec3 rho = rotationPart(cal.A * lu.inverse());
+      if (rho.allFinite()) R_a_ = gyro::expQuat(rho).toRotationMatrix() * R_a_;
+    }
+  }
+  accel_cal_ = cal;
+}
+
+void GyroFilter::setMagCalibration(const EllipsoidCalibration& cal) {
+  if (initialised_ && usable(cal) && usable(mag_cal_)) {
+    const Eigen::FullPivLU<Mat3> lu(mag_cal_.A);
+    if (lu.isInvertible()) {
+      const Vec3 rho = rotationPart(cal.A * lu.inverse());
+      if (rho.allFinite()) R_m_ = gyro::expQuat(rho).toRotationMatrix() * R_m_;
+    }
+  }
+  mag_cal_ = cal;
+}
+
 Vec3 GyroFilter::fieldWorld() const {
   const double c = dip_n_ > 0 ? std::clamp(dip_sum_ / static_cast<double>(dip_n_), -1.0, 1.0) : 0.0;
   return {std::sqrt(std::max(0.0, 1.0 - c * c)), 0.0, c};
@@ -268,6 +318,13 @@ Quat GyroFilter::triad(const Vec3& a_dir, const std::optional<Vec3>& m_dir) {
   return Quat(Mat3(R_bw.transpose())).normalized();
 }
 
+void GyroFilter::startInterval() {
+  const Mat3 R = q_wb_.toRotationMatrix();
+  iv_ = Interval{};
+  iv_.R0 = R;
+  iv_.Rprev = R;
+}
+
 void GyroFilter::initialise(const Vec3& a_dir, const std::optional<Vec3>& m_dir) {
   q_wb_ = triad(a_dir, m_dir);
   if (m_dir) {
@@ -275,18 +332,22 @@ void GyroFilter::initialise(const Vec3& a_dir, const std::optional<Vec3>& m_dir)
     dip_n_ = 1;
   }
   P_.setZero();
-  P_.topLeftCorner<3, 3>().diagonal().setConstant(
-      options_.initial_attitude_std_rad * options_.initial_attitude_std_rad);
-  P_.block<3, 3>(3, 3).diagonal().setConstant(options_.initial_bias_std_dps *
-                                              options_.initial_bias_std_dps);
-  P_.bottomRightCorner<3, 3>().diagonal().setConstant(options_.initial_scale_std *
-                                                      options_.initial_scale_std);
+  const auto setDiag = [this](int c, double sd) {
+    P_.block<3, 3>(c, c).diagonal().setConstant(sd * sd);
+  };
+  setDiag(kTheta, options_.initial_attitude_std_rad);
+  setDiag(kBias, options_.initial_bias_std_dps);
+  setDiag(kScale, options_.initial_scale_std);
+  setDiag(kAlphaA, options_.initial_misalignment_std_rad);
+  setDiag(kAlphaM, options_.initial_misalignment_std_rad);
+  inv_scale_ = scale_.cwiseInverse();
   initialised_ = true;
+  startInterval();
 }
 
 void GyroFilter::resetAttitude(const Vec3& a_dir, const std::optional<Vec3>& m_dir) {
   // The attitude is lost (every gravity direction rejected for a while): start it again from the
-  // current pair; bias and scale and their covariance are kept, their correlation with the
+  // current pair; the other states and their covariance are kept, their correlation with the
   // attitude dropped.
   q_wb_ = triad(a_dir, m_dir);
   P_.topRows<3>().setZero();
@@ -295,6 +356,7 @@ void GyroFilter::resetAttitude(const Vec3& a_dir, const std::optional<Vec3>& m_d
       options_.initial_attitude_std_rad * options_.initial_attitude_std_rad);
   accel_gated_run_ = 0;
   ++counters_.attitude_resets;
+  startInterval();
 }
 
 GyroUpdateStatus GyroFilter::predict(const Sample& s, bool zero_rate) {
@@ -316,110 +378,201 @@ GyroUpdateStatus GyroFilter::predict(const Sample& s, bool zero_rate) {
   }
   if (!initialised_) return GyroUpdateStatus::not_initialised;
 
-  const double qa = std::pow(kDegToRad * options_.gyro_noise_dps * dt, 2);
+  const double sq = kDegToRad * options_.gyro_noise_dps * dt;
+  const double qa = sq * sq;
   if (zero_rate) {
-    // ω = 0 is known: F = I; only the random walks (and a floor on the attitude) grow.
-    P_.topLeftCorner<3, 3>().diagonal().array() += qa;
+    // ω = 0 is known: the step's transition is I; only a floor of attitude noise is added.
+    iv_.Q.diagonal().array() += qa;
   } else {
-    Mat3 phi, f_b, f_s;
-    q_wb_ = gyro::propagate(q_wb_, s.gyro_dps, bias_dps_, scale_, dt, &phi, &f_b, &f_s);
-    // Only the attitude rows of F differ from I: T = F_θ·P (3×9), then P_θθ = T·F_θᵀ.
-    Mat39 T = phi.lazyProduct(P_.topRows<3>());
-    T.noalias() += f_b.lazyProduct(P_.middleRows<3>(3));
-    T.noalias() += f_s.lazyProduct(P_.bottomRows<3>(3));
-    Mat3 ptt = T.leftCols<3>().lazyProduct(phi.transpose());
-    ptt.noalias() += T.middleCols<3>(3).lazyProduct(f_b.transpose());
-    ptt.noalias() += T.rightCols<3>().lazyProduct(f_s.transpose());
-    P_.topLeftCorner<3, 3>() = 0.5 * (ptt + ptt.transpose());
-    P_.topRightCorner<3, 6>() = T.rightCols<6>();
-    P_.bottomLeftCorner<6, 3>() = T.rightCols<6>().transpose();
-    // Q_θ = (k·σ_g·Δt)²·diag(1/ŝ²) (J_r ≈ I in the noise term).
-    P_.topLeftCorner<3, 3>().diagonal() += qa * scale_.cwiseInverse().cwiseAbs2();
+    const Vec3 u = s.gyro_dps - bias_dps_;
+    const Vec3 phi = (kDegToRad * dt) * u.cwiseProduct(inv_scale_);
+    q_wb_ = q_wb_ * stepQuat(phi);
+    q_wb_.coeffs() *= 0.5 * (3.0 - q_wb_.squaredNorm());  // first-order renormalisation
+    const Mat3 R = q_wb_.toRotationMatrix();
+    const Mat3 Rmid = 0.5 * (iv_.Rprev + R);
+    iv_.M1 += dt * Rmid;
+    for (int i = 0; i < 3; ++i) iv_.M2.col(i) += (dt * u[i]) * Rmid.col(i);
+    iv_.q_moving += qa;
+    iv_.Rprev = R;
   }
-  P_.block<3, 3>(3, 3).diagonal().array() += std::pow(options_.bias_walk_dps_per_sqrt_s, 2) * dt;
-  P_.bottomRightCorner<3, 3>().diagonal().array() += std::pow(options_.scale_walk_per_sqrt_s, 2) * dt;
+  iv_.dt_s += dt;
+  ++iv_.steps;
   ++counters_.predictions;
   return GyroUpdateStatus::applied;
 }
 
-GyroFilter::DirectionRows GyroFilter::directionRows(const Vec3& z, const Vec3& u_w,
-                                                    double sigma) const {
-  Mat3 Ht;
-  const Vec3 h = gyro::bodyDirection(q_wb_, u_w, &Ht);
-  // Only the two components of z − h in the tangent plane of h carry information (both are unit
-  // vectors); project value and Jacobian on an orthonormal tangent basis (e1, e2).
-  const Vec3 a = std::abs(h.x()) < 0.6 ? Vec3::UnitX()
-                                       : (std::abs(h.y()) < 0.6 ? Vec3::UnitY() : Vec3::UnitZ());
-  const Vec3 e1 = h.cross(a).normalized();
-  const Vec3 e2 = h.cross(e1);
-  DirectionRows d;
-  d.H.row(0) = e1.transpose() * Ht;
-  d.H.row(1) = e2.transpose() * Ht;
-  d.y = Eigen::Vector2d(e1.dot(z - h), e2.dot(z - h));
-  d.r = Eigen::Vector2d::Constant(sigma * sigma);
-  return d;
+void GyroFilter::propagateCovariance() {
+  if (iv_.steps == 0) return;
+  const Mat3 RKt = iv_.Rprev.transpose();
+  const Mat3 phi = RKt * iv_.R0;
+  const Mat3 f_b = (RKt * iv_.M1) * (-kDegToRad * inv_scale_).asDiagonal();
+  const Mat3 f_s = (RKt * iv_.M2) * (-kDegToRad * inv_scale_.cwiseAbs2()).asDiagonal();
+  // Only the attitude rows of F differ from I: T = F_θ·P (3×N), then P_θθ = T·F_θᵀ.
+  Eigen::Matrix<double, 3, N> T = phi * P_.topRows<3>();
+  T.noalias() += f_b * P_.middleRows<3>(kBias);
+  T.noalias() += f_s * P_.middleRows<3>(kScale);
+  Mat3 ptt = T.leftCols<3>() * phi.transpose();
+  ptt.noalias() += T.middleCols<3>(kBias) * f_b.transpose();
+  ptt.noalias() += T.middleCols<3>(kScale) * f_s.transpose();
+  // Q_θ: the zero-rate floor (isotropic), and for the moving steps R_Kᵀ·(Σ qa·R_j·diag(1/ŝ²)·R_jᵀ)·R_K
+  // bounded by its isotropic majorant qa·max(1/ŝ²)·I (rotation invariant; conservative by at most
+  // the scale anisotropy, ~6 % of the variance for ±3 % scale errors).
+  ptt.diagonal().array() += iv_.Q.diagonal().array() + iv_.q_moving * inv_scale_.cwiseAbs2().maxCoeff();
+  P_.topLeftCorner<3, 3>() = 0.5 * (ptt + ptt.transpose());
+  P_.topRightCorner<3, N - 3>() = T.rightCols<N - 3>();
+  P_.bottomLeftCorner<N - 3, 3>() = T.rightCols<N - 3>().transpose();
+  const double wb = options_.bias_walk_dps_per_sqrt_s, ws = options_.scale_walk_per_sqrt_s;
+  P_.block<3, 3>(kBias, kBias).diagonal().array() += wb * wb * iv_.dt_s;
+  P_.block<3, 3>(kScale, kScale).diagonal().array() += ws * ws * iv_.dt_s;
 }
 
-void GyroFilter::updateDirections(const std::optional<Vec3>& z_a, const std::optional<Vec3>& z_m,
-                                  GyroStepReport& report) {
-  // Each direction is gated on its own against the prior; the accepted rows (2 or 4) are then
-  // applied in one sequence and one correction.
-  Eigen::Matrix<double, 4, 3> H;
-  Eigen::Vector4d y, r;
+void GyroFilter::closeInterval(GyroStepReport& report) {
+  propagateCovariance();
+  const Mat3 RKt = iv_.Rprev.transpose();
+
+  // Rows of this interval, each gated as a group against the prior.
+  constexpr int kMaxRows = 7;
+  SparseRow H[kMaxRows];
+  Eigen::Matrix<double, kMaxRows, 1> y, r;
   int n = 0;
-  auto add = [&](const DirectionRows& d, GyroUpdateStatus& status) {
-    const RowsOutcome g = gateRows<2>(P_, 0, d.H, d.y, d.r, options_.direction_gate_chi2);
-    if (g == RowsOutcome::gate) {
-      status = GyroUpdateStatus::rejected_gate;
-    } else if (g == RowsOutcome::numerical) {
-      status = GyroUpdateStatus::rejected_numerical;
-      ++counters_.rejected_numerical;
+  GyroUpdateStatus zero_rate = GyroUpdateStatus::absent;
+  GyroUpdateStatus accel = GyroUpdateStatus::absent;
+  GyroUpdateStatus mag = GyroUpdateStatus::absent;
+
+  if (iv_.gyro_n > 0) {
+    const double m = iv_.gyro_n;
+    Eigen::Matrix<double, 3, N> Hb = Eigen::Matrix<double, 3, N>::Zero();
+    Hb.middleCols<3>(kBias).setIdentity();
+    const Vec3 yb = iv_.gyro_sum / m - bias_dps_;
+    const Vec3 rb = iv_.gyro_var_sum / (m * m);
+    const Eigen::Matrix<double, N, 3> PH = P_.middleCols<3>(kBias);
+    const RowsOutcome g = gateRows<3>(PH, Hb, yb, rb, options_.bias_gate_chi2);
+    if (g == RowsOutcome::applied) {
+      for (int i = 0; i < 3; ++i) H[n + i] = SparseRow{kBias, Vec3::Unit(i), -1, Vec3::Zero()};
+      y.segment<3>(n) = yb;
+      r.segment<3>(n) = rb;
+      n += 3;
+      zero_rate = GyroUpdateStatus::applied;
     } else {
-      H.middleRows<2>(n) = d.H;
-      y.segment<2>(n) = d.y;
-      r.segment<2>(n) = d.r;
+      zero_rate = g == RowsOutcome::gate ? GyroUpdateStatus::rejected_gate
+                                         : GyroUpdateStatus::rejected_numerical;
+      if (g == RowsOutcome::gate) counters_.zero_rate_rejected_gate += iv_.gyro_n;
+      if (g == RowsOutcome::numerical) ++counters_.rejected_numerical;
+    }
+  }
+  auto direction = [&](const Vec3& w_sum, int count, const Vec3& u_w, const Mat3& R_x, int c_alpha,
+                       double sigma, bool mag_dip, GyroUpdateStatus& status) {
+    if (count == 0) return;
+    const Vec3 hb = RKt * u_w;                  // R̂_wbᵀ·u_w
+    const Vec3 h = R_x * hb;                    // predicted calibrated direction
+    const Vec3 z = (R_x * (RKt * w_sum)).normalized();
+    Vec3 e1, e2;
+    tangentBasis(h, e1, e2);
+    const Mat3 Ht = R_x * gyro::skew(hb);
+    const Mat3 Ha = -gyro::skew(h);
+    Eigen::Matrix<double, 2, N> Hd = Eigen::Matrix<double, 2, N>::Zero();
+    Hd.block<1, 3>(0, kTheta) = e1.transpose() * Ht;
+    Hd.block<1, 3>(1, kTheta) = e2.transpose() * Ht;
+    if (options_.estimate_misalignment) {
+      Hd.block<1, 3>(0, c_alpha) = e1.transpose() * Ha;
+      Hd.block<1, 3>(1, c_alpha) = e2.transpose() * Ha;
+    }
+    (void)mag_dip;
+    const Eigen::Vector2d yd(e1.dot(z - h), e2.dot(z - h));
+    const Eigen::Vector2d rd = Eigen::Vector2d::Constant(sigma * sigma / count);
+    Eigen::Matrix<double, N, 2> PH = P_.leftCols<3>() * Hd.leftCols<3>().transpose();
+    if (options_.estimate_misalignment) {
+      PH.noalias() += P_.middleCols<3>(c_alpha) * Hd.middleCols<3>(c_alpha).transpose();
+    }
+    const RowsOutcome g = gateRows<2>(PH, Hd, yd, rd, options_.direction_gate_chi2);
+    if (g == RowsOutcome::applied) {
+      const int c2 = options_.estimate_misalignment ? c_alpha : -1;
+      H[n] = SparseRow{kTheta, Hd.block<1, 3>(0, kTheta).transpose(), c2,
+                       Hd.block<1, 3>(0, c_alpha).transpose()};
+      H[n + 1] = SparseRow{kTheta, Hd.block<1, 3>(1, kTheta).transpose(), c2,
+                           Hd.block<1, 3>(1, c_alpha).transpose()};
+      y.segment<2>(n) = yd;
+      r.segment<2>(n) = rd;
       n += 2;
       status = GyroUpdateStatus::applied;
+    } else if (g == RowsOutcome::gate) {
+      status = GyroUpdateStatus::rejected_gate;
+    } else {
+      status = GyroUpdateStatus::rejected_numerical;
+      ++counters_.rejected_numerical;
     }
   };
-  if (z_a) add(directionRows(*z_a, Vec3::UnitZ(), options_.accel_direction_std_rad), report.accel);
-  if (z_m) add(directionRows(*z_m, fieldWorld(), options_.mag_direction_std_rad), report.mag);
-  if (n == 0) return;
-  Mat9 Pn = P_;
-  Vec9 dx = Vec9::Zero();
+  direction(iv_.accel_w, iv_.accel_n, Vec3::UnitZ(), R_a_, kAlphaA,
+            options_.accel_direction_std_rad, false, accel);
+  direction(iv_.mag_w, iv_.mag_n, fieldWorld(), R_m_, kAlphaM, options_.mag_direction_std_rad,
+            true, mag);
+
   GyroUpdateStatus out = GyroUpdateStatus::applied;
-  if (applyRows<4>(Pn, dx, 0, H, y, r, n) != RowsOutcome::applied) {
-    ++counters_.rejected_numerical;
-    out = GyroUpdateStatus::rejected_numerical;
-  } else {
-    out = commitCorrection(Pn, dx);
+  if (n > 0) {
+    GyroCovariance Pn = P_;
+    GyroStateVec dx = GyroStateVec::Zero();
+    bool ok = true;
+    for (int i = 0; i < n && ok; ++i) ok = applyRow(Pn, dx, H[i], y[i], r[i]);
+    if (!ok) {
+      ++counters_.rejected_numerical;
+      out = GyroUpdateStatus::rejected_numerical;
+    } else {
+      Pn = 0.5 * (Pn + Pn.transpose()).eval();
+      out = commitCorrection(Pn, dx);
+    }
   }
-  if (out != GyroUpdateStatus::applied) {
-    if (report.accel == GyroUpdateStatus::applied) report.accel = out;
-    if (report.mag == GyroUpdateStatus::applied) report.mag = out;
+  const auto settle = [&](GyroUpdateStatus& st) {
+    if (st == GyroUpdateStatus::applied && out != GyroUpdateStatus::applied) st = out;
+  };
+  settle(zero_rate);
+  settle(accel);
+  settle(mag);
+  if (zero_rate == GyroUpdateStatus::applied) counters_.zero_rate_applied += iv_.gyro_n;
+  if (accel == GyroUpdateStatus::applied) {
+    counters_.accel_applied += iv_.accel_n;
+    accel_gated_run_ = 0;
+  } else if (accel == GyroUpdateStatus::rejected_gate) {
+    counters_.accel_rejected_gate += iv_.accel_n;
+    accel_gated_run_ += iv_.accel_n;
   }
+  if (mag == GyroUpdateStatus::applied) counters_.mag_applied += iv_.mag_n;
+  if (mag == GyroUpdateStatus::applied && accel == GyroUpdateStatus::applied) {
+    dip_sum_ += iv_.dip_sum;
+    dip_n_ += iv_.dip_n;
+  }
+  if (mag == GyroUpdateStatus::rejected_gate) counters_.mag_rejected_gate += iv_.mag_n;
+  if (zero_rate != GyroUpdateStatus::absent) report.stillness = zero_rate;
+  if (accel != GyroUpdateStatus::absent) report.accel = accel;
+  if (mag != GyroUpdateStatus::absent) report.mag = mag;
+  startInterval();
 }
 
-GyroUpdateStatus GyroFilter::updateBias(const Vec3& z, const Vec3& r_var, bool dry_run) {
+GyroUpdateStatus GyroFilter::updateBias(const Vec3& z, const Vec3& r_var) {
+  Eigen::Matrix<double, 3, N> Hb = Eigen::Matrix<double, 3, N>::Zero();
+  Hb.middleCols<3>(kBias).setIdentity();
   const Vec3 y = z - bias_dps_;
-  const Mat3 H = Mat3::Identity();
-  const RowsOutcome g = gateRows<3>(P_, 3, H, y, r_var, options_.bias_gate_chi2);
+  const Eigen::Matrix<double, N, 3> PH = P_.middleCols<3>(kBias);
+  const RowsOutcome g = gateRows<3>(PH, Hb, y, r_var, options_.bias_gate_chi2);
   if (g == RowsOutcome::gate) return GyroUpdateStatus::rejected_gate;
   if (g == RowsOutcome::numerical) {
-    if (!dry_run) ++counters_.rejected_numerical;
-    return GyroUpdateStatus::rejected_numerical;
-  }
-  if (dry_run) return GyroUpdateStatus::applied;
-  Mat9 Pn = P_;
-  Vec9 dx = Vec9::Zero();
-  if (applyRows<3>(Pn, dx, 3, H, y, r_var, 3) != RowsOutcome::applied) {
     ++counters_.rejected_numerical;
     return GyroUpdateStatus::rejected_numerical;
   }
-  return commitCorrection(Pn, dx);
+  GyroCovariance Pn = P_;
+  GyroStateVec dx = GyroStateVec::Zero();
+  for (int i = 0; i < 3; ++i) {
+    if (!applyRow(Pn, dx, SparseRow{kBias, Vec3::Unit(i), -1, Vec3::Zero()}, y[i], r_var[i])) {
+      ++counters_.rejected_numerical;
+      return GyroUpdateStatus::rejected_numerical;
+    }
+  }
+  Pn = 0.5 * (Pn + Pn.transpose()).eval();
+  const GyroUpdateStatus st = commitCorrection(Pn, dx);
+  startInterval();
+  return st;
 }
 
-GyroUpdateStatus GyroFilter::commitCorrection(Mat9& Pn, const Vec9& dx) {
+GyroUpdateStatus GyroFilter::commitCorrection(GyroCovariance& Pn, const GyroStateVec& dx) {
   if (!diagonalPositive(Pn) || !std::isfinite(dx.sum())) {
     ++counters_.rejected_numerical;
     return GyroUpdateStatus::rejected_numerical;
@@ -427,13 +580,18 @@ GyroUpdateStatus GyroFilter::commitCorrection(Mat9& Pn, const Vec9& dx) {
   if ((++updates_since_flush_ & 255U) == 0) flushTiny(Pn);
   const Vec3 dtheta = dx.head<3>();
   q_wb_ = (q_wb_ * gyro::expQuat(dtheta)).normalized();
-  bias_dps_ += dx.segment<3>(3);
-  scale_ += dx.tail<3>();
+  bias_dps_ += dx.segment<3>(kBias);
+  scale_ += dx.segment<3>(kScale);
+  inv_scale_ = scale_.cwiseInverse();
+  if (options_.estimate_misalignment) {
+    R_a_ = gyro::expQuat(dx.segment<3>(kAlphaA)).toRotationMatrix() * R_a_;
+    R_m_ = gyro::expQuat(dx.segment<3>(kAlphaM)).toRotationMatrix() * R_m_;
+  }
   // Reset of the error to the new nominal: δθ⁺ = G·δθ, G = I − ½[δθ]×.
   // G·v = v − ½·δθ × v: T = G·P_θ· column by column, then P_θθ = T_θθ·Gᵀ row by row.
   const Vec3 half = 0.5 * dtheta;
-  Eigen::Matrix<double, 3, 9> T;
-  for (int j = 0; j < 9; ++j) {
+  Eigen::Matrix<double, 3, N> T;
+  for (int j = 0; j < N; ++j) {
     const Vec3 v = Pn.block<3, 1>(0, j);
     T.col(j) = v - half.cross(v);
   }
@@ -443,8 +601,8 @@ GyroUpdateStatus GyroFilter::commitCorrection(Mat9& Pn, const Vec9& dx) {
     ptt.row(i) = (v - half.cross(v)).transpose();
   }
   Pn.topLeftCorner<3, 3>() = 0.5 * (ptt + ptt.transpose());
-  Pn.topRightCorner<3, 6>() = T.rightCols<6>();
-  Pn.bottomLeftCorner<6, 3>() = T.rightCols<6>().transpose();
+  Pn.topRightCorner<3, N - 3>() = T.rightCols<N - 3>();
+  Pn.bottomLeftCorner<N - 3, 3>() = T.rightCols<N - 3>().transpose();
   P_ = Pn;
   return GyroUpdateStatus::applied;
 }
@@ -464,9 +622,10 @@ GyroStepReport GyroFilter::update(const Sample& s) {
     return r;
   }
 
-  // 1. Stillness: a new commit gives a pseudo-measurement; later still samples a zero-rate update.
+  // 1. Stillness: a new commit gives a pseudo-measurement; later still samples are zero-rate.
   bool zero_rate = false;
   bool new_commit = false;
+  Vec3 still_var = Vec3::Zero();
   if (options_.use_stillness) {
     r.detector = detector_.update(s);
     if (initialised_ && has_gyro && detector_.isCommitted() && detector_.bias()) {
@@ -476,8 +635,10 @@ GyroStepReport GyroFilter::update(const Sample& s) {
         zero_rate = true;
       } else {
         const double floor = options_.gyro_noise_dps / 4.0;
-        const Vec3 var = sb.std_dps.cwiseMax(floor).cwiseAbs2();
-        if (updateBias(s.gyro_dps, var, /*dry_run=*/true) == GyroUpdateStatus::applied) {
+        still_var = sb.std_dps.cwiseMax(floor).cwiseAbs2();
+        const Vec3 d = s.gyro_dps - bias_dps_;
+        const Vec3 v = still_var + P_.block<3, 3>(kBias, kBias).diagonal();
+        if (d.cwiseAbs2().cwiseQuotient(v).sum() <= options_.bias_gate_chi2) {
           zero_rate = true;
         } else {
           ++counters_.zero_rate_rejected_gate;
@@ -489,81 +650,79 @@ GyroStepReport GyroFilter::update(const Sample& s) {
 
   // 2. Prediction.
   if (has_gyro) r.predict = predict(s, zero_rate);
-
-  if (zero_rate && r.predict == GyroUpdateStatus::applied) {
-    const StillBias& sb = *detector_.bias();
-    if (new_commit) {
-      const double floor = options_.gyro_noise_dps / (4.0 * std::sqrt(static_cast<double>(sb.samples)));
-      r.stillness = updateBias(sb.bias_dps, sb.stderr_dps.cwiseMax(floor).cwiseAbs2());
-      still_period_seen_ = detector_.counters().commits;
-      if (r.stillness == GyroUpdateStatus::applied) ++counters_.still_bias_applied;
-    } else {
-      const double floor = options_.gyro_noise_dps / 4.0;
-      r.stillness = updateBias(s.gyro_dps, sb.std_dps.cwiseMax(floor).cwiseAbs2());
-      if (r.stillness == GyroUpdateStatus::applied) ++counters_.zero_rate_applied;
-      if (r.stillness == GyroUpdateStatus::rejected_gate) ++counters_.zero_rate_rejected_gate;
-    }
+  if (zero_rate && r.predict == GyroUpdateStatus::applied && !new_commit) {
+    iv_.gyro_sum += s.gyro_dps;
+    iv_.gyro_var_sum += still_var;
+    ++iv_.gyro_n;
+    r.stillness = GyroUpdateStatus::accumulated;
   }
 
-  // 3. Accelerometer: gravity direction when |a| ≈ radius.
-  std::optional<Vec3> a_corr;
+  // 3. Accelerometer (gravity direction when |a| ≈ radius) and magnetometer.
+  std::optional<Vec3> a_dir;
   if (has_accel) {
-    const Vec3 c = accel_cal_.correct(s.accel_g);
+    const Vec3 c = accel_cal_.A * (s.accel_g - accel_cal_.b);
     const double n = c.norm();
     if (std::abs(n / accel_cal_.radius - 1.0) > options_.accel_norm_tolerance) {
       r.accel = GyroUpdateStatus::rejected_norm;
       ++counters_.accel_rejected_norm;
     } else {
-      a_corr = c;
+      a_dir = c / n;
     }
   }
-  std::optional<Vec3> m_corr;
+  std::optional<Vec3> m_dir;
   if (has_mag) {
-    const Vec3 c = mag_cal_.correct(s.mag_uT);
-    if (std::abs(c.norm() / mag_cal_.radius - 1.0) > options_.mag_norm_tolerance) {
+    const Vec3 c = mag_cal_.A * (s.mag_uT - mag_cal_.b);
+    const double n = c.norm();
+    if (std::abs(n / mag_cal_.radius - 1.0) > options_.mag_norm_tolerance) {
       r.mag = GyroUpdateStatus::rejected_norm;
       ++counters_.mag_rejected_norm;
     } else {
-      m_corr = c;
+      m_dir = c / n;
     }
   }
   if (!initialised_) {
-    if (a_corr) {
-      initialise(a_corr->normalized(),
-                 m_corr ? std::optional<Vec3>(m_corr->normalized()) : std::nullopt);
+    if (a_dir) {
+      initialise(*a_dir, m_dir);
       r.accel = GyroUpdateStatus::applied;
-      if (m_corr) r.mag = GyroUpdateStatus::applied;
+      if (m_dir) r.mag = GyroUpdateStatus::applied;
     } else {
       if (r.accel == GyroUpdateStatus::absent) r.accel = GyroUpdateStatus::not_initialised;
       if (r.mag == GyroUpdateStatus::absent && has_mag) r.mag = GyroUpdateStatus::not_initialised;
     }
     return r;
   }
-  updateDirections(a_corr ? std::optional<Vec3>(a_corr->normalized()) : std::nullopt,
-                   m_corr ? std::optional<Vec3>(m_corr->normalized()) : std::nullopt, r);
-  if (a_corr) {
-    if (r.accel == GyroUpdateStatus::applied) {
-      ++counters_.accel_applied;
-      accel_gated_run_ = 0;
-    }
-    if (r.accel == GyroUpdateStatus::rejected_gate) {
-      ++counters_.accel_rejected_gate;
-      if (++accel_gated_run_ >= options_.reset_after_rejections) {
-        resetAttitude(a_corr->normalized(),
-                      m_corr ? std::optional<Vec3>(m_corr->normalized()) : std::nullopt);
-      }
+  // Into the interval's world-frame sums (R_j = the nominal attitude after this sample).
+  if (a_dir) {
+    iv_.accel_w.noalias() += iv_.Rprev * (R_a_.transpose() * *a_dir);
+    ++iv_.accel_n;
+    r.accel = GyroUpdateStatus::accumulated;
+  }
+  if (m_dir) {
+    iv_.mag_w.noalias() += iv_.Rprev * (R_m_.transpose() * *m_dir);
+    ++iv_.mag_n;
+    r.mag = GyroUpdateStatus::accumulated;
+    // The dip is learnt from pairs of intervals whose accel and mag updates are both applied.
+    if (a_dir) {
+      iv_.dip_sum += a_dir->dot(*m_dir);
+      ++iv_.dip_n;
     }
   }
-  // The dip is learnt from pairs that both pass every check.
-  if (m_corr) {
-    if (r.mag == GyroUpdateStatus::applied) {
-      ++counters_.mag_applied;
-      if (r.accel == GyroUpdateStatus::applied) {
-        dip_sum_ += a_corr->dot(*m_corr) / (accel_cal_.radius * mag_cal_.radius);
-        ++dip_n_;
-      }
-    }
-    if (r.mag == GyroUpdateStatus::rejected_gate) ++counters_.mag_rejected_gate;
+
+  // 4. A new still period: close the interval, then its mean as a pseudo-measurement of b.
+  if (new_commit && r.predict == GyroUpdateStatus::applied) {
+    closeInterval(r);
+    const StillBias& sb = *detector_.bias();
+    const double floor =
+        options_.gyro_noise_dps / (4.0 * std::sqrt(static_cast<double>(sb.samples)));
+    r.stillness = updateBias(sb.bias_dps, sb.stderr_dps.cwiseMax(floor).cwiseAbs2());
+    still_period_seen_ = detector_.counters().commits;
+    if (r.stillness == GyroUpdateStatus::applied) ++counters_.still_bias_applied;
+  } else if (iv_.dt_s >= options_.update_interval_s - 1e-9) {
+    closeInterval(r);
+  }
+  if (a_dir && accel_gated_run_ >= options_.reset_after_rejections) {
+    resetAttitude(R_a_.transpose() * *a_dir,
+                  m_dir ? std::optional<Vec3>(R_m_.transpose() * *m_dir) : std::nullopt);
   }
   return r;
 }
@@ -574,9 +733,16 @@ GyroEstimate GyroFilter::estimate() const {
   e.bias_dps = bias_dps_;
   e.scale = scale_;
   e.q_wb = q_wb_;
-  e.attitude_std_rad = P_.topLeftCorner<3, 3>().diagonal().cwiseMax(0.0).cwiseSqrt();
-  e.bias_std_dps = P_.block<3, 3>(3, 3).diagonal().cwiseMax(0.0).cwiseSqrt();
-  e.scale_std = P_.bottomRightCorner<3, 3>().diagonal().cwiseMax(0.0).cwiseSqrt();
+  const auto sd = [this](int c) -> Vec3 {
+    return P_.block<3, 3>(c, c).diagonal().cwiseMax(0.0).cwiseSqrt();
+  };
+  e.attitude_std_rad = sd(kTheta);
+  e.bias_std_dps = sd(kBias);
+  e.scale_std = sd(kScale);
+  e.accel_misalignment_rad = gyro::logQuat(Quat(R_a_));
+  e.accel_misalignment_std_rad = sd(kAlphaA);
+  e.mag_misalignment_rad = gyro::logQuat(Quat(R_m_));
+  e.mag_misalignment_std_rad = sd(kAlphaM);
   e.field_cos_dip = fieldWorld().z();
   return e;
 }
@@ -585,7 +751,7 @@ bool GyroFilter::covarianceIsPositiveDefinite() const {
   if (!P_.allFinite()) return false;
   const double scale = P_.cwiseAbs().maxCoeff();
   if ((P_ - P_.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale) return false;
-  const Eigen::LLT<Mat9> llt(P_);
+  const Eigen::LLT<GyroCovariance> llt(P_);
   return llt.info() == Eigen::Success;
 }
 

@@ -121,9 +121,18 @@ Vec3 StillnessDetector::windowAccelStd() const {
 
 bool StillnessDetector::windowStill() const {
   if (count_ < ring_.size()) return false;
-  if ((windowGyroStd().array() > options_.gyro_std_max_dps).any()) return false;
-  if ((windowGyroMean().cwiseAbs().array() > options_.gyro_mean_max_dps).any()) return false;
-  if ((windowAccelStd().array() > options_.accel_std_max_g).any()) return false;
+  // Variances against squared thresholds (no square roots per sample).
+  const double n = static_cast<double>(count_);
+  const double unbias = n / (n - 1);
+  const Vec3 mg = s1_gyro_ / n;
+  const Vec3 var_g = (s2_gyro_ / n - mg.cwiseAbs2()) * unbias;
+  const double gmax = options_.gyro_std_max_dps;
+  if ((var_g.array() > gmax * gmax).any()) return false;
+  if (((ref_gyro_ + mg).cwiseAbs().array() > options_.gyro_mean_max_dps).any()) return false;
+  const Vec3 ma = s1_accel_ / n;
+  const Vec3 var_a = (s2_accel_ / n - ma.cwiseAbs2()) * unbias;
+  const double amax = options_.accel_std_max_g;
+  if ((var_a.array() > amax * amax).any()) return false;
   if (temp_missing_ == 0) {
     const std::size_t w = ring_.size();
     const double t_old = ring_[head_].temp_c;

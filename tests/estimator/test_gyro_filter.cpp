@@ -272,7 +272,7 @@ TEST(GyroFilter, NonFiniteSamplesAreRejectedCountedAndLeaveTheStateUntouched) {
   GyroFilter f = makeFilter(labOptions(d.rate_hz), d);
   for (std::size_t k = 0; k < 500; ++k) (void)f.update(d.samples[k]);
   const GyroEstimate before = f.estimate();
-  const Mat9 P_before = f.covariance();
+  const GyroCovariance P_before = f.covariance();
   const double nan = std::numeric_limits<double>::quiet_NaN();
   for (int channel = 0; channel < 3; ++channel) {
     Sample s = d.samples[500];

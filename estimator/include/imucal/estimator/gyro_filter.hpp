@@ -1,63 +1,98 @@
 #pragma once
-/// Online gyroscope bias and per-axis scale: an error-state Kalman filter of attitude, bias and
-/// scale aided by the calibrated accelerometer and magnetometer (issue 3, requirement 3).
+/// Online gyroscope bias and per-axis scale: an error-state Kalman filter of attitude, bias,
+/// scale and the misalignment of the calibrated accelerometer and magnetometer frames relative to
+/// the gyro, aided by the calibrated accelerometer and magnetometer (issue 3, requirement 3).
 ///
 /// State and units
 /// ---------------
-///   nominal:  q_wb (unit quaternion, body → world), b [deg/s], s (per-axis scale) [1]
-///   error:    δx = (δθ [rad], δb [deg/s], δs [1]) ∈ R⁹,   q_wb = q̂_wb ⊗ Exp(δθ) (body-frame,
-///             right perturbation), b = b̂ + δb, s = ŝ + δs;  P = Cov(δx) (9×9).
+///   nominal:  q_wb (unit quaternion, gyro/body frame → world), b [deg/s], s (per-axis scale) [1],
+///             R_a, R_m (rotations body → calibrated accel / mag frame) [1]
+///   error:    δx = (δθ [rad], δb [deg/s], δs [1], δα_a [rad], δα_m [rad]) ∈ R¹⁵,
+///             q_wb = q̂_wb ⊗ Exp(δθ) (right perturbation), b = b̂ + δb, s = ŝ + δs,
+///             R_a = Exp(δα_a)·R̂_a, R_m = Exp(δα_m)·R̂_m (left perturbations);  P = Cov(δx).
+///
+/// Why the misalignments. An ellipsoid fit determines A only up to a rotation (the fit is of
+/// AᵀA; imucal reports the symmetric A), so a calibration estimated from a tumble gives vectors
+/// c = A·(m − b_cal) = R·v_b in a frame rotated by an unobservable R (about 1° for the lab's
+/// distortions) from the sensor's true axes, differently for accel and mag. Taken as the gyro
+/// frame, that rotation turns every body rate ω into a rate error (R − I)·ω of ~1 % of the rate,
+/// which the bias and scale absorb (2–4σ off after 60 s of tumbling). R_a and R_m are constant
+/// unknowns here (no process noise); the gyro integrates rates in its own frame, so they are
+/// observable as soon as the device turns about two different axes. A new calibration handed over
+/// with setAccelCalibration()/setMagCalibration() changes the frame by the rotation part of
+/// M = A_new·A_old⁻¹ (first order: vee((M − Mᵀ)/2)), which is composed into R̂ so that the
+/// state stays continuous.
 ///
 /// Gyro model (exact inverse of the simulator's gyro = diag(s)·ω̄ + b + n):
 ///     ω_b = k · diag(s)⁻¹ · (g − b),     k = π/180  [rad/s],
 /// where g is the gyro sample at t_k and ω_b the mean body rate over (t_{k−1}, t_k].
 ///
-/// Prediction with each gyro sample, Δt = (t_k − t_{k−1})·1e−9 s:
-///     q̂ ← q̂ ⊗ Exp(ω̂·Δt),   b̂, ŝ unchanged,
+/// Prediction, every gyro sample (Δt = (t_k − t_{k−1})·1e−9 s): the nominal attitude
+///     q̂ ← q̂ ⊗ Exp(ω̂·Δt)          (series for |ω̂Δt| < 0.1 rad: no trigonometry per sample),
+/// with the per-step error transition
 ///     δθ' = Exp(−φ)·δθ + J_r(φ)·Δt·(∂ω/∂b·δb + ∂ω/∂s·δs) + J_r(φ)·Δt·k·diag(ŝ)⁻¹·n,   φ = ω̂Δt,
-///     ∂ω/∂b = −k·diag(1/ŝ),   ∂ω/∂s = −k·diag((g − b̂)/ŝ²),
-/// b and s are random walks (bias_walk, scale_walk). P is propagated by blocks: only the three
-/// attitude rows of F = [[Φ, F_b, F_s], [0, I, 0], [0, 0, I]] differ from the identity.
-/// Δt <= 0 or > max_dt_s is rejected (counted; for a gap the clock is re-anchored, nothing else).
+///     ∂ω/∂b = −k·diag(1/ŝ),   ∂ω/∂s = −k·diag((g − b̂)/ŝ²).
+/// The covariance is propagated once per update interval (update_interval_s, 0.1 s by default)
+/// with the accumulated transition of its K samples. With R_j the nominal rotation after sample j
+/// of the interval (R_0 at its start) the product of the steps telescopes,
+///     Φ_K···Φ_{j+1} = R_Kᵀ·R_j,  and  R_j·J_r(φ_j) = R_{j−½} + O(φ²) ≈ ½(R_{j−1} + R_j),
+/// so the interval's transition is
+///     Φ = R_Kᵀ·R_0,   F_b = −k·R_Kᵀ·(Σ_j Δt_j·R_{j−½})·diag(1/ŝ),
+///     F_s = −k·R_Kᵀ·(Σ_j Δt_j·R_{j−½}·diag(g_j − b̂))·diag(1/ŝ²),
+///     Q_θ = R_Kᵀ·(Σ_j (kσ_gΔt_j)²·R_j·diag(1/ŝ²)·R_jᵀ)·R_K  ≼  Σ_j (kσ_gΔt_j)²·max_i(1/ŝ_i²)·I,
+/// the isotropic majorant being used (conservative by the scale anisotropy, ~6 % of the variance
+/// for ±3 % scale errors); the sums Σ Δt·R and Σ Δt·R·diag(g − b̂) are two 3×3 sums per sample; b̂ and ŝ do not change within the interval (only a
+/// correction changes them, at its end). P is then propagated by blocks: only the three attitude
+/// rows of F = [[Φ, F_b, F_s, 0, 0], [0, I, …]] differ from the identity. b and s are random walks
+/// (bias_walk, scale_walk). Δt <= 0 or > max_dt_s is rejected (counted; for a gap the clock is
+/// re-anchored, nothing else).
 ///
-/// Direction updates (calibrated sensors, unit vectors):
-///     z = c/|c|,  c = A·(m − b_cal),    h(q) = R_wbᵀ·u_w,    H_θ = [h]×   (∂h/∂δθ),
-/// projected on an orthonormal basis E = (e1, e2) of the tangent plane at h (the radial part of
-/// z − h is second order and carries no information): y = E·(z − h), H = E·H_θ, R = σ_dir²·I₂.
-/// The accelerometer's specific force is used only when | |c|/radius − 1 | <= accel_norm_tolerance
-/// (no linear acceleration); u_w = e_z of the filter's world frame.
+/// Direction updates (calibrated unit vectors), once per update interval:
+///     z_j = c_j/|c_j|,  c = A·(m − b_cal),   h(x) = R_a·R_wbᵀ·u_w,
+///     ∂h/∂δθ = R̂_a·[R̂_wbᵀu_w]×,   ∂h/∂δα_a = −[ĥ]×
+/// (likewise for the magnetometer with R_m, δα_m). The accepted samples of the interval are
+/// averaged in the world frame as the nominal attitude sees them, w̄ = mean_j R_j·R̂_aᵀ·z_j, and
+/// used as one measurement at the interval's end, z̄ = R̂_a·R_Kᵀ·w̄/|w̄|, with the noise of a
+/// mean, σ_dir²/n: to first order z_j = R_aR_jᵀu_w + [·]×δθ_j + n_j with δθ_j = R_jᵀR_K·δθ_K (the
+/// bias's effect on δθ within 0.1 s, ~1e−4 rad, is neglected), so w̄ carries exactly the
+/// information of the n samples. Only the two components of z̄ − ĥ in the tangent plane of ĥ carry
+/// information: y = E·(z̄ − ĥ), H = E·∂h/∂δx, R = σ_dir²/n·I₂, E = (e1, e2) an orthonormal
+/// tangent basis. The accelerometer's specific force is used only when | |c|/radius − 1 | <=
+/// accel_norm_tolerance (no linear acceleration); u_w = e_z of the filter's world frame.
 ///
 /// World frame and the magnetometer. The filter's world frame is defined by the data: e_z along
-/// the measured gravity (the accelerometer's specific force at rest) and e_x along the horizontal
-/// part of the field, so the field direction is u_m = (√(1 − c²), 0, c) with c = cos(angle between
-/// gravity and field). c is rotation invariant, so it is learnt online as the running mean of
-/// (a·m)/(r_a·r_m) over accepted calibrated pairs (unbiased: the two noises are independent and
-/// zero-mean), and the attitude is initialised TRIAD-style from the first accepted pair. Using the
-/// full field direction (rather than only its part perpendicular to gravity) keeps the model a
-/// function of the state alone, with an exact Jacobian; disturbances are caught by the magnitude
-/// check | |c|/radius − 1 | <= mag_norm_tolerance and by the innovation gate. Without a
-/// magnetometer the heading is unobservable and its variance grows; bias and scale about the
-/// vertical then depend on the motion turning that axis away from vertical.
+/// the measured gravity and e_x along the horizontal part of the field, so the field direction is
+/// u_m = (√(1 − c²), 0, c) with c = cos(angle between gravity and field), learnt online as the
+/// running mean of (a·m)/(r_a·r_m) over accepted calibrated pairs (rotation invariant; a relative
+/// misalignment β of the two frames adds β·(v_m × v_a), a body vector that averages out over a
+/// tumble). The attitude is initialised TRIAD-style from the first accepted pair. Disturbances are
+/// caught by the magnitude check | |c|/radius − 1 | <= mag_norm_tolerance and by the innovation
+/// gate. Without a magnetometer the heading is unobservable and its variance grows; bias and scale
+/// about the vertical then depend on the motion turning that axis away from vertical.
 ///
 /// Stillness. A StillnessDetector runs on the raw samples. When it commits a still period, its
-/// mean is applied once as a pseudo-measurement of b (R = diag(stderr²)); for each later sample of
-/// the committed period a zero-rate update z = g, h = b, R = diag(s²) (s: the period's sample
-/// std, at least gyro_noise_dps/4) is applied and the prediction uses ω = 0 (no gyro noise enters
-/// the attitude, so the sample is used once). A zero-rate innovation outside the gate (the motion
-/// restarted) falls back to the ordinary prediction.
+/// mean is applied once as a pseudo-measurement of b (R = diag(stderr²)); later samples of the
+/// committed period are zero-rate samples: the prediction uses ω = 0 (no gyro noise enters the
+/// attitude, so the sample is used once) and the interval's mean gyro is one measurement
+/// z = mean g, h = b, R = diag(s²)/n (s: the period's sample std, at least gyro_noise_dps/4). A
+/// sample whose Σ_i (g_i − b̂_i)²/(P_bb,ii + s_i²) exceeds bias_gate_chi2 (the motion restarted; a
+/// per-axis test, the bias correlations are neglected in this gate) falls back to the ordinary
+/// prediction.
 ///
-/// Lost attitude: after reset_after_rejections consecutive gated gravity directions (a jump, a
-/// long gap) the attitude restarts from the current pair (TRIAD), keeping bias and scale.
+/// Lost attitude: after reset_after_rejections gravity-direction samples in a row rejected by the
+/// gate the attitude restarts from the current pair (TRIAD), keeping bias, scale, misalignments.
 ///
-/// Every update is gated: NIS = yᵀS⁻¹y <= direction_gate_chi2 (2 dof) or bias_gate_chi2 (3 dof),
-/// S factorised by Cholesky, never inverted. R is diagonal, so the rows are then applied as
-/// sequential scalar updates, each in Joseph form (I − khᵀ)P(I − khᵀ)ᵀ + r·kkᵀ written out as two
-/// rank-one corrections per column (only the three non-zero entries of each h are used), then P is
-/// re-symmetrised. The accel and mag directions are gated separately against the prior and their
-/// accepted rows applied in one sequence. After each correction the error is reset to the new
-/// nominal, P_θ· ← G·P_θ·, G = I − ½[δθ]×. A rejected measurement (non-finite, norm, gate, failed
-/// factorisation, or a non-positive diagonal after the update) leaves state and covariance
-/// untouched and is counted.
+/// Numerics. Every update is gated: NIS = yᵀS⁻¹y <= direction_gate_chi2 (2 dof) or bias_gate_chi2
+/// (3 dof), S factorised by Cholesky, never inverted; each group is gated against the prior, the
+/// accepted rows are then applied as sequential scalar updates (R is diagonal). For the optimal
+/// gain k = P·h/σ², σ² = hᵀPh + r, the Joseph form (I − khᵀ)P(I − khᵀ)ᵀ + r·kkᵀ equals
+/// P − σ²·kkᵀ exactly; it is evaluated in that form (one rank-one correction, about 2·15² flops per
+/// row), σ² checked > 0, P re-symmetrised after the interval's rows and its diagonal checked.
+/// After each correction the error is reset to the new nominal, P_θ· ← G·P_θ·, G = I − ½[δθ]×.
+/// A rejected measurement (non-finite, norm, gate, failed factorisation, or a non-positive
+/// diagonal after the update) leaves state and covariance untouched and is counted. Per-sample
+/// status: a direction or zero-rate sample is `accumulated` into the interval; the sample that
+/// closes the interval reports the interval's outcome. Counters count samples.
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/result.hpp>
 #include <imucal/estimator/stillness.hpp>
@@ -74,6 +109,10 @@ namespace imucal {
 using Quat = Eigen::Quaterniond;
 using Vec9 = Eigen::Matrix<double, 9, 1>;
 using Mat9 = Eigen::Matrix<double, 9, 9>;
+/// The gyro filter's error state (δθ, δb, δs, δα_a, δα_m) and its covariance.
+inline constexpr int kGyroStates = 15;
+using GyroStateVec = Eigen::Matrix<double, kGyroStates, 1>;
+using GyroCovariance = Eigen::Matrix<double, kGyroStates, kGyroStates>;
 
 namespace gyro {
 
@@ -110,6 +149,13 @@ struct GyroFilterOptions {
   double initial_attitude_std_rad = 0.2;   ///< σ of the TRIAD initial attitude per axis [rad]
   double accel_direction_std_rad = 0.02;   ///< σ of the calibrated gravity direction [rad]
   double mag_direction_std_rad = 0.03;     ///< σ of the calibrated field direction [rad]
+  /// Prior σ of each component of the accel and mag frame misalignments δα_a, δα_m [rad].
+  double initial_misalignment_std_rad = 0.05;
+  /// Estimate R_a and R_m (else they stay at identity and their states are not updated).
+  bool estimate_misalignment = true;
+  /// The covariance is propagated and the direction and zero-rate updates are applied once per
+  /// this interval, with the interval's accumulated transition and averaged measurements [s].
+  double update_interval_s = 0.1;
   double accel_norm_tolerance = 0.1;       ///< accept accel when | |a|/r − 1 | <= this [1]
   double mag_norm_tolerance = 0.15;        ///< accept mag when | |m|/r − 1 | <= this [1]
   double direction_gate_chi2 = 13.82;      ///< accel/mag innovation gate, χ²₂ at 99.9 % [1]
@@ -136,6 +182,7 @@ enum class GyroUpdateStatus : std::uint8_t {
   rejected_norm,        ///< | |v|/r − 1 | above the tolerance
   rejected_gate,        ///< NIS above the gate (direction_gate_chi2 or bias_gate_chi2)
   rejected_numerical,   ///< Cholesky of S failed, or the updated covariance was not positive
+  accumulated,          ///< taken into the current update interval (applied at its end)
 };
 [[nodiscard]] const char* name(GyroUpdateStatus s);
 
@@ -169,6 +216,10 @@ struct GyroEstimate {
   Vec3 scale_std = Vec3::Zero();      ///< √diag(P_ss) [1]
   Quat q_wb = Quat::Identity();       ///< attitude in the filter's world frame (see header)
   Vec3 attitude_std_rad = Vec3::Zero();  ///< √diag(P_θθ), body-frame axes [rad]
+  Vec3 accel_misalignment_rad = Vec3::Zero();  ///< Log(R̂_a): body → calibrated accel frame [rad]
+  Vec3 accel_misalignment_std_rad = Vec3::Zero();
+  Vec3 mag_misalignment_rad = Vec3::Zero();    ///< Log(R̂_m): body → calibrated mag frame [rad]
+  Vec3 mag_misalignment_std_rad = Vec3::Zero();
   double field_cos_dip = 0.0;         ///< c = cos(gravity, field) learnt so far [1]
 };
 
@@ -184,11 +235,15 @@ class GyroFilter {
   /// still-period update, the accelerometer update and the magnetometer update.
   GyroStepReport update(const Sample& s);
 
-  void setAccelCalibration(const EllipsoidCalibration& cal) { accel_cal_ = cal; }
-  void setMagCalibration(const EllipsoidCalibration& cal) { mag_cal_ = cal; }
+  /// New calibrations (e.g. after an online solve). The frame change they bring, the rotation
+  /// part of A_new·A_old⁻¹, is composed into R̂_a / R̂_m (see the header comment).
+  void setAccelCalibration(const EllipsoidCalibration& cal);
+  void setMagCalibration(const EllipsoidCalibration& cal);
 
+  /// The estimate; the standard deviations are those of the last update interval.
   [[nodiscard]] GyroEstimate estimate() const;
-  [[nodiscard]] const Mat9& covariance() const { return P_; }
+  /// P of (δθ, δb, δs, δα_a, δα_m) as of the last update interval.
+  [[nodiscard]] const GyroCovariance& covariance() const { return P_; }
   /// True when P is symmetric (to 1e−12 relative) and its Cholesky factorisation succeeds.
   [[nodiscard]] bool covarianceIsPositiveDefinite() const;
   [[nodiscard]] const GyroFilterCounters& counters() const { return counters_; }
@@ -201,21 +256,17 @@ class GyroFilter {
   [[nodiscard]] static Quat triad(const Vec3& accel_dir, const std::optional<Vec3>& mag_dir);
   void initialise(const Vec3& accel_dir, const std::optional<Vec3>& mag_dir);
   void resetAttitude(const Vec3& accel_dir, const std::optional<Vec3>& mag_dir);
+  /// Starts a new update interval at the current nominal attitude.
+  void startInterval();
+  /// Prediction of the nominal attitude; accumulates the interval's transition.
   GyroUpdateStatus predict(const Sample& s, bool zero_rate);
-  /// A direction measurement projected on the tangent plane: y = E·(z − h), H = E·H_θ (θ columns).
-  struct DirectionRows {
-    Eigen::Matrix<double, 2, 3> H;
-    Eigen::Vector2d y;
-    Eigen::Vector2d r;
-  };
-  [[nodiscard]] DirectionRows directionRows(const Vec3& z, const Vec3& u_w, double sigma) const;
-  /// Gates the accel and mag directions separately, applies the accepted ones together.
-  void updateDirections(const std::optional<Vec3>& z_accel, const std::optional<Vec3>& z_mag,
-                        GyroStepReport& report);
-  /// Bias measurement z = b + v, v ~ N(0, diag(r_var)), H = [0 I 0].
-  GyroUpdateStatus updateBias(const Vec3& z, const Vec3& r_var, bool dry_run = false);
+  /// Ends the interval: propagates P, then applies the zero-rate and direction updates.
+  void closeInterval(GyroStepReport& report);
+  void propagateCovariance();
+  /// Bias measurement z = b + v, v ~ N(0, diag(r_var)), H = [0 I 0 0 0].
+  GyroUpdateStatus updateBias(const Vec3& z, const Vec3& r_var);
   /// Checks Pn, injects dx into the nominal state and resets the attitude error; P_ = Pn.
-  GyroUpdateStatus commitCorrection(Mat9& Pn, const Vec9& dx);
+  GyroUpdateStatus commitCorrection(GyroCovariance& Pn, const GyroStateVec& dx);
   [[nodiscard]] Vec3 fieldWorld() const;
 
   GyroFilterOptions options_;
@@ -227,12 +278,35 @@ class GyroFilter {
   Quat q_wb_ = Quat::Identity();
   Vec3 bias_dps_ = Vec3::Zero();
   Vec3 scale_ = Vec3::Ones();
-  Mat9 P_ = Mat9::Zero();
+  Mat3 R_a_ = Mat3::Identity();  // body → calibrated accel frame
+  Mat3 R_m_ = Mat3::Identity();  // body → calibrated mag frame
+  GyroCovariance P_ = GyroCovariance::Zero();
   double dip_sum_ = 0.0;   // Σ (a·m)/(r_a r_m)
   std::int64_t dip_n_ = 0;
   std::int64_t still_period_seen_ = -1;  // detector commit count already applied
-  int accel_gated_run_ = 0;               // consecutive gravity directions rejected by the gate
+  std::int64_t accel_gated_run_ = 0;      // gravity-direction samples in a row rejected by the gate
   std::uint32_t updates_since_flush_ = 0; // see flushTiny() in the source
+  // The current update interval (see the header comment).
+  struct Interval {
+    Mat3 R0 = Mat3::Identity();     // R_wb at the start
+    Mat3 Rprev = Mat3::Identity();  // R_wb after the latest sample
+    Mat3 M1 = Mat3::Zero();         // Σ Δt·R_{j−½}
+    Mat3 M2 = Mat3::Zero();         // Σ Δt·R_{j−½}·diag(g_j − b̂)
+    Mat3 Q = Mat3::Zero();          // zero-rate steps: Σ (kσΔt)²·I
+    double q_moving = 0.0;          // moving steps: Σ (kσΔt)²
+    double dt_s = 0.0;              // time covered
+    int steps = 0;                  // predictions (moving or zero-rate)
+    Vec3 accel_w = Vec3::Zero();    // Σ R_j·R̂_aᵀ·z_j
+    int accel_n = 0;
+    Vec3 mag_w = Vec3::Zero();
+    int mag_n = 0;
+    Vec3 gyro_sum = Vec3::Zero();   // zero-rate samples: Σ g_j
+    Vec3 gyro_var_sum = Vec3::Zero();  // Σ s_j²
+    int gyro_n = 0;
+    double dip_sum = 0.0;           // Σ a·m of the pairs (see fieldWorld())
+    int dip_n = 0;
+  } iv_;
+  Vec3 inv_scale_ = Vec3::Ones();   // 1/ŝ, refreshed after each correction
   GyroFilterCounters counters_;
 };
 
