@@ -85,8 +85,18 @@ CalibrationReport runCalibration(std::span<const Sample> train,
       if (method == EllipsoidMethod::online) {
         const auto& est = sensor == Sensor::accel ? online->accel : online->mag;
         if (est) {
-          fit = est->fit();
-          if (fit) fit.value().residual_rms = residualRms(m, fit.value().cal);
+          // Only an accepted estimate is a calibration: one that has not passed the coverage and
+          // uncertainty gates is reported as a failure with the estimator's reason, so --out
+          // never writes it over a good file.
+          const OnlineEstimate& e = est->estimate();
+          if (e.state == OnlineState::calibrated) {
+            fit = est->fit();
+            if (fit) fit.value().residual_rms = residualRms(m, fit.value().cal);
+          } else {
+            fit = Unexpected{FitError{FitError::Code::no_convergence,
+                                      std::string("online: not calibrated (") + name(e.state) +
+                                          "): " + e.reason}};
+          }
         }
       } else {
         fit = fitEllipsoid(m, method, opt);
