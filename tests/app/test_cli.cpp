@@ -520,6 +520,20 @@ TEST_F(CliBadInput, SamplesInAPlaneFailWithAPlaneMessageAndKeepTheParamsFile) {
   EXPECT_NE(r.err.find("plane"), std::string::npos) << r.err;
 }
 
+TEST_F(CliBadInput, OnlineEstimateOfPureNoiseIsNotAcceptedAndKeepsTheParamsFile) {
+  // Independent normal vectors (no surface at all): the online estimators never pass their
+  // coverage and uncertainty gates, so their estimate must not become a params file.
+  std::mt19937_64 rng(31);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::ostringstream csv;
+  csv << "ax,ay,az\n";
+  for (int i = 0; i < 5000; ++i) csv << 0.3 * g(rng) << ',' << 0.3 * g(rng) << ',' << 0.3 * g(rng) << '\n';
+  writeFile(file("noise.csv"), csv.str());
+  const RunResult r = calibrateOntoGoodParams(file("noise.csv"), {"--method", "online"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("accel online failed: online: not calibrated"), std::string::npos) << r.err;
+}
+
 TEST_F(CliBadInput, EmptyFileFailsNamingTheFileAndKeepsTheParamsFile) {
   writeFile(file("empty.csv"), "");
   const RunResult r = calibrateOntoGoodParams(file("empty.csv"));
