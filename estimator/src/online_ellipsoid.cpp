@@ -5,6 +5,7 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 namespace imucal {
@@ -128,6 +129,10 @@ std::optional<std::string> OnlineEllipsoidOptions::validate() const {
   }
   if (!(coverage_min_weight > 0.0)) return "coverage cell weight must be positive";
   if (reset_after_gated < 1) return "reset after gated samples must be at least 1";
+  if (!(change_level == 0.0 || change_level > 1.0) || !std::isfinite(change_level)) {
+    return "change level must be 0 (off) or a mean r²/σ̂² above 1";
+  }
+  if (!(change_threshold > 0.0) || !std::isfinite(change_threshold)) return "change threshold must be positive";
   if (prior) {
     if (!prior->A.allFinite() || !prior->b.allFinite() || !(prior->radius > 0.0) ||
         !(std::abs(prior->A.determinant()) > 0.0)) {
@@ -143,6 +148,7 @@ const char* name(UpdateStatus s) {
     case UpdateStatus::rejected_nonfinite: return "rejected: non-finite or bad time";
     case UpdateStatus::rejected_still: return "rejected: no motion";
     case UpdateStatus::rejected_gate: return "rejected: outlier";
+    case UpdateStatus::rejected_change: return "rejected: the data no longer fit the calibration (restarted)";
   }
   return "unknown";
 }
@@ -252,8 +258,10 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
 
   // z = T·(m − b): the corrected direction (corrected = radius·z), for the gate and the cells.
   Vec3 z;
+  double zn = 0.0;  // |z|, once there is an estimate
   if (have_estimate_) {
     z = T_ * (m - estimate_.cal.b);
+    zn = z.norm();
   } else {
     z = m - origin_;
   }
@@ -261,7 +269,7 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     // The residual r = (|z| − 1)/|T·ẑ| and |T·ẑ| ≥ λ_min(T), the predicted variance
     // σ̂² + gᵀ·Cov·g ≥ σ̂²: so (|z| − 1)² < k²·σ̂²·λ_min(T)² passes the full gate for certain,
     // and only the rest (a few per mille of clean samples) needs the gradient and Cov.
-    const double d = z.norm() - 1.0;
+    const double d = zn - 1.0;
     if (!(d * d < gate_fast_sq_)) {
       Vec9 g;
       const double r = ellipsoidResidual(theta_, m, &g);
@@ -270,6 +278,7 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
       if (r * r > opt_.gate_sigmas * opt_.gate_sigmas * var) {
         ++counters_.rejected_gate;
         if (++gated_in_a_row_ >= static_cast<std::uint64_t>(opt_.reset_after_gated)) {
+          ++counters_.restarts;
           // Not a passing disturbance: the sensor itself changed (re-magnetised, remounted).
           // Start again from nothing rather than defend a calibration that no longer holds.
           restart("the field changed: " + std::to_string(gated_in_a_row_) +
@@ -280,6 +289,25 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     }
   }
   gated_in_a_row_ = 0;
+  if (have_estimate_ && opt_.change_level > 0.0 && estimate_.state == OnlineState::calibrated) {
+    // Change detector (CUSUM, Page 1954) on e = r²/σ̂², r = (|z| − 1)/|T·ẑ| the residual of a sample
+    // that passed the gate: E[e] ≈ 1 while the calibration holds; a re-magnetised board raises it
+    // for most directions even where the single samples still pass the gate.
+    // r² = (|z| − 1)²·|z|²/|T·z|², without a second square root.
+    const double d = zn - 1.0;
+    const double e = d * d * zn * zn / ((T_ * z).squaredNorm() * s2_sensor_);
+    change_cusum_ = std::max(0.0, change_cusum_ + e - opt_.change_level);
+    if (change_cusum_ > opt_.change_threshold) {
+      char why[200];
+      std::snprintf(why, sizeof why,
+                    "new data disagree with the calibration: the CUSUM of r²/σ̂² − %.3g reached %.3g "
+                    "(the sensor changed?); calibrating again",
+                    opt_.change_level, change_cusum_);
+      ++counters_.restarts;
+      restart(why);
+      return UpdateStatus::rejected_change;
+    }
+  }
 
   // Forgetting advances with accepted time only (a gap counts as at most one second).
   double decay = 1.0;
@@ -494,6 +522,7 @@ bool OnlineEllipsoid::solveOnce() {
   const double lam_min_t = lam_min_tn / scale_;
   gate_fast_sq_ = opt_.gate_sigmas * opt_.gate_sigmas * sigma_sensor * sigma_sensor * lam_min_t * lam_min_t;
   still_threshold_sq_ = -1.0;  // σ̂ changed: recompute the stillness threshold
+  s2_sensor_ = sigma_sensor * sigma_sensor;
   estimate_.cal.A = opt_.radius * T;
   estimate_.cal.b = b;
   estimate_.cal.radius = opt_.radius;

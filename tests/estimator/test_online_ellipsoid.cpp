@@ -200,6 +200,7 @@ void tumbleThenHourStill(const OnlineEllipsoidOptions& opt) {
   }
   EXPECT_LT(max_bias_std_during_still, 1.1 * after_tumble.bias_std.maxCoeff());
   EXPECT_EQ(end.state, OnlineState::calibrated) << end.reason;
+  EXPECT_EQ(est.counters().restarts, 0U) << "the change detector or the gate run fired: " << end.reason;
   // Most stationary samples carry no information and are reported so; the first 2·W samples of
   // the still segment cannot yet be told apart from motion.
   EXPECT_GT(static_cast<double>(still_rejected), 0.99 * static_cast<double>(still_samples))
@@ -287,6 +288,7 @@ void disturbanceLeavesEstimate(double factor) {
   }
   const OnlineEstimate& end = est.estimate();
   EXPECT_EQ(end.state, OnlineState::calibrated) << end.reason;
+  EXPECT_EQ(est.counters().restarts, 0U) << "a passing disturbance restarted the estimator: " << end.reason;
 }
 
 TEST(OnlineEllipsoidOutliers, DisturbanceOfOnceTheFieldIsGatedAndLeavesTheBias) {
@@ -355,12 +357,16 @@ TEST(OnlineEllipsoidDrift, WithoutForgettingTheEstimateLagsFarBehind) {
   EXPECT_GT(err, 0.05 * field) << "without forgetting the bias error is only " << err << " µT";
 }
 
-TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConverging) {
-  if (std::getenv("IMUCAL_RUN_KNOWN_GAPS") == nullptr) {
-    GTEST_SKIP() << "KNOWN GAP, issue 3 still open: a permanent hard-iron step is only partly gated (about 10 % of the samples), so neither the gate-run restart nor the state notices it; needs a change detector on the residual level (IMUCAL_RUN_KNOWN_GAPS=1 runs it)";
-  }
+TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConvergingAndIsReEstimated) {
   // Issue 3 requirement 2: "back to converging when new data disagree with the accepted
-  // calibration, e.g. after the board was re-magnetised". A step of 0.5·|F| after 90 s.
+  // calibration, e.g. after the board was re-magnetised". A step of 0.5·|F| after 90 s of a
+  // 150 s tumble. Only a minority of the samples after it fail the 5σ gate, so the gate run
+  // cannot notice; the change detector (CUSUM of r²/σ̂² − 3 > 100) must, within a few seconds:
+  // after the step E[r²/σ̂²] is of order (0.5·|F|/σ)²/3 ≈ 30 for σ = 5 % of |F|, so the CUSUM
+  // gains tens per accepted sample and fires within a few dozen samples; without a change, r²/σ̂² ~ χ²(1)
+  // gains only when r > √3·σ̂ and the 100 needs several consecutive > 5σ residuals (probability
+  // far below 10⁻¹⁰ per sample). Then the estimator starts again and, with the 59 s of tumble
+  // left, re-estimates the new hard iron.
   sim::ScenarioOptions so;
   so.base.seed = 31;
   so.base.rate_hz = 50.0;
@@ -377,6 +383,9 @@ TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConverging) {
   opt.radius = field;
   OnlineEllipsoid est(opt);
   bool calibrated_before = false;
+  std::int64_t left_calibrated_ns = -1;
+  std::string reason_on_leaving;
+  std::int64_t step_ns = -1;
   Vec3 bias_now = Vec3::Zero();
   while (!gen.done()) {
     const sim::ScenarioStep s = gen.next();
@@ -384,16 +393,34 @@ TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConverging) {
     if (gen.index() == 4500) {
       ASSERT_TRUE(est.solve());
       calibrated_before = est.estimate().state == OnlineState::calibrated;
+      step_ns = s.sample.t_ns;
     }
     (void)est.update(s.sample.mag_uT, s.sample.t_ns);
+    if (step_ns >= 0 && left_calibrated_ns < 0 && est.estimate().state != OnlineState::calibrated) {
+      left_calibrated_ns = s.sample.t_ns;
+      reason_on_leaving = est.estimate().reason;
+    }
   }
-  (void)est.solve();
+  ASSERT_TRUE(est.solve()) << est.estimate().reason;
   ASSERT_TRUE(calibrated_before);
-  EXPECT_NE(est.estimate().state, OnlineState::calibrated)
-      << "60 s after the board was re-magnetised (|Δb| = " << 0.5 * field << " µT) the stale "
-      << "calibration is still reported calibrated; " << est.counters().rejected_gate
-      << " samples were gated, bias error against the new hard iron "
-      << (est.estimate().cal.b - bias_now).norm() << " µT, reason: " << est.estimate().reason;
+  const OnlineEstimate& e = est.estimate();
+  const double delay_s = left_calibrated_ns < 0 ? -1.0 : 1e-9 * static_cast<double>(left_calibrated_ns - step_ns);
+  ::testing::Test::RecordProperty("detection_delay_s", std::to_string(delay_s));
+  ::testing::Test::RecordProperty("bias_error_after_uT", std::to_string((e.cal.b - bias_now).norm()));
+  ASSERT_GE(left_calibrated_ns, 0) << "the re-magnetised board (|Δb| = " << 0.5 * field
+                                   << " µT) never left 'calibrated'; " << est.counters().rejected_gate
+                                   << " samples gated";
+  EXPECT_LT(delay_s, 5.0) << "the change was noticed only " << delay_s << " s after the step";
+  EXPECT_NE(reason_on_leaving.find("disagree"), std::string::npos) << reason_on_leaving;
+  EXPECT_GE(est.counters().restarts, 1U);
+  // Re-estimated: after ~59 s of tumble on the new hard iron the estimate is as good as a fresh
+  // one: within 4 of its own standard deviations on every axis (a 4σ miss has probability 6·10⁻⁵).
+  ASSERT_NE(e.state, OnlineState::collecting) << e.reason;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LT(std::abs(e.cal.b(i) - bias_now(i)), 4.0 * e.bias_std(i))
+        << "axis " << i << ": " << e.cal.b(i) << " µT against the new hard iron " << bias_now(i)
+        << " µT (std " << e.bias_std(i) << ")";
+  }
 }
 
 // --- partial coverage ---------------------------------------------------------------------------
@@ -544,6 +571,8 @@ TEST(OnlineEllipsoidOptions, ValidateSaysWhichOptionIsWrong) {
       {[](OnlineEllipsoidOptions& o) { o.initial_noise_fraction = 0.0; }, "noise"},
       {[](OnlineEllipsoidOptions& o) { o.prior_weight = 0.0; }, "prior"},
       {[](OnlineEllipsoidOptions& o) { o.calibrated_bias_std = 0.0; }, "bias"},
+      {[](OnlineEllipsoidOptions& o) { o.change_level = 0.5; }, "change level"},
+      {[](OnlineEllipsoidOptions& o) { o.change_threshold = 0.0; }, "change threshold"},
       {[](OnlineEllipsoidOptions& o) { o.forgetting_time_s = std::numeric_limits<double>::quiet_NaN(); },
        "forgetting"},
   };

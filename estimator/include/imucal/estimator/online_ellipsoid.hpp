@@ -16,9 +16,15 @@
 ///     Ψ(σ²) = Ψ₀ + σ²·Ψ₁ + σ⁴·Ψ₂,
 /// whose entries are linear in the 35 power sums M_abc = Σ w_i·x_i^a·y_i^b·z_i^c (a+b+c ≤ 4):
 /// these are the only state the estimator accumulates per sample (about 100 flops). The estimate
-/// is the null vector of Ψ(σ̂²) at the smallest σ̂² ≥ 0 that makes it singular: first from the
-/// generalised eigenproblem −Ψ₁·v = μ·Ψ₀·v (σ̂² = 1/μ_max), then refined by Newton steps on the
-/// smallest eigenvalue of the full Ψ(σ²). The noise level σ̂ comes out of the same solve. A and b
+/// is the null vector of Ψ(σ̂²) at the smallest σ̂² ≥ 0 that makes it singular. Cold start (the
+/// first solve, or when the warm start below fails): the generalised eigenproblem
+/// −Ψ₁·v = μ·Ψ₀·v (σ̂² = 1/μ_max), then Newton steps on the smallest eigenvalue of the full Ψ(σ²).
+/// Warm start (every later solve; no eigendecomposition): from the last (σ̂², v̂), the Rayleigh
+/// functional iteration of the quadratic eigenproblem — σ² the smallest positive root of
+/// vᵀΨ₀v + σ²·vᵀΨ₁v + σ⁴·vᵀΨ₂v = 0 for the current v, then one inverse-iteration step
+/// v ← Ψ(σ²)⁻¹·(Ψ₁ + 2σ²Ψ₂)·v by LDLT — until v and σ² settle (2–3 steps); accepted only if
+/// Ψ(σ²·(1 − 10⁻⁶)) is positive definite (Cholesky), i.e. no smaller σ² is a root.
+/// The noise level σ̂ comes out of the same solve. A and b
 /// follow from the quadric: (x − c)ᵀQ(x − c) = k, T = (Q/k)^½ (symmetric, as the batch mle), so
 /// the result is comparable with fitEllipsoid's mle.
 ///
@@ -37,9 +43,19 @@
 ///    drift nor fade while the sensor rests.
 ///  - Outliers (a magnet nearby): once the estimate is calibrated, a sample whose residual r
 ///    exceeds `gate_sigmas` times its predicted standard deviation √(σ̂² + gᵀ·Cov·g) is rejected
-///    and counted; the state is untouched.
+///    and counted; the state is untouched. With z = T·(m − b), r = (|z| − 1)/|T·ẑ| and
+///    |T·ẑ| ≥ λ_min(T), so (|z| − 1)² < k²·σ̂²·λ_min(T)² passes the gate for certain: only the
+///    other samples (outliers and a few per mille of clean ones) pay for g and gᵀ·Cov·g. The
+///    decisions are exactly those of the full gate.
 ///  - A changed sensor (re-magnetised): `reset_after_gated` gated samples in a row restart the
-///    estimator from nothing, with the reason in the estimate.
+///    estimator from nothing, with the reason in the estimate. A step of the hard iron that
+///    leaves most samples inside the gate is caught by a change detector on the residual level:
+///    once calibrated, for every sample that passes the gate, e = r²/σ̂² (E[e] ≈ 1 while the
+///    calibration holds, r²/σ̂² ~ χ²(1)) feeds the CUSUM (Page 1954)
+///        S ← max(0, S + e − change_level),   S > change_threshold ⇒ restart, with the reason,
+///    (defaults 3 and 100: a clean stream needs several consecutive residuals beyond 4–5 σ̂ to
+///    reach 100; a bias step of Δ raises E[e] by about |Δ|²/(3σ̂²) and fires within a second for
+///    |Δ| = 10·σ̂). Gated samples do not feed it, so a passing disturbance only meets the gate.
 ///  - Drift: exponential forgetting with time constant `forgetting_time_s` of accepted time
 ///    (infinite by default), so a slowly drifting hard iron is tracked.
 ///  - Partial coverage: pseudo-observations of a prior ellipsoid (14 points on it, total weight
@@ -77,6 +93,12 @@ struct OnlineEllipsoidOptions {
   /// This many samples in a row failing the gate mean the sensor changed (re-magnetised): the
   /// estimator starts again [samples].
   int reset_after_gated = 500;
+  /// Change detector: once calibrated, the CUSUM S ← max(0, S + r²/σ̂² − change_level) over the
+  /// samples that pass the gate; S > change_threshold means the sensor changed and the estimator
+  /// starts again. change_level is the mean r²/σ̂² it detects (1 when the calibration holds);
+  /// 0 disables the detector.
+  double change_level = 3.0;
+  double change_threshold = 100.0;
 
   [[nodiscard]] std::optional<std::string> validate() const;
 };
@@ -86,6 +108,7 @@ enum class UpdateStatus : std::uint8_t {
   rejected_nonfinite,  ///< a NaN or Inf component, or a non-increasing time stamp
   rejected_still,      ///< the attitude is not changing: no new information
   rejected_gate,       ///< the residual failed the innovation gate (an outlier)
+  rejected_change,     ///< the change detector fired on this sample: the estimator restarted
 };
 [[nodiscard]] const char* name(UpdateStatus s);
 
@@ -103,6 +126,7 @@ struct OnlineCounters {
   std::uint64_t rejected_gate = 0;
   std::uint64_t solves = 0;
   std::uint64_t failed_solves = 0;
+  std::uint64_t restarts = 0;  ///< by the gate run or the change detector
 };
 
 struct OnlineEstimate {
@@ -185,6 +209,8 @@ class OnlineEllipsoid {
   /// k²·σ̂²·λ_min(T)²: below it a squared |z| − 1 passes the gate for certain.
   double gate_fast_sq_ = 0.0;
   double still_threshold_sq_ = -1.0;  ///< cached stillness threshold (< 0: recompute)
+  double s2_sensor_ = 1.0;      ///< σ̂² of the last solve [sensor unit²]
+  double change_cusum_ = 0.0;   ///< CUSUM of r²/σ̂² − change_level
   OnlineEstimate estimate_;
   OnlineCounters counters_;
 };
