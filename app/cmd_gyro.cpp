@@ -338,12 +338,15 @@ struct ScaleArgs {
   GyroScaleOptions o;
   std::string bias_file;
   double bias_skip_s = 0.0;
+  std::vector<double> angles_deg{180.0};
 };
 
 int runScale(const ScaleArgs& a) {
   auto g = loadGyro(a.c);
   if (!g) return fail("scale", g.error());
   GyroScaleOptions o = a.o;
+  if (a.angles_deg.size() == 1) o.angle_deg = a.angles_deg[0];
+  else o.angle_sequence_deg = a.angles_deg;
   if (!a.bias_file.empty()) {
     GyroCommon bc = a.c;
     bc.file = a.bias_file;
@@ -390,7 +393,7 @@ int runScale(const ScaleArgs& a) {
     Json j{{"bias_dps", axisArray(r.bias_dps, ax)},
            {"rotations", rots},
            {"scale", axisArray(r.scale, ax)},
-           {"angle_deg", o.angle_deg},
+           {"angle_deg", a.angles_deg},
            {"ignored", ign},
            {"segments", segs},
            {"noise_sigma_dps", toJson(r.segmentation.noise_sigma)},
@@ -399,9 +402,9 @@ int runScale(const ScaleArgs& a) {
     std::cout << j.dump(2) << '\n';
     return kExitOk;
   }
-  std::printf("gyro scale factor by angle integration, known angle %.3f deg (true rate = K * "
+  std::printf("gyro scale factor by angle integration, known angle %s deg (true rate = K * "
               "(reading - bias)):\n",
-              o.angle_deg);
+              o.angle_sequence_deg.empty() ? fmt(o.angle_deg, "%.3f").c_str() : "sequence");
   std::printf("  segments:");
   for (const SignalSegment& sg : r.segmentation.segments) {
     std::printf(" %s %.2f-%.2f s;", sg.is_static ? "static" : "moving", t[sg.begin], t[sg.end - 1]);
@@ -491,7 +494,10 @@ Command addGyroCommand(CLI::App& root) {
       "known angle [deg] between static periods, per axis and per rotation, against the peak "
       "rate [deg/s]");
   addCommon(*cs, sc->c);
-  cs->add_option("--angle", sc->o.angle_deg, "Known angle of each rotation [deg]")
+  cs->add_option("--angle", sc->angles_deg,
+                 "Known angle of each rotation [deg]; a comma-separated list gives the angle of "
+                 "each rotation in order (e.g. 90,180,90 for 0 -> +90 -> -90 -> 0)")
+      ->delimiter(',')
       ->check(CLI::Range(1e-6, 1e6))
       ->capture_default_str();
   cs->add_option("--bias-file", sc->bias_file,

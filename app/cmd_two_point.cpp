@@ -1,5 +1,6 @@
 // imucal two-point UP DOWN --sensor accel|mag --axis x|y|z [--reference R]
 #include <imucal/estimator/naive.hpp>
+#include <imucal/estimator/static_segments.hpp>  // --static (issue 6, item 6)
 
 #include <cstdio>
 #include <iostream>
@@ -20,11 +21,42 @@ struct TwoPointArgs {
   std::string axis = "x";
   std::optional<double> reference;
   bool json = false;
+  bool static_only = false;  // --static (issue 6, item 6)
   InputOptions input;
 };
 
+// --- issue 6, item 6: keep only the static part of a capture ------------------------------------
+/// The samples of the static segments (estimator/static_segments.hpp, level mode: the window std
+/// within 2 σ̂ per axis) of one sensor; the rate from the time stamps, else the lab's 50 Hz (it
+/// only sizes the 0.5-s window).
+Result<std::vector<Sample>, std::string> staticPart(const std::string& path,
+                                                    const std::vector<Sample>& all,
+                                                    Sensor sensor) {
+  std::vector<Vec3> x;
+  std::vector<Sample> kept;
+  for (const Sample& s : all) {
+    if (s.has(channelOf(sensor))) {
+      x.push_back(s.vec(sensor));
+      kept.push_back(s);
+    }
+  }
+  double rate_hz = 50.0;
+  if (kept.size() > 1 && kept.front().has(Channel::time) && kept.back().t_ns > kept.front().t_ns) {
+    rate_hz = static_cast<double>(kept.size() - 1) /
+              (static_cast<double>(kept.back().t_ns - kept.front().t_ns) * 1e-9);
+  }
+  auto seg = detectStaticSegments(x, rate_hz, StaticSegmentOptions{});
+  if (!seg) return Unexpected{path + ": " + seg.error()};
+  std::vector<Sample> out;
+  for (std::size_t k : staticIndices(seg.value())) out.push_back(kept[k]);
+  std::cerr << path << ": --static keeps " << out.size() << " of " << kept.size()
+            << " samples (" << seg.value().segments.size() << " segments)\n";
+  return out;
+}
+// ---------------------------------------------------------------------------------------------
+
 Result<std::vector<double>, std::string> axisValues(const std::string& path, const InputOptions& in,
-                                                    Sensor sensor, int axis) {
+                                                    Sensor sensor, int axis, bool static_only) {
   auto csv = csvOptions(in);
   if (!csv) return Unexpected{csv.error()};
   csv.value().partial_axes = true;  // a capture may hold only the axis under calibration
@@ -33,6 +65,11 @@ Result<std::vector<double>, std::string> axisValues(const std::string& path, con
   std::cerr << path << ": " << log.value().samples.size() << " samples; "
             << log.value().drops.summary() << '\n';
   std::vector<double> v;
+  if (static_only) {  // issue 6, item 6
+    auto st = staticPart(path, log.value().samples, sensor);
+    if (!st) return Unexpected{st.error()};
+    log.value().samples = std::move(st).value();
+  }
   for (const Sample& s : log.value().samples) {
     if (s.has(channelOf(sensor))) v.push_back(s.vec(sensor)(axis));
   }
@@ -49,12 +86,12 @@ int runTwoPoint(const TwoPointArgs& a) {
     return kExitUsage;
   }
   const double reference = a.reference.value_or(1.0);
-  auto up = axisValues(a.up, a.input, sensor, axis);
+  auto up = axisValues(a.up, a.input, sensor, axis, a.static_only);
   if (!up) {
     std::cerr << "imucal two-point: " << up.error() << '\n';
     return kExitFailed;
   }
-  auto down = axisValues(a.down, a.input, sensor, axis);
+  auto down = axisValues(a.down, a.input, sensor, axis, a.static_only);
   if (!down) {
     std::cerr << "imucal two-point: " << down.error() << '\n';
     return kExitFailed;
@@ -110,6 +147,9 @@ Command addTwoPointCommand(CLI::App& root) {
                   "Reference component along the axis: 1 g for the accelerometer (default), the "
                   "local field component in uT for the magnetometer (required)");
   cmd->add_flag("--json", a->json, "Print the result as JSON");
+  cmd->add_flag("--static", a->static_only,
+                "Use only the static part of each capture (drops the handling at the start and "
+                "end; the static-segment detector of 'imucal gyro scale', docs/gyro.md)");
   addInputOptions(*cmd, a->input);
   return {cmd, [a] { return runTwoPoint(*a); }};
 }

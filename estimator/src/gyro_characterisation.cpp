@@ -259,6 +259,9 @@ std::optional<std::string> GyroScaleOptions::validate() const {
     return "merge_fraction in [0, min_fraction)";
   }
   if (!(smooth_s >= 0.0) || !std::isfinite(smooth_s)) return "smooth must be >= 0 s";
+  for (double a : angle_sequence_deg) {
+    if (!(a > 0.0) || !std::isfinite(a)) return "every angle of the sequence must be positive";
+  }
   if (fallback_bias_dps && !fallback_bias_dps->allFinite()) return "fallback bias not finite";
   if (!segments.rate_mode) return "the segment detector must be in rate mode";
   return segments.validate();
@@ -311,7 +314,10 @@ Result<GyroScale, std::string> gyroScaleFromRotations(std::span<const Vec3> r,
   if (n_static > 0) out.bias_dps = all / static_cast<double>(n_static);
   else if (o.fallback_bias_dps) out.bias_dps = *o.fallback_bias_dps;
 
-  const double a_known = o.angle_deg;
+  const double a_known =
+      o.angle_sequence_deg.empty()
+          ? o.angle_deg
+          : *std::min_element(o.angle_sequence_deg.begin(), o.angle_sequence_deg.end());
   const std::size_t w_smooth = std::max<std::size_t>(
       1, static_cast<std::size_t>(std::llround(o.smooth_s / dt_med)));
   std::array<double, 3> sum_k{0.0, 0.0, 0.0};
@@ -435,6 +441,25 @@ Result<GyroScale, std::string> gyroScaleFromRotations(std::span<const Vec3> r,
       } else {
         out.ignored.push_back(rot);
       }
+    }
+  }
+  if (!o.angle_sequence_deg.empty()) {
+    if (out.rotations.size() != o.angle_sequence_deg.size()) {
+      std::string found;
+      for (const GyroRotation& q : out.rotations) found += " " + std::to_string(q.integrated_deg);
+      return Unexpected{"found " + std::to_string(out.rotations.size()) +
+                        " rotations (integrated [deg]:" + found + ") but " +
+                        std::to_string(o.angle_sequence_deg.size()) + " angles were given"};
+    }
+    sum_k = {0.0, 0.0, 0.0};
+    for (std::size_t i = 0; i < out.rotations.size(); ++i) {
+      GyroRotation& q = out.rotations[i];
+      const double a = o.angle_sequence_deg[i];
+      const double mag = std::abs(q.integrated_deg);
+      q.angle_deg = q.integrated_deg >= 0.0 ? a : -a;
+      q.scale = a / mag;
+      q.scale_std = q.scale * q.integrated_std_deg / mag;
+      sum_k[static_cast<std::size_t>(q.axis)] += q.scale;
     }
   }
   for (std::size_t j = 0; j < 3; ++j) {

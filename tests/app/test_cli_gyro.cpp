@@ -22,6 +22,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "normal.hpp"
 #include "real_data.hpp"
 
 extern char** environ;
@@ -276,6 +277,35 @@ TEST_F(CliGyro, RealRotationLogsFindOneRotationAboutTheNamedAxis) {
                           "gx,gy,gz", "--angle", "180", "--json"});
   ASSERT_GE(j["rotations"].size(), 1U) << j.dump();
   for (const Json& r : j["rotations"]) EXPECT_EQ(r["axis"], "z");
+}
+
+TEST_F(CliGyro, TwoPointStaticKeepsOnlyTheStillPartOfEachCapture) {
+  // Issue 6, item 6: a capture whose first 100 rows are the sensor being put down (±0.3 g
+  // swings), then 500 still rows at +1.01 g (up) or −0.99 g (down) with seeded white noise of
+  // σ = 0.002 g. With --static the means are those of the still rows.
+  imucal::test::Normal normal(7);
+  auto capture = [&](const fs::path& p, double level) {
+    std::string text = "ax\n";
+    for (int k = 0; k < 600; ++k) {
+      double v = level + 0.002 * normal();
+      if (k < 100) v += 0.3 * std::sin(0.5 * k);
+      text += std::to_string(v) + "\n";
+    }
+    writeFile(p, text);
+  };
+  capture(file("up.csv"), 1.01);
+  capture(file("down.csv"), -0.99);
+  const Json all = runJson({"two-point", file("up.csv").string(), file("down.csv").string(),
+                            "--sensor", "accel", "--axis", "x", "--json"});
+  const Json st = runJson({"two-point", file("up.csv").string(), file("down.csv").string(),
+                           "--sensor", "accel", "--axis", "x", "--static", "--json"});
+  EXPECT_EQ(all["n_up"].get<int>(), 600);
+  EXPECT_LE(st["n_up"].get<int>(), 500);
+  EXPECT_GE(st["n_up"].get<int>(), 450);  // at most half a window (25 rows) of edge lost
+  // Still rows: 4 standard errors of 450 rows are 0.0004 g.
+  EXPECT_NEAR(st["up_mean"].get<double>(), 1.01, 0.0005);
+  EXPECT_NEAR(st["down_mean"].get<double>(), -0.99, 0.0005);
+  EXPECT_NEAR(st["offset"].get<double>(), 0.01, 0.0005);
 }
 
 }  // namespace

@@ -276,4 +276,28 @@ TEST(GyroCharacterisation, BadInputIsRefusedWithAReason) {
   EXPECT_FALSE(imucal::estimateGyroBias(std::vector<Vec3>(100, Vec3::Zero()), 0.01, skip_all).ok());
 }
 
+TEST(GyroScale, AnAngleSequenceAssignsOneAngleToEachRotationAndMustMatchTheirNumber) {
+  sim::GyroCaseOptions o;
+  o.rate_hz = 100.0;
+  o.seed = 17;
+  o.axes = {2};
+  o.angle_deg = 90.0;
+  const auto c = sim::simulateGyroRotation(o);
+  ASSERT_TRUE(c.ok());
+  std::vector<double> t;
+  for (const auto& s : c.value().samples) t.push_back(static_cast<double>(s.t_ns) * 1e-9);
+  imucal::GyroScaleOptions so;
+  so.angle_sequence_deg = {90.0, 90.0};
+  const auto r = imucal::gyroScaleFromRotations(rates(c.value()), t, so);
+  ASSERT_TRUE(r.ok()) << r.error();
+  ASSERT_EQ(r.value().rotations.size(), 2U);
+  EXPECT_DOUBLE_EQ(r.value().rotations[1].angle_deg, -90.0);
+  ASSERT_TRUE(r.value().scale[2].has_value());
+  EXPECT_NEAR(*r.value().scale[2], 1.01, 0.003);  // 4σ: ≈ 4·1.01·0.04°/90° ≈ 0.002
+  so.angle_sequence_deg = {90.0, 90.0, 90.0};
+  const auto bad = imucal::gyroScaleFromRotations(rates(c.value()), t, so);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().find("found 2 rotations"), std::string::npos) << bad.error();
+}
+
 }  // namespace

@@ -155,6 +155,10 @@ struct NoiseCoefficients {
 
 struct GyroScaleOptions {
   double angle_deg = 180.0;     ///< the known rotation angle [deg] (> 0)
+  /// When not empty: the known angle of each rotation in order [deg] (a log that swings
+  /// 0 → +90 → −90 → 0 holds 90, 180, 90), replacing angle_deg; the pieces of at least
+  /// min_fraction × the smallest angle are the rotations, and their number must match.
+  std::vector<double> angle_sequence_deg;
   double min_fraction = 0.5;    ///< a rotation integrates to at least this fraction of angle
   double merge_fraction = 0.15; ///< pieces below this fraction of angle merge with a neighbour
   double smooth_s = 0.1;        ///< moving average for the sign of the rate [s]
@@ -192,7 +196,8 @@ struct GyroScale {
 };
 
 /// t_s: the time of every sample [s], strictly increasing. Errors: sizes differ, fewer than 3
-/// samples, non-finite values, invalid options, no static segment and no fallback bias.
+/// samples, non-finite values, invalid options, no static segment and no fallback bias, a
+/// number of rotations that differs from angle_sequence_deg.
 [[nodiscard]] Result<GyroScale, std::string> gyroScaleFromRotations(std::span<const Vec3> rate_dps,
                                                                     std::span<const double> t_s,
                                                                     const GyroScaleOptions& options);
