@@ -13,6 +13,8 @@ add_executable(imucal
   cmd_two_point.cpp
   cmd_gyro.cpp
   online.cpp
+  sources.cpp
+  cmd_record.cpp
 )
 target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal::hardware
   CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -21,6 +21,7 @@ Command addCalibrateCommand(CLI::App& root);
 Command addDemoCommand(CLI::App& root);
 Command addFit2dCommand(CLI::App& root);
 Command addTwoPointCommand(CLI::App& root);
+Command addRecordCommand(CLI::App& root);
 Command addGyroCommand(CLI::App& root);  // cmd_gyro.cpp (issue 6)
 
 }  // namespace imucal::app

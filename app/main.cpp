@@ -13,7 +13,8 @@ int main(int argc, char** argv) {
   root.require_subcommand(1);
   std::vector<Command> commands{addDemoCommand(root), addSimulateCommand(root),
                                 addCalibrateCommand(root), addFit2dCommand(root),
-                                addTwoPointCommand(root), addGyroCommand(root)};
+                                addTwoPointCommand(root), addGyroCommand(root),
+                                addRecordCommand(root)};
   try {
     root.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

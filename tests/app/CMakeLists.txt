@@ -9,3 +9,5 @@ imucal_add_test(app_tests
 add_dependencies(app_tests imucal)
 imucal_add_test(app_gyro_tests SOURCES test_cli_gyro.cpp LIBS imucal::hardware nlohmann_json::nlohmann_json)
 add_dependencies(app_gyro_tests imucal)
+imucal_add_test(app_record_tests SOURCES test_cli_record.cpp LIBS imucal::hardware)
+add_dependencies(app_record_tests imucal)

@@ -1,0 +1,177 @@
+// imucal record --source SPEC --out FILE.csv [--duration S] [--samples N]
+//
+// Writes the samples of a source to a sample CSV as they arrive: a comment line naming the source
+// and the units, the header, one line a sample. The file is flushed at least every
+// kFlushInterval of host time (and at the end), so a crash of the program loses at most that
+// much; memory does not grow with the length of the recording (the sources stream, the writer
+// holds one line).
+#include <imucal/hardware/sample_csv.hpp>
+
+#include <atomic>
+#include <csignal>
+#include <fstream>
+#include <iostream>
+
+#include "commands.hpp"
+#include "sources.hpp"
+
+namespace imucal::app {
+
+namespace {
+
+constexpr auto kFlushInterval = std::chrono::milliseconds(500);
+
+std::atomic<hw::SampleSource*> g_recording{nullptr};
+
+extern "C" void onStopSignal(int /*sig*/) {
+  if (hw::SampleSource* s = g_recording.load()) s->stop();  // async-signal-safe (source.hpp)
+}
+
+struct RecordArgs {
+  std::string source;
+  std::string out;
+  double duration_s = 0.0;
+  std::size_t samples = 0;
+  bool quiet = false;
+};
+
+int fail(const std::string& msg, int code = kExitFailed) {
+  std::cerr << "imucal record: " << msg << '\n';
+  return code;
+}
+
+std::string drops(const hw::SourceStatus& st) {
+  std::string s;
+  const auto add = [&s](std::size_t n, const char* what) {
+    if (n == 0) return;
+    s += (s.empty() ? "" : ", ") + std::to_string(n) + " " + what;
+  };
+  add(st.malformed, "malformed");
+  add(st.saturated, "saturated");
+  add(st.zero, "zero");
+  add(st.preamble, "preamble");
+  add(st.fragments, "fragments");
+  add(st.disconnects, "disconnects");
+  add(st.errors, "bus errors");
+  return s.empty() ? "dropped nothing" : "dropped/seen " + s;
+}
+
+int runRecord(const RecordArgs& a) {
+  auto opened = openSource(a.source);
+  if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
+  std::unique_ptr<hw::SampleSource> src = std::move(opened).value();
+
+  std::ofstream out(a.out, std::ios::binary | std::ios::trunc);
+  if (!out) return fail("cannot create " + a.out);
+  out << "# imucal record --source " << a.source
+      << "; units: t s (" << ((src->channels() & static_cast<std::uint8_t>(Channel::time)) != 0 ? "time stamps of the source" : "none")
+      << "), accel g, gyro deg/s, mag uT, temp C\n";
+  const std::uint8_t channels = src->channels();
+  auto w = hw::SampleCsvWriter::create(out, channels);
+  if (!w) return fail(a.out + ": " + w.error().message);
+  hw::SampleCsvWriter writer = std::move(w).value();
+  out.flush();
+
+  g_recording.store(src.get());
+  struct sigaction sa {};
+  sa.sa_handler = onStopSignal;
+  sigemptyset(&sa.sa_mask);
+  struct sigaction old_int {}, old_term {};
+  sigaction(SIGINT, &sa, &old_int);
+  sigaction(SIGTERM, &sa, &old_term);
+  struct Restore {
+    struct sigaction i, t;
+    ~Restore() {
+      sigaction(SIGINT, &i, nullptr);
+      sigaction(SIGTERM, &t, nullptr);
+      g_recording.store(nullptr);
+    }
+  } restore{old_int, old_term};
+
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  auto last_flush = start;
+  std::optional<std::int64_t> t0;
+  const auto duration_ns = static_cast<std::int64_t>(a.duration_s * 1e9);
+  std::size_t written = 0;
+  std::size_t incomplete = 0;
+  hw::SourceState last_state = hw::SourceState::streaming;
+  int rc = kExitOk;
+  for (;;) {
+    auto r = src->next(std::chrono::milliseconds(200));
+    if (!r) {
+      rc = fail(r.error().describe());
+      break;
+    }
+    const auto now = Clock::now();
+    if (!r.value()) {
+      const hw::SourceStatus st = src->status();
+      if (st.state == hw::SourceState::ended || st.state == hw::SourceState::stopped) break;
+      if (st.state != last_state && !a.quiet) std::cerr << src->describe() << ": " << name(st.state) << ": " << st.detail << '\n';
+      last_state = st.state;
+      if (a.duration_s > 0.0 && (channels & static_cast<std::uint8_t>(Channel::time)) == 0 &&
+          now - start >= std::chrono::nanoseconds(duration_ns)) {
+        break;
+      }
+    } else {
+      const Sample& s = *r.value();
+      if (last_state != hw::SourceState::streaming) {
+        last_state = hw::SourceState::streaming;
+        if (!a.quiet) std::cerr << src->describe() << ": streaming\n";
+      }
+      if (a.duration_s > 0.0) {
+        if (s.has(Channel::time)) {
+          if (!t0) t0 = s.t_ns;
+          if (s.t_ns - *t0 >= duration_ns) break;
+        } else if (now - start >= std::chrono::nanoseconds(duration_ns)) {
+          break;
+        }
+      }
+      if ((s.present & channels) != channels) {
+        ++incomplete;  // a sample lacking a channel of the file (e.g. mag not ready) is not written
+      } else {
+        if (!writer.write(s)) {
+          rc = fail(a.out + ": write failed after " + std::to_string(written) + " samples");
+          break;
+        }
+        ++written;
+        if (a.samples != 0 && written >= a.samples) break;
+      }
+    }
+    if (now - last_flush >= kFlushInterval) {
+      out.flush();
+      last_flush = now;
+    }
+  }
+  out.flush();
+  if (!out && rc == kExitOk) rc = fail(a.out + ": write failed");
+  const hw::SourceStatus st = src->status();
+  std::cerr << "recorded " << written << " samples from " << src->describe() << " to " << a.out
+            << "; " << drops(st);
+  if (incomplete != 0) std::cerr << "; " << incomplete << " incomplete samples not written";
+  if (st.state == hw::SourceState::stopped) std::cerr << " (stopped by a signal)";
+  std::cerr << '\n';
+  return rc;
+}
+
+}  // namespace
+
+Command addRecordCommand(CLI::App& root) {
+  auto a = std::make_shared<RecordArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "record", "Record the samples of a source (device, replay or simulator) to a sample CSV");
+  cmd->footer(sourceSpecHelp() +
+              "\nThe file gets a header and one line a sample in engineering units (t in s,\n"
+              "accel g, gyro deg/s, mag uT, temp C); it is flushed every 0.5 s. Ctrl-C stops\n"
+              "the recording cleanly.");
+  cmd->add_option("--source", a->source, "Where the samples come from (see below)")->required();
+  cmd->add_option("--out", a->out, "Output sample file (CSV)")->required();
+  cmd->add_option("--duration", a->duration_s,
+                  "Stop after this span of sample time [s] (host time for sources without time)")
+      ->check(CLI::Range(0.0, 1e9));
+  cmd->add_option("--samples", a->samples, "Stop after this many samples (0: no limit)");
+  cmd->add_flag("--quiet", a->quiet, "Do not report state changes of the source");
+  return Command{cmd, [a] { return runRecord(*a); }};
+}
+
+}  // namespace imucal::app

@@ -1,0 +1,243 @@
+// End-to-end specifications of `imucal record` (issue 5, item 4): it runs the built executable as
+// a child process (its exit code, stderr, the file it writes, its peak memory from wait4) in a
+// folder of its own per test and process.
+#include <gtest/gtest.h>
+
+#include <imucal/hardware/sample_csv.hpp>
+
+#include <chrono>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fcntl.h>
+#include <pty.h>
+#include <spawn.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include "real_data.hpp"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+
+const std::string kImucal = IMUCAL_BINARY_DIR "/imucal";
+
+struct Child {
+  pid_t pid = -1;
+  fs::path err;
+};
+
+struct Finished {
+  int exit_code = -1;   ///< -1 when killed by a signal
+  int signal = 0;
+  long max_rss_kb = 0;  ///< peak resident set size of the child [KiB]
+  std::string err;
+};
+
+std::string readFile(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+class Record : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("imucal_record_tests." + std::to_string(::getpid()) + "." + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+  [[nodiscard]] fs::path file(const std::string& n) const { return dir_ / n; }
+
+  Child start(const std::vector<std::string>& args) {
+    Child c;
+    c.err = file("run" + std::to_string(runs_++) + ".stderr");
+    std::vector<std::string> argv_s{kImucal};
+    argv_s.insert(argv_s.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (std::string& s : argv_s) argv.push_back(s.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 2, c.err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int rc = posix_spawn(&c.pid, kImucal.c_str(), &fa, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    EXPECT_EQ(rc, 0) << std::strerror(rc);
+    return c;
+  }
+  static Finished wait(const Child& c) {
+    Finished f;
+    int status = 0;
+    rusage ru{};
+    while (::wait4(c.pid, &status, 0, &ru) < 0 && errno == EINTR) {
+    }
+    if (WIFEXITED(status)) f.exit_code = WEXITSTATUS(status);
+    if (WIFSIGNALED(status)) f.signal = WTERMSIG(status);
+    f.max_rss_kb = ru.ru_maxrss;
+    f.err = readFile(c.err);
+    return f;
+  }
+  Finished run(const std::vector<std::string>& args) { return wait(start(args)); }
+
+  static imucal::hw::SampleLog read(const fs::path& p) {
+    auto log = imucal::hw::readSampleCsv(p, {});
+    EXPECT_TRUE(log.ok()) << (log.ok() ? "" : log.error().describe());
+    return log.ok() ? log.value() : imucal::hw::SampleLog{};
+  }
+
+  fs::path dir_;
+  int runs_ = 0;
+};
+
+TEST_F(Record, SimulatorRecordingReplaysToTheSameSamples) {
+  const fs::path a = file("sim.csv");
+  const fs::path b = file("back.csv");
+  Finished r1 = run({"record", "--source", "sim?realtime=0&rate=100&seed=3", "--out", a, "--duration", "2"});
+  ASSERT_EQ(r1.exit_code, 0) << r1.err;
+  EXPECT_NE(r1.err.find("recorded 200 samples"), std::string::npos) << r1.err;
+  Finished r2 = run({"record", "--source", "replay:" + a.string(), "--out", b});
+  ASSERT_EQ(r2.exit_code, 0) << r2.err;
+  const auto la = read(a);
+  const auto lb = read(b);
+  ASSERT_EQ(la.samples.size(), 200U);  // t = 0 .. 1.99 s: --duration is the sample time span
+  ASSERT_EQ(lb.samples.size(), la.samples.size());
+  for (std::size_t i = 0; i < la.samples.size(); ++i) {
+    ASSERT_EQ(la.samples[i].t_ns, lb.samples[i].t_ns);
+    ASSERT_TRUE(la.samples[i].accel_g == lb.samples[i].accel_g && la.samples[i].mag_uT == lb.samples[i].mag_uT &&
+                la.samples[i].gyro_dps == lb.samples[i].gyro_dps && la.samples[i].temp_c == lb.samples[i].temp_c)
+        << "sample " << i << " changed in the round trip";
+  }
+  EXPECT_EQ(la.samples[1].t_ns - la.samples[0].t_ns, 10'000'000);
+  const std::string text = readFile(a);
+  EXPECT_EQ(text.rfind("# imucal record --source sim", 0), 0U) << "a comment names the source and units";
+  EXPECT_NE(text.find("accel g, gyro deg/s, mag uT"), std::string::npos);
+}
+
+TEST_F(Record, AnHourAt100HzStreamsInConstantMemory) {
+  // Peak memory of a 1-minute and a 1-hour recording (6 000 and 360 000 samples, ~64 MB of CSV)
+  // and of replaying the hour: holding the samples would cost > 50 MB; streaming costs nothing.
+  const fs::path hour = file("hour.csv");
+  Finished small = run({"record", "--source", "sim?realtime=0&rate=100", "--out", file("min.csv"), "--duration", "60"});
+  Finished big = run({"record", "--source", "sim?realtime=0&rate=100", "--out", hour, "--duration", "3600"});
+  ASSERT_EQ(small.exit_code, 0) << small.err;
+  ASSERT_EQ(big.exit_code, 0) << big.err;
+  EXPECT_NE(big.err.find("recorded 360000 samples"), std::string::npos) << big.err;
+  EXPECT_GT(fs::file_size(hour), 50'000'000U);
+  EXPECT_LT(big.max_rss_kb - small.max_rss_kb, 2048) << "1 min: " << small.max_rss_kb << " KiB, 1 h: " << big.max_rss_kb << " KiB";
+  Finished replay = run({"record", "--source", "replay:" + hour.string(), "--out", "/dev/null"});
+  ASSERT_EQ(replay.exit_code, 0) << replay.err;
+  EXPECT_NE(replay.err.find("recorded 360000 samples"), std::string::npos) << replay.err;
+  EXPECT_LT(replay.max_rss_kb - small.max_rss_kb, 4096) << "replay of 1 h: " << replay.max_rss_kb << " KiB";
+}
+
+TEST_F(Record, AKilledRecordingLosesAtMostASecond) {
+  const fs::path out = file("live.csv");
+  const auto t0 = std::chrono::steady_clock::now();
+  Child c = start({"record", "--source", "sim?rate=100", "--out", out});  // paced in real time
+  std::this_thread::sleep_for(1600ms);
+  const double elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ::kill(c.pid, SIGKILL);  // a crash: no chance to flush
+  Finished f = wait(c);
+  EXPECT_EQ(f.signal, SIGKILL);
+  imucal::hw::CsvOptions o;
+  o.skip_bad = true;  // the last line may be cut in the middle
+  auto log = imucal::hw::readSampleCsv(out, o);
+  ASSERT_TRUE(log.ok()) << log.error().describe();
+  ASSERT_FALSE(log.value().samples.empty());
+  const double last_t = static_cast<double>(log.value().samples.back().t_ns) * 1e-9;
+  // The first sample is at t = 0 no earlier than the spawn, so the samples generated before the
+  // kill span at most elapsed_s; what is on disk must reach within 1 s of that.
+  EXPECT_GT(last_t, elapsed_s - 1.0) << "on disk up to t = " << last_t << " s after " << elapsed_s << " s";
+}
+
+TEST_F(Record, InterruptStopsCleanlyWithTheFileComplete) {
+  const fs::path out = file("int.csv");
+  Child c = start({"record", "--source", "sim?rate=100", "--out", out});
+  std::this_thread::sleep_for(500ms);
+  ::kill(c.pid, SIGINT);
+  Finished f = wait(c);
+  EXPECT_EQ(f.exit_code, 0) << f.err;
+  EXPECT_NE(f.err.find("stopped by a signal"), std::string::npos) << f.err;
+  const auto log = read(out);  // no cut line: every line is complete
+  EXPECT_GT(log.samples.size(), 10U);
+  EXPECT_EQ(log.drops.malformed, 0U);
+}
+
+TEST_F(Record, SerialLinesThroughAPseudoTerminalAreRecorded) {
+  int master = -1;
+  int slave = -1;
+  char name[256] = {};
+  termios raw{};
+  ::cfmakeraw(&raw);
+  ASSERT_EQ(::openpty(&master, &slave, name, &raw, nullptr), 0);
+  const fs::path out = file("serial.csv");
+  Child c = start({"record", "--source", std::string("serial:") + name + "?columns=ax,ay,az&units=raw",
+                   "--out", out, "--samples", "100", "--quiet"});
+  std::string lines = "\r\nBoard v1\r\n";
+  for (int k = 0; k < 120; ++k) lines += std::to_string(k * 100) + ",0,16384\r\n";
+  std::this_thread::sleep_for(300ms);  // let the child open the port (sync skips the first bytes)
+  ASSERT_EQ(::write(master, lines.data(), lines.size()), static_cast<ssize_t>(lines.size()));
+  Finished f = wait(c);
+  ::close(master);
+  ::close(slave);
+  ASSERT_EQ(f.exit_code, 0) << f.err;
+  const auto log = read(out);
+  ASSERT_EQ(log.samples.size(), 100U);
+  for (int k = 0; k < 100; ++k) {
+    ASSERT_NEAR(log.samples[static_cast<std::size_t>(k)].accel_g.x(), k * 100 / 16384.0, 1e-15);
+  }
+  EXPECT_NE(f.err.find("1 preamble"), std::string::npos) << f.err;  // "Board v1"
+}
+
+TEST_F(Record, ARealRecordingReplaysWithItsMalformedLineCounted) {
+  IMUCAL_REAL_DATA_OR_SKIP(path, "mpu9250-xzhou-2020/part8_tumble_mag_2min.csv");
+  Finished f = run({"record", "--source", "replay:" + path.string() + "?columns=mx,my,mz&units=raw&skip_bad=1",
+                    "--out", file("mag.csv")});
+  ASSERT_EQ(f.exit_code, 0) << f.err;
+  EXPECT_NE(f.err.find("recorded 4683 samples"), std::string::npos) << f.err;
+  EXPECT_NE(f.err.find("1 malformed"), std::string::npos) << f.err;
+  // Without skip_bad the truncated last line stops the recording with its file and line.
+  Finished strict = run({"record", "--source", "replay:" + path.string() + "?columns=mx,my,mz&units=raw",
+                         "--out", file("mag2.csv")});
+  EXPECT_EQ(strict.exit_code, 1);
+  EXPECT_NE(strict.err.find("part8_tumble_mag_2min.csv:4684"), std::string::npos) << strict.err;
+}
+
+TEST_F(Record, BadSourcesAreUsageErrorsAndMissingFilesFailures) {
+  Finished kind = run({"record", "--source", "usb:/dev/x", "--out", file("x.csv")});
+  EXPECT_EQ(kind.exit_code, 2);
+  EXPECT_NE(kind.err.find("unknown source 'usb'"), std::string::npos) << kind.err;
+  Finished opt = run({"record", "--source", "serial:/dev/ttyUSB0?baud=fast", "--out", file("x.csv")});
+  EXPECT_EQ(opt.exit_code, 2);
+  EXPECT_NE(opt.err.find("baud"), std::string::npos) << opt.err;
+  Finished missing = run({"record", "--source", "replay:" + file("none.csv").string(), "--out", file("x.csv")});
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.err.find("none.csv"), std::string::npos) << missing.err;
+  Finished mpu = run({"record", "--source", "mpu9250:/dev/i2c-1?addr=0x42", "--out", file("x.csv")});
+  EXPECT_EQ(mpu.exit_code, 2);
+  EXPECT_NE(mpu.err.find("addr"), std::string::npos) << mpu.err;
+}
+
+}  // namespace
