@@ -43,78 +43,106 @@ double directionStd(const OnlineEstimate& e) {
   return std::max(1e-3, e.noise_sigma / e.cal.sensorRadius());
 }
 
+/// Systematic direction error of an estimated calibration [rad]: the bias uncertainty relative
+/// to the ellipsoid's size (A's relative uncertainty is of the same order).
+double directionFloor(const OnlineEstimate& e) { return e.bias_std.norm() / e.cal.sensorRadius(); }
+
+/// The accelerometer's stillness threshold: a window std well above the estimated noise [g].
+double accelStillStd(const OnlineEstimate& e) { return std::max(0.02, 1.6 * e.noise_sigma); }
+
 }  // namespace
 
-OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& settings,
-                    std::ostream* trace) {
-  OnlineRun run;
-  std::uint8_t channels = 0;
-  for (const Sample& s : samples) channels |= s.present;
+OnlinePipeline::OnlinePipeline(const OnlineSettings& settings, std::uint8_t channels)
+    : settings_(settings) {
   const auto has = [channels](Channel c) { return (channels & static_cast<std::uint8_t>(c)) != 0; };
   OnlineEllipsoidOptions eo;
   eo.forgetting_time_s = settings.forgetting_time_s;
   if (has(Channel::accel)) {
     eo.radius = settings.accel_radius;
-    run.accel.emplace(eo);
+    run_.accel.emplace(eo);
   }
   if (has(Channel::mag)) {
     eo.radius = settings.mag_radius;
-    run.mag.emplace(eo);
+    run_.mag.emplace(eo);
   }
-  const bool want_gyro = has(Channel::gyro) && has(Channel::accel);
+  want_gyro_ = has(Channel::gyro) && has(Channel::accel);
+}
+
+void OnlinePipeline::startGyro() {
+  // The gyro filter needs calibrated directions: it starts once the accelerometer (and the
+  // magnetometer, when there is one) is calibrated, with their direction noise as estimated.
+  const bool accel_ok = run_.accel->estimate().state == OnlineState::calibrated;
+  const bool mag_ok = !run_.mag || run_.mag->estimate().state == OnlineState::calibrated;
+  if (!accel_ok || !mag_ok) return;
+  GyroFilterOptions go;
+  go.gyro_noise_dps = settings_.gyro_noise_dps;
+  go.stillness.nominal_rate_hz = settings_.rate_hz;
+  go.stillness.accel_std_max_g = accelStillStd(run_.accel->estimate());
+  go.accel_direction_std_rad = directionStd(run_.accel->estimate());
+  go.accel_direction_floor_rad = directionFloor(run_.accel->estimate());
+  if (run_.mag) {
+    go.mag_direction_std_rad = directionStd(run_.mag->estimate());
+    go.mag_direction_floor_rad = directionFloor(run_.mag->estimate());
+  }
+  go.use_mag = run_.mag.has_value();
+  auto g = GyroFilter::create(go, run_.accel->estimate().cal,
+                              run_.mag ? run_.mag->estimate().cal : EllipsoidCalibration{});
+  if (!g) return;
+  run_.gyro.emplace(std::move(g).value());
+  run_.gyro_start_sample = samples_;
+  accel_solves_ = run_.accel->counters().solves;
+  if (run_.mag) mag_solves_ = run_.mag->counters().solves;
+}
+
+void OnlinePipeline::update(const Sample& s) {
+  if (run_.accel && s.has(Channel::accel)) (void)run_.accel->update(s.accel_g, s.t_ns);
+  if (run_.mag && s.has(Channel::mag)) (void)run_.mag->update(s.mag_uT, s.t_ns);
+  if (want_gyro_ && !run_.gyro) startGyro();
+  if (run_.gyro) {
+    // Keep the filter's calibrations current: hand them over after each new solve.
+    if (run_.accel->counters().solves != accel_solves_) {
+      accel_solves_ = run_.accel->counters().solves;
+      run_.gyro->setAccelCalibration(run_.accel->estimate().cal,
+                                     directionFloor(run_.accel->estimate()));
+    }
+    if (run_.mag && run_.mag->counters().solves != mag_solves_) {
+      mag_solves_ = run_.mag->counters().solves;
+      run_.gyro->setMagCalibration(run_.mag->estimate().cal, directionFloor(run_.mag->estimate()));
+    }
+    (void)run_.gyro->update(s);
+  }
+  ++samples_;
+}
+
+void OnlinePipeline::finish() {
+  if (run_.accel) (void)run_.accel->solve();
+  if (run_.mag) (void)run_.mag->solve();
+}
+
+OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& settings,
+                    std::ostream* trace) {
+  std::uint8_t channels = 0;
+  for (const Sample& s : samples) channels |= s.present;
+  OnlinePipeline pipe(settings, channels);
   if (trace != nullptr) traceHeader(*trace);
   const double dt_ns = 1e9 / settings.rate_hz;
-  std::uint64_t accel_solves = 0;
-  std::uint64_t mag_solves = 0;
   for (std::size_t i = 0; i < samples.size(); ++i) {
     Sample s = samples[i];
     if (!s.has(Channel::time)) {
       s.t_ns = static_cast<std::int64_t>(static_cast<double>(i) * dt_ns);
       s.set(Channel::time);
     }
-    if (run.accel && s.has(Channel::accel)) {
-      (void)run.accel->update(s.accel_g, s.t_ns);
-    }
-    if (run.mag && s.has(Channel::mag)) {
-      (void)run.mag->update(s.mag_uT, s.t_ns);
-    }
-    if (want_gyro && !run.gyro) {
-      // The gyro filter needs calibrated directions: it starts once the accelerometer (and the
-      // magnetometer, when there is one) is calibrated, with their direction noise as estimated.
-      const bool accel_ok = run.accel->estimate().state == OnlineState::calibrated;
-      const bool mag_ok = !run.mag || run.mag->estimate().state == OnlineState::calibrated;
-      if (accel_ok && mag_ok) {
-        GyroFilterOptions go;
-        go.accel_direction_std_rad = directionStd(run.accel->estimate());
-        if (run.mag) go.mag_direction_std_rad = directionStd(run.mag->estimate());
-        go.use_mag = run.mag.has_value();
-        auto g = GyroFilter::create(go, run.accel->estimate().cal,
-                                    run.mag ? run.mag->estimate().cal : EllipsoidCalibration{});
-        if (g) run.gyro.emplace(std::move(g).value());
-      }
-    }
-    if (run.gyro) {
-      // Keep the filter's calibrations current: hand them over after each new solve.
-      if (run.accel->counters().solves != accel_solves) {
-        accel_solves = run.accel->counters().solves;
-        run.gyro->setAccelCalibration(run.accel->estimate().cal);
-      }
-      if (run.mag && run.mag->counters().solves != mag_solves) {
-        mag_solves = run.mag->counters().solves;
-        run.gyro->setMagCalibration(run.mag->estimate().cal);
-      }
-      (void)run.gyro->update(s);
-    }
+    pipe.update(s);
     if (trace != nullptr && (i + 1) % settings.trace_every == 0) {
+      const OnlineRun& run = pipe.run();
       const double t_s = static_cast<double>(s.t_ns) * 1e-9;
       if (run.accel) traceEllipsoid(*trace, t_s, "accel", *run.accel);
       if (run.mag) traceEllipsoid(*trace, t_s, "mag", *run.mag);
       if (run.gyro) traceGyro(*trace, t_s, *run.gyro);
     }
   }
-  if (run.accel) (void)run.accel->solve();
-  if (run.mag) (void)run.mag->solve();
-  return run;
+  pipe.finish();
+  return pipe.release();
 }
 
 }  // namespace imucal::app

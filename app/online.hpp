@@ -1,10 +1,12 @@
 #pragma once
 // The online estimators run over a recorded log sample by sample, as the service will run them
 // on a live stream: accelerometer and magnetometer ellipsoids (recursive ALS) and the gyro
-// filter (attitude, bias, scale), the latter using the calibrations as they become available.
+// filter (attitude, bias, scale, frame misalignments), the latter started once the calibrations
+// are good enough and kept up to date with every new solve.
 #include <imucal/estimator/gyro_filter.hpp>
 #include <imucal/estimator/online_ellipsoid.hpp>
 
+#include <cstdint>
 #include <iosfwd>
 #include <optional>
 #include <span>
@@ -14,15 +16,40 @@ namespace imucal::app {
 struct OnlineSettings {
   double accel_radius = 1.0;  ///< [g]
   double mag_radius = 1.0;    ///< [µT] or 1 (field units)
-  double rate_hz = 50.0;      ///< for logs without a time column
+  double rate_hz = 50.0;      ///< for logs without a time column; sizes the stillness window [Hz]
   double forgetting_time_s = 0.0;
   std::size_t trace_every = 50;  ///< samples between trace rows
+  double gyro_noise_dps = 0.1;   ///< white gyro noise σ per sample given to the gyro filter [deg/s]
 };
 
 struct OnlineRun {
   std::optional<OnlineEllipsoid> accel;
   std::optional<OnlineEllipsoid> mag;
   std::optional<GyroFilter> gyro;
+  std::int64_t gyro_start_sample = -1;  ///< index of the sample the gyro filter started with
+};
+
+/// The per-sample loop of runOnline() for a live stream: the estimators for the channels given
+/// at construction (a bit mask of Channel values), the gyro filter started once the accelerometer
+/// (and the magnetometer, when there is one) is calibrated, with their estimated direction noise.
+class OnlinePipeline {
+ public:
+  OnlinePipeline(const OnlineSettings& settings, std::uint8_t channels);
+  /// One sample; it must carry a time stamp (Channel::time).
+  void update(const Sample& s);
+  /// Final solves of the ellipsoids (call at the end of a log).
+  void finish();
+  [[nodiscard]] const OnlineRun& run() const { return run_; }
+  [[nodiscard]] OnlineRun&& release() { return std::move(run_); }
+
+ private:
+  void startGyro();
+  OnlineSettings settings_;
+  bool want_gyro_ = false;
+  std::int64_t samples_ = 0;
+  std::uint64_t accel_solves_ = 0;
+  std::uint64_t mag_solves_ = 0;
+  OnlineRun run_;
 };
 
 /// Runs every estimator the samples have data for. With trace, writes a CSV row per sensor every

@@ -241,6 +241,8 @@ std::optional<std::string> GyroFilterOptions::validate() const {
   if (!positive(direction_gate_chi2)) return fmt("direction_gate_chi2 must be > 0, got", direction_gate_chi2);
   if (!positive(bias_gate_chi2)) return fmt("bias_gate_chi2 must be > 0, got", bias_gate_chi2);
   if (!positive(max_dt_s)) return fmt("max_dt_s must be > 0 [s], got", max_dt_s);
+  if (!nonneg(accel_direction_floor_rad)) return fmt("accel_direction_floor_rad must be >= 0 [rad], got", accel_direction_floor_rad);
+  if (!nonneg(mag_direction_floor_rad)) return fmt("mag_direction_floor_rad must be >= 0 [rad], got", mag_direction_floor_rad);
   if (!positive(initial_misalignment_std_rad)) return fmt("initial_misalignment_std_rad must be > 0 [rad], got", initial_misalignment_std_rad);
   if (!(positive(update_interval_s) && update_interval_s <= 10.0)) return fmt("update_interval_s must be in (0, 10] [s], got", update_interval_s);
   if (reset_after_rejections < 1) return fmt("reset_after_rejections must be >= 1, got", reset_after_rejections);
@@ -275,7 +277,11 @@ bool usable(const EllipsoidCalibration& c) {
 }
 }  // namespace
 
-void GyroFilter::setAccelCalibration(const EllipsoidCalibration& cal) {
+void GyroFilter::setAccelCalibration(const EllipsoidCalibration& cal,
+                                     std::optional<double> floor_rad) {
+  if (floor_rad && std::isfinite(*floor_rad) && *floor_rad >= 0) {
+    options_.accel_direction_floor_rad = *floor_rad;
+  }
   if (initialised_ && usable(cal) && usable(accel_cal_)) {
     const Eigen::FullPivLU<Mat3> lu(accel_cal_.A);
     if (lu.isInvertible()) {
@@ -286,7 +292,11 @@ void GyroFilter::setAccelCalibration(const EllipsoidCalibration& cal) {
   accel_cal_ = cal;
 }
 
-void GyroFilter::setMagCalibration(const EllipsoidCalibration& cal) {
+void GyroFilter::setMagCalibration(const EllipsoidCalibration& cal,
+                                   std::optional<double> floor_rad) {
+  if (floor_rad && std::isfinite(*floor_rad) && *floor_rad >= 0) {
+    options_.mag_direction_floor_rad = *floor_rad;
+  }
   if (initialised_ && usable(cal) && usable(mag_cal_)) {
     const Eigen::FullPivLU<Mat3> lu(mag_cal_.A);
     if (lu.isInvertible()) {
@@ -461,7 +471,7 @@ void GyroFilter::closeInterval(GyroStepReport& report) {
     }
   }
   auto direction = [&](const Vec3& w_sum, int count, const Vec3& u_w, const Mat3& R_x, int c_alpha,
-                       double sigma, bool mag_dip, GyroUpdateStatus& status) {
+                       double sigma, double floor, GyroUpdateStatus& status) {
     if (count == 0) return;
     const Vec3 hb = RKt * u_w;                  // R̂_wbᵀ·u_w
     const Vec3 h = R_x * hb;                    // predicted calibrated direction
@@ -477,9 +487,8 @@ void GyroFilter::closeInterval(GyroStepReport& report) {
       Hd.block<1, 3>(0, c_alpha) = e1.transpose() * Ha;
       Hd.block<1, 3>(1, c_alpha) = e2.transpose() * Ha;
     }
-    (void)mag_dip;
     const Eigen::Vector2d yd(e1.dot(z - h), e2.dot(z - h));
-    const Eigen::Vector2d rd = Eigen::Vector2d::Constant(sigma * sigma / count);
+    const Eigen::Vector2d rd = Eigen::Vector2d::Constant(sigma * sigma / count + floor * floor);
     Eigen::Matrix<double, N, 2> PH = P_.leftCols<3>() * Hd.leftCols<3>().transpose();
     if (options_.estimate_misalignment) {
       PH.noalias() += P_.middleCols<3>(c_alpha) * Hd.middleCols<3>(c_alpha).transpose();
@@ -503,9 +512,9 @@ void GyroFilter::closeInterval(GyroStepReport& report) {
     }
   };
   direction(iv_.accel_w, iv_.accel_n, Vec3::UnitZ(), R_a_, kAlphaA,
-            options_.accel_direction_std_rad, false, accel);
+            options_.accel_direction_std_rad, options_.accel_direction_floor_rad, accel);
   direction(iv_.mag_w, iv_.mag_n, fieldWorld(), R_m_, kAlphaM, options_.mag_direction_std_rad,
-            true, mag);
+            options_.mag_direction_floor_rad, mag);
 
   GyroUpdateStatus out = GyroUpdateStatus::applied;
   if (n > 0) {

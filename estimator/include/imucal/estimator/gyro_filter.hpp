@@ -57,7 +57,7 @@
 /// bias's effect on δθ within 0.1 s, ~1e−4 rad, is neglected), so w̄ carries exactly the
 /// information of the n samples. Only the two components of z̄ − ĥ in the tangent plane of ĥ carry
 /// information: y = E·(z̄ − ĥ), H = E·∂h/∂δx, R = σ_dir²/n·I₂, E = (e1, e2) an orthonormal
-/// tangent basis. The accelerometer's specific force is used only when | |c|/radius − 1 | <=
+/// tangent basis; with a calibration floor (options) R = (σ_dir²/n + floor²)·I₂. The accelerometer's specific force is used only when | |c|/radius − 1 | <=
 /// accel_norm_tolerance (no linear acceleration); u_w = e_z of the filter's world frame.
 ///
 /// World frame and the magnetometer. The filter's world frame is defined by the data: e_z along
@@ -149,6 +149,11 @@ struct GyroFilterOptions {
   double initial_attitude_std_rad = 0.2;   ///< σ of the TRIAD initial attitude per axis [rad]
   double accel_direction_std_rad = 0.02;   ///< σ of the calibrated gravity direction [rad]
   double mag_direction_std_rad = 0.03;     ///< σ of the calibrated field direction [rad]
+  /// σ of the systematic direction error of the accel / mag calibration (an estimated A and b
+  /// distort the corrected directions by a fixed, attitude-dependent error that averaging does
+  /// not reduce): each interval's direction noise is σ_dir²/n + floor² [rad].
+  double accel_direction_floor_rad = 0.0;
+  double mag_direction_floor_rad = 0.0;
   /// Prior σ of each component of the accel and mag frame misalignments δα_a, δα_m [rad].
   double initial_misalignment_std_rad = 0.05;
   /// Estimate R_a and R_m (else they stay at identity and their states are not updated).
@@ -237,8 +242,11 @@ class GyroFilter {
 
   /// New calibrations (e.g. after an online solve). The frame change they bring, the rotation
   /// part of A_new·A_old⁻¹, is composed into R̂_a / R̂_m (see the header comment).
-  void setAccelCalibration(const EllipsoidCalibration& cal);
-  void setMagCalibration(const EllipsoidCalibration& cal);
+  /// With floor_rad, also the calibration's systematic direction error (the options' floor).
+  void setAccelCalibration(const EllipsoidCalibration& cal,
+                           std::optional<double> floor_rad = std::nullopt);
+  void setMagCalibration(const EllipsoidCalibration& cal,
+                         std::optional<double> floor_rad = std::nullopt);
 
   /// The estimate; the standard deviations are those of the last update interval.
   [[nodiscard]] GyroEstimate estimate() const;

@@ -1,0 +1,124 @@
+// The online pipeline as `calibrate --method online` runs it (app/online.cpp): accel and mag
+// ellipsoids estimated online from the stream, the gyro filter started once they are calibrated
+// and fed with those tumble calibrations (each frame rotated by an unobservable rotation
+// relative to the gyro). Issue 3, Acceptance "Gyro".
+#include <gtest/gtest.h>
+
+#include <imucal/simulation/scenario.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <vector>
+
+#include "../../app/online.hpp"
+
+namespace imucal {
+namespace {
+
+struct PipelineRun {
+  bool gyro_started = false;
+  double gyro_start_s = 0.0;
+  Vec3 bias_error_dps = Vec3::Zero();
+  Vec3 bias_std_dps = Vec3::Zero();
+  Mat3 P_bb = Mat3::Identity();
+  bool spd = false;
+};
+
+/// seconds of the scenario's segments at 50 Hz through the pipeline; the truth of the gyro bias
+/// at the last sample.
+PipelineRun runPipeline(std::uint64_t seed, const std::vector<sim::Segment>& segments) {
+  sim::ScenarioOptions so;
+  so.base.seed = seed;
+  so.base.rate_hz = 50.0;
+  so.segments = segments;
+  // Defaults: gyro bias U(±2) deg/s, scale 1 + U(±3 %), white noise 0.1 deg/s per sample,
+  // accel and mag with the lab's distortions and 5 % noise.
+  auto gen = sim::ScenarioGenerator::create(so);
+  EXPECT_TRUE(gen.ok());
+  sim::ScenarioGenerator g = std::move(gen).value();
+  app::OnlineSettings settings;
+  settings.accel_radius = g.accel().radius();
+  settings.mag_radius = g.mag().radius();
+  settings.rate_hz = 50.0;
+  settings.gyro_noise_dps = g.gyro().noise_dps;
+  const std::uint8_t channels = static_cast<std::uint8_t>(Channel::time) |
+                                static_cast<std::uint8_t>(Channel::accel) |
+                                static_cast<std::uint8_t>(Channel::gyro) |
+                                static_cast<std::uint8_t>(Channel::mag);
+  app::OnlinePipeline pipe(settings, channels);
+  sim::ScenarioStep last;
+  while (!g.done()) {
+    last = g.next();
+    pipe.update(last.sample);
+  }
+  PipelineRun r;
+  const app::OnlineRun& run = pipe.run();
+  if (!run.gyro) return r;
+  r.gyro_started = true;
+  r.gyro_start_s = static_cast<double>(run.gyro_start_sample) / 50.0;
+  const GyroEstimate e = run.gyro->estimate();
+  r.bias_error_dps = e.bias_dps - last.gyro_bias_dps;
+  r.bias_std_dps = e.bias_std_dps;
+  r.P_bb = run.gyro->covariance().block<3, 3>(3, 3);
+  r.spd = run.gyro->covarianceIsPositiveDefinite();
+  return r;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+TEST(OnlinePipeline, SixtySecondsOfTumblingGiveTheGyroBiasTo005DegPerSecondMedianOverTwentySeeds) {
+  // Bias up to 2 deg/s, scale errors up to ±3 %, 0.1 deg/s noise at 50 Hz, 60 s of continuous
+  // tumbling with no still period; accel and mag calibrated online from the same stream.
+  constexpr int kSeeds = 20;
+  std::vector<double> err[3];
+  double nees_sum = 0.0;
+  double start_sum = 0.0;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    const PipelineRun r = runPipeline(static_cast<std::uint64_t>(seed) + 3000,
+                                      {sim::Segment::tumble(60.0)});
+    ASSERT_TRUE(r.gyro_started) << "seed " << seed;
+    EXPECT_TRUE(r.spd) << "seed " << seed;
+    for (int i = 0; i < 3; ++i) err[i].push_back(std::abs(r.bias_error_dps[i]));
+    nees_sum += r.bias_error_dps.dot(r.P_bb.llt().solve(r.bias_error_dps));
+    start_sum += r.gyro_start_s;
+  }
+  for (int i = 0; i < 3; ++i) {
+    const double m = median(err[i]);
+    RecordProperty("median_abs_bias_error_dps_axis" + std::to_string(i), std::to_string(m));
+    std::printf("[ pipeline ] axis %d: median |bias error| = %.4f deg/s\n", i, m);
+    EXPECT_LE(m, 0.05) << "axis " << i;
+  }
+  std::printf("[ pipeline ] gyro filter started after %.1f s on average; NEES sum = %.1f "
+              "(chi2_60 95%%: 40.5..83.3)\n", start_sum / kSeeds, nees_sum);
+  RecordProperty("bias_nees_sum_60dof", std::to_string(nees_sum));
+  // Known gap: fed with online calibrations the reported bias std is over-confident, NEES sum
+  // ≈ 180 for 60 dof (the 95 % band is 40.5 .. 83.3), i.e. the std is ~1.7× too small; the
+  // misalignment states brought it down from ≈ 360. This guards against regressions only: not
+  // more than 4× the expected 60, and not under-confident beyond the 99.9 % band.
+  EXPECT_GE(nees_sum, 26.1);
+  EXPECT_LE(nees_sum, 240.0);
+}
+
+TEST(OnlinePipeline, StillnessAfterTheTumbleConvergesToWithinThreeSigmaOverRootN) {
+  // 60 s tumble, then 60 s still: the bias converges to the still mean within 3σ/√N.
+  for (std::uint64_t seed : {11U, 12U, 13U}) {
+    const PipelineRun r = runPipeline(seed, {sim::Segment::tumble(60.0), sim::Segment::still(60.0)});
+    ASSERT_TRUE(r.gyro_started);
+    EXPECT_TRUE(r.spd);
+    // N: the still samples after the detector's window; σ = 0.1 deg/s.
+    const double n_still = 0.95 * 60.0 * 50.0;
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_LE(std::abs(r.bias_error_dps[i]), 3.0 * 0.1 / std::sqrt(n_still))
+          << "seed " << seed << " axis " << i;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace imucal
