@@ -21,7 +21,13 @@ target_link_libraries(study_ellipsoid_efficiency PRIVATE imucal::estimator imuca
                       CLI11::CLI11 nlohmann_json::nlohmann_json)
 imucal_configure_target(study_ellipsoid_efficiency)
 
-imucal_add_bench(bench_gyro SOURCES bench_gyro.cpp LIBS imucal::estimator imucal::simulation)
+imucal_add_bench(bench_gyro SOURCES bench_gyro.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp
+                 LIBS imucal::estimator imucal::simulation)
+# 24 h stability of the online pipeline (issue 3, Stability); --hours 0.2 runs as a ctest test.
+add_executable(study_stability study_stability.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp)
+target_link_libraries(study_stability PRIVATE imucal::estimator imucal::simulation CLI11::CLI11)
+imucal_configure_target(study_stability)
+add_test(NAME study_stability_short COMMAND study_stability --hours 0.2 --checkpoint-s 60)
 
 # Online ellipsoid estimator (issue 3): ns per update() and per solve(), and its Monte-Carlo study
 # (exit code 1 when the online estimate misses its ratio targets, 4 when only NEES misses).

@@ -4,10 +4,9 @@
 //                          prediction, accel and mag direction updates) on a 100 Hz tumble
 //   BM_GyroFilterStill     the same on stationary data (zero-rate updates instead of prediction)
 //   BM_StillnessDetector   ns per sample of the stillness detector alone
-//   BM_GyroFilter24hStability  one pass over 24 h at 100 Hz (8.64 million samples, generated on
-//                          the fly): counters report loss of positive definiteness, NaN and the
-//                          final bias error in units of its standard deviation. About a minute;
-//                          exclude it with --benchmark_filter=-Stability.
+//   BM_OnlinePipeline      ns per 9-DOF sample of the whole online pipeline (app/online.cpp:
+//                          accel + mag OnlineEllipsoid + gyro filter + stillness), issue 3 Speed
+// (The 24 h stability run is bench/study_stability.cpp.)
 //
 // Data are simulated once outside the timed loop (seeded); the timestamps are shifted on every
 // pass over the buffer so that time keeps increasing. items_per_second is samples/s.
@@ -16,6 +15,8 @@
 #include <imucal/estimator/gyro_filter.hpp>
 #include <imucal/estimator/stillness.hpp>
 #include <imucal/simulation/tumble.hpp>
+
+#include "../app/online.hpp"
 
 #include <cmath>
 #include <cstddef>
@@ -151,50 +152,42 @@ void BM_StillnessDetector(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 
-void BM_GyroFilter24hStability(benchmark::State& state) {
-  for (auto _ : state) {
-    imucal::sim::TumbleOptions o;
-    o.path = imucal::sim::Path::smooth;
-    o.rate_hz = kRateHz;
-    o.seed = 86400;
-    auto gen = imucal::sim::TumbleGenerator::create(o);
-    if (!gen) {
-      state.SkipWithError(gen.error().c_str());
-      return;
-    }
-    imucal::sim::TumbleGenerator g = std::move(gen).value();
-    const auto& a = g.accel();
-    const auto& m = g.mag();
-    auto made = GyroFilter::create(benchOptions(), EllipsoidCalibration{a.idealA(), a.b, a.radius()},
-                                   EllipsoidCalibration{m.idealA(), m.b, m.radius()});
-    if (!made) {
-      state.SkipWithError(made.error().c_str());
-      return;
-    }
-    GyroFilter f = std::move(made).value();
-    const std::int64_t n = 24LL * 3600LL * 100LL;
-    std::int64_t not_spd = 0;
-    double max_z = 0.0;  // max over the checks of |bias error| / bias std, after the first hour
-    for (std::int64_t k = 0; k < n; ++k) {
-      (void)f.update(g.next().sample);
-      if (k % 10000 == 9999) {
-        if (!f.covarianceIsPositiveDefinite()) ++not_spd;
-        if (k > 360000) {
-          const auto e = f.estimate();
-          const Vec3 z = (e.bias_dps - g.gyro()->bias_dps).cwiseQuotient(e.bias_std_dps);
-          max_z = std::max(max_z, z.cwiseAbs().maxCoeff());
-        }
-      }
-    }
-    state.counters["not_spd_checks"] = static_cast<double>(not_spd);
-    state.counters["finite"] = f.covariance().allFinite() ? 1.0 : 0.0;
-    state.counters["max_bias_err_in_std"] = max_z;
-    state.counters["rejected_numerical"] = static_cast<double>(f.counters().rejected_numerical);
-    const auto e = f.estimate();
-    state.counters["final_bias_err_dps"] = (e.bias_dps - g.gyro()->bias_dps).cwiseAbs().maxCoeff();
-    state.counters["final_bias_std_dps"] = e.bias_std_dps.maxCoeff();
-    if (not_spd > 0 || !f.covariance().allFinite()) state.SkipWithError("covariance lost SPD");
+/// The whole online pipeline per 9-DOF sample, as app/online.cpp runs it: accel and mag
+/// OnlineEllipsoid (updates and their periodic solves), the gyro filter with its stillness
+/// detector. The pipeline is first run once over the 10-minute tumble (untimed) so that both
+/// ellipsoids are calibrated and the gyro filter runs; then samples are timed.
+void BM_OnlinePipeline(benchmark::State& state) {
+  const Data& d = tumble();
+  if (!d.ok) {
+    state.SkipWithError("simulation failed");
+    return;
   }
+  imucal::app::OnlineSettings settings;
+  settings.accel_radius = d.accel_cal.radius;
+  settings.mag_radius = d.mag_cal.radius;
+  settings.rate_hz = kRateHz;
+  imucal::app::OnlinePipeline pipe(settings, 0x0F);  // time, accel, gyro, mag
+  for (const Sample& s : d.samples) pipe.update(s);
+  if (!pipe.run().gyro) {
+    state.SkipWithError("gyro filter did not start");
+    return;
+  }
+  const std::int64_t span_ns = d.samples.back().t_ns + std::llround(1e9 / kRateHz);
+  std::size_t k = 0;
+  std::int64_t offset = span_ns;
+  for (auto _ : state) {
+    Sample s = d.samples[k];
+    s.t_ns += offset;
+    pipe.update(s);
+    if (++k == d.samples.size()) {
+      k = 0;
+      offset += span_ns;
+    }
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["accel_solves"] = static_cast<double>(pipe.run().accel->counters().solves);
+  state.counters["gyro_accel_applied"] =
+      static_cast<double>(pipe.run().gyro->counters().accel_applied);
 }
 
 }  // namespace
@@ -202,4 +195,4 @@ void BM_GyroFilter24hStability(benchmark::State& state) {
 BENCHMARK(BM_GyroFilterTumble);
 BENCHMARK(BM_GyroFilterStill);
 BENCHMARK(BM_StillnessDetector);
-BENCHMARK(BM_GyroFilter24hStability)->Iterations(1)->Unit(benchmark::kSecond);
+BENCHMARK(BM_OnlinePipeline);
