@@ -1,0 +1,12 @@
+# The libFuzzer targets' entry points built with the default compiler into a plain driver that
+# replays the seed corpus (tests/fuzz/corpus/<target>/): regression tests without clang.
+# scripts/fuzz builds the same entry points with clang -fsanitize=fuzzer,address,undefined.
+foreach(target line_parser csv_reader)
+  add_executable(fuzz_replay_${target} fuzz_${target}.cpp replay_corpus.cpp)
+  target_link_libraries(fuzz_replay_${target} PRIVATE imucal::hardware)
+  imucal_configure_target(fuzz_replay_${target})
+  set_target_properties(fuzz_replay_${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  add_test(NAME fuzz_corpus_${target}
+           COMMAND fuzz_replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target})
+  set_tests_properties(fuzz_corpus_${target} PROPERTIES TIMEOUT 60)
+endforeach()
