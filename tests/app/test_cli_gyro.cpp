@@ -279,6 +279,21 @@ TEST_F(CliGyro, RealRotationLogsFindOneRotationAboutTheNamedAxis) {
   for (const Json& r : j["rotations"]) EXPECT_EQ(r["axis"], "z");
 }
 
+TEST_F(CliGyro, RealHandSwingsAreSplitIntoOneRotationPerSwing) {
+  // part6_gyroX90.csv: a hand swinging about x, 0 → +90 → −90 → ... → 0, with short pauses:
+  // seven swings (90, then five of 180, then 90) alternating in sign, all about x.
+  IMUCAL_REAL_DATA_OR_SKIP(x90, "mpu9250-xzhou-2020/part6_gyroX90.csv");
+  const Json j = runJson({"gyro", "scale", x90.string(), "--device", "mpu9250", "--columns",
+                          "gx,gy,gz", "--angle", "90,180,180,180,180,180,90", "--json"});
+  ASSERT_EQ(j["rotations"].size(), 7U) << j.dump();
+  for (std::size_t i = 0; i < 7; ++i) {
+    EXPECT_EQ(j["rotations"][i]["axis"], "x");
+    EXPECT_EQ(j["rotations"][i]["integrated_deg"].get<double>() > 0.0, i % 2 == 0) << i;
+  }
+  EXPECT_TRUE(j["scale"][1].is_null());
+  EXPECT_TRUE(j["scale"][2].is_null());
+}
+
 TEST_F(CliGyro, TwoPointStaticKeepsOnlyTheStillPartOfEachCapture) {
   // Issue 6, item 6: a capture whose first 100 rows are the sensor being put down (±0.3 g
   // swings), then 500 still rows at +1.01 g (up) or −0.99 g (down) with seeded white noise of
