@@ -98,6 +98,16 @@ Result<GyroLog, std::string> loadGyro(const GyroCommon& c) {
                         std::to_string(g.dt_s) + " s); give --rate"};
     }
     g.rate_source = "the file's time stamps (median step)";
+    std::size_t irregular = 0;
+    for (std::size_t k = 0; k + 1 < n; ++k) {
+      const double step = static_cast<double>(l.samples[k + 1].t_ns - l.samples[k].t_ns) * 1e-9;
+      if (std::abs(step - g.dt_s) > 0.5 * g.dt_s) ++irregular;
+    }
+    if (irregular > 0) {
+      std::cerr << c.file << ": " << irregular << " of " << n - 1
+                << " time steps differ from the median by more than half of it; bias, drift and "
+                   "allan assume uniform steps (scale integrates over the time stamps)\n";
+    }
   } else {
     g.dt_s = 1.0 / 50.0;
     g.rate_source = "assumed 50 Hz (no time column; give --rate or --duration)";
