@@ -389,7 +389,7 @@ TEST(GyroFilter, TumbleThenStillnessConvergesToTheStillMean) {
 // --- Stability -----------------------------------------------------------------------------------
 
 TEST(GyroFilter, CovarianceStaysSymmetricPositiveDefiniteOverOneHourAt100Hz) {
-  // 360 000 samples of a continuous tumble (the 24-hour run is in bench_gyro's stability mode).
+  // 360 000 samples of a continuous tumble (the 24-hour run is bench/study_stability.cpp).
   sim::TumbleOptions to = tumbleOptions(5150, 1, 100.0);
   auto gen = sim::TumbleGenerator::create(to);
   ASSERT_TRUE(gen.ok());
