@@ -40,3 +40,4 @@ imucal_configure_target(study_online_efficiency)
 
 # Gyro characterisation (issue 6): the overlapping Allan deviation of a 1-hour log.
 imucal_add_bench(bench_allan SOURCES bench_allan.cpp LIBS imucal::estimator imucal::simulation)
+imucal_add_bench(bench_serial SOURCES bench_serial.cpp LIBS imucal::hardware)
