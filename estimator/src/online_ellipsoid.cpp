@@ -339,22 +339,30 @@ void OnlineEllipsoid::restart(const std::string& why) {
   estimate_.reason = why;
 }
 
-Mat9 OnlineEllipsoid::informationAt(const Vec9& theta, const Mat10& psi, double s2) const {
+Vec10 OnlineEllipsoid::algebraicOf(const Vec9& th) const {
   // θ (sensor units) → the algebraic coefficients of f(x) = |T·(s·x + o − b)|² − 1 in the scaled
   // frame x = (m − o)/s, ordered as φ.
-  const auto algebraic = [this](const Vec9& th) {
-    Mat3 T;
-    Vec3 b;
-    unpackEllipsoid(th, T, b);
-    const Mat3 M = T * T;
-    const Vec3 c = origin_ - b;
-    const double s = scale_;
-    const Vec3 lin = 2.0 * s * (M * c);
-    Vec10 a;
-    a << s * s * M(0, 0), s * s * M(1, 1), s * s * M(2, 2), 2 * s * s * M(0, 1), 2 * s * s * M(0, 2),
-        2 * s * s * M(1, 2), lin(0), lin(1), lin(2), c.dot(M * c) - 1.0;
-    return a;
-  };
+  Mat3 T;
+  Vec3 b;
+  unpackEllipsoid(th, T, b);
+  const Mat3 M = T * T;
+  const Vec3 c = origin_ - b;
+  const double s = scale_;
+  const Vec3 lin = 2.0 * s * (M * c);
+  Vec10 a;
+  a << s * s * M(0, 0), s * s * M(1, 1), s * s * M(2, 2), 2 * s * s * M(0, 1), 2 * s * s * M(0, 2),
+      2 * s * s * M(1, 2), lin(0), lin(1), lin(2), c.dot(M * c) - 1.0;
+  return a;
+}
+
+Vec9 OnlineEllipsoid::priorTheta(const EllipsoidCalibration& prior) {
+  // The rotation-free part of the prior's Atilde: T = (ÃᵀÃ)^½.
+  const Mat3 At = prior.atilde();
+  return packEllipsoid(sqrtSpd(At.transpose() * At), prior.b);
+}
+
+void OnlineEllipsoid::dataTerms(const Vec9& theta, const Mat10& psi, const Mat10& psi_raw, double s2,
+                                Mat9& H, Mat9& H_raw, Vec9& grad) const {
   Eigen::Matrix<double, 10, 9> J;
   for (int i = 0; i < 9; ++i) {
     const double h = 1e-6 * std::max(1.0, std::abs(theta(i)));
@@ -362,7 +370,7 @@ Mat9 OnlineEllipsoid::informationAt(const Vec9& theta, const Mat10& psi, double 
     Vec9 tm = theta;
     tp(i) += h;
     tm(i) -= h;
-    J.col(i) = (algebraic(tp) - algebraic(tm)) / (2.0 * h);
+    J.col(i) = (algebraicOf(tp) - algebraicOf(tm)) / (2.0 * h);
   }
   // mean |∇_m f|² = 4·mean |M·(s·x + c)|² from the moments of degree ≤ 2 (noise-corrected).
   Mat3 T;
@@ -380,7 +388,12 @@ Mat9 OnlineEllipsoid::informationAt(const Vec9& theta, const Mat10& psi, double 
   const double s = scale_;
   const double grad2 = 4.0 * (s * s * (M2.cwiseProduct(Sxx)).sum() + 2.0 * s * Sx.dot(M2 * c) +
                               w * c.dot(M2 * c)) / w;
-  return J.transpose() * psi * J / grad2;
+  const Eigen::Matrix<double, 10, 9> PJ = psi * J;
+  H = J.transpose() * PJ / grad2;
+  H = 0.5 * (H + H.transpose()).eval();
+  H_raw = J.transpose() * psi_raw * J / grad2;
+  H_raw = 0.5 * (H_raw + H_raw.transpose()).eval();
+  grad = PJ.transpose() * algebraicOf(theta) / grad2;
 }
 
 namespace {
@@ -460,7 +473,12 @@ bool OnlineEllipsoid::solveOnce() {
   if (opt_.prior) {
     prior = *opt_.prior;
   } else {
-    prior.A = Mat3::Identity() / scale_;
+    // A sphere about 0 whose radius is the RMS |m| of the data (from the power sums of degree 2).
+    const double mean_sq = (moments_[static_cast<std::size_t>(kIndex.idx[2][0][0])] +
+                            moments_[static_cast<std::size_t>(kIndex.idx[0][2][0])] +
+                            moments_[static_cast<std::size_t>(kIndex.idx[0][0][2])]) / weight_sum_;
+    const double rms = mean_sq > 0.0 ? std::sqrt(mean_sq) * scale_ : scale_;
+    prior.A = Mat3::Identity() / rms;
     prior.b = Vec3::Zero();
     prior.radius = 1.0;
   }
@@ -490,66 +508,151 @@ bool OnlineEllipsoid::solveOnce() {
     estimate_.reason = "no positive noise level fits the statistics";
     return false;
   }
-  // Quadric xᵀQx + lᵀx + j = 0 in the scaled frame.
-  Mat3 Q;
-  Q << v(0), v(3) / 2, v(4) / 2, v(3) / 2, v(1), v(5) / 2, v(4) / 2, v(5) / 2, v(2);
-  const Vec3 l(v(6), v(7), v(8));
-  const Eigen::FullPivLU<Mat3> lu(Q);
-  if (!lu.isInvertible()) {
-    ++counters_.failed_solves;
-    estimate_.reason = "the fitted quadric is degenerate";
-    return false;
-  }
-  const Vec3 c = -0.5 * lu.solve(l);
-  const double k = c.dot(Q * c) - v(9);
-  const Mat3 Mn = Q / k;
-  if (!std::isfinite(k) || Eigen::LLT<Mat3>(Mn).info() != Eigen::Success) {
-    ++counters_.failed_solves;
-    estimate_.reason = "the fitted quadric is not an ellipsoid yet";
-    return false;
+  // Quadric xᵀQx + lᵀx + j = 0 in the scaled frame → (T, b), when it is an ellipsoid.
+  bool als_ok = false;
+  Vec9 theta_als = Vec9::Zero();
+  const char* als_failure = nullptr;
+  {
+    Mat3 Q;
+    Q << v(0), v(3) / 2, v(4) / 2, v(3) / 2, v(1), v(5) / 2, v(4) / 2, v(5) / 2, v(2);
+    const Vec3 l(v(6), v(7), v(8));
+    const Eigen::FullPivLU<Mat3> lu(Q);
+    if (!lu.isInvertible()) {
+      als_failure = "the fitted quadric is degenerate";
+    } else {
+      const Vec3 c = -0.5 * lu.solve(l);
+      const double k = c.dot(Q * c) - v(9);
+      const Mat3 Mn = Q / k;
+      if (!std::isfinite(k) || Eigen::LLT<Mat3>(Mn).info() != Eigen::Success) {
+        als_failure = "the fitted quadric is not an ellipsoid yet";
+      } else {
+        theta_als = packEllipsoid(sqrtSpd(Mn) / scale_, origin_ + scale_ * c);
+        als_ok = true;
+      }
+    }
   }
   const Mat10 psi_data = psi_parts[0] + s2 * psi_parts[1] + s2 * s2 * psi_parts[2];
-  double lam_min_tn = 0.0;
-  const Mat3 Tn = sqrtSpd(Mn, &lam_min_tn);  // T in the scaled frame
-  const Mat3 T = Tn / scale_;
-  const Vec3 b = origin_ + scale_ * c;
-  theta_ = packEllipsoid(T, b);
+  const Mat10& psi_raw = psi_parts[0];
+  // The prior as residuals of its 14 points: information Σ w·g·gᵀ and gradient Σ w·r·g.
+  const auto priorTerms = [&](const Vec9& th, Mat9& L, Vec9& grad) {
+    L.setZero();
+    grad.setZero();
+    Vec9 g;
+    for (const Vec3& p : prior_points) {
+      const double r = ellipsoidResidual(th, p, &g);
+      L.noalias() += w_prior * g * g.transpose();
+      grad.noalias() += w_prior * r * g;
+    }
+  };
+  // Determinacy: the generalised eigenvalues λ of H_c·u = λ·H_raw·u (noise-corrected against raw
+  // information of the samples) are the signal fraction of the information along u: ≈ 1 where
+  // the motion determines the parameters, 0 ± √(2/N) where the data are noise only (the axis of
+  // a planar rotation). Directions with λ < κ = max(0.05, 4·√(2/N)) are not determined by the data.
+  const double kappa = std::max(0.1, 10.0 * std::sqrt(2.0 / weight_sum_));
+  Mat9 Lp;
+  Vec9 gp;
+  Mat9 Hc;
+  Mat9 Hr;
+  Vec9 grad;
+  Vec9 theta = als_ok ? theta_als : theta_;
+  dataTerms(theta, psi_data, psi_raw, s2, Hc, Hr, grad);
+  priorTerms(theta, Lp, gp);
+  bool determined = als_ok && Eigen::LLT<Mat9>(Hc - kappa * (Hr + Lp)).info() == Eigen::Success;
+  Mat9 info;
+  if (determined) {
+    info = Hc + Lp;
+  } else {
+    // Partial coverage: minimise ½Σr² (the noise-corrected data term, restricted to the determined
+    // directions) + ½Σ w·r_p² (the prior) by Gauss–Newton from the last estimate (or the prior),
+    // so the undetermined directions stay at the prior instead of following the noise:
+    //   H̃ = H_raw·V_K·diag(λ_K)·V_Kᵀ·H_raw,   g̃ = H_raw·V_K·V_Kᵀ·∇,   (H̃ + L_p)·δ = −(g̃ + g_p),
+    // with V the H_raw-orthonormal generalised eigenvectors and K = {λ ≥ κ}.
+    theta = have_estimate_ ? theta_ : priorTheta(prior);
+    Mat9 Ht = Mat9::Zero();
+    bool ok = false;
+    for (int it = 0; it < 30; ++it) {
+      dataTerms(theta, psi_data, psi_raw, s2, Hc, Hr, grad);
+      priorTerms(theta, Lp, gp);
+      const Mat9 B = Hr + Lp;
+      const Eigen::GeneralizedSelfAdjointEigenSolver<Mat9> ges(Hc, B);
+      if (ges.info() != Eigen::Success) break;
+      const Mat9 BV = B * ges.eigenvectors();
+      Ht.setZero();
+      Vec9 gt = Vec9::Zero();
+      for (int j = 0; j < 9; ++j) {
+        if (ges.eigenvalues()(j) < kappa) continue;
+        Ht.noalias() += ges.eigenvalues()(j) * BV.col(j) * BV.col(j).transpose();
+        gt.noalias() += BV.col(j) * ges.eigenvectors().col(j).dot(grad);
+      }
+      const Eigen::LDLT<Mat9> step_ldlt(Ht + Lp);
+      if (step_ldlt.info() != Eigen::Success) break;
+      Vec9 delta = -step_ldlt.solve(gt + gp);
+      if (!delta.allFinite()) break;
+      // Trust region: at most 10 % of the size per step in b and in T.
+      {
+        Mat3 Tc;
+        Vec3 bc;
+        unpackEllipsoid(theta, Tc, bc);
+        const double rs = 1.0 / std::cbrt(std::abs(Tc.determinant()));
+        const double fb = delta.head<3>().norm() / (0.1 * rs);
+        const double ft = delta.tail<6>().norm() / (0.1 * Tc.norm());
+        const double f = std::max(fb, ft);
+        if (f > 1.0) delta /= f;
+      }
+      // Keep T positive definite: halve the step until it is.
+      for (int h = 0; h < 20; ++h) {
+        Mat3 Tt;
+        Vec3 bt;
+        unpackEllipsoid(theta + delta, Tt, bt);
+        if (Eigen::LLT<Mat3>(Tt).info() == Eigen::Success) break;
+        delta *= 0.5;
+      }
+      theta += delta;
+      ok = true;
+      if (delta.norm() < 1e-10 * std::max(1.0, theta.norm())) break;
+    }
+    if (!ok) {
+      ++counters_.failed_solves;
+      estimate_.reason = als_failure != nullptr ? als_failure : "the statistics do not yet determine an ellipsoid";
+      return false;
+    }
+    info = Ht + Lp;
+  }
+  Mat3 T;
+  Vec3 b;
+  unpackEllipsoid(theta, T, b);
+  double lam_min_t = 0.0;
+  (void)sqrtSpd(T * T, &lam_min_t);
+  theta_ = theta;
   have_estimate_ = true;
   s2_last_ = s2;
   v_last_ = v;
   T_ = T;
   const double sigma_sensor = std::sqrt(s2) * scale_;
-  const double lam_min_t = lam_min_tn / scale_;
   gate_fast_sq_ = opt_.gate_sigmas * opt_.gate_sigmas * sigma_sensor * sigma_sensor * lam_min_t * lam_min_t;
   still_threshold_sq_ = -1.0;  // σ̂ changed: recompute the stillness threshold
   s2_sensor_ = sigma_sensor * sigma_sensor;
   estimate_.cal.A = opt_.radius * T;
   estimate_.cal.b = b;
   estimate_.cal.radius = opt_.radius;
-  estimate_.noise_sigma = std::sqrt(s2) * scale_;
+  estimate_.noise_sigma = sigma_sensor;
 
   // Information of the geometric residual r ≈ f/|∇f| of the samples, from the same statistics:
-  // Σ ∂r∂rᵀ = Jᵀ·(Σ φφᵀ/|∇f|²)·J ≈ Jᵀ·Ψ(σ̂²)·J / mean|∇f|², with J = ∂θ_alg/∂θ. Computed afresh
-  // at every solve, so it is always linearised at the current estimate.
-  Mat9 info = informationAt(theta_, psi_data, s2);
-  Vec9 g;
-  for (const Vec3& p : prior_points) {
-    (void)ellipsoidResidual(theta_, p, &g);
-    info.noalias() += w_prior * g * g.transpose();
-  }
+  // Σ ∂r∂rᵀ = Jᵀ·(Σ φφᵀ/|∇f|²)·J ≈ Jᵀ·Ψ(σ̂²)·J / mean|∇f|², with J = ∂θ_alg/∂θ, plus the prior's.
+  // Computed afresh at every solve, so it is always linearised at the current estimate.
   const Eigen::LDLT<Mat9> ldlt(info);
-  if (ldlt.info() == Eigen::Success && ldlt.vectorD().minCoeff() > 0.0) {
-    Mat9 cov = s2 * scale_ * scale_ * ldlt.solve(Mat9::Identity());
+  const bool info_ok = ldlt.info() == Eigen::Success && ldlt.vectorD().minCoeff() > 0.0;
+  if (info_ok) {
+    Mat9 cov = s2_sensor_ * ldlt.solve(Mat9::Identity());
     estimate_.covariance = 0.5 * (cov + cov.transpose());
     estimate_.bias_std = estimate_.covariance.topLeftCorner<3, 3>().diagonal().cwiseSqrt();
   } else {
-    // The data do not determine every parameter (e.g. a rotation about one axis only): report
-    // an uncertainty of ten radii, never the zero of a failed factorisation.
+    // Never the zero of a failed factorisation: an uncertainty of ten radii.
     const double big = 10.0 * estimate_.cal.sensorRadius();
     estimate_.covariance = Mat9::Identity() * big * big;
     estimate_.bias_std = Vec3::Constant(big);
   }
-  undetermined_ = !(ldlt.info() == Eigen::Success && ldlt.vectorD().minCoeff() > 0.0);
+  undetermined_ = !determined || !info_ok;
   // How the corrected directions spread: 3·λ_min of their (noise-corrected) second moment,
   // from the moments of degree ≤ 2. 1 for a sphere or a hemisphere, near 0 for a circle or a
   // thin band, whatever the cells say (they are filled through the estimate of the moment).
@@ -562,6 +665,8 @@ bool OnlineEllipsoid::solveOnce() {
         mom(1, 0, 1), mom(0, 1, 1), mom(0, 0, 2);
     const Vec3 Sx(mom(1, 0, 0), mom(0, 1, 0), mom(0, 0, 1));
     const double w = weight_sum_;
+    const Vec3 c = (b - origin_) / scale_;  // centre in the scaled frame
+    const Mat3 Tn = T * scale_;
     const Mat3 Sc = Sxx - c * Sx.transpose() - Sx * c.transpose() + w * c * c.transpose() -
                     s2 * w * Mat3::Identity();
     const Mat3 U = Tn * Sc * Tn / w;

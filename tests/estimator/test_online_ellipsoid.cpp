@@ -22,7 +22,6 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <cmath>
-#include <cstdlib>
 #include <cstdint>
 #include <limits>
 #include <random>
@@ -466,8 +465,9 @@ void thinBand(double wobble_deg) {
   // Never collapse: an observed direction keeps its size ...
   const Vec3 c_obs = e.cal.correct(t.D * Vec3(0, 1, 0) + t.b);
   EXPECT_NEAR(c_obs.norm(), 1.0, 0.1) << "wobble " << wobble_deg << "°: corrected norm of an observed direction";
-  // ... and the unobserved axis is held near the prior (a unit sphere about 0; the truth is within
-  // 5 % of it), not stretched or squashed by the noise.
+  // ... and the unobserved axis is held near the prior (by default a sphere about 0 with the RMS
+  // |m| of the data as radius: 1.04 g here, the truth is within 5 % of 1), not stretched or
+  // squashed by the noise.
   const double unobserved_scale = (e.cal.A * t.D * Vec3::UnitX()).norm();
   EXPECT_NEAR(unobserved_scale, 1.0, 0.3)
       << "wobble " << wobble_deg << "°: |A·D·e_x| along the unobserved axis (prior: about 1)";
@@ -479,16 +479,10 @@ void thinBand(double wobble_deg) {
 }
 
 TEST(OnlineEllipsoidPartialCoverage, APlanarCircleNeverCollapsesAndIsNotCalibrated) {
-  if (std::getenv("IMUCAL_RUN_KNOWN_GAPS") == nullptr) {
-    GTEST_SKIP() << "KNOWN GAP, issue 3 still open: the state now stays out of calibrated and the bias std is large, but the unobserved axis is stretched (|A D e_x| about 26 on the circle) and the coverage read through that estimate is high; needs a prior that holds the unobserved axis (IMUCAL_RUN_KNOWN_GAPS=1 runs it)";
-  }
   thinBand(0.0);
 }
 
 TEST(OnlineEllipsoidPartialCoverage, AThinBandNeverCollapsesAndIsNotCalibrated) {
-  if (std::getenv("IMUCAL_RUN_KNOWN_GAPS") == nullptr) {
-    GTEST_SKIP() << "KNOWN GAP, issue 3 still open: the state now stays out of calibrated and the bias std is large, but the unobserved axis is stretched (|A D e_x| about 26 on the circle) and the coverage read through that estimate is high; needs a prior that holds the unobserved axis (IMUCAL_RUN_KNOWN_GAPS=1 runs it)";
-  }
   thinBand(3.0);
 }
 

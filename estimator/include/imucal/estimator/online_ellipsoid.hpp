@@ -58,13 +58,26 @@
 ///    |Δ| = 10·σ̂). Gated samples do not feed it, so a passing disturbance only meets the gate.
 ///  - Drift: exponential forgetting with time constant `forgetting_time_s` of accepted time
 ///    (infinite by default), so a slowly drifting hard iron is tracked.
-///  - Partial coverage: pseudo-observations of a prior ellipsoid (14 points on it, total weight
-///    `prior_weight` samples) keep the problem well posed; parameters the data do not determine
-///    show as a standard deviation of ten radii and keep the state out of `calibrated`. Coverage
-///    is the smaller of the fraction of 54 direction cells (a cube map of the corrected direction)
-///    that hold at least `coverage_min_weight` samples and 3·λ_min of the second moment of the
-///    corrected directions (computed from the statistics at each solve: 1 for a sphere or a
-///    hemisphere, near 0 for a circle or a thin band).
+///  - Partial coverage: the prior is 14 pseudo-observations (points on a prior ellipsoid, total
+///    weight `prior_weight` samples; by default a sphere about 0 whose radius is the RMS |m| of the
+///    data). At every solve a determinacy test compares, at the ALS estimate, the noise-corrected
+///    information H_c = Jᵀ·Ψ(σ̂²)·J/mean|∇f|² with the raw one H_raw = Jᵀ·Ψ₀·J/mean|∇f|²: the
+///    generalised eigenvalues λ of H_c·u = λ·(H_raw + L_p)·u are the signal fraction of the
+///    information along u (≈ 1 where the motion determines the parameters, 0 ± O(√(2/N)) along
+///    the axis of a planar rotation). If H_c − κ·(H_raw + L_p) is positive definite (Cholesky),
+///    κ = max(0.1, 10·√(2/N)), every direction is determined and the ALS estimate stands.
+///    Otherwise Gauss–Newton (at most 10 % of the size per step, T kept positive definite), from
+///    the last estimate or the prior, minimises ½Σr² restricted to the determined directions
+///    K = {λ ≥ κ} plus ½Σ w·r_p² of the prior points:
+///        H̃ = B·V_K·diag(λ_K)·V_Kᵀ·B,  g̃ = B·V_K·V_Kᵀ·∇,  (H̃ + L_p)·δ = −(g̃ + g_p),
+///    B = H_raw + L_p, V the B-orthonormal eigenvectors, ∇ = Jᵀ·Ψ(σ̂²)·a(θ)/mean|∇f|², L_p and g_p
+///    the prior points' information and gradient. So the parameters the data cannot observe stay
+///    at the prior, with the prior's (large) standard deviation, Cov = σ̂²·(H̃ + L_p)⁻¹, and the
+///    state stays out of `calibrated`. Coverage is the smaller of the fraction of 54 direction
+///    cells (a cube map of the corrected direction T·(m − b)) that hold at least
+///    `coverage_min_weight` samples and 3·λ_min of the second moment of the corrected directions
+///    (computed from the statistics at each solve: 1 for a sphere or a hemisphere, near 0 for a
+///    circle or a thin band).
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/ellipsoid_mle.hpp>
 #include <imucal/estimator/types.hpp>
@@ -175,8 +188,12 @@ class OnlineEllipsoid {
   static bool coldNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v);
   bool refineNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v) const;
   void restart(const std::string& why);
-  [[nodiscard]] Mat9 informationAt(const Vec9& theta, const Eigen::Matrix<double, 10, 10>& psi,
-                                   double s2) const;
+  [[nodiscard]] Vec10 algebraicOf(const Vec9& theta) const;
+  [[nodiscard]] static Vec9 priorTheta(const EllipsoidCalibration& prior);
+  /// At θ: H = Σ∂r∂rᵀ from the corrected scatter Ψ(σ̂²), H_raw the same from the raw scatter, and
+  /// the gradient ∇ = Σ r·∂r/∂θ of the corrected data term.
+  void dataTerms(const Vec9& theta, const Mat10& psi, const Mat10& psi_raw, double s2, Mat9& H,
+                 Mat9& H_raw, Vec9& grad) const;
 
   OnlineEllipsoidOptions opt_;
   bool initialised_ = false;
