@@ -35,6 +35,9 @@ void addInputOptions(CLI::App& cmd, InputOptions& opt) {
                  "ax,ay,az, gx,gy,gz, mx,my,mz, temp; _ skips a column (e.g. mx,my,mz)");
   cmd.add_flag("--skip-bad", opt.skip_bad,
                "Skip and count malformed lines instead of stopping at the first");
+  cmd.add_flag("--keep-zero-rows", opt.keep_zero_rows,
+               "Keep rows whose every sensor value is 0 (dropped by default as a logger artefact; "
+               "real readings in a coarsely quantised still capture)");
 }
 
 Result<hw::CsvOptions, std::string> csvOptions(const InputOptions& opt) {
@@ -47,8 +50,14 @@ Result<hw::CsvOptions, std::string> csvOptions(const InputOptions& opt) {
   const bool raw_units = opt.units == "raw" || (opt.units.empty() && !opt.device.empty());
   csv.scale.units = raw_units ? hw::Units::raw : hw::Units::engineering;
   const bool raw = csv.scale.units == hw::Units::raw;
-  csv.scale.accel_range_g = opt.accel_range_g.value_or(raw ? 2 : 16);
-  csv.scale.gyro_range_dps = opt.gyro_range_dps.value_or(raw ? 250 : 2000);
+  // Raw counts of a device preset saturate at the preset's ranges (a BNO055 gyro at 2000 deg/s);
+  // otherwise the defaults of InputOptions apply.
+  if (!raw || opt.device.empty()) {
+    csv.scale.accel_range_g = raw ? 2 : 16;
+    csv.scale.gyro_range_dps = raw ? 250 : 2000;
+  }
+  if (opt.accel_range_g) csv.scale.accel_range_g = *opt.accel_range_g;
+  if (opt.gyro_range_dps) csv.scale.gyro_range_dps = *opt.gyro_range_dps;
   csv.scale.mag_bits = opt.mag_bits;
   if (opt.accel_lsb_per_g) csv.scale.accel_lsb_per_g = opt.accel_lsb_per_g;
   if (opt.gyro_lsb_per_dps) csv.scale.gyro_lsb_per_dps = opt.gyro_lsb_per_dps;
@@ -56,6 +65,7 @@ Result<hw::CsvOptions, std::string> csvOptions(const InputOptions& opt) {
   if (auto why = csv.scale.validate()) return Unexpected{*why};
   if (!opt.columns.empty()) csv.columns = hw::splitColumnList(opt.columns);
   csv.skip_bad = opt.skip_bad;
+  csv.keep_zero_rows = opt.keep_zero_rows;
   return csv;
 }
 

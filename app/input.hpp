@@ -22,10 +22,11 @@ struct InputOptions {
   std::optional<double> mag_lsb_per_uT;
   std::string columns;        ///< comma-separated, for files without a header
   bool skip_bad = false;
+  bool keep_zero_rows = false;
 };
 
 /// Adds --units, --device, --accel-range, --gyro-range, --mag-bits, --accel-lsb-per-g,
-/// --gyro-lsb-per-dps, --mag-lsb-per-uT, --columns and --skip-bad to a command.
+/// --gyro-lsb-per-dps, --mag-lsb-per-uT, --columns, --skip-bad and --keep-zero-rows to a command.
 void addInputOptions(CLI::App& cmd, InputOptions& opt);
 
 /// The reader's options, or why they are invalid.

@@ -667,11 +667,13 @@ void SampleCsvReader::FileCloser::operator()(std::FILE* f) const {
 }
 
 SampleCsvReader::SampleCsvReader(std::unique_ptr<std::FILE, FileCloser> file, std::string path,
-                                 SampleLineParser parser, bool skip_bad)
+                                 SampleLineParser parser, bool skip_bad,
+                                 bool keep_zero_rows)
     : file_(std::move(file)),
       path_(std::move(path)),
       parser_(std::move(parser)),
       skip_bad_(skip_bad),
+      keep_zero_rows_(keep_zero_rows),
       buf_(kBufferBytes) {}
 
 CsvError SampleCsvReader::error(CsvError::Code code, std::string message) const {
@@ -754,7 +756,8 @@ Result<SampleCsvReader, CsvError> SampleCsvReader::open(const std::filesystem::p
   std::error_code size_error;
   const std::uintmax_t bytes = std::filesystem::file_size(path, size_error);
   if (parser) {
-    SampleCsvReader reader(std::move(f), file, std::move(*parser), options.skip_bad);
+    SampleCsvReader reader(std::move(f), file, std::move(*parser), options.skip_bad,
+                           options.keep_zero_rows);
     reader.file_bytes_ = size_error ? 0 : bytes;
     return reader;
   }
@@ -762,7 +765,8 @@ Result<SampleCsvReader, CsvError> SampleCsvReader::open(const std::filesystem::p
   // The header is the first line that is neither blank nor a comment.
   auto placeholder = SampleLineParser::fromColumns(std::vector<std::string>{"ax", "ay", "az"}, options.scale);
   if (!placeholder.ok()) return Unexpected{withFile(placeholder.error())};
-  SampleCsvReader reader(std::move(f), file, std::move(placeholder).value(), options.skip_bad);
+  SampleCsvReader reader(std::move(f), file, std::move(placeholder).value(), options.skip_bad,
+                         options.keep_zero_rows);
   reader.file_bytes_ = size_error ? 0 : bytes;
   for (;;) {
     auto line = reader.nextLine();
@@ -824,6 +828,7 @@ Result<std::optional<Sample>, CsvError> SampleCsvReader::next() {
         continue;
       case LineKind::zero:
         seen_data_ = true;
+        if (keep_zero_rows_) return std::optional<Sample>(p.sample);
         ++drops_.zero;
         continue;
       case LineKind::text:

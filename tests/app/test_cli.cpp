@@ -755,6 +755,20 @@ TEST_F(CliDemo, MagRowsAreInMicroteslaOfTheSimulatedField) {
   EXPECT_NEAR(mle.train_std, kMagSigma_uT, 0.15 * kMagSigma_uT);
 }
 
+TEST_F(CliBadInput, DevicePresetRangesDecideSaturation) {
+  // A BNO055 gyro counts 16 LSB/(deg/s) up to 2000 deg/s: 5000 counts (312.5 deg/s) is a real
+  // reading with --device bno055, and saturated only when the user says the range is 250 deg/s.
+  std::ostringstream csv;
+  csv << "gx,gy,gz\n";
+  for (int i = 0; i < 20; ++i) csv << (i == 10 ? 5000 : 16) << ",0,16\n";
+  writeFile(file("bno.csv"), csv.str());
+  const RunResult preset = run({"gyro", "bias", file("bno.csv").string(), "--device", "bno055"});
+  EXPECT_NE(preset.err.find("20 samples; dropped nothing"), std::string::npos) << preset.err;
+  const RunResult narrow = run({"gyro", "bias", file("bno.csv").string(), "--device", "bno055",
+                                "--gyro-range", "250"});
+  EXPECT_NE(narrow.err.find("19 samples; dropped 1 saturated"), std::string::npos) << narrow.err;
+}
+
 // ------------------------------------------------------------------------------------------------
 // 7. Usage: CLI11 parse errors exit with 2 (app/commands.hpp: 0 ok, 1 the job failed, 2 usage).
 

@@ -316,6 +316,16 @@ TEST(SampleCsvZero, RowWithEverySensorComponentZeroIsDropped) {
   EXPECT_EQ(log.drops.summary(), "dropped 1 all-zero");
 }
 
+TEST(SampleCsvZero, KeepZeroRowsKeepsThemAsSamples) {
+  // A BNO055 gyro at rest reads 0 counts on every axis now and then: real readings.
+  CsvOptions o;
+  o.keep_zero_rows = true;
+  const SampleLog log = readOk("t,gx,gy,gz\n1.0,0,0,0\n2.0,0,0,1\n", o);
+  EXPECT_EQ(log.drops.zero, 0U);
+  ASSERT_EQ(log.samples.size(), 2U);
+  EXPECT_EQ(log.samples[0].gyro_dps, Vec3::Zero());
+}
+
 // --- Units and time ----------------------------------------------------------------------------
 
 TEST(SampleCsvUnits, RawAccelCountsFollowTheFullScaleTable) {

@@ -30,8 +30,8 @@
 ///   converted value at or beyond the range (a BNO055 at ±4 g clips at 4000 counts); for an
 ///   AK8963 in 14-bit mode |count| >= 8190 (its measurement range); for a magnetometer with an
 ///   explicit mag_lsb_per_uT also a converted value at or beyond mag_range_uT.
-/// - Zero (dropped and counted): every present sensor component is exactly 0, an artefact of
-///   loggers that print an all-zero row before the first reading.
+/// - Zero (dropped and counted unless CsvOptions::keep_zero_rows): every present sensor component
+///   is exactly 0, an artefact of loggers that print an all-zero row before the first reading.
 #include <imucal/estimator/result.hpp>
 #include <imucal/estimator/types.hpp>
 
@@ -162,6 +162,10 @@ struct CsvOptions {
   /// Accept a sensor with only some of its axes (e.g. the single-axis captures of a two-point
   /// calibration); the missing axes read 0. Off by default: a tumble needs all three.
   bool partial_axes = false;
+  /// Keep rows whose every sensor component is exactly 0 instead of dropping them as a logger
+  /// artefact: in a coarsely quantised still capture (a BNO055 gyro at 16 LSB/(deg/s)) they are
+  /// real readings.
+  bool keep_zero_rows = false;
 };
 
 /// The result of parsing one line.
@@ -236,7 +240,7 @@ class SampleCsvReader {
     void operator()(std::FILE* f) const;
   };
   SampleCsvReader(std::unique_ptr<std::FILE, FileCloser> file, std::string path,
-                  SampleLineParser parser, bool skip_bad);
+                  SampleLineParser parser, bool skip_bad, bool keep_zero_rows);
   /// The next physical line, or nullopt at the end; an error on I/O failure or an overlong line.
   Result<std::optional<std::string_view>, CsvError> nextLine();
   CsvError error(CsvError::Code code, std::string message) const;
@@ -245,6 +249,7 @@ class SampleCsvReader {
   std::string path_;
   SampleLineParser parser_;
   bool skip_bad_ = false;
+  bool keep_zero_rows_ = false;
   bool seen_data_ = false;
   bool eof_ = false;
   std::vector<char> buf_;
