@@ -570,7 +570,7 @@ bool OnlineEllipsoid::solveOnce() {
     theta = have_estimate_ ? theta_ : priorTheta(prior);
     Mat9 Ht = Mat9::Zero();
     bool ok = false;
-    for (int it = 0; it < 30; ++it) {
+    for (int it = 0; it < 6; ++it) {
       dataTerms(theta, psi_data, psi_raw, s2, Hc, Hr, grad);
       priorTerms(theta, Lp, gp);
       const Mat9 B = Hr + Lp;
