@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(imucal VERSION 0.1.0 LANGUAGES CXX)
+project(imucal VERSION 0.1.0 LANGUAGES C CXX)  # C: idlc generates the DDS types in C
 
 # A default build type only when none is given (multi-config generators choose their own).
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -18,6 +18,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 add_subdirectory(estimator)
 add_subdirectory(simulation)
 add_subdirectory(hardware)
+add_subdirectory(transport)
 add_subdirectory(app)
 
 if(IMUCAL_BUILD_TESTS)

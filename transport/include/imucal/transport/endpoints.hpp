@@ -1,0 +1,107 @@
+#pragma once
+/// Typed writers and readers of the four topics. QoS per topic (idl/imucal.idl, docs/dds.md):
+///
+///   topic              reliability              durability       history (per key)
+///   imucal/raw         RELIABLE                 VOLATILE         KEEP_LAST 64 (reader 256)
+///   imucal/params      RELIABLE                 TRANSIENT_LOCAL  KEEP_LAST 1
+///   imucal/status      RELIABLE                 TRANSIENT_LOCAL  KEEP_LAST 1
+///   imucal/corrected   BEST_EFFORT (option)     VOLATILE         KEEP_LAST 8 (reader 64)
+///
+/// TRANSIENT_LOCAL writers also set the durability service to KEEP_LAST 1 with unlimited
+/// instances, so a late-joining reader receives the latest sample of every key.
+/// A corrected reader is BEST_EFFORT by default so that it matches either kind of writer.
+///
+/// Every call throws Error on a DDS failure. Not thread-safe per object (one thread per endpoint);
+/// different endpoints may be used from different threads.
+#include <imucal/transport/messages.hpp>
+#include <imucal/transport/participant.hpp>
+
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+namespace imucal::transport {
+
+struct EndpointOptions {
+  /// Overrides the topic's default reliability (true = RELIABLE). Writers and readers must be
+  /// compatible: a RELIABLE reader matches only a RELIABLE writer.
+  std::optional<bool> reliable;
+  /// Overrides the KEEP_LAST depth (per key); 0 = KEEP_ALL.
+  std::optional<int> depth;
+};
+
+template <class Msg>
+class Writer {
+ public:
+  explicit Writer(Participant& participant, const EndpointOptions& options = {});
+  Writer(Writer&&) noexcept;
+  Writer& operator=(Writer&&) noexcept;
+  ~Writer();
+
+  /// Publishes one message (sensor_id must be 1..63 bytes, else Error).
+  void write(const Msg& message);
+  /// Number of readers currently matched.
+  [[nodiscard]] std::size_t matchedReaders() const;
+  /// Waits until at least n readers are matched; false on timeout.
+  bool waitForReaders(std::size_t n, std::chrono::nanoseconds timeout) const;
+  [[nodiscard]] std::int32_t handle() const noexcept { return writer_.get(); }
+
+ private:
+  struct Impl;
+  Entity topic_;   // destroyed after writer_
+  Entity writer_;
+  std::unique_ptr<Impl> impl_;
+};
+
+template <class Msg>
+class Reader {
+ public:
+  explicit Reader(Participant& participant, const EndpointOptions& options = {});
+  Reader(Reader&&) noexcept;
+  Reader& operator=(Reader&&) noexcept;
+  ~Reader();
+
+  /// Takes up to max messages available now (never blocks) and appends them to out, in arrival
+  /// order per key; returns how many. Disposals and unregistrations are skipped.
+  std::size_t take(std::vector<Msg>& out, std::size_t max = 256);
+  /// Blocks until data is available or the timeout passes; true when data is available.
+  bool wait(std::chrono::nanoseconds timeout);
+  /// wait() then take(): at most max messages; 0 after a timeout.
+  std::size_t takeWait(std::vector<Msg>& out, std::chrono::nanoseconds timeout,
+                       std::size_t max = 256);
+  /// Number of writers currently matched.
+  [[nodiscard]] std::size_t matchedWriters() const;
+  /// Waits until at least n writers are matched; false on timeout.
+  bool waitForWriters(std::size_t n, std::chrono::nanoseconds timeout) const;
+  [[nodiscard]] std::int32_t handle() const noexcept { return reader_.get(); }
+
+ private:
+  struct Impl;
+  Entity topic_;  // destroyed after reader_, waitset_
+  Entity reader_;
+  Entity waitset_;
+  std::unique_ptr<Impl> impl_;
+};
+
+using RawWriter = Writer<RawMessage>;
+using RawReader = Reader<RawMessage>;
+using ParamsWriter = Writer<ParamsMessage>;
+using ParamsReader = Reader<ParamsMessage>;
+using StatusWriter = Writer<StatusMessage>;
+using StatusReader = Reader<StatusMessage>;
+using CorrectedWriter = Writer<CorrectedMessage>;
+using CorrectedReader = Reader<CorrectedMessage>;
+
+extern template class Writer<RawMessage>;
+extern template class Writer<ParamsMessage>;
+extern template class Writer<StatusMessage>;
+extern template class Writer<CorrectedMessage>;
+extern template class Reader<RawMessage>;
+extern template class Reader<ParamsMessage>;
+extern template class Reader<StatusMessage>;
+extern template class Reader<CorrectedMessage>;
+
+}  // namespace imucal::transport

@@ -1,0 +1,96 @@
+#pragma once
+/// The C++ side of the topics of idl/imucal.idl, in estimator types and units. The IDL structs
+/// themselves stay inside transport/ (src/), which converts between the two.
+#include <imucal/estimator/online_ellipsoid.hpp>
+#include <imucal/estimator/types.hpp>
+
+#include <cstdint>
+#include <string>
+
+namespace imucal::transport {
+
+/// sensor_id: 1..63 bytes (the IDL's string<63>); a writer refuses others with an Error.
+inline constexpr std::size_t kMaxSensorIdLength = 63;
+/// Status::reason is truncated to this many bytes.
+inline constexpr std::size_t kMaxReasonLength = 255;
+
+inline constexpr const char* kRawTopic = "imucal/raw";
+inline constexpr const char* kParamsTopic = "imucal/params";
+inline constexpr const char* kStatusTopic = "imucal/status";
+inline constexpr const char* kCorrectedTopic = "imucal/corrected";
+
+/// imucal/raw: one sample of one sensor (Sample::present says which channels are real).
+struct RawMessage {
+  std::string sensor_id;
+  Sample sample;  ///< t_ns is the stamp [ns]
+  /// Every field exactly equal.
+  friend bool operator==(const RawMessage& a, const RawMessage& b) {
+    return a.sensor_id == b.sensor_id && a.sample.t_ns == b.sample.t_ns &&
+           a.sample.accel_g == b.sample.accel_g && a.sample.gyro_dps == b.sample.gyro_dps &&
+           a.sample.mag_uT == b.sample.mag_uT && a.sample.temp_c == b.sample.temp_c &&
+           a.sample.present == b.sample.present;
+  }
+};
+
+/// A calibration of one kind (see idl/imucal.idl: accel/mag use A, b, radius; gyro the gyro_*).
+struct Calibration {
+  Mat3 A = Mat3::Identity();  ///< corrected = A·(m − b)
+  Vec3 b = Vec3::Zero();      ///< [sensor unit]
+  double radius = 0.0;        ///< |corrected| [g, µT or 1]; 0 for gyro
+  Mat3 A_std = Mat3::Zero();
+  Vec3 b_std = Vec3::Zero();
+  Vec3 gyro_bias_dps = Vec3::Zero();  ///< true rate = (reading − bias) / scale
+  Vec3 gyro_scale = Vec3::Ones();
+  Vec3 gyro_bias_std_dps = Vec3::Zero();
+  Vec3 gyro_scale_std = Vec3::Zero();
+  friend bool operator==(const Calibration&, const Calibration&) = default;
+};
+
+struct Quality {
+  double coverage = 0.0;  ///< [0, 1]
+  double residual = 0.0;  ///< noise σ̂ / residual level [sensor unit]
+  double samples = 0.0;   ///< effective samples
+  friend bool operator==(const Quality&, const Quality&) = default;
+};
+
+/// imucal/params: the accepted calibration of (sensor_id, kind).
+struct ParamsMessage {
+  std::string sensor_id;
+  Sensor kind = Sensor::accel;
+  Calibration cal;
+  Quality quality;
+  std::uint32_t version = 0;  ///< increases with every accepted change of this key
+  std::int64_t stamp_ns = 0;  ///< sample time of the acceptance [ns]
+  friend bool operator==(const ParamsMessage&, const ParamsMessage&) = default;
+};
+
+/// imucal/status: progress of (sensor_id, kind), about once a second.
+struct StatusMessage {
+  std::string sensor_id;
+  Sensor kind = Sensor::accel;
+  std::int64_t stamp_ns = 0;
+  OnlineState state = OnlineState::collecting;
+  std::string reason;
+  Quality quality;
+  Calibration estimate;  ///< the current, not necessarily accepted, estimate
+  std::uint32_t accepted_version = 0;  ///< version of the accepted params (0: none yet)
+  friend bool operator==(const StatusMessage&, const StatusMessage&) = default;
+};
+
+/// imucal/corrected: the corrected vectors of one sample.
+struct CorrectedMessage {
+  std::string sensor_id;
+  std::int64_t stamp_ns = 0;  ///< the raw sample's stamp [ns]
+  Vec3 accel_g = Vec3::Zero();
+  Vec3 accel_unit = Vec3::Zero();
+  Vec3 gyro_rad_s = Vec3::Zero();
+  Vec3 mag_uT = Vec3::Zero();
+  Vec3 mag_unit = Vec3::Zero();
+  std::uint8_t present = 0;  ///< Channel bits of what was corrected (and Channel::time)
+  bool accel_accepted = false;
+  bool gyro_accepted = false;
+  bool mag_accepted = false;
+  friend bool operator==(const CorrectedMessage&, const CorrectedMessage&) = default;
+};
+
+}  // namespace imucal::transport

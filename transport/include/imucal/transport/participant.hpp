@@ -1,0 +1,76 @@
+#pragma once
+/// RAII over the Cyclone DDS C API: move-only entity handles, and the participant of a domain
+/// created with the project's configuration.
+///
+/// Configuration: every Participant creates (or joins, within this process) its domain with
+/// dds_create_domain(domain_id, config) before the participant exists. The default config is
+/// CYCLONEDDS_URI when set and non-empty (a real deployment's own Cyclone configuration), else
+/// the project's loopback config (config/cyclonedds-loopback.xml, embedded at build time: lo
+/// only, no multicast, peer 127.0.0.1). So nothing this project runs leaves loopback unless the
+/// user says so.
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace imucal::transport {
+
+namespace detail {
+struct DomainRef;  // one DDS domain of this process (participant.cpp)
+}
+
+/// A DDS entity handle (dds_entity_t) deleted with dds_delete when the owner goes. Move-only.
+/// Deleting an entity deletes its children (a participant its topics, readers, writers,
+/// waitsets); a handle whose parent is already gone is released silently.
+class Entity {
+ public:
+  Entity() = default;
+  explicit Entity(std::int32_t handle) : handle_(handle) {}
+  Entity(Entity&& o) noexcept : handle_(o.release()) {}
+  Entity& operator=(Entity&& o) noexcept;
+  Entity(const Entity&) = delete;
+  Entity& operator=(const Entity&) = delete;
+  ~Entity() { reset(); }
+
+  [[nodiscard]] std::int32_t get() const noexcept { return handle_; }
+  [[nodiscard]] explicit operator bool() const noexcept { return handle_ > 0; }
+  std::int32_t release() noexcept {
+    const std::int32_t h = handle_;
+    handle_ = 0;
+    return h;
+  }
+  void reset() noexcept;
+
+ private:
+  std::int32_t handle_ = 0;
+};
+
+/// The project's loopback configuration (the text of config/cyclonedds-loopback.xml).
+[[nodiscard]] std::string_view loopbackConfig();
+/// CYCLONEDDS_URI when set and not empty, else loopbackConfig().
+[[nodiscard]] std::string defaultConfig();
+
+class Participant {
+ public:
+  /// Domain ids 0..230 (Cyclone's default port mapping). config: XML text or a
+  /// CYCLONEDDS_URI-style list ("file:///path.xml"); nullopt = defaultConfig(). Several
+  /// Participants of one domain in one process share the domain (the config must then be the
+  /// same). Throws Error (invalid id, bad config, no such interface, ...).
+  explicit Participant(std::uint32_t domain_id, std::optional<std::string> config = std::nullopt);
+  Participant(Participant&&) noexcept;
+  Participant& operator=(Participant&&) noexcept;
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+  ~Participant();
+
+  [[nodiscard]] std::int32_t handle() const noexcept { return participant_.get(); }
+  [[nodiscard]] std::uint32_t domainId() const noexcept { return domain_id_; }
+
+ private:
+  std::shared_ptr<detail::DomainRef> domain_;  // destroyed after participant_ (declared first)
+  Entity participant_;
+  std::uint32_t domain_id_ = 0;
+};
+
+}  // namespace imucal::transport
