@@ -722,4 +722,114 @@ void OnlineEllipsoid::refreshState() {
   }
 }
 
+OnlineEllipsoidState OnlineEllipsoid::saveState() const {
+  OnlineEllipsoidState s;
+  s.initialised = initialised_;
+  s.origin = origin_;
+  s.scale = scale_;
+  s.moments = moments_;
+  s.gated_in_a_row = gated_in_a_row_;
+  s.undetermined = undetermined_;
+  s.direction_spread = direction_spread_;
+  s.weight_sum = weight_sum_;
+  s.last_t_ns = last_t_ns_;
+  s.have_t = have_t_;
+  s.since_solve = since_solve_;
+  s.ring.assign(ring_.begin(), ring_.begin() + ring_count_);
+  s.ring_head = ring_head_;
+  s.sum_recent = sum_recent_;
+  s.sum_older = sum_older_;
+  s.cells = cells_;
+  s.have_estimate = have_estimate_;
+  s.theta = theta_;
+  s.s2_last = s2_last_;
+  s.v_last = v_last_;
+  s.gate_fast_sq = gate_fast_sq_;
+  s.s2_sensor = s2_sensor_;
+  s.change_cusum = change_cusum_;
+  s.estimate = estimate_;
+  s.counters = counters_;
+  return s;
+}
+
+std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidState& s) {
+  const int cap = 2 * opt_.still_window;
+  const auto finite = [](double v) { return std::isfinite(v); };
+  if (!s.origin.allFinite() || !finite(s.scale) || !(s.scale > 0.0)) return "origin or scale not finite and positive";
+  for (double m : s.moments) {
+    if (!finite(m)) return "a power sum is not finite";
+  }
+  for (double c : s.cells) {
+    if (!finite(c) || c < 0.0) return "a coverage cell weight is not finite and >= 0";
+  }
+  if (!finite(s.direction_spread) || !finite(s.weight_sum) || s.weight_sum < 0.0 || !finite(s.s2_last) ||
+      s.s2_last < 0.0 || !finite(s.gate_fast_sq) || s.gate_fast_sq < 0.0 || !finite(s.s2_sensor) ||
+      s.s2_sensor < 0.0 || !finite(s.change_cusum) || s.change_cusum < 0.0) {
+    return "a statistic is not finite or is negative";
+  }
+  if (s.ring.size() > static_cast<std::size_t>(cap)) {
+    return "stillness window of " + std::to_string(s.ring.size()) + " samples, more than 2 x still_window = " +
+           std::to_string(cap) + " (saved under other options?)";
+  }
+  const int count = static_cast<int>(s.ring.size());
+  if (s.ring_head < 0 || s.ring_head >= cap || (count < cap && s.ring_head != count)) {
+    return "stillness window position inconsistent with its size";
+  }
+  for (const Vec3& v : s.ring) {
+    if (!v.allFinite()) return "a stillness window sample is not finite";
+  }
+  if (!s.sum_recent.allFinite() || !s.sum_older.allFinite()) return "stillness window sums not finite";
+  if (!s.theta.allFinite() || !s.v_last.allFinite()) return "estimate parameters not finite";
+  const OnlineEstimate& e = s.estimate;
+  if (!e.cal.A.allFinite() || !e.cal.b.allFinite() || !finite(e.cal.radius) || !(e.cal.radius > 0.0) ||
+      !e.covariance.allFinite() || !e.bias_std.allFinite() || !finite(e.noise_sigma) || !finite(e.coverage) ||
+      !finite(e.samples)) {
+    return "the estimate is not finite";
+  }
+  if (e.state != OnlineState::collecting && e.state != OnlineState::converging &&
+      e.state != OnlineState::calibrated) {
+    return "unknown estimator state";
+  }
+  if (std::abs(e.cal.radius - opt_.radius) > 1e-12 * std::max(1.0, opt_.radius)) {
+    return "radius " + std::to_string(e.cal.radius) + " differs from the options' " + std::to_string(opt_.radius);
+  }
+  Mat3 T;
+  Vec3 b;
+  unpackEllipsoid(s.theta, T, b);
+  if (s.have_estimate && Eigen::LLT<Mat3>(T).info() != Eigen::Success) return "T is not positive definite";
+  if (s.have_estimate && !(s.initialised)) return "an estimate without data";
+
+  initialised_ = s.initialised;
+  origin_ = s.origin;
+  scale_ = s.scale;
+  inv_scale_ = 1.0 / s.scale;
+  moments_ = s.moments;
+  gated_in_a_row_ = s.gated_in_a_row;
+  undetermined_ = s.undetermined;
+  direction_spread_ = s.direction_spread;
+  weight_sum_ = s.weight_sum;
+  last_t_ns_ = s.last_t_ns;
+  have_t_ = s.have_t;
+  since_solve_ = s.since_solve;
+  ring_.fill(Vec3::Zero());
+  std::copy(s.ring.begin(), s.ring.end(), ring_.begin());
+  ring_count_ = count;
+  ring_head_ = s.ring_head;
+  sum_recent_ = s.sum_recent;
+  sum_older_ = s.sum_older;
+  cells_ = s.cells;
+  have_estimate_ = s.have_estimate;
+  theta_ = s.theta;
+  T_ = s.have_estimate ? T : Mat3::Identity();
+  s2_last_ = s.s2_last;
+  v_last_ = s.v_last;
+  gate_fast_sq_ = s.gate_fast_sq;
+  still_threshold_sq_ = -1.0;  // recomputed from the restored noise level
+  s2_sensor_ = s.s2_sensor;
+  change_cusum_ = s.change_cusum;
+  estimate_ = s.estimate;
+  counters_ = s.counters;
+  return std::nullopt;
+}
+
 }  // namespace imucal

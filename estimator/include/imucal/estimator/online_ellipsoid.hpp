@@ -86,6 +86,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace imucal {
 
@@ -153,6 +154,39 @@ struct OnlineEstimate {
   std::string reason;               ///< why the state is what it is, in words
 };
 
+/// Everything an OnlineEllipsoid has accumulated, as plain values, so that a caller can persist a
+/// running estimator (OnlineEllipsoid::saveState / restoreState). Restored into an estimator built
+/// with the same options, the estimator continues exactly as the saved one would have.
+struct OnlineEllipsoidState {
+  bool initialised = false;
+  Vec3 origin = Vec3::Zero();          ///< o of x = (m − o)/s [sensor unit]
+  double scale = 1.0;                  ///< s [sensor unit]
+  std::array<double, 35> moments{};    ///< power sums, scaled frame
+  std::uint64_t gated_in_a_row = 0;
+  bool undetermined = false;
+  double direction_spread = 0.0;
+  double weight_sum = 0.0;
+  std::int64_t last_t_ns = 0;
+  bool have_t = false;
+  std::uint64_t since_solve = 0;
+  /// Stillness ring: its first ring_count slots as stored (at most 2·still_window), the next
+  /// slot and the running sums of both windows.
+  std::vector<Vec3> ring;
+  int ring_head = 0;
+  Vec3 sum_recent = Vec3::Zero();
+  Vec3 sum_older = Vec3::Zero();
+  std::array<double, 54> cells{};      ///< direction cells' weights
+  bool have_estimate = false;
+  Vec9 theta = Vec9::Zero();           ///< (b, T) of the latest estimate
+  double s2_last = 0.0;
+  Eigen::Matrix<double, 10, 1> v_last = Eigen::Matrix<double, 10, 1>::Zero();
+  double gate_fast_sq = 0.0;
+  double s2_sensor = 1.0;
+  double change_cusum = 0.0;
+  OnlineEstimate estimate;
+  OnlineCounters counters;
+};
+
 class OnlineEllipsoid {
  public:
   explicit OnlineEllipsoid(const OnlineEllipsoidOptions& options = {});
@@ -171,6 +205,13 @@ class OnlineEllipsoid {
   /// estimate's reason while there is none.
   [[nodiscard]] Result<EllipsoidFit, FitError> fit() const;
   [[nodiscard]] const OnlineEllipsoidOptions& options() const { return opt_; }
+
+  /// Everything accumulated so far, as plain values (to persist a running estimator).
+  [[nodiscard]] OnlineEllipsoidState saveState() const;
+  /// Continues from a saved state. The estimator must have been built with the options the
+  /// state was saved under. The state is checked first (sizes, finite values, ranges, a positive
+  /// definite T); when it does not hold, *this is left untouched and the reason returned.
+  [[nodiscard]] std::optional<std::string> restoreState(const OnlineEllipsoidState& s);
 
  private:
   static constexpr int kMoments = 35;
