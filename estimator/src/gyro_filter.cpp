@@ -764,4 +764,64 @@ bool GyroFilter::covarianceIsPositiveDefinite() const {
   return llt.info() == Eigen::Success;
 }
 
+GyroFilterState GyroFilter::saveState() const {
+  GyroFilterState s;
+  s.options = options_;
+  s.accel_cal = accel_cal_;
+  s.mag_cal = mag_cal_;
+  s.initialised = initialised_;
+  s.have_time = have_time_;
+  s.last_t_ns = last_t_ns_;
+  s.q_wb = q_wb_;
+  s.bias_dps = bias_dps_;
+  s.scale = scale_;
+  s.R_a = R_a_;
+  s.R_m = R_m_;
+  s.P = P_;
+  s.dip_sum = dip_sum_;
+  s.dip_n = dip_n_;
+  s.counters = counters_;
+  return s;
+}
+
+Result<GyroFilter, std::string> GyroFilter::restore(const GyroFilterState& s) {
+  auto created = create(s.options, s.accel_cal, s.mag_cal);
+  if (!created) return Unexpected{created.error()};
+  const auto rotation = [](const Mat3& R) {
+    return R.allFinite() && (R.transpose() * R - Mat3::Identity()).cwiseAbs().maxCoeff() < 1e-9 &&
+           R.determinant() > 0.0;
+  };
+  if (!s.q_wb.coeffs().allFinite() || std::abs(s.q_wb.norm() - 1.0) > 1e-9) {
+    return Unexpected{std::string("attitude is not a unit quaternion")};
+  }
+  if (!s.bias_dps.allFinite() || !s.scale.allFinite() || !(s.scale.minCoeff() > 0.0)) {
+    return Unexpected{std::string("bias or scale not finite (scale must be positive)")};
+  }
+  if (!rotation(s.R_a) || !rotation(s.R_m)) {
+    return Unexpected{std::string("a frame misalignment is not a rotation")};
+  }
+  if (!std::isfinite(s.dip_sum) || s.dip_n < 0 || std::abs(s.dip_sum) > static_cast<double>(s.dip_n) + 1e-9) {
+    return Unexpected{std::string("learnt dip inconsistent")};
+  }
+  GyroFilter f = std::move(created).value();
+  f.initialised_ = s.initialised;
+  f.have_time_ = s.have_time;
+  f.last_t_ns_ = s.last_t_ns;
+  f.q_wb_ = s.q_wb;
+  f.bias_dps_ = s.bias_dps;
+  f.scale_ = s.scale;
+  f.inv_scale_ = s.scale.cwiseInverse();
+  f.R_a_ = s.R_a;
+  f.R_m_ = s.R_m;
+  f.P_ = s.P;
+  f.dip_sum_ = s.dip_sum;
+  f.dip_n_ = s.dip_n;
+  f.counters_ = s.counters;
+  if (f.initialised_ && !f.covarianceIsPositiveDefinite()) {
+    return Unexpected{std::string("covariance is not symmetric positive definite")};
+  }
+  f.startInterval();
+  return f;
+}
+
 }  // namespace imucal

@@ -228,6 +228,27 @@ struct GyroEstimate {
   double field_cos_dip = 0.0;         ///< c = cos(gravity, field) learnt so far [1]
 };
 
+/// What a GyroFilter needs to resume (GyroFilter::saveState / restore): its options (with the
+/// floors the calibrations brought), calibrations, nominal state, covariance, learnt dip and
+/// counters. The stillness detector's window and the open update interval are not kept: a
+/// restored filter starts a new interval and a new stillness window with its next sample.
+struct GyroFilterState {
+  GyroFilterOptions options;
+  EllipsoidCalibration accel_cal, mag_cal;
+  bool initialised = false;
+  bool have_time = false;
+  std::int64_t last_t_ns = 0;
+  Quat q_wb = Quat::Identity();
+  Vec3 bias_dps = Vec3::Zero();
+  Vec3 scale = Vec3::Ones();
+  Mat3 R_a = Mat3::Identity();
+  Mat3 R_m = Mat3::Identity();
+  GyroCovariance P = GyroCovariance::Zero();
+  double dip_sum = 0.0;
+  std::int64_t dip_n = 0;
+  GyroFilterCounters counters;
+};
+
 class GyroFilter {
  public:
   /// Fails with the reason when the options are invalid. The calibrations map raw accel [g]
@@ -257,6 +278,13 @@ class GyroFilter {
   [[nodiscard]] const GyroFilterCounters& counters() const { return counters_; }
   [[nodiscard]] const StillnessDetector& stillness() const { return detector_; }
   [[nodiscard]] const GyroFilterOptions& options() const { return options_; }
+
+  /// The state to persist (see GyroFilterState).
+  [[nodiscard]] GyroFilterState saveState() const;
+  /// A filter that resumes from a saved state; fails with the reason when the state does not
+  /// hold (invalid options or calibrations, non-finite values, a non-unit attitude or rotation,
+  /// a covariance that is not symmetric positive definite once initialised).
+  [[nodiscard]] static Result<GyroFilter, std::string> restore(const GyroFilterState& state);
 
  private:
   GyroFilter(const GyroFilterOptions& options, StillnessDetector detector,
