@@ -1,0 +1,369 @@
+// imucal::transport in one process: RAII and error mapping, exact round trips of every topic,
+// TRANSIENT_LOCAL late joiners and KEEP_LAST 1 per key, QoS compatibility, and the conversions.
+// Every test uses its own DDS domain (ctest runs tests in parallel) with the embedded loopback
+// configuration.
+#include <gtest/gtest.h>
+
+#include <imucal/transport/transport.hpp>
+
+#include <dds/dds.h>
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <numbers>
+#include <random>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "eigen_near.hpp"
+
+namespace {
+
+using namespace imucal;
+using namespace imucal::transport;
+using namespace std::chrono_literals;
+
+// Domains 100..129 belong to the transport tests; one per test.
+constexpr std::uint32_t kDomainBase = 100;
+
+/// Takes until `n` messages arrived or `timeout` passed.
+template <class Msg>
+std::vector<Msg> takeN(Reader<Msg>& r, std::size_t n, std::chrono::milliseconds timeout = 5s) {
+  std::vector<Msg> out;
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (out.size() < n && std::chrono::steady_clock::now() < end) r.takeWait(out, 100ms);
+  return out;
+}
+
+Vec3 randVec(std::mt19937_64& rng) {
+  std::normal_distribution<double> n(0.0, 10.0);
+  return {n(rng), n(rng), n(rng)};
+}
+Mat3 randMat(std::mt19937_64& rng) {
+  Mat3 m;
+  for (int i = 0; i < 9; ++i) m(i / 3, i % 3) = std::normal_distribution<double>(0.0, 1.0)(rng);
+  return m;
+}
+Calibration randCal(std::mt19937_64& rng) {
+  Calibration c;
+  c.A = randMat(rng);
+  c.b = randVec(rng);
+  c.radius = 47.25;
+  c.A_std = randMat(rng);
+  c.b_std = randVec(rng);
+  c.gyro_bias_dps = randVec(rng);
+  c.gyro_scale = randVec(rng);
+  c.gyro_bias_std_dps = randVec(rng);
+  c.gyro_scale_std = randVec(rng);
+  return c;
+}
+
+TEST(TransportConfig, EmbeddedConfigIsTheRepositoryFileAndPinsLoopback) {
+  std::ifstream f(IMUCAL_SOURCE_DIR "/config/cyclonedds-loopback.xml");
+  ASSERT_TRUE(f) << "config/cyclonedds-loopback.xml not found";
+  std::stringstream ss;
+  ss << f.rdbuf();
+  EXPECT_EQ(loopbackConfig(), ss.str());
+  const std::string_view c = loopbackConfig();
+  EXPECT_NE(c.find("<NetworkInterface name=\"lo\"/>"), std::string_view::npos);
+  EXPECT_NE(c.find("<AllowMulticast>false</AllowMulticast>"), std::string_view::npos);
+  EXPECT_NE(c.find("<Peer address=\"127.0.0.1\"/>"), std::string_view::npos);
+}
+
+TEST(TransportErrors, BadDomainAndBadConfigAreErrorsNotCrashes) {
+  try {
+    Participant p(231);
+    FAIL() << "domain 231 accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("231"), std::string::npos) << e.what();
+  }
+  // An interface that does not exist: Cyclone refuses the domain; the code is mapped.
+  try {
+    Participant p(kDomainBase + 1,
+                  "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface "
+                  "name=\"imucal_no_such_if\"/></Interfaces><AllowMulticast>false</AllowMulticast>"
+                  "</General></Domain></CycloneDDS>");
+    FAIL() << "a missing interface was accepted";
+  } catch (const Error& e) {
+    EXPECT_LT(e.code(), 0);
+    EXPECT_NE(std::string(e.what()).find("creating DDS domain 101"), std::string::npos) << e.what();
+  }
+  // An unknown element.
+  EXPECT_THROW(Participant(kDomainBase + 1,
+                           "<CycloneDDS><Domain id=\"any\"><Bogus>1</Bogus></Domain></CycloneDDS>"),
+               Error);
+  // Nothing was left behind: the domain can now be created with the good config.
+  EXPECT_NO_THROW(Participant(kDomainBase + 1));
+}
+
+TEST(TransportErrors, SameDomainTwiceSharesItButADifferentConfigIsRefused) {
+  Participant a(kDomainBase + 2);
+  Participant b(kDomainBase + 2);  // shares the domain
+  EXPECT_NE(a.handle(), b.handle());
+  EXPECT_THROW(Participant(kDomainBase + 2, std::string(loopbackConfig()) + "<!-- other -->"), Error);
+}
+
+TEST(TransportErrors, BadSensorIdIsRefusedByTheWriter) {
+  Participant p(kDomainBase + 3);
+  RawWriter w(p);
+  RawMessage m;
+  m.sensor_id = "";
+  EXPECT_THROW(w.write(m), Error);
+  m.sensor_id = std::string(kMaxSensorIdLength + 1, 'x');
+  EXPECT_THROW(w.write(m), Error);
+  m.sensor_id = std::string(kMaxSensorIdLength, 'x');
+  EXPECT_NO_THROW(w.write(m));
+  EXPECT_THROW(RawWriter(p, {.reliable = std::nullopt, .depth = -1}), Error);
+}
+
+TEST(TransportRaii, DeletingTheParticipantDeletesItsChildren) {
+  std::int32_t writer_handle = 0;
+  std::int32_t reader_handle = 0;
+  {
+    auto p = std::make_unique<Participant>(kDomainBase + 4);
+    ParamsWriter w(*p);
+    ParamsReader r(*p);
+    writer_handle = w.handle();
+    reader_handle = r.handle();
+    EXPECT_EQ(dds_get_parent(writer_handle) > 0, true);
+    p.reset();  // the participant goes first
+    EXPECT_LT(dds_get_parent(writer_handle), 0);
+    EXPECT_LT(dds_get_parent(reader_handle), 0);
+    ParamsMessage m;
+    m.sensor_id = "s";
+    EXPECT_THROW(w.write(m), Error);
+  }  // the endpoints' destructors release stale handles silently
+  // Moves transfer ownership: the moved-from object deletes nothing.
+  Participant p(kDomainBase + 4);
+  RawWriter a(p);
+  const std::int32_t h = a.handle();
+  RawWriter b(std::move(a));
+  EXPECT_EQ(b.handle(), h);
+  EXPECT_EQ(a.handle(), 0);  // NOLINT(bugprone-use-after-move): checking the moved-from state
+  EXPECT_GT(dds_get_parent(h), 0);
+}
+
+TEST(TransportRoundTrip, RawEveryFieldExact) {
+  Participant p(kDomainBase + 5);
+  RawReader r(p);
+  RawWriter w(p);
+  std::mt19937_64 rng(5);
+  std::vector<RawMessage> sent;
+  for (int i = 0; i < 20; ++i) {
+    RawMessage m;
+    m.sensor_id = "imu-" + std::to_string(i % 3) + "/x_y";
+    m.sample.t_ns = 1'700'000'000'123'456'789LL + i;
+    m.sample.accel_g = randVec(rng);
+    m.sample.gyro_dps = randVec(rng);
+    m.sample.mag_uT = randVec(rng);
+    m.sample.temp_c = -12.125 + i;
+    m.sample.present = static_cast<std::uint8_t>(i % 32);
+    sent.push_back(m);
+    w.write(m);
+  }
+  auto got = takeN(r, sent.size());
+  ASSERT_EQ(got.size(), sent.size());
+  // Order is kept per key; compare per key.
+  for (const char* id : {"imu-0/x_y", "imu-1/x_y", "imu-2/x_y"}) {
+    std::vector<RawMessage> a, b;
+    for (auto& m : sent) if (m.sensor_id == id) a.push_back(m);
+    for (auto& m : got) if (m.sensor_id == id) b.push_back(m);
+    EXPECT_EQ(a, b) << id;
+  }
+}
+
+TEST(TransportRoundTrip, ParamsStatusCorrectedEveryFieldExact) {
+  Participant p(kDomainBase + 6);
+  std::mt19937_64 rng(6);
+  {
+    ParamsReader r(p);
+    ParamsWriter w(p);
+    ParamsMessage m{"imu7", Sensor::mag, randCal(rng), {0.75, 0.0625, 12345.5}, 42, -7};
+    w.write(m);
+    auto got = takeN(r, 1);
+    ASSERT_EQ(got.size(), 1U);
+    EXPECT_EQ(got[0], m);
+  }
+  {
+    StatusReader r(p);
+    StatusWriter w(p);
+    StatusMessage m{"imu7", Sensor::gyro, 99, OnlineState::converging,
+                    "bias std 0.3 > 0.02 (units: deg/s); coverage 40 %", {0.4, 0.01, 77.0},
+                    randCal(rng), 3};
+    w.write(m);
+    StatusMessage long_reason = m;
+    long_reason.sensor_id = "imu8";
+    long_reason.reason = std::string(400, 'r');
+    w.write(long_reason);
+    auto got = takeN(r, 2);
+    ASSERT_EQ(got.size(), 2U);
+    EXPECT_EQ(got[0], m);
+    EXPECT_EQ(got[1].reason, std::string(kMaxReasonLength, 'r'));
+  }
+  {
+    CorrectedReader r(p, {.reliable = true, .depth = std::nullopt});
+    CorrectedWriter w(p, {.reliable = true, .depth = std::nullopt});
+    CorrectedMessage m;
+    m.sensor_id = "imu7";
+    m.stamp_ns = 123;
+    m.accel_g = randVec(rng);
+    m.accel_unit = randVec(rng);
+    m.gyro_rad_s = randVec(rng);
+    m.mag_uT = randVec(rng);
+    m.mag_unit = randVec(rng);
+    m.present = 15;
+    m.accel_accepted = true;
+    m.gyro_accepted = false;
+    m.mag_accepted = true;
+    w.write(m);
+    auto got = takeN(r, 1);
+    ASSERT_EQ(got.size(), 1U);
+    EXPECT_EQ(got[0], m);
+  }
+}
+
+TEST(TransportQos, LateJoinerGetsTheLatestParamsOfEveryKey) {
+  Participant p(kDomainBase + 7);
+  ParamsWriter w(p);
+  constexpr int kSensors = 20;
+  const Sensor kinds[] = {Sensor::accel, Sensor::gyro, Sensor::mag};
+  for (std::uint32_t version = 1; version <= 3; ++version) {
+    for (int i = 0; i < kSensors; ++i) {
+      for (Sensor k : kinds) {
+        ParamsMessage m;
+        m.sensor_id = "s" + std::to_string(i);
+        m.kind = k;
+        m.version = version;
+        m.cal.radius = i + 0.5 * static_cast<int>(k);
+        w.write(m);
+      }
+    }
+  }
+  ParamsReader late(p);  // joins after everything was written
+  auto got = takeN(late, kSensors * 3);
+  ASSERT_EQ(got.size(), static_cast<std::size_t>(kSensors * 3));
+  std::set<std::pair<std::string, int>> keys;
+  for (const auto& m : got) {
+    EXPECT_EQ(m.version, 3U) << m.sensor_id << " " << name(m.kind);  // KEEP_LAST 1: the latest
+    EXPECT_EQ(m.cal.radius, std::stoi(m.sensor_id.substr(1)) + 0.5 * static_cast<int>(m.kind));
+    keys.emplace(m.sensor_id, static_cast<int>(m.kind));
+  }
+  EXPECT_EQ(keys.size(), static_cast<std::size_t>(kSensors * 3));
+  std::vector<ParamsMessage> more;
+  EXPECT_EQ(late.takeWait(more, 200ms), 0U) << "older versions were delivered too";
+}
+
+TEST(TransportQos, StatusKeepsTheLatestPerKeyForAReaderThatTakesLate) {
+  Participant p(kDomainBase + 8);
+  StatusReader r(p);
+  StatusWriter w(p);
+  ASSERT_TRUE(r.waitForWriters(1, 2s));
+  for (int n = 0; n < 10; ++n) {
+    for (const char* id : {"a", "b"}) {
+      StatusMessage m;
+      m.sensor_id = id;
+      m.stamp_ns = n;
+      w.write(m);
+    }
+  }
+  std::this_thread::sleep_for(100ms);
+  std::vector<StatusMessage> got;
+  r.take(got);
+  ASSERT_EQ(got.size(), 2U);
+  for (const auto& m : got) EXPECT_EQ(m.stamp_ns, 9);
+}
+
+TEST(TransportQos, CorrectedBestEffortReaderMatchesBothWritersReliableReaderOnlyReliable) {
+  Participant p(kDomainBase + 9);
+  CorrectedWriter best_effort(p);
+  CorrectedReader any(p);
+  CorrectedReader reliable(p, {.reliable = true, .depth = std::nullopt});
+  EXPECT_TRUE(any.waitForWriters(1, 2s));
+  std::this_thread::sleep_for(100ms);
+  EXPECT_EQ(reliable.matchedWriters(), 0U);  // RELIABLE reader, BEST_EFFORT writer: incompatible
+  CorrectedWriter rel(p, {.reliable = true, .depth = std::nullopt});
+  EXPECT_TRUE(reliable.waitForWriters(1, 2s));
+  EXPECT_TRUE(any.waitForWriters(2, 2s));
+  EXPECT_EQ(best_effort.matchedReaders(), 1U);
+  EXPECT_EQ(rel.matchedReaders(), 2U);
+}
+
+TEST(TransportReader, TakeWaitTimesOutEmpty) {
+  Participant p(kDomainBase + 10);
+  RawReader r(p);
+  std::vector<RawMessage> out;
+  EXPECT_FALSE(r.wait(50ms));
+  EXPECT_EQ(r.takeWait(out, 50ms), 0U);
+  EXPECT_TRUE(out.empty());
+}
+
+TEST(TransportReader, TakeRespectsMaxAndAppends) {
+  Participant p(kDomainBase + 11);
+  RawReader r(p, {.reliable = std::nullopt, .depth = 0});
+  RawWriter w(p, {.reliable = std::nullopt, .depth = 0});
+  for (int i = 0; i < 600; ++i) w.write(RawMessage{"s", Sample{.t_ns = i}});
+  std::vector<RawMessage> out;
+  EXPECT_EQ(r.take(out, 10), 10U);
+  const auto all = takeN(r, 590);
+  EXPECT_EQ(all.size(), 590U);
+  out.insert(out.end(), all.begin(), all.end());
+  for (int i = 0; i < 600; ++i) EXPECT_EQ(out[static_cast<std::size_t>(i)].sample.t_ns, i);
+}
+
+TEST(TransportConvert, CalibrationOfOnlineEstimateMapsTheCovarianceOfT) {
+  OnlineEstimate e;
+  e.cal.radius = 2.0;
+  e.cal.A = Mat3::Identity() * 2.0;
+  e.cal.b = Vec3(1, 2, 3);
+  Vec9 var;
+  var << 1, 4, 9, 16, 25, 36, 49, 64, 81;  // b_x, b_y, b_z, T_xx, T_xy, T_xz, T_yy, T_yz, T_zz
+  e.covariance = var.asDiagonal();
+  e.coverage = 0.5;
+  e.noise_sigma = 0.01;
+  e.samples = 100;
+  const Calibration c = calibrationOf(e);
+  EXPECT_EQ(c.A, e.cal.A);
+  EXPECT_EQ(c.b, e.cal.b);
+  EXPECT_EQ(c.b_std, Vec3(1, 2, 3));
+  Mat3 a_std;
+  a_std << 8, 10, 12, 10, 14, 16, 12, 16, 18;  // radius · √var(T_ij), symmetric
+  EXPECT_EQ(c.A_std, a_std);
+  EXPECT_EQ(qualityOf(e), (Quality{0.5, 0.01, 100}));
+  e.covariance(4, 4) = std::nan("");
+  EXPECT_EQ(calibrationOf(e).A_std(0, 1), 0.0);  // never a NaN on the wire
+}
+
+TEST(TransportConvert, CorrectAppliesEachCalibration) {
+  RawMessage raw;
+  raw.sensor_id = "s";
+  raw.sample.t_ns = 77;
+  raw.sample.accel_g = Vec3(1.1, 0.1, 0.1);
+  raw.sample.gyro_dps = Vec3(181.0, 1.0, -89.0);
+  raw.sample.mag_uT = Vec3(0.0, 0.0, 0.0);
+  raw.sample.present = 1 | 2 | 4 | 8;
+  Correction k;
+  k.accel = EllipsoidCalibration{Mat3::Identity() * 2.0, Vec3(0.1, 0.1, 0.1), 2.0};
+  k.accel_accepted = true;
+  k.gyro_bias_dps = Vec3(1.0, 1.0, 1.0);
+  k.gyro_scale = Vec3(2.0, 1.0, 0.5);
+  CorrectedMessage c = correct(raw, k);
+  EXPECT_EQ(c.stamp_ns, 77);
+  EXPECT_EQ(c.present, 15);
+  EXPECT_MATRIX_NEAR(c.accel_g, Vec3(2.0, 0.0, 0.0), 1e-12);
+  EXPECT_MATRIX_NEAR(c.accel_unit, Vec3(1.0, 0.0, 0.0), 1e-12);
+  EXPECT_MATRIX_NEAR(c.gyro_rad_s, Vec3(std::numbers::pi / 2, 0.0, -std::numbers::pi), 1e-12);
+  EXPECT_EQ(c.mag_unit, Vec3::Zero());  // zero vector: no direction, no NaN
+  EXPECT_TRUE(c.accel_accepted);
+  EXPECT_FALSE(c.gyro_accepted);  // bias present but not accepted
+  EXPECT_FALSE(c.mag_accepted);
+  raw.sample.present = 1 | 8;
+  raw.sample.mag_uT = Vec3(0.0, 30.0, 40.0);
+  c = correct(raw, {});
+  EXPECT_EQ(c.accel_g, Vec3::Zero());
+  EXPECT_EQ(c.mag_uT, raw.sample.mag_uT);  // uncorrected pass-through
+  EXPECT_MATRIX_NEAR(c.mag_unit, Vec3(0.0, 0.6, 0.8), 1e-15);
+}
+
+}  // namespace
