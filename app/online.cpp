@@ -114,6 +114,13 @@ void OnlinePipeline::update(const Sample& s) {
   ++samples_;
 }
 
+void OnlinePipeline::restore(OnlineRun run, std::int64_t samples) {
+  run_ = std::move(run);
+  samples_ = samples;
+  if (run_.accel) accel_solves_ = run_.accel->counters().solves;
+  if (run_.mag) mag_solves_ = run_.mag->counters().solves;
+}
+
 void OnlinePipeline::finish() {
   if (run_.accel) (void)run_.accel->solve();
   if (run_.mag) (void)run_.mag->solve();

@@ -41,6 +41,10 @@ class OnlinePipeline {
   void finish();
   [[nodiscard]] const OnlineRun& run() const { return run_; }
   [[nodiscard]] OnlineRun&& release() { return std::move(run_); }
+  /// Continues from saved estimators (a restarted service): the run as saved and the number of
+  /// samples seen so far. The estimators must match the channels given at construction.
+  void restore(OnlineRun run, std::int64_t samples);
+  [[nodiscard]] std::int64_t samples() const { return samples_; }
 
  private:
   void startGyro();

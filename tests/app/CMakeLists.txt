@@ -16,3 +16,10 @@ add_dependencies(app_record_tests imucal)
 imucal_add_test(app_online_pipeline_tests
   SOURCES test_online_pipeline.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp
   LIBS imucal::estimator imucal::simulation)
+
+# The service of `imucal run` (app/service.cpp, app/state_file.cpp) in process, and `imucal run`
+# end to end (state file, kill -9, signals).
+imucal_add_test(app_service_tests
+  SOURCES test_service.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp ${PROJECT_SOURCE_DIR}/app/service.cpp
+          ${PROJECT_SOURCE_DIR}/app/state_file.cpp
+  LIBS imucal::estimator imucal::simulation imucal::hardware nlohmann_json::nlohmann_json)

@@ -1,0 +1,541 @@
+#include "service.hpp"
+
+#include <imucal/estimator/ellipsoid_mle.hpp>
+#include <imucal/hardware/source.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+namespace imucal::app {
+
+namespace {
+
+constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+constexpr std::int64_t kNever = std::numeric_limits<std::int64_t>::min();
+
+constexpr std::uint8_t bit(Channel c) { return static_cast<std::uint8_t>(c); }
+
+/// The accel/mag estimate as a KindEstimate (standard deviations from the covariance of θ).
+KindEstimate fromEllipsoid(const OnlineEllipsoid& e) {
+  const OnlineEstimate& s = e.estimate();
+  KindEstimate k;
+  k.cal = s.cal;
+  const Vec9 sd = s.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+  Mat3 t_std;
+  Vec3 b_std;
+  unpackEllipsoid(sd, t_std, b_std);
+  k.b_std = b_std;
+  k.A_std = s.cal.radius * t_std;
+  k.quality.coverage = s.coverage;
+  k.quality.residual = s.noise_sigma;
+  k.quality.samples = s.samples;
+  return k;
+}
+
+KindEstimate fromGyro(const GyroFilter& g) {
+  const GyroEstimate e = g.estimate();
+  KindEstimate k;
+  k.gyro_bias_dps = e.bias_dps;
+  k.gyro_bias_std_dps = e.bias_std_dps;
+  k.gyro_scale = e.scale;
+  k.gyro_scale_std = e.scale_std;
+  k.quality.samples = static_cast<double>(g.counters().predictions);
+  return k;
+}
+
+/// Largest |new − old| / std_new over the parameters of the kind.
+double largestMove(Kind k, const KindEstimate& cand, const KindEstimate& acc) {
+  double worst = 0.0;
+  const auto move = [&worst](double a, double b, double sd) {
+    const double d = std::abs(a - b);
+    worst = std::max(worst, sd > 0.0 ? d / sd : (d > 0.0 ? std::numeric_limits<double>::infinity() : 0.0));
+  };
+  if (k == Kind::gyro) {
+    for (int i = 0; i < 3; ++i) {
+      move(cand.gyro_bias_dps(i), acc.gyro_bias_dps(i), cand.gyro_bias_std_dps(i));
+      move(cand.gyro_scale(i), acc.gyro_scale(i), cand.gyro_scale_std(i));
+    }
+    return worst;
+  }
+  for (int i = 0; i < 3; ++i) {
+    move(cand.cal.b(i), acc.cal.b(i), cand.b_std(i));
+    for (int j = i; j < 3; ++j) move(cand.cal.A(i, j), acc.cal.A(i, j), cand.A_std(i, j));
+  }
+  return worst;
+}
+
+const OnlineEllipsoid* ellipsoidOf(const OnlineRun& run, Kind k) {
+  if (k == Kind::accel) return run.accel ? &*run.accel : nullptr;
+  if (k == Kind::mag) return run.mag ? &*run.mag : nullptr;
+  return nullptr;
+}
+
+}  // namespace
+
+bool CorrectedSample::allAccepted() const {
+  const std::uint8_t need[3] = {bit(Channel::accel), bit(Channel::gyro), bit(Channel::mag)};
+  for (std::size_t i = 0; i < 3; ++i) {
+    if ((present & need[i]) != 0 && !accepted[i]) return false;
+  }
+  return true;
+}
+
+struct Service::Sensor {
+  Sensor(std::string id_, std::uint8_t ch, const OnlineSettings& settings)
+      : id(std::move(id_)), channels(ch), pipe(settings, ch) {}
+  std::string id;
+  std::uint8_t channels = 0;
+  OnlinePipeline pipe;
+  std::array<Accepted, 3> acc;
+  std::array<std::uint64_t, 3> seen_solves{};
+  std::array<std::uint64_t, 3> seen_restarts{};
+  std::array<bool, 3> seen_gyro{};  // only [gyro]: the filter existed at the last decision
+  std::int64_t last_status_ns = kNever;
+  std::int64_t last_gyro_ns = kNever;
+  std::int64_t last_t_ns = kNever;  ///< pipeline time of the last sample
+  std::int64_t offset_ns = 0;       ///< added to the sample's time (time jumps backwards, restarts)
+  double mag_scale = 1.0;           ///< corrected mag [µT] = A·(m − b)·mag_scale
+  [[nodiscard]] bool has(Kind k) const {
+    const Channel c = k == Kind::accel ? Channel::accel : (k == Kind::gyro ? Channel::gyro : Channel::mag);
+    if (k == Kind::gyro) return (channels & bit(c)) != 0 && (channels & bit(Channel::accel)) != 0;
+    return (channels & bit(c)) != 0;
+  }
+};
+
+Service::Service(const ServiceOptions& options, ServiceSink& sink) : options_(options), sink_(sink) {}
+Service::~Service() = default;
+
+Service::Sensor& Service::sensorFor(std::string_view id, std::uint8_t channels) {
+  if (last_ != nullptr && last_->id == id) return *last_;
+  auto it = sensors_.find(std::string(id));
+  if (it == sensors_.end()) {
+    const std::uint8_t ch = static_cast<std::uint8_t>(channels | bit(Channel::time));
+    auto s = std::make_unique<Sensor>(std::string(id), ch, options_.online);
+    Sensor* p = s.get();
+    sensors_.emplace(p->id, std::move(s));
+    order_.push_back(p);
+    last_ = p;
+    return *p;
+  }
+  last_ = it->second.get();
+  return *last_;
+}
+
+void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t channels) {
+  if (!raw.has(Channel::time)) {
+    ++dropped_;
+    return;
+  }
+  Sensor& s = sensorFor(sensor_id, channels != 0 ? channels : raw.present);
+  // The pipeline needs increasing time: a stamp at or before the last one (a restarted source,
+  // a clock reset) continues one nominal step after it.
+  Sample x = raw;
+  x.t_ns = raw.t_ns + s.offset_ns;
+  if (s.last_t_ns != kNever && x.t_ns <= s.last_t_ns) {
+    const auto step = static_cast<std::int64_t>(1e9 / options_.online.rate_hz);
+    s.offset_ns = s.last_t_ns + step - raw.t_ns;
+    x.t_ns = raw.t_ns + s.offset_ns;
+  }
+  s.last_t_ns = x.t_ns;
+  s.pipe.update(x);
+  const OnlineRun& run = s.pipe.run();
+  for (Kind k : {Kind::accel, Kind::mag}) {
+    const OnlineEllipsoid* e = ellipsoidOf(run, k);
+    if (e == nullptr) continue;
+    const std::size_t i = index(k);
+    if (e->counters().solves != s.seen_solves[i] || e->counters().restarts != s.seen_restarts[i]) {
+      s.seen_solves[i] = e->counters().solves;
+      s.seen_restarts[i] = e->counters().restarts;
+      decideEllipsoid(s, k, raw.t_ns);
+    }
+  }
+  if (run.gyro && (s.last_gyro_ns == kNever ||
+                   raw.t_ns - s.last_gyro_ns >= static_cast<std::int64_t>(options_.gyro_decide_period_s * 1e9) ||
+                   raw.t_ns < s.last_gyro_ns)) {
+    s.last_gyro_ns = raw.t_ns;
+    decideGyro(s, raw.t_ns);
+  }
+  correct(s, raw);
+  if (s.last_status_ns == kNever || raw.t_ns < s.last_status_ns ||
+      raw.t_ns - s.last_status_ns >= static_cast<std::int64_t>(options_.status_period_s * 1e9)) {
+    s.last_status_ns = raw.t_ns;
+    emitStatus(s, raw.t_ns);
+  }
+}
+
+void Service::decideEllipsoid(Sensor& s, Kind k, std::int64_t t_ns) {
+  const OnlineEllipsoid* e = ellipsoidOf(s.pipe.run(), k);
+  Accepted& a = s.acc[index(k)];
+  bool changed = false;
+  if (e->estimate().state == OnlineState::calibrated) {
+    KindEstimate cand = fromEllipsoid(*e);
+    cand.stamp_ns = t_ns;
+    if (!a.valid || !a.current || largestMove(k, cand, a.est) > options_.change_fraction) {
+      a.valid = true;
+      a.current = true;
+      a.est = cand;
+      changed = true;
+    }
+  } else if (a.valid && a.current) {
+    a.current = false;  // keeps the accepted calibration in use, marked as no longer confirmed
+    changed = true;
+  }
+  if (!changed) return;
+  ++a.version;
+  ++changes_;
+  if (k == Kind::mag) {
+    const EllipsoidCalibration& c = a.est.cal;
+    s.mag_scale = (options_.mag_field_uT > 0.0 ? options_.mag_field_uT : c.sensorRadius()) / c.radius;
+  }
+  sink_.onParams(ParamsUpdate{s.id, k, &a});
+}
+
+void Service::decideGyro(Sensor& s, std::int64_t t_ns) {
+  const GyroFilter& g = *s.pipe.run().gyro;
+  Accepted& a = s.acc[index(Kind::gyro)];
+  const GyroEstimate e = g.estimate();
+  const bool good = e.initialised && e.bias_std_dps.maxCoeff() <= options_.gyro_bias_std_max_dps &&
+                    e.scale_std.maxCoeff() <= options_.gyro_scale_std_max && e.bias_dps.allFinite() &&
+                    e.scale.allFinite() && e.scale.minCoeff() > 0.0;
+  bool changed = false;
+  if (good) {
+    KindEstimate cand = fromGyro(g);
+    cand.stamp_ns = t_ns;
+    if (!a.valid || !a.current || largestMove(Kind::gyro, cand, a.est) > options_.change_fraction) {
+      a.valid = true;
+      a.current = true;
+      a.est = cand;
+      changed = true;
+    }
+  } else if (a.valid && a.current) {
+    a.current = false;
+    changed = true;
+  }
+  if (!changed) return;
+  ++a.version;
+  ++changes_;
+  sink_.onParams(ParamsUpdate{s.id, Kind::gyro, &a});
+}
+
+void Service::correct(const Sensor& s, const Sample& raw) {
+  CorrectedSample c;
+  c.sensor_id = s.id;
+  c.stamp_ns = raw.t_ns;
+  c.present = raw.present;
+  if (raw.has(Channel::accel)) {
+    const Accepted& a = s.acc[index(Kind::accel)];
+    c.accepted[0] = a.valid;
+    c.accel_g = a.valid ? a.est.cal.correct(raw.accel_g) : raw.accel_g;
+    const double n = c.accel_g.norm();
+    if (n > 0.0) c.accel_unit = c.accel_g / n;
+  }
+  if (raw.has(Channel::gyro)) {
+    const Accepted& a = s.acc[index(Kind::gyro)];
+    c.accepted[1] = a.valid;
+    const Vec3 dps = a.valid ? Vec3((raw.gyro_dps - a.est.gyro_bias_dps).cwiseQuotient(a.est.gyro_scale))
+                             : raw.gyro_dps;
+    c.gyro_rad_s = kDegToRad * dps;
+  }
+  if (raw.has(Channel::mag)) {
+    const Accepted& a = s.acc[index(Kind::mag)];
+    c.accepted[2] = a.valid;
+    c.mag_uT = a.valid ? Vec3(a.est.cal.correct(raw.mag_uT) * s.mag_scale) : raw.mag_uT;
+    const double n = c.mag_uT.norm();
+    if (n > 0.0) c.mag_unit = c.mag_uT / n;
+  }
+  sink_.onCorrected(c);
+}
+
+void Service::emitStatus(Sensor& s, std::int64_t t_ns) {
+  const OnlineRun& run = s.pipe.run();
+  for (Kind k : kKinds) {
+    if (!s.has(k)) continue;
+    KindEstimate est;
+    OnlineState state = OnlineState::collecting;
+    std::string reason;
+    if (const OnlineEllipsoid* e = ellipsoidOf(run, k)) {
+      est = fromEllipsoid(*e);
+      state = e->estimate().state;
+      reason = e->estimate().reason;
+    } else if (k == Kind::gyro) {
+      if (!run.gyro) {
+        reason = run.mag ? "waiting for the accelerometer and magnetometer calibrations"
+                         : "waiting for the accelerometer calibration";
+      } else {
+        est = fromGyro(*run.gyro);
+        const GyroEstimate g = run.gyro->estimate();
+        if (!g.initialised) {
+          reason = "waiting for a usable accelerometer sample";
+        } else if (g.bias_std_dps.maxCoeff() > options_.gyro_bias_std_max_dps) {
+          state = OnlineState::converging;
+          reason = "bias not yet determined (std " + std::to_string(g.bias_std_dps.maxCoeff()) + " > " +
+                   std::to_string(options_.gyro_bias_std_max_dps) + " deg/s): keep moving or hold still";
+        } else if (g.scale_std.maxCoeff() > options_.gyro_scale_std_max) {
+          state = OnlineState::converging;
+          reason = "scale not yet determined (std " + std::to_string(g.scale_std.maxCoeff()) + " > " +
+                   std::to_string(options_.gyro_scale_std_max) + "): rotate about every axis";
+        } else {
+          state = OnlineState::calibrated;
+          reason = "bias and scale std meet the thresholds";
+        }
+      }
+    }
+    est.stamp_ns = t_ns;
+    sink_.onStatus(StatusUpdate{s.id, k, state, reason, &est, s.acc[index(k)].version});
+  }
+}
+
+void Service::finish() {
+  for (Sensor* s : order_) {
+    s->pipe.finish();
+    for (Kind k : {Kind::accel, Kind::mag}) {
+      if (const OnlineEllipsoid* e = ellipsoidOf(s->pipe.run(), k)) {
+        s->seen_solves[index(k)] = e->counters().solves;
+        decideEllipsoid(*s, k, s->last_t_ns - s->offset_ns);
+      }
+    }
+    if (s->pipe.run().gyro) decideGyro(*s, s->last_t_ns - s->offset_ns);
+    emitStatus(*s, s->last_t_ns - s->offset_ns);
+  }
+}
+
+ServiceState Service::saveState() const {
+  ServiceState st;
+  st.settings = options_.online;
+  for (const Sensor* s : order_) {
+    SensorState ss;
+    ss.id = s->id;
+    ss.channels = s->channels;
+    ss.samples = s->pipe.samples();
+    ss.accepted = s->acc;
+    const OnlineRun& run = s->pipe.run();
+    if (run.accel) ss.accel = run.accel->saveState();
+    if (run.mag) ss.mag = run.mag->saveState();
+    if (run.gyro) ss.gyro = run.gyro->saveState();
+    ss.gyro_start_sample = run.gyro_start_sample;
+    st.sensors.push_back(std::move(ss));
+  }
+  return st;
+}
+
+std::optional<std::string> Service::restore(const ServiceState& state) {
+  const OnlineSettings& a = state.settings;
+  const OnlineSettings& b = options_.online;
+  if (a.accel_radius != b.accel_radius || a.mag_radius != b.mag_radius ||
+      a.forgetting_time_s != b.forgetting_time_s) {
+    return "saved with accel radius " + std::to_string(a.accel_radius) + ", mag radius " +
+           std::to_string(a.mag_radius) + ", forgetting " + std::to_string(a.forgetting_time_s) +
+           " s; this run has " + std::to_string(b.accel_radius) + ", " + std::to_string(b.mag_radius) +
+           ", " + std::to_string(b.forgetting_time_s) + " s";
+  }
+  if (!sensors_.empty()) return "restore() after samples";
+  std::vector<std::unique_ptr<Sensor>> made;
+  for (const SensorState& ss : state.sensors) {
+    auto s = std::make_unique<Sensor>(ss.id, ss.channels, options_.online);
+    const std::string where = "sensor " + ss.id + ": ";
+    OnlineRun run = std::move(s->pipe.release());
+    if (run.accel.has_value() != ss.accel.has_value() || run.mag.has_value() != ss.mag.has_value()) {
+      return where + "the estimators saved do not match its channels";
+    }
+    if (ss.gyro && !s->has(Kind::gyro)) return where + "a gyro filter state without gyro channels";
+    if (run.accel) {
+      if (auto why = run.accel->restoreState(*ss.accel)) return where + "accel estimator: " + *why;
+    }
+    if (run.mag) {
+      if (auto why = run.mag->restoreState(*ss.mag)) return where + "mag estimator: " + *why;
+    }
+    std::int64_t last_t = kNever;
+    if (ss.accel && ss.accel->have_t) last_t = std::max(last_t, ss.accel->last_t_ns);
+    if (ss.mag && ss.mag->have_t) last_t = std::max(last_t, ss.mag->last_t_ns);
+    if (ss.gyro) {
+      auto g = GyroFilter::restore(*ss.gyro);
+      if (!g) return where + "gyro filter: " + g.error();
+      run.gyro.emplace(std::move(g).value());
+      if (ss.gyro->have_time) last_t = std::max(last_t, ss.gyro->last_t_ns);
+    }
+    run.gyro_start_sample = ss.gyro_start_sample;
+    s->pipe.restore(std::move(run), ss.samples);
+    s->acc = ss.accepted;
+    for (Kind k : {Kind::accel, Kind::mag}) {
+      if (const OnlineEllipsoid* e = ellipsoidOf(s->pipe.run(), k)) {
+        s->seen_solves[index(k)] = e->counters().solves;
+        s->seen_restarts[index(k)] = e->counters().restarts;
+      }
+    }
+    const Accepted& m = s->acc[index(Kind::mag)];
+    if (m.valid) {
+      s->mag_scale = (options_.mag_field_uT > 0.0 ? options_.mag_field_uT : m.est.cal.sensorRadius()) /
+                     m.est.cal.radius;
+    }
+    s->last_t_ns = last_t;
+    made.push_back(std::move(s));
+  }
+  for (auto& s : made) {
+    Sensor* p = s.get();
+    sensors_.emplace(p->id, std::move(s));
+    order_.push_back(p);
+  }
+  return std::nullopt;
+}
+
+void Service::publishAccepted() {
+  for (Sensor* s : order_) {
+    for (Kind k : kKinds) {
+      if (s->acc[index(k)].valid) sink_.onParams(ParamsUpdate{s->id, k, &s->acc[index(k)]});
+    }
+  }
+}
+
+std::vector<SensorSummary> Service::summary() const {
+  std::vector<SensorSummary> out;
+  for (const Sensor* s : order_) {
+    SensorSummary m;
+    m.id = s->id;
+    m.samples = s->pipe.samples();
+    const OnlineRun& run = s->pipe.run();
+    for (Kind k : kKinds) {
+      m.present[index(k)] = s->has(k);
+      m.version[index(k)] = s->acc[index(k)].version;
+    }
+    if (run.accel) {
+      m.state[0] = run.accel->estimate().state;
+      m.accel_coverage = run.accel->estimate().coverage;
+      m.accel_residual = run.accel->estimate().noise_sigma;
+    }
+    if (run.mag) {
+      m.state[2] = run.mag->estimate().state;
+      m.mag_coverage = run.mag->estimate().coverage;
+      m.mag_residual = run.mag->estimate().noise_sigma;
+    }
+    if (run.gyro) {
+      const GyroEstimate g = run.gyro->estimate();
+      m.state[1] = !g.initialised ? OnlineState::collecting
+                   : (g.bias_std_dps.maxCoeff() <= options_.gyro_bias_std_max_dps &&
+                      g.scale_std.maxCoeff() <= options_.gyro_scale_std_max)
+                       ? OnlineState::calibrated
+                       : OnlineState::converging;
+    }
+    out.push_back(m);
+  }
+  return out;
+}
+
+const Accepted* Service::accepted(std::string_view sensor_id, Kind k) const {
+  auto it = sensors_.find(std::string(sensor_id));
+  return it == sensors_.end() ? nullptr : &it->second->acc[index(k)];
+}
+
+const OnlinePipeline* Service::pipeline(std::string_view sensor_id) const {
+  auto it = sensors_.find(std::string(sensor_id));
+  return it == sensors_.end() ? nullptr : &it->second->pipe;
+}
+
+// --- the loop -----------------------------------------------------------------------------
+
+void RunStop::stop() noexcept {
+  stopped_.store(true, std::memory_order_release);
+  if (hw::SampleSource* s = source_.load(std::memory_order_acquire)) s->stop();
+}
+
+namespace {
+std::chrono::steady_clock::duration seconds(double s) {
+  return std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(s));
+}
+}  // namespace
+
+LoopKeeper::LoopKeeper(Service& service, const RunLoopOptions& options, RunLoopResult& result)
+    : service_(service), o_(options), res_(result) {
+  const auto now = Clock::now();
+  last_save_ = now - std::chrono::hours(1);
+  last_checkpoint_ = now;
+  last_tick_ = now;
+}
+
+bool LoopKeeper::save() {
+  if (o_.state_path.empty()) return true;
+  if (auto why = saveStateFile(o_.state_path, service_.saveState())) {
+    res_.ok = false;
+    res_.error = *why;
+    return false;
+  }
+  service_.clearChanged();
+  last_save_ = last_checkpoint_ = Clock::now();
+  ++res_.saves;
+  return true;
+}
+
+bool LoopKeeper::poll() {
+  const auto now = Clock::now();
+  if (!o_.state_path.empty()) {
+    const bool due_change = service_.changes() > 0 && now - last_save_ >= seconds(o_.save_interval_s);
+    const bool due_checkpoint = o_.checkpoint_s > 0.0 && now - last_checkpoint_ >= seconds(o_.checkpoint_s);
+    if ((due_change || due_checkpoint) && !save()) return false;
+  }
+  if (o_.on_tick && now - last_tick_ >= seconds(o_.tick_s)) {
+    last_tick_ = now;
+    o_.on_tick(service_, false);
+  }
+  return true;
+}
+
+RunLoopResult runSourceLoop(Service& service, hw::SampleSource& source, const RunLoopOptions& o,
+                            RunStop& stop) {
+  using Clock = std::chrono::steady_clock;
+  RunLoopResult res;
+  LoopKeeper keeper(service, o, res);
+  std::optional<std::int64_t> t0;
+  Clock::time_point pace0;
+  const std::uint8_t channels = source.channels();
+  while (!stop.stopped()) {
+    auto r = source.next(std::chrono::milliseconds(100));
+    if (!r) {
+      res.ok = false;
+      res.error = r.error().describe();
+      break;
+    }
+    if (!r.value()) {
+      const hw::SourceStatus st = source.status();
+      if (st.state == hw::SourceState::ended) {
+        service.finish();
+        break;
+      }
+      if (st.state == hw::SourceState::stopped) break;
+      if (!keeper.poll()) break;
+      continue;
+    }
+    const Sample& s = *r.value();
+    if (s.has(Channel::time)) {
+      const auto now = Clock::now();
+      if (!t0) {
+        t0 = s.t_ns;
+        pace0 = now;
+      }
+      const std::int64_t dt = s.t_ns - *t0;
+      if (o.duration_s > 0.0 && static_cast<double>(dt) >= o.duration_s * 1e9) {
+        service.finish();
+        break;
+      }
+      if (o.speed > 0.0) {
+        const auto due = pace0 + seconds(static_cast<double>(dt) * 1e-9 / o.speed);
+        for (auto t = Clock::now(); t < due && !stop.stopped() && res.ok; t = Clock::now()) {
+          std::this_thread::sleep_for(std::min<Clock::duration>(due - t, std::chrono::milliseconds(20)));
+          if (!keeper.poll()) break;
+        }
+        if (stop.stopped() || !res.ok) break;
+      }
+    }
+    service.update(o.sensor_id, s, channels);
+    ++res.samples;
+    if ((res.samples & 63U) == 0 || o.speed > 0.0) {
+      if (!keeper.poll()) break;
+    }
+  }
+  res.stopped = stop.stopped();
+  if (res.ok) (void)keeper.save();
+  if (o.on_tick) o.on_tick(service, true);
+  return res;
+}
+
+}  // namespace imucal::app

@@ -1,0 +1,219 @@
+#pragma once
+// The calibration service of `imucal run` (issue 4): samples of one or many sensors (by
+// sensor_id) go through an OnlinePipeline each; the service decides what is accepted, versions
+// it, corrects every sample with the accepted calibration and tells a ServiceSink (DDS, a test,
+// nothing). No I/O here but the sink; the state file is state_file.hpp, the loop run_loop below.
+//
+// Accept rule (per sensor and kind):
+//   accel, mag: at every new solve of the ellipsoid whose state is `calibrated` (the estimator's
+//     gates: bias std < 2 % of the radius, coverage >= 50 %, every parameter determined);
+//   gyro: the filter is running (it starts once accel, and mag if present, are calibrated) and
+//     every bias std <= gyro_bias_std_max_dps and every scale std <= gyro_scale_std_max.
+// Version rule: the first accepted estimate is version 1. A later candidate replaces the accepted
+//   calibration (version + 1) when one of its parameters moved by more than change_fraction of
+//   its own std (accel/mag: b and the 6 entries of T = A/radius; gyro: bias and scale), or when
+//   the accepted calibration was not current. When the estimator leaves `calibrated` (e.g. the
+//   board was re-magnetised), the accepted calibration stays in use but is marked not current
+//   (version + 1); a new acceptance makes it current again.
+#include <imucal/estimator/types.hpp>
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <vector>
+
+#include "online.hpp"
+#include "state_file.hpp"
+
+namespace imucal::hw {
+class SampleSource;
+}
+
+namespace imucal::app {
+
+struct ParamsUpdate {
+  std::string_view sensor_id;
+  Kind kind = Kind::accel;
+  const Accepted* accepted = nullptr;
+};
+
+struct StatusUpdate {
+  std::string_view sensor_id;
+  Kind kind = Kind::accel;
+  OnlineState state = OnlineState::collecting;
+  std::string_view reason;
+  const KindEstimate* estimate = nullptr;  ///< the current (unaccepted) estimate
+  std::uint64_t version = 0;               ///< of the accepted calibration (0: none)
+};
+
+/// One corrected sample. Kinds that are absent from the raw sample are zero and not `present`.
+struct CorrectedSample {
+  std::string_view sensor_id;
+  std::int64_t stamp_ns = 0;
+  std::uint8_t present = 0;        ///< Channel bits of the raw sample
+  Vec3 accel_g = Vec3::Zero();     ///< A·(m − b) [g]
+  Vec3 accel_unit = Vec3::Zero();
+  Vec3 gyro_rad_s = Vec3::Zero();  ///< (reading − bias)/scale [rad/s]
+  Vec3 mag_uT = Vec3::Zero();      ///< [µT]
+  Vec3 mag_unit = Vec3::Zero();
+  /// By Kind: the calibration applied is an accepted one (else the raw value is passed through).
+  std::array<bool, 3> accepted{};
+  [[nodiscard]] bool allAccepted() const;  ///< every present kind accepted
+};
+
+class ServiceSink {
+ public:
+  ServiceSink() = default;
+  ServiceSink(const ServiceSink&) = delete;
+  ServiceSink& operator=(const ServiceSink&) = delete;
+  virtual ~ServiceSink() = default;
+  virtual void onParams(const ParamsUpdate& p) = 0;
+  virtual void onStatus(const StatusUpdate& s) = 0;
+  virtual void onCorrected(const CorrectedSample& c) = 0;
+};
+
+/// Prints nothing, keeps nothing (tests, a service without transport).
+class NullSink final : public ServiceSink {
+ public:
+  void onParams(const ParamsUpdate&) override {}
+  void onStatus(const StatusUpdate&) override {}
+  void onCorrected(const CorrectedSample&) override {}
+};
+
+struct ServiceOptions {
+  OnlineSettings online;
+  double change_fraction = 0.5;          ///< version rule: move > this × std [1]
+  double gyro_bias_std_max_dps = 0.05;   ///< gyro accept gate [deg/s]
+  double gyro_scale_std_max = 0.01;      ///< gyro accept gate [1]
+  double status_period_s = 1.0;          ///< sample time between status reports per sensor [s]
+  double gyro_decide_period_s = 0.25;    ///< sample time between gyro accept decisions [s]
+  /// Corrected mag: the accepted A·(m − b) times this / radius [µT]; 0: the ellipsoid's own size
+  /// in µT (its sensorRadius()), so the corrected field keeps the sensor's scale.
+  double mag_field_uT = 0.0;
+};
+
+/// Per-sensor summary for status lines and the exit summary.
+struct SensorSummary {
+  std::string id;
+  std::int64_t samples = 0;
+  std::array<OnlineState, 3> state{};
+  std::array<bool, 3> present{};
+  std::array<std::uint64_t, 3> version{};
+  double accel_coverage = 0, mag_coverage = 0;
+  double accel_residual = 0, mag_residual = 0;  ///< σ̂ [g], [µT]
+};
+
+class Service {
+ public:
+  Service(const ServiceOptions& options, ServiceSink& sink);
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  /// One raw sample of a sensor (it must carry a time stamp; samples without one are dropped
+  /// and counted). A sensor_id seen for the first time gets its own pipeline, with the
+  /// channels of `channels` (0: those of this first sample).
+  void update(std::string_view sensor_id, const Sample& s, std::uint8_t channels = 0);
+  /// Final solves and a last status report of every sensor (at the end of a finite source).
+  void finish();
+
+  /// The state to save (accepted calibrations and estimators of every sensor).
+  [[nodiscard]] ServiceState saveState() const;
+  /// Resumes from a loaded state; the error says what does not fit (settings that differ, an
+  /// estimator state that does not hold). Call before the first update().
+  [[nodiscard]] std::optional<std::string> restore(const ServiceState& state);
+  /// Re-announces the accepted calibration of every sensor (after a restore).
+  void publishAccepted();
+
+  /// Accepted changes since the last clearChanged() (the state file is due).
+  [[nodiscard]] std::uint64_t changes() const { return changes_; }
+  void clearChanged() { changes_ = 0; }
+
+  [[nodiscard]] std::vector<SensorSummary> summary() const;
+  [[nodiscard]] const Accepted* accepted(std::string_view sensor_id, Kind k) const;
+  [[nodiscard]] const OnlinePipeline* pipeline(std::string_view sensor_id) const;
+  [[nodiscard]] std::size_t sensors() const { return order_.size(); }
+  [[nodiscard]] std::uint64_t dropped() const { return dropped_; }
+  [[nodiscard]] const ServiceOptions& options() const { return options_; }
+
+ private:
+  struct Sensor;
+  Sensor& sensorFor(std::string_view id, std::uint8_t channels);
+  void decideEllipsoid(Sensor& s, Kind k, std::int64_t t_ns);
+  void decideGyro(Sensor& s, std::int64_t t_ns);
+  void emitStatus(Sensor& s, std::int64_t t_ns);
+  void correct(const Sensor& s, const Sample& raw);
+
+  ServiceOptions options_;
+  ServiceSink& sink_;
+  std::unordered_map<std::string, std::unique_ptr<Sensor>> sensors_;
+  std::vector<Sensor*> order_;  ///< in order of first sight
+  Sensor* last_ = nullptr;      ///< cache of the last sensor looked up
+  std::uint64_t changes_ = 0;
+  std::uint64_t dropped_ = 0;
+};
+
+// --- the loop over a SampleSource -----------------------------------------------------------
+
+struct RunLoopOptions {
+  double speed = 0.0;            ///< 1 = real time by the samples' time stamps; 0 = as fast as possible
+  double duration_s = 0.0;       ///< stop after this span of sample time (0: until the source ends)
+  std::string sensor_id = "imu0";
+  std::string state_path;        ///< "" = no state file
+  double save_interval_s = 1.0;  ///< at most one state save per this host time, for accepted changes [s]
+  double checkpoint_s = 30.0;    ///< also save the estimator state this often (host time; 0: never) [s]
+  /// Called about every tick_s of host time (live status line) and once at the end.
+  std::function<void(const Service&, bool final)> on_tick;
+  double tick_s = 0.5;
+};
+
+struct RunLoopResult {
+  bool ok = true;
+  std::string error;         ///< why the loop stopped with an error (source or state file)
+  std::size_t samples = 0;
+  std::size_t saves = 0;
+  bool stopped = false;      ///< by stop()
+};
+
+/// A stop flag for the loop that a signal handler may set (async-signal-safe: an atomic store
+/// and the source's stop()).
+class RunStop {
+ public:
+  void stop() noexcept;
+  [[nodiscard]] bool stopped() const noexcept { return stopped_.load(std::memory_order_acquire); }
+  void attach(hw::SampleSource* src) noexcept { source_.store(src, std::memory_order_release); }
+
+ private:
+  std::atomic<bool> stopped_{false};
+  std::atomic<hw::SampleSource*> source_{nullptr};
+};
+
+/// The periodic duties of a loop: state saves (accepted changes, rate-limited; checkpoints) and
+/// the on_tick callback. poll() returns false when a save failed (res.error says why).
+class LoopKeeper {
+ public:
+  LoopKeeper(Service& service, const RunLoopOptions& options, RunLoopResult& result);
+  bool poll();
+  bool save();
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  Service& service_;
+  const RunLoopOptions& o_;
+  RunLoopResult& res_;
+  Clock::time_point last_save_, last_checkpoint_, last_tick_;
+};
+
+/// Feeds a source's samples to the service under one sensor id, paced by --speed, saving the
+/// state file on accepted changes (rate-limited), every checkpoint and at the end.
+[[nodiscard]] RunLoopResult runSourceLoop(Service& service, hw::SampleSource& source,
+                                          const RunLoopOptions& options, RunStop& stop);
+
+}  // namespace imucal::app

@@ -1,0 +1,541 @@
+#include "state_file.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <fcntl.h>
+#include <unistd.h>
+
+namespace imucal::app {
+
+namespace {
+
+using json = nlohmann::json;
+
+// --- writing ------------------------------------------------------------------------------
+
+template <class M>
+json mat(const M& m) {
+  json a = json::array();
+  for (Eigen::Index i = 0; i < m.size(); ++i) a.push_back(m.data()[i]);  // column-major
+  return a;
+}
+json vec3(const Vec3& v) { return json::array({v(0), v(1), v(2)}); }
+/// Row-major 3×3 (as the params file).
+json mat3(const Mat3& m) {
+  return json::array({vec3(m.row(0).transpose()), vec3(m.row(1).transpose()), vec3(m.row(2).transpose())});
+}
+json quat(const Quat& q) { return json::array({q.w(), q.x(), q.y(), q.z()}); }
+
+json calJson(const EllipsoidCalibration& c) { return {{"A", mat3(c.A)}, {"b", vec3(c.b)}, {"radius", c.radius}}; }
+
+json estimateJson(const KindEstimate& e) {
+  return {{"cal", calJson(e.cal)},
+          {"b_std", vec3(e.b_std)},
+          {"A_std", mat3(e.A_std)},
+          {"gyro_bias_dps", vec3(e.gyro_bias_dps)},
+          {"gyro_bias_std_dps", vec3(e.gyro_bias_std_dps)},
+          {"gyro_scale", vec3(e.gyro_scale)},
+          {"gyro_scale_std", vec3(e.gyro_scale_std)},
+          {"coverage", e.quality.coverage},
+          {"residual", e.quality.residual},
+          {"samples", e.quality.samples},
+          {"stamp_ns", e.stamp_ns}};
+}
+
+json acceptedJson(const Accepted& a) {
+  return {{"valid", a.valid}, {"version", a.version}, {"current", a.current}, {"estimate", estimateJson(a.est)}};
+}
+
+json countersJson(const OnlineCounters& c) {
+  return {{"applied", c.applied},       {"rejected_nonfinite", c.rejected_nonfinite},
+          {"rejected_still", c.rejected_still}, {"rejected_gate", c.rejected_gate},
+          {"solves", c.solves},         {"failed_solves", c.failed_solves},
+          {"restarts", c.restarts}};
+}
+
+json ellipsoidJson(const OnlineEllipsoidState& s) {
+  json ring = json::array();
+  for (const Vec3& v : s.ring) {
+    ring.push_back(v(0));
+    ring.push_back(v(1));
+    ring.push_back(v(2));
+  }
+  const OnlineEstimate& e = s.estimate;
+  return {{"initialised", s.initialised},
+          {"origin", vec3(s.origin)},
+          {"scale", s.scale},
+          {"moments", s.moments},
+          {"gated_in_a_row", s.gated_in_a_row},
+          {"undetermined", s.undetermined},
+          {"direction_spread", s.direction_spread},
+          {"weight_sum", s.weight_sum},
+          {"last_t_ns", s.last_t_ns},
+          {"have_t", s.have_t},
+          {"since_solve", s.since_solve},
+          {"ring", ring},
+          {"ring_head", s.ring_head},
+          {"sum_recent", vec3(s.sum_recent)},
+          {"sum_older", vec3(s.sum_older)},
+          {"cells", s.cells},
+          {"have_estimate", s.have_estimate},
+          {"theta", mat(s.theta)},
+          {"s2_last", s.s2_last},
+          {"v_last", mat(s.v_last)},
+          {"gate_fast_sq", s.gate_fast_sq},
+          {"s2_sensor", s.s2_sensor},
+          {"change_cusum", s.change_cusum},
+          {"estimate",
+           {{"state", static_cast<int>(e.state)},
+            {"cal", calJson(e.cal)},
+            {"covariance", mat(e.covariance)},
+            {"bias_std", vec3(e.bias_std)},
+            {"noise_sigma", e.noise_sigma},
+            {"coverage", e.coverage},
+            {"samples", e.samples},
+            {"reason", e.reason}}},
+          {"counters", countersJson(s.counters)}};
+}
+
+json gyroJson(const GyroFilterState& s) {
+  const GyroFilterOptions& o = s.options;
+  const GyroFilterCounters& c = s.counters;
+  return {{"options",
+           {{"gyro_noise_dps", o.gyro_noise_dps},
+            {"accel_direction_std_rad", o.accel_direction_std_rad},
+            {"mag_direction_std_rad", o.mag_direction_std_rad},
+            {"accel_direction_floor_rad", o.accel_direction_floor_rad},
+            {"mag_direction_floor_rad", o.mag_direction_floor_rad},
+            {"use_mag", o.use_mag},
+            {"still_rate_hz", o.stillness.nominal_rate_hz},
+            {"still_accel_std_max_g", o.stillness.accel_std_max_g}}},
+          {"accel_cal", calJson(s.accel_cal)},
+          {"mag_cal", calJson(s.mag_cal)},
+          {"initialised", s.initialised},
+          {"have_time", s.have_time},
+          {"last_t_ns", s.last_t_ns},
+          {"q_wb", quat(s.q_wb)},
+          {"bias_dps", vec3(s.bias_dps)},
+          {"scale", vec3(s.scale)},
+          {"R_a", mat3(s.R_a)},
+          {"R_m", mat3(s.R_m)},
+          {"P", mat(s.P)},
+          {"dip_sum", s.dip_sum},
+          {"dip_n", s.dip_n},
+          {"counters",
+           json::array({c.samples, c.rejected_nonfinite, c.predictions, c.rejected_dt, c.accel_applied,
+            c.accel_rejected_norm, c.accel_rejected_gate, c.mag_applied, c.mag_rejected_norm,
+            c.mag_rejected_gate, c.still_bias_applied, c.zero_rate_applied, c.zero_rate_rejected_gate,
+            c.rejected_numerical, c.attitude_resets})}};
+}
+
+json settingsJson(const OnlineSettings& s) {
+  return {{"accel_radius", s.accel_radius},
+          {"mag_radius", s.mag_radius},
+          {"rate_hz", s.rate_hz},
+          {"forgetting_time_s", s.forgetting_time_s},
+          {"gyro_noise_dps", s.gyro_noise_dps}};
+}
+
+std::string fnv1a64(const std::string& text) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char ch : text) {
+    h ^= ch;
+    h *= 0x100000001b3ULL;
+  }
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return std::string("fnv1a64:") + buf;
+}
+
+// --- reading ------------------------------------------------------------------------------
+
+/// A problem in the document at a path.
+struct Bad {
+  std::string what;
+};
+
+/// A field reader that knows where it is, for messages like `sensors[0].accepted.accel.version`.
+class Node {
+ public:
+  Node(const json& j, std::string path) : j_(j), path_(std::move(path)) {}
+  [[noreturn]] void fail(const std::string& m) const { throw Bad{(path_.empty() ? "document" : path_) + ": " + m}; }
+  [[nodiscard]] Node at(const char* key) const {
+    if (!j_.is_object()) fail("not an object");
+    auto it = j_.find(key);
+    if (it == j_.end()) Node(j_, sub(key)).fail("missing");
+    return {*it, sub(key)};
+  }
+  [[nodiscard]] bool has(const char* key) const { return j_.is_object() && j_.contains(key); }
+  [[nodiscard]] Node at(std::size_t i) const {
+    if (!j_.is_array()) fail("not an array");
+    if (i >= j_.size()) fail("too short");
+    return {j_[i], path_ + "[" + std::to_string(i) + "]"};
+  }
+  [[nodiscard]] std::size_t size() const {
+    if (!j_.is_array()) fail("not an array");
+    return j_.size();
+  }
+  void expectSize(std::size_t n) const {
+    if (size() != n) fail("has " + std::to_string(j_.size()) + " entries, expected " + std::to_string(n));
+  }
+  [[nodiscard]] double num() const {
+    if (!j_.is_number()) fail(j_.is_null() ? "null (not a number: NaN or infinity?)" : "not a number");
+    const double v = j_.get<double>();
+    if (!std::isfinite(v)) fail("not finite");
+    return v;
+  }
+  [[nodiscard]] double nonneg() const {
+    const double v = num();
+    if (v < 0.0) fail("negative");
+    return v;
+  }
+  [[nodiscard]] std::int64_t i64() const {
+    if (!j_.is_number_integer()) fail("not an integer");
+    if (j_.is_number_unsigned() && j_.get<std::uint64_t>() > static_cast<std::uint64_t>(INT64_MAX)) fail("out of range");
+    return j_.get<std::int64_t>();
+  }
+  [[nodiscard]] std::uint64_t u64() const {
+    if (!j_.is_number_integer()) fail("not an integer");
+    if (!j_.is_number_unsigned() && j_.get<std::int64_t>() < 0) fail("negative");
+    return j_.get<std::uint64_t>();
+  }
+  [[nodiscard]] bool boolean() const {
+    if (!j_.is_boolean()) fail("not true or false");
+    return j_.get<bool>();
+  }
+  [[nodiscard]] std::string str() const {
+    if (!j_.is_string()) fail("not a string");
+    return j_.get<std::string>();
+  }
+  [[nodiscard]] Vec3 vec3() const {
+    expectSize(3);
+    return {at(std::size_t{0}).num(), at(1).num(), at(2).num()};
+  }
+  [[nodiscard]] Mat3 mat3() const {
+    expectSize(3);
+    Mat3 m;
+    for (int i = 0; i < 3; ++i) m.row(i) = at(static_cast<std::size_t>(i)).vec3().transpose();
+    return m;
+  }
+  template <class M>
+  void mat(M& m) const {
+    expectSize(static_cast<std::size_t>(m.size()));
+    for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = at(static_cast<std::size_t>(i)).num();
+  }
+  [[nodiscard]] const std::string& path() const { return path_; }
+
+ private:
+  [[nodiscard]] std::string sub(const char* key) const { return path_.empty() ? key : path_ + "." + key; }
+  const json& j_;
+  std::string path_;
+};
+
+EllipsoidCalibration readCal(const Node& n) {
+  EllipsoidCalibration c;
+  c.A = n.at("A").mat3();
+  c.b = n.at("b").vec3();
+  c.radius = n.at("radius").num();
+  if (!(c.radius > 0.0)) n.at("radius").fail("must be positive");
+  return c;
+}
+
+KindEstimate readEstimate(const Node& n) {
+  KindEstimate e;
+  e.cal = readCal(n.at("cal"));
+  e.b_std = n.at("b_std").vec3();
+  e.A_std = n.at("A_std").mat3();
+  e.gyro_bias_dps = n.at("gyro_bias_dps").vec3();
+  e.gyro_bias_std_dps = n.at("gyro_bias_std_dps").vec3();
+  e.gyro_scale = n.at("gyro_scale").vec3();
+  e.gyro_scale_std = n.at("gyro_scale_std").vec3();
+  if (e.b_std.minCoeff() < 0 || e.A_std.minCoeff() < 0 || e.gyro_bias_std_dps.minCoeff() < 0 ||
+      e.gyro_scale_std.minCoeff() < 0) {
+    n.fail("a standard deviation is negative");
+  }
+  if (!(e.gyro_scale.minCoeff() > 0.0)) n.at("gyro_scale").fail("must be positive");
+  e.quality.coverage = n.at("coverage").nonneg();
+  e.quality.residual = n.at("residual").nonneg();
+  e.quality.samples = n.at("samples").nonneg();
+  e.stamp_ns = n.at("stamp_ns").i64();
+  return e;
+}
+
+Accepted readAccepted(const Node& n) {
+  Accepted a;
+  a.valid = n.at("valid").boolean();
+  a.version = n.at("version").u64();
+  a.current = n.at("current").boolean();
+  a.est = readEstimate(n.at("estimate"));
+  if (a.valid != (a.version > 0)) n.fail("valid and version disagree");
+  return a;
+}
+
+OnlineCounters readCounters(const Node& n) {
+  OnlineCounters c;
+  c.applied = n.at("applied").u64();
+  c.rejected_nonfinite = n.at("rejected_nonfinite").u64();
+  c.rejected_still = n.at("rejected_still").u64();
+  c.rejected_gate = n.at("rejected_gate").u64();
+  c.solves = n.at("solves").u64();
+  c.failed_solves = n.at("failed_solves").u64();
+  c.restarts = n.at("restarts").u64();
+  return c;
+}
+
+OnlineEllipsoidState readEllipsoid(const Node& n) {
+  OnlineEllipsoidState s;
+  s.initialised = n.at("initialised").boolean();
+  s.origin = n.at("origin").vec3();
+  s.scale = n.at("scale").num();
+  const Node m = n.at("moments");
+  m.expectSize(s.moments.size());
+  for (std::size_t i = 0; i < s.moments.size(); ++i) s.moments[i] = m.at(i).num();
+  s.gated_in_a_row = n.at("gated_in_a_row").u64();
+  s.undetermined = n.at("undetermined").boolean();
+  s.direction_spread = n.at("direction_spread").num();
+  s.weight_sum = n.at("weight_sum").nonneg();
+  s.last_t_ns = n.at("last_t_ns").i64();
+  s.have_t = n.at("have_t").boolean();
+  s.since_solve = n.at("since_solve").u64();
+  const Node ring = n.at("ring");
+  if (ring.size() % 3 != 0 || ring.size() > 3 * 512) ring.fail("must hold at most 512 triples");
+  for (std::size_t i = 0; i < ring.size(); i += 3) {
+    s.ring.emplace_back(ring.at(i).num(), ring.at(i + 1).num(), ring.at(i + 2).num());
+  }
+  const std::int64_t head = n.at("ring_head").i64();
+  if (head < 0 || head > 512) n.at("ring_head").fail("out of range");
+  s.ring_head = static_cast<int>(head);
+  s.sum_recent = n.at("sum_recent").vec3();
+  s.sum_older = n.at("sum_older").vec3();
+  const Node cells = n.at("cells");
+  cells.expectSize(s.cells.size());
+  for (std::size_t i = 0; i < s.cells.size(); ++i) s.cells[i] = cells.at(i).nonneg();
+  s.have_estimate = n.at("have_estimate").boolean();
+  n.at("theta").mat(s.theta);
+  s.s2_last = n.at("s2_last").nonneg();
+  n.at("v_last").mat(s.v_last);
+  s.gate_fast_sq = n.at("gate_fast_sq").nonneg();
+  s.s2_sensor = n.at("s2_sensor").nonneg();
+  s.change_cusum = n.at("change_cusum").nonneg();
+  const Node e = n.at("estimate");
+  const std::int64_t st = e.at("state").i64();
+  if (st < 0 || st > 2) e.at("state").fail("unknown state");
+  s.estimate.state = static_cast<OnlineState>(st);
+  s.estimate.cal = readCal(e.at("cal"));
+  e.at("covariance").mat(s.estimate.covariance);
+  s.estimate.bias_std = e.at("bias_std").vec3();
+  s.estimate.noise_sigma = e.at("noise_sigma").nonneg();
+  s.estimate.coverage = e.at("coverage").nonneg();
+  s.estimate.samples = e.at("samples").nonneg();
+  s.estimate.reason = e.at("reason").str();
+  s.counters = readCounters(n.at("counters"));
+  return s;
+}
+
+Quat readQuat(const Node& n) {
+  n.expectSize(4);
+  return {n.at(std::size_t{0}).num(), n.at(1).num(), n.at(2).num(), n.at(3).num()};
+}
+
+GyroFilterState readGyro(const Node& n) {
+  GyroFilterState s;
+  const Node o = n.at("options");
+  s.options.gyro_noise_dps = o.at("gyro_noise_dps").num();
+  s.options.accel_direction_std_rad = o.at("accel_direction_std_rad").num();
+  s.options.mag_direction_std_rad = o.at("mag_direction_std_rad").num();
+  s.options.accel_direction_floor_rad = o.at("accel_direction_floor_rad").nonneg();
+  s.options.mag_direction_floor_rad = o.at("mag_direction_floor_rad").nonneg();
+  s.options.use_mag = o.at("use_mag").boolean();
+  s.options.stillness.nominal_rate_hz = o.at("still_rate_hz").num();
+  s.options.stillness.accel_std_max_g = o.at("still_accel_std_max_g").num();
+  if (auto why = s.options.validate()) o.fail(*why);
+  s.accel_cal = readCal(n.at("accel_cal"));
+  s.mag_cal = readCal(n.at("mag_cal"));
+  s.initialised = n.at("initialised").boolean();
+  s.have_time = n.at("have_time").boolean();
+  s.last_t_ns = n.at("last_t_ns").i64();
+  s.q_wb = readQuat(n.at("q_wb"));
+  s.bias_dps = n.at("bias_dps").vec3();
+  s.scale = n.at("scale").vec3();
+  s.R_a = n.at("R_a").mat3();
+  s.R_m = n.at("R_m").mat3();
+  n.at("P").mat(s.P);
+  s.dip_sum = n.at("dip_sum").num();
+  s.dip_n = n.at("dip_n").i64();
+  const Node c = n.at("counters");
+  c.expectSize(15);
+  std::int64_t* f[15] = {&s.counters.samples, &s.counters.rejected_nonfinite, &s.counters.predictions,
+                         &s.counters.rejected_dt, &s.counters.accel_applied, &s.counters.accel_rejected_norm,
+                         &s.counters.accel_rejected_gate, &s.counters.mag_applied, &s.counters.mag_rejected_norm,
+                         &s.counters.mag_rejected_gate, &s.counters.still_bias_applied,
+                         &s.counters.zero_rate_applied, &s.counters.zero_rate_rejected_gate,
+                         &s.counters.rejected_numerical, &s.counters.attitude_resets};
+  for (std::size_t i = 0; i < 15; ++i) {
+    *f[i] = c.at(i).i64();
+    if (*f[i] < 0) c.at(i).fail("negative");
+  }
+  return s;
+}
+
+OnlineSettings readSettings(const Node& n) {
+  OnlineSettings s;
+  s.accel_radius = n.at("accel_radius").num();
+  s.mag_radius = n.at("mag_radius").num();
+  s.rate_hz = n.at("rate_hz").num();
+  s.forgetting_time_s = n.at("forgetting_time_s").nonneg();
+  s.gyro_noise_dps = n.at("gyro_noise_dps").num();
+  if (!(s.accel_radius > 0) || !(s.mag_radius > 0) || !(s.rate_hz > 0) || !(s.gyro_noise_dps > 0)) {
+    n.fail("radii, rate and gyro noise must be positive");
+  }
+  return s;
+}
+
+SensorState readSensor(const Node& n) {
+  SensorState s;
+  s.id = n.at("id").str();
+  if (s.id.empty()) n.at("id").fail("empty");
+  const std::int64_t ch = n.at("channels").i64();
+  if (ch < 0 || ch > 255) n.at("channels").fail("out of range");
+  s.channels = static_cast<std::uint8_t>(ch);
+  s.samples = n.at("samples").i64();
+  if (s.samples < 0) n.at("samples").fail("negative");
+  const Node acc = n.at("accepted");
+  for (Kind k : kKinds) s.accepted[index(k)] = readAccepted(acc.at(name(k)));
+  const Node est = n.at("estimator");
+  if (est.has("accel")) s.accel = readEllipsoid(est.at("accel"));
+  if (est.has("mag")) s.mag = readEllipsoid(est.at("mag"));
+  if (est.has("gyro")) s.gyro = readGyro(est.at("gyro"));
+  s.gyro_start_sample = est.at("gyro_start_sample").i64();
+  return s;
+}
+
+}  // namespace
+
+std::string encodeState(const ServiceState& state) {
+  json sensors = json::array();
+  for (const SensorState& s : state.sensors) {
+    json acc = json::object();
+    for (Kind k : kKinds) acc[name(k)] = acceptedJson(s.accepted[index(k)]);
+    json est = json::object();
+    if (s.accel) est["accel"] = ellipsoidJson(*s.accel);
+    if (s.mag) est["mag"] = ellipsoidJson(*s.mag);
+    if (s.gyro) est["gyro"] = gyroJson(*s.gyro);
+    est["gyro_start_sample"] = s.gyro_start_sample;
+    sensors.push_back({{"id", s.id},
+                       {"channels", s.channels},
+                       {"samples", s.samples},
+                       {"accepted", acc},
+                       {"estimator", est}});
+  }
+  json doc = {{"format", kStateFormat}, {"settings", settingsJson(state.settings)}, {"sensors", sensors}};
+  doc["checksum"] = fnv1a64(doc.dump());
+  return doc.dump() + "\n";
+}
+
+Result<ServiceState, std::string> decodeState(const std::string& text, const std::string& where) {
+  json doc;
+  try {
+    doc = json::parse(text);
+  } catch (const json::parse_error& e) {
+    return Unexpected{where + ": not valid JSON (truncated or corrupt?): " + e.what()};
+  }
+  if (!doc.is_object()) return Unexpected{where + ": not a JSON object"};
+  auto f = doc.find("format");
+  if (f == doc.end() || !f->is_string()) return Unexpected{where + ": no \"format\" (not an imucal state file)"};
+  if (f->get<std::string>() != kStateFormat) {
+    return Unexpected{where + ": format \"" + f->get<std::string>() + "\" is not " + kStateFormat +
+                      " (incompatible version)"};
+  }
+  auto c = doc.find("checksum");
+  if (c == doc.end() || !c->is_string()) return Unexpected{where + ": no checksum"};
+  const std::string stored = c->get<std::string>();
+  json body = doc;
+  body.erase("checksum");
+  const std::string actual = fnv1a64(body.dump());
+  if (stored != actual) {
+    return Unexpected{where + ": checksum mismatch (stored " + stored + ", content " + actual +
+                      "): the file was modified or damaged"};
+  }
+  try {
+    const Node root(doc, "");
+    ServiceState st;
+    st.settings = readSettings(root.at("settings"));
+    const Node sensors = root.at("sensors");
+    for (std::size_t i = 0; i < sensors.size(); ++i) {
+      st.sensors.push_back(readSensor(sensors.at(i)));
+      for (std::size_t j = 0; j + 1 < st.sensors.size(); ++j) {
+        if (st.sensors[j].id == st.sensors.back().id) sensors.at(i).fail("sensor id '" + st.sensors[j].id + "' twice");
+      }
+    }
+    return st;
+  } catch (const Bad& b) {
+    return Unexpected{where + ": " + b.what};
+  } catch (const json::exception& e) {
+    return Unexpected{where + ": " + e.what()};
+  }
+}
+
+Result<std::optional<ServiceState>, std::string> loadStateFile(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) {
+    if (ec) return Unexpected{path + ": " + ec.message()};
+    return std::optional<ServiceState>{};
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Unexpected{path + ": cannot open: " + std::strerror(errno)};
+  std::ostringstream os;
+  os << in.rdbuf();
+  if (!in.good() && !in.eof()) return Unexpected{path + ": read failed"};
+  auto st = decodeState(os.str(), path);
+  if (!st) return Unexpected{st.error()};
+  return std::optional<ServiceState>{std::move(st).value()};
+}
+
+std::optional<std::string> saveStateFile(const std::string& path, const ServiceState& state) {
+  const std::string text = encodeState(state);
+  const std::string tmp = path + ".tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return tmp + ": cannot create: " + std::strerror(errno);
+  std::size_t off = 0;
+  while (off < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + off, text.size() - off);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const std::string why = tmp + ": write failed: " + std::strerror(errno);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      return why;
+    }
+    off += static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0) {
+    const std::string why = tmp + ": fsync failed: " + std::strerror(errno);
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return why;
+  }
+  if (::close(fd) != 0) return tmp + ": close failed: " + std::strerror(errno);
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string why = path + ": rename failed: " + std::strerror(errno);
+    ::unlink(tmp.c_str());
+    return why;
+  }
+  std::filesystem::path dir = std::filesystem::path(path).parent_path();
+  if (dir.empty()) dir = ".";
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    (void)::fsync(dfd);  // the rename is durable; failure here leaves a complete file either way
+    ::close(dfd);
+  }
+  return std::nullopt;
+}
+
+}  // namespace imucal::app

@@ -1,0 +1,98 @@
+#pragma once
+// The service's state file (`imucal run --state FILE`): the accepted calibration of every sensor
+// and the estimator state needed to resume, as versioned JSON with a checksum.
+//
+//   {"format": "imucal.state/1",
+//    "settings": {"accel_radius": 1, "mag_radius": 1, "forgetting_time_s": 0, ...},
+//    "sensors": [{"id": "imu0", "channels": 31, "samples": 12345,
+//                 "accepted": {"accel": {...}, "gyro": {...}, "mag": {...}},
+//                 "estimator": {"accel": {...}, "mag": {...}, "gyro": {...}, "gyro_start_sample": N}}],
+//    "checksum": "fnv1a64:0123456789abcdef"}
+//
+// The checksum is FNV-1a (64 bit) of the compact dump of the document without "checksum"
+// (nlohmann's dump is deterministic: sorted keys, shortest round-trip doubles). Loading checks
+// the format, the checksum and every field (type, range, finiteness: no NaN is ever loaded); the
+// first problem is reported with the file and the field's path. Writing is atomic: FILE.tmp,
+// fsync, rename over FILE, fsync of the folder, so FILE is always either the old or the new
+// complete document, even after kill -9 or a power cut.
+#include <imucal/estimator/ellipsoid.hpp>
+#include <imucal/estimator/gyro_filter.hpp>
+#include <imucal/estimator/online_ellipsoid.hpp>
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "online.hpp"
+
+namespace imucal::app {
+
+/// The three sensor kinds of the service, the index of the per-kind arrays.
+enum class Kind : std::uint8_t { accel = 0, gyro = 1, mag = 2 };
+inline constexpr std::array<Kind, 3> kKinds{Kind::accel, Kind::gyro, Kind::mag};
+[[nodiscard]] constexpr const char* name(Kind k) {
+  return k == Kind::accel ? "accel" : (k == Kind::gyro ? "gyro" : "mag");
+}
+[[nodiscard]] constexpr std::size_t index(Kind k) { return static_cast<std::size_t>(k); }
+
+struct Quality {
+  double coverage = 0.0;  ///< fraction of directions seen [0, 1] (gyro: 0)
+  double residual = 0.0;  ///< estimated noise σ̂ [sensor unit] (gyro: 0)
+  double samples = 0.0;   ///< effective samples (gyro: filter predictions)
+};
+
+/// A calibration of one kind with its uncertainty: the accepted one (params) or the current
+/// estimate (status). accel / mag: corrected = A·(m − b), |corrected| ≈ radius; gyro: true rate
+/// = (reading − bias)/scale.
+struct KindEstimate {
+  EllipsoidCalibration cal;           ///< accel [g], mag [µT]
+  Vec3 b_std = Vec3::Zero();          ///< [sensor unit]
+  Mat3 A_std = Mat3::Zero();          ///< std of each A entry (A is symmetric) [radius unit/sensor unit]
+  Vec3 gyro_bias_dps = Vec3::Zero();
+  Vec3 gyro_bias_std_dps = Vec3::Zero();
+  Vec3 gyro_scale = Vec3::Ones();
+  Vec3 gyro_scale_std = Vec3::Zero();
+  Quality quality;
+  std::int64_t stamp_ns = 0;          ///< sample time of the estimate
+};
+
+/// The accepted calibration of one kind: what applications use.
+struct Accepted {
+  bool valid = false;          ///< something has been accepted
+  std::uint64_t version = 0;   ///< bumped at every meaningful change (0: never accepted)
+  bool current = false;        ///< the estimator still agrees (it is calibrated)
+  KindEstimate est;
+};
+
+struct SensorState {
+  std::string id;
+  std::uint8_t channels = 0;         ///< Channel bit set of the pipeline
+  std::int64_t samples = 0;          ///< samples seen by the pipeline
+  std::array<Accepted, 3> accepted;  ///< by Kind
+  std::optional<OnlineEllipsoidState> accel, mag;
+  std::optional<GyroFilterState> gyro;
+  std::int64_t gyro_start_sample = -1;
+};
+
+struct ServiceState {
+  OnlineSettings settings;           ///< the pipeline settings the state was made with
+  std::vector<SensorState> sensors;
+};
+
+inline constexpr const char* kStateFormat = "imucal.state/1";
+
+/// The JSON text of a state (with its checksum), newline-terminated.
+[[nodiscard]] std::string encodeState(const ServiceState& state);
+/// Parses and checks a state document; the error names `where` (the file) and the field.
+[[nodiscard]] Result<ServiceState, std::string> decodeState(const std::string& text,
+                                                           const std::string& where);
+
+/// Loads FILE: nullopt when it does not exist, the state when it is valid, else an error saying
+/// what is wrong (the file is never modified).
+[[nodiscard]] Result<std::optional<ServiceState>, std::string> loadStateFile(const std::string& path);
+/// Writes FILE atomically (FILE.tmp, fsync, rename, fsync of the folder); the error says why.
+[[nodiscard]] std::optional<std::string> saveStateFile(const std::string& path, const ServiceState& state);
+
+}  // namespace imucal::app

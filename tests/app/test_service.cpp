@@ -1,0 +1,355 @@
+// The calibration service of `imucal run` (app/service.cpp) and its state file
+// (app/state_file.cpp), in process: on the simulator's service scenario it converges to the
+// simulation truth and accepts only calibrated estimates; a replayed file gives the pipeline's
+// own result; a saved and restored state continues with the same accepted calibration; a corrupt
+// state is rejected with the field that is wrong.
+#include <gtest/gtest.h>
+
+#include <imucal/estimator/ellipsoid_mle.hpp>
+#include <imucal/hardware/replay_source.hpp>
+#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/simulation/scenario.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "../../app/service.hpp"
+#include "../../app/state_file.hpp"
+
+namespace imucal::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// The default service scenario (tumble 60 s, still 20 s, tumble with a disturbance 60 s, still
+/// 30 s, then the drifting hard iron), seeded.
+std::vector<sim::ScenarioStep> scenario(std::uint64_t seed, double seconds) {
+  sim::ScenarioOptions so = sim::defaultServiceScenario();
+  so.base.seed = seed;
+  so.duration_s = seconds;
+  auto gen = sim::ScenarioGenerator::create(so);
+  EXPECT_TRUE(gen.ok());
+  sim::ScenarioGenerator g = std::move(gen).value();
+  std::vector<sim::ScenarioStep> out;
+  while (!g.done()) out.push_back(g.next());
+  return out;
+}
+
+struct Truth {
+  sim::SensorTruth accel, mag;
+  sim::GyroTruth gyro;
+};
+
+Truth truthOf(std::uint64_t seed) {
+  sim::ScenarioOptions so = sim::defaultServiceScenario();
+  so.base.seed = seed;
+  auto g = sim::ScenarioGenerator::create(so);
+  EXPECT_TRUE(g.ok());
+  return {g.value().accel(), g.value().mag(), g.value().gyro()};
+}
+
+/// Counts what the service emits, and keeps the last of each.
+class RecordingSink final : public ServiceSink {
+ public:
+  void onParams(const ParamsUpdate& p) override {
+    ++params;
+    last_params[index(p.kind)] = *p.accepted;
+    versions[index(p.kind)].push_back(p.accepted->version);
+  }
+  void onStatus(const StatusUpdate& s) override {
+    ++status[index(s.kind)];
+    last_state[index(s.kind)] = s.state;
+    EXPECT_FALSE(s.reason.empty());
+  }
+  void onCorrected(const CorrectedSample& c) override {
+    ++corrected;
+    if (c.accepted[0]) {
+      ++accel_corrected;
+      accel_norm_sq_err += (c.accel_g.norm() - 1.0) * (c.accel_g.norm() - 1.0);
+    }
+    if (c.allAccepted()) ++all_accepted;
+  }
+  std::size_t params = 0, corrected = 0, accel_corrected = 0, all_accepted = 0;
+  std::array<std::size_t, 3> status{};
+  std::array<OnlineState, 3> last_state{};
+  std::array<Accepted, 3> last_params;
+  std::array<std::vector<std::uint64_t>, 3> versions;
+  double accel_norm_sq_err = 0.0;
+};
+
+/// RMS relative error of |A·(m − b)| over noise-free points of the true ellipsoid.
+double normErrorOnTruth(const EllipsoidCalibration& cal, const sim::SensorTruth& t, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  double sq = 0.0;
+  const int N = 500;
+  for (int i = 0; i < N; ++i) {
+    const Vec3 u = Vec3(n(rng), n(rng), n(rng)).normalized();
+    const Vec3 m = t.D * (t.radius() * u) + t.b;
+    const double e = cal.correct(m).norm() / cal.radius - 1.0;
+    sq += e * e;
+  }
+  return std::sqrt(sq / N);
+}
+
+TEST(Service, SimulatorScenarioConvergesToTheTruthWithinItsStandardDeviations) {
+  const std::uint64_t seed = 11;
+  const auto steps = scenario(seed, 165.0);  // both tumbles, the disturbance, both still periods
+  const Truth truth = truthOf(seed);
+  RecordingSink sink;
+  Service svc(ServiceOptions{}, sink);
+  for (const auto& st : steps) svc.update("imu0", st.sample);
+
+  const Accepted* acc = svc.accepted("imu0", Kind::accel);
+  const Accepted* mag = svc.accepted("imu0", Kind::mag);
+  const Accepted* gyr = svc.accepted("imu0", Kind::gyro);
+  ASSERT_TRUE(acc && mag && gyr);
+  ASSERT_TRUE(acc->valid && mag->valid && gyr->valid);
+  EXPECT_TRUE(acc->current && mag->current);
+  for (int i = 0; i < 3; ++i) {
+    // The accepted bias is within 4 of its own standard deviations of the truth.
+    EXPECT_LE(std::abs(acc->est.cal.b(i) - truth.accel.b(i)), 4.0 * acc->est.b_std(i)) << "accel axis " << i;
+    EXPECT_LE(std::abs(mag->est.cal.b(i) - truth.mag.b(i)), 4.0 * mag->est.b_std(i)) << "mag axis " << i;
+    EXPECT_GT(acc->est.b_std(i), 0.0);
+  }
+  // The shape: the corrected norm of noise-free truth points within 1 % (σ = 5 %, N ≈ 5000).
+  EXPECT_LT(normErrorOnTruth(acc->est.cal, truth.accel, 1), 0.01);
+  EXPECT_LT(normErrorOnTruth(mag->est.cal, truth.mag, 2), 0.01);
+  // Gyro: bias of the last sample (with its random walk) and scale.
+  const Vec3 bias_true = steps.back().gyro_bias_dps;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LE(std::abs(gyr->est.gyro_bias_dps(i) - bias_true(i)), 0.1) << "gyro bias axis " << i;
+    EXPECT_LE(std::abs(gyr->est.gyro_scale(i) - truth.gyro.scale(i)), 0.01) << "gyro scale axis " << i;
+    EXPECT_LE(gyr->est.gyro_bias_std_dps(i), ServiceOptions{}.gyro_bias_std_max_dps);
+  }
+
+  // Every sample corrected; a status per second and kind; params only on accepted changes, with
+  // versions 1, 2, 3, ... per kind.
+  EXPECT_EQ(sink.corrected, steps.size());
+  for (std::size_t k = 0; k < 3; ++k) {
+    EXPECT_NEAR(static_cast<double>(sink.status[k]), 165.0, 2.0) << name(kKinds[k]);
+    ASSERT_FALSE(sink.versions[k].empty());
+    for (std::size_t i = 0; i < sink.versions[k].size(); ++i) EXPECT_EQ(sink.versions[k][i], i + 1);
+  }
+  EXPECT_EQ(sink.params, acc->version + mag->version + gyr->version);
+  EXPECT_EQ(sink.last_state[0], OnlineState::calibrated);
+  // Accepted accel corrects to |a| = 1 g within the noise (5 % of 1 g per axis).
+  ASSERT_GT(sink.accel_corrected, 1000U);
+  EXPECT_LT(std::sqrt(sink.accel_norm_sq_err / static_cast<double>(sink.accel_corrected)), 0.07);
+  EXPECT_GT(sink.all_accepted, 1000U);
+  // The version rule keeps republishing rare: far fewer versions than solves.
+  EXPECT_LT(acc->version, 30U);
+}
+
+TEST(Service, NothingIsAcceptedBeforeTheEstimatorIsCalibrated) {
+  // The first 2 s of tumbling are too few samples for the gates: the raw values pass through,
+  // flagged not accepted, and no params are published.
+  const auto steps = scenario(5, 2.0);
+  RecordingSink sink;
+  Service svc(ServiceOptions{}, sink);
+  for (const auto& st : steps) svc.update("imu0", st.sample);
+  EXPECT_EQ(sink.params, 0U);
+  EXPECT_EQ(sink.accel_corrected, 0U);
+  EXPECT_EQ(sink.corrected, steps.size());
+  EXPECT_FALSE(svc.accepted("imu0", Kind::accel)->valid);
+  EXPECT_NE(sink.last_state[0], OnlineState::calibrated);
+}
+
+TEST(Service, ManySensorsEachGetTheirOwnPipeline) {
+  RecordingSink sink;
+  Service svc(ServiceOptions{}, sink);
+  const auto a = scenario(1, 70.0);
+  const auto b = scenario(2, 70.0);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    svc.update("imu-a", a[i].sample);
+    svc.update("imu-b", b[i].sample);
+  }
+  ASSERT_EQ(svc.sensors(), 2U);
+  const Truth ta = truthOf(1), tb = truthOf(2);
+  const Accepted* aa = svc.accepted("imu-a", Kind::mag);
+  const Accepted* ab = svc.accepted("imu-b", Kind::mag);
+  ASSERT_TRUE(aa->valid && ab->valid);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LE(std::abs(aa->est.cal.b(i) - ta.mag.b(i)), 4.0 * aa->est.b_std(i));
+    EXPECT_LE(std::abs(ab->est.cal.b(i) - tb.mag.b(i)), 4.0 * ab->est.b_std(i));
+  }
+}
+
+class ServiceFiles : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() / ("imucal_service_tests." + std::to_string(::getpid()) + "." + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+  fs::path dir_;
+};
+
+TEST_F(ServiceFiles, ReplayAtFullSpeedGivesThePipelinesOwnResult) {
+  // Record 150 s of the scenario to a CSV, replay it through the service loop at --speed max and
+  // compare with OnlinePipeline over the same file's samples: the same estimates to the bit.
+  const fs::path csv = dir_ / "rec.csv";
+  {
+    std::ofstream out(csv, std::ios::binary);
+    const auto steps = scenario(4, 150.0);
+    auto w = hw::SampleCsvWriter::create(out, steps.front().sample.present);
+    ASSERT_TRUE(w.ok());
+    hw::SampleCsvWriter writer = std::move(w).value();
+    for (const auto& st : steps) ASSERT_TRUE(writer.write(st.sample));
+  }
+  auto log = hw::readSampleCsv(csv, {});
+  ASSERT_TRUE(log.ok());
+  std::uint8_t channels = 0;
+  for (const Sample& s : log.value().samples) channels |= s.present;
+  OnlinePipeline direct(OnlineSettings{}, channels);
+  for (const Sample& s : log.value().samples) direct.update(s);
+  direct.finish();
+
+  hw::ReplayOptions ro;
+  ro.path = csv;
+  auto src = hw::ReplaySource::open(ro);
+  ASSERT_TRUE(src.ok());
+  NullSink sink;
+  Service svc(ServiceOptions{}, sink);
+  RunLoopOptions lo;
+  lo.speed = 0.0;
+  RunStop stop;
+  const RunLoopResult res = runSourceLoop(svc, *src.value(), lo, stop);
+  ASSERT_TRUE(res.ok) << res.error;
+  EXPECT_EQ(res.samples, log.value().samples.size());
+  const OnlineRun& run = svc.pipeline("imu0")->run();
+  const OnlineRun& ref = direct.run();
+  ASSERT_TRUE(run.accel && run.mag && run.gyro && ref.gyro);
+  EXPECT_EQ(run.accel->estimate().cal.A, ref.accel->estimate().cal.A);
+  EXPECT_EQ(run.accel->estimate().cal.b, ref.accel->estimate().cal.b);
+  EXPECT_EQ(run.mag->estimate().cal.b, ref.mag->estimate().cal.b);
+  EXPECT_EQ(run.gyro->estimate().bias_dps, ref.gyro->estimate().bias_dps);
+  // What the service accepted is the pipeline's final calibrated estimate, or within
+  // change_fraction of its std.
+  const Accepted* acc = svc.accepted("imu0", Kind::accel);
+  ASSERT_TRUE(acc->valid);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LE(std::abs(acc->est.cal.b(i) - ref.accel->estimate().cal.b(i)), 0.5 * ref.accel->estimate().bias_std(i) + 1e-15);
+  }
+}
+
+TEST_F(ServiceFiles, SavedStateResumesWithTheSameAcceptedCalibration) {
+  const auto steps = scenario(6, 150.0);
+  const std::size_t cut = 4500;  // 90 s: everything accepted, in the second tumble
+  NullSink sink;
+  Service whole(ServiceOptions{}, sink);
+  Service first(ServiceOptions{}, sink);
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    whole.update("imu0", steps[i].sample);
+    if (i < cut) first.update("imu0", steps[i].sample);
+  }
+  const fs::path file = dir_ / "state.json";
+  ASSERT_FALSE(saveStateFile(file, first.saveState()).has_value());
+  EXPECT_FALSE(fs::exists(dir_ / "state.json.tmp"));
+  auto loaded = loadStateFile(file);
+  ASSERT_TRUE(loaded.ok()) << loaded.error();
+  ASSERT_TRUE(loaded.value().has_value());
+  RecordingSink rsink;
+  Service second(ServiceOptions{}, rsink);
+  ASSERT_FALSE(second.restore(*loaded.value()).has_value());
+  second.publishAccepted();
+  // Right after the restore: the same accepted calibrations, versions included.
+  for (Kind k : kKinds) {
+    const Accepted* a = first.accepted("imu0", k);
+    const Accepted* b = second.accepted("imu0", k);
+    ASSERT_TRUE(a->valid) << name(k);
+    EXPECT_EQ(a->version, b->version) << name(k);
+    EXPECT_EQ(a->est.cal.A, b->est.cal.A) << name(k);
+    EXPECT_EQ(a->est.cal.b, b->est.cal.b) << name(k);
+    EXPECT_EQ(a->est.gyro_bias_dps, b->est.gyro_bias_dps) << name(k);
+    EXPECT_EQ(a->est.b_std, b->est.b_std) << name(k);
+    EXPECT_EQ(rsink.last_params[index(k)].version, a->version);
+  }
+  EXPECT_EQ(second.pipeline("imu0")->samples(), static_cast<std::int64_t>(cut));
+  for (std::size_t i = cut; i < steps.size(); ++i) second.update("imu0", steps[i].sample);
+  // The ellipsoids' state is restored exactly: the continued run equals the uninterrupted one.
+  const OnlineRun& w = whole.pipeline("imu0")->run();
+  const OnlineRun& s = second.pipeline("imu0")->run();
+  EXPECT_EQ(w.accel->estimate().cal.A, s.accel->estimate().cal.A);
+  EXPECT_EQ(w.mag->estimate().cal.b, s.mag->estimate().cal.b);
+  EXPECT_EQ(whole.accepted("imu0", Kind::mag)->version, second.accepted("imu0", Kind::mag)->version);
+  // The gyro filter resumes with a new interval and stillness window: close, not bit-equal.
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(w.gyro->estimate().bias_dps(i), s.gyro->estimate().bias_dps(i),
+                3.0 * w.gyro->estimate().bias_std_dps(i) + 0.01);
+  }
+  EXPECT_TRUE(s.gyro->covarianceIsPositiveDefinite());
+}
+
+TEST_F(ServiceFiles, ACorruptOrIncompatibleStateIsRejectedWithTheReason) {
+  const auto steps = scenario(8, 70.0);
+  NullSink sink;
+  Service svc(ServiceOptions{}, sink);
+  for (const auto& st : steps) svc.update("imu0", st.sample);
+  const std::string good = encodeState(svc.saveState());
+  ASSERT_TRUE(decodeState(good, "s.json").ok());
+
+  // Truncated (a write cut short).
+  auto r = decodeState(good.substr(0, good.size() / 2), "s.json");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("s.json: not valid JSON"), std::string::npos) << r.error();
+  // One digit changed: the checksum catches it.
+  std::string flipped = good;
+  const std::size_t pos = flipped.find("\"weight_sum\":") + 14;
+  flipped[pos] = flipped[pos] == '1' ? '2' : '1';
+  r = decodeState(flipped, "s.json");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("checksum mismatch"), std::string::npos) << r.error();
+  // Another format version.
+  std::string other = good;
+  other.replace(other.find("imucal.state/1"), 14, "imucal.state/9");
+  r = decodeState(other, "s.json");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("incompatible version"), std::string::npos) << r.error();
+  // A NaN (written as null by JSON) with a valid checksum: the field is named, nothing loaded.
+  ServiceState st = svc.saveState();
+  st.sensors[0].accepted[index(Kind::mag)].est.cal.b(1) = std::nan("");
+  r = decodeState(encodeState(st), "s.json");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("sensors[0].accepted.mag.estimate.cal.b[1]: null"), std::string::npos) << r.error();
+  // An estimator state that does not hold (T not positive definite) is refused by restore().
+  st = svc.saveState();
+  st.sensors[0].accel->theta(3) = -1.0;
+  auto dec = decodeState(encodeState(st), "s.json");
+  ASSERT_TRUE(dec.ok()) << dec.error();
+  Service fresh(ServiceOptions{}, sink);
+  auto why = fresh.restore(dec.value());
+  ASSERT_TRUE(why.has_value());
+  EXPECT_NE(why->find("accel estimator"), std::string::npos) << *why;
+  // Settings that differ from the run's.
+  ServiceOptions other_opts;
+  other_opts.online.mag_radius = 48.0;
+  Service other_svc(other_opts, sink);
+  why = other_svc.restore(decodeState(good, "s.json").value());
+  ASSERT_TRUE(why.has_value());
+  EXPECT_NE(why->find("mag radius"), std::string::npos) << *why;
+}
+
+TEST(StateFile, EncodingIsARoundTrip) {
+  const auto steps = scenario(9, 100.0);
+  NullSink sink;
+  Service svc(ServiceOptions{}, sink);
+  for (const auto& st : steps) svc.update("imu0", st.sample);
+  const std::string a = encodeState(svc.saveState());
+  auto d = decodeState(a, "x");
+  ASSERT_TRUE(d.ok()) << d.error();
+  EXPECT_EQ(encodeState(d.value()), a);
+}
+
+}  // namespace
+}  // namespace imucal::app
