@@ -15,6 +15,12 @@ add_executable(imucal
   online.cpp
   sources.cpp
   cmd_record.cpp
+  progress.cpp
+  cmd_report.cpp
+  report/plot.cpp
+  report/html.cpp
+  report/trace_file.cpp
+  report/sections.cpp
 )
 target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal::hardware
   CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -2,6 +2,8 @@
 
 #include <iostream>
 
+#include "progress.hpp"
+
 namespace imucal::app {
 
 void addInputOptions(CLI::App& cmd, InputOptions& opt) {
@@ -69,10 +71,46 @@ Result<hw::CsvOptions, std::string> csvOptions(const InputOptions& opt) {
   return csv;
 }
 
+namespace {
+
+/// hw::readSampleCsv with a progress bar on a terminal (an hour-long log takes a while).
+Result<hw::SampleLog, hw::CsvError> readSamplesWithProgress(const std::string& path,
+                                                             const hw::CsvOptions& options) {
+  auto opened = hw::SampleCsvReader::open(path, options);
+  if (!opened.ok()) return Unexpected{opened.error()};
+  hw::SampleCsvReader reader = std::move(opened).value();
+  hw::SampleLog log;
+  log.channels = reader.channels();
+  Progress progress("reading " + path, 0);
+  bool reserved = false;
+  for (;;) {
+    auto s = reader.next();
+    if (!s.ok()) return Unexpected{s.error()};
+    if (!s.value()) break;
+    if (!reserved) {
+      log.samples.reserve(reader.estimatedRemainingLines() + 1);
+      reserved = true;
+    }
+    log.samples.push_back(*s.value());
+    if ((log.samples.size() & 4095U) == 0) {
+      progress.update(reader.line(), reader.line() + reader.estimatedRemainingLines());
+    }
+  }
+  progress.finish();
+  log.drops = reader.drops();
+  return log;
+}
+
+}  // namespace
+
 Result<hw::SampleLog, std::string> loadSamples(const std::string& path, const InputOptions& opt) {
   auto csv = csvOptions(opt);
   if (!csv) return Unexpected{csv.error()};
-  auto log = hw::readSampleCsv(path, csv.value());
+  return loadSamples(path, csv.value());
+}
+
+Result<hw::SampleLog, std::string> loadSamples(const std::string& path, const hw::CsvOptions& csv) {
+  auto log = readSamplesWithProgress(path, csv);
   if (!log) {
     std::string msg = log.error().describe();
     if (log.error().code == hw::CsvError::Code::malformed_line) {

@@ -36,5 +36,8 @@ void addInputOptions(CLI::App& cmd, InputOptions& opt);
 /// file name. Errors carry the file and line.
 [[nodiscard]] Result<hw::SampleLog, std::string> loadSamples(const std::string& path,
                                                              const InputOptions& opt);
+/// The same with the reader's options already made (e.g. with partial_axes set).
+[[nodiscard]] Result<hw::SampleLog, std::string> loadSamples(const std::string& path,
+                                                             const hw::CsvOptions& csv);
 
 }  // namespace imucal::app

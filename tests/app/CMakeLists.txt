@@ -16,6 +16,8 @@ add_dependencies(app_record_tests imucal)
 imucal_add_test(app_online_pipeline_tests
   SOURCES test_online_pipeline.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp
   LIBS imucal::estimator imucal::simulation)
+imucal_add_test(app_report_tests SOURCES test_cli_report.cpp LIBS nlohmann_json::nlohmann_json)
+add_dependencies(app_report_tests imucal)
 
 # The service of `imucal run` (app/service.cpp, app/state_file.cpp) in process, and `imucal run`
 # end to end (state file, kill -9, signals).
