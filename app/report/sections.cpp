@@ -485,8 +485,8 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
   pc.set.push_back("set y2range [-0.2:2.2]");
   pc.set.push_back("set y2tics ('collecting' 0, 'converging' 1, 'calibrated' 2)");
   pc.set.push_back("set key bottom right");
-  pc.curves.push_back({tab, "1:9", "lines lw 2 lc rgb '#000000'", "coverage"});
-  pc.curves.push_back({tab, "1:10", "steps lw 1.5 lc rgb '#ff7f0e' axes x1y2", "state (right axis)"});
+  pc.curves.push_back({tab, "1:8", "lines lw 2 lc rgb '#000000'", "coverage"});
+  pc.curves.push_back({tab, "1:9", "steps lw 1.5 lc rgb '#ff7f0e' axes x1y2", "state (right axis)"});
   f.panels = {pb, pc};
   f.caption = "The online estimator's bias estimate as it runs through the log, with a band of "
               "two of its own standard deviations; below, the fraction of the sphere of corrected "
