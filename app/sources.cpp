@@ -202,16 +202,19 @@ Opened failed(const hw::SourceError& e) {
 
 Opened openSerial(const SourceSpec& spec) {
   Options o(spec, {"baud", "columns", "units", "device", "accel_range", "gyro_range", "mag_bits",
-                   "sync", "wait", "reconnect_ms", "reconnect_max_ms", "stall_ms", "max_line"});
+                   "sync", "wait", "reconnect_ms", "reconnect_max_ms", "stall_ms", "max_line",
+                   "batch_ms"});
   if (auto why = o.unknown()) return usage(*why);
   hw::SerialOptions so;
   so.path = spec.target;
   std::string err;
   long long baud = so.baud, rmin = so.reconnect_min.count(), rmax = so.reconnect_max.count(),
-            stall = so.stall_after.count(), max_line = static_cast<long long>(so.max_line_bytes);
+            stall = so.stall_after.count(), max_line = static_cast<long long>(so.max_line_bytes),
+            batch_ms = so.batch.count() / 1000;
   if (!o.integer("baud", baud, err) || !o.integer("reconnect_ms", rmin, err) ||
       !o.integer("reconnect_max_ms", rmax, err) || !o.integer("stall_ms", stall, err) ||
-      !o.integer("max_line", max_line, err) || !o.flag("sync", so.sync_on_connect, err) ||
+      !o.integer("max_line", max_line, err) || !o.integer("batch_ms", batch_ms, err) ||
+      !o.flag("sync", so.sync_on_connect, err) ||
       !o.flag("wait", so.wait_for_device, err) || !scaleFrom(o, so.scale, err)) {
     return usage("serial: " + err);
   }
@@ -221,6 +224,7 @@ Opened openSerial(const SourceSpec& spec) {
   so.reconnect_max = std::chrono::milliseconds(rmax);
   so.stall_after = std::chrono::milliseconds(stall);
   so.max_line_bytes = static_cast<std::size_t>(max_line);
+  so.batch = std::chrono::milliseconds(batch_ms);
   if (const std::string* c = o.get("columns")) so.columns = hw::splitColumnList(*c);
   auto r = hw::SerialSource::open(so);
   if (!r) return failed(r.error());
@@ -371,9 +375,11 @@ std::string sourceSpecHelp() {
   return "Sources (--source):\n"
          "  serial:DEVICE?baud=115200&columns=ax,ay,az,gx,gy,gz,mx,my,mz&units=raw|eng\n"
          "      [&device=mpu9250|icm20948|bno055&accel_range=2&gyro_range=250&mag_bits=16\n"
-         "       &sync=1&wait=0&reconnect_ms=100&reconnect_max_ms=2000&stall_ms=1000&max_line=1024]\n"
+         "       &sync=1&wait=0&reconnect_ms=100&reconnect_max_ms=2000&stall_ms=1000&max_line=1024\n"
+         "       &batch_ms=4]\n"
          "      a microcontroller printing one reading a line; time stamps from the host's\n"
-         "      monotonic clock unless the columns include t (s) or t_ms (ms)\n"
+         "      monotonic clock unless the columns include t (s) or t_ms (ms); batch_ms: wait\n"
+         "      this long after the first bytes before reading (fewer wake-ups, more latency)\n"
          "  mpu9250:/dev/i2c-N?addr=0x68&rate=100[&accel_range=2&gyro_range=250&dlpf=3\n"
          "       &mag_axes=y,x,-z&body_axes=x,y,z]   MPU-9250/9255 + AK8963 over Linux I2C\n"
          "  replay:FILE[?realtime=0&skip_bad=0&columns=...&units=eng]   a sample CSV file\n"

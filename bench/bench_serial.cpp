@@ -1,9 +1,10 @@
 // The cost of the serial path (issue 5 Acceptance: at most 1 % of a core at 1 kHz): SerialSource
 // reading 9-DOF raw lines from a pseudo-terminal, framed, parsed and converted, measured as CPU
 // time of the consuming thread per sample.
-//   BM_SerialLinePaced1kHz: a writer thread prints one line every 1 ms, as a board at 1 kHz does,
-//     so every line costs a poll wake-up and a read: CPU time per iteration × 1000 /s is the
-//     fraction of a core at 1 kHz.
+//   BM_SerialLinePaced1kHz/B: a writer thread prints one line every 1 ms, as a board at 1 kHz
+//     does; the source batches for B µs after the first bytes (SerialOptions::batch; 0 = one
+//     poll wake-up and read per line, 4000 = the default). CPU time per iteration × 1000 /s is
+//     the fraction of a core at 1 kHz.
 //   BM_SerialLineBurst: lines written as fast as the pty takes them (many lines per read): the
 //     framing and parsing cost alone.
 //   BM_ParseLine: SampleLineParser::parse of one line, for comparison.
@@ -45,11 +46,12 @@ struct Pty {
   }
 };
 
-void run(benchmark::State& state, bool paced) {
+void run(benchmark::State& state, bool paced, std::chrono::microseconds batch) {
   Pty pty;
   SerialOptions o;
   o.path = pty.name;
   o.sync_on_connect = false;
+  o.batch = batch;
   auto src = SerialSource::open(o);
   if (!src) {
     state.SkipWithError(src.error().describe().c_str());
@@ -100,8 +102,10 @@ void run(benchmark::State& state, bool paced) {
   state.counters["malformed"] = static_cast<double>(src.value()->status().malformed);
 }
 
-void BM_SerialLinePaced1kHz(benchmark::State& state) { run(state, true); }
-void BM_SerialLineBurst(benchmark::State& state) { run(state, false); }
+void BM_SerialLinePaced1kHz(benchmark::State& state) {
+  run(state, true, std::chrono::microseconds(state.range(0)));
+}
+void BM_SerialLineBurst(benchmark::State& state) { run(state, false, SerialOptions{}.batch); }
 
 void BM_ParseLine(benchmark::State& state) {
   auto p = SampleLineParser::fromColumns(SerialOptions{}.columns, rawCounts());
@@ -113,7 +117,7 @@ void BM_ParseLine(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_SerialLinePaced1kHz)->Iterations(3000);
+BENCHMARK(BM_SerialLinePaced1kHz)->Arg(0)->Arg(4000)->Iterations(3000);
 BENCHMARK(BM_SerialLineBurst);
 BENCHMARK(BM_ParseLine);
 BENCHMARK_MAIN();

@@ -46,6 +46,7 @@ std::optional<std::string> SerialOptions::validate() const {
     return "reconnect backoff needs 0 < reconnect_min <= reconnect_max";
   }
   if (stall_after.count() <= 0) return "stall_after must be positive";
+  if (batch.count() < 0 || batch >= stall_after) return "batch must be in 0 <= batch < stall_after";
   return scale.validate();
 }
 
@@ -132,6 +133,7 @@ std::optional<std::string> SerialSource::tryOpen() {
 void SerialSource::closePort() {
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
+  streaming_batches_ = false;
 }
 
 void SerialSource::setState(SourceState s, std::string detail) {
@@ -198,15 +200,25 @@ void SerialSource::handleLine(const FramedLine& line, std::int64_t t_host_ns) {
   }
 }
 
-void SerialSource::consume(const char* data, std::size_t n, std::int64_t t_host_ns) {
+void SerialSource::consume(const char* data, std::size_t n, std::int64_t t_wake_ns,
+                           std::int64_t t_read_ns) {
   std::lock_guard lock(mutex_);
+  const std::size_t first = queue_.size();
   status_.bytes += n;
   if (status_.state == SourceState::stalled) {
     status_.state = SourceState::streaming;
     status_.detail = options_.path + ": receiving again";
   }
   framer_.push(std::span<const char>(data, n),
-               [this, t_host_ns](const FramedLine& l) { handleLine(l, t_host_ns); });
+               [this, t_read_ns](const FramedLine& l) { handleLine(l, t_read_ns); });
+  if (device_time_) return;
+  // Spread the host stamps of the k new samples evenly over (wake, read].
+  const std::size_t k = queue_.size() - first;
+  const std::int64_t span = std::max<std::int64_t>(t_read_ns - t_wake_ns, 0);
+  for (std::size_t i = 0; i + 1 < k; ++i) {
+    queue_[first + i].t_ns = t_read_ns - span + span * static_cast<std::int64_t>(i + 1) /
+                                                    static_cast<std::int64_t>(k);
+  }
 }
 
 Result<std::optional<Sample>, SourceError> SerialSource::next(std::chrono::milliseconds timeout) {
@@ -254,15 +266,34 @@ Result<std::optional<Sample>, SourceError> SerialSource::next(std::chrono::milli
       }
     }
     const auto until = now < stall_at ? std::min(deadline, stall_at) : deadline;
-    const Waker::Wake w = waker_.wait(fd_, until - now);
-    if (w == Waker::Wake::stopped || w == Waker::Wake::timeout) continue;
+    Waker::Wake w = Waker::Wake::readable;
+    std::int64_t t_wake = 0;
+    if (streaming_batches_) {
+      // The last read returned bytes, so more are on their way: sleep for one batch and read
+      // without polling, one wake-up for several lines (stop() still ends the sleep at once).
+      t_wake = monotonicNowNs();
+      if (waker_.wait(-1, std::min<Clock::duration>(options_.batch, until - now)) ==
+          Waker::Wake::stopped) {
+        continue;
+      }
+    } else {
+      w = waker_.wait(fd_, until - now);
+      if (w == Waker::Wake::stopped || w == Waker::Wake::timeout) continue;
+      t_wake = monotonicNowNs();
+      if (w == Waker::Wake::readable && options_.batch.count() > 0 &&
+          waker_.wait(-1, options_.batch) == Waker::Wake::stopped) {
+        continue;  // first bytes after a pause: let the rest of the batch arrive, then read
+      }
+    }
     // Readable or hung up: read what is there (a hang-up may still leave bytes to read).
     const ssize_t n = ::read(fd_, read_buf_.data(), read_buf_.size());
     if (n > 0) {
       last_bytes_ = Clock::now();
-      consume(read_buf_.data(), static_cast<std::size_t>(n), monotonicNowNs());
+      streaming_batches_ = options_.batch.count() > 0;
+      consume(read_buf_.data(), static_cast<std::size_t>(n), t_wake, monotonicNowNs());
       continue;
     }
+    streaming_batches_ = false;
     if (n < 0 && (errno == EAGAIN || errno == EINTR)) {
       if (w != Waker::Wake::hangup) continue;
       lost("hang-up");

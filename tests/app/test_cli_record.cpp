@@ -156,6 +156,7 @@ TEST_F(Record, AKilledRecordingLosesAtMostASecond) {
   const fs::path out = file("live.csv");
   const auto t0 = std::chrono::steady_clock::now();
   Child c = start({"record", "--source", "sim?rate=100", "--out", out});  // paced in real time
+  ASSERT_GT(c.pid, 0);  // never kill(-1): that signals every process of the user
   std::this_thread::sleep_for(1600ms);
   const double elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ::kill(c.pid, SIGKILL);  // a crash: no chance to flush
@@ -175,6 +176,7 @@ TEST_F(Record, AKilledRecordingLosesAtMostASecond) {
 TEST_F(Record, InterruptStopsCleanlyWithTheFileComplete) {
   const fs::path out = file("int.csv");
   Child c = start({"record", "--source", "sim?rate=100", "--out", out});
+  ASSERT_GT(c.pid, 0);  // never kill(-1): that signals every process of the user
   std::this_thread::sleep_for(500ms);
   ::kill(c.pid, SIGINT);
   Finished f = wait(c);

@@ -9,9 +9,18 @@
 ///   and a logged file follow the same rules (and the same counters in SourceStatus).
 /// - Text lines (a terminal program's header, a firmware's boot banner) before the first sample of
 ///   a connection count as preamble; after it, as malformed.
+/// - Batching (`batch`, default 4 ms): after poll(2) reports the first bytes, the source waits
+///   `batch` (woken early only by stop()) and reads everything that arrived; while reads keep
+///   returning bytes it sleeps one batch and reads again without polling, so one wake-up serves
+///   several lines. A wake-up costs ~5-10 µs of CPU on this virtual machine, 0.5-1.2 % of a core
+///   at 1 kHz with one wake-up per line (batch 0); see docs/hardware.md for the measured cost
+///   with the default. The price is up to `batch` of extra latency; 0 turns it off.
 /// - Time stamps: the device's when the columns include `t` or `t_ms`; else the host's monotonic
-///   clock when read(2) returned the bytes that completed the line (lines completed by one read
-///   share its time stamp; at 115200 baud a read holds at most a few lines).
+///   clock: the k lines completed by one read are stamped evenly over the interval from the
+///   wake-up (when their first bytes arrived) to the end of the read, line i of k at
+///   wake + (read − wake)·(i+1)/k, so a batch does not give k samples one time stamp. Host stamps
+///   are arrival times (a USB adapter's own latency timer batches too): use a `t` column where
+///   the time of measurement matters.
 /// - The device vanishing (read error, EOF or POLLHUP, as when a USB adapter is unplugged): the
 ///   port is closed, any partial line is discarded (counted as a fragment), the state becomes
 ///   disconnected with the reason and the time of the next attempt in status().detail, and the
@@ -52,6 +61,7 @@ struct SerialOptions {
   std::chrono::milliseconds reconnect_min{100};   ///< first retry after a disconnect
   std::chrono::milliseconds reconnect_max{2000};  ///< backoff doubles up to this
   std::chrono::milliseconds stall_after{1000};    ///< no bytes this long: state stalled
+  std::chrono::microseconds batch{4000};  ///< wait this long after the first bytes, then read
 
   /// Why these options are unusable, or nullopt.
   [[nodiscard]] std::optional<std::string> validate() const;
@@ -77,7 +87,8 @@ class SerialSource final : public SampleSource {
   std::optional<std::string> tryOpen();
   void closePort();
   void lost(const std::string& why);
-  void consume(const char* data, std::size_t n, std::int64_t t_host_ns);
+  /// Frames and parses n bytes; samples completed by them are stamped over [t_wake_ns, t_read_ns].
+  void consume(const char* data, std::size_t n, std::int64_t t_wake_ns, std::int64_t t_read_ns);
   void handleLine(const FramedLine& line, std::int64_t t_host_ns);
   void setState(SourceState s, std::string detail);
 
@@ -88,6 +99,7 @@ class SerialSource final : public SampleSource {
   bool device_time_ = false;       ///< the columns include t or t_ms
   int fd_ = -1;
   bool seen_sample_ = false;       ///< a sample arrived on this connection
+  bool streaming_batches_ = false;  ///< the last read returned bytes: sleep a batch, then read
   std::chrono::steady_clock::time_point next_attempt_;
   std::chrono::milliseconds backoff_{0};
   std::chrono::steady_clock::time_point last_bytes_;
