@@ -268,7 +268,8 @@ Result<std::optional<Sample>, SourceError> SerialSource::next(std::chrono::milli
     const auto until = now < stall_at ? std::min(deadline, stall_at) : deadline;
     Waker::Wake w = Waker::Wake::readable;
     std::int64_t t_wake = 0;
-    if (streaming_batches_) {
+    const bool unpolled = streaming_batches_;
+    if (unpolled) {
       // The last read returned bytes, so more are on their way: sleep for one batch and read
       // without polling, one wake-up for several lines (stop() still ends the sleep at once).
       t_wake = monotonicNowNs();
@@ -294,6 +295,9 @@ Result<std::optional<Sample>, SourceError> SerialSource::next(std::chrono::milli
       continue;
     }
     streaming_batches_ = false;
+    // A read without poll returns 0 when nothing arrived (a raw tty with VMIN = VTIME = 0 does
+    // so even when non-blocking): not an end of file; poll tells a hang-up apart.
+    if (unpolled && n == 0) continue;
     if (n < 0 && (errno == EAGAIN || errno == EINTR)) {
       if (w != Waker::Wake::hangup) continue;
       lost("hang-up");

@@ -462,6 +462,31 @@ TEST_F(SerialPty, WithoutSyncTheFirstLineAfterAConnectIsKept) {
   expectMatches(got, gen.lines, 0);
 }
 
+TEST_F(SerialPty, LinesOfOneBatchGetDistinctHostStampsWithinTheBatch) {
+  // Ten lines written at once reach one read: their host stamps must increase strictly (a gyro
+  // integrator would see dt = 0 otherwise) and lie between the write and the last delivery.
+  FakeDevice dev(dir_ / "ttyUSB0");
+  SerialOptions o = fastOptions(dev.path(), SerialOptions{}.columns);
+  o.sync_on_connect = false;
+  o.batch = 20ms;
+  auto src = SerialSource::open(o);
+  ASSERT_TRUE(src.ok());
+  SyntheticStream gen(3);
+  const std::int64_t before = monotonicNowNs();
+  dev.write(gen.next(10));
+  std::vector<Sample> got = collect(*src.value(), 10);
+  const std::int64_t after = monotonicNowNs();
+  ASSERT_EQ(got.size(), 10U);
+  expectMatches(got, gen.lines, 0);
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    EXPECT_GE(got[i].t_ns, before) << i;
+    EXPECT_LE(got[i].t_ns, after) << i;
+    if (i > 0) EXPECT_GT(got[i].t_ns, got[i - 1].t_ns) << i;
+  }
+  // The batch waited about 20 ms after the first bytes: the stamps span part of that wait.
+  EXPECT_GE(after - before, 20'000'000);
+}
+
 TEST_F(SerialPty, StopFromAnotherThreadEndsAWaitingNextPromptly) {
   FakeDevice dev(dir_ / "ttyUSB0");
   auto opened = SerialSource::open(fastOptions(dev.path(), SerialOptions{}.columns));
