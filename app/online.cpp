@@ -43,9 +43,8 @@ double directionStd(const OnlineEstimate& e) {
   return std::max(1e-3, e.noise_sigma / e.cal.sensorRadius());
 }
 
-/// Systematic direction error of an estimated calibration [rad]: the bias uncertainty relative
-/// to the ellipsoid's size (A's relative uncertainty is of the same order).
-double directionFloor(const OnlineEstimate& e) { return e.bias_std.norm() / e.cal.sensorRadius(); }
+// The calibrations' errors reach the gyro filter as consider parameters with the ellipsoid's
+// parameter covariance (no white floor: the error depends on the attitude and does not average).
 
 /// The accelerometer's stillness threshold: a window std well above the estimated noise [g].
 double accelStillStd(const OnlineEstimate& e) { return std::max(0.02, 1.6 * e.noise_sigma); }
@@ -79,16 +78,18 @@ void OnlinePipeline::startGyro() {
   go.stillness.nominal_rate_hz = settings_.rate_hz;
   go.stillness.accel_std_max_g = accelStillStd(run_.accel->estimate());
   go.accel_direction_std_rad = directionStd(run_.accel->estimate());
-  go.accel_direction_floor_rad = directionFloor(run_.accel->estimate());
   if (run_.mag) {
     go.mag_direction_std_rad = directionStd(run_.mag->estimate());
-    go.mag_direction_floor_rad = directionFloor(run_.mag->estimate());
   }
   go.use_mag = run_.mag.has_value();
   auto g = GyroFilter::create(go, run_.accel->estimate().cal,
                               run_.mag ? run_.mag->estimate().cal : EllipsoidCalibration{});
   if (!g) return;
   run_.gyro.emplace(std::move(g).value());
+  run_.gyro->setAccelCalibration(run_.accel->estimate().cal, 0.0, run_.accel->estimate().covariance);
+  if (run_.mag) {
+    run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
+  }
   run_.gyro_start_sample = samples_;
   accel_solves_ = run_.accel->counters().solves;
   if (run_.mag) mag_solves_ = run_.mag->counters().solves;
@@ -102,12 +103,12 @@ void OnlinePipeline::update(const Sample& s) {
     // Keep the filter's calibrations current: hand them over after each new solve.
     if (run_.accel->counters().solves != accel_solves_) {
       accel_solves_ = run_.accel->counters().solves;
-      run_.gyro->setAccelCalibration(run_.accel->estimate().cal,
-                                     directionFloor(run_.accel->estimate()));
+      run_.gyro->setAccelCalibration(run_.accel->estimate().cal, 0.0,
+                                     run_.accel->estimate().covariance);
     }
     if (run_.mag && run_.mag->counters().solves != mag_solves_) {
       mag_solves_ = run_.mag->counters().solves;
-      run_.gyro->setMagCalibration(run_.mag->estimate().cal, directionFloor(run_.mag->estimate()));
+      run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
     }
     (void)run_.gyro->update(s);
   }

@@ -1,6 +1,7 @@
 // Error-state Kalman filter of attitude, gyro bias, gyro scale and the accel/mag frame
 // misalignments: see gyro_filter.hpp for the model, the equations and the numerics.
 #include <imucal/estimator/gyro_filter.hpp>
+#include <imucal/estimator/ellipsoid_mle.hpp>
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
@@ -16,7 +17,11 @@ namespace {
 
 constexpr double kDegToRad = std::numbers::pi / 180.0;
 constexpr int N = kGyroStates;
-constexpr int kTheta = 0, kBias = 3, kScale = 6, kAlphaA = 9, kAlphaM = 12;
+constexpr int kTheta = 0, kBias = 3, kScale = 6, kAlphaA = 9, kAlphaM = 12, kDip = 15;
+constexpr int kCalA = 0, kCalM = 9;  // columns of the accel / mag calibration errors in P_xc
+using CrossCov = Eigen::Matrix<double, N, 18>;
+using Vec18 = Eigen::Matrix<double, 18, 1>;
+using Row9 = Eigen::Matrix<double, 1, 9>;
 
 std::string fmt(const char* what, double v) {
   std::ostringstream os;
@@ -66,33 +71,77 @@ RowsOutcome gateRows(const Eigen::Matrix<double, N, M>& PH, const Eigen::Matrix<
   return nis <= gate ? RowsOutcome::applied : RowsOutcome::gate;
 }
 
-/// A measurement row h that is zero except for h1 in columns c1..c1+2 and, when c2 >= 0, h2 in
-/// columns c2..c2+2.
+/// A measurement row h that is zero except for h1 in columns c1..c1+2, when c2 >= 0 h2 in
+/// columns c2..c2+2, hdip in column kDip; and, when cb >= 0, hc on the consider parameters
+/// cb..cb+8.
 struct SparseRow {
   int c1 = 0;
   Vec3 h1 = Vec3::Zero();
   int c2 = -1;
   Vec3 h2 = Vec3::Zero();
+  int cb = -1;
+  Row9 hc = Row9::Zero();
+  double hdip = 0.0;
 };
 
-/// One scalar row applied to (P, d): k = P·h/σ², σ² = hᵀPh + r, d += k·(y − hᵀd), and the Joseph
-/// form with this optimal gain, P − σ²·kkᵀ (see the header). Returns false when σ² is not
-/// positive (P is then partly updated: callers pass a copy).
-bool applyRow(GyroCovariance& P, GyroStateVec& d, const SparseRow& row, double y, double r) {
+/// One scalar row applied to (P, P_xc, d), the consider parameters' covariance C (blocks at 0 and
+/// 9) fixed: PHx = P·h + P_xc·h_c, PHc = P_xcᵀ·h + C·h_c, σ² = hᵀ·PHx + h_cᵀ·PHc + r,
+/// k = PHx/σ², d += k·(y − hᵀd), P ← P − σ²·kkᵀ (the Joseph form with this optimal gain, see the
+/// header), P_xc ← P_xc − k·PHcᵀ. Pxc may be null (no consider parameters). Returns false when σ²
+/// is not positive (P is then partly updated: callers pass a copy).
+bool applyRow(GyroCovariance& P, CrossCov* Pxc, const Mat9* C, GyroStateVec& d,
+              const SparseRow& row, double y, double r) {
   GyroStateVec Ph = P.middleCols<3>(row.c1).lazyProduct(row.h1);
   double hd = row.h1.dot(d.segment<3>(row.c1));
   if (row.c2 >= 0) {
     Ph.noalias() += P.middleCols<3>(row.c2).lazyProduct(row.h2);
     hd += row.h2.dot(d.segment<3>(row.c2));
   }
+  if (row.hdip != 0.0) {
+    Ph += row.hdip * P.col(kDip);
+    hd += row.hdip * d(kDip);
+  }
+  Vec18 PHc;
+  if (Pxc != nullptr) {
+    PHc.noalias() = Pxc->middleRows<3>(row.c1).transpose() * row.h1;
+    if (row.c2 >= 0) PHc.noalias() += Pxc->middleRows<3>(row.c2).transpose() * row.h2;
+    if (row.hdip != 0.0) PHc += row.hdip * Pxc->row(kDip).transpose();
+    if (row.cb >= 0) {
+      Ph.noalias() += Pxc->middleCols<9>(row.cb) * row.hc.transpose();
+      PHc.segment<9>(row.cb).noalias() += C[row.cb / 9] * row.hc.transpose();
+    }
+  }
+  // σ² = hᵀ·PHx + h_cᵀ·PHc_cb + r.
   double hph = row.h1.dot(Ph.segment<3>(row.c1));
   if (row.c2 >= 0) hph += row.h2.dot(Ph.segment<3>(row.c2));
+  hph += row.hdip * Ph(kDip);
+  if (Pxc != nullptr && row.cb >= 0) hph += row.hc.dot(PHc.segment<9>(row.cb));
   const double s2 = hph + r;
   if (!(s2 > 0.0) || !std::isfinite(s2)) return false;
   const GyroStateVec k = Ph / s2;
   d += k * (y - hd);
   P.noalias() -= k.lazyProduct(Ph.transpose());
+  if (Pxc != nullptr) Pxc->noalias() -= k.lazyProduct(PHc.transpose());
   return true;
+}
+
+/// J(ẑ) of the header comment: ∂ẑ/∂ε for ε the error of θ = (b, T) (packEllipsoid order), ẑ the
+/// corrected unit direction.
+Eigen::Matrix<double, 3, 9> calibrationJacobian(const Mat3& T, const Mat3& Tinv, const Vec3& z) {
+  Eigen::Matrix<double, 3, 9> J;
+  J.leftCols<3>() = -T;
+  const Vec3 w = Tinv * z;  // m − b (to first order, |T·(m − b)| = 1)
+  // δT·w for the symmetric basis (xx, xy, xz, yy, yz, zz).
+  J.col(3) = Vec3(w.x(), 0.0, 0.0);
+  J.col(4) = Vec3(w.y(), w.x(), 0.0);
+  J.col(5) = Vec3(w.z(), 0.0, w.x());
+  J.col(6) = Vec3(0.0, w.y(), 0.0);
+  J.col(7) = Vec3(0.0, w.z(), w.y());
+  J.col(8) = Vec3(0.0, 0.0, w.z());
+  // (I − ẑẑᵀ)·J
+  const Eigen::Matrix<double, 1, 9> zj = z.transpose() * J;
+  J.noalias() -= z * zj;
+  return J;
 }
 
 /// Tangent basis (e1, e2) at the unit vector h.
@@ -265,7 +314,66 @@ Result<GyroFilter, std::string> GyroFilter::create(const GyroFilterOptions& opti
 
 GyroFilter::GyroFilter(const GyroFilterOptions& options, StillnessDetector detector,
                        const EllipsoidCalibration& accel_cal, const EllipsoidCalibration& mag_cal)
-    : options_(options), detector_(std::move(detector)), accel_cal_(accel_cal), mag_cal_(mag_cal) {}
+    : options_(options), detector_(std::move(detector)), accel_cal_(accel_cal), mag_cal_(mag_cal) {
+  setTransforms();
+}
+
+void GyroFilter::setTransforms() {
+  const auto one = [](const EllipsoidCalibration& c, Mat3& T, Mat3& Tinv) {
+    const Eigen::FullPivLU<Mat3> lu(c.A);
+    if (!lu.isInvertible()) return;
+    T = c.A / c.radius;
+    Tinv = c.radius * lu.inverse();
+  };
+  one(accel_cal_, T_a_, Tinv_a_);
+  one(mag_cal_, T_m_, Tinv_m_);
+}
+
+void GyroFilter::setCalibrationCovariance(int block, const Mat9& C_new, const Vec9& dtheta) {
+  Mat9& C = C_[block / 9];
+  const Mat9 sym = 0.5 * (C_new + C_new.transpose());
+  const Eigen::LLT<Mat9> llt_new(sym);
+  if (!sym.allFinite() || llt_new.info() != Eigen::Success) return;
+  const Eigen::LLT<Mat9> llt_old(C);
+  if (consider_ && C.trace() > 0.0 && llt_old.info() == Eigen::Success) {
+    // The old calibration's error is ε_old = ε_new − Δθ̂ with Δθ̂ = θ̂_new − θ̂_old known; for
+    // nested data the new (efficient) estimate is uncorrelated with Δθ̂, Cov(Δθ̂) = C_old − C_new.
+    // With the regression B = P_xc·C_old⁻¹ of the state's error on ε_old, the known part
+    // −B·Δθ̂ is removed: x̂ += B·Δθ̂, P −= B·(C_old − C_new)·Bᵀ, P_xc = B·C_new.
+    const Eigen::Matrix<double, N, 9> B =
+        llt_old.solve(P_xc_.middleCols<9>(block).transpose()).transpose();
+    const Mat9 dC = C - sym;
+    bool done = false;
+    if (initialised_ && dtheta.allFinite()) {
+      const Eigen::LLT<Mat9> llt_dc(dC);
+      // Δθ̂ consistent with Cov(Δθ̂) (else a restart or a changed sensor, not refinement).
+      const bool consistent =
+          llt_dc.info() == Eigen::Success && dtheta.dot(llt_dc.solve(dtheta)) <= 27.88;
+      if (consistent) {
+        GyroCovariance Pn = P_ - B * dC * B.transpose();
+        Pn = 0.5 * (Pn + Pn.transpose()).eval();
+        const Eigen::LLT<GyroCovariance> llt_p(Pn);
+        if (llt_p.info() == Eigen::Success) {
+          CrossCov Pxcn = P_xc_;
+          Pxcn.middleCols<9>(block) = B * sym;
+          done = commitCorrection(Pn, Pxcn, B * dtheta) == GyroUpdateStatus::applied;
+          if (done) startInterval();
+        }
+      }
+    }
+    if (!done) {
+      // ε_new = M·ε_old, M = L_new·L_old⁻¹ (a congruence): P_xc ← P_xc·Mᵀ.
+      const Eigen::Matrix<double, 9, N> Lo_inv_Pcx =
+          llt_old.matrixL().solve(P_xc_.middleCols<9>(block).transpose());
+      const Mat9 Ln = llt_new.matrixL();
+      P_xc_.middleCols<9>(block) = (Ln * Lo_inv_Pcx).transpose();
+    }
+  } else {
+    P_xc_.middleCols<9>(block).setZero();
+  }
+  C = sym;
+  consider_ = true;
+}
 
 namespace {
 /// The rotation vector of the rotation part of M ≈ I (first order of the polar decomposition).
@@ -278,7 +386,13 @@ bool usable(const EllipsoidCalibration& c) {
 }  // namespace
 
 void GyroFilter::setAccelCalibration(const EllipsoidCalibration& cal,
-                                     std::optional<double> floor_rad) {
+                                     std::optional<double> floor_rad,
+                                     const std::optional<Mat9>& covariance) {
+  // The open interval's directions were corrected with the old calibration: apply them first.
+  if (covariance && initialised_ && iv_.steps > 0) {
+    GyroStepReport unused;
+    closeInterval(unused);
+  }
   if (floor_rad && std::isfinite(*floor_rad) && *floor_rad >= 0) {
     options_.accel_direction_floor_rad = *floor_rad;
   }
@@ -289,11 +403,23 @@ void GyroFilter::setAccelCalibration(const EllipsoidCalibration& cal,
       if (rho.allFinite()) R_a_ = gyro::expQuat(rho).toRotationMatrix() * R_a_;
     }
   }
-  accel_cal_ = cal;
+  if (usable(cal)) {
+    const Vec9 dtheta = packEllipsoid(cal.A / cal.radius, cal.b) -
+                        packEllipsoid(accel_cal_.A / accel_cal_.radius, accel_cal_.b);
+    accel_cal_ = cal;
+    setTransforms();
+    if (covariance) setCalibrationCovariance(kCalA, *covariance, dtheta);
+  }
 }
 
 void GyroFilter::setMagCalibration(const EllipsoidCalibration& cal,
-                                   std::optional<double> floor_rad) {
+                                   std::optional<double> floor_rad,
+                                   const std::optional<Mat9>& covariance) {
+  // The open interval's directions were corrected with the old calibration: apply them first.
+  if (covariance && initialised_ && iv_.steps > 0) {
+    GyroStepReport unused;
+    closeInterval(unused);
+  }
   if (floor_rad && std::isfinite(*floor_rad) && *floor_rad >= 0) {
     options_.mag_direction_floor_rad = *floor_rad;
   }
@@ -304,7 +430,13 @@ void GyroFilter::setMagCalibration(const EllipsoidCalibration& cal,
       if (rho.allFinite()) R_m_ = gyro::expQuat(rho).toRotationMatrix() * R_m_;
     }
   }
-  mag_cal_ = cal;
+  if (usable(cal)) {
+    const Vec9 dtheta = packEllipsoid(cal.A / cal.radius, cal.b) -
+                        packEllipsoid(mag_cal_.A / mag_cal_.radius, mag_cal_.b);
+    mag_cal_ = cal;
+    setTransforms();
+    if (covariance) setCalibrationCovariance(kCalM, *covariance, dtheta);
+  }
 }
 
 Vec3 GyroFilter::fieldWorld() const {
@@ -342,6 +474,7 @@ void GyroFilter::initialise(const Vec3& a_dir, const std::optional<Vec3>& m_dir)
     dip_n_ = 1;
   }
   P_.setZero();
+  P_xc_.setZero();
   const auto setDiag = [this](int c, double sd) {
     P_.block<3, 3>(c, c).diagonal().setConstant(sd * sd);
   };
@@ -350,6 +483,7 @@ void GyroFilter::initialise(const Vec3& a_dir, const std::optional<Vec3>& m_dir)
   setDiag(kScale, options_.initial_scale_std);
   setDiag(kAlphaA, options_.initial_misalignment_std_rad);
   setDiag(kAlphaM, options_.initial_misalignment_std_rad);
+  P_(kDip, kDip) = options_.initial_dip_std * options_.initial_dip_std;
   inv_scale_ = scale_.cwiseInverse();
   initialised_ = true;
   startInterval();
@@ -362,6 +496,7 @@ void GyroFilter::resetAttitude(const Vec3& a_dir, const std::optional<Vec3>& m_d
   q_wb_ = triad(a_dir, m_dir);
   P_.topRows<3>().setZero();
   P_.leftCols<3>().setZero();
+  P_xc_.topRows<3>().setZero();
   P_.topLeftCorner<3, 3>().diagonal().setConstant(
       options_.initial_attitude_std_rad * options_.initial_attitude_std_rad);
   accel_gated_run_ = 0;
@@ -431,6 +566,12 @@ void GyroFilter::propagateCovariance() {
   P_.topLeftCorner<3, 3>() = 0.5 * (ptt + ptt.transpose());
   P_.topRightCorner<3, N - 3>() = T.rightCols<N - 3>();
   P_.bottomLeftCorner<N - 3, 3>() = T.rightCols<N - 3>().transpose();
+  if (consider_) {
+    Eigen::Matrix<double, 3, 18> Tc = phi * P_xc_.topRows<3>();
+    Tc.noalias() += f_b * P_xc_.middleRows<3>(kBias);
+    Tc.noalias() += f_s * P_xc_.middleRows<3>(kScale);
+    P_xc_.topRows<3>() = Tc;
+  }
   const double wb = options_.bias_walk_dps_per_sqrt_s, ws = options_.scale_walk_per_sqrt_s;
   P_.block<3, 3>(kBias, kBias).diagonal().array() += wb * wb * iv_.dt_s;
   P_.block<3, 3>(kScale, kScale).diagonal().array() += ws * ws * iv_.dt_s;
@@ -471,7 +612,7 @@ void GyroFilter::closeInterval(GyroStepReport& report) {
     }
   }
   auto direction = [&](const Vec3& w_sum, int count, const Vec3& u_w, const Mat3& R_x, int c_alpha,
-                       double sigma, double floor, GyroUpdateStatus& status) {
+                       double sigma, double floor, int c_cal, GyroUpdateStatus& status) {
     if (count == 0) return;
     const Vec3 hb = RKt * u_w;                  // R̂_wbᵀ·u_w
     const Vec3 h = R_x * hb;                    // predicted calibrated direction
@@ -487,19 +628,54 @@ void GyroFilter::closeInterval(GyroStepReport& report) {
       Hd.block<1, 3>(0, c_alpha) = e1.transpose() * Ha;
       Hd.block<1, 3>(1, c_alpha) = e2.transpose() * Ha;
     }
+    const bool is_mag = c_cal == kCalM;
+    if (is_mag) {
+      // u_m = (√(1 − c²), 0, c): ∂h/∂c = R_m·R̂_wbᵀ·(−c/√(1 − c²), 0, 1).
+      const Vec3 dh = R_x * (RKt * Vec3(-u_w.z() / std::max(u_w.x(), 1e-3), 0.0, 1.0));
+      Hd(0, kDip) = e1.dot(dh);
+      Hd(1, kDip) = e2.dot(dh);
+    }
     const Eigen::Vector2d yd(e1.dot(z - h), e2.dot(z - h));
     const Eigen::Vector2d rd = Eigen::Vector2d::Constant(sigma * sigma / count + floor * floor);
     Eigen::Matrix<double, N, 2> PH = P_.leftCols<3>() * Hd.leftCols<3>().transpose();
     if (options_.estimate_misalignment) {
       PH.noalias() += P_.middleCols<3>(c_alpha) * Hd.middleCols<3>(c_alpha).transpose();
     }
-    const RowsOutcome g = gateRows<2>(PH, Hd, yd, rd, options_.direction_gate_chi2);
+    if (is_mag) PH.noalias() += P_.col(kDip) * Hd.col(kDip).transpose();
+    RowsOutcome g;
+    Eigen::Matrix<double, 2, 9> Hc = Eigen::Matrix<double, 2, 9>::Zero();
+    if (consider_) {
+      // The calibration's error ε enters as h_c = eᵢᵀ·J(z) (header: "Calibration errors").
+      const bool acc = c_cal == kCalA;
+      const Eigen::Matrix<double, 3, 9> J =
+          calibrationJacobian(acc ? T_a_ : T_m_, acc ? Tinv_a_ : Tinv_m_, z);
+      Hc.row(0) = e1.transpose() * J;
+      Hc.row(1) = e2.transpose() * J;
+      const Mat9& C = C_[acc ? 0 : 1];
+      // S = H_x·P·H_xᵀ + H_x·P_xc·H_cᵀ + H_c·P_cx·H_xᵀ + H_c·C·H_cᵀ + R.
+      const Eigen::Matrix<double, N, 2> PxcHc = P_xc_.middleCols<9>(c_cal) * Hc.transpose();
+      Eigen::Matrix2d S = Hd * PH;
+      const Eigen::Matrix2d X = Hd * PxcHc;
+      S += X + X.transpose();
+      S.noalias() += Hc * C * Hc.transpose();
+      S.diagonal() += rd;
+      const Eigen::LLT<Eigen::Matrix2d> llt(S);
+      if (llt.info() != Eigen::Success || !S.allFinite()) {
+        g = RowsOutcome::numerical;
+      } else {
+        g = yd.dot(llt.solve(yd)) <= options_.direction_gate_chi2 ? RowsOutcome::applied
+                                                                   : RowsOutcome::gate;
+      }
+    } else {
+      g = gateRows<2>(PH, Hd, yd, rd, options_.direction_gate_chi2);
+    }
     if (g == RowsOutcome::applied) {
       const int c2 = options_.estimate_misalignment ? c_alpha : -1;
+      const int cb = consider_ ? c_cal : -1;
       H[n] = SparseRow{kTheta, Hd.block<1, 3>(0, kTheta).transpose(), c2,
-                       Hd.block<1, 3>(0, c_alpha).transpose()};
+                       Hd.block<1, 3>(0, c_alpha).transpose(), cb, Hc.row(0), Hd(0, kDip)};
       H[n + 1] = SparseRow{kTheta, Hd.block<1, 3>(1, kTheta).transpose(), c2,
-                           Hd.block<1, 3>(1, c_alpha).transpose()};
+                           Hd.block<1, 3>(1, c_alpha).transpose(), cb, Hc.row(1), Hd(1, kDip)};
       y.segment<2>(n) = yd;
       r.segment<2>(n) = rd;
       n += 2;
@@ -512,22 +688,25 @@ void GyroFilter::closeInterval(GyroStepReport& report) {
     }
   };
   direction(iv_.accel_w, iv_.accel_n, Vec3::UnitZ(), R_a_, kAlphaA,
-            options_.accel_direction_std_rad, options_.accel_direction_floor_rad, accel);
+            options_.accel_direction_std_rad, options_.accel_direction_floor_rad, kCalA, accel);
   direction(iv_.mag_w, iv_.mag_n, fieldWorld(), R_m_, kAlphaM, options_.mag_direction_std_rad,
-            options_.mag_direction_floor_rad, mag);
+            options_.mag_direction_floor_rad, kCalM, mag);
 
   GyroUpdateStatus out = GyroUpdateStatus::applied;
   if (n > 0) {
     GyroCovariance Pn = P_;
+    CrossCov Pxcn = P_xc_;
     GyroStateVec dx = GyroStateVec::Zero();
     bool ok = true;
-    for (int i = 0; i < n && ok; ++i) ok = applyRow(Pn, dx, H[i], y[i], r[i]);
+    for (int i = 0; i < n && ok; ++i) {
+      ok = applyRow(Pn, consider_ ? &Pxcn : nullptr, C_, dx, H[i], y[i], r[i]);
+    }
     if (!ok) {
       ++counters_.rejected_numerical;
       out = GyroUpdateStatus::rejected_numerical;
     } else {
       Pn = 0.5 * (Pn + Pn.transpose()).eval();
-      out = commitCorrection(Pn, dx);
+      out = commitCorrection(Pn, Pxcn, dx);
     }
   }
   const auto settle = [&](GyroUpdateStatus& st) {
@@ -545,10 +724,6 @@ void GyroFilter::closeInterval(GyroStepReport& report) {
     accel_gated_run_ += iv_.accel_n;
   }
   if (mag == GyroUpdateStatus::applied) counters_.mag_applied += iv_.mag_n;
-  if (mag == GyroUpdateStatus::applied && accel == GyroUpdateStatus::applied) {
-    dip_sum_ += iv_.dip_sum;
-    dip_n_ += iv_.dip_n;
-  }
   if (mag == GyroUpdateStatus::rejected_gate) counters_.mag_rejected_gate += iv_.mag_n;
   if (zero_rate != GyroUpdateStatus::absent) report.stillness = zero_rate;
   if (accel != GyroUpdateStatus::absent) report.accel = accel;
@@ -568,28 +743,39 @@ GyroUpdateStatus GyroFilter::updateBias(const Vec3& z, const Vec3& r_var) {
     return GyroUpdateStatus::rejected_numerical;
   }
   GyroCovariance Pn = P_;
+  CrossCov Pxcn = P_xc_;
   GyroStateVec dx = GyroStateVec::Zero();
   for (int i = 0; i < 3; ++i) {
-    if (!applyRow(Pn, dx, SparseRow{kBias, Vec3::Unit(i), -1, Vec3::Zero()}, y[i], r_var[i])) {
+    if (!applyRow(Pn, consider_ ? &Pxcn : nullptr, nullptr, dx,
+                  SparseRow{kBias, Vec3::Unit(i), -1, Vec3::Zero()}, y[i], r_var[i])) {
       ++counters_.rejected_numerical;
       return GyroUpdateStatus::rejected_numerical;
     }
   }
   Pn = 0.5 * (Pn + Pn.transpose()).eval();
-  const GyroUpdateStatus st = commitCorrection(Pn, dx);
+  const GyroUpdateStatus st = commitCorrection(Pn, Pxcn, dx);
   startInterval();
   return st;
 }
 
-GyroUpdateStatus GyroFilter::commitCorrection(GyroCovariance& Pn, const GyroStateVec& dx) {
-  if (!diagonalPositive(Pn) || !std::isfinite(dx.sum())) {
+GyroUpdateStatus GyroFilter::commitCorrection(GyroCovariance& Pn, CrossCov& Pxcn,
+                                              const GyroStateVec& dx) {
+  if (!diagonalPositive(Pn) || !std::isfinite(dx.sum()) || !std::isfinite(Pxcn.sum())) {
     ++counters_.rejected_numerical;
     return GyroUpdateStatus::rejected_numerical;
   }
-  if ((++updates_since_flush_ & 255U) == 0) flushTiny(Pn);
+  if ((++updates_since_flush_ & 255U) == 0) {
+    flushTiny(Pn);
+    if (consider_) Pxcn = (Pxcn.array().abs() < 1e-200).select(0.0, Pxcn);
+  }
   const Vec3 dtheta = dx.head<3>();
   q_wb_ = (q_wb_ * gyro::expQuat(dtheta)).normalized();
   bias_dps_ += dx.segment<3>(kBias);
+  if (dip_n_ > 0) {
+    // The dip state c = dip_sum_/dip_n_ (dip_n_ = 1 from the first pair on).
+    const double c = std::clamp(dip_sum_ / static_cast<double>(dip_n_) + dx(kDip), -0.999, 0.999);
+    dip_sum_ = c * static_cast<double>(dip_n_);
+  }
   scale_ += dx.segment<3>(kScale);
   inv_scale_ = scale_.cwiseInverse();
   if (options_.estimate_misalignment) {
@@ -613,6 +799,13 @@ GyroUpdateStatus GyroFilter::commitCorrection(GyroCovariance& Pn, const GyroStat
   Pn.topRightCorner<3, N - 3>() = T.rightCols<N - 3>();
   Pn.bottomLeftCorner<N - 3, 3>() = T.rightCols<N - 3>().transpose();
   P_ = Pn;
+  if (consider_) {
+    for (int j = 0; j < 18; ++j) {
+      const Vec3 v = Pxcn.block<3, 1>(0, j);
+      Pxcn.block<3, 1>(0, j) = v - half.cross(v);
+    }
+    P_xc_ = Pxcn;
+  }
   return GyroUpdateStatus::applied;
 }
 
@@ -710,11 +903,6 @@ GyroStepReport GyroFilter::update(const Sample& s) {
     iv_.mag_w.noalias() += iv_.Rprev * (R_m_.transpose() * *m_dir);
     ++iv_.mag_n;
     r.mag = GyroUpdateStatus::accumulated;
-    // The dip is learnt from pairs of intervals whose accel and mag updates are both applied.
-    if (a_dir) {
-      iv_.dip_sum += a_dir->dot(*m_dir);
-      ++iv_.dip_n;
-    }
   }
 
   // 4. A new still period: close the interval, then its mean as a pseudo-measurement of b.

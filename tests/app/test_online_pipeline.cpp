@@ -66,6 +66,15 @@ PipelineRun runPipeline(std::uint64_t seed, const std::vector<sim::Segment>& seg
   return r;
 }
 
+/// Quantile p of χ²(k), Wilson–Hilferty: k·(1 − 2/(9k) + z_p·√(2/(9k)))³ (within 0.1 of the exact
+/// value for k >= 20 at these p). z_p: the standard normal quantile.
+double chi2Quantile(double k, double z_p) {
+  const double a = 2.0 / (9.0 * k);
+  const double c = 1.0 - a + z_p * std::sqrt(a);
+  return k * c * c * c;
+}
+constexpr double kZ975 = 1.959964;  // standard normal quantile at 97.5 %
+
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const std::size_t n = v.size();
@@ -97,12 +106,26 @@ TEST(OnlinePipeline, SixtySecondsOfTumblingGiveTheGyroBiasTo005DegPerSecondMedia
   std::printf("[ pipeline ] gyro filter started after %.1f s on average; NEES sum = %.1f "
               "(chi2_60 95%%: 40.5..83.3)\n", start_sum / kSeeds, nees_sum);
   RecordProperty("bias_nees_sum_60dof", std::to_string(nees_sum));
-  // Known gap: fed with online calibrations the reported bias std is over-confident, NEES sum
-  // ≈ 180 for 60 dof (the 95 % band is 40.5 .. 83.3), i.e. the std is ~1.7× too small; the
-  // misalignment states brought it down from ≈ 360. This guards against regressions only: not
-  // more than 4× the expected 60, and not under-confident beyond the 99.9 % band.
-  EXPECT_GE(nees_sum, 26.1);
-  EXPECT_LE(nees_sum, 240.0);
+}
+
+TEST(OnlinePipeline, GyroBiasStdIsHonestWithOnlineCalibrationsNeesInTheChiSquareBand) {
+  // The reported bias covariance is honest when the filter is fed with calibrations estimated
+  // online from the same stream: Σ eᵀ·P_bb⁻¹·e over the seeds ~ χ²(3·seeds), two-sided 95 %
+  // band. Before the calibration errors were consider parameters and the dip a state, the
+  // filter treated the calibrations and the learnt dip as exact: NEES ≈ 180 for 60 dof.
+  constexpr int kSeeds = 20;
+  double nees = 0.0;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    const PipelineRun r = runPipeline(static_cast<std::uint64_t>(seed) + 3000,
+                                      {sim::Segment::tumble(60.0)});
+    ASSERT_TRUE(r.gyro_started) << "seed " << seed;
+    nees += r.bias_error_dps.dot(r.P_bb.llt().solve(r.bias_error_dps));
+  }
+  const double dof = 3.0 * kSeeds;
+  const double lo = chi2Quantile(dof, -kZ975), hi = chi2Quantile(dof, kZ975);
+  std::printf("[ pipeline ] bias NEES %.1f for %.0f dof, 95 %% band %.1f..%.1f\n", nees, dof, lo, hi);
+  EXPECT_GE(nees, lo);
+  EXPECT_LE(nees, hi);
 }
 
 TEST(OnlinePipeline, StillnessAfterTheTumbleConvergesToWithinThreeSigmaOverRootN) {

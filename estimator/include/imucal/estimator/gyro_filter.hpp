@@ -7,7 +7,8 @@
 /// ---------------
 ///   nominal:  q_wb (unit quaternion, gyro/body frame → world), b [deg/s], s (per-axis scale) [1],
 ///             R_a, R_m (rotations body → calibrated accel / mag frame) [1]
-///   error:    δx = (δθ [rad], δb [deg/s], δs [1], δα_a [rad], δα_m [rad]) ∈ R¹⁵,
+///   error:    δx = (δθ [rad], δb [deg/s], δs [1], δα_a [rad], δα_m [rad], δc [1]) ∈ R¹⁶,
+///             c the cosine of the angle between gravity and the field (see "World frame"),
 ///             q_wb = q̂_wb ⊗ Exp(δθ) (right perturbation), b = b̂ + δb, s = ŝ + δs,
 ///             R_a = Exp(δα_a)·R̂_a, R_m = Exp(δα_m)·R̂_m (left perturbations);  P = Cov(δx).
 ///
@@ -70,6 +71,22 @@
 /// gate. Without a magnetometer the heading is unobservable and its variance grows; bias and scale
 /// about the vertical then depend on the motion turning that axis away from vertical.
 ///
+/// Calibration errors (consider parameters, Schmidt–Kalman). The calibrations are estimates: with
+/// θ = (b, T), A = radius·T, estimated as θ̂ = θ + ε, a corrected direction is
+///     ẑ(θ̂) = ẑ(θ) + J(ẑ)·ε,   J(ẑ) = (I − ẑẑᵀ)·[ −T | ∂(δT·T⁻¹ẑ)/∂δT_sym ]   (3×9),
+/// an error that depends on the attitude and does not average out over intervals (a white floor
+/// per interval is reduced √n-fold by averaging and leaves the bias over-confident: NEES ≈ 2.7×
+/// its dof over 20 tumble seeds with online calibrations). Given the ellipsoid's covariance C of θ
+/// (setAccelCalibration(cal, floor, C)), ε_a and ε_m (18 parameters) are consider states: they
+/// enter every direction row as h_c = eᵢᵀ·J(z̄) (J at the interval's mean measured direction),
+/// P keeps their cross-covariance P_xc (15×18), their covariance C is never reduced (their
+/// estimate stays 0; the ellipsoid, not this filter, estimates them). Per row, with
+/// PHx = P·h_x + P_xc·h_c, PHc = P_xcᵀ·h_x + C·h_c, σ² = h_xᵀ·PHx + h_cᵀ·PHc + r:
+///     k = PHx/σ²,  P ← P − σ²·kkᵀ,  P_xc ← P_xc − k·PHcᵀ;
+/// the gates use the same σ² (S = H_x·PHx + H_c·PHc + R). The attitude rows of P_xc are
+/// propagated with F_θ and reset with G like those of P. A new calibration maps the cross-
+/// covariance by ε_new = L_new·L_old⁻¹·ε_old (a congruence, so the joint covariance stays PD).
+///
 /// Stillness. A StillnessDetector runs on the raw samples. When it commits a still period, its
 /// mean is applied once as a pseudo-measurement of b (R = diag(stderr²)); later samples of the
 /// committed period are zero-rate samples: the prediction uses ω = 0 (no gyro noise enters the
@@ -109,8 +126,8 @@ namespace imucal {
 using Quat = Eigen::Quaterniond;
 using Vec9 = Eigen::Matrix<double, 9, 1>;
 using Mat9 = Eigen::Matrix<double, 9, 9>;
-/// The gyro filter's error state (δθ, δb, δs, δα_a, δα_m) and its covariance.
-inline constexpr int kGyroStates = 15;
+/// The gyro filter's error state (δθ, δb, δs, δα_a, δα_m, δc) and its covariance.
+inline constexpr int kGyroStates = 16;
 using GyroStateVec = Eigen::Matrix<double, kGyroStates, 1>;
 using GyroCovariance = Eigen::Matrix<double, kGyroStates, kGyroStates>;
 
@@ -142,7 +159,11 @@ namespace gyro {
 
 struct GyroFilterOptions {
   double gyro_noise_dps = 0.1;             ///< white gyro noise σ per axis per sample [deg/s]
-  double bias_walk_dps_per_sqrt_s = 1e-4;  ///< bias random walk [deg/s/√s]
+  /// Bias random walk [deg/s/√s]; the default is the service scenario's (simulation/scenario.hpp,
+  /// 2·10⁻⁴): a smaller value than the device's makes the bias std over-confident between still
+  /// periods (24 h study: worst |error|/std 5.3 in the first hour with 1e−4, 2.9 with 2e−4 and
+  /// without the magnetometer).
+  double bias_walk_dps_per_sqrt_s = 2e-4;
   double scale_walk_per_sqrt_s = 1e-6;     ///< scale random walk [1/√s]
   double initial_bias_std_dps = 3.0;       ///< prior σ of each bias component [deg/s]
   double initial_scale_std = 0.05;         ///< prior σ of each scale factor [1]
@@ -156,6 +177,8 @@ struct GyroFilterOptions {
   double mag_direction_floor_rad = 0.0;
   /// Prior σ of each component of the accel and mag frame misalignments δα_a, δα_m [rad].
   double initial_misalignment_std_rad = 0.05;
+  /// Prior σ of the dip state c = cos(gravity, field) around its first measured value [1].
+  double initial_dip_std = 0.1;
   /// Estimate R_a and R_m (else they stay at identity and their states are not updated).
   bool estimate_misalignment = true;
   /// The covariance is propagated and the direction and zero-rate updates are applied once per
@@ -264,10 +287,22 @@ class GyroFilter {
   /// New calibrations (e.g. after an online solve). The frame change they bring, the rotation
   /// part of A_new·A_old⁻¹, is composed into R̂_a / R̂_m (see the header comment).
   /// With floor_rad, also the calibration's systematic direction error (the options' floor).
+  /// With covariance, the covariance of the calibration's parameters θ = (b, T), A = radius·T,
+  /// in the order of packEllipsoid (OnlineEstimate::covariance): its errors are then carried as
+  /// consider parameters (see "Calibration errors" in the header comment) and the floor should be
+  /// 0. The cross-covariance with the previous calibration's errors is carried over by the
+  /// congruence ε_new = L_new·L_old⁻¹·ε_old (L: Cholesky factors).
   void setAccelCalibration(const EllipsoidCalibration& cal,
-                           std::optional<double> floor_rad = std::nullopt);
+                           std::optional<double> floor_rad = std::nullopt,
+                           const std::optional<Mat9>& covariance = std::nullopt);
   void setMagCalibration(const EllipsoidCalibration& cal,
-                         std::optional<double> floor_rad = std::nullopt);
+                         std::optional<double> floor_rad = std::nullopt,
+                         const std::optional<Mat9>& covariance = std::nullopt);
+  /// Cross-covariance of the error state with the accel (columns 0–8) and mag (9–17) calibration
+  /// errors, and their covariances (consider parameters: never updated by the filter).
+  [[nodiscard]] const Eigen::Matrix<double, kGyroStates, 18>& calibrationCrossCovariance() const {
+    return P_xc_;
+  }
 
   /// The estimate; the standard deviations are those of the last update interval.
   [[nodiscard]] GyroEstimate estimate() const;
@@ -294,6 +329,11 @@ class GyroFilter {
   void resetAttitude(const Vec3& accel_dir, const std::optional<Vec3>& mag_dir);
   /// Starts a new update interval at the current nominal attitude.
   void startInterval();
+  /// T = A/radius and T⁻¹ of both calibrations (for the calibration Jacobian).
+  void setTransforms();
+  /// Cov(ε) of the accel (block 0) or mag (block 9) calibration; maps P_xc (see the header).
+  /// dtheta = θ̂_new − θ̂_old (packEllipsoid order).
+  void setCalibrationCovariance(int block, const Mat9& C_new, const Vec9& dtheta);
   /// Prediction of the nominal attitude; accumulates the interval's transition.
   GyroUpdateStatus predict(const Sample& s, bool zero_rate);
   /// Ends the interval: propagates P, then applies the zero-rate and direction updates.
@@ -302,7 +342,8 @@ class GyroFilter {
   /// Bias measurement z = b + v, v ~ N(0, diag(r_var)), H = [0 I 0 0 0].
   GyroUpdateStatus updateBias(const Vec3& z, const Vec3& r_var);
   /// Checks Pn, injects dx into the nominal state and resets the attitude error; P_ = Pn.
-  GyroUpdateStatus commitCorrection(GyroCovariance& Pn, const GyroStateVec& dx);
+  GyroUpdateStatus commitCorrection(GyroCovariance& Pn, Eigen::Matrix<double, kGyroStates, 18>& Pxcn,
+                                    const GyroStateVec& dx);
   [[nodiscard]] Vec3 fieldWorld() const;
 
   GyroFilterOptions options_;
@@ -317,6 +358,12 @@ class GyroFilter {
   Mat3 R_a_ = Mat3::Identity();  // body → calibrated accel frame
   Mat3 R_m_ = Mat3::Identity();  // body → calibrated mag frame
   GyroCovariance P_ = GyroCovariance::Zero();
+  // Consider parameters: the errors ε of the accel (0–8) and mag (9–17) calibration parameters.
+  Eigen::Matrix<double, kGyroStates, 18> P_xc_ = Eigen::Matrix<double, kGyroStates, 18>::Zero();
+  Mat9 C_[2] = {Mat9::Zero(), Mat9::Zero()};  // Cov(ε_a), Cov(ε_m)
+  Mat3 T_a_ = Mat3::Identity(), T_m_ = Mat3::Identity();        // T = A/radius
+  Mat3 Tinv_a_ = Mat3::Identity(), Tinv_m_ = Mat3::Identity();  // T⁻¹
+  bool consider_ = false;  // a calibration covariance was given (else P_xc_ stays 0, skipped)
   double dip_sum_ = 0.0;   // Σ (a·m)/(r_a r_m)
   std::int64_t dip_n_ = 0;
   std::int64_t still_period_seen_ = -1;  // detector commit count already applied
