@@ -300,7 +300,7 @@ Result<bool, std::string> renderFigure(const Figure& fig, const fs::path& dir,
   }
   if (r.exit_code != 0) {
     return Unexpected{"gnuplot failed (exit " + std::to_string(r.exit_code) + ") on " +
-                      (dir / script).string() + ":\n" + trimmed(r.err)};
+                      script + " (figure '" + fig.name + "'):\n" + trimmed(r.err)};
   }
   for (const char* ext : {".png", ".svg"}) {
     std::error_code ec;

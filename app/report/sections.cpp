@@ -260,7 +260,8 @@ Figure histFigure(const std::string& prefix, const SensorData& d, const SensorRe
     }
   } else {
     p1.set.push_back("set label 'no calibration succeeded' at graph 0.5, graph 0.5 center");
-    p1.functions.push_back({"NaN", "lines", ""});
+    p1.set.push_back("set xrange [0:1]; set yrange [0:1]");
+    p1.functions.push_back({"-1", "lines", ""});
   }
   f.panels = {p0, p1};
   f.caption = "Histograms of the sample norms before (top) and after (bottom) calibration, each "
