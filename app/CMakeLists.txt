@@ -15,6 +15,8 @@ add_executable(imucal
   online.cpp
   sources.cpp
   cmd_record.cpp
+  cmd_echo.cpp
+  simulate_publish.cpp
   progress.cpp
   cmd_report.cpp
   report/plot.cpp
@@ -23,5 +25,6 @@ add_executable(imucal
   report/sections.cpp
 )
 target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal::hardware
+  imucal::transport
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 imucal_configure_target(imucal)

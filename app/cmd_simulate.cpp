@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "dds_cli.hpp"
 #include "json_io.hpp"
 
 namespace imucal::app {
@@ -26,6 +27,9 @@ struct SimulateArgs {
   double rate_hz = 50.0;
   double duration_s = 3600.0;  // gyro cases
   double angle_deg = 180.0;    // rotation case
+  bool publish = false;        // --publish: K sensors over DDS instead of a file
+  bool duration_given = false;
+  PublishArgs pub;
 };
 
 int fail(const std::string& msg) {
@@ -76,6 +80,18 @@ int simulateEllipse(const SimulateArgs& a) {
 }
 
 int runSimulate(const SimulateArgs& a) {
+  if (a.publish) {
+    PublishArgs p = a.pub;
+    p.rate_hz = a.rate_hz;
+    p.seed = a.seed;
+    p.truth = a.truth;
+    p.duration_s = a.duration_given ? a.duration_s : 0.0;
+    return simulatePublish(p);
+  }
+  if (a.out.empty()) {
+    std::cerr << "imucal simulate: --out is required (or --publish)\n";
+    return kExitUsage;
+  }
   if (a.scenario == "ellipse2d") return simulateEllipse(a);
   if (a.scenario == "stationary" || a.scenario == "rotation") {  // gyro cases (cmd_gyro.cpp)
     sim::GyroCaseOptions g;
@@ -145,7 +161,7 @@ Command addSimulateCommand(CLI::App& root) {
       ->check(CLI::Range(1, 100000000))
       ->capture_default_str();
   cmd->add_option("--seed", a->seed, "Random seed (same seed, same data)")->capture_default_str();
-  cmd->add_option("--out", a->out, "Output sample file (CSV with header)")->required();
+  cmd->add_option("--out", a->out, "Output sample file (CSV with header); required without --publish");
   cmd->add_option("--truth", a->truth, "Also write the truth (imucal.truth/1 JSON)");
   cmd->add_option("--units", a->units,
                   "eng (g, deg/s, uT) or raw (MPU-9250 counts: 16384 LSB/g, 16.4 LSB/(deg/s) at "
@@ -169,6 +185,19 @@ Command addSimulateCommand(CLI::App& root) {
   cmd->add_option("--angle", a->angle_deg, "rotation: angle of each rotation [deg]")
       ->check(CLI::Range(1.0, 3600.0))
       ->capture_default_str();
+  cmd->add_flag("--publish", a->publish,
+                 "Publish --sensors simulated IMUs (the service scenario with seed + i, ids "
+                 "sim0..simK-1) on DDS topic imucal/raw in real time at --rate for --duration s "
+                 "(default: until Ctrl-C); --truth writes every sensor's truth (docs/dds.md)");
+  cmd->add_option("--sensors", a->pub.sensors, "--publish: number of simulated sensors")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--domain", a->pub.domain, "--publish: DDS domain id (0..230)")
+      ->check(CLI::Range(0, 230))
+      ->capture_default_str();
+  cmd->add_flag("--wait-for-reader", a->pub.wait_for_readers,
+                "--publish: start publishing once a reader of imucal/raw is matched");
+  cmd->callback([a, cmd] { a->duration_given = cmd->count("--duration") > 0; });
   return {cmd, [a] { return runSimulate(*a); }};
 }
 

@@ -23,6 +23,7 @@ Command addFit2dCommand(CLI::App& root);
 Command addTwoPointCommand(CLI::App& root);
 Command addRecordCommand(CLI::App& root);
 Command addGyroCommand(CLI::App& root);  // cmd_gyro.cpp (issue 6)
+Command addEchoCommand(CLI::App& root);  // cmd_echo.cpp (issue 4)
 Command addReportCommand(CLI::App& root);  // cmd_report.cpp (issue 7)
 
 }  // namespace imucal::app

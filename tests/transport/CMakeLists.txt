@@ -5,3 +5,16 @@ imucal_add_test(transport_tests
   SOURCES test_transport.cpp
   LIBS imucal::transport CycloneDDS::ddsc)
 target_compile_definitions(transport_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# A publisher of known params that stays alive (the TRANSIENT_LOCAL history is the writer's).
+add_executable(publish_params_helper publish_params_helper.cpp)
+target_link_libraries(publish_params_helper PRIVATE imucal::transport)
+imucal_configure_target(publish_params_helper)
+set_target_properties(publish_params_helper PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+
+find_package(nlohmann_json 3.10 REQUIRED)
+imucal_add_test(transport_cli_tests
+  SOURCES test_cli_dds.cpp
+  LIBS imucal::transport imucal::simulation nlohmann_json::nlohmann_json)
+target_compile_definitions(transport_cli_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
+add_dependencies(transport_cli_tests imucal publish_params_helper)

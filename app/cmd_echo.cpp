@@ -1,0 +1,248 @@
+// imucal echo params|status|corrected|raw: a DDS subscriber that prints what it receives, one line
+// per message (JSON lines with --json), for users and tests.
+#include <imucal/transport/transport.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <sstream>
+
+#include "commands.hpp"
+#include "dds_cli.hpp"
+#include "json_io.hpp"
+
+namespace imucal::app {
+
+namespace {
+
+using namespace std::chrono_literals;
+namespace tp = transport;
+
+struct EchoArgs {
+  std::string topic;
+  std::string sensor_id;
+  std::uint64_t count = 0;  // 0 = no limit
+  bool json = false;
+  std::uint32_t domain = 0;
+  double timeout_s = 0.0;   // 0 = no timeout
+  bool reliable = false;
+};
+
+Json toJsonRow(const Mat3& m) {  // row-major, 9 numbers (as in the IDL)
+  return Json::array({m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1), m(2, 2)});
+}
+
+Json calibrationJson(const tp::Calibration& c, Sensor kind) {
+  if (kind == Sensor::gyro) {
+    return {{"gyro_bias_dps", toJson(c.gyro_bias_dps)},
+            {"gyro_scale", toJson(c.gyro_scale)},
+            {"gyro_bias_std_dps", toJson(c.gyro_bias_std_dps)},
+            {"gyro_scale_std", toJson(c.gyro_scale_std)}};
+  }
+  return {{"A", toJsonRow(c.A)},       {"b", toJson(c.b)},         {"radius", c.radius},
+          {"A_std", toJsonRow(c.A_std)}, {"b_std", toJson(c.b_std)}};
+}
+Json qualityJson(const tp::Quality& q) {
+  return {{"coverage", q.coverage}, {"residual", q.residual}, {"samples", q.samples}};
+}
+
+std::string vecText(const Vec3& v) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "[%.6g %.6g %.6g]", v.x(), v.y(), v.z());
+  return buf;
+}
+std::string num(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", x);
+  return buf;
+}
+std::string stampText(std::int64_t ns) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%.6f", static_cast<double>(ns) * 1e-9);
+  return buf;
+}
+
+// --- one line per message ----------------------------------------------------------------------
+
+std::string line(const tp::RawMessage& m, bool json) {
+  const Sample& s = m.sample;
+  if (json) {
+    Json j{{"topic", "raw"}, {"sensor_id", m.sensor_id}, {"stamp_ns", s.t_ns}, {"present", s.present}};
+    if (s.has(Channel::accel)) j["accel"] = toJson(s.accel_g);
+    if (s.has(Channel::gyro)) j["gyro"] = toJson(s.gyro_dps);
+    if (s.has(Channel::mag)) j["mag"] = toJson(s.mag_uT);
+    if (s.has(Channel::temp)) j["temperature"] = s.temp_c;
+    return j.dump();
+  }
+  std::string t = "raw " + m.sensor_id + " t=" + stampText(s.t_ns);
+  if (s.has(Channel::accel)) t += " accel_g=" + vecText(s.accel_g);
+  if (s.has(Channel::gyro)) t += " gyro_dps=" + vecText(s.gyro_dps);
+  if (s.has(Channel::mag)) t += " mag_uT=" + vecText(s.mag_uT);
+  if (s.has(Channel::temp)) t += " temp_c=" + num(s.temp_c);
+  return t;
+}
+
+std::string line(const tp::ParamsMessage& m, bool json) {
+  if (json) {
+    return Json{{"topic", "params"},
+                {"sensor_id", m.sensor_id},
+                {"kind", name(m.kind)},
+                {"version", m.version},
+                {"stamp_ns", m.stamp_ns},
+                {"cal", calibrationJson(m.cal, m.kind)},
+                {"quality", qualityJson(m.quality)}}
+        .dump();
+  }
+  std::string t = "params " + m.sensor_id + " " + name(m.kind) + " v" + std::to_string(m.version);
+  if (m.kind == Sensor::gyro) {
+    t += " bias_dps=" + vecText(m.cal.gyro_bias_dps) + " scale=" + vecText(m.cal.gyro_scale);
+  } else {
+    t += " b=" + vecText(m.cal.b) + " b_std=" + vecText(m.cal.b_std) + " radius=" + num(m.cal.radius);
+  }
+  t += " coverage=" + num(m.quality.coverage) + " residual=" + num(m.quality.residual) +
+       " samples=" + num(m.quality.samples);
+  return t;
+}
+
+std::string line(const tp::StatusMessage& m, bool json) {
+  if (json) {
+    return Json{{"topic", "status"},
+                {"sensor_id", m.sensor_id},
+                {"kind", name(m.kind)},
+                {"stamp_ns", m.stamp_ns},
+                {"state", name(m.state)},
+                {"reason", m.reason},
+                {"quality", qualityJson(m.quality)},
+                {"estimate", calibrationJson(m.estimate, m.kind)},
+                {"accepted_version", m.accepted_version}}
+        .dump();
+  }
+  return "status " + m.sensor_id + " " + name(m.kind) + " " + name(m.state) +
+         " coverage=" + num(m.quality.coverage) + " residual=" + num(m.quality.residual) +
+         " samples=" + num(m.quality.samples) + " accepted=v" +
+         std::to_string(m.accepted_version) + " (" + m.reason + ")";
+}
+
+std::string line(const tp::CorrectedMessage& m, bool json) {
+  if (json) {
+    Json j{{"topic", "corrected"}, {"sensor_id", m.sensor_id}, {"stamp_ns", m.stamp_ns},
+           {"present", m.present}};
+    if ((m.present & static_cast<std::uint8_t>(Channel::accel)) != 0) {
+      j["accel_g"] = toJson(m.accel_g);
+      j["accel_unit"] = toJson(m.accel_unit);
+      j["accel_accepted"] = m.accel_accepted;
+    }
+    if ((m.present & static_cast<std::uint8_t>(Channel::gyro)) != 0) {
+      j["gyro_rad_s"] = toJson(m.gyro_rad_s);
+      j["gyro_accepted"] = m.gyro_accepted;
+    }
+    if ((m.present & static_cast<std::uint8_t>(Channel::mag)) != 0) {
+      j["mag_uT"] = toJson(m.mag_uT);
+      j["mag_unit"] = toJson(m.mag_unit);
+      j["mag_accepted"] = m.mag_accepted;
+    }
+    return j.dump();
+  }
+  std::string t = "corrected " + m.sensor_id + " t=" + stampText(m.stamp_ns);
+  auto flag = [](bool a) { return a ? "" : "*"; };
+  if ((m.present & static_cast<std::uint8_t>(Channel::accel)) != 0)
+    t += " accel_g=" + vecText(m.accel_g) + flag(m.accel_accepted);
+  if ((m.present & static_cast<std::uint8_t>(Channel::gyro)) != 0)
+    t += " gyro_rad_s=" + vecText(m.gyro_rad_s) + flag(m.gyro_accepted);
+  if ((m.present & static_cast<std::uint8_t>(Channel::mag)) != 0)
+    t += " mag_uT=" + vecText(m.mag_uT) + flag(m.mag_accepted);
+  return t;
+}
+
+template <class Msg>
+int echo(const EchoArgs& a, const char* topic) {
+  std::atomic<bool>& stop = installStopSignals();
+  try {
+    tp::Participant participant(a.domain);
+    tp::EndpointOptions opt;
+    if (a.reliable) opt.reliable = true;
+    tp::Reader<Msg> reader(participant, opt);
+    std::uint64_t printed = 0;
+    const auto start = std::chrono::steady_clock::now();
+    const auto deadline =
+        start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                    std::chrono::duration<double>(a.timeout_s));
+    std::vector<Msg> batch;
+    while (!stop.load()) {
+      auto slice = std::chrono::nanoseconds(100ms);
+      if (a.timeout_s > 0.0) {
+        const auto left = deadline - std::chrono::steady_clock::now();
+        if (left <= std::chrono::steady_clock::duration::zero()) break;
+        slice = std::min<std::chrono::nanoseconds>(slice, left);
+      }
+      batch.clear();
+      reader.takeWait(batch, slice);
+      for (const Msg& m : batch) {
+        if (!a.sensor_id.empty() && m.sensor_id != a.sensor_id) continue;
+        std::cout << line(m, a.json) << '\n';
+        if (++printed == a.count) break;
+      }
+      if (!batch.empty()) std::cout.flush();
+      if (a.count > 0 && printed >= a.count) return kExitOk;
+    }
+    if (stop.load()) return kExitOk;
+    std::ostringstream why;
+    if (printed == 0) {
+      why << "nothing received on " << topic << " within " << a.timeout_s << " s (DDS domain "
+          << a.domain << (a.sensor_id.empty() ? "" : ", sensor_id " + a.sensor_id)
+          << "; matched writers: " << reader.matchedWriters() << ")";
+    } else if (a.count > 0) {
+      why << "received " << printed << " of " << a.count << " messages on " << topic << " within "
+          << a.timeout_s << " s";
+    } else {
+      return kExitOk;
+    }
+    std::cerr << "imucal echo: " << why.str() << '\n';
+    return kExitFailed;
+  } catch (const tp::Error& e) {
+    std::cerr << "imucal echo: " << e.what() << '\n';
+    return kExitFailed;
+  }
+}
+
+int runEcho(const EchoArgs& a) {
+  if (a.topic == "raw") return echo<tp::RawMessage>(a, tp::kRawTopic);
+  if (a.topic == "params") return echo<tp::ParamsMessage>(a, tp::kParamsTopic);
+  if (a.topic == "status") return echo<tp::StatusMessage>(a, tp::kStatusTopic);
+  return echo<tp::CorrectedMessage>(a, tp::kCorrectedTopic);
+}
+
+}  // namespace
+
+Command addEchoCommand(CLI::App& root) {
+  auto a = std::make_shared<EchoArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "echo",
+      "Subscribe to an imucal DDS topic and print each message on one line (JSON lines with "
+      "--json): params (accepted calibrations; a late start still receives the current one of "
+      "every sensor), status (progress, ~1 Hz per sensor and kind), corrected (corrected vectors, "
+      "per sample; a '*' marks a calibration not yet accepted), raw (raw samples). Exits after "
+      "--count messages, at --timeout (exit 1 when nothing, or fewer than --count, arrived), or "
+      "on Ctrl-C. Uses the loopback Cyclone DDS configuration unless CYCLONEDDS_URI is set.");
+  cmd->add_option("topic", a->topic, "params, status, corrected or raw")
+      ->required()
+      ->check(CLI::IsMember({"params", "status", "corrected", "raw"}));
+  cmd->add_option("--sensor-id", a->sensor_id, "Print only this sensor");
+  cmd->add_option("--count", a->count, "Exit after this many messages (0: no limit)")
+      ->capture_default_str();
+  cmd->add_flag("--json", a->json, "One JSON object per line, every field");
+  cmd->add_option("--domain", a->domain, "DDS domain id (0..230)")
+      ->check(CLI::Range(0, 230))
+      ->capture_default_str();
+  cmd->add_option("--timeout", a->timeout_s, "Give up after this many seconds (0: never)")
+      ->check(CLI::Range(0.0, 1e9))
+      ->capture_default_str();
+  cmd->add_flag("--reliable", a->reliable,
+                "corrected: subscribe RELIABLE (matches only a service that publishes corrected "
+                "RELIABLE)");
+  return {cmd, [a] { return runEcho(*a); }};
+}
+
+}  // namespace imucal::app

@@ -1,0 +1,230 @@
+// Cross-process DDS tests of the command line on loopback (issue 4): `imucal simulate --publish`
+// to `imucal echo raw` with the exact simulated values, a late-joining `imucal echo params` that
+// receives the current params of every key from a running publisher, and echo's timeout and
+// usage errors. Each test has its own DDS domain (113..129).
+#include <gtest/gtest.h>
+
+#include <imucal/simulation/scenario.hpp>
+#include <imucal/transport/messages.hpp>
+
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "params_fixture.hpp"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using Json = nlohmann::json;
+
+const std::string kImucal = IMUCAL_BINARY_DIR "/imucal";
+const std::string kHelper = IMUCAL_TEST_BINARY_DIR "/publish_params_helper";
+
+class Dir {
+ public:
+  explicit Dir(const std::string& name)
+      : path_(fs::temp_directory_path() / ("imucal_dds_" + name + "_" + std::to_string(::getpid()))) {
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~Dir() { fs::remove_all(path_); }
+  [[nodiscard]] const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+/// A child process with stdout and stderr redirected to files.
+struct Child {
+  pid_t pid = -1;
+  fs::path out;
+  fs::path err;
+};
+
+Child spawn(const std::vector<std::string>& args, const fs::path& out, const fs::path& err) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::vector<char*> argv;
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  Child c{-1, out, err};
+  if (posix_spawn(&c.pid, argv[0], &fa, nullptr, argv.data(), environ) != 0) c.pid = -1;
+  posix_spawn_file_actions_destroy(&fa);
+  return c;
+}
+
+int waitExit(const Child& c) {
+  int status = 0;
+  if (waitpid(c.pid, &status, 0) != c.pid) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::vector<std::string> lines(const fs::path& p) {
+  std::vector<std::string> v;
+  std::ifstream in(p);
+  for (std::string l; std::getline(in, l);) {
+    if (!l.empty()) v.push_back(l);
+  }
+  return v;
+}
+
+imucal::Vec3 vec(const Json& j) { return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()}; }
+
+TEST(DdsCli, EchoTimesOutWithAClearMessageWhenNothingArrives) {
+  Dir d("timeout");
+  Child c = spawn({kImucal, "echo", "params", "--domain", "113", "--timeout", "0.5"},
+                  d.path() / "out", d.path() / "err");
+  ASSERT_GT(c.pid, 0);
+  EXPECT_EQ(waitExit(c), 1);
+  const std::string err = slurp(c.err);
+  EXPECT_NE(err.find("nothing received on imucal/params within 0.5 s (DDS domain 113"),
+            std::string::npos)
+      << err;
+  EXPECT_TRUE(lines(c.out).empty());
+}
+
+TEST(DdsCli, EchoUsageErrors) {
+  Dir d("usage");
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{kImucal, "echo", "bogus"},
+        std::vector<std::string>{kImucal, "echo", "raw", "--domain", "231"},
+        std::vector<std::string>{kImucal, "echo"}}) {
+    Child c = spawn(args, d.path() / "out", d.path() / "err");
+    EXPECT_EQ(waitExit(c), 2) << args.back();
+  }
+}
+
+TEST(DdsCli, SimulatePublishToEchoRawAcrossProcessesExactValues) {
+  Dir d("publish");
+  const fs::path truth = d.path() / "truth.json";
+  Child pub = spawn({kImucal, "simulate", "--publish", "--sensors", "3", "--rate", "100",
+                     "--duration", "20", "--domain", "114", "--seed", "5", "--truth",
+                     truth.string()},
+                    d.path() / "pub.out", d.path() / "pub.err");
+  ASSERT_GT(pub.pid, 0);
+  Child echo = spawn({kImucal, "echo", "raw", "--sensor-id", "sim2", "--count", "25", "--json",
+                      "--domain", "114", "--timeout", "15"},
+                     d.path() / "echo.out", d.path() / "echo.err");
+  ASSERT_GT(echo.pid, 0);
+  const int echo_rc = waitExit(echo);
+  ::kill(pub.pid, SIGTERM);
+  EXPECT_EQ(waitExit(pub), 0) << slurp(pub.err);
+  ASSERT_EQ(echo_rc, 0) << slurp(echo.err);
+  EXPECT_NE(slurp(pub.err).find("stopped by a signal"), std::string::npos) << slurp(pub.err);
+
+  // sim2 is the service scenario with seed 5 + 2 at 100 Hz: every printed sample is exactly the
+  // generator's sample of that index (JSON carries doubles losslessly).
+  imucal::sim::ScenarioOptions so = imucal::sim::defaultServiceScenario();
+  so.base.seed = 7;
+  so.base.rate_hz = 100.0;
+  auto gen = imucal::sim::ScenarioGenerator::create(so);
+  ASSERT_TRUE(gen);
+  std::vector<imucal::Sample> expected;
+  const auto rows = lines(echo.out);
+  ASSERT_EQ(rows.size(), 25U);
+  std::int64_t last = -1;
+  for (const std::string& row : rows) {
+    const Json j = Json::parse(row);
+    EXPECT_EQ(j["topic"], "raw");
+    EXPECT_EQ(j["sensor_id"], "sim2");
+    const std::int64_t t = j["stamp_ns"].get<std::int64_t>();
+    EXPECT_GT(t, last);  // in order (reliable)
+    last = t;
+    const auto k = static_cast<std::size_t>(std::llround(static_cast<double>(t) * 100.0 / 1e9));
+    while (expected.size() <= k) expected.push_back(gen.value().next().sample);
+    const imucal::Sample& s = expected[k];
+    EXPECT_EQ(t, s.t_ns);
+    EXPECT_EQ(vec(j["accel"]), s.accel_g);
+    EXPECT_EQ(vec(j["gyro"]), s.gyro_dps);
+    EXPECT_EQ(vec(j["mag"]), s.mag_uT);
+    EXPECT_EQ(j["temperature"].get<double>(), s.temp_c);
+    EXPECT_EQ(j["present"].get<int>(), s.present);
+  }
+
+  // The truth file: one entry per sensor, the generator's own truth.
+  const Json tj = Json::parse(slurp(truth));
+  EXPECT_EQ(tj["format"], "imucal.truth-sensors/1");
+  ASSERT_EQ(tj["sensors"].size(), 3U);
+  const Json& t2 = tj["sensors"]["sim2"];
+  EXPECT_EQ(t2["seed"].get<int>(), 7);
+  const auto& accel = gen.value().accel();
+  for (int r = 0; r < 3; ++r) {
+    EXPECT_EQ(vec(t2["accel"]["D"][r]), accel.D.row(r).transpose());
+  }
+  EXPECT_EQ(vec(t2["accel"]["b"]), accel.b);
+  EXPECT_EQ(vec(t2["mag"]["b"]), gen.value().mag().b);
+  EXPECT_EQ(vec(t2["gyro"]["bias_dps"]), gen.value().gyro().bias_dps);
+}
+
+TEST(DdsCli, LateEchoParamsReceivesTheCurrentParamsOfEveryKey) {
+  Dir d("late");
+  constexpr int kSensors = 4;
+  Child pub = spawn({kHelper, "115", std::to_string(kSensors), "30"}, d.path() / "pub.out",
+                    d.path() / "pub.err");
+  ASSERT_GT(pub.pid, 0);
+  for (int i = 0; i < 500 && slurp(pub.out).find("ready") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_NE(slurp(pub.out).find("ready"), std::string::npos) << slurp(pub.err);
+  // Everything was published before echo started.
+  Child echo = spawn({kImucal, "echo", "params", "--count", std::to_string(3 * kSensors), "--json",
+                      "--domain", "115", "--timeout", "15"},
+                     d.path() / "echo.out", d.path() / "echo.err");
+  const int rc = waitExit(echo);
+  ::kill(pub.pid, SIGTERM);
+  EXPECT_EQ(waitExit(pub), 0) << slurp(pub.err);
+  ASSERT_EQ(rc, 0) << slurp(echo.err);
+  std::set<std::pair<std::string, std::string>> keys;
+  for (const std::string& row : lines(echo.out)) {
+    const Json j = Json::parse(row);
+    const std::string id = j["sensor_id"];
+    const std::string kind = j["kind"];
+    keys.emplace(id, kind);
+    const int sensor = std::stoi(id.substr(1));
+    const imucal::Sensor k = kind == "accel" ? imucal::Sensor::accel
+                             : kind == "gyro" ? imucal::Sensor::gyro
+                                              : imucal::Sensor::mag;
+    const auto want = imucal::test::expectedParams(sensor, k, 2);  // the latest version only
+    EXPECT_EQ(j["version"].get<std::uint32_t>(), 2U) << row;
+    EXPECT_EQ(j["stamp_ns"].get<std::int64_t>(), want.stamp_ns);
+    EXPECT_EQ(j["quality"]["coverage"].get<double>(), want.quality.coverage);
+    EXPECT_EQ(j["quality"]["samples"].get<double>(), want.quality.samples);
+    if (k == imucal::Sensor::gyro) {
+      EXPECT_EQ(vec(j["cal"]["gyro_bias_dps"]), want.cal.gyro_bias_dps);
+      EXPECT_EQ(vec(j["cal"]["gyro_scale"]), want.cal.gyro_scale);
+    } else {
+      EXPECT_EQ(vec(j["cal"]["b"]), want.cal.b);
+      EXPECT_EQ(j["cal"]["radius"].get<double>(), want.cal.radius);
+      for (int i = 0; i < 9; ++i) EXPECT_EQ(j["cal"]["A"][i].get<double>(), want.cal.A(i / 3, i % 3));
+    }
+  }
+  EXPECT_EQ(keys.size(), static_cast<std::size_t>(3 * kSensors));
+}
+
+}  // namespace
