@@ -23,6 +23,10 @@ add_executable(imucal
   report/html.cpp
   report/trace_file.cpp
   report/sections.cpp
+  state_file.cpp
+  service.cpp
+  cmd_run.cpp
+  dds_sink.cpp
 )
 target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal::hardware
   imucal::transport

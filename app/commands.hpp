@@ -25,6 +25,7 @@ Command addRecordCommand(CLI::App& root);
 Command addGyroCommand(CLI::App& root);  // cmd_gyro.cpp (issue 6)
 Command addEchoCommand(CLI::App& root);  // cmd_echo.cpp (issue 4)
 Command addReportCommand(CLI::App& root);  // cmd_report.cpp (issue 7)
+Command addRunCommand(CLI::App& root);     // cmd_run.cpp (issue 4)
 
 }  // namespace imucal::app
 

@@ -14,7 +14,8 @@ int main(int argc, char** argv) {
   std::vector<Command> commands{addDemoCommand(root), addSimulateCommand(root),
                                 addCalibrateCommand(root), addFit2dCommand(root),
                                 addTwoPointCommand(root), addGyroCommand(root),
-                                addRecordCommand(root), addEchoCommand(root), addReportCommand(root)};
+                                addRecordCommand(root), addEchoCommand(root), addReportCommand(root),
+                                addRunCommand(root)};
   try {
     root.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

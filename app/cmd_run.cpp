@@ -1,0 +1,263 @@
+// imucal run [--source sim|replay:FILE|dds|serial:..|mpu9250:..] [--sensor-id ID] [--state FILE]
+//            [--reset] [--domain N] [--duration S] [--speed X|max]
+//
+// The calibration service (issue 4): samples from a source through the online estimators, the
+// accepted calibration versioned and applied to every sample, the results to a sink (DDS when
+// built with the transport), the state saved to --state and resumed from it.
+#include <atomic>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+#include <unistd.h>
+
+#include "commands.hpp"
+#include "dds_sink.hpp"
+#include "service.hpp"
+#include "sources.hpp"
+
+namespace imucal::app {
+
+namespace {
+
+std::atomic<RunStop*> g_stop{nullptr};
+
+extern "C" void onRunSignal(int /*sig*/) {
+  if (RunStop* s = g_stop.load()) s->stop();  // an atomic store and the source's stop()
+}
+
+struct RunArgs {
+  std::string source = "sim";
+  std::string sensor_id = "imu0";
+  std::string state;
+  bool reset = false;
+  int domain = 0;
+  double duration_s = 0.0;
+  std::string speed = "1";
+  double field_uT = 0.0;
+  double forgetting_s = 0.0;
+  double save_interval_s = 1.0;
+  double checkpoint_s = 30.0;
+  bool reliable_corrected = false;
+};
+
+int fail(const std::string& msg, int code = kExitFailed) {
+  std::cerr << "imucal run: " << msg << '\n';
+  return code;
+}
+
+const char* shortState(OnlineState s) {
+  return s == OnlineState::calibrated ? "calibrated" : (s == OnlineState::converging ? "converging" : "collecting");
+}
+
+std::string sensorLine(const SensorSummary& m) {
+  std::ostringstream os;
+  os.setf(std::ios::fixed);
+  os << m.id << ": " << m.samples << " samples";
+  if (m.present[0]) {
+    os.precision(0);
+    os << " | accel " << shortState(m.state[0]) << " cov " << 100 * m.accel_coverage << "%";
+    os.precision(3);
+    os << " res " << m.accel_residual << " g v" << m.version[0];
+  }
+  if (m.present[2]) {
+    os.precision(0);
+    os << " | mag " << shortState(m.state[2]) << " cov " << 100 * m.mag_coverage << "%";
+    os.precision(2);
+    os << " res " << m.mag_residual << " uT v" << m.version[2];
+  }
+  if (m.present[1]) os << " | gyro " << shortState(m.state[1]) << " v" << m.version[1];
+  return os.str();
+}
+
+/// The live status on a terminal: one line per sensor (an aggregate beyond 8 sensors), redrawn.
+class LiveLine {
+ public:
+  void draw(const Service& svc) {
+    const auto sum = svc.summary();
+    std::string text;
+    if (lines_ > 0) text += "\x1b[" + std::to_string(lines_) + "F";  // back to the first line
+    int n = 0;
+    if (sum.size() <= 8) {
+      for (const auto& m : sum) {
+        text += "\x1b[2K" + sensorLine(m) + "\n";
+        ++n;
+      }
+    } else {
+      std::size_t cal[3] = {0, 0, 0};
+      std::int64_t samples = 0;
+      for (const auto& m : sum) {
+        samples += m.samples;
+        for (int k = 0; k < 3; ++k) cal[k] += m.state[static_cast<std::size_t>(k)] == OnlineState::calibrated ? 1 : 0;
+      }
+      text += "\x1b[2K" + std::to_string(sum.size()) + " sensors, " + std::to_string(samples) +
+              " samples; calibrated: accel " + std::to_string(cal[0]) + ", mag " + std::to_string(cal[2]) +
+              ", gyro " + std::to_string(cal[1]) + "\n";
+      n = 1;
+    }
+    std::fputs(text.c_str(), stderr);
+    std::fflush(stderr);
+    lines_ = n;
+  }
+
+ private:
+  int lines_ = 0;
+};
+
+/// The source text with realtime=0 for sim and replay (the service paces them by --speed).
+Result<std::string, std::string> unpacedSpec(const std::string& text) {
+  auto spec = parseSourceSpec(text);
+  if (!spec) return Unexpected{spec.error()};
+  if ((spec.value().kind == "sim" || spec.value().kind == "replay") && spec.value().params.count("realtime") == 0) {
+    return text + (text.find('?') == std::string::npos ? "?realtime=0" : "&realtime=0");
+  }
+  return text;
+}
+
+int runRun(const RunArgs& a) {
+  double speed = 0.0;
+  if (a.speed != "max") {
+    try {
+      std::size_t used = 0;
+      speed = std::stod(a.speed, &used);
+      if (used != a.speed.size() || !(speed > 0.0) || !std::isfinite(speed)) throw std::invalid_argument("");
+    } catch (const std::exception&) {
+      return fail("--speed '" + a.speed + "' must be a positive number or max", kExitUsage);
+    }
+  }
+
+  ServiceOptions so;
+  so.online.forgetting_time_s = a.forgetting_s;
+  if (a.field_uT > 0.0) {
+    so.online.mag_radius = a.field_uT;
+    so.mag_field_uT = a.field_uT;
+  }
+
+  // The state file first: a bad one stops the command before anything is written.
+  std::optional<ServiceState> resumed;
+  if (!a.state.empty() && !a.reset) {
+    auto loaded = loadStateFile(a.state);
+    if (!loaded) {
+      return fail("cannot resume: " + loaded.error() + "\n  the file is left as it is; --reset starts from scratch and overwrites it");
+    }
+    resumed = std::move(loaded).value();
+  }
+
+  const bool dds_source = a.source == "dds";
+  std::unique_ptr<hw::SampleSource> src;
+  if (!dds_source) {
+    auto spec = unpacedSpec(a.source);
+    if (!spec) return fail(spec.error(), kExitUsage);
+    auto opened = openSource(spec.value());
+    if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
+    src = std::move(opened).value();
+  }
+
+  // DDS: one participant (the transport's configuration: the repository's loopback one unless
+  // CYCLONEDDS_URI says otherwise), the three writers and, for --source dds, the raw reader.
+  std::optional<transport::Participant> participant;
+  std::optional<DdsSink> dds_sink;
+  std::optional<transport::RawReader> raw_reader;
+  try {
+    participant.emplace(static_cast<std::uint32_t>(a.domain));
+    dds_sink.emplace(*participant, a.reliable_corrected);
+    if (dds_source) raw_reader.emplace(*participant);
+  } catch (const std::exception& e) {
+    return fail(std::string("DDS (domain ") + std::to_string(a.domain) + "): " + e.what());
+  }
+  Service service(so, *dds_sink);
+  if (resumed) {
+    if (auto why = service.restore(*resumed)) {
+      return fail("cannot resume from " + a.state + ": " + *why +
+                  "\n  the file is left as it is; --reset starts from scratch and overwrites it");
+    }
+    std::ostringstream os;
+    os << "resumed from " << a.state << ":";
+    for (const auto& m : service.summary()) {
+      os << " " << m.id << " (" << m.samples << " samples; accel v" << m.version[0] << ", gyro v" << m.version[1]
+         << ", mag v" << m.version[2] << ")";
+    }
+    std::cerr << "imucal run: " << os.str() << '\n';
+    service.publishAccepted();
+  }
+
+  RunStop stop;
+  if (src) stop.attach(src.get());
+  g_stop.store(&stop);
+  struct sigaction sa {};
+  sa.sa_handler = onRunSignal;
+  sigemptyset(&sa.sa_mask);
+  struct sigaction old_int {}, old_term {};
+  sigaction(SIGINT, &sa, &old_int);
+  sigaction(SIGTERM, &sa, &old_term);
+  struct Restore {
+    struct sigaction i, t;
+    ~Restore() {
+      sigaction(SIGINT, &i, nullptr);
+      sigaction(SIGTERM, &t, nullptr);
+      g_stop.store(nullptr);
+    }
+  } restore{old_int, old_term};
+
+  RunLoopOptions lo;
+  lo.speed = speed;
+  lo.duration_s = a.duration_s;
+  lo.sensor_id = a.sensor_id;
+  lo.state_path = a.state;
+  lo.save_interval_s = a.save_interval_s;
+  lo.checkpoint_s = a.checkpoint_s;
+  LiveLine live;
+  if (::isatty(STDERR_FILENO) == 1) {
+    lo.on_tick = [&live](const Service& svc, bool /*final*/) { live.draw(svc); };
+  }
+  const RunLoopResult res = src ? runSourceLoop(service, *src, lo, stop) : runDdsLoop(service, *raw_reader, lo, stop);
+  for (const auto& m : service.summary()) std::cerr << sensorLine(m) << '\n';
+  std::cerr << "imucal run: " << res.samples << " samples from "
+            << (src ? src->describe() : "imucal/raw (" + std::to_string(service.sensors()) + " sensors)");
+  if (dds_sink->errors() != 0) std::cerr << "; " << dds_sink->errors() << " DDS write errors (first: " << dds_sink->firstError() << ")";
+  if (!a.state.empty()) std::cerr << "; state saved to " << a.state << " (" << res.saves << " saves)";
+  if (res.stopped) std::cerr << " (stopped by a signal)";
+  std::cerr << '\n';
+  if (!res.ok) return fail(res.error);
+  return kExitOk;
+}
+
+}  // namespace
+
+Command addRunCommand(CLI::App& root) {
+  auto a = std::make_shared<RunArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "run", "The calibration service: calibrate a live stream sample by sample, publish the result");
+  cmd->footer(sourceSpecHelp() +
+              "  dds   raw samples of every sensor_id on imucal/raw (DDS)\n"
+              "\nThe default source is the simulator's service scenario (tumble, stillness, a\n"
+              "magnetic disturbance, a drifting hard iron, gyro bias and scale). sim and replay\n"
+              "are paced by their time stamps at --speed (1 = real time, max = as fast as possible).\n"
+              "With --state the accepted calibration and the estimator state are saved atomically\n"
+              "on every accepted change (at most once per --save-interval), every --checkpoint and\n"
+              "at exit, and loaded at start; a corrupt or incompatible file stops the command and\n"
+              "is left untouched (--reset starts from scratch). SIGINT/SIGTERM stop cleanly.");
+  cmd->add_option("--source", a->source, "Where samples come from (default sim)");
+  cmd->add_option("--sensor-id", a->sensor_id, "sensor_id of a single-sensor source (default imu0)");
+  cmd->add_option("--state", a->state, "State file to resume from and save to (JSON)");
+  cmd->add_flag("--reset", a->reset, "Start from scratch, ignoring (and then overwriting) --state");
+  cmd->add_option("--domain", a->domain, "DDS domain id (default 0)")->check(CLI::Range(0, 232));
+  cmd->add_option("--duration", a->duration_s, "Stop after this span of sample time [s] (host time for dds; 0: no limit)")
+      ->check(CLI::Range(0.0, 1e9));
+  cmd->add_option("--speed", a->speed, "Pace sim and replay: 1 = real time, 10, or max (default 1)");
+  cmd->add_option("--field", a->field_uT, "Local field magnitude [uT]: the corrected mag's radius")
+      ->check(CLI::Range(0.0, 1e4));
+  cmd->add_option("--forgetting", a->forgetting_s,
+                  "Forgetting time constant of the ellipsoids [s of accepted data] (0: none)")
+      ->check(CLI::Range(0.0, 1e9));
+  cmd->add_option("--save-interval", a->save_interval_s, "At most one save per this time for accepted changes [s]")
+      ->check(CLI::Range(0.0, 3600.0));
+  cmd->add_option("--checkpoint", a->checkpoint_s, "Save the estimator state this often [s] (0: only on changes)")
+      ->check(CLI::Range(0.0, 1e6));
+  cmd->add_flag("--reliable-corrected", a->reliable_corrected, "Publish imucal/corrected RELIABLE (default BEST_EFFORT)");
+  return Command{cmd, [a] { return runRun(*a); }};
+}
+
+}  // namespace imucal::app

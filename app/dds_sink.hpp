@@ -1,0 +1,40 @@
+#pragma once
+// The service over DDS (issue 4): DdsSink publishes what the service decides on imucal/params,
+// imucal/status and imucal/corrected; runDdsLoop feeds the service from imucal/raw (every
+// sensor_id it sees gets its own pipeline). The participant comes from imucal::transport, whose
+// default configuration is the repository's loopback one (or CYCLONEDDS_URI when set).
+#include <imucal/transport/transport.hpp>
+
+#include "service.hpp"
+
+namespace imucal::app {
+
+class DdsSink final : public ServiceSink {
+ public:
+  /// Creates the three writers on the participant (throws transport::Error).
+  explicit DdsSink(transport::Participant& participant, bool reliable_corrected = false);
+  void onParams(const ParamsUpdate& p) override;
+  void onStatus(const StatusUpdate& s) override;
+  void onCorrected(const CorrectedSample& c) override;
+  /// Write errors survived (each also counted, the first kept in words).
+  [[nodiscard]] std::uint64_t errors() const { return errors_; }
+  [[nodiscard]] const std::string& firstError() const { return first_error_; }
+
+ private:
+  void failed(const std::exception& e);
+  transport::ParamsWriter params_;
+  transport::StatusWriter status_;
+  transport::CorrectedWriter corrected_;
+  transport::ParamsMessage pm_;
+  transport::StatusMessage sm_;
+  transport::CorrectedMessage cm_;
+  std::uint64_t errors_ = 0;
+  std::string first_error_;
+};
+
+/// Takes raw samples from imucal/raw until stop (or duration_s of host time), feeding each to the
+/// service under its sensor_id; saves the state like runSourceLoop.
+[[nodiscard]] RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader,
+                                       const RunLoopOptions& options, RunStop& stop);
+
+}  // namespace imucal::app
