@@ -350,8 +350,11 @@ TEST(GyroFilter, DuringStillnessTheBiasConvergesToWithinThreeSigmaOverRootN) {
     for (int i = 0; i < 3; ++i) {
       const double bound = 3.0 * sigma / std::sqrt(used);
       EXPECT_NEAR(e.bias_dps[i], bias[i], bound) << "seed " << seed << " axis " << i;
-      // The reported σ is the σ/√N of the data (within 10 %).
-      EXPECT_NEAR(e.bias_std_dps[i], sigma / std::sqrt(used), 0.1 * sigma / std::sqrt(used));
+      // The reported σ is that of the mean of the N samples for a bias that random-walks with
+      // the filter's w over the T seconds they span: √(σ²/N + w²·T/3) (within 10 %).
+      const double w = o.bias_walk_dps_per_sqrt_s, t_s = used / kRate;
+      const double expected = std::sqrt(sigma * sigma / used + w * w * t_s / 3.0);
+      EXPECT_NEAR(e.bias_std_dps[i], expected, 0.1 * expected);
     }
     EXPECT_TRUE(f.covarianceIsPositiveDefinite());
   }
