@@ -63,10 +63,12 @@
 ///
 /// World frame and the magnetometer. The filter's world frame is defined by the data: e_z along
 /// the measured gravity and e_x along the horizontal part of the field, so the field direction is
-/// u_m = (√(1 − c²), 0, c) with c = cos(angle between gravity and field), learnt online as the
-/// running mean of (a·m)/(r_a·r_m) over accepted calibrated pairs (rotation invariant; a relative
-/// misalignment β of the two frames adds β·(v_m × v_a), a body vector that averages out over a
-/// tumble). The attitude is initialised TRIAD-style from the first accepted pair. Disturbances are
+/// u_m = (√(1 − c²), 0, c) with c = cos(angle between gravity and field), a state (δc, prior σ
+/// initial_dip_std around the first pair's ẑ_a·ẑ_m), observed by the mag rows through
+/// ∂h/∂c = R_m·R_wbᵀ·(−c/√(1 − c²), 0, 1). (A running mean of ẑ_a·ẑ_m, used before, is biased by
+/// the calibration errors and was taken as exact: the bias NEES was ~1.5× its dof from that
+/// alone.) Stored as dip_sum_/dip_n_ with dip_n_ = 1. The attitude is initialised TRIAD-style from
+/// the first accepted pair. Disturbances are
 /// caught by the magnitude check | |c|/radius − 1 | <= mag_norm_tolerance and by the innovation
 /// gate. Without a magnetometer the heading is unobservable and its variance grows; bias and scale
 /// about the vertical then depend on the motion turning that axis away from vertical.
