@@ -25,3 +25,8 @@ imucal_add_test(app_service_tests
   SOURCES test_service.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp ${PROJECT_SOURCE_DIR}/app/service.cpp
           ${PROJECT_SOURCE_DIR}/app/state_file.cpp
   LIBS imucal::estimator imucal::simulation imucal::hardware nlohmann_json::nlohmann_json)
+imucal_add_test(app_run_tests
+  SOURCES test_cli_run.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp ${PROJECT_SOURCE_DIR}/app/state_file.cpp
+  LIBS imucal::estimator imucal::hardware nlohmann_json::nlohmann_json)
+add_dependencies(app_run_tests imucal)
+target_compile_definitions(app_run_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,0 +1,245 @@
+// End-to-end specifications of `imucal run` (issue 4, persistence): the built executable as a
+// child process on the simulator at --speed max; its state file (valid after every run, never
+// touched when corrupt, overwritten only with --reset), kill -9 and restart, SIGTERM.
+#include <gtest/gtest.h>
+
+#include <cerrno>
+#include <chrono>
+#include <csignal>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "../../app/state_file.hpp"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using imucal::app::Kind;
+
+const std::string kImucal = IMUCAL_BINARY_DIR "/imucal";
+
+std::string readFile(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+struct Finished {
+  int exit_code = -1;
+  int signal = 0;
+  std::string err;
+};
+
+class Run : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() / ("imucal_run_tests." + std::to_string(::getpid()) + "." + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+  [[nodiscard]] fs::path file(const std::string& n) const { return dir_ / n; }
+
+  pid_t start(const std::vector<std::string>& args, fs::path& err) {
+    err = file("run" + std::to_string(runs_++) + ".stderr");
+    // The service always publishes over DDS: on the repository's loopback configuration, in a
+    // domain of this test program's own (130..159 are the service tests').
+    ::setenv("CYCLONEDDS_URI", "file://" IMUCAL_SOURCE_DIR "/config/cyclonedds-loopback.xml", 1);
+    std::vector<std::string> argv_s{kImucal, "run", "--domain", "150"};
+    argv_s.insert(argv_s.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (std::string& s : argv_s) argv.push_back(s.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    pid_t pid = -1;
+    const int rc = posix_spawn(&pid, kImucal.c_str(), &fa, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    EXPECT_EQ(rc, 0) << std::strerror(rc);
+    return pid;
+  }
+  static Finished wait(pid_t pid, const fs::path& err) {
+    Finished f;
+    int status = 0;
+    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    if (WIFEXITED(status)) f.exit_code = WEXITSTATUS(status);
+    if (WIFSIGNALED(status)) f.signal = WTERMSIG(status);
+    f.err = readFile(err);
+    return f;
+  }
+  Finished run(const std::vector<std::string>& args) {
+    fs::path err;
+    const pid_t pid = start(args, err);
+    return wait(pid, err);
+  }
+  static imucal::app::ServiceState load(const fs::path& p) {
+    auto r = imucal::app::loadStateFile(p);
+    EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error());
+    EXPECT_TRUE(r.ok() && r.value().has_value()) << p << " missing";
+    return r.ok() && r.value() ? *r.value() : imucal::app::ServiceState{};
+  }
+
+  fs::path dir_;
+  int runs_ = 0;
+};
+
+TEST_F(Run, SimulatorAtFullSpeedSavesAStateWithEveryKindAccepted) {
+  const fs::path st = file("state.json");
+  Finished r = run({"--source", "sim?seed=3", "--speed", "max", "--duration", "150", "--state", st});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("imu0: 7500 samples"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("accel calibrated"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("\x1b["), std::string::npos) << "no live line when stderr is not a terminal";
+  const auto s = load(st);
+  ASSERT_EQ(s.sensors.size(), 1U);
+  EXPECT_EQ(s.sensors[0].id, "imu0");
+  EXPECT_EQ(s.sensors[0].samples, 7500);
+  for (Kind k : imucal::app::kKinds) EXPECT_TRUE(s.sensors[0].accepted[index(k)].valid) << name(k);
+  EXPECT_FALSE(fs::exists(file("state.json.tmp")));
+
+  // A restart resumes: it says so with the saved versions and carries on counting samples.
+  Finished r2 = run({"--source", "sim?seed=3", "--speed", "max", "--duration", "10", "--state", st});
+  ASSERT_EQ(r2.exit_code, 0) << r2.err;
+  const auto& a = s.sensors[0].accepted;
+  const std::string resumed = "resumed from " + st.string() + ": imu0 (7500 samples; accel v" +
+                              std::to_string(a[0].version) + ", gyro v" + std::to_string(a[1].version) +
+                              ", mag v" + std::to_string(a[2].version) + ")";
+  EXPECT_NE(r2.err.find(resumed), std::string::npos) << r2.err;
+  EXPECT_EQ(load(st).sensors[0].samples, 8000);
+}
+
+TEST_F(Run, ACorruptStateFileIsReportedAndLeftUntouchedUntilReset) {
+  const fs::path good = file("good.json");
+  ASSERT_EQ(run({"--speed", "max", "--duration", "70", "--state", good}).exit_code, 0);
+  const std::string text = readFile(good);
+  ASSERT_FALSE(text.empty());
+
+  struct Case {
+    const char* name;
+    std::string content;
+    const char* expect;
+  };
+  std::string nan_text = text;
+  const std::size_t p = nan_text.find("\"weight_sum\":");
+  ASSERT_NE(p, std::string::npos);
+  nan_text.replace(p, 13, "\"weight_sum\":NaN,\"x\":");
+  std::string version = text;
+  version.replace(version.find("imucal.state/1"), 14, "imucal.state/2");
+  std::string digit = text;
+  const std::size_t q = digit.find("\"samples\":") + 10;
+  digit[q] = digit[q] == '7' ? '6' : '7';
+  const std::vector<Case> cases{{"truncated", text.substr(0, text.size() * 2 / 3), "not valid JSON"},
+                                {"nan", nan_text, "not valid JSON"},
+                                {"version", version, "incompatible version"},
+                                {"digit", digit, "checksum mismatch"},
+                                {"empty", "", "not valid JSON"}};
+  for (const Case& c : cases) {
+    const fs::path f = file(std::string(c.name) + ".json");
+    {
+      std::ofstream out(f, std::ios::binary);
+      out << c.content;
+    }
+    Finished r = run({"--speed", "max", "--duration", "5", "--state", f});
+    EXPECT_EQ(r.exit_code, 1) << c.name << ": " << r.err;
+    EXPECT_NE(r.err.find(f.string()), std::string::npos) << c.name << ": the message names the file: " << r.err;
+    EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.name << ": " << r.err;
+    EXPECT_NE(r.err.find("--reset"), std::string::npos) << r.err;
+    EXPECT_EQ(readFile(f), c.content) << c.name << ": the file must stay byte for byte";
+    EXPECT_FALSE(fs::exists(f.string() + ".tmp")) << c.name;
+  }
+  // --reset starts from scratch and replaces the bad file with a valid one.
+  const fs::path f = file("truncated.json");
+  Finished r = run({"--speed", "max", "--duration", "70", "--state", f, "--reset"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("resumed"), std::string::npos);
+  const auto s = load(f);
+  ASSERT_EQ(s.sensors.size(), 1U);
+  EXPECT_EQ(s.sensors[0].samples, 3500);
+}
+
+TEST_F(Run, KillNineNeverLeavesACorruptStateAndARestartResumesItsAcceptedCalibration) {
+  const fs::path st = file("state.json");
+  // An endless simulated stream at full speed saving at every accepted change and every 0.1 s.
+  fs::path err;
+  const pid_t pid = start({"--speed", "max", "--state", st, "--save-interval", "0", "--checkpoint", "0.1"}, err);
+  ASSERT_GT(pid, 0);  // never kill(-1): that signals every process of the user
+  // Read the file while it is being replaced over and over: every read is a complete document.
+  int valid_reads = 0;
+  for (int i = 0; i < 40; ++i) {
+    std::this_thread::sleep_for(50ms);
+    if (!fs::exists(st)) continue;
+    auto r = imucal::app::loadStateFile(st);
+    ASSERT_TRUE(r.ok()) << "read " << i << ": " << r.error();
+    ++valid_reads;
+  }
+  ASSERT_EQ(::kill(pid, SIGKILL), 0);
+  const Finished k = wait(pid, err);
+  ASSERT_EQ(k.signal, SIGKILL) << k.err;
+  EXPECT_GT(valid_reads, 10);
+  const auto before = load(st);
+  ASSERT_EQ(before.sensors.size(), 1U);
+  const auto& a = before.sensors[0].accepted;
+  ASSERT_TRUE(a[0].valid) << "the accelerometer was accepted within 2 s of a full-speed simulation";
+
+  Finished r = run({"--speed", "max", "--duration", "5", "--state", st});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string resumed = "(" + std::to_string(before.sensors[0].samples) + " samples; accel v" +
+                              std::to_string(a[0].version) + ", gyro v" + std::to_string(a[1].version) +
+                              ", mag v" + std::to_string(a[2].version) + ")";
+  EXPECT_NE(r.err.find(resumed), std::string::npos) << r.err;
+  const auto after = load(st);
+  EXPECT_EQ(after.sensors[0].samples, before.sensors[0].samples + 250);
+  for (std::size_t k2 = 0; k2 < 3; ++k2) {
+    EXPECT_GE(after.sensors[0].accepted[k2].version, a[k2].version);
+    if (after.sensors[0].accepted[k2].version == a[k2].version) {
+      EXPECT_EQ(after.sensors[0].accepted[k2].est.cal.b, a[k2].est.cal.b) << "kept as it was";
+    }
+  }
+}
+
+TEST_F(Run, SigtermStopsCleanlyAndSavesTheState) {
+  const fs::path st = file("state.json");
+  fs::path err;
+  const pid_t pid = start({"--speed", "1", "--state", st}, err);  // real time, endless
+  ASSERT_GT(pid, 0);  // never kill(-1): that signals every process of the user
+  std::this_thread::sleep_for(1500ms);
+  ASSERT_EQ(::kill(pid, SIGTERM), 0);
+  const Finished f = wait(pid, err);
+  EXPECT_EQ(f.exit_code, 0) << f.err;
+  EXPECT_NE(f.err.find("stopped by a signal"), std::string::npos) << f.err;
+  const auto s = load(st);
+  ASSERT_EQ(s.sensors.size(), 1U);
+  EXPECT_GT(s.sensors[0].samples, 10);
+}
+
+TEST_F(Run, BadArgumentsAreUsageErrors) {
+  EXPECT_EQ(run({"--speed", "fast"}).exit_code, 2);
+  EXPECT_EQ(run({"--speed", "0"}).exit_code, 2);
+  EXPECT_EQ(run({"--source", "nonsense:x"}).exit_code, 2);
+  Finished r = run({"--source", "replay:" + file("missing.csv").string()});
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+}
+
+}  // namespace
