@@ -30,3 +30,6 @@ imucal_add_test(app_run_tests
   LIBS imucal::estimator imucal::hardware nlohmann_json::nlohmann_json)
 add_dependencies(app_run_tests imucal)
 target_compile_definitions(app_run_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+imucal_add_test(app_run_dds_tests SOURCES test_cli_run_dds.cpp LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(app_run_dds_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(app_run_dds_tests imucal)
