@@ -41,3 +41,9 @@ imucal_configure_target(study_online_efficiency)
 # Gyro characterisation (issue 6): the overlapping Allan deviation of a 1-hour log.
 imucal_add_bench(bench_allan SOURCES bench_allan.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_bench(bench_serial SOURCES bench_serial.cpp LIBS imucal::hardware)
+
+# DDS (issue 4): raw -> OnlinePipeline relay (or `--service CMD`) -> corrected across processes on
+# loopback, latency and throughput, next to ddsperf with the same config (docs/dds.md).
+add_executable(bench_dds bench_dds.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp)
+target_link_libraries(bench_dds PRIVATE imucal::transport imucal::estimator imucal::simulation)
+imucal_configure_target(bench_dds)

@@ -340,6 +340,11 @@ void Writer<Msg>::write(const Msg& message) {
 }
 
 template <class Msg>
+void Writer<Msg>::flush() {
+  dds_write_flush(writer_.get());
+}
+
+template <class Msg>
 std::size_t Writer<Msg>::matchedReaders() const {
   dds_publication_matched_status_t st{};
   check(dds_get_publication_matched_status(writer_.get(), &st), "publication matched status");

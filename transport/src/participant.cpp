@@ -27,6 +27,8 @@ void Entity::reset() noexcept {
   handle_ = 0;
 }
 
+void setWriteBatching(bool enable) { dds_write_set_batch(enable); }
+
 std::string_view loopbackConfig() { return detail::kLoopbackConfigXml; }
 
 std::string defaultConfig() {

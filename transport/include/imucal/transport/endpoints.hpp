@@ -43,6 +43,8 @@ class Writer {
 
   /// Publishes one message (sensor_id must be 1..63 bytes, else Error).
   void write(const Msg& message);
+  /// Sends what write batching (setWriteBatching) holds back; a no-op without it.
+  void flush();
   /// Number of readers currently matched.
   [[nodiscard]] std::size_t matchedReaders() const;
   /// Waits until at least n readers are matched; false on timeout.

@@ -46,6 +46,11 @@ class Entity {
   std::int32_t handle_ = 0;
 };
 
+/// Process-wide write batching (Cyclone's Internal/WriteBatch, dds_write_set_batch): with it, a
+/// write is queued until Writer::flush() or a full packet, so a burst of small samples goes out
+/// in few datagrams. Call before creating participants. Off by default.
+void setWriteBatching(bool enable);
+
 /// The project's loopback configuration (the text of config/cyclonedds-loopback.xml).
 [[nodiscard]] std::string_view loopbackConfig();
 /// CYCLONEDDS_URI when set and not empty, else loopbackConfig().

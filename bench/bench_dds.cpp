@@ -1,0 +1,512 @@
+// bench_dds: the DDS path of the service on loopback, measured against Cyclone's own ddsperf in
+// the same run (docs/dds.md).
+//
+//   bench_dds [--sensors 1000] [--rate 100] [--seconds 10] [--latency-sensors 10]
+//             [--latency-seconds 5] [--domain 140] [--service "imucal run --source dds ..."]
+//             [--no-ddsperf] [--no-pipeline] [--batch]
+//
+// --no-pipeline: the relay only copies raw to corrected (the DDS path alone); --batch: write
+// batching (transport::setWriteBatching) with a flush per slice / per taken batch.
+// This process writes imucal/raw and reads imucal/corrected. The process in the middle is, by
+// default, this program re-executed as a relay (`bench_dds --relay`): it takes imucal/raw, runs
+// app::OnlinePipeline (the estimators of `imucal calibrate --method online`, one per sensor_id)
+// on every sample, corrects it with the current estimates (transport::correct) and writes
+// imucal/corrected. With --service, that command is started instead (e.g. `imucal run --source
+// dds`); it must copy the raw stamp into the corrected stamp.
+//
+// Each raw sample's stamp is CLOCK_MONOTONIC [ns] taken just before its dds_write, so the
+// latency of a corrected sample is now − stamp when it is taken (both processes on one clock).
+// Phases: (1) latency: --latency-sensors × 100 Hz, evenly spaced; (2) throughput: --sensors ×
+// --rate for --seconds, written in 1 ms slices. Then ddsperf ping/pong (one-hop = RTT/2) and
+// pub/sub with the same config (written to a temporary file from the embedded one, so the
+// comparison is like for like) and a 160-byte payload (about an imucal/raw sample).
+#include <imucal/simulation/scenario.hpp>
+#include <imucal/transport/transport.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <unordered_map>
+#include <vector>
+
+#include <csignal>
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "../app/online.hpp"
+
+extern char** environ;
+
+namespace {
+
+namespace tp = imucal::transport;
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using imucal::Channel;
+using imucal::Sample;
+
+std::int64_t monoNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000LL + ts.tv_nsec;
+}
+
+volatile std::sig_atomic_t g_stop = 0;
+extern "C" void onTerm(int /*sig*/) { g_stop = 1; }
+
+// --- the relay: raw -> pipeline -> corrected ---------------------------------------------------
+
+struct SensorState {
+  imucal::app::OnlinePipeline pipeline;
+  std::int64_t last_t = -1;
+};
+
+tp::Correction correctionOf(const imucal::app::OnlineRun& run) {
+  tp::Correction k;
+  if (run.accel && run.accel->estimate().state != imucal::OnlineState::collecting) {
+    k.accel = run.accel->estimate().cal;
+    k.accel_accepted = run.accel->estimate().state == imucal::OnlineState::calibrated;
+  }
+  if (run.mag && run.mag->estimate().state != imucal::OnlineState::collecting) {
+    k.mag = run.mag->estimate().cal;
+    k.mag_accepted = run.mag->estimate().state == imucal::OnlineState::calibrated;
+  }
+  if (run.gyro) {
+    const imucal::GyroEstimate g = run.gyro->estimate();
+    if (g.initialised) {
+      k.gyro_bias_dps = g.bias_dps;
+      k.gyro_scale = g.scale;
+      k.gyro_accepted = g.bias_std_dps.maxCoeff() < 0.05;
+    }
+  }
+  return k;
+}
+
+int relay(std::uint32_t domain, bool pipeline, bool batching) {
+  std::signal(SIGTERM, onTerm);
+  std::signal(SIGINT, onTerm);
+  tp::setWriteBatching(batching);
+  tp::Participant p(domain);
+  tp::RawReader in(p, {.reliable = std::nullopt, .depth = 4096});
+  tp::CorrectedWriter out(p);
+  std::unordered_map<std::string, SensorState> sensors;
+  imucal::app::OnlineSettings settings;
+  settings.rate_hz = 100.0;
+  const std::uint8_t channels =
+      static_cast<std::uint8_t>(static_cast<unsigned>(Channel::time) | static_cast<unsigned>(Channel::accel) |
+                                static_cast<unsigned>(Channel::gyro) | static_cast<unsigned>(Channel::mag));
+  std::vector<tp::RawMessage> batch;
+  tp::CorrectedMessage c;
+  std::uint64_t n = 0;
+  std::int64_t busy_ns = 0;
+  while (g_stop == 0) {
+    batch.clear();
+    if (in.takeWait(batch, 100ms, 1024) == 0) continue;
+    const std::int64_t b0 = monoNs();
+    for (const tp::RawMessage& raw : batch) {
+      auto it = sensors.find(raw.sensor_id);
+      if (it == sensors.end()) {
+        it = sensors.emplace(raw.sensor_id, SensorState{imucal::app::OnlinePipeline(settings, channels)}).first;
+      }
+      SensorState& s = it->second;
+      if (pipeline && raw.sample.t_ns > s.last_t) {  // the pipeline needs increasing stamps
+        s.pipeline.update(raw.sample);
+        s.last_t = raw.sample.t_ns;
+      }
+      tp::correct(raw, correctionOf(s.pipeline.run()), c);
+      out.write(c);
+      ++n;
+    }
+    out.flush();
+    busy_ns += monoNs() - b0;
+  }
+  std::cerr << "relay: " << n << " samples, " << sensors.size() << " sensors, "
+            << (n > 0 ? static_cast<double>(busy_ns) / static_cast<double>(n) / 1e3 : 0.0)
+            << " us per sample between takes (pipeline, correct, write)\n";
+  return 0;
+}
+
+// --- child processes ---------------------------------------------------------------------------
+
+pid_t spawnArgs(const std::vector<std::string>& args, const std::optional<fs::path>& out,
+                const std::vector<std::string>& extra_env = {}) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  if (out) posix_spawn_file_actions_addopen(&fa, 1, out->c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::vector<char*> argv;
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  std::vector<std::string> env_store;
+  for (char** e = environ; *e != nullptr; ++e) {
+    if (std::strncmp(*e, "CYCLONEDDS_URI=", 15) != 0 || extra_env.empty()) env_store.emplace_back(*e);
+  }
+  for (const auto& e : extra_env) env_store.push_back(e);
+  std::vector<char*> envp;
+  for (auto& e : env_store) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  pid_t pid = -1;
+  if (posix_spawnp(&pid, argv[0], &fa, nullptr, argv.data(), envp.data()) != 0) pid = -1;
+  posix_spawn_file_actions_destroy(&fa);
+  return pid;
+}
+
+int waitPid(pid_t pid) {
+  int st = 0;
+  if (waitpid(pid, &st, 0) != pid) return -1;
+  return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+std::vector<std::string> splitWords(const std::string& s) {
+  std::istringstream is(s);
+  std::vector<std::string> v;
+  for (std::string w; is >> w;) v.push_back(w);
+  return v;
+}
+
+// --- statistics ----------------------------------------------------------------------------------
+
+struct Latency {
+  double median_us = 0, p90_us = 0, p99_us = 0, max_us = 0;
+  std::size_t n = 0;
+};
+Latency latencyOf(std::vector<std::int64_t> ns) {
+  Latency l;
+  l.n = ns.size();
+  if (ns.empty()) return l;
+  std::sort(ns.begin(), ns.end());
+  auto q = [&](double f) {
+    return static_cast<double>(ns[std::min(ns.size() - 1, static_cast<std::size_t>(f * static_cast<double>(ns.size())))]) / 1e3;
+  };
+  l.median_us = q(0.5);
+  l.p90_us = q(0.9);
+  l.p99_us = q(0.99);
+  l.max_us = static_cast<double>(ns.back()) / 1e3;
+  return l;
+}
+
+// --- the measuring side --------------------------------------------------------------------------
+
+struct PhaseResult {
+  double seconds = 0;
+  std::uint64_t written = 0;
+  std::uint64_t received = 0;
+  Latency latency;
+};
+
+struct Streams {
+  std::vector<std::vector<Sample>> data;  // a few simulated streams, shared by the sensors
+};
+
+Streams makeStreams(std::size_t streams, std::size_t samples) {
+  Streams s;
+  for (std::size_t i = 0; i < streams; ++i) {
+    imucal::sim::ScenarioOptions so = imucal::sim::defaultServiceScenario();
+    so.base.seed = 1 + i;
+    so.base.rate_hz = 100.0;
+    auto g = imucal::sim::ScenarioGenerator::create(so);
+    if (!g) throw std::runtime_error(g.error());
+    auto& v = s.data.emplace_back();
+    v.reserve(samples);
+    for (std::size_t k = 0; k < samples; ++k) v.push_back(g.value().next().sample);
+  }
+  return s;
+}
+
+/// Writes sensors × rate samples/s for seconds (in slices of slice_ns), reading corrected on a
+/// second thread; the latency of every corrected sample received.
+PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& streams,
+                     std::size_t& cursor, int sensors, double rate, double seconds,
+                     std::int64_t slice_ns, const std::string& prefix) {
+  std::atomic<bool> done{false};
+  std::vector<std::int64_t> lat;
+  lat.reserve(static_cast<std::size_t>(sensors * rate * seconds) + 1024);
+  std::uint64_t received = 0;
+  std::thread reader([&] {
+    std::vector<tp::CorrectedMessage> got;
+    std::int64_t quiet_since = 0;
+    while (true) {
+      got.clear();
+      r.takeWait(got, 20ms, 1024);
+      const std::int64_t now = monoNs();
+      for (const auto& c : got) {
+        if (c.sensor_id.rfind(prefix, 0) != 0) continue;
+        lat.push_back(now - c.stamp_ns);
+        ++received;
+      }
+      if (!done.load()) {
+        quiet_since = now;
+      } else if (!got.empty()) {
+        quiet_since = now;
+      } else if (now - quiet_since > 300'000'000) {
+        break;  // 0.3 s without data after the writer finished
+      }
+    }
+  });
+  std::vector<std::string> ids;
+  for (int i = 0; i < sensors; ++i) ids.push_back(prefix + std::to_string(i));
+  const double total_rate = sensors * rate;
+  const auto total = static_cast<std::uint64_t>(total_rate * seconds);
+  tp::RawMessage m;
+  const std::int64_t t0 = monoNs();
+  std::uint64_t written = 0;
+  int next_sensor = 0;
+  while (written < total) {
+    // Samples due by now (at most one slice ahead).
+    const std::int64_t now = monoNs();
+    const auto due = std::min<std::uint64_t>(
+        total, static_cast<std::uint64_t>(static_cast<double>(now - t0 + slice_ns) * total_rate / 1e9));
+    while (written < due) {
+      const auto& stream = streams.data[static_cast<std::size_t>(next_sensor) % streams.data.size()];
+      const std::size_t k = (cursor + written / static_cast<std::uint64_t>(sensors)) % stream.size();
+      m.sensor_id = ids[static_cast<std::size_t>(next_sensor)];
+      m.sample = stream[k];
+      m.sample.t_ns = monoNs();
+      w.write(m);
+      ++written;
+      if (++next_sensor == sensors) next_sensor = 0;
+    }
+    w.flush();
+    const std::int64_t next_due = t0 + static_cast<std::int64_t>(static_cast<double>(written + 1) * 1e9 / total_rate) - slice_ns;
+    const std::int64_t wait = next_due - monoNs();
+    if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
+  }
+  const double elapsed = static_cast<double>(monoNs() - t0) / 1e9;
+  done = true;
+  reader.join();
+  cursor += written / static_cast<std::uint64_t>(sensors);
+  PhaseResult res;
+  res.seconds = elapsed;
+  res.written = written;
+  res.received = received;
+  res.latency = latencyOf(std::move(lat));
+  return res;
+}
+
+// --- ddsperf ---------------------------------------------------------------------------------------
+
+struct DdsperfResult {
+  std::optional<Latency> rtt;           // median over the seconds of its per-second percentiles
+  std::optional<double> rate_per_s;     // sub: samples/s
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+double medianOf(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+DdsperfResult runDdsperf(std::uint32_t domain, const fs::path& config, const fs::path& dir,
+                         double seconds) {
+  DdsperfResult res;
+  const std::vector<std::string> env{"CYCLONEDDS_URI=file://" + config.string()};
+  const std::string dom = std::to_string(domain);
+  const std::string dur = std::to_string(static_cast<int>(std::ceil(seconds)));
+  const std::string dur_long = std::to_string(static_cast<int>(std::ceil(seconds)) + 2);
+  // Latency: ping/pong, ping triggered by a waitset like our readers.
+  {
+    const pid_t pong = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "pong", "waitset"}, dir / "pong.txt", env);
+    std::this_thread::sleep_for(300ms);
+    const pid_t ping = spawnArgs({"ddsperf", "-i", dom, "-D", dur, "ping", "size", "160", "waitset"}, dir / "ping.txt", env);
+    if (ping > 0) waitPid(ping);
+    if (pong > 0) {
+      ::kill(pong, SIGTERM);
+      waitPid(pong);
+    }
+    const std::string text = slurp(dir / "ping.txt");
+    const std::regex re(R"(size 160 mean ([0-9.]+)us min ([0-9.]+)us 50% ([0-9.]+)us 90% ([0-9.]+)us 99% ([0-9.]+)us max ([0-9.]+)us cnt ([0-9]+))");
+    std::vector<double> p50, p90, p99, mx;
+    std::size_t cnt = 0;
+    bool first = true;
+    for (std::sregex_iterator it(text.begin(), text.end(), re), end; it != end; ++it) {
+      if (first) {  // the first second includes discovery
+        first = false;
+        continue;
+      }
+      p50.push_back(std::stod((*it)[3]));
+      p90.push_back(std::stod((*it)[4]));
+      p99.push_back(std::stod((*it)[5]));
+      mx.push_back(std::stod((*it)[6]));
+      cnt += std::stoul((*it)[7]);
+    }
+    if (!p50.empty()) {
+      res.rtt = Latency{medianOf(p50), medianOf(p90), medianOf(p99), *std::max_element(mx.begin(), mx.end()), cnt};
+    }
+  }
+  // Throughput: pub as fast as possible, sub counts.
+  {
+    const pid_t sub = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "sub", "waitset"}, dir / "sub.txt", env);
+    std::this_thread::sleep_for(300ms);
+    const pid_t pub = spawnArgs({"ddsperf", "-i", dom, "-D", dur, "pub", "size", "160"}, dir / "pub.txt", env);
+    if (pub > 0) waitPid(pub);
+    if (sub > 0) {
+      ::kill(sub, SIGTERM);
+      waitPid(sub);
+    }
+    const std::string text = slurp(dir / "sub.txt");
+    const std::regex re(R"(size 160 total .*? ([0-9.]+) kS/s)");
+    std::vector<double> rates;
+    for (std::sregex_iterator it(text.begin(), text.end(), re), end; it != end; ++it) {
+      rates.push_back(std::stod((*it)[1]) * 1e3);
+    }
+    if (rates.size() > 2) res.rate_per_s = medianOf(std::vector<double>(rates.begin() + 1, rates.end() - 1));
+    else if (!rates.empty()) res.rate_per_s = medianOf(rates);
+  }
+  return res;
+}
+
+void printLatency(const char* what, const Latency& l) {
+  std::printf("  %-44s median %8.1f us  p90 %8.1f us  p99 %8.1f us  max %9.1f us  (n = %zu)\n",
+              what, l.median_us, l.p90_us, l.p99_us, l.max_us, l.n);
+}
+
+struct Args {
+  int sensors = 1000;
+  double rate = 100.0;
+  double seconds = 10.0;
+  int latency_sensors = 10;
+  double latency_seconds = 5.0;
+  std::uint32_t domain = 140;
+  std::string service;
+  bool ddsperf = true;
+  bool pipeline = true;
+  bool batch = false;
+};
+
+int measure(const Args& a, const char* self) {
+  const fs::path dir = fs::temp_directory_path() / ("bench_dds_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const fs::path config = dir / "cyclonedds-loopback.xml";
+  {
+    std::ofstream(config) << tp::loopbackConfig();
+  }
+  std::printf("bench_dds: domain %u, loopback config (embedded; %s for ddsperf)\n", a.domain, config.c_str());
+  std::vector<std::string> mid = a.service.empty()
+                                     ? std::vector<std::string>{self, "--relay", "--domain", std::to_string(a.domain),
+                                                                a.pipeline ? "--relay" : "--no-pipeline",
+                                                                a.batch ? "--batch" : "--relay"}
+                                     : splitWords(a.service);
+  std::printf("middle process: %s\n", a.service.empty() ? "bench_dds --relay (OnlinePipeline in the relay)" : a.service.c_str());
+  const pid_t relay_pid = spawnArgs(mid, std::nullopt);
+  if (relay_pid <= 0) {
+    std::fprintf(stderr, "bench_dds: cannot start %s\n", mid.front().c_str());
+    return 1;
+  }
+  int rc = 0;
+  {
+    tp::setWriteBatching(a.batch);
+    tp::Participant p(a.domain);
+    tp::RawWriter w(p, {.reliable = std::nullopt, .depth = 4096});
+    tp::CorrectedReader r(p, {.reliable = std::nullopt, .depth = 4096});
+    if (!w.waitForReaders(1, 10s) || !r.waitForWriters(1, 10s)) {
+      std::fprintf(stderr, "bench_dds: the middle process did not match within 10 s\n");
+      rc = 1;
+    } else {
+      std::this_thread::sleep_for(500ms);  // discovery settles
+      const std::size_t need = static_cast<std::size_t>((a.latency_seconds + a.seconds) * std::max(1.0, a.rate)) + 16;
+      const Streams streams = makeStreams(16, std::min<std::size_t>(need, 20000));
+      std::size_t cursor = 0;
+      // Warm-up: the pipelines' first solves.
+      (void)runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, 1.0, 1'000'000, "lat");
+      const PhaseResult lat = runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, a.latency_seconds, 0, "lat");
+      const PhaseResult thr = runPhase(w, r, streams, cursor, a.sensors, a.rate, a.seconds, 1'000'000, "thr");
+      std::printf("\nimucal raw -> %s -> corrected (2 DDS hops + pipeline):\n", a.service.empty() ? "relay" : "service");
+      std::printf("  latency phase: %d sensors x 100 Hz for %.1f s: wrote %lu, received %lu\n", a.latency_sensors,
+                  lat.seconds, static_cast<unsigned long>(lat.written), static_cast<unsigned long>(lat.received));
+      printLatency("raw written -> corrected taken", lat.latency);
+      std::printf("  throughput phase: %d sensors x %.0f Hz for %.1f s: raw in %.0f /s, corrected out %.0f /s "
+                  "(received %lu of %lu, %.3f %% lost)\n",
+                  a.sensors, a.rate, thr.seconds, static_cast<double>(thr.written) / thr.seconds,
+                  static_cast<double>(thr.received) / thr.seconds, static_cast<unsigned long>(thr.received),
+                  static_cast<unsigned long>(thr.written),
+                  100.0 * (1.0 - static_cast<double>(thr.received) / static_cast<double>(std::max<std::uint64_t>(1, thr.written))));
+      printLatency("raw written -> corrected taken (loaded)", thr.latency);
+      std::printf("RESULT imucal lat_median_us=%.1f lat_p99_us=%.1f loaded_median_us=%.1f loaded_p99_us=%.1f in_per_s=%.0f out_per_s=%.0f\n",
+                  lat.latency.median_us, lat.latency.p99_us, thr.latency.median_us, thr.latency.p99_us,
+                  static_cast<double>(thr.written) / thr.seconds, static_cast<double>(thr.received) / thr.seconds);
+    }
+  }
+  ::kill(relay_pid, SIGTERM);
+  waitPid(relay_pid);
+  if (a.ddsperf && rc == 0) {
+    const DdsperfResult d = runDdsperf(a.domain + 1, config, dir, std::max(3.0, a.latency_seconds));
+    std::printf("\nddsperf (same config, 160-byte KS samples, waitset):\n");
+    if (d.rtt) {
+      printLatency("ping/pong round trip (2 hops)", *d.rtt);
+      std::printf("  one-hop median (RTT/2) %.1f us; imucal median / one-hop = %s\n", d.rtt->median_us / 2,
+                  "see RESULT line");
+      std::printf("RESULT ddsperf rtt_median_us=%.1f rtt_p99_us=%.1f one_hop_median_us=%.1f\n", d.rtt->median_us,
+                  d.rtt->p99_us, d.rtt->median_us / 2);
+    } else {
+      std::printf("  ping: no result (see %s)\n", (dir / "ping.txt").c_str());
+    }
+    if (d.rate_per_s) {
+      std::printf("  pub/sub as fast as possible: %.0f samples/s\nRESULT ddsperf sub_per_s=%.0f\n", *d.rate_per_s, *d.rate_per_s);
+    } else {
+      std::printf("  sub: no result (see %s)\n", (dir / "sub.txt").c_str());
+    }
+  }
+  if (rc == 0 && !a.ddsperf) fs::remove_all(dir);
+  return rc;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args a;
+  bool is_relay = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    auto val = [&]() -> std::string {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "bench_dds: %s needs a value\n", k.c_str());
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (k == "--relay") is_relay = true;
+    else if (k == "--sensors") a.sensors = std::stoi(val());
+    else if (k == "--rate") a.rate = std::stod(val());
+    else if (k == "--seconds") a.seconds = std::stod(val());
+    else if (k == "--latency-sensors") a.latency_sensors = std::stoi(val());
+    else if (k == "--latency-seconds") a.latency_seconds = std::stod(val());
+    else if (k == "--domain") a.domain = static_cast<std::uint32_t>(std::stoul(val()));
+    else if (k == "--service") a.service = val();
+    else if (k == "--no-ddsperf") a.ddsperf = false;
+    else if (k == "--no-pipeline") a.pipeline = false;
+    else if (k == "--batch") a.batch = true;
+    else {
+      std::fprintf(stderr, "usage: bench_dds [--sensors N] [--rate HZ] [--seconds S] [--latency-sensors N] "
+                           "[--latency-seconds S] [--domain D] [--service CMD] [--no-ddsperf] [--no-pipeline] [--batch]\n");
+      return 2;
+    }
+  }
+  try {
+    if (is_relay) return relay(a.domain, a.pipeline, a.batch);
+    return measure(a, "/proc/self/exe");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_dds: %s\n", e.what());
+    return 1;
+  }
+}
