@@ -93,7 +93,7 @@ struct ServiceOptions {
   double gyro_bias_std_max_dps = 0.05;   ///< gyro accept gate [deg/s]
   double gyro_scale_std_max = 0.01;      ///< gyro accept gate [1]
   double status_period_s = 1.0;          ///< sample time between status reports per sensor [s]
-  double gyro_decide_period_s = 0.25;    ///< sample time between gyro accept decisions [s]
+  double gyro_decide_period_s = 1.0;     ///< sample time between gyro accept decisions [s]
   /// Corrected mag: the accepted A·(m − b) times this / radius [µT]; 0: the ellipsoid's own size
   /// in µT (its sensorRadius()), so the corrected field keeps the sensor's scale.
   double mag_field_uT = 0.0;
