@@ -376,7 +376,7 @@ std::string sourceSpecHelp() {
          "  serial:DEVICE?baud=115200&columns=ax,ay,az,gx,gy,gz,mx,my,mz&units=raw|eng\n"
          "      [&device=mpu9250|icm20948|bno055&accel_range=2&gyro_range=250&mag_bits=16\n"
          "       &sync=1&wait=0&reconnect_ms=100&reconnect_max_ms=2000&stall_ms=1000&max_line=1024\n"
-         "       &batch_ms=4]\n"
+         "       &batch_ms=10]\n"
          "      a microcontroller printing one reading a line; time stamps from the host's\n"
          "      monotonic clock unless the columns include t (s) or t_ms (ms); batch_ms: wait\n"
          "      this long after the first bytes before reading (fewer wake-ups, more latency)\n"

@@ -3,7 +3,7 @@
 // time of the consuming thread per sample.
 //   BM_SerialLinePaced1kHz/B: a writer thread prints one line every 1 ms, as a board at 1 kHz
 //     does; the source batches for B µs after the first bytes (SerialOptions::batch; 0 = one
-//     poll wake-up and read per line, 4000 = the default). CPU time per iteration × 1000 /s is
+//     poll wake-up and read per line, 10000 = the default). CPU time per iteration × 1000 /s is
 //     the fraction of a core at 1 kHz.
 //   BM_SerialLineBurst: lines written as fast as the pty takes them (many lines per read): the
 //     framing and parsing cost alone.
@@ -117,7 +117,7 @@ void BM_ParseLine(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_SerialLinePaced1kHz)->Arg(0)->Arg(4000)->Iterations(3000);
+BENCHMARK(BM_SerialLinePaced1kHz)->Arg(0)->Arg(4000)->Arg(10000)->Iterations(3000);
 BENCHMARK(BM_SerialLineBurst);
 BENCHMARK(BM_ParseLine);
 BENCHMARK_MAIN();

@@ -134,6 +134,7 @@ void SerialSource::closePort() {
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
   streaming_batches_ = false;
+  read_again_ = false;
 }
 
 void SerialSource::setState(SourceState s, std::string detail) {
@@ -268,8 +269,10 @@ Result<std::optional<Sample>, SourceError> SerialSource::next(std::chrono::milli
     const auto until = now < stall_at ? std::min(deadline, stall_at) : deadline;
     Waker::Wake w = Waker::Wake::readable;
     std::int64_t t_wake = 0;
-    const bool unpolled = streaming_batches_;
-    if (unpolled) {
+    const bool unpolled = streaming_batches_ || read_again_;
+    if (read_again_) {
+      t_wake = monotonicNowNs();  // the last read filled the buffer: more is waiting already
+    } else if (streaming_batches_) {
       // The last read returned bytes, so more are on their way: sleep for one batch and read
       // without polling, one wake-up for several lines (stop() still ends the sleep at once).
       t_wake = monotonicNowNs();
@@ -291,10 +294,12 @@ Result<std::optional<Sample>, SourceError> SerialSource::next(std::chrono::milli
     if (n > 0) {
       last_bytes_ = Clock::now();
       streaming_batches_ = options_.batch.count() > 0;
+      read_again_ = static_cast<std::size_t>(n) == read_buf_.size();
       consume(read_buf_.data(), static_cast<std::size_t>(n), t_wake, monotonicNowNs());
       continue;
     }
     streaming_batches_ = false;
+    read_again_ = false;
     // A read without poll returns 0 when nothing arrived (a raw tty with VMIN = VTIME = 0 does
     // so even when non-blocking): not an end of file; poll tells a hang-up apart.
     if (unpolled && n == 0) continue;

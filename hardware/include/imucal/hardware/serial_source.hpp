@@ -9,12 +9,13 @@
 ///   and a logged file follow the same rules (and the same counters in SourceStatus).
 /// - Text lines (a terminal program's header, a firmware's boot banner) before the first sample of
 ///   a connection count as preamble; after it, as malformed.
-/// - Batching (`batch`, default 4 ms): after poll(2) reports the first bytes, the source waits
+/// - Batching (`batch`, default 10 ms): after poll(2) reports the first bytes, the source waits
 ///   `batch` (woken early only by stop()) and reads everything that arrived; while reads keep
 ///   returning bytes it sleeps one batch and reads again without polling, so one wake-up serves
-///   several lines. A wake-up costs ~5-10 µs of CPU on this virtual machine, 0.5-1.2 % of a core
-///   at 1 kHz with one wake-up per line (batch 0); see docs/hardware.md for the measured cost
-///   with the default. The price is up to `batch` of extra latency; 0 turns it off.
+///   several lines (a read that fills the buffer is followed by another at once). A wake-up costs
+///   10-35 µs of CPU on the virtual machines we measured on, 1-3.5 % of a core at 1 kHz with one
+///   wake-up per line (batch 0); docs/hardware.md has the cost with the default. The price is up
+///   to `batch` of extra latency; 0 turns it off.
 /// - Time stamps: the device's when the columns include `t` or `t_ms`; else the host's monotonic
 ///   clock: the k lines completed by one read are stamped evenly over the interval from the
 ///   wake-up (when their first bytes arrived) to the end of the read, line i of k at
@@ -61,7 +62,7 @@ struct SerialOptions {
   std::chrono::milliseconds reconnect_min{100};   ///< first retry after a disconnect
   std::chrono::milliseconds reconnect_max{2000};  ///< backoff doubles up to this
   std::chrono::milliseconds stall_after{1000};    ///< no bytes this long: state stalled
-  std::chrono::microseconds batch{4000};  ///< wait this long after the first bytes, then read
+  std::chrono::microseconds batch{10000};  ///< wait this long after the first bytes, then read
 
   /// Why these options are unusable, or nullopt.
   [[nodiscard]] std::optional<std::string> validate() const;
@@ -100,6 +101,7 @@ class SerialSource final : public SampleSource {
   int fd_ = -1;
   bool seen_sample_ = false;       ///< a sample arrived on this connection
   bool streaming_batches_ = false;  ///< the last read returned bytes: sleep a batch, then read
+  bool read_again_ = false;         ///< the last read filled the buffer: read again at once
   std::chrono::steady_clock::time_point next_attempt_;
   std::chrono::milliseconds backoff_{0};
   std::chrono::steady_clock::time_point last_bytes_;
