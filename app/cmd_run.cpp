@@ -102,6 +102,13 @@ class LiveLine {
     lines_ = n;
   }
 
+  /// Removes the live lines (the exit summary takes their place).
+  void clear() {
+    if (lines_ == 0) return;
+    std::fputs(("\x1b[" + std::to_string(lines_) + "F\x1b[J").c_str(), stderr);
+    lines_ = 0;
+  }
+
  private:
   int lines_ = 0;
 };
@@ -210,7 +217,13 @@ int runRun(const RunArgs& a) {
   lo.checkpoint_s = a.checkpoint_s;
   LiveLine live;
   if (::isatty(STDERR_FILENO) == 1) {
-    lo.on_tick = [&live](const Service& svc, bool /*final*/) { live.draw(svc); };
+    lo.on_tick = [&live](const Service& svc, bool final) {
+      if (final) {
+        live.clear();
+      } else {
+        live.draw(svc);
+      }
+    };
   }
   const RunLoopResult res = src ? runSourceLoop(service, *src, lo, stop) : runDdsLoop(service, *raw_reader, lo, stop);
   for (const auto& m : service.summary()) std::cerr << sensorLine(m) << '\n';
