@@ -90,9 +90,12 @@ TEST(TransportErrors, BadDomainAndBadConfigAreErrorsNotCrashes) {
     EXPECT_LT(e.code(), 0);
     EXPECT_NE(std::string(e.what()).find("creating DDS domain 101"), std::string::npos) << e.what();
   }
-  // An unknown element.
+  // An unknown element (beside the loopback settings, so that a Cyclone that accepted it would
+  // still stay on loopback).
   EXPECT_THROW(Participant(kDomainBase + 1,
-                           "<CycloneDDS><Domain id=\"any\"><Bogus>1</Bogus></Domain></CycloneDDS>"),
+                           "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface "
+                           "name=\"lo\"/></Interfaces><AllowMulticast>false</AllowMulticast></General>"
+                           "<Bogus>1</Bogus></Domain></CycloneDDS>"),
                Error);
   // Nothing was left behind: the domain can now be created with the good config.
   EXPECT_NO_THROW(Participant(kDomainBase + 1));
