@@ -13,6 +13,7 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "stop_signals.hpp"
 #include "sources.hpp"
 
 namespace imucal::app {
@@ -73,20 +74,10 @@ int runRecord(const RecordArgs& a) {
   out.flush();
 
   g_recording.store(src.get());
-  struct sigaction sa {};
-  sa.sa_handler = onStopSignal;
-  sigemptyset(&sa.sa_mask);
-  struct sigaction old_int {}, old_term {};
-  sigaction(SIGINT, &sa, &old_int);
-  sigaction(SIGTERM, &sa, &old_term);
-  struct Restore {
-    struct sigaction i, t;
-    ~Restore() {
-      sigaction(SIGINT, &i, nullptr);
-      sigaction(SIGTERM, &t, nullptr);
-      g_recording.store(nullptr);
-    }
-  } restore{old_int, old_term};
+  struct ClearStop {
+    ~ClearStop() { g_recording.store(nullptr); }
+  } clear_stop;  // declared first: cleared after the handlers are restored
+  const ScopedStopSignals signals(onStopSignal);
 
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();

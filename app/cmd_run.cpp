@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "commands.hpp"
+#include "stop_signals.hpp"
 #include "dds_sink.hpp"
 #include "service.hpp"
 #include "sources.hpp"
@@ -193,20 +194,10 @@ int runRun(const RunArgs& a) {
   RunStop stop;
   if (src) stop.attach(src.get());
   g_stop.store(&stop);
-  struct sigaction sa {};
-  sa.sa_handler = onRunSignal;
-  sigemptyset(&sa.sa_mask);
-  struct sigaction old_int {}, old_term {};
-  sigaction(SIGINT, &sa, &old_int);
-  sigaction(SIGTERM, &sa, &old_term);
-  struct Restore {
-    struct sigaction i, t;
-    ~Restore() {
-      sigaction(SIGINT, &i, nullptr);
-      sigaction(SIGTERM, &t, nullptr);
-      g_stop.store(nullptr);
-    }
-  } restore{old_int, old_term};
+  struct ClearStop {
+    ~ClearStop() { g_stop.store(nullptr); }
+  } clear_stop;  // declared first: cleared after the handlers are restored
+  const ScopedStopSignals signals(onRunSignal);
 
   RunLoopOptions lo;
   lo.speed = speed;
