@@ -12,6 +12,7 @@ add_executable(imucal
   cmd_fit2d.cpp
   cmd_two_point.cpp
   cmd_gyro.cpp
+  gyro_timing.cpp
   online.cpp
   sources.cpp
   cmd_record.cpp

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "gyro_timing.hpp"
 #include "input.hpp"
 #include "json_io.hpp"
 
@@ -75,59 +76,25 @@ Result<GyroLog, std::string> loadGyro(const GyroCommon& c) {
   if ((l.channels & static_cast<std::uint8_t>(Channel::gyro)) == 0) {
     return Unexpected{c.file + ": no gyro columns (name them with --columns gx,gy,gz)"};
   }
-  const bool timed = (l.channels & static_cast<std::uint8_t>(Channel::time)) != 0;
   g.rate_dps.reserve(l.samples.size());
   for (const Sample& s : l.samples) g.rate_dps.push_back(s.gyro_dps);
   const std::size_t n = g.rate_dps.size();
   if (n < 3) return Unexpected{c.file + ": fewer than 3 gyro samples"};
-  if (c.rate_hz) {
-    g.dt_s = 1.0 / *c.rate_hz;
-    g.rate_source = "--rate";
-  } else if (c.duration_s) {
-    g.dt_s = *c.duration_s / static_cast<double>(n);
-    g.rate_source = "--duration (samples / duration)";
-  } else if (timed) {
-    std::vector<double> d;
-    for (std::size_t k = 0; k + 1 < n; ++k) {
-      d.push_back(static_cast<double>(l.samples[k + 1].t_ns - l.samples[k].t_ns) * 1e-9);
-    }
-    std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
-    g.dt_s = d[d.size() / 2];
-    if (!(g.dt_s > 0.0)) {
-      return Unexpected{c.file + ": the time stamps do not increase (median step " +
-                        std::to_string(g.dt_s) + " s); give --rate"};
-    }
-    g.rate_source = "the file's time stamps (median step)";
-    std::size_t irregular = 0;
-    for (std::size_t k = 0; k + 1 < n; ++k) {
-      const double step = static_cast<double>(l.samples[k + 1].t_ns - l.samples[k].t_ns) * 1e-9;
-      if (std::abs(step - g.dt_s) > 0.5 * g.dt_s) ++irregular;
-    }
-    if (irregular > 0) {
-      std::cerr << c.file << ": " << irregular << " of " << n - 1
-                << " time steps differ from the median by more than half of it; bias, drift and "
-                   "allan assume uniform steps (scale integrates over the time stamps)\n";
-    }
-  } else {
-    g.dt_s = 1.0 / 50.0;
-    g.rate_source = "assumed 50 Hz (no time column; give --rate or --duration)";
+  auto timing = gyroTiming(c.file, l, c.rate_hz, c.duration_s);
+  if (!timing) return Unexpected{timing.error()};
+  GyroTiming& tm = timing.value();
+  if (tm.irregular > 0) {
+    std::cerr << c.file << ": " << tm.irregular << " of " << n - 1
+              << " time steps differ from the median by more than half of it; bias, drift and "
+                 "allan assume uniform steps (scale integrates over the time stamps)\n";
   }
-  g.t_s.resize(n);
-  bool use_stamps = timed && !c.rate_hz && !c.duration_s;
-  if (use_stamps) {
-    for (std::size_t k = 0; k + 1 < n; ++k) {
-      if (l.samples[k + 1].t_ns <= l.samples[k].t_ns) {
-        std::cerr << c.file << ": time stamps not increasing after sample " << k
-                  << "; using the nominal interval instead\n";
-        use_stamps = false;
-        break;
-      }
-    }
+  if (tm.not_increasing) {
+    std::cerr << c.file << ": time stamps not increasing after sample " << *tm.not_increasing
+              << "; using the nominal interval instead\n";
   }
-  for (std::size_t k = 0; k < n; ++k) {
-    g.t_s[k] = use_stamps ? static_cast<double>(l.samples[k].t_ns - l.samples[0].t_ns) * 1e-9
-                          : static_cast<double>(k) * g.dt_s;
-  }
+  g.dt_s = tm.dt_s;
+  g.t_s = std::move(tm.t_s);
+  g.rate_source = std::move(tm.rate_source);
   std::cerr << c.file << ": " << n << " gyro samples at " << 1.0 / g.dt_s << " Hz ("
             << g.rate_source << "), " << static_cast<double>(n) * g.dt_s << " s\n";
   return g;

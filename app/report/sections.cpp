@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "../calibrate.hpp"
+#include "../gyro_timing.hpp"
 #include "../json_io.hpp"
 #include "trace_file.hpp"
 
@@ -798,8 +799,8 @@ struct GyroLog {
   std::string rate_source;
 };
 
-/// The gyro samples of a log, their sample interval and times (as imucal gyro finds them:
-/// --rate, else --duration, else the median step of the time stamps, else 50 Hz).
+/// The gyro samples of a log, their sample interval and times, found as `imucal gyro` finds
+/// them (gyroTiming).
 Result<GyroLog, std::string> gyroLog(const std::string& path, const hw::SampleLog& l,
                                      const std::array<bool, 3>& axes, const ReportOptions& o) {
   GyroLog g;
@@ -810,32 +811,11 @@ Result<GyroLog, std::string> gyroLog(const std::string& path, const hw::SampleLo
   for (const Sample& s : l.samples) g.rate_dps.push_back(s.gyro_dps);
   const std::size_t n = g.rate_dps.size();
   if (n < 8) return Unexpected{path + ": fewer than 8 gyro samples"};
-  const bool timed = (l.channels & static_cast<std::uint8_t>(Channel::time)) != 0;
-  bool use_stamps = false;
-  if (o.rate_hz) {
-    g.dt_s = 1.0 / *o.rate_hz;
-    g.rate_source = "--rate";
-  } else if (o.duration_s) {
-    g.dt_s = *o.duration_s / static_cast<double>(n);
-    g.rate_source = "--duration";
-  } else if (timed) {
-    std::vector<double> d;
-    for (std::size_t k = 0; k + 1 < n; ++k) d.push_back(static_cast<double>(l.samples[k + 1].t_ns - l.samples[k].t_ns) * 1e-9);
-    std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
-    g.dt_s = d[d.size() / 2];
-    if (!(g.dt_s > 0.0)) return Unexpected{path + ": the time stamps do not increase; give --rate"};
-    g.rate_source = "the time stamps (median step)";
-    use_stamps = true;
-    for (std::size_t k = 0; k + 1 < n && use_stamps; ++k) use_stamps = l.samples[k + 1].t_ns > l.samples[k].t_ns;
-  } else {
-    g.dt_s = 1.0 / 50.0;
-    g.rate_source = "assumed 50 Hz (no time column; give --rate or --duration)";
-  }
-  g.t_s.resize(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    g.t_s[k] = use_stamps ? static_cast<double>(l.samples[k].t_ns - l.samples[0].t_ns) * 1e-9
-                          : static_cast<double>(k) * g.dt_s;
-  }
+  auto timing = gyroTiming(path, l, o.rate_hz, o.duration_s);
+  if (!timing) return Unexpected{timing.error()};
+  g.dt_s = timing.value().dt_s;
+  g.t_s = std::move(timing.value().t_s);
+  g.rate_source = std::move(timing.value().rate_source);
   return g;
 }
 
