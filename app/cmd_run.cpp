@@ -170,6 +170,9 @@ int runRun(const RunArgs& a) {
   std::optional<transport::RawReader> raw_reader;
   try {
     participant.emplace(static_cast<std::uint32_t>(a.domain));
+    // Batched writes: the loops flush after every batch of samples (every sample when paced), so
+    // a burst of corrected samples leaves in few datagrams (docs/dds.md).
+    transport::setWriteBatching(true);
     dds_sink.emplace(*participant, a.reliable_corrected);
     if (dds_source) raw_reader.emplace(*participant);
   } catch (const std::exception& e) {
@@ -189,6 +192,7 @@ int runRun(const RunArgs& a) {
     }
     std::cerr << "imucal run: " << os.str() << '\n';
     service.publishAccepted();
+    service.flush();
   }
 
   RunStop stop;

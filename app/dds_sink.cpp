@@ -1,6 +1,10 @@
 #include "dds_sink.hpp"
 
 #include <chrono>
+#include <condition_variable>
+#include <mutex>
+#include <optional>
+#include <string>
 #include <vector>
 
 namespace imucal::app {
@@ -93,29 +97,62 @@ void DdsSink::onCorrected(const CorrectedSample& c) {
   }
 }
 
+void DdsSink::flush() {
+  try {
+    corrected_.flush();
+    params_.flush();
+    status_.flush();
+  } catch (const std::exception& e) {
+    failed(e);
+  }
+}
+
 RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const RunLoopOptions& o,
                          RunStop& stop) {
   using Clock = std::chrono::steady_clock;
   RunLoopResult res;
   LoopKeeper keeper(service, o, res);
   const auto start = Clock::now();
+  std::mutex m;  // the service, res, batch, failure
+  std::condition_variable failed_cv;
   std::vector<transport::RawMessage> batch;
   batch.reserve(256);
-  while (!stop.stopped()) {
-    if (o.duration_s > 0.0 && Clock::now() - start >= std::chrono::duration<double>(o.duration_s)) break;
-    batch.clear();
-    try {
-      (void)reader.takeWait(batch, std::chrono::milliseconds(100), 256);
-    } catch (const std::exception& e) {
-      res.ok = false;
-      res.error = std::string("imucal/raw: ") + e.what();
-      break;
+  std::optional<std::string> failure;
+  // Takes everything available and runs it through the service; called with m held.
+  auto drain = [&] {
+    while (!failure) {
+      batch.clear();
+      try {
+        if (reader.take(batch, 256) == 0) break;
+      } catch (const std::exception& e) {
+        failure = std::string("imucal/raw: ") + e.what();
+        failed_cv.notify_all();
+        break;
+      }
+      for (const transport::RawMessage& s : batch) {
+        service.update(s.sensor_id, s.sample);
+        ++res.samples;
+      }
+      service.flush();
     }
-    for (const transport::RawMessage& m : batch) {
-      service.update(m.sensor_id, m.sample);
-      ++res.samples;
+  };
+  reader.onDataAvailable([&] {
+    const std::lock_guard<std::mutex> lock(m);
+    drain();
+  });
+  {
+    std::unique_lock<std::mutex> lock(m);
+    while (!stop.stopped() && !failure) {
+      if (o.duration_s > 0.0 && Clock::now() - start >= std::chrono::duration<double>(o.duration_s)) break;
+      drain();  // a sweep: data that arrived before the listener was set, or a missed notification
+      if (!keeper.poll()) break;
+      failed_cv.wait_for(lock, std::chrono::milliseconds(50));
     }
-    if (!keeper.poll()) break;
+  }
+  reader.onDataAvailable(nullptr);  // returns once a call in progress has ended
+  if (failure) {
+    res.ok = false;
+    res.error = *failure;
   }
   res.stopped = stop.stopped();
   if (res.ok) (void)keeper.save();

@@ -16,6 +16,8 @@ class DdsSink final : public ServiceSink {
   void onParams(const ParamsUpdate& p) override;
   void onStatus(const StatusUpdate& s) override;
   void onCorrected(const CorrectedSample& c) override;
+  /// Flushes the three writers (the service enables write batching: docs/dds.md).
+  void flush() override;
   /// Write errors survived (each also counted, the first kept in words).
   [[nodiscard]] std::uint64_t errors() const { return errors_; }
   [[nodiscard]] const std::string& firstError() const { return first_error_; }
@@ -33,7 +35,10 @@ class DdsSink final : public ServiceSink {
 };
 
 /// Takes raw samples from imucal/raw until stop (or duration_s of host time), feeding each to the
-/// service under its sensor_id; saves the state like runSourceLoop.
+/// service under its sensor_id; saves the state like runSourceLoop. The samples are taken and
+/// processed on Cyclone's receive thread (the reader's data-available listener), and the
+/// corrected samples of each batch flushed at once; this thread keeps the state saves and ticks
+/// and sweeps the reader now and then. One mutex serialises the two on the service.
 [[nodiscard]] RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader,
                                        const RunLoopOptions& options, RunStop& stop);
 

@@ -529,9 +529,11 @@ RunLoopResult runSourceLoop(Service& service, hw::SampleSource& source, const Ru
     service.update(o.sensor_id, s, channels);
     ++res.samples;
     if ((res.samples & 63U) == 0 || o.speed > 0.0) {
+      service.flush();
       if (!keeper.poll()) break;
     }
   }
+  service.flush();
   res.stopped = stop.stopped();
   if (res.ok) (void)keeper.save();
   if (o.on_tick) o.on_tick(service, true);

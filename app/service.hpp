@@ -77,6 +77,8 @@ class ServiceSink {
   virtual void onParams(const ParamsUpdate& p) = 0;
   virtual void onStatus(const StatusUpdate& s) = 0;
   virtual void onCorrected(const CorrectedSample& c) = 0;
+  /// Sends what the sink holds back (DDS write batching); the loops call it after each batch.
+  virtual void flush() {}
 };
 
 /// Prints nothing, keeps nothing (tests, a service without transport).
@@ -123,6 +125,8 @@ class Service {
   void update(std::string_view sensor_id, const Sample& s, std::uint8_t channels = 0);
   /// Final solves and a last status report of every sensor (at the end of a finite source).
   void finish();
+  /// The sink's flush(): sends what it holds back.
+  void flush() { sink_.flush(); }
 
   /// The state to save (accepted calibrations and estimators of every sensor).
   [[nodiscard]] ServiceState saveState() const;

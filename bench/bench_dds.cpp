@@ -100,8 +100,8 @@ tp::Correction correctionOf(const imucal::app::OnlineRun& run) {
 int relay(std::uint32_t domain, bool pipeline, bool batching) {
   std::signal(SIGTERM, onTerm);
   std::signal(SIGINT, onTerm);
-  tp::setWriteBatching(batching);
   tp::Participant p(domain);
+  tp::setWriteBatching(batching);  // after the participant: Cyclone applies it to existing domains
   tp::RawReader in(p, {.reliable = std::nullopt, .depth = 4096});
   tp::CorrectedWriter out(p);
   std::unordered_map<std::string, SensorState> sensors;
@@ -114,11 +114,13 @@ int relay(std::uint32_t domain, bool pipeline, bool batching) {
   tp::CorrectedMessage c;
   std::uint64_t n = 0;
   std::int64_t busy_ns = 0;
+  std::vector<std::int64_t> hop1;  // raw stamp -> taken here, latency-phase sensors
   while (g_stop == 0) {
     batch.clear();
     if (in.takeWait(batch, 100ms, 1024) == 0) continue;
     const std::int64_t b0 = monoNs();
     for (const tp::RawMessage& raw : batch) {
+      if (raw.sensor_id.rfind("lat", 0) == 0) hop1.push_back(b0 - raw.sample.t_ns);  // latency phase
       auto it = sensors.find(raw.sensor_id);
       if (it == sensors.end()) {
         it = sensors.emplace(raw.sensor_id, SensorState{imucal::app::OnlinePipeline(settings, channels)}).first;
@@ -134,6 +136,11 @@ int relay(std::uint32_t domain, bool pipeline, bool batching) {
     }
     out.flush();
     busy_ns += monoNs() - b0;
+  }
+  if (!hop1.empty()) {
+    std::sort(hop1.begin(), hop1.end());
+    std::cerr << "relay: first hop (raw written -> taken in the relay) median "
+              << static_cast<double>(hop1[hop1.size() / 2]) / 1e3 << " us (n = " << hop1.size() << ")\n";
   }
   std::cerr << "relay: " << n << " samples, " << sensors.size() << " sensors, "
             << (n > 0 ? static_cast<double>(busy_ns) / static_cast<double>(n) / 1e3 : 0.0)
@@ -415,8 +422,8 @@ int measure(const Args& a, const char* self) {
   }
   int rc = 0;
   {
-    tp::setWriteBatching(a.batch);
     tp::Participant p(a.domain);
+    tp::setWriteBatching(a.batch);
     tp::RawWriter w(p, {.reliable = std::nullopt, .depth = 4096});
     tp::CorrectedReader r(p, {.reliable = std::nullopt, .depth = 4096});
     if (!w.waitForReaders(1, 10s) || !r.waitForWriters(1, 10s)) {

@@ -10,7 +10,9 @@
 
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <fstream>
+#include <mutex>
 #include <numbers>
 #include <random>
 #include <set>
@@ -313,6 +315,37 @@ TEST(TransportReader, TakeRespectsMaxAndAppends) {
   EXPECT_EQ(all.size(), 590U);
   out.insert(out.end(), all.begin(), all.end());
   for (int i = 0; i < 600; ++i) EXPECT_EQ(out[static_cast<std::size_t>(i)].sample.t_ns, i);
+}
+
+TEST(TransportReader, DataAvailableListenerTakesOnTheReceiveThreadAndCanBeRemoved) {
+  Participant p(kDomainBase + 12);
+  RawReader r(p, {.reliable = std::nullopt, .depth = 0});
+  RawWriter w(p, {.reliable = std::nullopt, .depth = 0});
+  std::mutex m;
+  std::condition_variable cv;
+  std::vector<RawMessage> got;
+  std::set<std::thread::id> threads;
+  r.onDataAvailable([&] {
+    const std::lock_guard<std::mutex> lock(m);
+    r.take(got, 1000);
+    threads.insert(std::this_thread::get_id());
+    cv.notify_all();
+  });
+  for (int i = 0; i < 300; ++i) w.write(RawMessage{"s", Sample{.t_ns = i}});
+  {
+    std::unique_lock<std::mutex> lock(m);
+    ASSERT_TRUE(cv.wait_for(lock, 5s, [&] { return got.size() >= 300; })) << got.size() << " of 300";
+    for (int i = 0; i < 300; ++i) EXPECT_EQ(got[static_cast<std::size_t>(i)].sample.t_ns, i);
+    EXPECT_FALSE(threads.empty());  // a local writer delivers on its own thread, a remote one on Cyclone's
+  }
+  // Removed: later samples stay in the reader for take().
+  r.onDataAvailable(nullptr);
+  for (int i = 300; i < 310; ++i) w.write(RawMessage{"s", Sample{.t_ns = i}});
+  const auto rest = takeN(r, 10);
+  ASSERT_EQ(rest.size(), 10U);
+  EXPECT_EQ(rest.front().sample.t_ns, 300);
+  const std::lock_guard<std::mutex> lock(m);
+  EXPECT_EQ(got.size(), 300U);
 }
 
 TEST(TransportConvert, CalibrationOfOnlineEstimateMapsTheCovarianceOfT) {

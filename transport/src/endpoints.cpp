@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <functional>
 #include <thread>
 
 #include "check.hpp"
@@ -364,6 +365,7 @@ struct Reader<Msg>::Impl {
   std::vector<typename Traits<Msg>::Idl> samples = std::vector<typename Traits<Msg>::Idl>(kBatch);
   std::vector<void*> ptrs = std::vector<void*>(kBatch);
   std::vector<dds_sample_info_t> infos = std::vector<dds_sample_info_t>(kBatch);
+  std::function<void()> on_data;  ///< the DATA_AVAILABLE listener's target (onDataAvailable)
   Impl() {
     for (std::size_t i = 0; i < kBatch; ++i) ptrs[i] = &samples[i];
   }
@@ -421,6 +423,24 @@ std::size_t Reader<Msg>::take(std::vector<Msg>& out, std::size_t max) {
     if (static_cast<std::size_t>(n) < want) break;
   }
   return got;
+}
+
+template <class Msg>
+void Reader<Msg>::onDataAvailable(std::function<void()> f) {
+  const bool on = static_cast<bool>(f);
+  // Removing first: dds_set_listener returns once a callback in progress has ended, so
+  // impl_->on_data is never replaced while it runs.
+  check(dds_set_listener(reader_.get(), nullptr), "removing the data-available listener");
+  impl_->on_data = std::move(f);
+  if (!on) return;
+  dds_listener_t* l = dds_create_listener(&impl_->on_data);
+  if (l == nullptr) throw Error("dds_create_listener: out of memory", 0);
+  dds_lset_data_available(l, [](dds_entity_t /*reader*/, void* arg) {
+    (*static_cast<std::function<void()>*>(arg))();
+  });
+  const dds_return_t rc = dds_set_listener(reader_.get(), l);  // copies the listener
+  dds_delete_listener(l);
+  check(rc, (std::string("setting the data-available listener of ") + Traits<Msg>::topic).c_str());
 }
 
 template <class Msg>

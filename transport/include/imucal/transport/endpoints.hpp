@@ -19,6 +19,7 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -74,6 +75,13 @@ class Reader {
   /// wait() then take(): at most max messages; 0 after a timeout.
   std::size_t takeWait(std::vector<Msg>& out, std::chrono::nanoseconds timeout,
                        std::size_t max = 256);
+  /// Calls f whenever data arrives (a DATA_AVAILABLE listener), on the thread that delivers it:
+  /// Cyclone's receive thread for a writer in another process (the writing thread for one in
+  /// this process). So the consumer takes and answers without a hand-off to another thread (one
+  /// thread wake-up less per sample: docs/dds.md). f must not throw and must not delete this reader; while a
+  /// listener is set, take() may be called from f or, under the caller's own lock, from other
+  /// threads. An empty f removes the listener and returns once a call in progress has ended.
+  void onDataAvailable(std::function<void()> f);
   /// Number of writers currently matched.
   [[nodiscard]] std::size_t matchedWriters() const;
   /// Waits until at least n writers are matched; false on timeout.

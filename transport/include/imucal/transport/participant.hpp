@@ -46,9 +46,11 @@ class Entity {
   std::int32_t handle_ = 0;
 };
 
-/// Process-wide write batching (Cyclone's Internal/WriteBatch, dds_write_set_batch): with it, a
-/// write is queued until Writer::flush() or a full packet, so a burst of small samples goes out
-/// in few datagrams. Call before creating participants. Off by default.
+/// Write batching (Cyclone's Internal/WriteBatch, dds_write_set_batch): with it, a write is
+/// queued until Writer::flush() or a full packet, so a burst of small samples goes out in few
+/// datagrams. Cyclone sets it on the domains that exist in this process when it is called, so
+/// call it after creating the Participant (before, it has no effect). Off by default; every
+/// writer of the domain must then be flushed.
 void setWriteBatching(bool enable);
 
 /// The project's loopback configuration (the text of config/cyclonedds-loopback.xml).

@@ -1,0 +1,100 @@
+// bench_service: CPU per raw sample of the service of `imucal run` (app/service.cpp) in process,
+// without DDS (a sink that drops everything), for one sensor and for many sensors fed round robin
+// as `run --source dds` sees them (docs/dds.md: what limits the DDS service's throughput).
+//
+//   BM_ServiceStartup/K   the first 500 samples (5 s at 100 Hz) of K sensors from a cold start:
+//                         the ellipsoids collect and solve often, the gyro filter is not running
+//   BM_ServiceSteady/K    samples 3000.. of K sensors (after 30 s of the default service scenario:
+//                         the ellipsoids hand over, the gyro filter runs)
+//
+// Each sample of the loop is one Service::update (pipeline, accept decisions, correction, status
+// once a second per sensor); items_per_second is raw samples per second on one core.
+#include <benchmark/benchmark.h>
+
+#include <imucal/simulation/scenario.hpp>
+
+#include <cstddef>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "../app/service.hpp"
+
+namespace {
+
+using imucal::Sample;
+
+/// A few simulated 100 Hz streams of the default service scenario; sensor i plays stream i % n.
+std::vector<std::vector<Sample>> streams(std::size_t n, std::size_t samples) {
+  std::vector<std::vector<Sample>> out;
+  for (std::size_t i = 0; i < n; ++i) {
+    imucal::sim::ScenarioOptions so = imucal::sim::defaultServiceScenario();
+    so.base.seed = 1 + i;
+    so.base.rate_hz = 100.0;
+    auto g = imucal::sim::ScenarioGenerator::create(so);
+    if (!g) throw std::runtime_error(g.error());
+    auto& v = out.emplace_back();
+    v.reserve(samples);
+    for (std::size_t k = 0; k < samples; ++k) v.push_back(g.value().next().sample);
+  }
+  return out;
+}
+
+const std::vector<std::vector<Sample>>& data() {
+  static const auto d = streams(8, 6000);
+  return d;
+}
+
+imucal::app::ServiceOptions options() {
+  imucal::app::ServiceOptions o;
+  o.online.rate_hz = 100.0;
+  return o;
+}
+
+std::vector<std::string> ids(std::size_t k) {
+  std::vector<std::string> v;
+  for (std::size_t i = 0; i < k; ++i) v.push_back("sensor" + std::to_string(i));
+  return v;
+}
+
+/// Feeds samples [from, to) of every sensor, round robin (sample k of every sensor, then k + 1).
+void feed(imucal::app::Service& svc, const std::vector<std::string>& id, std::size_t from, std::size_t to) {
+  const auto& d = data();
+  for (std::size_t k = from; k < to; ++k) {
+    for (std::size_t i = 0; i < id.size(); ++i) svc.update(id[i], d[i % d.size()][k]);
+  }
+}
+
+void BM_ServiceStartup(benchmark::State& state) {
+  const auto id = ids(static_cast<std::size_t>(state.range(0)));
+  (void)data();  // simulated before the clock runs
+  imucal::app::NullSink sink;
+  for (auto _ : state) {
+    state.PauseTiming();
+    auto svc = std::make_unique<imucal::app::Service>(options(), sink);
+    state.ResumeTiming();
+    feed(*svc, id, 0, 500);
+    state.PauseTiming();
+    svc.reset();
+    state.ResumeTiming();
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(id.size()) * 500);
+}
+BENCHMARK(BM_ServiceStartup)->Arg(1)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond)->Iterations(2);
+
+void BM_ServiceSteady(benchmark::State& state) {
+  const auto id = ids(static_cast<std::size_t>(state.range(0)));
+  imucal::app::NullSink sink;
+  imucal::app::Service svc(options(), sink);
+  feed(svc, id, 0, 3000);
+  std::size_t k = 3000;
+  for (auto _ : state) {
+    feed(svc, id, k, k + 100);
+    k += 100;
+    if (k + 100 > data().front().size()) state.SkipWithError("ran out of simulated samples");
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(id.size()) * 100);
+}
+BENCHMARK(BM_ServiceSteady)->Arg(1)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond)->Iterations(20);
+
+}  // namespace
