@@ -110,14 +110,29 @@ void DdsSink::flush() {
 RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const RunLoopOptions& o,
                          RunStop& stop) {
   using Clock = std::chrono::steady_clock;
+  // Flush rule for the corrected samples (batched writes): at once when the last flush is older
+  // than kQuiet (a sample after a pause: lowest latency), else after kBatch samples, else by
+  // this thread within about kGather. Cyclone calls the listener once per sample as it delivers
+  // a packet, so flushing on every call would send one datagram per sample (docs/dds.md).
+  constexpr auto kQuiet = std::chrono::microseconds(200);
+  constexpr auto kGather = std::chrono::milliseconds(1);
+  constexpr std::size_t kBatch = 64;
   RunLoopResult res;
   LoopKeeper keeper(service, o, res);
   const auto start = Clock::now();
-  std::mutex m;  // the service, res, batch, failure
-  std::condition_variable failed_cv;
+  std::mutex m;  // everything below; the listener runs on Cyclone's receive thread
+  std::condition_variable cv;
   std::vector<transport::RawMessage> batch;
   batch.reserve(256);
   std::optional<std::string> failure;
+  std::size_t unflushed = 0;
+  Clock::time_point last_flush = start;
+  bool wake_armed = false;  // this thread waits and wants to hear of unflushed samples
+  auto flush = [&](Clock::time_point now) {
+    service.flush();
+    unflushed = 0;
+    last_flush = now;
+  };
   // Takes everything available and runs it through the service; called with m held.
   auto drain = [&] {
     while (!failure) {
@@ -126,28 +141,43 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
         if (reader.take(batch, 256) == 0) break;
       } catch (const std::exception& e) {
         failure = std::string("imucal/raw: ") + e.what();
-        failed_cv.notify_all();
+        cv.notify_all();
         break;
       }
       for (const transport::RawMessage& s : batch) {
         service.update(s.sensor_id, s.sample);
         ++res.samples;
       }
-      service.flush();
+      unflushed += batch.size();
     }
   };
   reader.onDataAvailable([&] {
     const std::lock_guard<std::mutex> lock(m);
+    const auto before = last_flush;
     drain();
+    if (unflushed == 0) return;
+    const auto now = Clock::now();
+    if (unflushed >= kBatch || now - before >= kQuiet) {
+      flush(now);
+    } else if (wake_armed) {
+      wake_armed = false;
+      cv.notify_one();
+    }
   });
   {
     std::unique_lock<std::mutex> lock(m);
     while (!stop.stopped() && !failure) {
       if (o.duration_s > 0.0 && Clock::now() - start >= std::chrono::duration<double>(o.duration_s)) break;
       drain();  // a sweep: data that arrived before the listener was set, or a missed notification
+      if (unflushed > 0) flush(Clock::now());
       if (!keeper.poll()) break;
-      failed_cv.wait_for(lock, std::chrono::milliseconds(50));
+      wake_armed = true;
+      cv.wait_for(lock, std::chrono::milliseconds(50),
+                  [&] { return unflushed > 0 || failure.has_value() || stop.stopped(); });
+      wake_armed = false;
+      if (unflushed > 0) cv.wait_for(lock, kGather, [&] { return failure.has_value() || stop.stopped(); });
     }
+    if (unflushed > 0) flush(Clock::now());
   }
   reader.onDataAvailable(nullptr);  // returns once a call in progress has ended
   if (failure) {

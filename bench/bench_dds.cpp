@@ -209,7 +209,8 @@ Latency latencyOf(std::vector<std::int64_t> ns) {
 // --- the measuring side --------------------------------------------------------------------------
 
 struct PhaseResult {
-  double seconds = 0;
+  double seconds = 0;          // writing
+  double drained_seconds = 0;  // from the first write to the last corrected sample received
   std::uint64_t written = 0;
   std::uint64_t received = 0;
   Latency latency;
@@ -243,6 +244,7 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
   std::vector<std::int64_t> lat;
   lat.reserve(static_cast<std::size_t>(sensors * rate * seconds) + 1024);
   std::uint64_t received = 0;
+  std::int64_t last_received = 0;
   std::thread reader([&] {
     std::vector<tp::CorrectedMessage> got;
     std::int64_t quiet_since = 0;
@@ -254,6 +256,7 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
         if (c.sensor_id.rfind(prefix, 0) != 0) continue;
         lat.push_back(now - c.stamp_ns);
         ++received;
+        last_received = now;
       }
       if (!done.load()) {
         quiet_since = now;
@@ -298,6 +301,7 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
   cursor += written / static_cast<std::uint64_t>(sensors);
   PhaseResult res;
   res.seconds = elapsed;
+  res.drained_seconds = static_cast<double>(std::max(last_received, t0) - t0) / 1e9;
   res.written = written;
   res.received = received;
   res.latency = latencyOf(std::move(lat));
@@ -308,6 +312,7 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
 
 struct DdsperfResult {
   std::optional<Latency> rtt;           // median over the seconds of its per-second percentiles
+  std::optional<Latency> rtt_paced;     // the same, pings at paced_hz
   std::optional<double> rate_per_s;     // sub: samples/s
 };
 
@@ -325,23 +330,28 @@ double medianOf(std::vector<double> v) {
 }
 
 DdsperfResult runDdsperf(std::uint32_t domain, const fs::path& config, const fs::path& dir,
-                         double seconds) {
+                         double seconds, double paced_hz) {
   DdsperfResult res;
   const std::vector<std::string> env{"CYCLONEDDS_URI=file://" + config.string()};
   const std::string dom = std::to_string(domain);
   const std::string dur = std::to_string(static_cast<int>(std::ceil(seconds)));
   const std::string dur_long = std::to_string(static_cast<int>(std::ceil(seconds)) + 2);
-  // Latency: ping/pong, ping triggered by a waitset like our readers.
-  {
-    const pid_t pong = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "pong", "waitset"}, dir / "pong.txt", env);
+  // Latency: ping/pong, ping triggered by a waitset like our readers; as fast as it goes (each
+  // ping right after the last pong), and paced at the latency phase's rate (idle in between,
+  // like our samples: on a VM a wake-up from idle costs more).
+  auto pingPong = [&](const std::vector<std::string>& rate, const std::string& tag) -> std::optional<Latency> {
+    const pid_t pong = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "pong", "waitset"}, dir / ("pong" + tag + ".txt"), env);
     std::this_thread::sleep_for(300ms);
-    const pid_t ping = spawnArgs({"ddsperf", "-i", dom, "-D", dur, "ping", "size", "160", "waitset"}, dir / "ping.txt", env);
+    std::vector<std::string> args{"ddsperf", "-i", dom, "-D", dur, "ping"};
+    args.insert(args.end(), rate.begin(), rate.end());
+    args.insert(args.end(), {"size", "160", "waitset"});
+    const pid_t ping = spawnArgs(args, dir / ("ping" + tag + ".txt"), env);
     if (ping > 0) waitPid(ping);
     if (pong > 0) {
       ::kill(pong, SIGTERM);
       waitPid(pong);
     }
-    const std::string text = slurp(dir / "ping.txt");
+    const std::string text = slurp(dir / ("ping" + tag + ".txt"));
     const std::regex re(R"(size 160 mean ([0-9.]+)us min ([0-9.]+)us 50% ([0-9.]+)us 90% ([0-9.]+)us 99% ([0-9.]+)us max ([0-9.]+)us cnt ([0-9]+))");
     std::vector<double> p50, p90, p99, mx;
     std::size_t cnt = 0;
@@ -357,10 +367,11 @@ DdsperfResult runDdsperf(std::uint32_t domain, const fs::path& config, const fs:
       mx.push_back(std::stod((*it)[6]));
       cnt += std::stoul((*it)[7]);
     }
-    if (!p50.empty()) {
-      res.rtt = Latency{medianOf(p50), medianOf(p90), medianOf(p99), *std::max_element(mx.begin(), mx.end()), cnt};
-    }
-  }
+    if (p50.empty()) return std::nullopt;
+    return Latency{medianOf(p50), medianOf(p90), medianOf(p99), *std::max_element(mx.begin(), mx.end()), cnt};
+  };
+  res.rtt = pingPong({}, "");
+  res.rtt_paced = pingPong({std::to_string(static_cast<int>(paced_hz)) + "Hz"}, "_paced");
   // Throughput: pub as fast as possible, sub counts.
   {
     const pid_t sub = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "sub", "waitset"}, dir / "sub.txt", env);
@@ -421,6 +432,7 @@ int measure(const Args& a, const char* self) {
     return 1;
   }
   int rc = 0;
+  double lat_median_us = 0;
   {
     tp::Participant p(a.domain);
     tp::setWriteBatching(a.batch);
@@ -442,30 +454,44 @@ int measure(const Args& a, const char* self) {
       std::printf("  latency phase: %d sensors x 100 Hz for %.1f s: wrote %lu, received %lu\n", a.latency_sensors,
                   lat.seconds, static_cast<unsigned long>(lat.written), static_cast<unsigned long>(lat.received));
       printLatency("raw written -> corrected taken", lat.latency);
+      // Out: corrected samples over the time until the last one arrived, so a service that falls
+      // behind (and drains its backlog after the writer stopped) is not credited with the in rate.
+      const double out_per_s = static_cast<double>(thr.received) / std::max(thr.seconds, thr.drained_seconds);
       std::printf("  throughput phase: %d sensors x %.0f Hz for %.1f s: raw in %.0f /s, corrected out %.0f /s "
-                  "(received %lu of %lu, %.3f %% lost)\n",
-                  a.sensors, a.rate, thr.seconds, static_cast<double>(thr.written) / thr.seconds,
-                  static_cast<double>(thr.received) / thr.seconds, static_cast<unsigned long>(thr.received),
+                  "(last received %.1f s after the first write; received %lu of %lu, %.3f %% lost)\n",
+                  a.sensors, a.rate, thr.seconds, static_cast<double>(thr.written) / thr.seconds, out_per_s,
+                  thr.drained_seconds, static_cast<unsigned long>(thr.received),
                   static_cast<unsigned long>(thr.written),
                   100.0 * (1.0 - static_cast<double>(thr.received) / static_cast<double>(std::max<std::uint64_t>(1, thr.written))));
       printLatency("raw written -> corrected taken (loaded)", thr.latency);
       std::printf("RESULT imucal lat_median_us=%.1f lat_p99_us=%.1f loaded_median_us=%.1f loaded_p99_us=%.1f in_per_s=%.0f out_per_s=%.0f\n",
                   lat.latency.median_us, lat.latency.p99_us, thr.latency.median_us, thr.latency.p99_us,
-                  static_cast<double>(thr.written) / thr.seconds, static_cast<double>(thr.received) / thr.seconds);
+                  static_cast<double>(thr.written) / thr.seconds, out_per_s);
+      lat_median_us = lat.latency.median_us;
     }
   }
   ::kill(relay_pid, SIGTERM);
   waitPid(relay_pid);
   if (a.ddsperf && rc == 0) {
-    const DdsperfResult d = runDdsperf(a.domain + 1, config, dir, std::max(3.0, a.latency_seconds));
+    const DdsperfResult d = runDdsperf(a.domain + 1, config, dir, std::max(3.0, a.latency_seconds), 100.0 * a.latency_sensors);
     std::printf("\nddsperf (same config, 160-byte KS samples, waitset):\n");
     if (d.rtt) {
       printLatency("ping/pong round trip (2 hops)", *d.rtt);
-      std::printf("  one-hop median (RTT/2) %.1f us; imucal median / one-hop = %s\n", d.rtt->median_us / 2,
-                  "see RESULT line");
+      std::printf("  one-hop median (RTT/2) %.1f us\n", d.rtt->median_us / 2);
       std::printf("RESULT ddsperf rtt_median_us=%.1f rtt_p99_us=%.1f one_hop_median_us=%.1f\n", d.rtt->median_us,
                   d.rtt->p99_us, d.rtt->median_us / 2);
-    } else {
+    }
+    if (d.rtt_paced) {
+      printLatency("ping/pong round trip, paced like our samples", *d.rtt_paced);
+      std::printf("RESULT ddsperf paced_hz=%d paced_rtt_median_us=%.1f paced_rtt_p99_us=%.1f paced_one_hop_median_us=%.1f\n",
+                  100 * a.latency_sensors, d.rtt_paced->median_us, d.rtt_paced->p99_us, d.rtt_paced->median_us / 2);
+    }
+    if (d.rtt && lat_median_us > 0) {
+      std::printf("RESULT ratio imucal_median/one_hop=%.2f imucal_median/paced_one_hop=%.2f (target <= 2)\n",
+                  lat_median_us / (d.rtt->median_us / 2),
+                  d.rtt_paced ? lat_median_us / (d.rtt_paced->median_us / 2) : 0.0);
+    }
+    if (!d.rtt) {
       std::printf("  ping: no result (see %s)\n", (dir / "ping.txt").c_str());
     }
     if (d.rate_per_s) {
