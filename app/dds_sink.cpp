@@ -1,5 +1,6 @@
 #include "dds_sink.hpp"
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <mutex>
@@ -110,74 +111,66 @@ void DdsSink::flush() {
 RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const RunLoopOptions& o,
                          RunStop& stop) {
   using Clock = std::chrono::steady_clock;
-  // Flush rule for the corrected samples (batched writes): at once when the last flush is older
-  // than kQuiet (a sample after a pause: lowest latency), else after kBatch samples, else by
-  // this thread within about kGather. Cyclone calls the listener once per sample as it delivers
-  // a packet, so flushing on every call would send one datagram per sample (docs/dds.md).
+  // Who processes a raw sample (docs/dds.md): Cyclone calls the reader's listener on its
+  // receive thread once per sample it delivers. A sample after a pause (none for kQuiet) is
+  // taken, processed, written and flushed right there: no hand-off to another thread, lowest
+  // latency. In a stream the listener only wakes this thread, which takes whatever has arrived in
+  // batches and flushes the corrected samples once per batch: the receive thread keeps receiving
+  // (else the socket overflows and the reliable raw topic slows to its repair rate) and the
+  // batched writes leave in few datagrams.
   constexpr auto kQuiet = std::chrono::microseconds(200);
-  constexpr auto kGather = std::chrono::milliseconds(1);
-  constexpr std::size_t kBatch = 64;
+  constexpr auto kWait = std::chrono::milliseconds(5);  // bounds a wake-up lost in a race
   RunLoopResult res;
   LoopKeeper keeper(service, o, res);
   const auto start = Clock::now();
-  std::mutex m;  // everything below; the listener runs on Cyclone's receive thread
+  std::mutex m;  // the service, res, batch, failure
   std::condition_variable cv;
+  std::atomic<bool> pending{false};  // the listener saw data that nobody has taken yet
+  std::atomic<Clock::rep> last_call{0};
   std::vector<transport::RawMessage> batch;
   batch.reserve(256);
   std::optional<std::string> failure;
-  std::size_t unflushed = 0;
-  Clock::time_point last_flush = start;
-  bool wake_armed = false;  // this thread waits and wants to hear of unflushed samples
-  auto flush = [&](Clock::time_point now) {
-    service.flush();
-    unflushed = 0;
-    last_flush = now;
-  };
-  // Takes everything available and runs it through the service; called with m held.
+  // Takes everything available, runs it through the service, flushes; called with m held.
   auto drain = [&] {
+    bool any = false;
     while (!failure) {
+      pending.store(false, std::memory_order_relaxed);
       batch.clear();
       try {
         if (reader.take(batch, 256) == 0) break;
       } catch (const std::exception& e) {
         failure = std::string("imucal/raw: ") + e.what();
-        cv.notify_all();
         break;
       }
       for (const transport::RawMessage& s : batch) {
         service.update(s.sensor_id, s.sample);
         ++res.samples;
       }
-      unflushed += batch.size();
+      any = true;
     }
+    if (any) service.flush();
   };
   reader.onDataAvailable([&] {
-    const std::lock_guard<std::mutex> lock(m);
-    const auto before = last_flush;
-    drain();
-    if (unflushed == 0) return;
-    const auto now = Clock::now();
-    if (unflushed >= kBatch || now - before >= kQuiet) {
-      flush(now);
-    } else if (wake_armed) {
-      wake_armed = false;
-      cv.notify_one();
+    const Clock::rep now = Clock::now().time_since_epoch().count();
+    const Clock::rep before = last_call.exchange(now, std::memory_order_relaxed);
+    pending.store(true, std::memory_order_release);
+    if (Clock::duration(now - before) >= kQuiet) {
+      std::unique_lock<std::mutex> lock(m, std::try_to_lock);
+      if (lock.owns_lock()) {
+        drain();
+        return;
+      }
     }
+    cv.notify_one();  // cheap while this thread is busy draining (no waiter)
   });
   {
     std::unique_lock<std::mutex> lock(m);
     while (!stop.stopped() && !failure) {
       if (o.duration_s > 0.0 && Clock::now() - start >= std::chrono::duration<double>(o.duration_s)) break;
-      drain();  // a sweep: data that arrived before the listener was set, or a missed notification
-      if (unflushed > 0) flush(Clock::now());
+      drain();  // also a sweep: data that arrived before the listener was set, or a lost wake-up
       if (!keeper.poll()) break;
-      wake_armed = true;
-      cv.wait_for(lock, std::chrono::milliseconds(50),
-                  [&] { return unflushed > 0 || failure.has_value() || stop.stopped(); });
-      wake_armed = false;
-      if (unflushed > 0) cv.wait_for(lock, kGather, [&] { return failure.has_value() || stop.stopped(); });
+      cv.wait_for(lock, kWait, [&] { return pending.load(std::memory_order_acquire) || stop.stopped(); });
     }
-    if (unflushed > 0) flush(Clock::now());
   }
   reader.onDataAvailable(nullptr);  // returns once a call in progress has ended
   if (failure) {

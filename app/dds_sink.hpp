@@ -35,10 +35,9 @@ class DdsSink final : public ServiceSink {
 };
 
 /// Takes raw samples from imucal/raw until stop (or duration_s of host time), feeding each to the
-/// service under its sensor_id; saves the state like runSourceLoop. The samples are taken and
-/// processed on Cyclone's receive thread (the reader's data-available listener), and the
-/// corrected samples of each batch flushed at once; this thread keeps the state saves and ticks
-/// and sweeps the reader now and then. One mutex serialises the two on the service.
+/// service under its sensor_id; saves the state like runSourceLoop. A sample after a pause is
+/// processed on Cyclone's receive thread (the reader's data-available listener); a stream is
+/// taken in batches on this thread, which the listener wakes. One mutex serialises the two.
 [[nodiscard]] RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader,
                                        const RunLoopOptions& options, RunStop& stop);
 

@@ -323,6 +323,21 @@ std::string slurp(const fs::path& p) {
   return ss.str();
 }
 
+/// CPU time (user + system) a process has used so far [s], from /proc/PID/stat; 0 if unreadable.
+double cpuSeconds(pid_t pid) {
+  const std::string st = slurp("/proc/" + std::to_string(pid) + "/stat");
+  const std::size_t close = st.rfind(')');  // the command name may contain spaces
+  if (close == std::string::npos) return 0.0;
+  std::istringstream is(st.substr(close + 2));
+  std::string f;
+  unsigned long long utime = 0, stime = 0;
+  for (int i = 3; i <= 15 && is >> f; ++i) {
+    if (i == 14) utime = std::stoull(f);
+    if (i == 15) stime = std::stoull(f);
+  }
+  return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
 double medianOf(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -449,7 +464,9 @@ int measure(const Args& a, const char* self) {
       // Warm-up: the pipelines' first solves.
       (void)runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, 1.0, 1'000'000, "lat");
       const PhaseResult lat = runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, a.latency_seconds, 0, "lat");
+      const double cpu0 = cpuSeconds(relay_pid);
       const PhaseResult thr = runPhase(w, r, streams, cursor, a.sensors, a.rate, a.seconds, 1'000'000, "thr");
+      const double cpu_us = (cpuSeconds(relay_pid) - cpu0) * 1e6 / static_cast<double>(std::max<std::uint64_t>(1, thr.received));
       std::printf("\nimucal raw -> %s -> corrected (2 DDS hops + pipeline):\n", a.service.empty() ? "relay" : "service");
       std::printf("  latency phase: %d sensors x 100 Hz for %.1f s: wrote %lu, received %lu\n", a.latency_sensors,
                   lat.seconds, static_cast<unsigned long>(lat.written), static_cast<unsigned long>(lat.received));
@@ -464,6 +481,11 @@ int measure(const Args& a, const char* self) {
                   static_cast<unsigned long>(thr.written),
                   100.0 * (1.0 - static_cast<double>(thr.received) / static_cast<double>(std::max<std::uint64_t>(1, thr.written))));
       printLatency("raw written -> corrected taken (loaded)", thr.latency);
+      // The middle process's CPU per sample does not depend on what else the machine runs: the
+      // rate one core could sustain is 1e6 / cpu_us (its threads may use more than one core).
+      std::printf("  middle process CPU: %.2f us per sample over the throughput phase (one core: %.0f samples/s)\n",
+                  cpu_us, cpu_us > 0 ? 1e6 / cpu_us : 0.0);
+      std::printf("RESULT imucal cpu_us_per_sample=%.2f\n", cpu_us);
       std::printf("RESULT imucal lat_median_us=%.1f lat_p99_us=%.1f loaded_median_us=%.1f loaded_p99_us=%.1f in_per_s=%.0f out_per_s=%.0f\n",
                   lat.latency.median_us, lat.latency.p99_us, thr.latency.median_us, thr.latency.p99_us,
                   static_cast<double>(thr.written) / thr.seconds, out_per_s);
