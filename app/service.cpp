@@ -453,8 +453,23 @@ LoopKeeper::LoopKeeper(Service& service, const RunLoopOptions& options, RunLoopR
   last_tick_ = now;
 }
 
+LoopKeeper::~LoopKeeper() { (void)finishSave(true); }
+
+bool LoopKeeper::finishSave(bool wait) {
+  if (!in_flight_.valid()) return true;
+  if (!wait && in_flight_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return true;
+  if (auto why = in_flight_.get()) {
+    res_.ok = false;
+    res_.error = *why;
+    return false;
+  }
+  ++res_.saves;
+  return true;
+}
+
 bool LoopKeeper::save() {
   if (o_.state_path.empty()) return true;
+  if (!finishSave(true)) return false;
   if (auto why = saveStateFile(o_.state_path, service_.saveState())) {
     res_.ok = false;
     res_.error = *why;
@@ -469,9 +484,20 @@ bool LoopKeeper::save() {
 bool LoopKeeper::poll() {
   const auto now = Clock::now();
   if (!o_.state_path.empty()) {
+    if (!finishSave(false)) return false;
     const bool due_change = service_.changes() > 0 && now - last_save_ >= seconds(o_.save_interval_s);
     const bool due_checkpoint = o_.checkpoint_s > 0.0 && now - last_checkpoint_ >= seconds(o_.checkpoint_s);
-    if ((due_change || due_checkpoint) && !save()) return false;
+    const bool rested = now - last_save_ >= 10 * Clock::duration(last_took_.load());
+    if ((due_change || due_checkpoint) && rested && !in_flight_.valid()) {
+      in_flight_ = std::async(std::launch::async, [this, path = o_.state_path, state = service_.saveState()] {
+        const auto t0 = Clock::now();
+        auto why = saveStateFile(path, state);
+        last_took_.store((Clock::now() - t0).count());
+        return why;
+      });
+      service_.clearChanged();
+      last_save_ = last_checkpoint_ = now;
+    }
   }
   if (o_.on_tick && now - last_tick_ >= seconds(o_.tick_s)) {
     last_tick_ = now;

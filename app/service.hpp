@@ -22,6 +22,7 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <future>
 #include <memory>
 #include <optional>
 #include <string>
@@ -201,18 +202,30 @@ class RunStop {
 
 /// The periodic duties of a loop: state saves (accepted changes, rate-limited; checkpoints) and
 /// the on_tick callback. poll() returns false when a save failed (res.error says why).
+/// A periodic save takes a snapshot of the service here (Service::saveState: ~50 ms for 1000
+/// sensors) and encodes and writes it on a background thread (the JSON of 1000 sensors is
+/// ~22 MB, ~0.7 s to encode: bench_service), so the loop keeps taking samples meanwhile; one
+/// save at a time, and the next one no sooner than 10 × the last one took after it (so saving
+/// takes at most ~10 % of a core however many sensors there are). save() is synchronous (the
+/// final save): it waits for a save in flight, then writes the current state.
 class LoopKeeper {
  public:
   LoopKeeper(Service& service, const RunLoopOptions& options, RunLoopResult& result);
+  ~LoopKeeper();  ///< waits for a save in flight
+  LoopKeeper(const LoopKeeper&) = delete;
+  LoopKeeper& operator=(const LoopKeeper&) = delete;
   bool poll();
   bool save();
 
  private:
   using Clock = std::chrono::steady_clock;
+  bool finishSave(bool wait);  ///< collects a save in flight; false when it failed
   Service& service_;
   const RunLoopOptions& o_;
   RunLoopResult& res_;
   Clock::time_point last_save_, last_checkpoint_, last_tick_;
+  std::future<std::optional<std::string>> in_flight_;  ///< the background save's error, if any
+  std::atomic<Clock::rep> last_took_{0};                ///< duration of the last background save
 };
 
 /// Feeds a source's samples to the service under one sensor id, paced by --speed, saving the

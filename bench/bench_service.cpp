@@ -97,4 +97,27 @@ void BM_ServiceSteady(benchmark::State& state) {
 }
 BENCHMARK(BM_ServiceSteady)->Arg(1)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond)->Iterations(20);
 
+/// A state save of K sensors (after 3000 samples each): the snapshot (Service::saveState, taken
+/// where the service runs) and the JSON encoding (encodeState) apart.
+void BM_ServiceSnapshot(benchmark::State& state) {
+  const auto id = ids(static_cast<std::size_t>(state.range(0)));
+  imucal::app::NullSink sink;
+  imucal::app::Service svc(options(), sink);
+  feed(svc, id, 0, 3000);
+  for (auto _ : state) benchmark::DoNotOptimize(svc.saveState());
+}
+BENCHMARK(BM_ServiceSnapshot)->Arg(1000)->Unit(benchmark::kMillisecond)->Iterations(5);
+
+void BM_ServiceEncodeState(benchmark::State& state) {
+  const auto id = ids(static_cast<std::size_t>(state.range(0)));
+  imucal::app::NullSink sink;
+  imucal::app::Service svc(options(), sink);
+  feed(svc, id, 0, 3000);
+  const imucal::app::ServiceState st = svc.saveState();
+  std::size_t bytes = 0;
+  for (auto _ : state) bytes = imucal::app::encodeState(st).size();
+  state.counters["bytes"] = static_cast<double>(bytes);
+}
+BENCHMARK(BM_ServiceEncodeState)->Arg(1000)->Unit(benchmark::kMillisecond)->Iterations(3);
+
 }  // namespace
