@@ -33,3 +33,8 @@ target_compile_definitions(app_run_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SO
 imucal_add_test(app_run_dds_tests SOURCES test_cli_run_dds.cpp LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(app_run_dds_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(app_run_dds_tests imucal)
+# runDdsLoop in process (app/dds_sink.cpp): every raw sample once, in order, on either path.
+imucal_add_test(app_dds_loop_tests
+  SOURCES test_dds_loop.cpp ${PROJECT_SOURCE_DIR}/app/dds_sink.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp
+          ${PROJECT_SOURCE_DIR}/app/service.cpp ${PROJECT_SOURCE_DIR}/app/state_file.cpp
+  LIBS imucal::estimator imucal::simulation imucal::hardware imucal::transport nlohmann_json::nlohmann_json)

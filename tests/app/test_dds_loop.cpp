@@ -1,0 +1,118 @@
+// runDdsLoop (app/dds_sink.cpp) in process: raw samples written on a DDS domain reach the service
+// once each, in order per sensor, whichever path takes them (the listener's inline path after a
+// pause, the service thread's batches in a stream). Domain 135, loopback configuration.
+#include <gtest/gtest.h>
+
+#include <imucal/simulation/scenario.hpp>
+#include <imucal/transport/transport.hpp>
+
+#include <chrono>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "../../app/dds_sink.hpp"
+
+namespace {
+
+using namespace std::chrono_literals;
+using imucal::Sample;
+namespace app = imucal::app;
+namespace tp = imucal::transport;
+
+/// Records the stamps of the corrected samples per sensor and counts flushes.
+class RecordingSink final : public app::ServiceSink {
+ public:
+  void onParams(const app::ParamsUpdate&) override {}
+  void onStatus(const app::StatusUpdate&) override {}
+  void onCorrected(const app::CorrectedSample& c) override {
+    const std::lock_guard<std::mutex> lock(m_);
+    stamps_[std::string(c.sensor_id)].push_back(c.stamp_ns);
+    ++total_;
+  }
+  void flush() override {
+    const std::lock_guard<std::mutex> lock(m_);
+    ++flushes_;
+  }
+  std::size_t total() {
+    const std::lock_guard<std::mutex> lock(m_);
+    return total_;
+  }
+  std::map<std::string, std::vector<std::int64_t>> stamps() {
+    const std::lock_guard<std::mutex> lock(m_);
+    return stamps_;
+  }
+  std::size_t flushes() {
+    const std::lock_guard<std::mutex> lock(m_);
+    return flushes_;
+  }
+
+ private:
+  std::mutex m_;
+  std::map<std::string, std::vector<std::int64_t>> stamps_;
+  std::size_t total_ = 0;
+  std::size_t flushes_ = 0;
+};
+
+std::vector<Sample> simulated(std::size_t n) {
+  imucal::sim::ScenarioOptions so = imucal::sim::defaultServiceScenario();
+  so.base.seed = 11;
+  so.base.rate_hz = 100.0;
+  auto g = imucal::sim::ScenarioGenerator::create(so);
+  EXPECT_TRUE(g) << g.error();
+  std::vector<Sample> v;
+  for (std::size_t k = 0; k < n; ++k) v.push_back(g.value().next().sample);
+  return v;
+}
+
+TEST(DdsLoop, EverySampleOfASlowStreamAndOfABurstIsCorrectedOnceInOrder) {
+  tp::Participant p(135);
+  tp::RawReader reader(p, {.reliable = std::nullopt, .depth = 0});  // KEEP_ALL: nothing dropped
+  tp::RawWriter writer(p, {.reliable = std::nullopt, .depth = 0});
+  RecordingSink sink;
+  app::ServiceOptions so;
+  so.online.rate_hz = 100.0;
+  app::Service service(so, sink);
+  app::RunStop stop;
+  app::RunLoopOptions o;
+  app::RunLoopResult res;
+  std::thread loop([&] { res = app::runDdsLoop(service, reader, o, stop); });
+
+  const std::vector<Sample> data = simulated(1000);
+  std::size_t written = 0;
+  // Slow: one sample every 2 ms (each after a pause: the listener's inline path).
+  for (std::size_t k = 0; k < 30; ++k) {
+    writer.write(tp::RawMessage{"slow", data[k]});
+    ++written;
+    std::this_thread::sleep_for(2ms);
+  }
+  // Burst: three sensors interleaved as fast as the writer goes (the batched path).
+  for (std::size_t k = 0; k < data.size(); ++k) {
+    for (const char* id : {"a", "b", "c"}) {
+      writer.write(tp::RawMessage{id, data[k]});
+      ++written;
+    }
+  }
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (sink.total() < written && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(10ms);
+  stop.stop();
+  loop.join();
+
+  EXPECT_TRUE(res.ok) << res.error;
+  EXPECT_EQ(res.samples, written);
+  EXPECT_EQ(sink.total(), written);
+  const auto stamps = sink.stamps();
+  ASSERT_EQ(stamps.size(), 4U);
+  for (const auto& [id, v] : stamps) {
+    const std::size_t n = id == "slow" ? 30 : data.size();
+    ASSERT_EQ(v.size(), n) << id;
+    for (std::size_t k = 0; k < n; ++k) ASSERT_EQ(v[k], data[k].t_ns) << id << " sample " << k;
+  }
+  // Every corrected sample was flushed: at least one flush, and no more than one per sample.
+  EXPECT_GE(sink.flushes(), 1U);
+  EXPECT_LE(sink.flushes(), written);
+}
+
+}  // namespace
