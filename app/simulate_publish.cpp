@@ -12,6 +12,7 @@
 #include "commands.hpp"
 #include "dds_cli.hpp"
 #include "json_io.hpp"
+#include "stop_signals.hpp"
 
 namespace imucal::app {
 
@@ -30,12 +31,7 @@ Json truthOf(const sim::SensorTruth& t) {
 }  // namespace
 
 std::atomic<bool>& installStopSignals() {
-  struct sigaction sa {};
-  sa.sa_handler = imucal_dds_cli_on_stop;
-  sigemptyset(&sa.sa_mask);
-  sa.sa_flags = 0;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
+  static const ScopedStopSignals signals(imucal_dds_cli_on_stop);  // once; restored at exit
   return g_stop;
 }
 
@@ -76,6 +72,7 @@ int simulatePublish(const PublishArgs& a) {
   std::atomic<bool>& stop = installStopSignals();
   try {
     transport::Participant participant(a.domain);
+    transport::setWriteBatching(true);  // the samples of one period leave together (flush below)
     transport::RawWriter writer(participant);
     if (a.wait_for_readers) {
       while (!stop.load() && !writer.waitForReaders(1, std::chrono::milliseconds(100))) {
@@ -99,6 +96,7 @@ int simulatePublish(const PublishArgs& a) {
         m.sample = gens[i].next().sample;
         writer.write(m);
       }
+      writer.flush();
       ++k;
     }
     std::cerr << "published " << k * gens.size() << " samples (" << k << " per sensor)"
