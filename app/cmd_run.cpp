@@ -260,7 +260,7 @@ Command addRunCommand(CLI::App& root) {
   cmd->add_option("--forgetting", a->forgetting_s,
                   "Forgetting time constant of the ellipsoids [s of accepted data] (0: none)")
       ->check(CLI::Range(0.0, 1e9));
-  cmd->add_option("--save-interval", a->save_interval_s, "At most one save per this time for accepted changes [s]")
+  cmd->add_option("--save-interval", a->save_interval_s, "At most one save per this time for accepted changes [s]; never sooner than 10x the last save's duration (a large state is written in the background)")
       ->check(CLI::Range(0.0, 3600.0));
   cmd->add_option("--checkpoint", a->checkpoint_s, "Save the estimator state this often [s] (0: only on changes)")
       ->check(CLI::Range(0.0, 1e6));
