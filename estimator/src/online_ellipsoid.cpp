@@ -362,8 +362,8 @@ Vec9 OnlineEllipsoid::priorTheta(const EllipsoidCalibration& prior) {
 }
 
 void OnlineEllipsoid::dataTerms(const Vec9& theta, const Mat10& psi, const Mat10& psi_raw, double s2,
-                                Mat9& H, Mat9& H_raw, Vec9& grad) const {
-  Eigen::Matrix<double, 10, 9> J;
+                                Mat9& H, Mat9& H_raw, Vec9& grad, Jacobian* J_out, double* grad2_out) const {
+  Jacobian J;
   for (int i = 0; i < 9; ++i) {
     const double h = 1e-6 * std::max(1.0, std::abs(theta(i)));
     Vec9 tp = theta;
@@ -394,11 +394,20 @@ void OnlineEllipsoid::dataTerms(const Vec9& theta, const Mat10& psi, const Mat10
   H_raw = J.transpose() * psi_raw * J / grad2;
   H_raw = 0.5 * (H_raw + H_raw.transpose()).eval();
   grad = PJ.transpose() * algebraicOf(theta) / grad2;
+  if (J_out != nullptr) *J_out = J;
+  if (grad2_out != nullptr) *grad2_out = grad2;
 }
 
 namespace {
 
 Mat10 pencil(const std::array<Mat10, 3>& psi, double s2) { return psi[0] + s2 * psi[1] + (s2 * s2) * psi[2]; }
+
+/// The quadric p(x) = xᵀQx + lᵀx + c with coefficients u in the order of φ.
+Mat3 quadricMatrix(const Vec10& u) {
+  Mat3 Q;
+  Q << u(0), 0.5 * u(3), 0.5 * u(4), 0.5 * u(3), u(1), 0.5 * u(5), 0.5 * u(4), 0.5 * u(5), u(2);
+  return Q;
+}
 
 }  // namespace
 
@@ -461,6 +470,79 @@ bool OnlineEllipsoid::refineNullVector(const std::array<Mat10, 3>& psi, double& 
   s2 = s;
   v = u;
   return true;
+}
+
+Mat9 OnlineEllipsoid::secondOrderNoise(const Vec9& theta, const Jacobian& J, const Mat10& psi_data,
+                                       const std::array<Mat10, 3>& psi_parts, double s2, double grad2) const {
+  // The estimating function of a sample is g(x) = exp(−σ²Δ/2)[φ·f](x), f = aᵀφ (the Hermite
+  // correction is the inverse heat operator). For x = x₀ + n, n ~ N(0, σ²I), its expansion in
+  // the Hermite polynomials of n gives exactly
+  //     Var g = Σ_{α≠0} σ^{2|α|}/α! · ∂^α(φf)·∂^α(φf)ᵀ   at x₀.
+  // |α| = 1 is σ²·|∇f|²·φφᵀ (f(x₀) = 0): the first-order information, in Cov = σ̂²·info⁻¹.
+  // |α| = 2 is σ⁴/2·Σ_jk ∂_j∂_k(φf)·∂_j∂_k(φf)ᵀ, whose entries are polynomials of degree 4 in
+  // x₀: their sum over the samples comes from the noise-corrected moments, Σ h·hᵀ = C·Ψ(σ̂²)·Cᵀ.
+  // (|α| = 3, 4 add σ⁶, σ⁸ terms, 0.3 % of the covariance at σ = 5 %: left out.)
+  // σ̂² is estimated from the same data: the null-vector condition Ψ(σ²)·a = 0 at the solution
+  // gives δσ² = −aᵀe/(aᵀΨ′a) for a perturbation e of Σg, so e enters as P·e with
+  // P = I − Ψ′a·aᵀ/(aᵀΨ′a), Ψ′ = Ψ₁ + 2σ̂²Ψ₂ (P leaves the first-order term unchanged: aᵀΨ = 0).
+  // Contracted with the columns u_l of Pᵀ·J: u_lᵀ·∂_j∂_k(φf) = ∂_j∂_k(p_l·f), p_l = u_lᵀφ.
+  const Vec10 a = algebraicOf(theta);
+  const Vec10 dpsi_a = (psi_parts[1] + 2.0 * s2 * psi_parts[2]) * a;
+  const double denom = a.dot(dpsi_a);
+  Jacobian U = J;
+  if (denom != 0.0 && std::isfinite(denom)) U.noalias() -= a * (dpsi_a.transpose() * J) / denom;
+  // On the surface (f(x₀) = 0) the Hessian of p·f is H_l = p·F + ∇p∇fᵀ + ∇f∇pᵀ, F = ∇²f, and
+  //     Σ_jk ∂_j∂_k(p_l f)·∂_j∂_k(p_m f) = ⟨H_l, H_m⟩ = ‖F‖²·p_l p_m + 2·p_l·c_m + 2·p_m·c_l
+  //                                         + 2·(∇p_l·∇p_m)·|∇f|² + 2·d_l·d_m,
+  // c = ∇fᵀF∇p and d = ∇p·∇f quadratics (coefficients C, D), so the sums over the samples are
+  // UᵀΨU, UᵀΨC, DᵀΨD and, with ∇p = B·x̃ (x̃ = (x, 1)), tr(B_l·𝓜·B_mᵀ), 𝓜 = Σ|∇f|²·x̃x̃ᵀ.
+  using Mat34 = Eigen::Matrix<double, 3, 4>;
+  using Mat4 = Eigen::Matrix4d;
+  const auto gradient = [](const Vec10& u) {  // ∇p = B·x̃
+    Mat34 B;
+    B.leftCols<3>() = 2.0 * quadricMatrix(u);
+    B.col(3) = u.segment<3>(6);
+    return B;
+  };
+  const auto coefficients = [](const Mat4& S) {  // x̃ᵀ·S·x̃ in the order of φ
+    Vec10 r;
+    r << S(0, 0), S(1, 1), S(2, 2), S(0, 1) + S(1, 0), S(0, 2) + S(2, 0), S(1, 2) + S(2, 1), S(0, 3) + S(3, 0),
+        S(1, 3) + S(3, 1), S(2, 3) + S(3, 2), S(3, 3);
+    return r;
+  };
+  const Mat34 Bf = gradient(a);
+  const Mat3 F = Bf.leftCols<3>();
+  const Mat34 FBf = F * Bf;
+  Jacobian C;
+  Jacobian D;
+  std::array<Mat34, 9> B;
+  for (int l = 0; l < 9; ++l) {
+    B[static_cast<std::size_t>(l)] = gradient(U.col(l));
+    const Mat34& Bl = B[static_cast<std::size_t>(l)];
+    C.col(l) = coefficients(FBf.transpose() * Bl);
+    D.col(l) = coefficients(Bl.transpose() * Bf);
+  }
+  const Vec10 grad_sq = coefficients(Bf.transpose() * Bf);  // |∇f|²
+  const Vec10 Mg = psi_data * grad_sq;                       // Σ|∇f|²·φ
+  Mat4 Mw;  // 𝓜 = Σ|∇f|²·x̃x̃ᵀ: the entries of Σ|∇f|²·φ at the monomials x̃_a·x̃_b
+  Mw << Mg(0), Mg(3), Mg(4), Mg(6), Mg(3), Mg(1), Mg(5), Mg(7), Mg(4), Mg(5), Mg(2), Mg(8), Mg(6), Mg(7), Mg(8), Mg(9);
+  const Jacobian PU = psi_data.lazyProduct(U);
+  const Jacobian PC = psi_data.lazyProduct(C);
+  const Jacobian PD = psi_data.lazyProduct(D);
+  const double F2 = F.squaredNorm();
+  const Mat9 UPC = U.transpose().lazyProduct(PC);
+  Mat9 G = F2 * U.transpose().lazyProduct(PU) + 2.0 * (UPC + UPC.transpose()) +
+           2.0 * D.transpose().lazyProduct(PD);
+  for (int l = 0; l < 9; ++l) {
+    const Mat34 BM = B[static_cast<std::size_t>(l)] * Mw;
+    for (int m = l; m < 9; ++m) {
+      const double t = 2.0 * BM.cwiseProduct(B[static_cast<std::size_t>(m)]).sum();
+      G(l, m) += t;
+      if (m != l) G(m, l) += t;
+    }
+  }
+  G *= 0.5 * s2 * s2 / (grad2 * grad2);
+  return G;
 }
 
 bool OnlineEllipsoid::solveOnce() {
@@ -555,10 +637,15 @@ bool OnlineEllipsoid::solveOnce() {
   Mat9 Hr;
   Vec9 grad;
   Vec9 theta = als_ok ? theta_als : theta_;
-  dataTerms(theta, psi_data, psi_raw, s2, Hc, Hr, grad);
+  Jacobian J;
+  double grad2 = 0.0;
+  dataTerms(theta, psi_data, psi_raw, s2, Hc, Hr, grad, &J, &grad2);
   priorTerms(theta, Lp, gp);
   bool determined = als_ok && Eigen::LLT<Mat9>(Hc - kappa * (Hr + Lp)).info() == Eigen::Success;
   Mat9 info;
+  // The data's noise enters the solution through the gradient of the data term projected by Π
+  // (I on full coverage; B·V_K·V_Kᵀ when only the directions K are determined).
+  Mat9 Pi = Mat9::Identity();
   if (determined) {
     info = Hc + Lp;
   } else {
@@ -571,17 +658,19 @@ bool OnlineEllipsoid::solveOnce() {
     Mat9 Ht = Mat9::Zero();
     bool ok = false;
     for (int it = 0; it < 6; ++it) {
-      dataTerms(theta, psi_data, psi_raw, s2, Hc, Hr, grad);
+      dataTerms(theta, psi_data, psi_raw, s2, Hc, Hr, grad, &J, &grad2);
       priorTerms(theta, Lp, gp);
       const Mat9 B = Hr + Lp;
       const Eigen::GeneralizedSelfAdjointEigenSolver<Mat9> ges(Hc, B);
       if (ges.info() != Eigen::Success) break;
       const Mat9 BV = B * ges.eigenvectors();
       Ht.setZero();
+      Pi.setZero();
       Vec9 gt = Vec9::Zero();
       for (int j = 0; j < 9; ++j) {
         if (ges.eigenvalues()(j) < kappa) continue;
         Ht.noalias() += ges.eigenvalues()(j) * BV.col(j) * BV.col(j).transpose();
+        Pi.noalias() += BV.col(j) * ges.eigenvectors().col(j).transpose();
         gt.noalias() += BV.col(j) * ges.eigenvectors().col(j).dot(grad);
       }
       const Eigen::LDLT<Mat9> step_ldlt(Ht + Lp);
@@ -643,7 +732,12 @@ bool OnlineEllipsoid::solveOnce() {
   const Eigen::LDLT<Mat9> ldlt(info);
   const bool info_ok = ldlt.info() == Eigen::Success && ldlt.vectorD().minCoeff() > 0.0;
   if (info_ok) {
-    Mat9 cov = s2_sensor_ * ldlt.solve(Mat9::Identity());
+    // Cov = σ̂²·info⁻¹ (first order) + info⁻¹·Π·G·Πᵀ·info⁻¹, G the σ⁴ term of the estimating
+    // function's covariance (secondOrderNoise): a sandwich, since the ALS is not the ML estimate.
+    const Mat9 info_inv = ldlt.solve(Mat9::Identity());
+    Mat9 G = secondOrderNoise(theta, J, psi_data, psi_parts, s2, grad2);
+    if (!determined) G = (Pi * G * Pi.transpose()).eval();
+    Mat9 cov = s2_sensor_ * info_inv + info_inv * G * info_inv;
     estimate_.covariance = 0.5 * (cov + cov.transpose());
     estimate_.bias_std = estimate_.covariance.topLeftCorner<3, 3>().diagonal().cwiseSqrt();
   } else {

@@ -62,7 +62,7 @@ struct MonteCarlo {
 /// Runs the accelerometer of the lab case (σ = 5 %, N samples at 50 Hz, in time order) through a
 /// fresh OnlineEllipsoid per seed and compares with the truth and the independent bound.
 MonteCarlo runAccel(sim::Coverage coverage, sim::Path path, std::uint64_t first_seed, int seeds,
-                    std::size_t n = 3000) {
+                    std::size_t n = 3000, double noise_fraction = 0.05) {
   MonteCarlo mc;
   double sum_sq = 0;
   double sum_crb = 0;
@@ -74,6 +74,7 @@ MonteCarlo runAccel(sim::Coverage coverage, sim::Path path, std::uint64_t first_
     o.coverage = coverage;
     o.path = path;
     o.rate_hz = 50.0;
+    o.noise_fraction = noise_fraction;
     auto data = sim::simulateTumble(o);
     EXPECT_TRUE(data.ok());
     if (!data.ok()) return mc;
@@ -135,6 +136,15 @@ TEST(OnlineEllipsoidAccuracy, RandomAttitudesHemisphereWithin1p5CramerRao) {
   const MonteCarlo mc = runAccel(sim::Coverage::hemisphere, sim::Path::random, 301, 8);
   EXPECT_LT(mc.ratio, 1.5 * kRatioChi2Factor) << "RMS bias error / CRB = " << mc.ratio;
   expectNeesConsistent(mc, "hemisphere, random attitudes");
+}
+
+TEST(OnlineEllipsoidAccuracy, HemisphereCovarianceHoldsAtTwiceTheNoise) {
+  // The σ⁴ term of the ALS covariance (secondOrderNoise) grows relative to the first-order term
+  // as σ²: at σ = 10 % on the hemisphere the first-order covariance σ̂²·info⁻¹ alone gave a NEES
+  // mean of 4.13 over 300 seeds (+38 %), with the term 2.98. Over 100 seeds the 99.9 % band of
+  // the mean is 3 ± 0.81, so the first-order covariance fails it and the honest one passes.
+  const MonteCarlo mc = runAccel(sim::Coverage::hemisphere, sim::Path::random, 401, 100, 3000, 0.10);
+  expectNeesConsistent(mc, "hemisphere, random attitudes, σ = 10 %");
 }
 
 // --- no excitation ------------------------------------------------------------------------------

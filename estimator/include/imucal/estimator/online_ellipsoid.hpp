@@ -33,6 +33,18 @@
 /// estimate (so it is never linearised at an old one), and Cov = σ̂²·(Σ ∂r∂rᵀ)⁻¹ (solved, not
 /// inverted). Weighting every sample by the mean |∇f|² instead of its own is exact for a sphere
 /// and off by the relative spread of |∇f|² (a few % for the lab's distortions).
+/// That is the first-order term only. The ALS is not the ML estimate, and its estimating function
+/// Σ Ψ_i(σ̂²)·a has, per sample, the exact variance Σ_{α≠0} σ^{2|α|}/α!·∂^α(φf)·∂^α(φf)ᵀ at the
+/// noise-free point (Hermite expansion of exp(−σ²Δ/2)[φf]); its σ⁴ term
+///     G = σ⁴/2·Σ_jk Σ_i ∂_j∂_k(φf)·∂_j∂_k(φf)ᵀ
+/// is a polynomial of degree 4 in the points, so it comes from the same corrected moments, and σ̂²
+/// is estimated from the same data (the projection P = I − Ψ′a·aᵀ/(aᵀΨ′a), Ψ′ = ∂Ψ/∂σ²). So
+///     Cov = σ̂²·info⁻¹ + info⁻¹·Π·JᵀP·G·PᵀJ·Πᵀ·info⁻¹ / mean|∇f|⁴
+/// (Π = I, or the projection on the determined directions below). On full coverage the σ⁴ term
+/// adds about 2 % to the bias variance at σ = 5 %; on a hemisphere, where the first-order
+/// information of the bias along the axis is small, 20–40 % (it grows as σ²); without it the
+/// hemisphere NEES was 3.3–3.5 (500 seeds), with it 2.97 (docs/online.md). The σ⁶, σ⁸ terms
+/// add 0.3 % at σ = 5 % and are left out.
 ///
 /// Robustness:
 ///  - Non-finite samples are rejected and counted; the state is untouched.
@@ -233,8 +245,13 @@ class OnlineEllipsoid {
   [[nodiscard]] static Vec9 priorTheta(const EllipsoidCalibration& prior);
   /// At θ: H = Σ∂r∂rᵀ from the corrected scatter Ψ(σ̂²), H_raw the same from the raw scatter, and
   /// the gradient ∇ = Σ r·∂r/∂θ of the corrected data term.
+  using Jacobian = Eigen::Matrix<double, 10, 9>;
   void dataTerms(const Vec9& theta, const Mat10& psi, const Mat10& psi_raw, double s2, Mat9& H,
-                 Mat9& H_raw, Vec9& grad) const;
+                 Mat9& H_raw, Vec9& grad, Jacobian* J = nullptr, double* grad2 = nullptr) const;
+  /// The σ⁴ term of the covariance of the estimating function Σ Ψ_i(σ̂²)·a(θ), projected by Jᵀ
+  /// (see the header comment, Covariance).
+  [[nodiscard]] Mat9 secondOrderNoise(const Vec9& theta, const Jacobian& J, const Mat10& psi_data,
+                                      const std::array<Mat10, 3>& psi_parts, double s2, double grad2) const;
 
   OnlineEllipsoidOptions opt_;
   bool initialised_ = false;
