@@ -62,6 +62,8 @@ OnlinePipeline::OnlinePipeline(const OnlineSettings& settings, std::uint8_t chan
   }
   if (has(Channel::mag)) {
     eo.radius = settings.mag_radius;
+    eo.bias_walk = settings.mag_bias_walk;  // the hard iron drifts more than an accel offset
+    eo.bias_wander = settings.mag_bias_wander;
     run_.mag.emplace(eo);
   }
   want_gyro_ = has(Channel::gyro) && has(Channel::accel);
@@ -91,8 +93,8 @@ void OnlinePipeline::startGyro() {
     run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
   }
   run_.gyro_start_sample = samples_;
-  accel_solves_ = run_.accel->counters().solves;
-  if (run_.mag) mag_solves_ = run_.mag->counters().solves;
+  accel_solves_ = run_.accel->revision();
+  if (run_.mag) mag_solves_ = run_.mag->revision();
 }
 
 void OnlinePipeline::update(const Sample& s) {
@@ -100,14 +102,15 @@ void OnlinePipeline::update(const Sample& s) {
   if (run_.mag && s.has(Channel::mag)) (void)run_.mag->update(s.mag_uT, s.t_ns);
   if (want_gyro_ && !run_.gyro) startGyro();
   if (run_.gyro) {
-    // Keep the filter's calibrations current: hand them over after each new solve.
-    if (run_.accel->counters().solves != accel_solves_) {
-      accel_solves_ = run_.accel->counters().solves;
+    // Keep the filter's calibrations current: hand them over after each new solve, and when the
+    // covariance grew with the drift model while no sample was accepted (revision()).
+    if (run_.accel->revision() != accel_solves_) {
+      accel_solves_ = run_.accel->revision();
       run_.gyro->setAccelCalibration(run_.accel->estimate().cal, 0.0,
                                      run_.accel->estimate().covariance);
     }
-    if (run_.mag && run_.mag->counters().solves != mag_solves_) {
-      mag_solves_ = run_.mag->counters().solves;
+    if (run_.mag && run_.mag->revision() != mag_solves_) {
+      mag_solves_ = run_.mag->revision();
       run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
     }
     (void)run_.gyro->update(s);
@@ -118,8 +121,8 @@ void OnlinePipeline::update(const Sample& s) {
 void OnlinePipeline::restore(OnlineRun run, std::int64_t samples) {
   run_ = std::move(run);
   samples_ = samples;
-  if (run_.accel) accel_solves_ = run_.accel->counters().solves;
-  if (run_.mag) mag_solves_ = run_.mag->counters().solves;
+  if (run_.accel) accel_solves_ = run_.accel->revision();
+  if (run_.mag) mag_solves_ = run_.mag->revision();
 }
 
 void OnlinePipeline::finish() {

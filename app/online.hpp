@@ -20,6 +20,10 @@ struct OnlineSettings {
   double forgetting_time_s = 0.0;
   std::size_t trace_every = 50;  ///< samples between trace rows
   double gyro_noise_dps = 0.1;   ///< white gyro noise σ per sample given to the gyro filter [deg/s]
+  /// The magnetometer's hard-iron drift model (OnlineEllipsoidOptions::bias_walk, bias_wander);
+  /// the accelerometer keeps the estimator's defaults.
+  double mag_bias_walk = OnlineEllipsoidOptions{}.bias_walk;      ///< [field/√s]
+  double mag_bias_wander = OnlineEllipsoidOptions{}.bias_wander;  ///< [field]
 };
 
 struct OnlineRun {

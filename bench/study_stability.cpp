@@ -15,6 +15,7 @@
 // definiteness was seen, or an ellipsoid estimate drifted beyond its std while still.
 //
 //   study_stability [--hours 24] [--seed 1] [--checkpoint-s 600] [--forgetting-s 0]
+//                   [--mag-bias-walk W] [--mag-bias-wander S]   (the mag ellipsoid's drift model)
 #include <imucal/simulation/scenario.hpp>
 
 #include <CLI/CLI.hpp>
@@ -61,6 +62,14 @@ int main(int argc, char** argv) {
   app.add_option("--forgetting-s", forgetting_s,
                  "forgetting time constant of the ellipsoids [s of accepted data]; 0 = none")
       ->check(CLI::NonNegativeNumber);
+  double mag_bias_walk = imucal::OnlineEllipsoidOptions{}.bias_walk;
+  double mag_bias_wander = imucal::OnlineEllipsoidOptions{}.bias_wander;
+  app.add_option("--mag-bias-walk", mag_bias_walk,
+                 "hard-iron random-walk density of the mag ellipsoid's drift model [field/sqrt(s)]; 0 = none")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--mag-bias-wander", mag_bias_wander,
+                 "bound of the hard-iron drift model: stationary std [field]")
+      ->check(CLI::PositiveNumber);
   CLI11_PARSE(app, argc, argv);
 
   imucal::sim::ScenarioOptions so = imucal::sim::defaultServiceScenario();
@@ -79,6 +88,10 @@ int main(int argc, char** argv) {
   settings.rate_hz = 100.0;
   settings.gyro_noise_dps = gen.gyro().noise_dps;
   settings.forgetting_time_s = forgetting_s;
+  settings.mag_bias_walk = mag_bias_walk;
+  settings.mag_bias_wander = mag_bias_wander;
+  std::printf("mag hard-iron drift model: walk %.3g field/sqrt(s), wander %.3g field; forgetting %.3g s\n",
+              mag_bias_walk, mag_bias_wander, forgetting_s);
   const auto ch = [](imucal::Channel c) { return static_cast<std::uint8_t>(c); };
   imucal::app::OnlinePipeline pipe(settings, ch(imucal::Channel::time) | ch(imucal::Channel::accel) |
                                                  ch(imucal::Channel::gyro) |

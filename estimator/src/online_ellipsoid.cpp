@@ -133,6 +133,8 @@ std::optional<std::string> OnlineEllipsoidOptions::validate() const {
     return "change level must be 0 (off) or a mean r²/σ̂² above 1";
   }
   if (!(change_threshold > 0.0) || !std::isfinite(change_threshold)) return "change threshold must be positive";
+  if (!(bias_walk >= 0.0) || !std::isfinite(bias_walk)) return "bias walk must be >= 0 (0 = none)";
+  if (!(bias_wander > 0.0) || !std::isfinite(bias_wander)) return "bias wander must be positive";
   if (prior) {
     if (!prior->A.allFinite() || !prior->b.allFinite() || !(prior->radius > 0.0) ||
         !(std::abs(prior->A.determinant()) > 0.0)) {
@@ -250,6 +252,7 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
   const double dt_s = have_t_ ? static_cast<double>(t_ns - last_t_ns_) * 1e-9 : 0.0;
   last_t_ns_ = t_ns;
   have_t_ = true;
+  if (opt_.bias_walk > 0.0 && dt_s > 0.0) ageDrift(dt_s);
 
   if (stillNow(m)) {
     ++counters_.rejected_still;
@@ -313,6 +316,11 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
   double decay = 1.0;
   if (opt_.forgetting_time_s > 0.0) decay = std::exp(-std::min(dt_s, 1.0) / opt_.forgetting_time_s);
   accumulate((m - origin_) * inv_scale_, 1.0, decay);
+  if (opt_.bias_walk > 0.0) {
+    // The new sample is at age 0: G unchanged but for the forgetting of the old weights.
+    drift_g_ *= decay * decay;
+    drift_e_ = decay * drift_e_ + 1.0;
+  }
   updateCoverage(z, decay);
   ++counters_.applied;
   ++since_solve_;
@@ -321,6 +329,42 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     solve();
   }
   return UpdateStatus::applied;
+}
+
+void OnlineEllipsoid::ageDrift(double dt_s) {
+  // Every accepted weight ages by dt (in real time: the hard iron drifts while the device rests).
+  // With τ_c = 2·wander²/walk², G gains 2·W·E·(1 − e^{−dt/τ_c}) and E decays by e^{−dt/τ_c}.
+  if (dt_s != drift_dt_) {
+    const double tau_c = 2.0 * opt_.bias_wander * opt_.bias_wander / (opt_.bias_walk * opt_.bias_walk);
+    drift_dt_ = dt_s;
+    drift_one_minus_g_ = -std::expm1(-dt_s / tau_c);
+  }
+  drift_g_ += 2.0 * weight_sum_ * drift_e_ * drift_one_minus_g_;
+  drift_e_ -= drift_e_ * drift_one_minus_g_;
+  if (have_estimate_ && weight_sum_ > 0.0) {
+    // Between solves the drift variance only grows while no sample is accepted: refresh the
+    // reported covariance when it grew by 1 % of the bias variance (cheap; rarely).
+    const double v = driftVariance();
+    if (v - drift_var_ > 0.01 * bias_var_base_.minCoeff()) {
+      applyDrift(v);
+      ++counters_.drift_refreshes;
+      refreshState();
+    }
+  }
+}
+
+double OnlineEllipsoid::driftVariance() const {
+  if (opt_.bias_walk <= 0.0 || !(weight_sum_ > 0.0)) return 0.0;
+  const double wander = opt_.bias_wander * estimate_.cal.sensorRadius();
+  return wander * wander * std::max(0.0, drift_g_) / (weight_sum_ * weight_sum_);
+}
+
+void OnlineEllipsoid::applyDrift(double v) {
+  drift_var_ = v;
+  for (int i = 0; i < 3; ++i) {
+    estimate_.covariance(i, i) = bias_var_base_(i) + v;
+    estimate_.bias_std(i) = std::sqrt(estimate_.covariance(i, i));
+  }
 }
 
 bool OnlineEllipsoid::solve() {
@@ -735,9 +779,20 @@ bool OnlineEllipsoid::solveOnce() {
     // Cov = σ̂²·info⁻¹ (first order) + info⁻¹·Π·G·Πᵀ·info⁻¹, G the σ⁴ term of the estimating
     // function's covariance (secondOrderNoise): a sandwich, since the ALS is not the ML estimate.
     const Mat9 info_inv = ldlt.solve(Mat9::Identity());
-    Mat9 G = secondOrderNoise(theta, J, psi_data, psi_parts, s2, grad2);
-    if (!determined) G = (Pi * G * Pi.transpose()).eval();
-    Mat9 cov = s2_sensor_ * info_inv + info_inv * G * info_inv;
+    // Ψ(σ̂²) with the prior's points: positive semidefinite at the smallest root σ̂² (the data's
+    // alone need not be where the motion leaves directions of noise only), so G is too. The term
+    // is added as the Gram matrix Z·Zᵀ, Z = info⁻¹·Π·R with G = R·Rᵀ (pivoted LDLT, D ≥ 0), so
+    // the sum stays positive definite in floating point also when info⁻¹ spans many decades
+    // (the prior's directions on partial coverage).
+    const Mat9 G = secondOrderNoise(theta, J, pencil(psi, s2), psi_parts, s2, grad2);
+    const Eigen::LDLT<Mat9> g_ldlt(G);
+    Mat9 R = Mat9::Zero();
+    if (g_ldlt.info() == Eigen::Success) {
+      const Mat9 L = g_ldlt.matrixL();
+      R = g_ldlt.transpositionsP().transpose() * (L * g_ldlt.vectorD().cwiseMax(0.0).cwiseSqrt().asDiagonal());
+    }
+    const Mat9 Z = determined ? (info_inv * R).eval() : (info_inv * Pi * R).eval();
+    Mat9 cov = s2_sensor_ * info_inv + Z * Z.transpose();
     estimate_.covariance = 0.5 * (cov + cov.transpose());
     estimate_.bias_std = estimate_.covariance.topLeftCorner<3, 3>().diagonal().cwiseSqrt();
   } else {
@@ -746,6 +801,8 @@ bool OnlineEllipsoid::solveOnce() {
     estimate_.covariance = Mat9::Identity() * big * big;
     estimate_.bias_std = Vec3::Constant(big);
   }
+  bias_var_base_ = estimate_.covariance.topLeftCorner<3, 3>().diagonal();
+  applyDrift(driftVariance());
   undetermined_ = !determined || !info_ok;
   // How the corrected directions spread: 3·λ_min of their (noise-corrected) second moment,
   // from the moments of degree ≤ 2. 1 for a sphere or a hemisphere, near 0 for a circle or a
@@ -841,6 +898,9 @@ OnlineEllipsoidState OnlineEllipsoid::saveState() const {
   s.gate_fast_sq = gate_fast_sq_;
   s.s2_sensor = s2_sensor_;
   s.change_cusum = change_cusum_;
+  s.drift_e = drift_e_;
+  s.drift_g = drift_g_;
+  s.drift_var = drift_var_;
   s.estimate = estimate_;
   s.counters = counters_;
   return s;
@@ -858,7 +918,8 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
   }
   if (!finite(s.direction_spread) || !finite(s.weight_sum) || s.weight_sum < 0.0 || !finite(s.s2_last) ||
       s.s2_last < 0.0 || !finite(s.gate_fast_sq) || s.gate_fast_sq < 0.0 || !finite(s.s2_sensor) ||
-      s.s2_sensor < 0.0 || !finite(s.change_cusum) || s.change_cusum < 0.0) {
+      s.s2_sensor < 0.0 || !finite(s.change_cusum) || s.change_cusum < 0.0 || !finite(s.drift_e) ||
+      s.drift_e < 0.0 || !finite(s.drift_g) || s.drift_g < 0.0 || !finite(s.drift_var) || s.drift_var < 0.0) {
     return "a statistic is not finite or is negative";
   }
   if (s.ring.size() > static_cast<std::size_t>(cap)) {
@@ -921,7 +982,12 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
   still_threshold_sq_ = -1.0;  // recomputed from the restored noise level
   s2_sensor_ = s.s2_sensor;
   change_cusum_ = s.change_cusum;
+  drift_e_ = s.drift_e;
+  drift_g_ = s.drift_g;
+  drift_var_ = std::min(s.drift_var, s.estimate.covariance.topLeftCorner<3, 3>().diagonal().minCoeff());
+  drift_dt_ = -1.0;
   estimate_ = s.estimate;
+  bias_var_base_ = estimate_.covariance.topLeftCorner<3, 3>().diagonal().array() - drift_var_;
   counters_ = s.counters;
   return std::nullopt;
 }

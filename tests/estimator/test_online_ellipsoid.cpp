@@ -192,6 +192,10 @@ void tumbleThenHourStill(const OnlineEllipsoidOptions& opt) {
   const OnlineEstimate& end = est.estimate();
   ASSERT_TRUE(allFinite(end));
   ASSERT_EQ(after_tumble.state, OnlineState::calibrated) << after_tumble.reason;
+  const auto sq = [](double v) { return v * v; };
+  const double radius = end.cal.sensorRadius();
+  const double drift_growth = sq(opt.bias_walk * radius) * 3600.0;
+  const double drift_bound = 2.0 * sq(opt.bias_wander * radius);
   ::testing::Test::RecordProperty(
       "max_bias_move_in_std",
       std::to_string((end.cal.b - after_tumble.cal.b).cwiseQuotient(after_tumble.bias_std).cwiseAbs().maxCoeff()));
@@ -203,11 +207,13 @@ void tumbleThenHourStill(const OnlineEllipsoidOptions& opt) {
     EXPECT_LT(std::abs(end.cal.b(i) - after_tumble.cal.b(i)), after_tumble.bias_std(i))
         << "bias axis " << i << " walked during one hour of stillness: from " << after_tumble.cal.b(i)
         << " to " << end.cal.b(i) << " g (std " << after_tumble.bias_std(i) << " g)";
-    // Bounded covariance: the bias std does not grow while nothing is learned (10 % slack for the
-    // relinearisation of the information at each solve).
-    EXPECT_LT(end.bias_std(i), 1.1 * after_tumble.bias_std(i)) << "axis " << i;
+    // Bounded covariance: nothing is learned while still, so the bias variance grows only by the
+    // drift model's, q²·T (q = bias_walk·radius, T = 1 h) and never beyond 2·wander² (10 % slack
+    // on the std for the relinearisation of the information at each solve).
+    EXPECT_LT(end.bias_std(i), std::sqrt(sq(1.1 * after_tumble.bias_std(i)) + drift_growth)) << "axis " << i;
+    EXPECT_LT(end.bias_std(i), std::sqrt(sq(1.1 * after_tumble.bias_std(i)) + drift_bound)) << "axis " << i;
   }
-  EXPECT_LT(max_bias_std_during_still, 1.1 * after_tumble.bias_std.maxCoeff());
+  EXPECT_LT(max_bias_std_during_still, std::sqrt(sq(1.1 * after_tumble.bias_std.maxCoeff()) + drift_growth));
   EXPECT_EQ(end.state, OnlineState::calibrated) << end.reason;
   EXPECT_EQ(est.counters().restarts, 0U) << "the change detector or the gate run fired: " << end.reason;
   // Most stationary samples carry no information and are reported so; the first 2·W samples of
@@ -224,6 +230,61 @@ TEST(OnlineEllipsoidNoExcitation, WithForgettingTheCovarianceDoesNotBlowUpWhileS
   OnlineEllipsoidOptions opt;
   opt.forgetting_time_s = 60.0;
   tumbleThenHourStill(opt);
+}
+
+TEST(OnlineEllipsoidNoExcitation, TheDriftModelGrowsTheBiasStdWhileStillAndStaysBounded) {
+  // The same tumble and hour still with drift densities 0, 1e-4 and 1e-3 per √s (wander 0.005):
+  // after the tumble the bias std rises with the density; during the hour it grows by about
+  // q²·T while q²·T ≪ wander², and saturates between wander² and 2·wander² beyond (τ_c = 50 s
+  // for 1e-3): bounded however long the device rests.
+  sim::ScenarioOptions so;
+  so.base.seed = 17;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(60.0), sim::Segment::still(3600.0)};
+  std::array<Vec3, 3> std_tumble;
+  std::array<Vec3, 3> std_end;
+  std::array<double, 3> radius{};
+  const std::array<double, 3> walks = {0.0, 1e-4, 1e-3};
+  for (std::size_t k = 0; k < walks.size(); ++k) {
+    sim::ScenarioGenerator gen = makeScenario(so);
+    const std::size_t tumble_samples = gen.spans()[0].count;
+    OnlineEllipsoidOptions opt;
+    opt.bias_walk = walks[k];
+    opt.bias_wander = 0.005;
+    OnlineEllipsoid est(opt);
+    while (!gen.done()) {
+      const sim::ScenarioStep step = gen.next();
+      (void)est.update(step.sample.accel_g, step.sample.t_ns);
+      if (gen.index() == tumble_samples) {
+        ASSERT_TRUE(est.solve());
+        std_tumble[k] = est.estimate().bias_std;
+      }
+    }
+    // Without a solve: the covariance grew between solves (drift_refreshes).
+    std_end[k] = est.estimate().bias_std;
+    radius[k] = est.estimate().cal.sensorRadius();
+    if (walks[k] > 0.0) {
+      EXPECT_GT(est.counters().drift_refreshes, 0U);
+    }
+    ASSERT_TRUE(allFinite(est.estimate()));
+    EXPECT_EQ(Eigen::LLT<Mat9>(est.estimate().covariance).info(), Eigen::Success);
+  }
+  const auto sq = [](double v) { return v * v; };
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LT(std_tumble[0](i), std_tumble[1](i));
+    EXPECT_LT(std_tumble[1](i), std_tumble[2](i));
+    // No drift model: only the relinearisation at the solves of the first still samples.
+    EXPECT_NEAR(std_end[0](i), std_tumble[0](i), 0.1 * std_tumble[0](i));
+    // 1e-4: q²·T = 3.6e-5·R², below 2·wander² = 5e-5·R²: the growth is a little under q²·T
+    // (E/W drops as the data age; the base variance moves by the relinearisation).
+    const double grown1 = sq(std_end[1](i)) - sq(std_tumble[1](i));
+    EXPECT_GT(grown1, 0.5 * sq(1e-4 * radius[1]) * 3600.0) << "axis " << i;
+    EXPECT_LT(grown1, 1.05 * sq(1e-4 * radius[1]) * 3600.0) << "axis " << i;
+    // 1e-3: saturated at the bound.
+    const double grown2 = sq(std_end[2](i)) - sq(std_tumble[2](i));
+    EXPECT_GT(grown2, 0.9 * sq(0.005 * radius[2]) - sq(std_tumble[2](i))) << "axis " << i;
+    EXPECT_LT(sq(std_end[2](i)), sq(std_tumble[0](i)) + 2.0 * sq(0.005 * radius[2])) << "axis " << i;
+  }
 }
 
 // --- outliers -----------------------------------------------------------------------------------
@@ -430,6 +491,52 @@ TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConvergingAndIs
         << "axis " << i << ": " << e.cal.b(i) << " µT against the new hard iron " << bias_now(i)
         << " µT (std " << e.bias_std(i) << ")";
   }
+}
+
+/// The magnetometer through `seconds` of tumbling while its hard iron walks as a Gauss–Markov
+/// process of stationary σ = 3 % of |F| and τ = 300 s (the simulator's HardIronWalk); returns
+/// the NEES mean over the seeds of the final estimate against the hard iron at the end.
+double hardIronWalkNees(double bias_walk, int seeds) {
+  double sum = 0.0;
+  for (int k = 0; k < seeds; ++k) {
+    sim::ScenarioOptions so;
+    so.base.seed = 500 + static_cast<std::uint64_t>(k);
+    so.base.rate_hz = 50.0;
+    so.segments = {sim::Segment::tumble(600.0)};
+    const double field = so.base.field_world_uT.norm();
+    so.hard_iron_walk = sim::HardIronWalk{0.03 * field, 300.0};
+    sim::ScenarioGenerator gen = makeScenario(so);
+    OnlineEllipsoidOptions opt;
+    opt.radius = gen.mag().radius();
+    opt.bias_walk = bias_walk;
+    opt.bias_wander = 0.03;
+    OnlineEllipsoid est(opt);
+    sim::ScenarioStep step;
+    while (!gen.done()) {
+      step = gen.next();
+      (void)est.update(step.sample.mag_uT, step.sample.t_ns);
+    }
+    EXPECT_TRUE(est.solve());
+    const Vec3 err = est.estimate().cal.b - step.mag_bias_uT;
+    sum += err.dot(Eigen::LDLT<Mat3>(biasCov(est.estimate())).solve(err));
+  }
+  return sum / seeds;
+}
+
+TEST(OnlineEllipsoidDrift, TheDriftModelMakesTheBiasCovarianceHonestUnderAWalkingHardIron) {
+  // Matched model: walk = σ·√(2/τ)/|F| = 0.03·√(2/300), wander = 0.03. The walk starts at 0
+  // (not stationary), so the model is somewhat conservative. 10 seeds: 99.9 % band of the NEES
+  // mean [1.2, 5.9]; without the model the errors are many reported stds.
+  constexpr int kSeeds = 10;
+  const double lo = chi2Quantile(3.0 * kSeeds, -kZ999) / kSeeds;
+  const double hi = chi2Quantile(3.0 * kSeeds, kZ999) / kSeeds;
+  const double matched = hardIronWalkNees(0.03 * std::sqrt(2.0 / 300.0), kSeeds);
+  const double none = hardIronWalkNees(0.0, kSeeds);
+  ::testing::Test::RecordProperty("nees_matched", std::to_string(matched));
+  ::testing::Test::RecordProperty("nees_without_model", std::to_string(none));
+  EXPECT_GT(matched, lo) << "band [" << lo << ", " << hi << "]";
+  EXPECT_LT(matched, hi) << "band [" << lo << ", " << hi << "]";
+  EXPECT_GT(none, hi) << "without the drift model the covariance should be over-confident";
 }
 
 // --- partial coverage ---------------------------------------------------------------------------

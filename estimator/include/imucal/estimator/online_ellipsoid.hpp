@@ -69,7 +69,24 @@
 ///    reach 100; a bias step of Δ raises E[e] by about |Δ|²/(3σ̂²) and fires within a second for
 ///    |Δ| = 10·σ̂). Gated samples do not feed it, so a passing disturbance only meets the gate.
 ///  - Drift: exponential forgetting with time constant `forgetting_time_s` of accepted time
-///    (infinite by default), so a slowly drifting hard iron is tracked.
+///    (infinite by default), so a slowly drifting hard iron is tracked. The reported bias
+///    covariance includes the drift since the data that determine the estimate: the bias is
+///    modelled per axis as a Gauss–Markov process with Var(b(t) − b(s)) = 2·S²·(1 − e^{−|t−s|/τ_c}),
+///    S = `bias_wander`·radius, τ_c = 2·wander²/walk² (a random walk of density `bias_walk` for
+///    |t − s| ≪ τ_c, bounded by 2·S²). For the estimate ≈ Σ w_i·b(t_i)/W (weights w_i of the
+///    accepted samples at ages a_i, W = Σ w_i) the error against the bias now has the variance
+///        S²·G/W²,  G = Σ_ij w_i·w_j·(1 − e^{−a_i/τ_c} − e^{−a_j/τ_c} + e^{−|a_i − a_j|/τ_c}),
+///    kept in O(1) per sample with E = Σ w_i·e^{−a_i/τ_c}: every sample (still or gated too, as
+///    time passes for the hard iron) ages the data by dt, G += 2·W·E·(1 − e^{−dt/τ_c}) and
+///    E ← E·e^{−dt/τ_c}; an accepted one forgets (G ← d²·G, E ← d·E, d the decay) and joins at
+///    age 0 (E += 1; G unchanged). The bias block of the covariance gets S²·G/W² on its diagonal
+///    at every solve and, while no sample is accepted, whenever it grew by 1 % of the smallest bias
+///    variance (then `revision()` changes, so a consumer can take the new covariance). Bounded:
+///    G/W² ≤ 2, however long the sensor rests, so the no-excitation covariance stays bounded.
+///    With forgetting, σ̂²·info⁻¹ from the decayed moments is already W/Σw² (2 in steady state)
+///    times the static covariance of the weighted estimate: that excess equals the lag error of
+///    a random walk of density (bias std)/√τ_f, for which exponential forgetting at τ_f is the
+///    steady-state Kalman filter; `bias_walk` adds what the forgetting does not account for.
 ///  - Partial coverage: the prior is 14 pseudo-observations (points on a prior ellipsoid, total
 ///    weight `prior_weight` samples; by default a sphere about 0 whose radius is the RMS |m| of the
 ///    data). At every solve a determinacy test compares, at the ALS estimate, the noise-corrected
@@ -125,6 +142,15 @@ struct OnlineEllipsoidOptions {
   /// 0 disables the detector.
   double change_level = 3.0;
   double change_threshold = 100.0;
+  /// Drift of the bias (hard iron, or an accelerometer's thermal offset) as a Gauss–Markov
+  /// process: a random walk of density `bias_walk` per axis at short times, bounded by the
+  /// stationary std `bias_wander` (correlation time τ_c = 2·wander²/walk²). Both in units of
+  /// the fitted radius (the field for a magnetometer, g for an accelerometer). The reported bias
+  /// covariance adds the drift since the data that determine the estimate (header comment,
+  /// Drift). 0 = no drift model. Defaults: 2·10⁻⁵/√s and 0.005 (about 1 mg or 0.06 µT per hour
+  /// of data age, never more than 0.7 % of the radius; τ_c ≈ 35 h).
+  double bias_walk = 2e-5;     ///< [radius/√s]
+  double bias_wander = 0.005;  ///< [radius]
 
   [[nodiscard]] std::optional<std::string> validate() const;
 };
@@ -153,6 +179,8 @@ struct OnlineCounters {
   std::uint64_t solves = 0;
   std::uint64_t failed_solves = 0;
   std::uint64_t restarts = 0;  ///< by the gate run or the change detector
+  /// Between solves: the drift variance grew (no accepted samples) and the covariance with it.
+  std::uint64_t drift_refreshes = 0;
 };
 
 struct OnlineEstimate {
@@ -195,6 +223,9 @@ struct OnlineEllipsoidState {
   double gate_fast_sq = 0.0;
   double s2_sensor = 1.0;
   double change_cusum = 0.0;
+  double drift_e = 0.0;    ///< Σ w·e^{−age/τ_c} of the bias drift model
+  double drift_g = 0.0;    ///< Σ_ij w_i·w_j·(1 − e^{−a_i/τ_c} − e^{−a_j/τ_c} + e^{−|a_i − a_j|/τ_c})
+  double drift_var = 0.0;  ///< drift variance in the reported covariance [sensor unit²]
   OnlineEstimate estimate;
   OnlineCounters counters;
 };
@@ -213,6 +244,9 @@ class OnlineEllipsoid {
   bool solve();
 
   [[nodiscard]] const OnlineCounters& counters() const { return counters_; }
+  /// Changes whenever the estimate or its covariance changed (a solve, or the drift variance
+  /// growing while no sample is accepted): hand the calibration on when it differs.
+  [[nodiscard]] std::uint64_t revision() const { return counters_.solves + counters_.drift_refreshes; }
   /// The latest estimate as a fit result (residual_rms left 0: it needs the data); fails with the
   /// estimate's reason while there is none.
   [[nodiscard]] Result<EllipsoidFit, FitError> fit() const;
@@ -241,6 +275,9 @@ class OnlineEllipsoid {
   static bool coldNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v);
   bool refineNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v) const;
   void restart(const std::string& why);
+  void ageDrift(double dt_s);
+  [[nodiscard]] double driftVariance() const;
+  void applyDrift(double v);
   [[nodiscard]] Vec10 algebraicOf(const Vec9& theta) const;
   [[nodiscard]] static Vec9 priorTheta(const EllipsoidCalibration& prior);
   /// At θ: H = Σ∂r∂rᵀ from the corrected scatter Ψ(σ̂²), H_raw the same from the raw scatter, and
@@ -286,6 +323,14 @@ class OnlineEllipsoid {
   double still_threshold_sq_ = -1.0;  ///< cached stillness threshold (< 0: recompute)
   double s2_sensor_ = 1.0;      ///< σ̂² of the last solve [sensor unit²]
   double change_cusum_ = 0.0;   ///< CUSUM of r²/σ̂² − change_level
+  // Bias drift (Gauss–Markov): E = Σ w·e^{−age/τ_c}, G as in OnlineEllipsoidState; the drift
+  // variance is wander²·G/W². drift_var_ is the part in the reported covariance.
+  double drift_e_ = 0.0;
+  double drift_g_ = 0.0;
+  double drift_var_ = 0.0;
+  double drift_dt_ = -1.0;           ///< dt of the cached 1 − e^{−dt/τ_c}
+  double drift_one_minus_g_ = 0.0;
+  Vec3 bias_var_base_ = Vec3::Zero();  ///< bias variances of the last solve, without the drift
   OnlineEstimate estimate_;
   OnlineCounters counters_;
 };
