@@ -7,124 +7,32 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
-#include <cerrno>
 #include <cstdint>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
+#include "cli_harness.hpp"
 #include "normal.hpp"
 #include "real_data.hpp"
-
-extern char** environ;
 
 namespace {
 
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
-const std::string kImucal = IMUCAL_BINARY_DIR "/imucal";
+using RunResult = imucal::test::Finished;
+using imucal::test::readFile;
+using imucal::test::writeFile;
+
 constexpr double kSigma100Hz = 0.6 / 60.0 * 10.0;  // deg/s per sample at 100 Hz
 
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
-
-void writeFile(const fs::path& p, const std::string& text) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << text;
-}
-
-struct RunResult {
-  int exit_code = -1;  ///< the child's exit status, or -1 when it did not exit normally
-  std::string out;     ///< its stdout
-  std::string err;     ///< its stderr
-};
-
-class CliGyro : public ::testing::Test {
+class CliGyro : public imucal::test::CliTest {
  protected:
-  void SetUp() override {
-    const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("imucal_app_gyro_tests." + std::to_string(static_cast<long>(::getpid())) + "." +
-            info->test_suite_name() + "." + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-
-  [[nodiscard]] fs::path file(const std::string& name) const { return dir_ / name; }
-
-  /// Runs `imucal args...` with stdin from /dev/null, stdout and stderr captured to files.
-  RunResult run(const std::vector<std::string>& args) {
-    const int k = runs_++;
-    const fs::path out = file("run" + std::to_string(k) + ".stdout");
-    const fs::path err = file("run" + std::to_string(k) + ".stderr");
-    std::vector<std::string> argv_s{kImucal};
-    argv_s.insert(argv_s.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (std::string& s : argv_s) argv.push_back(s.data());
-    argv.push_back(nullptr);
-
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    pid_t pid = 0;
-    const int rc = posix_spawn(&pid, kImucal.c_str(), &fa, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&fa);
-    RunResult r;
-    if (rc != 0) {
-      ADD_FAILURE() << "cannot start " << kImucal << ": " << std::strerror(rc);
-      return r;
-    }
-    int status = 0;
-    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-    }
-    if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
-    r.out = readFile(out);
-    r.err = readFile(err);
-    return r;
-  }
-
-  /// `imucal simulate --case c --samples n --seed s --out f [extra...]`, which must succeed.
-  void simulate(const std::string& scenario, std::size_t n, std::uint64_t seed, const fs::path& out,
-                std::vector<std::string> extra = {}) {
-    std::vector<std::string> args{"simulate",    "--case", scenario, "--samples",
-                                  std::to_string(n), "--seed", std::to_string(seed),
-                                  "--out",       out.string()};
-    args.insert(args.end(), extra.begin(), extra.end());
-    const RunResult r = run(args);
-    ASSERT_EQ(r.exit_code, 0) << r.err;
-  }
-
   /// Runs a command that must succeed and print JSON; returns the parsed document.
-  Json runJson(const std::vector<std::string>& args) {
-    const RunResult r = run(args);
-    EXPECT_EQ(r.exit_code, 0) << r.err;
-    Json j = Json::parse(r.out, nullptr, /*allow_exceptions=*/false);
-    EXPECT_FALSE(j.is_discarded()) << "not JSON:\n" << r.out;
-    return j;
-  }
-
-  fs::path dir_;
-  int runs_ = 0;
+  Json runJson(const std::vector<std::string>& args) { return runJsonAs<Json>(args); }
 };
 
 
