@@ -6,109 +6,40 @@
 #include <imucal/hardware/sample_csv.hpp>
 
 #include <chrono>
-#include <cerrno>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
-#include <fcntl.h>
 #include <pty.h>
-#include <spawn.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
 #include <termios.h>
 #include <unistd.h>
 
+#include "cli_harness.hpp"
 #include "real_data.hpp"
-
-extern char** environ;
 
 namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-const std::string kImucal = IMUCAL_BINARY_DIR "/imucal";
+using imucal::test::Child;
+using imucal::test::Finished;
+using imucal::test::readFile;
+using imucal::test::signalChild;
+using imucal::test::waitChild;
 
-struct Child {
-  pid_t pid = -1;
-  fs::path err;
-};
-
-struct Finished {
-  int exit_code = -1;   ///< -1 when killed by a signal
-  int signal = 0;
-  long max_rss_kb = 0;  ///< peak resident set size of the child [KiB]
-  std::string err;
-};
-
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
-
-class Record : public ::testing::Test {
+class Record : public imucal::test::CliTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("imucal_record_tests." + std::to_string(::getpid()) + "." + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  [[nodiscard]] fs::path file(const std::string& n) const { return dir_ / n; }
-
-  Child start(const std::vector<std::string>& args) {
-    Child c;
-    c.err = file("run" + std::to_string(runs_++) + ".stderr");
-    std::vector<std::string> argv_s{kImucal};
-    argv_s.insert(argv_s.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (std::string& s : argv_s) argv.push_back(s.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 2, c.err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    const int rc = posix_spawn(&c.pid, kImucal.c_str(), &fa, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&fa);
-    EXPECT_EQ(rc, 0) << std::strerror(rc);
-    return c;
-  }
-  static Finished wait(const Child& c) {
-    Finished f;
-    int status = 0;
-    rusage ru{};
-    while (::wait4(c.pid, &status, 0, &ru) < 0 && errno == EINTR) {
-    }
-    if (WIFEXITED(status)) f.exit_code = WEXITSTATUS(status);
-    if (WIFSIGNALED(status)) f.signal = WTERMSIG(status);
-    f.max_rss_kb = ru.ru_maxrss;
-    f.err = readFile(c.err);
-    return f;
-  }
-  Finished run(const std::vector<std::string>& args) { return wait(start(args)); }
+  Record() { capture_stdout_ = false; }
 
   static imucal::hw::SampleLog read(const fs::path& p) {
     auto log = imucal::hw::readSampleCsv(p, {});
     EXPECT_TRUE(log.ok()) << (log.ok() ? "" : log.error().describe());
     return log.ok() ? log.value() : imucal::hw::SampleLog{};
   }
-
-  fs::path dir_;
-  int runs_ = 0;
 };
 
 TEST_F(Record, SimulatorRecordingReplaysToTheSameSamples) {
@@ -159,8 +90,8 @@ TEST_F(Record, AKilledRecordingLosesAtMostASecond) {
   ASSERT_GT(c.pid, 0);  // never kill(-1): that signals every process of the user
   std::this_thread::sleep_for(1600ms);
   const double elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ::kill(c.pid, SIGKILL);  // a crash: no chance to flush
-  Finished f = wait(c);
+  signalChild(c.pid, SIGKILL);  // a crash: no chance to flush
+  Finished f = waitChild(c);
   EXPECT_EQ(f.signal, SIGKILL);
   imucal::hw::CsvOptions o;
   o.skip_bad = true;  // the last line may be cut in the middle
@@ -178,8 +109,8 @@ TEST_F(Record, InterruptStopsCleanlyWithTheFileComplete) {
   Child c = start({"record", "--source", "sim?rate=100", "--out", out});
   ASSERT_GT(c.pid, 0);  // never kill(-1): that signals every process of the user
   std::this_thread::sleep_for(500ms);
-  ::kill(c.pid, SIGINT);
-  Finished f = wait(c);
+  signalChild(c.pid, SIGINT);
+  Finished f = waitChild(c);
   EXPECT_EQ(f.exit_code, 0) << f.err;
   EXPECT_NE(f.err.find("stopped by a signal"), std::string::npos) << f.err;
   const auto log = read(out);  // no cut line: every line is complete
@@ -201,7 +132,7 @@ TEST_F(Record, SerialLinesThroughAPseudoTerminalAreRecorded) {
   for (int k = 0; k < 120; ++k) lines += std::to_string(k * 100) + ",0,16384\r\n";
   std::this_thread::sleep_for(300ms);  // let the child open the port (sync skips the first bytes)
   ASSERT_EQ(::write(master, lines.data(), lines.size()), static_cast<ssize_t>(lines.size()));
-  Finished f = wait(c);
+  Finished f = waitChild(c);
   ::close(master);
   ::close(slave);
   ASSERT_EQ(f.exit_code, 0) << f.err;

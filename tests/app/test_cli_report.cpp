@@ -6,48 +6,25 @@
 
 #include <nlohmann/json.hpp>
 
-#include <cerrno>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <regex>
 #include <set>
-#include <sstream>
 #include <string>
 #include <vector>
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-extern char** environ;
+#include "cli_harness.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
-const std::string kImucal = IMUCAL_BINARY_DIR "/imucal";
-
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
-
-void writeFile(const fs::path& p, const std::string& text) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << text;
-}
-
-struct RunResult {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
+using RunResult = imucal::test::Finished;
+using imucal::test::readFile;
+using imucal::test::writeFile;
 
 struct PngSize {
   bool valid = false;
@@ -75,66 +52,9 @@ PngSize pngSize(const fs::path& p) {
   return s;
 }
 
-class CliReport : public ::testing::Test {
+class CliReport : public imucal::test::CliTest {
  protected:
-  void SetUp() override {
-    const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("imucal_app_report_tests." + std::to_string(static_cast<long>(::getpid())) + "." +
-            info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    if (!HasFailure()) fs::remove_all(dir_, ec);
-  }
-
-  [[nodiscard]] fs::path file(const std::string& name) const { return dir_ / name; }
-
-  /// Runs `imucal args...`; env entries ("NAME=value") replace or add to the environment.
-  RunResult run(const std::vector<std::string>& args, const std::vector<std::string>& env = {}) {
-    const int k = runs_++;
-    const fs::path out = file("run" + std::to_string(k) + ".stdout");
-    const fs::path err = file("run" + std::to_string(k) + ".stderr");
-    std::vector<std::string> argv_s{kImucal};
-    argv_s.insert(argv_s.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (std::string& s : argv_s) argv.push_back(s.data());
-    argv.push_back(nullptr);
-    std::vector<std::string> env_s;
-    for (char** e = environ; *e != nullptr; ++e) {
-      const std::string v = *e;
-      bool replaced = false;
-      for (const std::string& n : env) replaced = replaced || v.rfind(n.substr(0, n.find('=') + 1), 0) == 0;
-      if (!replaced) env_s.push_back(v);
-    }
-    env_s.insert(env_s.end(), env.begin(), env.end());
-    std::vector<char*> envp;
-    for (std::string& s : env_s) envp.push_back(s.data());
-    envp.push_back(nullptr);
-
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    pid_t pid = 0;
-    const int rc = posix_spawn(&pid, kImucal.c_str(), &fa, nullptr, argv.data(), envp.data());
-    posix_spawn_file_actions_destroy(&fa);
-    RunResult r;
-    if (rc != 0) {
-      ADD_FAILURE() << "cannot start " << kImucal << ": " << std::strerror(rc);
-      return r;
-    }
-    int status = 0;
-    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-    }
-    if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
-    r.out = readFile(out);
-    r.err = readFile(err);
-    return r;
-  }
+  CliReport() { keep_dir_on_failure_ = true; }
 
   /// Checks every figure of a report folder and returns the names of its figures.
   std::set<std::string> checkReport(const fs::path& rep) {
@@ -183,9 +103,6 @@ class CliReport : public ::testing::Test {
     }
     return names;
   }
-
-  fs::path dir_;
-  int runs_ = 0;
 };
 
 TEST_F(CliReport, SimulatedSessionGivesEveryFigureAsValidPngSvgAndAPageOfExistingFiles) {
