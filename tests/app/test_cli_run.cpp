@@ -3,25 +3,15 @@
 // touched when corrupt, overwritten only with --reset), kill -9 and restart, SIGTERM.
 #include <gtest/gtest.h>
 
-#include <cerrno>
 #include <chrono>
 #include <csignal>
-#include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include "../../app/state_file.hpp"
-
-extern char** environ;
+#include "cli_harness.hpp"
 
 namespace {
 
@@ -29,70 +19,28 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using imucal::app::Kind;
 
-const std::string kImucal = IMUCAL_BINARY_DIR "/imucal";
+using imucal::test::Child;
+using imucal::test::Finished;
+using imucal::test::readFile;
+using imucal::test::signalChild;
+using imucal::test::waitChild;
 
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
-
-struct Finished {
-  int exit_code = -1;
-  int signal = 0;
-  std::string err;
-};
-
-class Run : public ::testing::Test {
+class Run : public imucal::test::CliTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("imucal_run_tests." + std::to_string(::getpid()) + "." + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  [[nodiscard]] fs::path file(const std::string& n) const { return dir_ / n; }
+  Run() { capture_stdout_ = false; }
 
-  pid_t start(const std::vector<std::string>& args, fs::path& err) {
-    err = file("run" + std::to_string(runs_++) + ".stderr");
+  /// Starts `imucal run --domain 150 args...`.
+  Child start(const std::vector<std::string>& args) {
     // The service always publishes over DDS: on the repository's loopback configuration, in a
     // domain of this test program's own (130..159 are the service tests').
     ::setenv("CYCLONEDDS_URI", "file://" IMUCAL_SOURCE_DIR "/config/cyclonedds-loopback.xml", 1);
-    std::vector<std::string> argv_s{kImucal, "run", "--domain", "150"};
-    argv_s.insert(argv_s.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (std::string& s : argv_s) argv.push_back(s.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    pid_t pid = -1;
-    const int rc = posix_spawn(&pid, kImucal.c_str(), &fa, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&fa);
-    EXPECT_EQ(rc, 0) << std::strerror(rc);
-    return pid;
-  }
-  static Finished wait(pid_t pid, const fs::path& err) {
-    Finished f;
-    int status = 0;
-    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-    }
-    if (WIFEXITED(status)) f.exit_code = WEXITSTATUS(status);
-    if (WIFSIGNALED(status)) f.signal = WTERMSIG(status);
-    f.err = readFile(err);
-    return f;
+    std::vector<std::string> run_args{"run", "--domain", "150"};
+    run_args.insert(run_args.end(), args.begin(), args.end());
+    return CliTest::start(run_args);
   }
   Finished run(const std::vector<std::string>& args) {
-    fs::path err;
-    const pid_t pid = start(args, err);
-    return wait(pid, err);
+    Child c = start(args);
+    return waitChild(c);
   }
   static imucal::app::ServiceState load(const fs::path& p) {
     auto r = imucal::app::loadStateFile(p);
@@ -100,9 +48,6 @@ class Run : public ::testing::Test {
     EXPECT_TRUE(r.ok() && r.value().has_value()) << p << " missing";
     return r.ok() && r.value() ? *r.value() : imucal::app::ServiceState{};
   }
-
-  fs::path dir_;
-  int runs_ = 0;
 };
 
 TEST_F(Run, SimulatorAtFullSpeedSavesAStateWithEveryKindAccepted) {
@@ -157,10 +102,7 @@ TEST_F(Run, ACorruptStateFileIsReportedAndLeftUntouchedUntilReset) {
                                 {"empty", "", "not valid JSON"}};
   for (const Case& c : cases) {
     const fs::path f = file(std::string(c.name) + ".json");
-    {
-      std::ofstream out(f, std::ios::binary);
-      out << c.content;
-    }
+    imucal::test::writeFile(f, c.content);
     Finished r = run({"--speed", "max", "--duration", "5", "--state", f});
     EXPECT_EQ(r.exit_code, 1) << c.name << ": " << r.err;
     EXPECT_NE(r.err.find(f.string()), std::string::npos) << c.name << ": the message names the file: " << r.err;
@@ -182,9 +124,8 @@ TEST_F(Run, ACorruptStateFileIsReportedAndLeftUntouchedUntilReset) {
 TEST_F(Run, KillNineNeverLeavesACorruptStateAndARestartResumesItsAcceptedCalibration) {
   const fs::path st = file("state.json");
   // An endless simulated stream at full speed saving at every accepted change and every 0.1 s.
-  fs::path err;
-  const pid_t pid = start({"--speed", "max", "--state", st, "--save-interval", "0", "--checkpoint", "0.1"}, err);
-  ASSERT_GT(pid, 0);  // never kill(-1): that signals every process of the user
+  Child c = start({"--speed", "max", "--state", st, "--save-interval", "0", "--checkpoint", "0.1"});
+  ASSERT_GT(c.pid, 0);  // never kill(-1): that signals every process of the user
   // Read the file while it is being replaced over and over: every read is a complete document.
   int valid_reads = 0;
   for (int i = 0; i < 40; ++i) {
@@ -194,8 +135,8 @@ TEST_F(Run, KillNineNeverLeavesACorruptStateAndARestartResumesItsAcceptedCalibra
     ASSERT_TRUE(r.ok()) << "read " << i << ": " << r.error();
     ++valid_reads;
   }
-  ASSERT_EQ(::kill(pid, SIGKILL), 0);
-  const Finished k = wait(pid, err);
+  ASSERT_EQ(signalChild(c.pid, SIGKILL), 0);
+  const Finished k = waitChild(c);
   ASSERT_EQ(k.signal, SIGKILL) << k.err;
   EXPECT_GT(valid_reads, 10);
   const auto before = load(st);
@@ -221,12 +162,11 @@ TEST_F(Run, KillNineNeverLeavesACorruptStateAndARestartResumesItsAcceptedCalibra
 
 TEST_F(Run, SigtermStopsCleanlyAndSavesTheState) {
   const fs::path st = file("state.json");
-  fs::path err;
-  const pid_t pid = start({"--speed", "1", "--state", st}, err);  // real time, endless
-  ASSERT_GT(pid, 0);  // never kill(-1): that signals every process of the user
+  Child c = start({"--speed", "1", "--state", st});  // real time, endless
+  ASSERT_GT(c.pid, 0);  // never kill(-1): that signals every process of the user
   std::this_thread::sleep_for(1500ms);
-  ASSERT_EQ(::kill(pid, SIGTERM), 0);
-  const Finished f = wait(pid, err);
+  ASSERT_EQ(signalChild(c.pid, SIGTERM), 0);
+  const Finished f = waitChild(c);
   EXPECT_EQ(f.exit_code, 0) << f.err;
   EXPECT_NE(f.err.find("stopped by a signal"), std::string::npos) << f.err;
   const auto s = load(st);
