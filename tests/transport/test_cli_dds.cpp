@@ -14,19 +14,12 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
+#include "cli_harness.hpp"
 #include "params_fixture.hpp"
-
-extern char** environ;
 
 namespace {
 
@@ -34,55 +27,25 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using Json = nlohmann::json;
 
-const std::string kImucal = IMUCAL_BINARY_DIR "/imucal";
+using imucal::test::Child;
+using imucal::test::kImucal;
+using imucal::test::readFile;
+using imucal::test::signalChild;
 const std::string kHelper = IMUCAL_TEST_BINARY_DIR "/publish_params_helper";
 
-class Dir {
- public:
-  explicit Dir(const std::string& name)
-      : path_(fs::temp_directory_path() / ("imucal_dds_" + name + "_" + std::to_string(::getpid()))) {
-    fs::remove_all(path_);
-    fs::create_directories(path_);
+/// Each test in a folder of its own; its children inherit stdin.
+class DdsCli : public imucal::test::CliTest {
+ protected:
+  /// Starts argv (argv[0] a path) with stdout and stderr to the files `out` and `err` of the folder.
+  Child spawn(const std::vector<std::string>& argv, const std::string& out, const std::string& err) {
+    return imucal::test::spawnChild(argv, {"", file(out), file(err)});
   }
-  ~Dir() { fs::remove_all(path_); }
-  [[nodiscard]] const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
 };
 
-/// A child process with stdout and stderr redirected to files.
-struct Child {
-  pid_t pid = -1;
-  fs::path out;
-  fs::path err;
-};
-
-Child spawn(const std::vector<std::string>& args, const fs::path& out, const fs::path& err) {
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  std::vector<char*> argv;
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  Child c{-1, out, err};
-  if (posix_spawn(&c.pid, argv[0], &fa, nullptr, argv.data(), environ) != 0) c.pid = -1;
-  posix_spawn_file_actions_destroy(&fa);
-  return c;
-}
-
-int waitExit(const Child& c) {
-  int status = 0;
-  if (waitpid(c.pid, &status, 0) != c.pid) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+/// The exit status of the child, 128 + the signal that ended it, or -1.
+int waitExit(Child& c) {
+  const imucal::test::Finished f = imucal::test::waitChild(c);
+  return f.signal != 0 ? 128 + f.signal : f.exit_code;
 }
 
 std::vector<std::string> lines(const fs::path& p) {
@@ -96,47 +59,44 @@ std::vector<std::string> lines(const fs::path& p) {
 
 imucal::Vec3 vec(const Json& j) { return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()}; }
 
-TEST(DdsCli, EchoTimesOutWithAClearMessageWhenNothingArrives) {
-  Dir d("timeout");
+TEST_F(DdsCli, EchoTimesOutWithAClearMessageWhenNothingArrives) {
   Child c = spawn({kImucal, "echo", "params", "--domain", "113", "--timeout", "0.5"},
-                  d.path() / "out", d.path() / "err");
+                  "out", "err");
   ASSERT_GT(c.pid, 0);
   EXPECT_EQ(waitExit(c), 1);
-  const std::string err = slurp(c.err);
+  const std::string err = readFile(c.err);
   EXPECT_NE(err.find("nothing received on imucal/params within 0.5 s (DDS domain 113"),
             std::string::npos)
       << err;
   EXPECT_TRUE(lines(c.out).empty());
 }
 
-TEST(DdsCli, EchoUsageErrors) {
-  Dir d("usage");
+TEST_F(DdsCli, EchoUsageErrors) {
   for (const std::vector<std::string>& args :
        {std::vector<std::string>{kImucal, "echo", "bogus"},
         std::vector<std::string>{kImucal, "echo", "raw", "--domain", "231"},
         std::vector<std::string>{kImucal, "echo"}}) {
-    Child c = spawn(args, d.path() / "out", d.path() / "err");
+    Child c = spawn(args, "out", "err");
     EXPECT_EQ(waitExit(c), 2) << args.back();
   }
 }
 
-TEST(DdsCli, SimulatePublishToEchoRawAcrossProcessesExactValues) {
-  Dir d("publish");
-  const fs::path truth = d.path() / "truth.json";
+TEST_F(DdsCli, SimulatePublishToEchoRawAcrossProcessesExactValues) {
+  const fs::path truth = file("truth.json");
   Child pub = spawn({kImucal, "simulate", "--publish", "--sensors", "3", "--rate", "100",
                      "--duration", "20", "--domain", "114", "--seed", "5", "--truth",
                      truth.string()},
-                    d.path() / "pub.out", d.path() / "pub.err");
+                    "pub.out", "pub.err");
   ASSERT_GT(pub.pid, 0);
   Child echo = spawn({kImucal, "echo", "raw", "--sensor-id", "sim2", "--count", "25", "--json",
                       "--domain", "114", "--timeout", "15"},
-                     d.path() / "echo.out", d.path() / "echo.err");
+                     "echo.out", "echo.err");
   ASSERT_GT(echo.pid, 0);
   const int echo_rc = waitExit(echo);
-  ::kill(pub.pid, SIGTERM);
-  EXPECT_EQ(waitExit(pub), 0) << slurp(pub.err);
-  ASSERT_EQ(echo_rc, 0) << slurp(echo.err);
-  EXPECT_NE(slurp(pub.err).find("stopped by a signal"), std::string::npos) << slurp(pub.err);
+  signalChild(pub.pid, SIGTERM);
+  EXPECT_EQ(waitExit(pub), 0) << readFile(pub.err);
+  ASSERT_EQ(echo_rc, 0) << readFile(echo.err);
+  EXPECT_NE(readFile(pub.err).find("stopped by a signal"), std::string::npos) << readFile(pub.err);
 
   // sim2 is the service scenario with seed 5 + 2 at 100 Hz: every printed sample is exactly the
   // generator's sample of that index (JSON carries doubles losslessly).
@@ -168,7 +128,7 @@ TEST(DdsCli, SimulatePublishToEchoRawAcrossProcessesExactValues) {
   }
 
   // The truth file: one entry per sensor, the generator's own truth.
-  const Json tj = Json::parse(slurp(truth));
+  const Json tj = Json::parse(readFile(truth));
   EXPECT_EQ(tj["format"], "imucal.truth-sensors/1");
   ASSERT_EQ(tj["sensors"].size(), 3U);
   const Json& t2 = tj["sensors"]["sim2"];
@@ -182,24 +142,22 @@ TEST(DdsCli, SimulatePublishToEchoRawAcrossProcessesExactValues) {
   EXPECT_EQ(vec(t2["gyro"]["bias_dps"]), gen.value().gyro().bias_dps);
 }
 
-TEST(DdsCli, LateEchoParamsReceivesTheCurrentParamsOfEveryKey) {
-  Dir d("late");
+TEST_F(DdsCli, LateEchoParamsReceivesTheCurrentParamsOfEveryKey) {
   constexpr int kSensors = 4;
-  Child pub = spawn({kHelper, "115", std::to_string(kSensors), "30"}, d.path() / "pub.out",
-                    d.path() / "pub.err");
+  Child pub = spawn({kHelper, "115", std::to_string(kSensors), "30"}, "pub.out", "pub.err");
   ASSERT_GT(pub.pid, 0);
-  for (int i = 0; i < 500 && slurp(pub.out).find("ready") == std::string::npos; ++i) {
+  for (int i = 0; i < 500 && readFile(pub.out).find("ready") == std::string::npos; ++i) {
     std::this_thread::sleep_for(20ms);
   }
-  ASSERT_NE(slurp(pub.out).find("ready"), std::string::npos) << slurp(pub.err);
+  ASSERT_NE(readFile(pub.out).find("ready"), std::string::npos) << readFile(pub.err);
   // Everything was published before echo started.
   Child echo = spawn({kImucal, "echo", "params", "--count", std::to_string(3 * kSensors), "--json",
                       "--domain", "115", "--timeout", "15"},
-                     d.path() / "echo.out", d.path() / "echo.err");
+                     "echo.out", "echo.err");
   const int rc = waitExit(echo);
-  ::kill(pub.pid, SIGTERM);
-  EXPECT_EQ(waitExit(pub), 0) << slurp(pub.err);
-  ASSERT_EQ(rc, 0) << slurp(echo.err);
+  signalChild(pub.pid, SIGTERM);
+  EXPECT_EQ(waitExit(pub), 0) << readFile(pub.err);
+  ASSERT_EQ(rc, 0) << readFile(echo.err);
   std::set<std::pair<std::string, std::string>> keys;
   for (const std::string& row : lines(echo.out)) {
     const Json j = Json::parse(row);
