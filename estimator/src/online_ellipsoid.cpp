@@ -341,12 +341,12 @@ void OnlineEllipsoid::ageDrift(double dt_s) {
   }
   drift_g_ += 2.0 * weight_sum_ * drift_e_ * drift_one_minus_g_;
   drift_e_ -= drift_e_ * drift_one_minus_g_;
-  if (have_estimate_ && weight_sum_ > 0.0) {
+  if (have_estimate_) {
     // Between solves the drift variance only grows while no sample is accepted: refresh the
-    // reported covariance when it grew by 1 % of the bias variance (cheap; rarely).
-    const double v = driftVariance();
-    if (v - drift_var_ > 0.01 * bias_var_base_.minCoeff()) {
-      applyDrift(v);
+    // reported covariance when it grew by 1 % of the bias variance (rarely; no division here).
+    const double w2 = weight_sum_ * weight_sum_;
+    if (drift_scale_sq_ * drift_g_ > (drift_var_ + 0.01 * bias_var_base_.minCoeff()) * w2) {
+      applyDrift(driftVariance());
       ++counters_.drift_refreshes;
       refreshState();
     }
@@ -355,8 +355,7 @@ void OnlineEllipsoid::ageDrift(double dt_s) {
 
 double OnlineEllipsoid::driftVariance() const {
   if (opt_.bias_walk <= 0.0 || !(weight_sum_ > 0.0)) return 0.0;
-  const double wander = opt_.bias_wander * estimate_.cal.sensorRadius();
-  return wander * wander * std::max(0.0, drift_g_) / (weight_sum_ * weight_sum_);
+  return drift_scale_sq_ * std::max(0.0, drift_g_) / (weight_sum_ * weight_sum_);
 }
 
 void OnlineEllipsoid::applyDrift(double v) {
@@ -802,6 +801,7 @@ bool OnlineEllipsoid::solveOnce() {
     estimate_.bias_std = Vec3::Constant(big);
   }
   bias_var_base_ = estimate_.covariance.topLeftCorner<3, 3>().diagonal();
+  drift_scale_sq_ = opt_.bias_wander * opt_.bias_wander * estimate_.cal.sensorRadius() * estimate_.cal.sensorRadius();
   applyDrift(driftVariance());
   undetermined_ = !determined || !info_ok;
   // How the corrected directions spread: 3·λ_min of their (noise-corrected) second moment,
@@ -988,6 +988,9 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
   drift_dt_ = -1.0;
   estimate_ = s.estimate;
   bias_var_base_ = estimate_.covariance.topLeftCorner<3, 3>().diagonal().array() - drift_var_;
+  drift_scale_sq_ = s.have_estimate ? opt_.bias_wander * opt_.bias_wander * estimate_.cal.sensorRadius() *
+                                          estimate_.cal.sensorRadius()
+                                    : 0.0;
   counters_ = s.counters;
   return std::nullopt;
 }

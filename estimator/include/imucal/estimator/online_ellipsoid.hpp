@@ -331,6 +331,7 @@ class OnlineEllipsoid {
   double drift_dt_ = -1.0;           ///< dt of the cached 1 − e^{−dt/τ_c}
   double drift_one_minus_g_ = 0.0;
   Vec3 bias_var_base_ = Vec3::Zero();  ///< bias variances of the last solve, without the drift
+  double drift_scale_sq_ = 0.0;      ///< (wander·sensor radius)² of the last solve [sensor unit²]
   OnlineEstimate estimate_;
   OnlineCounters counters_;
 };
