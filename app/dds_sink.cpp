@@ -142,9 +142,14 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
         failure = std::string("imucal/raw: ") + e.what();
         break;
       }
-      for (const transport::RawMessage& s : batch) {
-        service.update(s.sensor_id, s.sample);
-        ++res.samples;
+      try {
+        for (const transport::RawMessage& s : batch) {
+          service.update(s.sensor_id, s.sample);
+          ++res.samples;
+        }
+      } catch (const std::exception& e) {  // never through Cyclone's C frames (the listener)
+        failure = std::string("service: ") + e.what();
+        break;
       }
       any = true;
     }
