@@ -78,9 +78,10 @@ class Reader {
   /// Calls f whenever data arrives (a DATA_AVAILABLE listener), on the thread that delivers it:
   /// Cyclone's receive thread for a writer in another process (the writing thread for one in
   /// this process). So the consumer takes and answers without a hand-off to another thread (one
-  /// thread wake-up less per sample: docs/dds.md). f must not throw and must not delete this reader; while a
-  /// listener is set, take() may be called from f or, under the caller's own lock, from other
-  /// threads. An empty f removes the listener and returns once a call in progress has ended.
+  /// thread wake-up less per sample: docs/dds.md). Cyclone calls it once per delivered sample.
+  /// f must not throw and must not delete this reader; while a listener is set, take() may be
+  /// called from f or, under the caller's own lock, from other threads. An empty f removes the
+  /// listener and returns once a call in progress has ended.
   void onDataAvailable(std::function<void()> f);
   /// Number of writers currently matched.
   [[nodiscard]] std::size_t matchedWriters() const;
