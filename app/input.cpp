@@ -76,28 +76,11 @@ namespace {
 /// hw::readSampleCsv with a progress bar on a terminal (an hour-long log takes a while).
 Result<hw::SampleLog, hw::CsvError> readSamplesWithProgress(const std::string& path,
                                                              const hw::CsvOptions& options) {
-  auto opened = hw::SampleCsvReader::open(path, options);
-  if (!opened.ok()) return Unexpected{opened.error()};
-  hw::SampleCsvReader reader = std::move(opened).value();
-  hw::SampleLog log;
-  log.channels = reader.channels();
   Progress progress("reading " + path, 0);
-  bool reserved = false;
-  for (;;) {
-    auto s = reader.next();
-    if (!s.ok()) return Unexpected{s.error()};
-    if (!s.value()) break;
-    if (!reserved) {
-      log.samples.reserve(reader.estimatedRemainingLines() + 1);
-      reserved = true;
-    }
-    log.samples.push_back(*s.value());
-    if ((log.samples.size() & 4095U) == 0) {
-      progress.update(reader.line(), reader.line() + reader.estimatedRemainingLines());
-    }
-  }
+  auto log = hw::readSampleCsv(path, options, [&progress](std::size_t line, std::size_t total) {
+    progress.update(line, total);
+  });
   progress.finish();
-  log.drops = reader.drops();
   return log;
 }
 

@@ -849,7 +849,8 @@ Result<std::optional<Sample>, CsvError> SampleCsvReader::next() {
   }
 }
 
-Result<SampleLog, CsvError> readSampleCsv(const std::filesystem::path& path, const CsvOptions& options) {
+Result<SampleLog, CsvError> readSampleCsv(const std::filesystem::path& path, const CsvOptions& options,
+                                          const CsvProgress& progress) {
   auto opened = SampleCsvReader::open(path, options);
   if (!opened.ok()) return Unexpected{opened.error()};
   SampleCsvReader reader = std::move(opened).value();
@@ -867,6 +868,9 @@ Result<SampleLog, CsvError> readSampleCsv(const std::filesystem::path& path, con
       reserved = true;
     }
     log.samples.push_back(*s.value());
+    if (progress && (log.samples.size() & 4095U) == 0) {
+      progress(reader.line(), reader.line() + reader.estimatedRemainingLines());
+    }
   }
   log.drops = reader.drops();
   return log;

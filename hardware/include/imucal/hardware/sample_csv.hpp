@@ -39,6 +39,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <ostream>
@@ -268,9 +269,13 @@ struct SampleLog {
   std::uint8_t channels = 0;  ///< Channel bit set of every sample
 };
 
-/// Reads a whole file with SampleCsvReader.
+/// Progress of a long read: (lines read so far, estimated total lines).
+using CsvProgress = std::function<void(std::size_t line, std::size_t estimated_lines)>;
+
+/// Reads a whole file with SampleCsvReader; `progress`, if given, is called every 4096 samples.
 [[nodiscard]] Result<SampleLog, CsvError> readSampleCsv(const std::filesystem::path& path,
-                                                        const CsvOptions& options);
+                                                        const CsvOptions& options,
+                                                        const CsvProgress& progress = {});
 
 /// Writes samples as CSV: a header line naming the columns of `channels` in the order
 /// t, ax, ay, az, gx, gy, gz, mx, my, mz, temp, then one line a sample. `t` is in seconds,
