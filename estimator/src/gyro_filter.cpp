@@ -388,54 +388,37 @@ bool usable(const EllipsoidCalibration& c) {
 void GyroFilter::setAccelCalibration(const EllipsoidCalibration& cal,
                                      std::optional<double> floor_rad,
                                      const std::optional<Mat9>& covariance) {
-  // The open interval's directions were corrected with the old calibration: apply them first.
-  if (covariance && initialised_ && iv_.steps > 0) {
-    GyroStepReport unused;
-    closeInterval(unused);
-  }
-  if (floor_rad && std::isfinite(*floor_rad) && *floor_rad >= 0) {
-    options_.accel_direction_floor_rad = *floor_rad;
-  }
-  if (initialised_ && usable(cal) && usable(accel_cal_)) {
-    const Eigen::FullPivLU<Mat3> lu(accel_cal_.A);
-    if (lu.isInvertible()) {
-      const Vec3 rho = rotationPart(cal.A * lu.inverse());
-      if (rho.allFinite()) R_a_ = gyro::expQuat(rho).toRotationMatrix() * R_a_;
-    }
-  }
-  if (usable(cal)) {
-    const Vec9 dtheta = packEllipsoid(cal.A / cal.radius, cal.b) -
-                        packEllipsoid(accel_cal_.A / accel_cal_.radius, accel_cal_.b);
-    accel_cal_ = cal;
-    setTransforms();
-    if (covariance) setCalibrationCovariance(kCalA, *covariance, dtheta);
-  }
+  setCalibration(accel_cal_, R_a_, options_.accel_direction_floor_rad, kCalA, cal, floor_rad, covariance);
 }
 
 void GyroFilter::setMagCalibration(const EllipsoidCalibration& cal,
                                    std::optional<double> floor_rad,
                                    const std::optional<Mat9>& covariance) {
+  setCalibration(mag_cal_, R_m_, options_.mag_direction_floor_rad, kCalM, cal, floor_rad, covariance);
+}
+
+void GyroFilter::setCalibration(EllipsoidCalibration& current, Mat3& R, double& floor_option, int block,
+                                const EllipsoidCalibration& cal, std::optional<double> floor_rad,
+                                const std::optional<Mat9>& covariance) {
   // The open interval's directions were corrected with the old calibration: apply them first.
   if (covariance && initialised_ && iv_.steps > 0) {
     GyroStepReport unused;
     closeInterval(unused);
   }
-  if (floor_rad && std::isfinite(*floor_rad) && *floor_rad >= 0) {
-    options_.mag_direction_floor_rad = *floor_rad;
-  }
-  if (initialised_ && usable(cal) && usable(mag_cal_)) {
-    const Eigen::FullPivLU<Mat3> lu(mag_cal_.A);
+  if (floor_rad && std::isfinite(*floor_rad) && *floor_rad >= 0) floor_option = *floor_rad;
+  if (initialised_ && usable(cal) && usable(current)) {
+    const Eigen::FullPivLU<Mat3> lu(current.A);
     if (lu.isInvertible()) {
       const Vec3 rho = rotationPart(cal.A * lu.inverse());
-      if (rho.allFinite()) R_m_ = gyro::expQuat(rho).toRotationMatrix() * R_m_;
+      if (rho.allFinite()) R = gyro::expQuat(rho).toRotationMatrix() * R;
     }
   }
   if (usable(cal)) {
     const Vec9 dtheta = packEllipsoid(cal.A / cal.radius, cal.b) -
-                        packEllipsoid(mag_cal_.A / mag_cal_.radius, mag_cal_.b);
-    mag_cal_ = cal;
+                        packEllipsoid(current.A / current.radius, current.b);
+    current = cal;
     setTransforms();
-    if (covariance) setCalibrationCovariance(kCalM, *covariance, dtheta);
+    if (covariance) setCalibrationCovariance(block, *covariance, dtheta);
   }
 }
 

@@ -336,6 +336,11 @@ class GyroFilter {
   /// Cov(ε) of the accel (block 0) or mag (block 9) calibration; maps P_xc (see the header).
   /// dtheta = θ̂_new − θ̂_old (packEllipsoid order).
   void setCalibrationCovariance(int block, const Mat9& C_new, const Vec9& dtheta);
+  /// setAccelCalibration / setMagCalibration on one sensor's calibration, body-frame rotation,
+  /// direction-floor option and covariance block.
+  void setCalibration(EllipsoidCalibration& current, Mat3& R, double& floor_option, int block,
+                      const EllipsoidCalibration& cal, std::optional<double> floor_rad,
+                      const std::optional<Mat9>& covariance);
   /// Prediction of the nominal attitude; accumulates the interval's transition.
   GyroUpdateStatus predict(const Sample& s, bool zero_rate);
   /// Ends the interval: propagates P, then applies the zero-rate and direction updates.
