@@ -20,7 +20,6 @@
 // --rate for --seconds, written in 1 ms slices. Then ddsperf ping/pong (one-hop = RTT/2) and
 // pub/sub with the same config (written to a temporary file from the embedded one, so the
 // comparison is like for like) and a 160-byte payload (about an imucal/raw sample).
-#include <imucal/simulation/scenario.hpp>
 #include <imucal/transport/transport.hpp>
 
 #include <algorithm>
@@ -49,6 +48,7 @@
 #include <unistd.h>
 
 #include "../app/online.hpp"
+#include "service_streams.hpp"
 
 extern char** environ;
 
@@ -216,24 +216,7 @@ struct PhaseResult {
   Latency latency;
 };
 
-struct Streams {
-  std::vector<std::vector<Sample>> data;  // a few simulated streams, shared by the sensors
-};
-
-Streams makeStreams(std::size_t streams, std::size_t samples) {
-  Streams s;
-  for (std::size_t i = 0; i < streams; ++i) {
-    imucal::sim::ScenarioOptions so = imucal::sim::defaultServiceScenario();
-    so.base.seed = 1 + i;
-    so.base.rate_hz = 100.0;
-    auto g = imucal::sim::ScenarioGenerator::create(so);
-    if (!g) throw std::runtime_error(g.error());
-    auto& v = s.data.emplace_back();
-    v.reserve(samples);
-    for (std::size_t k = 0; k < samples; ++k) v.push_back(g.value().next().sample);
-  }
-  return s;
-}
+using Streams = std::vector<std::vector<Sample>>;  // a few simulated streams, shared by the sensors
 
 /// Writes sensors × rate samples/s for seconds (in slices of slice_ns), reading corrected on a
 /// second thread; the latency of every corrected sample received.
@@ -281,7 +264,7 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
     const auto due = std::min<std::uint64_t>(
         total, static_cast<std::uint64_t>(static_cast<double>(now - t0 + slice_ns) * total_rate / 1e9));
     while (written < due) {
-      const auto& stream = streams.data[static_cast<std::size_t>(next_sensor) % streams.data.size()];
+      const auto& stream = streams[static_cast<std::size_t>(next_sensor) % streams.size()];
       const std::size_t k = (cursor + written / static_cast<std::uint64_t>(sensors)) % stream.size();
       m.sensor_id = ids[static_cast<std::size_t>(next_sensor)];
       m.sample = stream[k];
@@ -459,7 +442,7 @@ int measure(const Args& a, const char* self) {
     } else {
       std::this_thread::sleep_for(500ms);  // discovery settles
       const std::size_t need = static_cast<std::size_t>((a.latency_seconds + a.seconds) * std::max(1.0, a.rate)) + 16;
-      const Streams streams = makeStreams(16, std::min<std::size_t>(need, 20000));
+      const Streams streams = imucal::bench::serviceStreams(16, std::min<std::size_t>(need, 20000));
       std::size_t cursor = 0;
       // Warm-up: the pipelines' first solves.
       (void)runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, 1.0, 1'000'000, "lat");

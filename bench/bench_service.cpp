@@ -11,37 +11,19 @@
 // once a second per sensor); items_per_second is raw samples per second on one core.
 #include <benchmark/benchmark.h>
 
-#include <imucal/simulation/scenario.hpp>
-
 #include <cstddef>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "../app/service.hpp"
+#include "service_streams.hpp"
 
 namespace {
 
 using imucal::Sample;
 
-/// A few simulated 100 Hz streams of the default service scenario; sensor i plays stream i % n.
-std::vector<std::vector<Sample>> streams(std::size_t n, std::size_t samples) {
-  std::vector<std::vector<Sample>> out;
-  for (std::size_t i = 0; i < n; ++i) {
-    imucal::sim::ScenarioOptions so = imucal::sim::defaultServiceScenario();
-    so.base.seed = 1 + i;
-    so.base.rate_hz = 100.0;
-    auto g = imucal::sim::ScenarioGenerator::create(so);
-    if (!g) throw std::runtime_error(g.error());
-    auto& v = out.emplace_back();
-    v.reserve(samples);
-    for (std::size_t k = 0; k < samples; ++k) v.push_back(g.value().next().sample);
-  }
-  return out;
-}
-
 const std::vector<std::vector<Sample>>& data() {
-  static const auto d = streams(8, 6000);
+  static const auto d = imucal::bench::serviceStreams(8, 6000);
   return d;
 }
 
