@@ -47,21 +47,13 @@ DdsSink::DdsSink(transport::Participant& participant, bool reliable_corrected)
       corrected_(participant, transport::EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt,
                                                          std::nullopt}) {}
 
-void DdsSink::failed(const std::exception& e) {
-  if (errors_++ == 0) first_error_ = e.what();
-}
-
 void DdsSink::onParams(const ParamsUpdate& p) {
   pm_.sensor_id.assign(p.sensor_id);
   pm_.kind = sensorOf(p.kind);
   fill(pm_.cal, pm_.quality, p.kind, p.accepted->est);
   pm_.version = static_cast<std::uint32_t>(p.accepted->version);
   pm_.stamp_ns = p.accepted->est.stamp_ns;
-  try {
-    params_.write(pm_);
-  } catch (const std::exception& e) {
-    failed(e);
-  }
+  survive([&] { params_.write(pm_); });
 }
 
 void DdsSink::onStatus(const StatusUpdate& s) {
@@ -72,11 +64,7 @@ void DdsSink::onStatus(const StatusUpdate& s) {
   sm_.reason.assign(s.reason.substr(0, transport::kMaxReasonLength));
   fill(sm_.estimate, sm_.quality, s.kind, *s.estimate);
   sm_.accepted_version = static_cast<std::uint32_t>(s.version);
-  try {
-    status_.write(sm_);
-  } catch (const std::exception& e) {
-    failed(e);
-  }
+  survive([&] { status_.write(sm_); });
 }
 
 void DdsSink::onCorrected(const CorrectedSample& c) {
@@ -91,21 +79,15 @@ void DdsSink::onCorrected(const CorrectedSample& c) {
   cm_.accel_accepted = c.accepted[0];
   cm_.gyro_accepted = c.accepted[1];
   cm_.mag_accepted = c.accepted[2];
-  try {
-    corrected_.write(cm_);
-  } catch (const std::exception& e) {
-    failed(e);
-  }
+  survive([&] { corrected_.write(cm_); });
 }
 
 void DdsSink::flush() {
-  try {
+  survive([&] {
     corrected_.flush();
     params_.flush();
     status_.flush();
-  } catch (const std::exception& e) {
-    failed(e);
-  }
+  });
 }
 
 RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const RunLoopOptions& o,

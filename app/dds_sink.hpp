@@ -23,7 +23,15 @@ class DdsSink final : public ServiceSink {
   [[nodiscard]] const std::string& firstError() const { return first_error_; }
 
  private:
-  void failed(const std::exception& e);
+  /// Runs a write or flush: a DDS error is counted and its first text kept, the service goes on.
+  template <class F>
+  void survive(F&& write) {
+    try {
+      write();
+    } catch (const std::exception& e) {
+      if (errors_++ == 0) first_error_ = e.what();
+    }
+  }
   transport::ParamsWriter params_;
   transport::StatusWriter status_;
   transport::CorrectedWriter corrected_;
