@@ -218,38 +218,53 @@ struct PhaseResult {
 
 using Streams = std::vector<std::vector<Sample>>;  // a few simulated streams, shared by the sensors
 
-/// Writes sensors × rate samples/s for seconds (in slices of slice_ns), reading corrected on a
-/// second thread; the latency of every corrected sample received.
+/// How this process takes the corrected samples: a thread waiting on the reader's waitset, or the
+/// reader's data-available listener (Cyclone's receive thread, no hand-off). ddsperf is run in
+/// the same mode.
+enum class Taking { waitset, listener };
+
+const char* nameOf(Taking t) { return t == Taking::listener ? "listener" : "waitset"; }
+
+/// Writes sensors × rate samples/s for seconds (in slices of slice_ns), taking the corrected ones
+/// as `taking` says; the latency of every corrected sample received.
 PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& streams,
                      std::size_t& cursor, int sensors, double rate, double seconds,
-                     std::int64_t slice_ns, const std::string& prefix) {
-  std::atomic<bool> done{false};
+                     std::int64_t slice_ns, const std::string& prefix, Taking taking) {
   std::vector<std::int64_t> lat;
   lat.reserve(static_cast<std::size_t>(sensors * rate * seconds) + 1024);
   std::uint64_t received = 0;
-  std::int64_t last_received = 0;
-  std::thread reader([&] {
-    std::vector<tp::CorrectedMessage> got;
-    std::int64_t quiet_since = 0;
-    while (true) {
-      got.clear();
-      r.takeWait(got, 20ms, 1024);
-      const std::int64_t now = monoNs();
-      for (const auto& c : got) {
-        if (c.sensor_id.rfind(prefix, 0) != 0) continue;
-        lat.push_back(now - c.stamp_ns);
-        ++received;
-        last_received = now;
-      }
-      if (!done.load()) {
-        quiet_since = now;
-      } else if (!got.empty()) {
-        quiet_since = now;
-      } else if (now - quiet_since > 300'000'000) {
-        break;  // 0.3 s without data after the writer finished
-      }
+  std::atomic<std::int64_t> last_received{0};
+  std::vector<tp::CorrectedMessage> got;
+  auto takeAll = [&] {  // on one thread at a time: the reader thread or the listener
+    got.clear();
+    r.take(got, 1024);
+    const std::int64_t now = monoNs();
+    for (const auto& c : got) {
+      if (c.sensor_id.rfind(prefix, 0) != 0) continue;
+      lat.push_back(now - c.stamp_ns);
+      ++received;
+      last_received.store(now);
     }
-  });
+    return !got.empty();
+  };
+  std::atomic<bool> done{false};
+  std::thread reader;
+  if (taking == Taking::listener) {
+    r.onDataAvailable([&] { (void)takeAll(); });
+  } else {
+    reader = std::thread([&] {
+      std::int64_t quiet_since = 0;
+      while (true) {
+        const bool any = r.wait(20ms) && takeAll();
+        const std::int64_t now = monoNs();
+        if (!done.load() || any) {
+          quiet_since = now;
+        } else if (now - quiet_since > 300'000'000) {
+          break;  // 0.3 s without data after the writer finished
+        }
+      }
+    });
+  }
   std::vector<std::string> ids;
   for (int i = 0; i < sensors; ++i) ids.push_back(prefix + std::to_string(i));
   const double total_rate = sensors * rate;
@@ -280,11 +295,21 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
   }
   const double elapsed = static_cast<double>(monoNs() - t0) / 1e9;
   done = true;
-  reader.join();
+  if (taking == Taking::listener) {
+    // 0.3 s without data after the writer finished; then the listener is removed (which waits
+    // for a callback in progress) before its results are read.
+    for (std::int64_t quiet_since = monoNs(); monoNs() - std::max(quiet_since, last_received.load()) < 300'000'000;) {
+      std::this_thread::sleep_for(5ms);
+    }
+    r.onDataAvailable({});
+    (void)takeAll();
+  } else {
+    reader.join();
+  }
   cursor += written / static_cast<std::uint64_t>(sensors);
   PhaseResult res;
   res.seconds = elapsed;
-  res.drained_seconds = static_cast<double>(std::max(last_received, t0) - t0) / 1e9;
+  res.drained_seconds = static_cast<double>(std::max(last_received.load(), t0) - t0) / 1e9;
   res.written = written;
   res.received = received;
   res.latency = latencyOf(std::move(lat));
@@ -294,8 +319,10 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
 // --- ddsperf ---------------------------------------------------------------------------------------
 
 struct DdsperfResult {
-  std::optional<Latency> rtt;           // median over the seconds of its per-second percentiles
-  std::optional<Latency> rtt_paced;     // the same, pings at paced_hz
+  // Per trigger mode (Taking): median over the seconds of its per-second percentiles, as fast as
+  // it goes and with pings at paced_hz.
+  std::optional<Latency> rtt[2];
+  std::optional<Latency> rtt_paced[2];
   std::optional<double> rate_per_s;     // sub: samples/s
 };
 
@@ -321,6 +348,27 @@ double cpuSeconds(pid_t pid) {
   return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
 }
 
+/// The machine's count of UDP datagrams dropped for a full socket receive buffer (RcvbufErrors
+/// in /proc/net/snmp); -1 if unreadable. Every process's sockets, so read it around a phase.
+long long udpRcvbufErrors() {
+  std::istringstream is(slurp("/proc/net/snmp"));
+  std::vector<std::string> names;
+  for (std::string line; std::getline(is, line);) {
+    if (line.rfind("Udp: ", 0) != 0) continue;
+    std::istringstream ls(line.substr(5));
+    std::vector<std::string> f;
+    for (std::string w; ls >> w;) f.push_back(w);
+    if (names.empty()) {
+      names = f;
+      continue;
+    }
+    for (std::size_t i = 0; i < names.size() && i < f.size(); ++i) {
+      if (names[i] == "RcvbufErrors") return std::stoll(f[i]);
+    }
+  }
+  return -1;
+}
+
 double medianOf(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -334,22 +382,24 @@ DdsperfResult runDdsperf(std::uint32_t domain, const fs::path& config, const fs:
   const std::string dom = std::to_string(domain);
   const std::string dur = std::to_string(static_cast<int>(std::ceil(seconds)));
   const std::string dur_long = std::to_string(static_cast<int>(std::ceil(seconds)) + 2);
-  // Latency: ping/pong, ping triggered by a waitset like our readers; as fast as it goes (each
-  // ping right after the last pong), and paced at the latency phase's rate (idle in between,
-  // like our samples: on a VM a wake-up from idle costs more).
-  auto pingPong = [&](const std::vector<std::string>& rate, const std::string& tag) -> std::optional<Latency> {
-    const pid_t pong = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "pong", "waitset"}, dir / ("pong" + tag + ".txt"), env);
+  // Latency: ping/pong triggered by a waitset or a listener (both ends: ddsperf shares the mode),
+  // like our two ways of taking; as fast as it goes (each ping right after the last pong), and
+  // paced at the latency phase's rate (idle in between, like our samples: on a VM a wake-up from
+  // idle costs more).
+  auto pingPong = [&](const std::vector<std::string>& rate, Taking mode) -> std::optional<Latency> {
+    const std::string tag = std::string(nameOf(mode)) + (rate.empty() ? "" : "_paced");
+    const pid_t pong = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "pong", nameOf(mode)}, dir / ("pong_" + tag + ".txt"), env);
     std::this_thread::sleep_for(300ms);
     std::vector<std::string> args{"ddsperf", "-i", dom, "-D", dur, "ping"};
     args.insert(args.end(), rate.begin(), rate.end());
-    args.insert(args.end(), {"size", "160", "waitset"});
-    const pid_t ping = spawnArgs(args, dir / ("ping" + tag + ".txt"), env);
+    args.insert(args.end(), {"size", "160", nameOf(mode)});
+    const pid_t ping = spawnArgs(args, dir / ("ping_" + tag + ".txt"), env);
     if (ping > 0) waitPid(ping);
     if (pong > 0) {
       ::kill(pong, SIGTERM);
       waitPid(pong);
     }
-    const std::string text = slurp(dir / ("ping" + tag + ".txt"));
+    const std::string text = slurp(dir / ("ping_" + tag + ".txt"));
     const std::regex re(R"(size 160 mean ([0-9.]+)us min ([0-9.]+)us 50% ([0-9.]+)us 90% ([0-9.]+)us 99% ([0-9.]+)us max ([0-9.]+)us cnt ([0-9]+))");
     std::vector<double> p50, p90, p99, mx;
     std::size_t cnt = 0;
@@ -368,8 +418,10 @@ DdsperfResult runDdsperf(std::uint32_t domain, const fs::path& config, const fs:
     if (p50.empty()) return std::nullopt;
     return Latency{medianOf(p50), medianOf(p90), medianOf(p99), *std::max_element(mx.begin(), mx.end()), cnt};
   };
-  res.rtt = pingPong({}, "");
-  res.rtt_paced = pingPong({std::to_string(static_cast<int>(paced_hz)) + "Hz"}, "_paced");
+  for (const Taking mode : {Taking::waitset, Taking::listener}) {
+    res.rtt[static_cast<int>(mode)] = pingPong({}, mode);
+    res.rtt_paced[static_cast<int>(mode)] = pingPong({std::to_string(static_cast<int>(paced_hz)) + "Hz"}, mode);
+  }
   // Throughput: pub as fast as possible, sub counts.
   {
     const pid_t sub = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "sub", "waitset"}, dir / "sub.txt", env);
@@ -430,7 +482,7 @@ int measure(const Args& a, const char* self) {
     return 1;
   }
   int rc = 0;
-  double lat_median_us = 0;
+  double lat_median_us[2] = {0, 0};  // per Taking
   {
     tp::Participant p(a.domain);
     tp::setWriteBatching(a.batch);
@@ -445,15 +497,27 @@ int measure(const Args& a, const char* self) {
       const Streams streams = imucal::bench::serviceStreams(16, std::min<std::size_t>(need, 20000));
       std::size_t cursor = 0;
       // Warm-up: the pipelines' first solves.
-      (void)runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, 1.0, 1'000'000, "lat");
-      const PhaseResult lat = runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, a.latency_seconds, 0, "lat");
+      (void)runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, 1.0, 1'000'000, "lat", Taking::waitset);
+      PhaseResult lat[2];
+      for (const Taking mode : {Taking::waitset, Taking::listener}) {
+        lat[static_cast<int>(mode)] =
+            runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, a.latency_seconds, 0, "lat", mode);
+      }
       const double cpu0 = cpuSeconds(relay_pid);
-      const PhaseResult thr = runPhase(w, r, streams, cursor, a.sensors, a.rate, a.seconds, 1'000'000, "thr");
+      const long long overflows0 = udpRcvbufErrors();
+      const PhaseResult thr = runPhase(w, r, streams, cursor, a.sensors, a.rate, a.seconds, 1'000'000, "thr", Taking::waitset);
       const double cpu_us = (cpuSeconds(relay_pid) - cpu0) * 1e6 / static_cast<double>(std::max<std::uint64_t>(1, thr.received));
       std::printf("\nimucal raw -> %s -> corrected (2 DDS hops + pipeline):\n", a.service.empty() ? "relay" : "service");
-      std::printf("  latency phase: %d sensors x 100 Hz for %.1f s: wrote %lu, received %lu\n", a.latency_sensors,
-                  lat.seconds, static_cast<unsigned long>(lat.written), static_cast<unsigned long>(lat.received));
-      printLatency("raw written -> corrected taken", lat.latency);
+      for (const Taking mode : {Taking::waitset, Taking::listener}) {
+        const PhaseResult& l = lat[static_cast<int>(mode)];
+        std::printf("  latency phase, corrected taken by a %s: %d sensors x 100 Hz for %.1f s: wrote %lu, received %lu\n",
+                    nameOf(mode), a.latency_sensors, l.seconds, static_cast<unsigned long>(l.written),
+                    static_cast<unsigned long>(l.received));
+        printLatency("raw written -> corrected taken", l.latency);
+        std::printf("RESULT imucal taking=%s lat_median_us=%.1f lat_p99_us=%.1f\n", nameOf(mode), l.latency.median_us,
+                    l.latency.p99_us);
+        lat_median_us[static_cast<int>(mode)] = l.latency.median_us;
+      }
       // Out: corrected samples over the time until the last one arrived, so a service that falls
       // behind (and drains its backlog after the writer stopped) is not credited with the in rate.
       const double out_per_s = static_cast<double>(thr.received) / std::max(thr.seconds, thr.drained_seconds);
@@ -463,41 +527,44 @@ int measure(const Args& a, const char* self) {
                   thr.drained_seconds, static_cast<unsigned long>(thr.received),
                   static_cast<unsigned long>(thr.written),
                   100.0 * (1.0 - static_cast<double>(thr.received) / static_cast<double>(std::max<std::uint64_t>(1, thr.written))));
+      const long long overflows = udpRcvbufErrors() - overflows0;
+      std::printf("  UDP datagrams dropped by full socket receive buffers (the machine's RcvbufErrors): %lld\n",
+                  overflows0 < 0 ? -1 : overflows);
       printLatency("raw written -> corrected taken (loaded)", thr.latency);
       // The middle process's CPU per sample does not depend on what else the machine runs: the
       // rate one core could sustain is 1e6 / cpu_us (its threads may use more than one core).
       std::printf("  middle process CPU: %.2f us per sample over the throughput phase (one core: %.0f samples/s)\n",
                   cpu_us, cpu_us > 0 ? 1e6 / cpu_us : 0.0);
       std::printf("RESULT imucal cpu_us_per_sample=%.2f\n", cpu_us);
-      std::printf("RESULT imucal lat_median_us=%.1f lat_p99_us=%.1f loaded_median_us=%.1f loaded_p99_us=%.1f in_per_s=%.0f out_per_s=%.0f\n",
-                  lat.latency.median_us, lat.latency.p99_us, thr.latency.median_us, thr.latency.p99_us,
-                  static_cast<double>(thr.written) / thr.seconds, out_per_s);
-      lat_median_us = lat.latency.median_us;
+      std::printf("RESULT imucal loaded_median_us=%.1f loaded_p99_us=%.1f in_per_s=%.0f out_per_s=%.0f\n",
+                  thr.latency.median_us, thr.latency.p99_us, static_cast<double>(thr.written) / thr.seconds, out_per_s);
     }
   }
   ::kill(relay_pid, SIGTERM);
   waitPid(relay_pid);
   if (a.ddsperf && rc == 0) {
     const DdsperfResult d = runDdsperf(a.domain + 1, config, dir, std::max(3.0, a.latency_seconds), 100.0 * a.latency_sensors);
-    std::printf("\nddsperf (same config, 160-byte KS samples, waitset):\n");
-    if (d.rtt) {
-      printLatency("ping/pong round trip (2 hops)", *d.rtt);
-      std::printf("  one-hop median (RTT/2) %.1f us\n", d.rtt->median_us / 2);
-      std::printf("RESULT ddsperf rtt_median_us=%.1f rtt_p99_us=%.1f one_hop_median_us=%.1f\n", d.rtt->median_us,
-                  d.rtt->p99_us, d.rtt->median_us / 2);
-    }
-    if (d.rtt_paced) {
-      printLatency("ping/pong round trip, paced like our samples", *d.rtt_paced);
-      std::printf("RESULT ddsperf paced_hz=%d paced_rtt_median_us=%.1f paced_rtt_p99_us=%.1f paced_one_hop_median_us=%.1f\n",
-                  100 * a.latency_sensors, d.rtt_paced->median_us, d.rtt_paced->p99_us, d.rtt_paced->median_us / 2);
-    }
-    if (d.rtt && lat_median_us > 0) {
-      std::printf("RESULT ratio imucal_median/one_hop=%.2f imucal_median/paced_one_hop=%.2f (target <= 2)\n",
-                  lat_median_us / (d.rtt->median_us / 2),
-                  d.rtt_paced ? lat_median_us / (d.rtt_paced->median_us / 2) : 0.0);
-    }
-    if (!d.rtt) {
-      std::printf("  ping: no result (see %s)\n", (dir / "ping.txt").c_str());
+    std::printf("\nddsperf (same config, 160-byte KS samples):\n");
+    for (const Taking mode : {Taking::waitset, Taking::listener}) {
+      const auto& rtt = d.rtt[static_cast<int>(mode)];
+      const auto& paced = d.rtt_paced[static_cast<int>(mode)];
+      const std::string as_fast = std::string("ping/pong round trip, ") + nameOf(mode);
+      const std::string at_pace = as_fast + ", paced like ours";
+      if (rtt) printLatency(as_fast.c_str(), *rtt);
+      if (paced) printLatency(at_pace.c_str(), *paced);
+      if (!rtt || !paced) {
+        std::printf("  ping/pong %s: no result (see %s)\n", nameOf(mode), dir.c_str());
+        continue;
+      }
+      std::printf("RESULT ddsperf taking=%s rtt_median_us=%.1f one_hop_median_us=%.1f paced_hz=%d paced_rtt_median_us=%.1f "
+                  "paced_one_hop_median_us=%.1f\n",
+                  nameOf(mode), rtt->median_us, rtt->median_us / 2, 100 * a.latency_sensors, paced->median_us,
+                  paced->median_us / 2);
+      const double ours = lat_median_us[static_cast<int>(mode)];
+      if (ours > 0) {
+        std::printf("RESULT ratio taking=%s imucal_median/one_hop=%.2f imucal_median/paced_one_hop=%.2f (target <= 2)\n",
+                    nameOf(mode), ours / (rtt->median_us / 2), ours / (paced->median_us / 2));
+      }
     }
     if (d.rate_per_s) {
       std::printf("  pub/sub as fast as possible: %.0f samples/s\nRESULT ddsperf sub_per_s=%.0f\n", *d.rate_per_s, *d.rate_per_s);
