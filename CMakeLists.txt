@@ -15,6 +15,20 @@ include(cmake/imucal_target.cmake)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
+# tcmalloc (gperftools) for the executables that move DDS samples at 100 kHz: with glibc's
+# allocator, malloc, free and realloc took about a fifth of `imucal run --source dds` in perf
+# (Cyclone's serialiser grows its buffer by realloc; the receive thread and the service thread
+# contend for the arena lock; heap growth page-faults). docs/dds.md has the measurements.
+option(IMUCAL_TCMALLOC "Link imucal and its DDS benchmarks with tcmalloc_minimal" ON)
+if(IMUCAL_TCMALLOC)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(TCMALLOC IMPORTED_TARGET libtcmalloc_minimal)
+  if(NOT TCMALLOC_FOUND)
+    message(WARNING "libtcmalloc_minimal not found (Debian: libgoogle-perftools-dev): "
+                    "imucal uses glibc's malloc, about 25 % more CPU per DDS sample")
+  endif()
+endif()
+
 add_subdirectory(estimator)
 add_subdirectory(simulation)
 add_subdirectory(hardware)

@@ -33,3 +33,4 @@ target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal
   imucal::transport
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 imucal_configure_target(imucal)
+imucal_use_tcmalloc(imucal)

@@ -5,3 +5,13 @@ function(imucal_configure_target target)
   target_compile_options(${target} PRIVATE
     $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion>)
 endfunction()
+
+# Links tcmalloc into an executable when IMUCAL_TCMALLOC found it (top-level CMakeLists.txt).
+# --no-as-needed: nothing calls tcmalloc by name, it replaces malloc by interposition, so the
+# linker's --as-needed (Debian's default) would drop it.
+function(imucal_use_tcmalloc target)
+  if(TARGET PkgConfig::TCMALLOC)
+    target_link_libraries(${target} PRIVATE "-Wl,--push-state,--no-as-needed" PkgConfig::TCMALLOC
+                                            "-Wl,--pop-state")
+  endif()
+endfunction()
