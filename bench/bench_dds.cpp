@@ -467,7 +467,7 @@ int measure(const Args& a, const char* self) {
   fs::create_directories(dir);
   const fs::path config = dir / "cyclonedds-loopback.xml";
   {
-    std::ofstream(config) << tp::loopbackConfig();
+    std::ofstream(config) << tp::tunedLoopbackConfig();  // what the service runs with
   }
   std::printf("bench_dds: domain %u, loopback config (embedded; %s for ddsperf)\n", a.domain, config.c_str());
   std::vector<std::string> mid = a.service.empty()

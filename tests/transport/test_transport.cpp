@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <algorithm>
 #include <fstream>
 #include <mutex>
 #include <numbers>
@@ -29,6 +30,7 @@ using namespace std::chrono_literals;
 
 // Domains 100..129 belong to the transport tests; one per test.
 constexpr std::uint32_t kDomainBase = 100;
+constexpr std::uint32_t kConfigDomain = 160;  // TunedConfigAsksForABufferTheKernelGrants only
 
 /// Takes until `n` messages arrived or `timeout` passed.
 template <class Msg>
@@ -72,6 +74,26 @@ TEST(TransportConfig, EmbeddedConfigIsTheRepositoryFileAndPinsLoopback) {
   EXPECT_NE(c.find("<NetworkInterface name=\"lo\"/>"), std::string_view::npos);
   EXPECT_NE(c.find("<AllowMulticast>false</AllowMulticast>"), std::string_view::npos);
   EXPECT_NE(c.find("<Peer address=\"127.0.0.1\"/>"), std::string_view::npos);
+}
+
+TEST(TransportConfig, TunedConfigAsksForABufferTheKernelGrants) {
+  std::ifstream f("/proc/sys/net/core/rmem_max");
+  std::uint64_t rmem_max = 0;
+  if (!(f >> rmem_max)) GTEST_SKIP() << "/proc/sys/net/core/rmem_max is not readable here";
+  const std::uint64_t want = std::min<std::uint64_t>(4u << 20, rmem_max);
+  ASSERT_EQ(receiveBufferRequest(), want);
+  const std::string c = tunedLoopbackConfig();
+  EXPECT_NE(c.find("<SocketReceiveBufferSize min=\"" + std::to_string(want) + "B\"/>"), std::string::npos) << c;
+  // Still the loopback settings, and a domain Cyclone accepts (it refuses one whose explicit
+  // minimum it cannot get: the request must not exceed the kernel's limit).
+  EXPECT_NE(c.find("<NetworkInterface name=\"lo\"/>"), std::string::npos);
+  EXPECT_NE(c.find("<AllowMulticast>false</AllowMulticast>"), std::string::npos);
+  EXPECT_NO_THROW(Participant(kConfigDomain, c));
+  // Asking for twice the kernel's grant is refused: the check above can fail.
+  std::string too_big = c;
+  const std::string at = "min=\"" + std::to_string(want) + "B\"";
+  too_big.replace(too_big.find(at), at.size(), "min=\"" + std::to_string(4 * rmem_max + 4096) + "B\"");
+  EXPECT_THROW(Participant(kConfigDomain, too_big), Error);
 }
 
 TEST(TransportErrors, BadDomainAndBadConfigAreErrorsNotCrashes) {

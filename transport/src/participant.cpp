@@ -1,6 +1,8 @@
 #include <imucal/transport/participant.hpp>
 
+#include <algorithm>
 #include <cstdlib>
+#include <fstream>
 #include <map>
 #include <mutex>
 
@@ -31,10 +33,27 @@ void setWriteBatching(bool enable) { dds_write_set_batch(enable); }
 
 std::string_view loopbackConfig() { return detail::kLoopbackConfigXml; }
 
+std::optional<std::uint64_t> receiveBufferRequest() {
+  std::ifstream f("/proc/sys/net/core/rmem_max");
+  std::uint64_t rmem_max = 0;
+  if (!(f >> rmem_max) || rmem_max == 0) return std::nullopt;
+  return std::min<std::uint64_t>(kReceiveBufferRequest, rmem_max);
+}
+
+std::string tunedLoopbackConfig() {
+  std::string xml(loopbackConfig());
+  const std::optional<std::uint64_t> request = receiveBufferRequest();
+  const std::size_t end = xml.rfind("</Domain>");
+  if (!request || end == std::string::npos) return xml;
+  xml.insert(end, "  <Internal>\n      <SocketReceiveBufferSize min=\"" + std::to_string(*request) +
+                      "B\"/>\n    </Internal>\n  ");
+  return xml;
+}
+
 std::string defaultConfig() {
   const char* uri = std::getenv("CYCLONEDDS_URI");
   if (uri != nullptr && *uri != '\0') return uri;
-  return std::string(loopbackConfig());
+  return tunedLoopbackConfig();
 }
 
 /// One DDS domain of this process, created with its configuration; deleted (with every entity

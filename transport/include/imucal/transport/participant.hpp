@@ -55,7 +55,20 @@ void setWriteBatching(bool enable);
 
 /// The project's loopback configuration (the text of config/cyclonedds-loopback.xml).
 [[nodiscard]] std::string_view loopbackConfig();
-/// CYCLONEDDS_URI when set and not empty, else loopbackConfig().
+
+/// The socket receive buffer tunedLoopbackConfig() asks for [bytes] (Linux grants twice the
+/// request, for its bookkeeping). Cyclone's default asks for 1 MiB; at 100 000 samples/s a
+/// 2 MiB buffer overflowed whenever the receiving thread was descheduled for ~0.1 s on a
+/// 2-core machine (docs/dds.md), 8 MiB did not.
+inline constexpr std::uint64_t kReceiveBufferRequest = 4u << 20;
+/// What to ask for: kReceiveBufferRequest capped at the kernel's limit (net.core.rmem_max), so
+/// that Cyclone, which refuses a domain whose explicit minimum it cannot get, always gets it;
+/// nullopt when the limit cannot be read.
+[[nodiscard]] std::optional<std::uint64_t> receiveBufferRequest();
+/// loopbackConfig() with Internal/SocketReceiveBufferSize min = receiveBufferRequest() (the
+/// text unchanged when that is nullopt): what a process of this project runs with.
+[[nodiscard]] std::string tunedLoopbackConfig();
+/// CYCLONEDDS_URI when set and not empty, else tunedLoopbackConfig().
 [[nodiscard]] std::string defaultConfig();
 
 class Participant {
