@@ -125,8 +125,9 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
         break;
       }
       try {
+        const bool lone = batch.size() == 1;  // its corrected vector leaves before the estimators run
         for (const transport::RawMessage& s : batch) {
-          service.update(s.sensor_id, s.sample);
+          service.update(s.sensor_id, s.sample, 0, lone);
           ++res.samples;
         }
       } catch (const std::exception& e) {  // never through Cyclone's C frames (the listener)

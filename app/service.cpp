@@ -123,7 +123,7 @@ Service::Sensor& Service::sensorFor(std::string_view id, std::uint8_t channels) 
   return *last_;
 }
 
-void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t channels) {
+void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t channels, bool flush_corrected) {
   if (!raw.has(Channel::time)) {
     ++dropped_;
     return;
@@ -139,6 +139,10 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     x.t_ns = raw.t_ns + s.offset_ns;
   }
   s.last_t_ns = x.t_ns;
+  // Corrected with the calibration accepted before this sample, and sent before the estimators
+  // take it: its latency does not include theirs (a solve every 25..100 samples).
+  correct(s, raw);
+  if (flush_corrected) sink_.flush();
   s.pipe.update(x);
   const OnlineRun& run = s.pipe.run();
   for (Kind k : {Kind::accel, Kind::mag}) {
@@ -157,7 +161,6 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     s.last_gyro_ns = raw.t_ns;
     decideGyro(s, raw.t_ns);
   }
-  correct(s, raw);
   if (s.last_status_ns == kNever || raw.t_ns < s.last_status_ns ||
       raw.t_ns - s.last_status_ns >= static_cast<std::int64_t>(options_.status_period_s * 1e9)) {
     s.last_status_ns = raw.t_ns;

@@ -122,8 +122,12 @@ class Service {
 
   /// One raw sample of a sensor (it must carry a time stamp; samples without one are dropped
   /// and counted). A sensor_id seen for the first time gets its own pipeline, with the
-  /// channels of `channels` (0: those of this first sample).
-  void update(std::string_view sensor_id, const Sample& s, std::uint8_t channels = 0);
+  /// channels of `channels` (0: those of this first sample). The sample is corrected with the
+  /// calibration accepted before it, then the estimators take it; flush_corrected: the sink is
+  /// flushed in between, so that a lone sample's corrected vector leaves before the estimators
+  /// run (runDdsLoop's low-latency path).
+  void update(std::string_view sensor_id, const Sample& s, std::uint8_t channels = 0,
+              bool flush_corrected = false);
   /// Final solves and a last status report of every sensor (at the end of a finite source).
   void finish();
   /// The sink's flush(): sends what it holds back.
