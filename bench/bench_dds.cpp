@@ -3,10 +3,12 @@
 //
 //   bench_dds [--sensors 1000] [--rate 100] [--seconds 10] [--latency-sensors 10]
 //             [--latency-seconds 5] [--domain 140] [--service "imucal run --source dds ..."]
-//             [--no-ddsperf] [--no-pipeline] [--batch]
+//             [--no-ddsperf] [--no-pipeline] [--batch] [--relay-listener] [--rounds 3]
 //
 // --no-pipeline: the relay only copies raw to corrected (the DDS path alone); --batch: write
-// batching (transport::setWriteBatching) with a flush per slice / per taken batch.
+// batching (transport::setWriteBatching) with a flush per slice / per taken batch;
+// --relay-listener: the relay takes in the reader's data-available listener (Cyclone's receive
+// thread) instead of a waitset thread.
 // This process writes imucal/raw and reads imucal/corrected. The process in the middle is, by
 // default, this program re-executed as a relay (`bench_dds --relay`): it takes imucal/raw, runs
 // app::OnlinePipeline (the estimators of `imucal calibrate --method online`, one per sensor_id)
@@ -16,10 +18,14 @@
 //
 // Each raw sample's stamp is CLOCK_MONOTONIC [ns] taken just before its dds_write, so the
 // latency of a corrected sample is now − stamp when it is taken (both processes on one clock).
-// Phases: (1) latency: --latency-sensors × 100 Hz, evenly spaced; (2) throughput: --sensors ×
-// --rate for --seconds, written in 1 ms slices. Then ddsperf ping/pong (one-hop = RTT/2) and
-// pub/sub with the same config (written to a temporary file from the embedded one, so the
-// comparison is like for like) and a 160-byte payload (about an imucal/raw sample).
+// Phases: (1) latency, in --rounds rounds: --latency-sensors × 100 Hz, evenly spaced, for
+// --latency-seconds with the corrected samples taken by a waitset thread, then by the reader's
+// listener, each followed by ddsperf ping/pong paced at the same rate in the same trigger mode
+// (so that both see the same moments of a shared machine; the ratio is per round, then the median
+// of the rounds); (2) throughput: --sensors × --rate for --seconds, written in 1 ms slices. Then
+// ddsperf ping/pong as fast as it goes (one-hop = RTT/2) and pub/sub. ddsperf gets the config the
+// service runs with (transport::tunedLoopbackConfig(), written to a temporary file) and a
+// 160-byte payload (about an imucal/raw sample).
 #include <imucal/transport/transport.hpp>
 
 #include <algorithm>
@@ -97,7 +103,7 @@ tp::Correction correctionOf(const imucal::app::OnlineRun& run) {
   return k;
 }
 
-int relay(std::uint32_t domain, bool pipeline, bool batching) {
+int relay(std::uint32_t domain, bool pipeline, bool batching, bool listener) {
   std::signal(SIGTERM, onTerm);
   std::signal(SIGINT, onTerm);
   tp::Participant p(domain);
@@ -115,9 +121,7 @@ int relay(std::uint32_t domain, bool pipeline, bool batching) {
   std::uint64_t n = 0;
   std::int64_t busy_ns = 0;
   std::vector<std::int64_t> hop1;  // raw stamp -> taken here, latency-phase sensors
-  while (g_stop == 0) {
-    batch.clear();
-    if (in.takeWait(batch, 100ms, 1024) == 0) continue;
+  auto handle = [&] {  // what has been taken, into corrected
     const std::int64_t b0 = monoNs();
     for (const tp::RawMessage& raw : batch) {
       if (raw.sensor_id.rfind("lat", 0) == 0) hop1.push_back(b0 - raw.sample.t_ns);  // latency phase
@@ -136,6 +140,19 @@ int relay(std::uint32_t domain, bool pipeline, bool batching) {
     }
     out.flush();
     busy_ns += monoNs() - b0;
+  };
+  if (listener) {  // on Cyclone's receive thread, as `imucal run` does with a lone sample
+    in.onDataAvailable([&] {
+      batch.clear();
+      if (in.take(batch, 1024) > 0) handle();
+    });
+    while (g_stop == 0) std::this_thread::sleep_for(20ms);
+    in.onDataAvailable({});
+  } else {
+    while (g_stop == 0) {
+      batch.clear();
+      if (in.takeWait(batch, 100ms, 1024) > 0) handle();
+    }
   }
   if (!hop1.empty()) {
     std::sort(hop1.begin(), hop1.end());
@@ -214,6 +231,7 @@ struct PhaseResult {
   std::uint64_t written = 0;
   std::uint64_t received = 0;
   Latency latency;
+  std::vector<std::int64_t> samples_ns;  // every latency, for pooling over rounds
 };
 
 using Streams = std::vector<std::vector<Sample>>;  // a few simulated streams, shared by the sensors
@@ -312,19 +330,12 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
   res.drained_seconds = static_cast<double>(std::max(last_received.load(), t0) - t0) / 1e9;
   res.written = written;
   res.received = received;
-  res.latency = latencyOf(std::move(lat));
+  res.latency = latencyOf(lat);
+  res.samples_ns = std::move(lat);
   return res;
 }
 
 // --- ddsperf ---------------------------------------------------------------------------------------
-
-struct DdsperfResult {
-  // Per trigger mode (Taking): median over the seconds of its per-second percentiles, as fast as
-  // it goes and with pings at paced_hz.
-  std::optional<Latency> rtt[2];
-  std::optional<Latency> rtt_paced[2];
-  std::optional<double> rate_per_s;     // sub: samples/s
-};
 
 std::string slurp(const fs::path& p) {
   std::ifstream in(p);
@@ -375,31 +386,35 @@ double medianOf(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-DdsperfResult runDdsperf(std::uint32_t domain, const fs::path& config, const fs::path& dir,
-                         double seconds, double paced_hz) {
-  DdsperfResult res;
-  const std::vector<std::string> env{"CYCLONEDDS_URI=file://" + config.string()};
-  const std::string dom = std::to_string(domain);
-  const std::string dur = std::to_string(static_cast<int>(std::ceil(seconds)));
-  const std::string dur_long = std::to_string(static_cast<int>(std::ceil(seconds)) + 2);
-  // Latency: ping/pong triggered by a waitset or a listener (both ends: ddsperf shares the mode),
-  // like our two ways of taking; as fast as it goes (each ping right after the last pong), and
-  // paced at the latency phase's rate (idle in between, like our samples: on a VM a wake-up from
-  // idle costs more).
-  auto pingPong = [&](const std::vector<std::string>& rate, Taking mode) -> std::optional<Latency> {
-    const std::string tag = std::string(nameOf(mode)) + (rate.empty() ? "" : "_paced");
-    const pid_t pong = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "pong", nameOf(mode)}, dir / ("pong_" + tag + ".txt"), env);
+/// Cyclone's ddsperf with the same config, on its own domain.
+struct Ddsperf {
+  std::uint32_t domain;
+  fs::path config;
+  fs::path dir;
+
+  /// ping/pong for `seconds`, triggered by a waitset or a listener (both ends: ddsperf shares the
+  /// mode), like our two ways of taking; as fast as it goes (each ping right after the last
+  /// pong; rate_hz 0) or paced at rate_hz (idle in between, like our samples: on a VM a wake-up
+  /// from idle costs more). The round trip: medians over the seconds of its per-second
+  /// percentiles (the first second, with discovery, left out).
+  std::optional<Latency> pingPong(double seconds, int rate_hz, Taking mode, const std::string& tag) const {
+    const std::vector<std::string> env{"CYCLONEDDS_URI=file://" + config.string()};
+    const std::string dom = std::to_string(domain);
+    const auto dur = static_cast<int>(std::ceil(seconds)) + 1;  // + the discovery second
+    const fs::path ping_out = dir / ("ping_" + tag + ".txt");
+    const pid_t pong = spawnArgs({"ddsperf", "-i", dom, "-D", std::to_string(dur + 2), "pong", nameOf(mode)},
+                                 dir / ("pong_" + tag + ".txt"), env);
     std::this_thread::sleep_for(300ms);
-    std::vector<std::string> args{"ddsperf", "-i", dom, "-D", dur, "ping"};
-    args.insert(args.end(), rate.begin(), rate.end());
+    std::vector<std::string> args{"ddsperf", "-i", dom, "-D", std::to_string(dur), "ping"};
+    if (rate_hz > 0) args.push_back(std::to_string(rate_hz) + "Hz");
     args.insert(args.end(), {"size", "160", nameOf(mode)});
-    const pid_t ping = spawnArgs(args, dir / ("ping_" + tag + ".txt"), env);
+    const pid_t ping = spawnArgs(args, ping_out, env);
     if (ping > 0) waitPid(ping);
     if (pong > 0) {
       ::kill(pong, SIGTERM);
       waitPid(pong);
     }
-    const std::string text = slurp(dir / ("ping_" + tag + ".txt"));
+    const std::string text = slurp(ping_out);
     const std::regex re(R"(size 160 mean ([0-9.]+)us min ([0-9.]+)us 50% ([0-9.]+)us 90% ([0-9.]+)us 99% ([0-9.]+)us max ([0-9.]+)us cnt ([0-9]+))");
     std::vector<double> p50, p90, p99, mx;
     std::size_t cnt = 0;
@@ -417,16 +432,16 @@ DdsperfResult runDdsperf(std::uint32_t domain, const fs::path& config, const fs:
     }
     if (p50.empty()) return std::nullopt;
     return Latency{medianOf(p50), medianOf(p90), medianOf(p99), *std::max_element(mx.begin(), mx.end()), cnt};
-  };
-  for (const Taking mode : {Taking::waitset, Taking::listener}) {
-    res.rtt[static_cast<int>(mode)] = pingPong({}, mode);
-    res.rtt_paced[static_cast<int>(mode)] = pingPong({std::to_string(static_cast<int>(paced_hz)) + "Hz"}, mode);
   }
-  // Throughput: pub as fast as possible, sub counts.
-  {
-    const pid_t sub = spawnArgs({"ddsperf", "-i", dom, "-D", dur_long, "sub", "waitset"}, dir / "sub.txt", env);
+
+  /// pub as fast as possible, sub (waitset) counts: samples/s.
+  std::optional<double> pubSub(double seconds) const {
+    const std::vector<std::string> env{"CYCLONEDDS_URI=file://" + config.string()};
+    const std::string dom = std::to_string(domain);
+    const auto dur = static_cast<int>(std::ceil(seconds));
+    const pid_t sub = spawnArgs({"ddsperf", "-i", dom, "-D", std::to_string(dur + 2), "sub", "waitset"}, dir / "sub.txt", env);
     std::this_thread::sleep_for(300ms);
-    const pid_t pub = spawnArgs({"ddsperf", "-i", dom, "-D", dur, "pub", "size", "160"}, dir / "pub.txt", env);
+    const pid_t pub = spawnArgs({"ddsperf", "-i", dom, "-D", std::to_string(dur), "pub", "size", "160"}, dir / "pub.txt", env);
     if (pub > 0) waitPid(pub);
     if (sub > 0) {
       ::kill(sub, SIGTERM);
@@ -438,11 +453,11 @@ DdsperfResult runDdsperf(std::uint32_t domain, const fs::path& config, const fs:
     for (std::sregex_iterator it(text.begin(), text.end(), re), end; it != end; ++it) {
       rates.push_back(std::stod((*it)[1]) * 1e3);
     }
-    if (rates.size() > 2) res.rate_per_s = medianOf(std::vector<double>(rates.begin() + 1, rates.end() - 1));
-    else if (!rates.empty()) res.rate_per_s = medianOf(rates);
+    if (rates.size() > 2) return medianOf(std::vector<double>(rates.begin() + 1, rates.end() - 1));
+    if (!rates.empty()) return medianOf(rates);
+    return std::nullopt;
   }
-  return res;
-}
+};
 
 void printLatency(const char* what, const Latency& l) {
   std::printf("  %-44s median %8.1f us  p90 %8.1f us  p99 %8.1f us  max %9.1f us  (n = %zu)\n",
@@ -460,6 +475,8 @@ struct Args {
   bool ddsperf = true;
   bool pipeline = true;
   bool batch = false;
+  bool relay_listener = false;
+  int rounds = 3;  // latency rounds (ours in both modes, then ddsperf paced in both)  // the relay takes in the reader's listener instead of a waitset thread
 };
 
 int measure(const Args& a, const char* self) {
@@ -473,7 +490,8 @@ int measure(const Args& a, const char* self) {
   std::vector<std::string> mid = a.service.empty()
                                      ? std::vector<std::string>{self, "--relay", "--domain", std::to_string(a.domain),
                                                                 a.pipeline ? "--relay" : "--no-pipeline",
-                                                                a.batch ? "--batch" : "--relay"}
+                                                                a.batch ? "--batch" : "--relay",
+                                                                a.relay_listener ? "--relay-listener" : "--relay"}
                                      : splitWords(a.service);
   std::printf("middle process: %s\n", a.service.empty() ? "bench_dds --relay (OnlinePipeline in the relay)" : a.service.c_str());
   const pid_t relay_pid = spawnArgs(mid, std::nullopt);
@@ -482,7 +500,8 @@ int measure(const Args& a, const char* self) {
     return 1;
   }
   int rc = 0;
-  double lat_median_us[2] = {0, 0};  // per Taking
+  const Ddsperf ddsperf{a.domain + 1, config, dir};
+  const int paced_hz = 100 * a.latency_sensors;
   {
     tp::Participant p(a.domain);
     tp::setWriteBatching(a.batch);
@@ -493,31 +512,58 @@ int measure(const Args& a, const char* self) {
       rc = 1;
     } else {
       std::this_thread::sleep_for(500ms);  // discovery settles
-      const std::size_t need = static_cast<std::size_t>((a.latency_seconds + a.seconds) * std::max(1.0, a.rate)) + 16;
+      const std::size_t need = static_cast<std::size_t>((a.rounds * 2 * a.latency_seconds + a.seconds) * std::max(1.0, a.rate)) + 16;
       const Streams streams = imucal::bench::serviceStreams(16, std::min<std::size_t>(need, 20000));
       std::size_t cursor = 0;
       // Warm-up: the pipelines' first solves.
       (void)runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, 1.0, 1'000'000, "lat", Taking::waitset);
-      PhaseResult lat[2];
+      // Latency, in rounds: ours taken by a waitset, by a listener, then ddsperf paced alike in
+      // both modes (the middle process idles meanwhile), so that both see the same moments of
+      // this shared machine; the ratio of each round, and their median.
+      std::printf("\nimucal raw -> %s -> corrected (2 DDS hops + pipeline), %d rounds of %d sensors x 100 Hz "
+                  "for %.1f s per mode, ddsperf ping/pong paced at %d Hz in between:\n",
+                  a.service.empty() ? "relay" : "service", a.rounds, a.latency_sensors, a.latency_seconds, paced_hz);
+      std::vector<std::int64_t> pooled[2];
+      std::vector<double> ours[2], theirs[2], ratio[2];
+      for (int round = 0; round < a.rounds; ++round) {
+        for (const Taking mode : {Taking::waitset, Taking::listener}) {
+          const int m = static_cast<int>(mode);
+          const PhaseResult l = runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, a.latency_seconds, 0, "lat", mode);
+          std::optional<Latency> d;
+          if (a.ddsperf) d = ddsperf.pingPong(a.latency_seconds, paced_hz, mode, std::string(nameOf(mode)) + "_paced");
+          std::printf("  round %d, %-8s: ours median %7.1f us p99 %7.1f us (%lu of %lu)", round + 1, nameOf(mode),
+                      l.latency.median_us, l.latency.p99_us, static_cast<unsigned long>(l.received),
+                      static_cast<unsigned long>(l.written));
+          ours[m].push_back(l.latency.median_us);
+          pooled[m].insert(pooled[m].end(), l.samples_ns.begin(), l.samples_ns.end());
+          if (d) {
+            std::printf("; ddsperf paced round trip median %6.1f us; ours / its one-hop %.2f", d->median_us,
+                        l.latency.median_us / (d->median_us / 2));
+            theirs[m].push_back(d->median_us);
+            ratio[m].push_back(l.latency.median_us / (d->median_us / 2));
+          }
+          std::printf("\n");
+        }
+      }
       for (const Taking mode : {Taking::waitset, Taking::listener}) {
-        lat[static_cast<int>(mode)] =
-            runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, a.latency_seconds, 0, "lat", mode);
+        const int m = static_cast<int>(mode);
+        const Latency all = latencyOf(pooled[m]);
+        const std::string what = std::string("raw written -> corrected taken, ") + nameOf(mode);
+        printLatency(what.c_str(), all);
+        std::printf("RESULT imucal taking=%s lat_median_us=%.1f lat_p99_us=%.1f round_medians_median_us=%.1f\n",
+                    nameOf(mode), all.median_us, all.p99_us, medianOf(ours[m]));
+        if (!ratio[m].empty()) {
+          std::printf("RESULT ratio taking=%s paced_rtt_median_us=%.1f imucal_median/paced_one_hop=%.2f "
+                      "(median of %zu rounds, min %.2f, max %.2f; target <= 2)\n",
+                      nameOf(mode), medianOf(theirs[m]), medianOf(ratio[m]), ratio[m].size(),
+                      *std::min_element(ratio[m].begin(), ratio[m].end()),
+                      *std::max_element(ratio[m].begin(), ratio[m].end()));
+        }
       }
       const double cpu0 = cpuSeconds(relay_pid);
       const long long overflows0 = udpRcvbufErrors();
       const PhaseResult thr = runPhase(w, r, streams, cursor, a.sensors, a.rate, a.seconds, 1'000'000, "thr", Taking::waitset);
       const double cpu_us = (cpuSeconds(relay_pid) - cpu0) * 1e6 / static_cast<double>(std::max<std::uint64_t>(1, thr.received));
-      std::printf("\nimucal raw -> %s -> corrected (2 DDS hops + pipeline):\n", a.service.empty() ? "relay" : "service");
-      for (const Taking mode : {Taking::waitset, Taking::listener}) {
-        const PhaseResult& l = lat[static_cast<int>(mode)];
-        std::printf("  latency phase, corrected taken by a %s: %d sensors x 100 Hz for %.1f s: wrote %lu, received %lu\n",
-                    nameOf(mode), a.latency_sensors, l.seconds, static_cast<unsigned long>(l.written),
-                    static_cast<unsigned long>(l.received));
-        printLatency("raw written -> corrected taken", l.latency);
-        std::printf("RESULT imucal taking=%s lat_median_us=%.1f lat_p99_us=%.1f\n", nameOf(mode), l.latency.median_us,
-                    l.latency.p99_us);
-        lat_median_us[static_cast<int>(mode)] = l.latency.median_us;
-      }
       // Out: corrected samples over the time until the last one arrived, so a service that falls
       // behind (and drains its backlog after the writer stopped) is not credited with the in rate.
       const double out_per_s = static_cast<double>(thr.received) / std::max(thr.seconds, thr.drained_seconds);
@@ -543,31 +589,20 @@ int measure(const Args& a, const char* self) {
   ::kill(relay_pid, SIGTERM);
   waitPid(relay_pid);
   if (a.ddsperf && rc == 0) {
-    const DdsperfResult d = runDdsperf(a.domain + 1, config, dir, std::max(3.0, a.latency_seconds), 100.0 * a.latency_sensors);
-    std::printf("\nddsperf (same config, 160-byte KS samples):\n");
+    std::printf("\nddsperf (same config, 160-byte KS samples), as fast as it goes:\n");
     for (const Taking mode : {Taking::waitset, Taking::listener}) {
-      const auto& rtt = d.rtt[static_cast<int>(mode)];
-      const auto& paced = d.rtt_paced[static_cast<int>(mode)];
-      const std::string as_fast = std::string("ping/pong round trip, ") + nameOf(mode);
-      const std::string at_pace = as_fast + ", paced like ours";
-      if (rtt) printLatency(as_fast.c_str(), *rtt);
-      if (paced) printLatency(at_pace.c_str(), *paced);
-      if (!rtt || !paced) {
+      const std::optional<Latency> rtt = ddsperf.pingPong(a.latency_seconds, 0, mode, nameOf(mode));
+      const std::string what = std::string("ping/pong round trip, ") + nameOf(mode);
+      if (!rtt) {
         std::printf("  ping/pong %s: no result (see %s)\n", nameOf(mode), dir.c_str());
         continue;
       }
-      std::printf("RESULT ddsperf taking=%s rtt_median_us=%.1f one_hop_median_us=%.1f paced_hz=%d paced_rtt_median_us=%.1f "
-                  "paced_one_hop_median_us=%.1f\n",
-                  nameOf(mode), rtt->median_us, rtt->median_us / 2, 100 * a.latency_sensors, paced->median_us,
-                  paced->median_us / 2);
-      const double ours = lat_median_us[static_cast<int>(mode)];
-      if (ours > 0) {
-        std::printf("RESULT ratio taking=%s imucal_median/one_hop=%.2f imucal_median/paced_one_hop=%.2f (target <= 2)\n",
-                    nameOf(mode), ours / (rtt->median_us / 2), ours / (paced->median_us / 2));
-      }
+      printLatency(what.c_str(), *rtt);
+      std::printf("RESULT ddsperf taking=%s rtt_median_us=%.1f one_hop_median_us=%.1f\n", nameOf(mode),
+                  rtt->median_us, rtt->median_us / 2);
     }
-    if (d.rate_per_s) {
-      std::printf("  pub/sub as fast as possible: %.0f samples/s\nRESULT ddsperf sub_per_s=%.0f\n", *d.rate_per_s, *d.rate_per_s);
+    if (const std::optional<double> rate = ddsperf.pubSub(a.latency_seconds)) {
+      std::printf("  pub/sub as fast as possible: %.0f samples/s\nRESULT ddsperf sub_per_s=%.0f\n", *rate, *rate);
     } else {
       std::printf("  sub: no result (see %s)\n", (dir / "sub.txt").c_str());
     }
@@ -601,14 +636,17 @@ int main(int argc, char** argv) {
     else if (k == "--no-ddsperf") a.ddsperf = false;
     else if (k == "--no-pipeline") a.pipeline = false;
     else if (k == "--batch") a.batch = true;
+    else if (k == "--relay-listener") a.relay_listener = true;
+    else if (k == "--rounds") a.rounds = std::max(1, std::stoi(val()));
     else {
       std::fprintf(stderr, "usage: bench_dds [--sensors N] [--rate HZ] [--seconds S] [--latency-sensors N] "
-                           "[--latency-seconds S] [--domain D] [--service CMD] [--no-ddsperf] [--no-pipeline] [--batch]\n");
+                           "[--latency-seconds S] [--domain D] [--service CMD] [--no-ddsperf] [--no-pipeline] [--batch] "
+                           "[--relay-listener] [--rounds N]\n");
       return 2;
     }
   }
   try {
-    if (is_relay) return relay(a.domain, a.pipeline, a.batch);
+    if (is_relay) return relay(a.domain, a.pipeline, a.batch, a.relay_listener);
     return measure(a, "/proc/self/exe");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_dds: %s\n", e.what());
