@@ -58,7 +58,7 @@ json countersJson(const OnlineCounters& c) {
   return {{"applied", c.applied},       {"rejected_nonfinite", c.rejected_nonfinite},
           {"rejected_still", c.rejected_still}, {"rejected_gate", c.rejected_gate},
           {"solves", c.solves},         {"failed_solves", c.failed_solves},
-          {"restarts", c.restarts}};
+          {"restarts", c.restarts},     {"drift_refreshes", c.drift_refreshes}};
 }
 
 json ellipsoidJson(const OnlineEllipsoidState& s) {
@@ -92,6 +92,7 @@ json ellipsoidJson(const OnlineEllipsoidState& s) {
           {"gate_fast_sq", s.gate_fast_sq},
           {"s2_sensor", s.s2_sensor},
           {"change_cusum", s.change_cusum},
+          {"drift", {{"e", s.drift_e}, {"g", s.drift_g}, {"var", s.drift_var}}},
           {"estimate",
            {{"state", static_cast<int>(e.state)},
             {"cal", calJson(e.cal)},
@@ -287,6 +288,8 @@ OnlineCounters readCounters(const Node& n) {
   c.solves = n.at("solves").u64();
   c.failed_solves = n.at("failed_solves").u64();
   c.restarts = n.at("restarts").u64();
+  // Files written before the drift model have neither; its state then starts from zero.
+  if (n.has("drift_refreshes")) c.drift_refreshes = n.at("drift_refreshes").u64();
   return c;
 }
 
@@ -325,6 +328,12 @@ OnlineEllipsoidState readEllipsoid(const Node& n) {
   s.gate_fast_sq = n.at("gate_fast_sq").nonneg();
   s.s2_sensor = n.at("s2_sensor").nonneg();
   s.change_cusum = n.at("change_cusum").nonneg();
+  if (n.has("drift")) {
+    const Node d = n.at("drift");
+    s.drift_e = d.at("e").nonneg();
+    s.drift_g = d.at("g").nonneg();
+    s.drift_var = d.at("var").nonneg();
+  }
   const Node e = n.at("estimate");
   const std::int64_t st = e.at("state").i64();
   if (st < 0 || st > 2) e.at("state").fail("unknown state");

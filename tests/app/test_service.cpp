@@ -259,6 +259,15 @@ TEST_F(ServiceFiles, SavedStateResumesWithTheSameAcceptedCalibration) {
   auto loaded = loadStateFile(file);
   ASSERT_TRUE(loaded.ok()) << loaded.error();
   ASSERT_TRUE(loaded.value().has_value());
+  // The hard-iron drift model's state is in the file (default bias_walk > 0: it has grown).
+  const ServiceState saved = first.saveState();
+  const OnlineEllipsoidState& saved_mag = *saved.sensors.at(0).mag;
+  const OnlineEllipsoidState& read_mag = *loaded.value()->sensors.at(0).mag;
+  EXPECT_GT(saved_mag.drift_e, 0.0);
+  EXPECT_EQ(read_mag.drift_e, saved_mag.drift_e);
+  EXPECT_EQ(read_mag.drift_g, saved_mag.drift_g);
+  EXPECT_EQ(read_mag.drift_var, saved_mag.drift_var);
+  EXPECT_EQ(read_mag.counters.drift_refreshes, saved_mag.counters.drift_refreshes);
   RecordingSink rsink;
   Service second(ServiceOptions{}, rsink);
   ASSERT_FALSE(second.restore(*loaded.value()).has_value());
@@ -282,6 +291,9 @@ TEST_F(ServiceFiles, SavedStateResumesWithTheSameAcceptedCalibration) {
   const OnlineRun& s = second.pipeline("imu0")->run();
   EXPECT_EQ(w.accel->estimate().cal.A, s.accel->estimate().cal.A);
   EXPECT_EQ(w.mag->estimate().cal.b, s.mag->estimate().cal.b);
+  // ... and so is their covariance, the drift model's share included.
+  EXPECT_EQ(w.mag->estimate().covariance, s.mag->estimate().covariance);
+  EXPECT_EQ(w.accel->estimate().bias_std, s.accel->estimate().bias_std);
   EXPECT_EQ(whole.accepted("imu0", Kind::mag)->version, second.accepted("imu0", Kind::mag)->version);
   // The gyro filter resumes with a new interval and stillness window: close, not bit-equal.
   for (int i = 0; i < 3; ++i) {
