@@ -475,8 +475,8 @@ struct Args {
   bool ddsperf = true;
   bool pipeline = true;
   bool batch = false;
-  bool relay_listener = false;
-  int rounds = 3;  // latency rounds (ours in both modes, then ddsperf paced in both)  // the relay takes in the reader's listener instead of a waitset thread
+  bool relay_listener = false;  // the relay takes in the reader's listener instead of a waitset thread
+  int rounds = 3;               // latency rounds (ours and ddsperf paced, in both modes)
 };
 
 int measure(const Args& a, const char* self) {
@@ -517,9 +517,9 @@ int measure(const Args& a, const char* self) {
       std::size_t cursor = 0;
       // Warm-up: the pipelines' first solves.
       (void)runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, 1.0, 1'000'000, "lat", Taking::waitset);
-      // Latency, in rounds: ours taken by a waitset, by a listener, then ddsperf paced alike in
-      // both modes (the middle process idles meanwhile), so that both see the same moments of
-      // this shared machine; the ratio of each round, and their median.
+      // Latency, in rounds: ours taken by a waitset, then ddsperf paced alike with waitsets, then
+      // the same with listeners (the middle process idles while ddsperf runs), so that both see
+      // the same moments of this shared machine; the ratio of each round, and their median.
       std::printf("\nimucal raw -> %s -> corrected (2 DDS hops + pipeline), %d rounds of %d sensors x 100 Hz "
                   "for %.1f s per mode, ddsperf ping/pong paced at %d Hz in between:\n",
                   a.service.empty() ? "relay" : "service", a.rounds, a.latency_sensors, a.latency_seconds, paced_hz);

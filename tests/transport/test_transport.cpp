@@ -8,10 +8,10 @@
 
 #include <dds/dds.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
-#include <algorithm>
 #include <fstream>
 #include <mutex>
 #include <numbers>
@@ -89,7 +89,7 @@ TEST(TransportConfig, TunedConfigAsksForABufferTheKernelGrants) {
   EXPECT_NE(c.find("<NetworkInterface name=\"lo\"/>"), std::string::npos);
   EXPECT_NE(c.find("<AllowMulticast>false</AllowMulticast>"), std::string::npos);
   EXPECT_NO_THROW(Participant(kConfigDomain, c));
-  // Asking for twice the kernel's grant is refused: the check above can fail.
+  // Asking for more than the kernel can grant (2 × rmem_max) is refused: the check above can fail.
   std::string too_big = c;
   const std::string at = "min=\"" + std::to_string(want) + "B\"";
   too_big.replace(too_big.find(at), at.size(), "min=\"" + std::to_string(4 * rmem_max + 4096) + "B\"");

@@ -57,9 +57,9 @@ void setWriteBatching(bool enable);
 [[nodiscard]] std::string_view loopbackConfig();
 
 /// The socket receive buffer tunedLoopbackConfig() asks for [bytes] (Linux grants twice the
-/// request, for its bookkeeping). Cyclone's default asks for 1 MiB; at 100 000 samples/s a
-/// 2 MiB buffer overflowed whenever the receiving thread was descheduled for ~0.1 s on a
-/// 2-core machine (docs/dds.md), 8 MiB did not.
+/// request, for its bookkeeping). Cyclone's default asks for 1 MiB; at 100 000 samples/s (about
+/// 20 MB/s) the 2 MiB granted, a tenth of a second of data, overflowed on a 2-core machine
+/// whenever a receiving thread fell behind; 8 MiB did not (docs/dds.md).
 inline constexpr std::uint64_t kReceiveBufferRequest = 4u << 20;
 /// What to ask for: kReceiveBufferRequest capped at the kernel's limit (net.core.rmem_max), so
 /// that Cyclone, which refuses a domain whose explicit minimum it cannot get, always gets it;
