@@ -89,7 +89,7 @@ struct Service::Sensor {
   std::uint8_t channels = 0;
   OnlinePipeline pipe;
   std::array<Accepted, 3> acc;
-  std::array<std::uint64_t, 3> seen_solves{};
+  std::array<std::uint64_t, 3> seen_revision{};  ///< OnlineEllipsoid::revision() at the last decision
   std::array<std::uint64_t, 3> seen_restarts{};
   std::array<bool, 3> seen_gyro{};  // only [gyro]: the filter existed at the last decision
   std::int64_t last_status_ns = kNever;
@@ -149,8 +149,9 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     const OnlineEllipsoid* e = ellipsoidOf(run, k);
     if (e == nullptr) continue;
     const std::size_t i = index(k);
-    if (e->counters().solves != s.seen_solves[i] || e->counters().restarts != s.seen_restarts[i]) {
-      s.seen_solves[i] = e->counters().solves;
+    // A solve, or the drift model's covariance growth at rest (which can end `calibrated`).
+    if (e->revision() != s.seen_revision[i] || e->counters().restarts != s.seen_restarts[i]) {
+      s.seen_revision[i] = e->revision();
       s.seen_restarts[i] = e->counters().restarts;
       decideEllipsoid(s, k, raw.t_ns);
     }
@@ -295,7 +296,7 @@ void Service::finish() {
     s->pipe.finish();
     for (Kind k : {Kind::accel, Kind::mag}) {
       if (const OnlineEllipsoid* e = ellipsoidOf(s->pipe.run(), k)) {
-        s->seen_solves[index(k)] = e->counters().solves;
+        s->seen_revision[index(k)] = e->revision();
         decideEllipsoid(*s, k, s->last_t_ns - s->offset_ns);
       }
     }
@@ -363,7 +364,7 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
     s->acc = ss.accepted;
     for (Kind k : {Kind::accel, Kind::mag}) {
       if (const OnlineEllipsoid* e = ellipsoidOf(s->pipe.run(), k)) {
-        s->seen_solves[index(k)] = e->counters().solves;
+        s->seen_revision[index(k)] = e->revision();
         s->seen_restarts[index(k)] = e->counters().restarts;
       }
     }

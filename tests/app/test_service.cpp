@@ -160,6 +160,38 @@ TEST(Service, NothingIsAcceptedBeforeTheEstimatorIsCalibrated) {
   EXPECT_NE(sink.last_state[0], OnlineState::calibrated);
 }
 
+TEST(Service, AnAcceptedMagIsNoLongerCurrentOnceItsDriftOutgrowsTheGate) {
+  // The hard-iron drift model grows the mag bias covariance while the sensor rests (no sample
+  // accepted, no solve): after long enough the estimator is no longer `calibrated`, and the
+  // service must say so (the accepted calibration stays in use, marked not current, new version).
+  ServiceOptions o;
+  o.online.mag_bias_walk = 5e-4;  // [radius/√s]: 25× the default, so that an hour suffices
+  o.online.mag_bias_wander = 0.03;
+  const auto steps = scenario(6, 150.0);
+  RecordingSink sink;
+  Service svc(o, sink);
+  for (const auto& st : steps) svc.update("imu0", st.sample);
+  const Accepted before = *svc.accepted("imu0", Kind::mag);
+  ASSERT_TRUE(before.valid && before.current) << "mag not accepted after 150 s";
+  ASSERT_EQ(svc.pipeline("imu0")->run().mag->estimate().state, OnlineState::calibrated);
+  const std::uint64_t solves = svc.pipeline("imu0")->run().mag->counters().solves;
+  // An hour at rest: the last sample again and again, 20 ms apart.
+  Sample still = steps.back().sample;
+  for (int i = 0; i < 180'000; ++i) {
+    still.t_ns += 20'000'000;
+    svc.update("imu0", still);
+  }
+  const OnlineEllipsoid& mag = *svc.pipeline("imu0")->run().mag;
+  ASSERT_EQ(mag.counters().solves, solves) << "the still samples were accepted";
+  ASSERT_GT(mag.counters().drift_refreshes, 0U);
+  ASSERT_EQ(mag.estimate().state, OnlineState::converging) << mag.estimate().reason;
+  const Accepted* after = svc.accepted("imu0", Kind::mag);
+  EXPECT_TRUE(after->valid);
+  EXPECT_FALSE(after->current);
+  EXPECT_EQ(after->version, before.version + 1);
+  EXPECT_EQ(after->est.cal.b, before.est.cal.b);  // still the calibration in use
+}
+
 TEST(Service, ManySensorsEachGetTheirOwnPipeline) {
   RecordingSink sink;
   Service svc(ServiceOptions{}, sink);
