@@ -93,8 +93,8 @@ void OnlinePipeline::startGyro() {
     run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
   }
   run_.gyro_start_sample = samples_;
-  accel_solves_ = run_.accel->revision();
-  if (run_.mag) mag_solves_ = run_.mag->revision();
+  accel_revision_ = run_.accel->revision();
+  if (run_.mag) mag_revision_ = run_.mag->revision();
 }
 
 void OnlinePipeline::update(const Sample& s) {
@@ -104,13 +104,13 @@ void OnlinePipeline::update(const Sample& s) {
   if (run_.gyro) {
     // Keep the filter's calibrations current: hand them over after each new solve, and when the
     // covariance grew with the drift model while no sample was accepted (revision()).
-    if (run_.accel->revision() != accel_solves_) {
-      accel_solves_ = run_.accel->revision();
+    if (run_.accel->revision() != accel_revision_) {
+      accel_revision_ = run_.accel->revision();
       run_.gyro->setAccelCalibration(run_.accel->estimate().cal, 0.0,
                                      run_.accel->estimate().covariance);
     }
-    if (run_.mag && run_.mag->revision() != mag_solves_) {
-      mag_solves_ = run_.mag->revision();
+    if (run_.mag && run_.mag->revision() != mag_revision_) {
+      mag_revision_ = run_.mag->revision();
       run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
     }
     (void)run_.gyro->update(s);
@@ -121,8 +121,8 @@ void OnlinePipeline::update(const Sample& s) {
 void OnlinePipeline::restore(OnlineRun run, std::int64_t samples) {
   run_ = std::move(run);
   samples_ = samples;
-  if (run_.accel) accel_solves_ = run_.accel->revision();
-  if (run_.mag) mag_solves_ = run_.mag->revision();
+  if (run_.accel) accel_revision_ = run_.accel->revision();
+  if (run_.mag) mag_revision_ = run_.mag->revision();
 }
 
 void OnlinePipeline::finish() {

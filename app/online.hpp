@@ -55,8 +55,8 @@ class OnlinePipeline {
   OnlineSettings settings_;
   bool want_gyro_ = false;
   std::int64_t samples_ = 0;
-  std::uint64_t accel_solves_ = 0;
-  std::uint64_t mag_solves_ = 0;
+  std::uint64_t accel_revision_ = 0;  ///< OnlineEllipsoid::revision() last handed to the gyro filter
+  std::uint64_t mag_revision_ = 0;
   OnlineRun run_;
 };
 
