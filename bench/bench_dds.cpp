@@ -18,14 +18,16 @@
 //
 // Each raw sample's stamp is CLOCK_MONOTONIC [ns] taken just before its dds_write, so the
 // latency of a corrected sample is now − stamp when it is taken (both processes on one clock).
-// Phases: (1) latency, in --rounds rounds: --latency-sensors × 100 Hz, evenly spaced, for
+// Phases: (1) latency, paced, in --rounds rounds: --latency-sensors × 100 Hz, evenly spaced, for
 // --latency-seconds with the corrected samples taken by a waitset thread, then by the reader's
 // listener, each followed by ddsperf ping/pong paced at the same rate in the same trigger mode
 // (so that both see the same moments of a shared machine; the ratio is per round, then the median
-// of the rounds); (2) throughput: --sensors × --rate for --seconds, written in 1 ms slices. Then
-// ddsperf ping/pong as fast as it goes (one-hop = RTT/2) and pub/sub. ddsperf gets the config the
-// service runs with (transport::tunedLoopbackConfig(), written to a temporary file) and a
-// 160-byte payload (about an imucal/raw sample).
+// of the rounds); (2) latency, closed loop, in rounds alike: the next raw sample written as soon
+// as the last one's corrected sample is taken, against ddsperf's ping/pong as fast as it goes;
+// (3) throughput: --sensors × --rate for --seconds, written in 1 ms slices. Then ddsperf pub/sub.
+// ddsperf prints its one-hop latency (half its round trip), the figure the target refers to; it
+// gets the config the service runs with (transport::tunedLoopbackConfig(), written to a temporary
+// file) and a 160-byte payload (about an imucal/raw sample).
 #include <imucal/transport/transport.hpp>
 
 #include <algorithm>
@@ -38,6 +40,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <regex>
 #include <sstream>
@@ -243,29 +246,61 @@ enum class Taking { waitset, listener };
 
 const char* nameOf(Taking t) { return t == Taking::listener ? "listener" : "waitset"; }
 
-/// Writes sensors × rate samples/s for seconds (in slices of slice_ns), taking the corrected ones
-/// as `taking` says; the latency of every corrected sample received.
+/// Writes the latency sensors' samples and takes the corrected ones as `taking` says; the latency
+/// of every corrected sample received. Paced (rate > 0): sensors × rate samples/s for seconds, in
+/// slices of slice_ns. Closed loop (rate 0): one sample in flight, the next written by the thread
+/// that took the last one's corrected sample (the listener or the waitset thread), as ddsperf's
+/// ping as fast as it goes does; a sample not back within 20 ms (best effort: lost) is replaced.
 PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& streams,
                      std::size_t& cursor, int sensors, double rate, double seconds,
                      std::int64_t slice_ns, const std::string& prefix, Taking taking) {
+  const bool closed = rate <= 0.0;
   std::vector<std::int64_t> lat;
-  lat.reserve(static_cast<std::size_t>(sensors * rate * seconds) + 1024);
+  lat.reserve(static_cast<std::size_t>((closed ? 50'000.0 : sensors * rate) * seconds) + 1024);
   std::uint64_t received = 0;
   std::atomic<std::int64_t> last_received{0};
+  std::vector<std::string> ids;
+  for (int i = 0; i < sensors; ++i) ids.push_back(prefix + std::to_string(i));
+  tp::RawMessage m;
+  std::uint64_t written = 0;
+  int next_sensor = 0;
+  auto writeOne = [&] {  // the next sample of the next sensor, stamped just before its write
+    const auto& stream = streams[static_cast<std::size_t>(next_sensor) % streams.size()];
+    const std::size_t k = (cursor + written / static_cast<std::uint64_t>(sensors)) % stream.size();
+    m.sensor_id = ids[static_cast<std::size_t>(next_sensor)];
+    m.sample = stream[k];
+    m.sample.t_ns = monoNs();
+    w.write(m);
+    ++written;
+    if (++next_sensor == sensors) next_sensor = 0;
+  };
+  std::atomic<bool> done{false};
+  std::mutex write_mutex;  // closed loop: the taking thread and the watchdog below write
+  std::atomic<std::int64_t> last_write{0};
+  constexpr std::int64_t kLost = 20'000'000;  // [ns]
+  auto writeNext = [&](bool only_if_lost) {
+    const std::lock_guard<std::mutex> lock(write_mutex);
+    if (only_if_lost && monoNs() - last_write.load() <= kLost) return;  // came back meanwhile
+    writeOne();
+    w.flush();
+    last_write.store(monoNs());
+  };
   std::vector<tp::CorrectedMessage> got;
   auto takeAll = [&] {  // on one thread at a time: the reader thread or the listener
     got.clear();
     r.take(got, 1024);
     const std::int64_t now = monoNs();
+    bool ours = false;
     for (const auto& c : got) {
       if (c.sensor_id.rfind(prefix, 0) != 0) continue;
       lat.push_back(now - c.stamp_ns);
       ++received;
+      ours = true;
       last_received.store(now);
     }
+    if (closed && ours && !done.load()) writeNext(false);
     return !got.empty();
   };
-  std::atomic<bool> done{false};
   std::thread reader;
   if (taking == Taking::listener) {
     r.onDataAvailable([&] { (void)takeAll(); });
@@ -283,33 +318,28 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
       }
     });
   }
-  std::vector<std::string> ids;
-  for (int i = 0; i < sensors; ++i) ids.push_back(prefix + std::to_string(i));
-  const double total_rate = sensors * rate;
-  const auto total = static_cast<std::uint64_t>(total_rate * seconds);
-  tp::RawMessage m;
   const std::int64_t t0 = monoNs();
-  std::uint64_t written = 0;
-  int next_sensor = 0;
-  while (written < total) {
-    // Samples due by now (at most one slice ahead).
-    const std::int64_t now = monoNs();
-    const auto due = std::min<std::uint64_t>(
-        total, static_cast<std::uint64_t>(static_cast<double>(now - t0 + slice_ns) * total_rate / 1e9));
-    while (written < due) {
-      const auto& stream = streams[static_cast<std::size_t>(next_sensor) % streams.size()];
-      const std::size_t k = (cursor + written / static_cast<std::uint64_t>(sensors)) % stream.size();
-      m.sensor_id = ids[static_cast<std::size_t>(next_sensor)];
-      m.sample = stream[k];
-      m.sample.t_ns = monoNs();
-      w.write(m);
-      ++written;
-      if (++next_sensor == sensors) next_sensor = 0;
+  if (closed) {
+    const auto end = t0 + static_cast<std::int64_t>(seconds * 1e9);
+    writeNext(false);
+    while (monoNs() < end) {
+      std::this_thread::sleep_for(1ms);
+      if (monoNs() - last_write.load() > kLost) writeNext(true);  // lost: start again
     }
-    w.flush();
-    const std::int64_t next_due = t0 + static_cast<std::int64_t>(static_cast<double>(written + 1) * 1e9 / total_rate) - slice_ns;
-    const std::int64_t wait = next_due - monoNs();
-    if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
+  } else {
+    const double total_rate = sensors * rate;
+    const auto total = static_cast<std::uint64_t>(total_rate * seconds);
+    while (written < total) {
+      // Samples due by now (at most one slice ahead).
+      const std::int64_t now = monoNs();
+      const auto due = std::min<std::uint64_t>(
+          total, static_cast<std::uint64_t>(static_cast<double>(now - t0 + slice_ns) * total_rate / 1e9));
+      while (written < due) writeOne();
+      w.flush();
+      const std::int64_t next_due = t0 + static_cast<std::int64_t>(static_cast<double>(written + 1) * 1e9 / total_rate) - slice_ns;
+      const std::int64_t wait = next_due - monoNs();
+      if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
+    }
   }
   const double elapsed = static_cast<double>(monoNs() - t0) / 1e9;
   done = true;
@@ -395,8 +425,9 @@ struct Ddsperf {
   /// ping/pong for `seconds`, triggered by a waitset or a listener (both ends: ddsperf shares the
   /// mode), like our two ways of taking; as fast as it goes (each ping right after the last
   /// pong; rate_hz 0) or paced at rate_hz (idle in between, like our samples: on a VM a wake-up
-  /// from idle costs more). The round trip: medians over the seconds of its per-second
-  /// percentiles (the first second, with discovery, left out).
+  /// from idle costs more). What ddsperf prints is its one-hop latency, half the round trip:
+  /// medians over the seconds of its per-second percentiles (the first second, with discovery,
+  /// left out).
   std::optional<Latency> pingPong(double seconds, int rate_hz, Taking mode, const std::string& tag) const {
     const std::vector<std::string> env{"CYCLONEDDS_URI=file://" + config.string()};
     const std::string dom = std::to_string(domain);
@@ -517,49 +548,70 @@ int measure(const Args& a, const char* self) {
       std::size_t cursor = 0;
       // Warm-up: the pipelines' first solves.
       (void)runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, 1.0, 1'000'000, "lat", Taking::waitset);
-      // Latency, in rounds: ours taken by a waitset, then ddsperf paced alike with waitsets, then
-      // the same with listeners (the middle process idles while ddsperf runs), so that both see
-      // the same moments of this shared machine; the ratio of each round, and their median.
-      std::printf("\nimucal raw -> %s -> corrected (2 DDS hops + pipeline), %d rounds of %d sensors x 100 Hz "
-                  "for %.1f s per mode, ddsperf ping/pong paced at %d Hz in between:\n",
-                  a.service.empty() ? "relay" : "service", a.rounds, a.latency_sensors, a.latency_seconds, paced_hz);
-      std::vector<std::int64_t> pooled[2];
-      std::vector<double> ours[2], theirs[2], ratio[2];
-      for (int round = 0; round < a.rounds; ++round) {
+      // Latency, in rounds: ours taken by a waitset, then ddsperf alike with waitsets, then the
+      // same with listeners (the middle process idles while ddsperf runs), so that both see the
+      // same moments of this shared machine; the ratio of each round, and their median. First
+      // paced (our sensors at 100 Hz, ddsperf at the same total rate), then closed loop (the next
+      // sample when the last came back; ddsperf's ping as fast as it goes).
+      // ddsperf prints half its round trip, its one-hop latency: process_pong records
+      // (now - source timestamp) / 2 (ddsperf.c; the same division is in Debian's 0.10.2 binary).
+      auto latencyRounds = [&](bool closed) {
+        const char* pacing = closed ? "closed_loop" : "paced";
+        if (closed) {
+          std::printf("\nclosed loop: raw -> %s -> corrected (2 DDS hops), the next sample written when the last "
+                      "came back, %d sensors in turn, %d rounds of %.1f s per mode; ddsperf ping/pong as fast as "
+                      "it goes in between:\n",
+                      a.service.empty() ? "relay" : "service", a.latency_sensors, a.rounds, a.latency_seconds);
+        } else {
+          std::printf("\npaced: raw -> %s -> corrected (2 DDS hops), %d sensors x 100 Hz, %d rounds of %.1f s per "
+                      "mode; ddsperf ping/pong paced at %d Hz in between:\n",
+                      a.service.empty() ? "relay" : "service", a.latency_sensors, a.rounds, a.latency_seconds,
+                      paced_hz);
+        }
+        std::vector<std::int64_t> pooled[2];
+        std::vector<double> ours[2], theirs[2], ratio[2];
+        for (int round = 0; round < a.rounds; ++round) {
+          for (const Taking mode : {Taking::waitset, Taking::listener}) {
+            const int m = static_cast<int>(mode);
+            const PhaseResult l = runPhase(w, r, streams, cursor, a.latency_sensors, closed ? 0.0 : 100.0,
+                                           a.latency_seconds, 0, "lat", mode);
+            std::optional<Latency> d;
+            if (a.ddsperf) {
+              d = ddsperf.pingPong(a.latency_seconds, closed ? 0 : paced_hz, mode,
+                                   std::string(nameOf(mode)) + "_" + pacing);
+            }
+            std::printf("  round %d, %-8s: ours median %7.1f us p99 %7.1f us (%lu of %lu)", round + 1, nameOf(mode),
+                        l.latency.median_us, l.latency.p99_us, static_cast<unsigned long>(l.received),
+                        static_cast<unsigned long>(l.written));
+            ours[m].push_back(l.latency.median_us);
+            pooled[m].insert(pooled[m].end(), l.samples_ns.begin(), l.samples_ns.end());
+            if (d) {
+              std::printf("; ddsperf one-hop median %6.1f us; ours / its one-hop %.2f", d->median_us,
+                          l.latency.median_us / d->median_us);
+              theirs[m].push_back(d->median_us);
+              ratio[m].push_back(l.latency.median_us / d->median_us);
+            }
+            std::printf("\n");
+          }
+        }
         for (const Taking mode : {Taking::waitset, Taking::listener}) {
           const int m = static_cast<int>(mode);
-          const PhaseResult l = runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, a.latency_seconds, 0, "lat", mode);
-          std::optional<Latency> d;
-          if (a.ddsperf) d = ddsperf.pingPong(a.latency_seconds, paced_hz, mode, std::string(nameOf(mode)) + "_paced");
-          std::printf("  round %d, %-8s: ours median %7.1f us p99 %7.1f us (%lu of %lu)", round + 1, nameOf(mode),
-                      l.latency.median_us, l.latency.p99_us, static_cast<unsigned long>(l.received),
-                      static_cast<unsigned long>(l.written));
-          ours[m].push_back(l.latency.median_us);
-          pooled[m].insert(pooled[m].end(), l.samples_ns.begin(), l.samples_ns.end());
-          if (d) {
-            std::printf("; ddsperf paced round trip median %6.1f us; ours / its one-hop %.2f", d->median_us,
-                        l.latency.median_us / (d->median_us / 2));
-            theirs[m].push_back(d->median_us);
-            ratio[m].push_back(l.latency.median_us / (d->median_us / 2));
+          const Latency all = latencyOf(pooled[m]);
+          const std::string what = std::string("raw written -> corrected taken, ") + pacing + ", " + nameOf(mode);
+          printLatency(what.c_str(), all);
+          std::printf("RESULT imucal %s taking=%s lat_median_us=%.1f lat_p99_us=%.1f round_medians_median_us=%.1f\n",
+                      pacing, nameOf(mode), all.median_us, all.p99_us, medianOf(ours[m]));
+          if (!ratio[m].empty()) {
+            std::printf("RESULT ratio %s taking=%s ddsperf_one_hop_median_us=%.1f imucal_median/ddsperf_one_hop=%.2f "
+                        "(median of %zu rounds, min %.2f, max %.2f; target <= 2)\n",
+                        pacing, nameOf(mode), medianOf(theirs[m]), medianOf(ratio[m]), ratio[m].size(),
+                        *std::min_element(ratio[m].begin(), ratio[m].end()),
+                        *std::max_element(ratio[m].begin(), ratio[m].end()));
           }
-          std::printf("\n");
         }
-      }
-      for (const Taking mode : {Taking::waitset, Taking::listener}) {
-        const int m = static_cast<int>(mode);
-        const Latency all = latencyOf(pooled[m]);
-        const std::string what = std::string("raw written -> corrected taken, ") + nameOf(mode);
-        printLatency(what.c_str(), all);
-        std::printf("RESULT imucal taking=%s lat_median_us=%.1f lat_p99_us=%.1f round_medians_median_us=%.1f\n",
-                    nameOf(mode), all.median_us, all.p99_us, medianOf(ours[m]));
-        if (!ratio[m].empty()) {
-          std::printf("RESULT ratio taking=%s paced_rtt_median_us=%.1f imucal_median/paced_one_hop=%.2f "
-                      "(median of %zu rounds, min %.2f, max %.2f; target <= 2)\n",
-                      nameOf(mode), medianOf(theirs[m]), medianOf(ratio[m]), ratio[m].size(),
-                      *std::min_element(ratio[m].begin(), ratio[m].end()),
-                      *std::max_element(ratio[m].begin(), ratio[m].end()));
-        }
-      }
+      };
+      latencyRounds(false);
+      latencyRounds(true);
       const double cpu0 = cpuSeconds(relay_pid);
       const long long overflows0 = udpRcvbufErrors();
       const PhaseResult thr = runPhase(w, r, streams, cursor, a.sensors, a.rate, a.seconds, 1'000'000, "thr", Taking::waitset);
@@ -589,18 +641,7 @@ int measure(const Args& a, const char* self) {
   ::kill(relay_pid, SIGTERM);
   waitPid(relay_pid);
   if (a.ddsperf && rc == 0) {
-    std::printf("\nddsperf (same config, 160-byte KS samples), as fast as it goes:\n");
-    for (const Taking mode : {Taking::waitset, Taking::listener}) {
-      const std::optional<Latency> rtt = ddsperf.pingPong(a.latency_seconds, 0, mode, nameOf(mode));
-      const std::string what = std::string("ping/pong round trip, ") + nameOf(mode);
-      if (!rtt) {
-        std::printf("  ping/pong %s: no result (see %s)\n", nameOf(mode), dir.c_str());
-        continue;
-      }
-      printLatency(what.c_str(), *rtt);
-      std::printf("RESULT ddsperf taking=%s rtt_median_us=%.1f one_hop_median_us=%.1f\n", nameOf(mode),
-                  rtt->median_us, rtt->median_us / 2);
-    }
+    std::printf("\nddsperf (same config, 160-byte KS samples):\n");
     if (const std::optional<double> rate = ddsperf.pubSub(a.latency_seconds)) {
       std::printf("  pub/sub as fast as possible: %.0f samples/s\nRESULT ddsperf sub_per_s=%.0f\n", *rate, *rate);
     } else {
