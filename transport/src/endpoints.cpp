@@ -379,10 +379,6 @@ Reader<Msg>::Reader(Participant& participant, const EndpointOptions& options)
   const std::string what = std::string("creating a reader of ") + Traits<Msg>::topic;
   reader_ =
       Entity(check(dds_create_reader(participant.handle(), topic_.get(), qos.q, nullptr), what.c_str()));
-  waitset_ = Entity(check(dds_create_waitset(participant.handle()), what.c_str()));
-  // The read condition is the reader's child: deleted with it.
-  const dds_entity_t cond = check(dds_create_readcondition(reader_.get(), DDS_ANY_STATE), what.c_str());
-  check(dds_waitset_attach(waitset_.get(), cond, 0), what.c_str());
 }
 
 template <class Msg>
@@ -445,6 +441,17 @@ void Reader<Msg>::onDataAvailable(std::function<void()> f) {
 
 template <class Msg>
 bool Reader<Msg>::wait(std::chrono::nanoseconds timeout) {
+  if (!waitset_) {
+    // Made on the first wait: a reader only taken in its listener does without, and without
+    // the read condition that Cyclone would otherwise evaluate and signal on every sample.
+    const std::string what = std::string("waiting for ") + Traits<Msg>::topic;
+    const dds_entity_t participant = check(dds_get_participant(reader_.get()), what.c_str());
+    Entity ws(check(dds_create_waitset(participant), what.c_str()));
+    // The read condition is the reader's child: deleted with it.
+    const dds_entity_t cond = check(dds_create_readcondition(reader_.get(), DDS_ANY_STATE), what.c_str());
+    check(dds_waitset_attach(ws.get(), cond, 0), what.c_str());
+    waitset_ = std::move(ws);
+  }
   const dds_return_t n =
       check(dds_waitset_wait(waitset_.get(), nullptr, 0, toDds(timeout)),
             (std::string("waiting for ") + Traits<Msg>::topic).c_str());
