@@ -3,7 +3,7 @@
 //
 //   bench_dds [--sensors 1000] [--rate 100] [--seconds 10] [--latency-sensors 10]
 //             [--latency-seconds 5] [--domain 140] [--service "imucal run --source dds ..."]
-//             [--no-ddsperf] [--no-pipeline] [--batch] [--relay-listener] [--rounds 3]
+//             [--no-ddsperf] [--no-pipeline] [--batch] [--relay-listener] [--rounds 3] [--concurrent]
 //
 // --no-pipeline: the relay only copies raw to corrected (the DDS path alone); --batch: write
 // batching (transport::setWriteBatching) with a flush per slice / per taken batch;
@@ -25,6 +25,8 @@
 // of the rounds); (2) latency, closed loop, in rounds alike: the next raw sample written as soon
 // as the last one's corrected sample is taken, against ddsperf's ping/pong as fast as it goes;
 // (3) throughput: --sensors × --rate for --seconds, written in 1 ms slices. Then ddsperf pub/sub.
+// --concurrent: ddsperf's paced ping/pong runs at the same time as ours, on its own domain (both
+// light: 1000 round trips/s each), so that both see the very same moments of the machine.
 // ddsperf prints its one-hop latency (half its round trip), the figure the target refers to; it
 // gets the config the service runs with (transport::tunedLoopbackConfig(), written to a temporary
 // file) and a 160-byte payload (about an imucal/raw sample).
@@ -323,7 +325,7 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
     const auto end = t0 + static_cast<std::int64_t>(seconds * 1e9);
     writeNext(false);
     while (monoNs() < end) {
-      std::this_thread::sleep_for(1ms);
+      std::this_thread::sleep_for(10ms);  // seldom: ddsperf's ping thread wakes once a second
       if (monoNs() - last_write.load() > kLost) writeNext(true);  // lost: start again
     }
   } else {
@@ -508,6 +510,7 @@ struct Args {
   bool batch = false;
   bool relay_listener = false;  // the relay takes in the reader's listener instead of a waitset thread
   int rounds = 3;               // latency rounds (ours and ddsperf paced, in both modes)
+  bool concurrent = false;      // ddsperf runs at the same time as ours, not after it
 };
 
 int measure(const Args& a, const char* self) {
@@ -557,6 +560,8 @@ int measure(const Args& a, const char* self) {
       // (now - source timestamp) / 2 (ddsperf.c; the same division is in Debian's 0.10.2 binary).
       auto latencyRounds = [&](bool closed) {
         const char* pacing = closed ? "closed_loop" : "paced";
+        // Two closed loops at once would compete for the cores: only paced rounds run together.
+        const bool together = a.concurrent && !closed;
         if (closed) {
           std::printf("\nclosed loop: raw -> %s -> corrected (2 DDS hops), the next sample written when the last "
                       "came back, %d sensors in turn, %d rounds of %.1f s per mode; ddsperf ping/pong as fast as "
@@ -564,21 +569,31 @@ int measure(const Args& a, const char* self) {
                       a.service.empty() ? "relay" : "service", a.latency_sensors, a.rounds, a.latency_seconds);
         } else {
           std::printf("\npaced: raw -> %s -> corrected (2 DDS hops), %d sensors x 100 Hz, %d rounds of %.1f s per "
-                      "mode; ddsperf ping/pong paced at %d Hz in between:\n",
+                      "mode; ddsperf ping/pong paced at %d Hz %s:\n",
                       a.service.empty() ? "relay" : "service", a.latency_sensors, a.rounds, a.latency_seconds,
-                      paced_hz);
+                      paced_hz, together ? "at the same time (on its own domain)" : "in between");
         }
         std::vector<std::int64_t> pooled[2];
         std::vector<double> ours[2], theirs[2], ratio[2];
         for (int round = 0; round < a.rounds; ++round) {
           for (const Taking mode : {Taking::waitset, Taking::listener}) {
             const int m = static_cast<int>(mode);
-            const PhaseResult l = runPhase(w, r, streams, cursor, a.latency_sensors, closed ? 0.0 : 100.0,
-                                           a.latency_seconds, 0, "lat", mode);
             std::optional<Latency> d;
-            if (a.ddsperf) {
+            auto runDdsperf = [&] {
               d = ddsperf.pingPong(a.latency_seconds, closed ? 0 : paced_hz, mode,
                                    std::string(nameOf(mode)) + "_" + pacing);
+            };
+            std::thread beside;
+            if (a.ddsperf && together) {
+              beside = std::thread(runDdsperf);
+              std::this_thread::sleep_for(1300ms);  // its discovery second, which it leaves out
+            }
+            const PhaseResult l = runPhase(w, r, streams, cursor, a.latency_sensors, closed ? 0.0 : 100.0,
+                                           a.latency_seconds, 0, "lat", mode);
+            if (beside.joinable()) {
+              beside.join();
+            } else if (a.ddsperf) {
+              runDdsperf();
             }
             std::printf("  round %d, %-8s: ours median %7.1f us p99 %7.1f us (%lu of %lu)", round + 1, nameOf(mode),
                         l.latency.median_us, l.latency.p99_us, static_cast<unsigned long>(l.received),
@@ -679,10 +694,11 @@ int main(int argc, char** argv) {
     else if (k == "--batch") a.batch = true;
     else if (k == "--relay-listener") a.relay_listener = true;
     else if (k == "--rounds") a.rounds = std::max(1, std::stoi(val()));
+    else if (k == "--concurrent") a.concurrent = true;
     else {
       std::fprintf(stderr, "usage: bench_dds [--sensors N] [--rate HZ] [--seconds S] [--latency-sensors N] "
                            "[--latency-seconds S] [--domain D] [--service CMD] [--no-ddsperf] [--no-pipeline] [--batch] "
-                           "[--relay-listener] [--rounds N]\n");
+                           "[--relay-listener] [--rounds N] [--concurrent]\n");
       return 2;
     }
   }
