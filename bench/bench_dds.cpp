@@ -601,8 +601,8 @@ int measure(const Args& a, const char* self) {
             ours[m].push_back(l.latency.median_us);
             pooled[m].insert(pooled[m].end(), l.samples_ns.begin(), l.samples_ns.end());
             if (d) {
-              std::printf("; ddsperf one-hop median %6.1f us; ours / its one-hop %.2f", d->median_us,
-                          l.latency.median_us / d->median_us);
+              std::printf("; ddsperf one-hop median %6.1f us p99 %7.1f us; ours / its one-hop %.2f", d->median_us,
+                          d->p99_us, l.latency.median_us / d->median_us);
               theirs[m].push_back(d->median_us);
               ratio[m].push_back(l.latency.median_us / d->median_us);
             }
