@@ -28,9 +28,10 @@ using namespace imucal;
 using namespace imucal::transport;
 using namespace std::chrono_literals;
 
-// Domains 100..129 belong to the transport tests; one per test.
+// Domains 100..129, 160 and 161 belong to the transport tests; one per test.
 constexpr std::uint32_t kDomainBase = 100;
 constexpr std::uint32_t kConfigDomain = 160;  // TunedConfigAsksForABufferTheKernelGrants only
+constexpr std::uint32_t kFirstWaitDomain = 161;  // FirstWaitSeesWhatArrivedBeforeIt only
 
 /// Takes until `n` messages arrived or `timeout` passed.
 template <class Msg>
@@ -337,6 +338,22 @@ TEST(TransportReader, TakeRespectsMaxAndAppends) {
   EXPECT_EQ(all.size(), 590U);
   out.insert(out.end(), all.begin(), all.end());
   for (int i = 0; i < 600; ++i) EXPECT_EQ(out[static_cast<std::size_t>(i)].sample.t_ns, i);
+}
+
+TEST(TransportReader, FirstWaitSeesWhatArrivedBeforeIt) {
+  // The waitset is made on the first wait(): samples already in the reader must wake it at once.
+  Participant p(kFirstWaitDomain);
+  RawReader r(p, {.reliable = std::nullopt, .depth = 0});
+  RawWriter w(p, {.reliable = std::nullopt, .depth = 0});
+  for (int i = 0; i < 3; ++i) w.write(RawMessage{"s", Sample{.t_ns = i}});  // local: delivered on write
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_TRUE(r.wait(5s));
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 4s);
+  std::vector<RawMessage> out;
+  EXPECT_EQ(r.take(out), 3U);
+  EXPECT_FALSE(r.wait(50ms));  // taken: nothing left to wake it
+  w.write(RawMessage{"s", Sample{.t_ns = 3}});
+  EXPECT_TRUE(r.wait(5s));
 }
 
 TEST(TransportReader, DataAvailableListenerTakesOnTheReceiveThreadAndCanBeRemoved) {

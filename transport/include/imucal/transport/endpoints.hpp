@@ -70,7 +70,9 @@ class Reader {
   /// Takes up to max messages available now (never blocks) and appends them to out, in arrival
   /// order per key; returns how many. Disposals and unregistrations are skipped.
   std::size_t take(std::vector<Msg>& out, std::size_t max = 256);
-  /// Blocks until data is available or the timeout passes; true when data is available.
+  /// Blocks until data is available or the timeout passes; true when data is available. The
+  /// first call makes the reader's waitset (a reader only taken in its listener has none), so
+  /// it is not to be called from two threads at once.
   bool wait(std::chrono::nanoseconds timeout);
   /// wait() then take(): at most max messages; 0 after a timeout.
   std::size_t takeWait(std::vector<Msg>& out, std::chrono::nanoseconds timeout,
