@@ -128,6 +128,8 @@ json gyroJson(const GyroFilterState& s) {
           {"R_a", mat3(s.R_a)},
           {"R_m", mat3(s.R_m)},
           {"P", mat(s.P)},
+          {"consider",
+           {{"on", s.consider}, {"P_xc", mat(s.P_xc)}, {"C_accel", mat(s.C_accel)}, {"C_mag", mat(s.C_mag)}}},
           {"dip_sum", s.dip_sum},
           {"dip_n", s.dip_n},
           {"counters",
@@ -377,6 +379,13 @@ GyroFilterState readGyro(const Node& n) {
   s.R_a = n.at("R_a").mat3();
   s.R_m = n.at("R_m").mat3();
   n.at("P").mat(s.P);
+  if (n.has("consider")) {  // optional: files written before session 6 have none
+    const Node k = n.at("consider");
+    s.consider = k.at("on").boolean();
+    k.at("P_xc").mat(s.P_xc);
+    k.at("C_accel").mat(s.C_accel);
+    k.at("C_mag").mat(s.C_mag);
+  }
   s.dip_sum = n.at("dip_sum").num();
   s.dip_n = n.at("dip_n").i64();
   const Node c = n.at("counters");

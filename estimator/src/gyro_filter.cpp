@@ -949,6 +949,10 @@ GyroFilterState GyroFilter::saveState() const {
   s.R_a = R_a_;
   s.R_m = R_m_;
   s.P = P_;
+  s.consider = consider_;
+  s.P_xc = P_xc_;
+  s.C_accel = C_[0];
+  s.C_mag = C_[1];
   s.dip_sum = dip_sum_;
   s.dip_n = dip_n_;
   s.counters = counters_;
@@ -974,6 +978,19 @@ Result<GyroFilter, std::string> GyroFilter::restore(const GyroFilterState& s) {
   if (!std::isfinite(s.dip_sum) || s.dip_n < 0 || std::abs(s.dip_sum) > static_cast<double>(s.dip_n) + 1e-9) {
     return Unexpected{std::string("learnt dip inconsistent")};
   }
+  // A calibration's error covariance: none (zero) or symmetric positive definite, as
+  // setAccelCalibration / setMagCalibration keep it.
+  const auto calCovariance = [](const Mat9& C) {
+    if (!C.allFinite()) return false;
+    if (C.isZero(0.0)) return true;
+    const double scale = C.cwiseAbs().maxCoeff();
+    return (C - C.transpose()).cwiseAbs().maxCoeff() <= 1e-12 * scale &&
+           Eigen::LLT<Mat9>(C).info() == Eigen::Success;
+  };
+  if (!s.P_xc.allFinite() || !calCovariance(s.C_accel) || !calCovariance(s.C_mag) ||
+      (!s.consider && !(s.P_xc.isZero(0.0) && s.C_accel.isZero(0.0) && s.C_mag.isZero(0.0)))) {
+    return Unexpected{std::string("calibration error covariances inconsistent")};
+  }
   GyroFilter f = std::move(created).value();
   f.initialised_ = s.initialised;
   f.have_time_ = s.have_time;
@@ -985,6 +1002,10 @@ Result<GyroFilter, std::string> GyroFilter::restore(const GyroFilterState& s) {
   f.R_a_ = s.R_a;
   f.R_m_ = s.R_m;
   f.P_ = s.P;
+  f.consider_ = s.consider;
+  f.P_xc_ = s.P_xc;
+  f.C_[0] = s.C_accel;
+  f.C_[1] = s.C_mag;
   f.dip_sum_ = s.dip_sum;
   f.dip_n_ = s.dip_n;
   f.counters_ = s.counters;

@@ -4,6 +4,7 @@
 // own result; a saved and restored state continues with the same accepted calibration; a corrupt
 // state is rejected with the field that is wrong.
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <imucal/estimator/ellipsoid_mle.hpp>
 #include <imucal/hardware/replay_source.hpp>
@@ -300,9 +301,21 @@ TEST_F(ServiceFiles, SavedStateResumesWithTheSameAcceptedCalibration) {
   EXPECT_EQ(read_mag.drift_g, saved_mag.drift_g);
   EXPECT_EQ(read_mag.drift_var, saved_mag.drift_var);
   EXPECT_EQ(read_mag.counters.drift_refreshes, saved_mag.counters.drift_refreshes);
+  // So are the gyro filter's consider parameters: the calibrations' error covariances and their
+  // cross-covariance with its state (the pipeline hands it the ellipsoids' covariances).
+  const GyroFilterState& saved_gyro = *saved.sensors.at(0).gyro;
+  const GyroFilterState& read_gyro = *loaded.value()->sensors.at(0).gyro;
+  ASSERT_TRUE(saved_gyro.consider);
+  EXPECT_FALSE(saved_gyro.P_xc.isZero(0.0));
+  EXPECT_TRUE(read_gyro.consider);
+  EXPECT_EQ(read_gyro.P_xc, saved_gyro.P_xc);
+  EXPECT_EQ(read_gyro.C_accel, saved_gyro.C_accel);
+  EXPECT_EQ(read_gyro.C_mag, saved_gyro.C_mag);
   RecordingSink rsink;
   Service second(ServiceOptions{}, rsink);
   ASSERT_FALSE(second.restore(*loaded.value()).has_value());
+  EXPECT_EQ(second.pipeline("imu0")->run().gyro->calibrationCrossCovariance(),
+            first.pipeline("imu0")->run().gyro->calibrationCrossCovariance());
   second.publishAccepted();
   // Right after the restore: the same accepted calibrations, versions included.
   for (Kind k : kKinds) {
@@ -375,6 +388,32 @@ TEST_F(ServiceFiles, ACorruptOrIncompatibleStateIsRejectedWithTheReason) {
   auto why = fresh.restore(dec.value());
   ASSERT_TRUE(why.has_value());
   EXPECT_NE(why->find("accel estimator"), std::string::npos) << *why;
+  // So is a gyro filter whose calibration error covariance is not positive definite.
+  st = svc.saveState();
+  ASSERT_TRUE(st.sensors[0].gyro.has_value());
+  st.sensors[0].gyro->consider = true;
+  st.sensors[0].gyro->C_accel = -Mat9::Identity();
+  dec = decodeState(encodeState(st), "s.json");
+  ASSERT_TRUE(dec.ok()) << dec.error();
+  Service fresh_gyro(ServiceOptions{}, sink);
+  why = fresh_gyro.restore(dec.value());
+  ASSERT_TRUE(why.has_value());
+  EXPECT_NE(why->find("gyro filter: calibration error covariances inconsistent"), std::string::npos) << *why;
+  // A file from before the consider parameters were saved (no "consider"): read as none. Its
+  // checksum is the one the reader reports for the content.
+  nlohmann::json older = nlohmann::json::parse(good);
+  for (auto& sensor : older["sensors"]) {
+    ASSERT_EQ(sensor["estimator"]["gyro"].erase("consider"), 1U);
+  }
+  const auto mismatch = decodeState(older.dump(), "s.json");
+  ASSERT_FALSE(mismatch.ok());
+  const std::string& msg = mismatch.error();
+  const std::size_t from = msg.find("content ") + 8;
+  older["checksum"] = msg.substr(from, msg.find(')', from) - from);
+  dec = decodeState(older.dump(), "s.json");
+  ASSERT_TRUE(dec.ok()) << dec.error();
+  EXPECT_FALSE(dec.value().sensors[0].gyro->consider);
+  EXPECT_TRUE(dec.value().sensors[0].gyro->P_xc.isZero(0.0));
   // Settings that differ from the run's.
   ServiceOptions other_opts;
   other_opts.online.mag_radius = 48.0;

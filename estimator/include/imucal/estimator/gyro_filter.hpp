@@ -254,9 +254,11 @@ struct GyroEstimate {
 };
 
 /// What a GyroFilter needs to resume (GyroFilter::saveState / restore): its options (with the
-/// floors the calibrations brought), calibrations, nominal state, covariance, learnt dip and
-/// counters. The stillness detector's window and the open update interval are not kept: a
-/// restored filter starts a new interval and a new stillness window with its next sample.
+/// floors the calibrations brought), calibrations, nominal state, covariance, the consider
+/// parameters (the calibrations' error covariances and their cross-covariance with the state),
+/// learnt dip and counters. The stillness detector's window and the open update interval are
+/// not kept: a restored filter starts a new interval and a new stillness window with its next
+/// sample.
 struct GyroFilterState {
   GyroFilterOptions options;
   EllipsoidCalibration accel_cal, mag_cal;
@@ -269,6 +271,10 @@ struct GyroFilterState {
   Mat3 R_a = Mat3::Identity();
   Mat3 R_m = Mat3::Identity();
   GyroCovariance P = GyroCovariance::Zero();
+  bool consider = false;  ///< a calibration covariance was given (setAccel/MagCalibration)
+  Eigen::Matrix<double, kGyroStates, 18> P_xc = Eigen::Matrix<double, kGyroStates, 18>::Zero();
+  Mat9 C_accel = Mat9::Zero();  ///< Cov(ε_a) in the order of packEllipsoid
+  Mat9 C_mag = Mat9::Zero();    ///< Cov(ε_m)
   double dip_sum = 0.0;
   std::int64_t dip_n = 0;
   GyroFilterCounters counters;
