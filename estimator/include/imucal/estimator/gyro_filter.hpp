@@ -326,7 +326,8 @@ class GyroFilter {
   [[nodiscard]] GyroFilterState saveState() const;
   /// A filter that resumes from a saved state; fails with the reason when the state does not
   /// hold (invalid options or calibrations, non-finite values, a non-unit attitude or rotation,
-  /// a covariance that is not symmetric positive definite once initialised).
+  /// a covariance that is not symmetric positive definite once initialised, a calibration error
+  /// covariance that is neither zero nor symmetric positive definite).
   [[nodiscard]] static Result<GyroFilter, std::string> restore(const GyroFilterState& state);
 
  private:
