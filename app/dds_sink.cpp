@@ -95,15 +95,15 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
                          RunStop& stop) {
   using Clock = std::chrono::steady_clock;
   // Who processes a raw sample (docs/service.md): Cyclone calls the reader's listener on its
-  // receive thread once per sample it delivers. A sample after a pause is taken, processed,
-  // written and flushed right there: no hand-off to another thread, lowest latency. In a stream
+  // receive thread once per sample it delivers. A sample after a pause is taken, corrected,
+  // written, flushed and then learnt right there: no hand-off to another thread, lowest latency. In a stream
   // the listener only wakes this thread, which takes whatever has arrived in batches and flushes
   // the corrected samples once per batch: the receive thread keeps receiving (else the socket
   // overflows and the reliable raw topic slows to its repair rate) and the batched writes leave
   // in few datagrams. A pause is twice the recent cost of processing on the receive thread, so
   // that this takes at most half of it.
-  constexpr std::int64_t kMinQuietNs = 20'000;     // [ns] bounds of a pause
-  constexpr std::int64_t kMaxQuietNs = 1'000'000;
+  constexpr Clock::duration kMinQuiet = std::chrono::microseconds(20);  // bounds of a pause
+  constexpr Clock::duration kMaxQuiet = std::chrono::milliseconds(1);
   constexpr auto kWait = std::chrono::milliseconds(5);  // bounds a wake-up lost in a race
   RunLoopResult res;
   LoopKeeper keeper(service, o, res);
@@ -112,7 +112,7 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
   std::condition_variable cv;
   std::atomic<bool> pending{false};  // the listener saw data that nobody has taken yet
   std::atomic<Clock::rep> last_call{0};
-  std::atomic<std::int64_t> inline_ns{kMinQuietNs};  // [ns] moving average of a drain in the listener
+  std::atomic<Clock::rep> inline_cost{kMinQuiet.count()};  // moving average of a drain in the listener
   std::vector<transport::RawMessage> batch;
   batch.reserve(256);
   std::optional<std::string> failure;
@@ -143,18 +143,17 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
     if (any) service.flush();
   };
   reader.onDataAvailable([&] {
-    const Clock::time_point now = Clock::now();
-    const Clock::rep before = last_call.exchange(now.time_since_epoch().count(), std::memory_order_relaxed);
+    const Clock::rep now = Clock::now().time_since_epoch().count();
+    const Clock::rep before = last_call.exchange(now, std::memory_order_relaxed);
     pending.store(true, std::memory_order_release);
-    const auto gap = std::chrono::duration_cast<std::chrono::nanoseconds>(
-        Clock::duration(now.time_since_epoch().count() - before));
-    if (gap.count() >= std::clamp(2 * inline_ns.load(std::memory_order_relaxed), kMinQuietNs, kMaxQuietNs)) {
+    const Clock::duration pause(2 * inline_cost.load(std::memory_order_relaxed));
+    if (Clock::duration(now - before) >= std::clamp(pause, kMinQuiet, kMaxQuiet)) {
       std::unique_lock<std::mutex> lock(m, std::try_to_lock);
       if (lock.owns_lock()) {
         drain();
-        const std::int64_t took = std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - now).count();
-        const std::int64_t avg = inline_ns.load(std::memory_order_relaxed);
-        inline_ns.store(avg + (took - avg) / 8, std::memory_order_relaxed);
+        const Clock::rep took = Clock::now().time_since_epoch().count() - now;
+        const Clock::rep avg = inline_cost.load(std::memory_order_relaxed);
+        inline_cost.store(avg + (took - avg) / 8, std::memory_order_relaxed);
         return;
       }
     }

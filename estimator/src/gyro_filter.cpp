@@ -19,9 +19,18 @@ constexpr double kDegToRad = std::numbers::pi / 180.0;
 constexpr int N = kGyroStates;
 constexpr int kTheta = 0, kBias = 3, kScale = 6, kAlphaA = 9, kAlphaM = 12, kDip = 15;
 constexpr int kCalA = 0, kCalM = 9;  // columns of the accel / mag calibration errors in P_xc
-using CrossCov = Eigen::Matrix<double, N, 18>;
+using CrossCov = GyroCrossCovariance;
 using Vec18 = Eigen::Matrix<double, 18, 1>;
 using Row9 = Eigen::Matrix<double, 1, 9>;
+
+/// Symmetric (to 1e−12 relative) and its Cholesky factorisation succeeds.
+template <class M>
+bool symmetricPositiveDefinite(const M& m) {
+  if (!m.allFinite()) return false;
+  const double scale = m.cwiseAbs().maxCoeff();
+  if ((m - m.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale) return false;
+  return Eigen::LLT<M>(m).info() == Eigen::Success;
+}
 
 std::string fmt(const char* what, double v) {
   std::ostringstream os;
@@ -927,13 +936,7 @@ GyroEstimate GyroFilter::estimate() const {
   return e;
 }
 
-bool GyroFilter::covarianceIsPositiveDefinite() const {
-  if (!P_.allFinite()) return false;
-  const double scale = P_.cwiseAbs().maxCoeff();
-  if ((P_ - P_.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale) return false;
-  const Eigen::LLT<GyroCovariance> llt(P_);
-  return llt.info() == Eigen::Success;
-}
+bool GyroFilter::covarianceIsPositiveDefinite() const { return symmetricPositiveDefinite(P_); }
 
 GyroFilterState GyroFilter::saveState() const {
   GyroFilterState s;
@@ -980,13 +983,7 @@ Result<GyroFilter, std::string> GyroFilter::restore(const GyroFilterState& s) {
   }
   // A calibration's error covariance: none (zero) or symmetric positive definite, as
   // setAccelCalibration / setMagCalibration keep it.
-  const auto calCovariance = [](const Mat9& C) {
-    if (!C.allFinite()) return false;
-    if (C.isZero(0.0)) return true;
-    const double scale = C.cwiseAbs().maxCoeff();
-    return (C - C.transpose()).cwiseAbs().maxCoeff() <= 1e-12 * scale &&
-           Eigen::LLT<Mat9>(C).info() == Eigen::Success;
-  };
+  const auto calCovariance = [](const Mat9& C) { return C.isZero(0.0) || symmetricPositiveDefinite(C); };
   if (!s.P_xc.allFinite() || !calCovariance(s.C_accel) || !calCovariance(s.C_mag) ||
       (!s.consider && !(s.P_xc.isZero(0.0) && s.C_accel.isZero(0.0) && s.C_mag.isZero(0.0)))) {
     return Unexpected{std::string("calibration error covariances inconsistent")};

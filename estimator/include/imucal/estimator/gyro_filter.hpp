@@ -132,6 +132,8 @@ using Mat9 = Eigen::Matrix<double, 9, 9>;
 inline constexpr int kGyroStates = 16;
 using GyroStateVec = Eigen::Matrix<double, kGyroStates, 1>;
 using GyroCovariance = Eigen::Matrix<double, kGyroStates, kGyroStates>;
+/// Its cross-covariance with the accel (columns 0–8) and mag (9–17) calibration errors.
+using GyroCrossCovariance = Eigen::Matrix<double, kGyroStates, 18>;
 
 namespace gyro {
 
@@ -272,7 +274,7 @@ struct GyroFilterState {
   Mat3 R_m = Mat3::Identity();
   GyroCovariance P = GyroCovariance::Zero();
   bool consider = false;  ///< a calibration covariance was given (setAccel/MagCalibration)
-  Eigen::Matrix<double, kGyroStates, 18> P_xc = Eigen::Matrix<double, kGyroStates, 18>::Zero();
+  GyroCrossCovariance P_xc = GyroCrossCovariance::Zero();
   Mat9 C_accel = Mat9::Zero();  ///< Cov(ε_a) in the order of packEllipsoid
   Mat9 C_mag = Mat9::Zero();    ///< Cov(ε_m)
   double dip_sum = 0.0;
@@ -308,7 +310,7 @@ class GyroFilter {
                          const std::optional<Mat9>& covariance = std::nullopt);
   /// Cross-covariance of the error state with the accel (columns 0–8) and mag (9–17) calibration
   /// errors, and their covariances (consider parameters: never updated by the filter).
-  [[nodiscard]] const Eigen::Matrix<double, kGyroStates, 18>& calibrationCrossCovariance() const {
+  [[nodiscard]] const GyroCrossCovariance& calibrationCrossCovariance() const {
     return P_xc_;
   }
 
@@ -356,7 +358,7 @@ class GyroFilter {
   /// Bias measurement z = b + v, v ~ N(0, diag(r_var)), H = [0 I 0 0 0].
   GyroUpdateStatus updateBias(const Vec3& z, const Vec3& r_var);
   /// Checks Pn, injects dx into the nominal state and resets the attitude error; P_ = Pn.
-  GyroUpdateStatus commitCorrection(GyroCovariance& Pn, Eigen::Matrix<double, kGyroStates, 18>& Pxcn,
+  GyroUpdateStatus commitCorrection(GyroCovariance& Pn, GyroCrossCovariance& Pxcn,
                                     const GyroStateVec& dx);
   [[nodiscard]] Vec3 fieldWorld() const;
 
@@ -373,7 +375,7 @@ class GyroFilter {
   Mat3 R_m_ = Mat3::Identity();  // body → calibrated mag frame
   GyroCovariance P_ = GyroCovariance::Zero();
   // Consider parameters: the errors ε of the accel (0–8) and mag (9–17) calibration parameters.
-  Eigen::Matrix<double, kGyroStates, 18> P_xc_ = Eigen::Matrix<double, kGyroStates, 18>::Zero();
+  GyroCrossCovariance P_xc_ = GyroCrossCovariance::Zero();
   Mat9 C_[2] = {Mat9::Zero(), Mat9::Zero()};  // Cov(ε_a), Cov(ε_m)
   Mat3 T_a_ = Mat3::Identity(), T_m_ = Mat3::Identity();        // T = A/radius
   Mat3 Tinv_a_ = Mat3::Identity(), Tinv_m_ = Mat3::Identity();  // T⁻¹
