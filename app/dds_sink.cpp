@@ -1,6 +1,5 @@
 #include "dds_sink.hpp"
 
-#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -95,15 +94,15 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
                          RunStop& stop) {
   using Clock = std::chrono::steady_clock;
   // Who processes a raw sample (docs/service.md): Cyclone calls the reader's listener on its
-  // receive thread once per sample it delivers. A sample after a pause is taken, corrected,
-  // written, flushed and then learnt right there: no hand-off to another thread, lowest latency. In a stream
-  // the listener only wakes this thread, which takes whatever has arrived in batches and flushes
-  // the corrected samples once per batch: the receive thread keeps receiving (else the socket
-  // overflows and the reliable raw topic slows to its repair rate) and the batched writes leave
-  // in few datagrams. A pause is twice the recent cost of processing on the receive thread, so
-  // that this takes at most half of it.
-  constexpr Clock::duration kMinQuiet = std::chrono::microseconds(20);  // bounds of a pause
-  constexpr Clock::duration kMaxQuiet = std::chrono::milliseconds(1);
+  // receive thread once per sample it delivers. A sample that finds the receive thread rested
+  // (at least kMinIdle since the listener last returned: it had gone back to an empty socket) is
+  // taken, corrected, written, flushed and then learnt right there: no hand-off to another
+  // thread, lowest latency. A sample that follows the last return at once came in while that
+  // thread was busy, so more may be queued behind it: the listener only wakes this thread,
+  // which takes whatever has arrived in batches and flushes the corrected samples once per
+  // batch, so the receive thread keeps receiving (else the socket overflows and the reliable
+  // raw topic slows to its repair rate) and the batched writes leave in few datagrams.
+  constexpr Clock::duration kMinIdle = std::chrono::microseconds(10);
   constexpr auto kWait = std::chrono::milliseconds(5);  // bounds a wake-up lost in a race
   RunLoopResult res;
   LoopKeeper keeper(service, o, res);
@@ -111,8 +110,7 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
   std::mutex m;  // the service, res, batch, failure
   std::condition_variable cv;
   std::atomic<bool> pending{false};  // the listener saw data that nobody has taken yet
-  std::atomic<Clock::rep> last_call{0};
-  std::atomic<Clock::rep> inline_cost{kMinQuiet.count()};  // moving average of a drain in the listener
+  std::atomic<Clock::rep> last_return{0};  // when the listener last returned
   std::vector<transport::RawMessage> batch;
   batch.reserve(256);
   std::optional<std::string> failure;
@@ -142,22 +140,19 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
     }
     if (any) service.flush();
   };
+  auto nowTicks = [] { return Clock::now().time_since_epoch().count(); };
   reader.onDataAvailable([&] {
-    const Clock::rep now = Clock::now().time_since_epoch().count();
-    const Clock::rep before = last_call.exchange(now, std::memory_order_relaxed);
     pending.store(true, std::memory_order_release);
-    const Clock::duration pause(2 * inline_cost.load(std::memory_order_relaxed));
-    if (Clock::duration(now - before) >= std::clamp(pause, kMinQuiet, kMaxQuiet)) {
+    bool drained = false;
+    if (Clock::duration(nowTicks() - last_return.load(std::memory_order_relaxed)) >= kMinIdle) {
       std::unique_lock<std::mutex> lock(m, std::try_to_lock);
       if (lock.owns_lock()) {
         drain();
-        const Clock::rep took = Clock::now().time_since_epoch().count() - now;
-        const Clock::rep avg = inline_cost.load(std::memory_order_relaxed);
-        inline_cost.store(avg + (took - avg) / 8, std::memory_order_relaxed);
-        return;
+        drained = true;
       }
     }
-    cv.notify_one();  // cheap while this thread is busy draining (no waiter)
+    if (!drained) cv.notify_one();  // cheap while this thread is busy draining (no waiter)
+    last_return.store(nowTicks(), std::memory_order_relaxed);
   });
   {
     std::unique_lock<std::mutex> lock(m);
