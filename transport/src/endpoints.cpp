@@ -336,8 +336,7 @@ Writer<Msg>::~Writer() {
 template <class Msg>
 void Writer<Msg>::write(const Msg& message) {
   Traits<Msg>::toIdl(message, impl_->sample);
-  check(dds_write(writer_.get(), &impl_->sample),
-        (std::string("writing ") + Traits<Msg>::topic).c_str());
+  check(dds_write(writer_.get(), &impl_->sample), "writing ", Traits<Msg>::topic);
 }
 
 template <class Msg>
@@ -410,7 +409,7 @@ std::size_t Reader<Msg>::take(std::vector<Msg>& out, std::size_t max) {
     const dds_return_t n =
         check(dds_take(reader_.get(), im.ptrs.data(), im.infos.data(), want,
                        static_cast<uint32_t>(want)),
-              (std::string("taking from ") + Traits<Msg>::topic).c_str());
+              "taking from ", Traits<Msg>::topic);
     for (dds_return_t i = 0; i < n; ++i) {
       if (!im.infos[static_cast<std::size_t>(i)].valid_data) continue;
       Traits<Msg>::fromIdl(im.samples[static_cast<std::size_t>(i)], out.emplace_back());
@@ -453,8 +452,7 @@ bool Reader<Msg>::wait(std::chrono::nanoseconds timeout) {
     waitset_ = std::move(ws);
   }
   const dds_return_t n =
-      check(dds_waitset_wait(waitset_.get(), nullptr, 0, toDds(timeout)),
-            (std::string("waiting for ") + Traits<Msg>::topic).c_str());
+      check(dds_waitset_wait(waitset_.get(), nullptr, 0, toDds(timeout)), "waiting for ", Traits<Msg>::topic);
   return n > 0;
 }
 
