@@ -228,6 +228,27 @@ Latency latencyOf(std::vector<std::int64_t> ns) {
   return l;
 }
 
+/// The samples over a bound, in order of arrival: how many, in how many runs of consecutive
+/// ones, the longest run. One long run is a stall of the machine or of one process; many short
+/// ones are spread-out delays.
+struct Slow {
+  std::size_t n = 0, runs = 0, longest = 0;
+};
+Slow slowOf(const std::vector<std::int64_t>& ns_in_order, std::int64_t over_ns) {
+  Slow s;
+  std::size_t run = 0;
+  for (const std::int64_t v : ns_in_order) {
+    if (v <= over_ns) {
+      run = 0;
+      continue;
+    }
+    ++s.n;
+    if (run++ == 0) ++s.runs;
+    s.longest = std::max(s.longest, run);
+  }
+  return s;
+}
+
 // --- the measuring side --------------------------------------------------------------------------
 
 struct PhaseResult {
@@ -595,9 +616,12 @@ int measure(const Args& a, const char* self) {
             } else if (a.ddsperf) {
               runDdsperf();
             }
-            std::printf("  round %d, %-8s: ours median %7.1f us p99 %7.1f us (%lu of %lu)", round + 1, nameOf(mode),
-                        l.latency.median_us, l.latency.p99_us, static_cast<unsigned long>(l.received),
-                        static_cast<unsigned long>(l.written));
+            const Slow slow = slowOf(l.samples_ns, 1'000'000);
+            std::printf("  round %d, %-8s: ours median %7.1f us p99 %7.1f us (%lu of %lu; over 1 ms: %zu in %zu runs, "
+                        "longest %zu)",
+                        round + 1, nameOf(mode), l.latency.median_us, l.latency.p99_us,
+                        static_cast<unsigned long>(l.received), static_cast<unsigned long>(l.written), slow.n,
+                        slow.runs, slow.longest);
             ours[m].push_back(l.latency.median_us);
             pooled[m].insert(pooled[m].end(), l.samples_ns.begin(), l.samples_ns.end());
             if (d) {
