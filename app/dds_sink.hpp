@@ -43,9 +43,10 @@ class DdsSink final : public ServiceSink {
 };
 
 /// Takes raw samples from imucal/raw until stop (or duration_s of host time), feeding each to the
-/// service under its sensor_id; saves the state like runSourceLoop. A sample after a pause is
-/// processed on Cyclone's receive thread (the reader's data-available listener); a stream is
-/// taken in batches on this thread, which the listener wakes. One mutex serialises the two.
+/// service under its sensor_id; saves the state like runSourceLoop. A sample that finds Cyclone's
+/// receive thread rested (10 µs since the reader's data-available listener last returned) is
+/// processed there; a stream is taken in batches on this thread, which the listener wakes. One
+/// mutex serialises the two.
 [[nodiscard]] RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader,
                                        const RunLoopOptions& options, RunStop& stop);
 
