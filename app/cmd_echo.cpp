@@ -234,7 +234,7 @@ Command addEchoCommand(CLI::App& root) {
       ->capture_default_str();
   cmd->add_flag("--json", a->json, "One JSON object per line, every field");
   cmd->add_option("--domain", a->domain, "DDS domain id (0..230)")
-      ->check(CLI::Range(0, 230))
+      ->check(CLI::Range(0U, transport::kMaxDomainId))
       ->capture_default_str();
   cmd->add_option("--timeout", a->timeout_s, "Give up after this many seconds (0: never)")
       ->check(CLI::Range(0.0, 1e9))

@@ -157,7 +157,11 @@ int runRun(const RunArgs& a) {
   std::unique_ptr<hw::SampleSource> src;
   if (!dds_source) {
     auto spec = unpacedSpec(a.source);
-    if (!spec) return fail(spec.error(), kExitUsage);
+    if (!spec) {
+      std::string why = spec.error();
+      if (why.rfind("unknown source", 0) == 0) why += "; run also takes dds (every sensor_id on imucal/raw)";
+      return fail(why, kExitUsage);
+    }
     auto opened = openSource(spec.value());
     if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
     src = std::move(opened).value();
@@ -251,7 +255,8 @@ Command addRunCommand(CLI::App& root) {
   cmd->add_option("--sensor-id", a->sensor_id, "sensor_id of a single-sensor source (default imu0)");
   cmd->add_option("--state", a->state, "State file to resume from and save to (JSON)");
   cmd->add_flag("--reset", a->reset, "Start from scratch, ignoring (and then overwriting) --state");
-  cmd->add_option("--domain", a->domain, "DDS domain id (default 0)")->check(CLI::Range(0, 232));
+  cmd->add_option("--domain", a->domain, "DDS domain id (0..230, default 0)")
+      ->check(CLI::Range(0U, transport::kMaxDomainId));
   cmd->add_option("--duration", a->duration_s, "Stop after this span of sample time [s] (host time for dds; 0: no limit)")
       ->check(CLI::Range(0.0, 1e9));
   cmd->add_option("--speed", a->speed, "Pace sim and replay: 1 = real time, 10, or max (default 1)");

@@ -2,6 +2,7 @@
 #include <imucal/hardware/sample_csv.hpp>
 #include <imucal/simulation/gyro_cases.hpp>
 #include <imucal/simulation/tumble.hpp>
+#include <imucal/transport/participant.hpp>
 
 #include <iostream>
 #include <memory>
@@ -193,7 +194,7 @@ Command addSimulateCommand(CLI::App& root) {
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
   cmd->add_option("--domain", a->pub.domain, "--publish: DDS domain id (0..230)")
-      ->check(CLI::Range(0, 230))
+      ->check(CLI::Range(0U, transport::kMaxDomainId))
       ->capture_default_str();
   cmd->add_flag("--wait-for-reader", a->pub.wait_for_readers,
                 "--publish: start publishing once a reader of imucal/raw is matched");

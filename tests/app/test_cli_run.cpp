@@ -177,7 +177,14 @@ TEST_F(Run, SigtermStopsCleanlyAndSavesTheState) {
 TEST_F(Run, BadArgumentsAreUsageErrors) {
   EXPECT_EQ(run({"--speed", "fast"}).exit_code, 2);
   EXPECT_EQ(run({"--speed", "0"}).exit_code, 2);
-  EXPECT_EQ(run({"--source", "nonsense:x"}).exit_code, 2);
+  const Finished bad_source = run({"--source", "nonsense:x"});
+  EXPECT_EQ(bad_source.exit_code, 2);
+  EXPECT_NE(bad_source.err.find("run also takes dds"), std::string::npos) << bad_source.err;
+  // Above Cyclone's default port mapping: refused before any DDS entity is made, like echo's.
+  Child c = CliTest::start({"run", "--domain", "231"});
+  const Finished bad_domain = waitChild(c);
+  EXPECT_EQ(bad_domain.exit_code, 2) << bad_domain.err;
+  EXPECT_NE(bad_domain.err.find("--domain"), std::string::npos) << bad_domain.err;
   Finished r = run({"--source", "replay:" + file("missing.csv").string()});
   EXPECT_EQ(r.exit_code, 1) << r.err;
 }

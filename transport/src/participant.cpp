@@ -79,9 +79,10 @@ std::map<std::uint32_t, std::weak_ptr<detail::DomainRef>>& registry() {
 
 Participant::Participant(std::uint32_t domain_id, std::optional<std::string> config)
     : domain_id_(domain_id) {
-  // Cyclone's default port mapping (7400 + 250·id + ...) must stay below 65536.
-  if (domain_id > 230) {
-    throw Error("DDS domain " + std::to_string(domain_id) + " is out of range (0..230)", 0);
+  if (domain_id > kMaxDomainId) {
+    throw Error("DDS domain " + std::to_string(domain_id) + " is out of range (0.." +
+                    std::to_string(kMaxDomainId) + ")",
+                0);
   }
   std::string text = config ? std::move(*config) : defaultConfig();
   {

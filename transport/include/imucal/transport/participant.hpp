@@ -71,9 +71,12 @@ inline constexpr std::uint64_t kReceiveBufferRequest = 4u << 20;
 /// CYCLONEDDS_URI when set and not empty, else tunedLoopbackConfig().
 [[nodiscard]] std::string defaultConfig();
 
+/// The highest domain id of Cyclone's default port mapping (7400 + 250 · id + ... < 65536).
+inline constexpr std::uint32_t kMaxDomainId = 230;
+
 class Participant {
  public:
-  /// Domain ids 0..230 (Cyclone's default port mapping). config: XML text or a
+  /// Domain ids 0..kMaxDomainId (Cyclone's default port mapping). config: XML text or a
   /// CYCLONEDDS_URI-style list ("file:///path.xml"); nullopt = defaultConfig(). Several
   /// Participants of one domain in one process share the domain (the config must then be the
   /// same). Throws Error (invalid id, bad config, no such interface, ...).
