@@ -143,7 +143,11 @@ int runRun(const RunArgs& a) {
     so.mag_field_uT = a.field_uT;
   }
 
-  // The state file first: a bad one stops the command before anything is written.
+  // The state file first: a bad one, or one that cannot be written, stops the command before
+  // anything is written.
+  if (!a.state.empty()) {
+    if (auto why = checkStateWritable(a.state)) return fail("--state " + a.state + ": cannot save the state: " + *why);
+  }
   std::optional<ServiceState> resumed;
   if (!a.state.empty() && !a.reset) {
     auto loaded = loadStateFile(a.state);
@@ -229,7 +233,7 @@ int runRun(const RunArgs& a) {
   std::cerr << "imucal run: " << res.samples << " samples from "
             << (src ? src->describe() : "imucal/raw (" + std::to_string(service.sensors()) + " sensors)");
   if (dds_sink->errors() != 0) std::cerr << "; " << dds_sink->errors() << " DDS write errors (first: " << dds_sink->firstError() << ")";
-  if (!a.state.empty()) std::cerr << "; state saved to " << a.state << " (" << res.saves << " saves)";
+  if (!a.state.empty() && res.ok) std::cerr << "; state saved to " << a.state << " (" << res.saves << " saves)";
   if (res.stopped) std::cerr << " (stopped by a signal)";
   std::cerr << '\n';
   if (!res.ok) return fail(res.error);

@@ -517,6 +517,16 @@ Result<std::optional<ServiceState>, std::string> loadStateFile(const std::string
   return std::optional<ServiceState>{std::move(st).value()};
 }
 
+std::optional<std::string> checkStateWritable(const std::string& path) {
+  std::filesystem::path dir = std::filesystem::path(path).parent_path();
+  if (dir.empty()) dir = ".";
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) return path + ": is a folder, not a file";
+  if (!std::filesystem::is_directory(dir, ec)) return dir.string() + ": no such folder";
+  if (::access(dir.c_str(), W_OK | X_OK) != 0) return dir.string() + ": cannot write there: " + std::strerror(errno);
+  return std::nullopt;
+}
+
 std::optional<std::string> saveStateFile(const std::string& path, const ServiceState& state) {
   const std::string text = encodeState(state);
   const std::string tmp = path + ".tmp";

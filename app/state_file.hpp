@@ -92,6 +92,9 @@ inline constexpr const char* kStateFormat = "imucal.state/1";
 /// Loads FILE: nullopt when it does not exist, the state when it is valid, else an error saying
 /// what is wrong (the file is never modified).
 [[nodiscard]] Result<std::optional<ServiceState>, std::string> loadStateFile(const std::string& path);
+/// Whether saveStateFile can write FILE: its folder exists and is writable and FILE is not a
+/// folder; else why not. Checked at start, so that a service is not stopped hours later.
+[[nodiscard]] std::optional<std::string> checkStateWritable(const std::string& path);
 /// Writes FILE atomically (FILE.tmp, fsync, rename, fsync of the folder); the error says why.
 [[nodiscard]] std::optional<std::string> saveStateFile(const std::string& path, const ServiceState& state);
 

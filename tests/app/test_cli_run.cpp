@@ -185,6 +185,11 @@ TEST_F(Run, BadArgumentsAreUsageErrors) {
   const Finished bad_domain = waitChild(c);
   EXPECT_EQ(bad_domain.exit_code, 2) << bad_domain.err;
   EXPECT_NE(bad_domain.err.find("--domain"), std::string::npos) << bad_domain.err;
+  // A --state that cannot be written stops the command before it runs, not at its first save.
+  const Finished no_dir = run({"--speed", "max", "--duration", "1", "--state", file("no/such/dir/state.json").string()});
+  EXPECT_EQ(no_dir.exit_code, 1) << no_dir.err;
+  EXPECT_NE(no_dir.err.find("cannot save the state"), std::string::npos) << no_dir.err;
+  EXPECT_EQ(no_dir.err.find("samples from"), std::string::npos) << no_dir.err;  // it never ran
   Finished r = run({"--source", "replay:" + file("missing.csv").string()});
   EXPECT_EQ(r.exit_code, 1) << r.err;
 }
