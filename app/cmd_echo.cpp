@@ -76,7 +76,7 @@ std::string line(const tp::RawMessage& m, bool json) {
     if (s.has(Channel::temp)) j["temperature"] = s.temp_c;
     return j.dump();
   }
-  std::string t = "raw " + m.sensor_id + " t=" + stampText(s.t_ns);
+  std::string t = "raw " + m.sensor_id + " t_s=" + stampText(s.t_ns);
   if (s.has(Channel::accel)) t += " accel_g=" + vecText(s.accel_g);
   if (s.has(Channel::gyro)) t += " gyro_dps=" + vecText(s.gyro_dps);
   if (s.has(Channel::mag)) t += " mag_uT=" + vecText(s.mag_uT);
@@ -145,7 +145,7 @@ std::string line(const tp::CorrectedMessage& m, bool json) {
     }
     return j.dump();
   }
-  std::string t = "corrected " + m.sensor_id + " t=" + stampText(m.stamp_ns);
+  std::string t = "corrected " + m.sensor_id + " t_s=" + stampText(m.stamp_ns);
   auto flag = [](bool a) { return a ? "" : "*"; };
   if ((m.present & static_cast<std::uint8_t>(Channel::accel)) != 0)
     t += " accel_g=" + vecText(m.accel_g) + flag(m.accel_accepted);
