@@ -13,6 +13,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <fstream>
 #include <map>
 #include <random>
@@ -210,6 +211,47 @@ TEST(Service, ManySensorsEachGetTheirOwnPipeline) {
   for (int i = 0; i < 3; ++i) {
     EXPECT_LE(std::abs(aa->est.cal.b(i) - ta.mag.b(i)), 4.0 * aa->est.b_std(i));
     EXPECT_LE(std::abs(ab->est.cal.b(i) - tb.mag.b(i)), 4.0 * ab->est.b_std(i));
+  }
+}
+
+TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
+  // As from a foreign publisher on imucal/raw: a NaN or an infinity in one channel of a few
+  // samples. Each estimator that takes that channel rejects the sample and counts it (the gyro
+  // filter rejects the whole sample), and the calibration converges as without them.
+  RecordingSink sink;
+  Service svc(ServiceOptions{}, sink);
+  const auto steps = scenario(3, 70.0);
+  const double nan = std::nan("");
+  const double inf = std::numeric_limits<double>::infinity();
+  std::uint64_t bad_accel = 0, bad_mag = 0, bad_while_gyro = 0;
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    Sample x = steps[i].sample;
+    const bool spoil_accel = i % 97 == 50, spoil_mag = i % 89 == 40, spoil_gyro = i % 83 == 30;
+    if (spoil_accel) x.accel_g(1) = nan;
+    if (spoil_mag) x.mag_uT(2) = -inf;
+    if (spoil_gyro) x.gyro_dps(0) = nan;
+    const OnlinePipeline* p = svc.pipeline("imu0");
+    const bool gyro_running = p != nullptr && p->run().gyro.has_value();
+    svc.update("imu0", x);
+    bad_accel += spoil_accel ? 1 : 0;
+    bad_mag += spoil_mag ? 1 : 0;
+    if (gyro_running && (spoil_accel || spoil_mag || spoil_gyro)) ++bad_while_gyro;
+  }
+  const OnlineRun& run = svc.pipeline("imu0")->run();
+  ASSERT_TRUE(run.accel && run.mag && run.gyro);
+  EXPECT_GT(bad_while_gyro, 10U);
+  EXPECT_EQ(run.accel->counters().rejected_nonfinite, bad_accel);
+  EXPECT_EQ(run.mag->counters().rejected_nonfinite, bad_mag);
+  EXPECT_EQ(run.gyro->counters().rejected_nonfinite, static_cast<std::int64_t>(bad_while_gyro));
+  const GyroEstimate g = run.gyro->estimate();
+  EXPECT_TRUE(g.bias_dps.allFinite() && g.scale.allFinite() && run.gyro->covariance().allFinite());
+  const Truth t = truthOf(3);
+  for (Kind k : {Kind::accel, Kind::mag}) {
+    const Accepted* a = svc.accepted("imu0", k);
+    ASSERT_TRUE(a != nullptr && a->valid) << static_cast<int>(k);
+    ASSERT_TRUE(a->est.cal.A.allFinite() && a->est.cal.b.allFinite());
+    const sim::SensorTruth& tk = k == Kind::accel ? t.accel : t.mag;
+    for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(a->est.cal.b(i) - tk.b(i)), 4.0 * a->est.b_std(i));
   }
 }
 
