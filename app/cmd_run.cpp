@@ -70,6 +70,7 @@ std::string sensorLine(const SensorSummary& m) {
     os << " res " << m.mag_residual << " uT v" << m.version[2];
   }
   if (m.present[1]) os << " | gyro " << shortState(m.state[1]) << " v" << m.version[1];
+  if (m.nonfinite > 0) os << " | " << m.nonfinite << " with NaN/inf rejected";
   return os.str();
 }
 
@@ -232,6 +233,7 @@ int runRun(const RunArgs& a) {
   for (const auto& m : service.summary()) std::cerr << sensorLine(m) << '\n';
   std::cerr << "imucal run: " << res.samples << " samples from "
             << (src ? src->describe() : "imucal/raw (" + std::to_string(service.sensors()) + " sensors)");
+  if (service.dropped() != 0) std::cerr << "; " << service.dropped() << " without a time stamp dropped";
   if (dds_sink->errors() != 0) std::cerr << "; " << dds_sink->errors() << " DDS write errors (first: " << dds_sink->firstError() << ")";
   if (!a.state.empty() && res.ok) std::cerr << "; state saved to " << a.state << " (" << res.saves << " saves)";
   if (res.stopped) std::cerr << " (stopped by a signal)";

@@ -97,6 +97,7 @@ struct Service::Sensor {
   std::int64_t last_t_ns = kNever;  ///< pipeline time of the last sample
   std::int64_t offset_ns = 0;       ///< added to the sample's time (time jumps backwards, restarts)
   double mag_scale = 1.0;           ///< corrected mag [µT] = A·(m − b)·mag_scale
+  std::uint64_t nonfinite = 0;      ///< samples with a NaN or infinity (the estimators reject them)
   [[nodiscard]] bool has(Kind k) const {
     const Channel c = k == Kind::accel ? Channel::accel : (k == Kind::gyro ? Channel::gyro : Channel::mag);
     if (k == Kind::gyro) return (channels & bit(c)) != 0 && (channels & bit(Channel::accel)) != 0;
@@ -139,6 +140,10 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     x.t_ns = raw.t_ns + s.offset_ns;
   }
   s.last_t_ns = x.t_ns;
+  if ((raw.has(Channel::accel) && !raw.accel_g.allFinite()) || (raw.has(Channel::gyro) && !raw.gyro_dps.allFinite()) ||
+      (raw.has(Channel::mag) && !raw.mag_uT.allFinite()) || (raw.has(Channel::temp) && !std::isfinite(raw.temp_c))) {
+    ++s.nonfinite;
+  }
   // Corrected with the calibration accepted before this sample, and sent before the estimators
   // take it: its latency does not include theirs (a solve every 25..100 samples).
   correct(s, raw);
@@ -398,6 +403,7 @@ std::vector<SensorSummary> Service::summary() const {
     SensorSummary m;
     m.id = s->id;
     m.samples = s->pipe.samples();
+    m.nonfinite = s->nonfinite;
     const OnlineRun& run = s->pipe.run();
     for (Kind k : kKinds) {
       m.present[index(k)] = s->has(k);

@@ -111,6 +111,7 @@ struct SensorSummary {
   std::array<std::uint64_t, 3> version{};
   double accel_coverage = 0, mag_coverage = 0;
   double accel_residual = 0, mag_residual = 0;  ///< σ̂ [g], [µT]
+  std::uint64_t nonfinite = 0;  ///< samples with a NaN or infinity, rejected by the estimators
 };
 
 class Service {

@@ -240,6 +240,9 @@ TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
   const OnlineRun& run = svc.pipeline("imu0")->run();
   ASSERT_TRUE(run.accel && run.mag && run.gyro);
   EXPECT_GT(bad_while_gyro, 10U);
+  std::uint64_t spoilt = 0;
+  for (std::size_t i = 0; i < steps.size(); ++i) spoilt += (i % 97 == 50 || i % 89 == 40 || i % 83 == 30) ? 1 : 0;
+  EXPECT_EQ(svc.summary().front().nonfinite, spoilt);  // what `imucal run` reports per sensor
   EXPECT_EQ(run.accel->counters().rejected_nonfinite, bad_accel);
   EXPECT_EQ(run.mag->counters().rejected_nonfinite, bad_mag);
   EXPECT_EQ(run.gyro->counters().rejected_nonfinite, static_cast<std::int64_t>(bad_while_gyro));
