@@ -64,6 +64,15 @@ std::string stampText(std::int64_t ns) {
   return buf;
 }
 
+/// The unit of an accel or mag calibration's bias and residual, as a field-name suffix.
+std::string unitSuffix(Sensor k) { return k == Sensor::accel ? "_g" : "_uT"; }
+
+/// " coverage=... residual_<unit>=... samples=..." of an ellipsoid (accel, mag).
+std::string qualityText(const tp::Quality& q, Sensor k) {
+  return " coverage=" + num(q.coverage) + " residual" + unitSuffix(k) + "=" + num(q.residual) +
+         " samples=" + num(q.samples);
+}
+
 // --- one line per message ----------------------------------------------------------------------
 
 std::string line(const tp::RawMessage& m, bool json) {
@@ -97,12 +106,13 @@ std::string line(const tp::ParamsMessage& m, bool json) {
   }
   std::string t = "params " + m.sensor_id + " " + name(m.kind) + " v" + std::to_string(m.version);
   if (m.kind == Sensor::gyro) {
-    t += " bias_dps=" + vecText(m.cal.gyro_bias_dps) + " scale=" + vecText(m.cal.gyro_scale);
+    t += " bias_dps=" + vecText(m.cal.gyro_bias_dps) + " scale=" + vecText(m.cal.gyro_scale) +
+         " samples=" + num(m.quality.samples);
   } else {
-    t += " b=" + vecText(m.cal.b) + " b_std=" + vecText(m.cal.b_std) + " radius=" + num(m.cal.radius);
+    const std::string u = unitSuffix(m.kind);
+    t += " b" + u + "=" + vecText(m.cal.b) + " b_std" + u + "=" + vecText(m.cal.b_std) + " radius=" +
+         num(m.cal.radius) + qualityText(m.quality, m.kind);
   }
-  t += " coverage=" + num(m.quality.coverage) + " residual=" + num(m.quality.residual) +
-       " samples=" + num(m.quality.samples);
   return t;
 }
 
@@ -120,9 +130,8 @@ std::string line(const tp::StatusMessage& m, bool json) {
         .dump();
   }
   return "status " + m.sensor_id + " " + name(m.kind) + " " + name(m.state) +
-         " coverage=" + num(m.quality.coverage) + " residual=" + num(m.quality.residual) +
-         " samples=" + num(m.quality.samples) + " accepted=v" +
-         std::to_string(m.accepted_version) + " (" + m.reason + ")";
+         (m.kind == Sensor::gyro ? " samples=" + num(m.quality.samples) : qualityText(m.quality, m.kind)) +
+         " accepted=v" + std::to_string(m.accepted_version) + " (" + m.reason + ")";
 }
 
 std::string line(const tp::CorrectedMessage& m, bool json) {
