@@ -4,6 +4,7 @@
 //   bench_dds [--sensors 1000] [--rate 100] [--seconds 10] [--latency-sensors 10]
 //             [--latency-seconds 5] [--domain 140] [--service "imucal run --source dds ..."]
 //             [--no-ddsperf] [--no-pipeline] [--batch] [--relay-listener] [--rounds 3] [--concurrent]
+//             [--phases paced,closed,throughput] [--taking waitset,listener]
 //
 // --no-pipeline: the relay only copies raw to corrected (the DDS path alone); --batch: write
 // batching (transport::setWriteBatching) with a flush per slice / per taken batch;
@@ -25,6 +26,7 @@
 // of the rounds); (2) latency, closed loop, in rounds alike: the next raw sample written as soon
 // as the last one's corrected sample is taken, against ddsperf's ping/pong as fast as it goes;
 // (3) throughput: --sensors × --rate for --seconds, written in 1 ms slices. Then ddsperf pub/sub.
+// --phases and --taking pick phases and ways of taking (comma lists; default all of them).
 // --concurrent: ddsperf's paced ping/pong runs at the same time as ours, on its own domain (both
 // light: 1000 round trips/s each), so that both see the very same moments of the machine.
 // ddsperf prints its one-hop latency (half its round trip), the figure the target refers to; it
@@ -45,6 +47,7 @@
 #include <mutex>
 #include <optional>
 #include <regex>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -532,6 +535,8 @@ struct Args {
   bool relay_listener = false;  // the relay takes in the reader's listener instead of a waitset thread
   int rounds = 3;               // latency rounds (ours and ddsperf paced, in both modes)
   bool concurrent = false;      // ddsperf runs at the same time as ours, not after it
+  std::set<std::string> phases{"paced", "closed", "throughput"};  // --phases
+  std::set<std::string> taking{"waitset", "listener"};             // --taking
 };
 
 int measure(const Args& a, const char* self) {
@@ -598,6 +603,7 @@ int measure(const Args& a, const char* self) {
         std::vector<double> ours[2], theirs[2], ratio[2];
         for (int round = 0; round < a.rounds; ++round) {
           for (const Taking mode : {Taking::waitset, Taking::listener}) {
+            if (a.taking.count(nameOf(mode)) == 0) continue;
             const int m = static_cast<int>(mode);
             std::optional<Latency> d;
             auto runDdsperf = [&] {
@@ -634,6 +640,7 @@ int measure(const Args& a, const char* self) {
           }
         }
         for (const Taking mode : {Taking::waitset, Taking::listener}) {
+          if (a.taking.count(nameOf(mode)) == 0) continue;
           const int m = static_cast<int>(mode);
           const Latency all = latencyOf(pooled[m]);
           const std::string what = std::string("raw written -> corrected taken, ") + pacing + ", " + nameOf(mode);
@@ -649,37 +656,39 @@ int measure(const Args& a, const char* self) {
           }
         }
       };
-      latencyRounds(false);
-      latencyRounds(true);
-      const double cpu0 = cpuSeconds(relay_pid);
-      const long long overflows0 = udpRcvbufErrors();
-      const PhaseResult thr = runPhase(w, r, streams, cursor, a.sensors, a.rate, a.seconds, 1'000'000, "thr", Taking::waitset);
-      const double cpu_us = (cpuSeconds(relay_pid) - cpu0) * 1e6 / static_cast<double>(std::max<std::uint64_t>(1, thr.received));
-      // Out: corrected samples over the time until the last one arrived, so a service that falls
-      // behind (and drains its backlog after the writer stopped) is not credited with the in rate.
-      const double out_per_s = static_cast<double>(thr.received) / std::max(thr.seconds, thr.drained_seconds);
-      std::printf("  throughput phase: %d sensors x %.0f Hz for %.1f s: raw in %.0f /s, corrected out %.0f /s "
-                  "(last received %.1f s after the first write; received %lu of %lu, %.3f %% lost)\n",
-                  a.sensors, a.rate, thr.seconds, static_cast<double>(thr.written) / thr.seconds, out_per_s,
-                  thr.drained_seconds, static_cast<unsigned long>(thr.received),
-                  static_cast<unsigned long>(thr.written),
-                  100.0 * (1.0 - static_cast<double>(thr.received) / static_cast<double>(std::max<std::uint64_t>(1, thr.written))));
-      const long long overflows = udpRcvbufErrors() - overflows0;
-      std::printf("  UDP datagrams dropped by full socket receive buffers (the machine's RcvbufErrors): %lld\n",
-                  overflows0 < 0 ? -1 : overflows);
-      printLatency("raw written -> corrected taken (loaded)", thr.latency);
-      // The middle process's CPU per sample does not depend on what else the machine runs: the
-      // rate one core could sustain is 1e6 / cpu_us (its threads may use more than one core).
-      std::printf("  middle process CPU: %.2f us per sample over the throughput phase (one core: %.0f samples/s)\n",
-                  cpu_us, cpu_us > 0 ? 1e6 / cpu_us : 0.0);
-      std::printf("RESULT imucal cpu_us_per_sample=%.2f\n", cpu_us);
-      std::printf("RESULT imucal loaded_median_us=%.1f loaded_p99_us=%.1f in_per_s=%.0f out_per_s=%.0f\n",
-                  thr.latency.median_us, thr.latency.p99_us, static_cast<double>(thr.written) / thr.seconds, out_per_s);
+      if (a.phases.count("paced") != 0) latencyRounds(false);
+      if (a.phases.count("closed") != 0) latencyRounds(true);
+      if (a.phases.count("throughput") != 0) {
+        const double cpu0 = cpuSeconds(relay_pid);
+        const long long overflows0 = udpRcvbufErrors();
+        const PhaseResult thr = runPhase(w, r, streams, cursor, a.sensors, a.rate, a.seconds, 1'000'000, "thr", Taking::waitset);
+        const double cpu_us = (cpuSeconds(relay_pid) - cpu0) * 1e6 / static_cast<double>(std::max<std::uint64_t>(1, thr.received));
+        // Out: corrected samples over the time until the last one arrived, so a service that falls
+        // behind (and drains its backlog after the writer stopped) is not credited with the in rate.
+        const double out_per_s = static_cast<double>(thr.received) / std::max(thr.seconds, thr.drained_seconds);
+        std::printf("  throughput phase: %d sensors x %.0f Hz for %.1f s: raw in %.0f /s, corrected out %.0f /s "
+                    "(last received %.1f s after the first write; received %lu of %lu, %.3f %% lost)\n",
+                    a.sensors, a.rate, thr.seconds, static_cast<double>(thr.written) / thr.seconds, out_per_s,
+                    thr.drained_seconds, static_cast<unsigned long>(thr.received),
+                    static_cast<unsigned long>(thr.written),
+                    100.0 * (1.0 - static_cast<double>(thr.received) / static_cast<double>(std::max<std::uint64_t>(1, thr.written))));
+        const long long overflows = udpRcvbufErrors() - overflows0;
+        std::printf("  UDP datagrams dropped by full socket receive buffers (the machine's RcvbufErrors): %lld\n",
+                    overflows0 < 0 ? -1 : overflows);
+        printLatency("raw written -> corrected taken (loaded)", thr.latency);
+        // The middle process's CPU per sample does not depend on what else the machine runs: the
+        // rate one core could sustain is 1e6 / cpu_us (its threads may use more than one core).
+        std::printf("  middle process CPU: %.2f us per sample over the throughput phase (one core: %.0f samples/s)\n",
+                    cpu_us, cpu_us > 0 ? 1e6 / cpu_us : 0.0);
+        std::printf("RESULT imucal cpu_us_per_sample=%.2f\n", cpu_us);
+        std::printf("RESULT imucal loaded_median_us=%.1f loaded_p99_us=%.1f in_per_s=%.0f out_per_s=%.0f\n",
+                    thr.latency.median_us, thr.latency.p99_us, static_cast<double>(thr.written) / thr.seconds, out_per_s);
+      }
     }
   }
   ::kill(relay_pid, SIGTERM);
   waitPid(relay_pid);
-  if (a.ddsperf && rc == 0) {
+  if (a.ddsperf && rc == 0 && a.phases.count("throughput") != 0) {
     std::printf("\nddsperf (same config, 160-byte KS samples):\n");
     if (const std::optional<double> rate = ddsperf.pubSub(a.latency_seconds)) {
       std::printf("  pub/sub as fast as possible: %.0f samples/s\nRESULT ddsperf sub_per_s=%.0f\n", *rate, *rate);
@@ -719,10 +728,24 @@ int main(int argc, char** argv) {
     else if (k == "--relay-listener") a.relay_listener = true;
     else if (k == "--rounds") a.rounds = std::max(1, std::stoi(val()));
     else if (k == "--concurrent") a.concurrent = true;
-    else {
+    else if (k == "--phases" || k == "--taking") {
+      const std::set<std::string> known = k == "--phases" ? std::set<std::string>{"paced", "closed", "throughput"}
+                                                          : std::set<std::string>{"waitset", "listener"};
+      std::set<std::string>& chosen = k == "--phases" ? a.phases : a.taking;
+      chosen.clear();
+      std::stringstream list(val());
+      for (std::string item; std::getline(list, item, ',');) {
+        if (known.count(item) == 0) {
+          std::fprintf(stderr, "bench_dds: %s: unknown '%s'\n", k.c_str(), item.c_str());
+          return 2;
+        }
+        chosen.insert(item);
+      }
+    } else {
       std::fprintf(stderr, "usage: bench_dds [--sensors N] [--rate HZ] [--seconds S] [--latency-sensors N] "
                            "[--latency-seconds S] [--domain D] [--service CMD] [--no-ddsperf] [--no-pipeline] [--batch] "
-                           "[--relay-listener] [--rounds N] [--concurrent]\n");
+                           "[--relay-listener] [--rounds N] [--concurrent] [--phases paced,closed,throughput] "
+                           "[--taking waitset,listener]\n");
       return 2;
     }
   }
