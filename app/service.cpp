@@ -140,9 +140,11 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     x.t_ns = raw.t_ns + s.offset_ns;
   }
   s.last_t_ns = x.t_ns;
-  if ((raw.has(Channel::accel) && !raw.accel_g.allFinite()) || (raw.has(Channel::gyro) && !raw.gyro_dps.allFinite()) ||
-      (raw.has(Channel::mag) && !raw.mag_uT.allFinite()) || (raw.has(Channel::temp) && !std::isfinite(raw.temp_c))) {
-    ++s.nonfinite;
+  if ((raw.has(Channel::accel) && !raw.accel_g.allFinite()) ||
+      (raw.has(Channel::gyro) && !raw.gyro_dps.allFinite()) ||
+      (raw.has(Channel::mag) && !raw.mag_uT.allFinite()) ||
+      (raw.has(Channel::temp) && !std::isfinite(raw.temp_c))) {
+    ++s.nonfinite;  // the estimators reject it (and count it); correct() leaves that channel out
   }
   // Corrected with the calibration accepted before this sample, and sent before the estimators
   // take it: its latency does not include theirs (a solve every 25..100 samples).
@@ -233,21 +235,28 @@ void Service::correct(const Sensor& s, const Sample& raw) {
   c.sensor_id = s.id;
   c.stamp_ns = raw.t_ns;
   c.present = raw.present;
-  if (raw.has(Channel::accel)) {
+  // A channel with a NaN or infinity is left out (its present bit cleared), as the estimators
+  // leave the sample out: a subscriber never receives a non-finite vector.
+  auto usable = [&](Channel ch, bool finite) {
+    if (!raw.has(ch)) return false;
+    if (!finite) c.present = static_cast<std::uint8_t>(c.present & ~bit(ch));
+    return finite;
+  };
+  if (usable(Channel::accel, raw.accel_g.allFinite())) {
     const Accepted& a = s.acc[index(Kind::accel)];
     c.accepted[0] = a.valid;
     c.accel_g = a.valid ? a.est.cal.correct(raw.accel_g) : raw.accel_g;
     const double n = c.accel_g.norm();
     if (n > 0.0) c.accel_unit = c.accel_g / n;
   }
-  if (raw.has(Channel::gyro)) {
+  if (usable(Channel::gyro, raw.gyro_dps.allFinite())) {
     const Accepted& a = s.acc[index(Kind::gyro)];
     c.accepted[1] = a.valid;
     const Vec3 dps = a.valid ? Vec3((raw.gyro_dps - a.est.gyro_bias_dps).cwiseQuotient(a.est.gyro_scale))
                              : raw.gyro_dps;
     c.gyro_rad_s = kDegToRad * dps;
   }
-  if (raw.has(Channel::mag)) {
+  if (usable(Channel::mag, raw.mag_uT.allFinite())) {
     const Accepted& a = s.acc[index(Kind::mag)];
     c.accepted[2] = a.valid;
     c.mag_uT = a.valid ? Vec3(a.est.cal.correct(raw.mag_uT) * s.mag_scale) : raw.mag_uT;

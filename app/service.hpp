@@ -58,7 +58,7 @@ struct StatusUpdate {
 struct CorrectedSample {
   std::string_view sensor_id;
   std::int64_t stamp_ns = 0;
-  std::uint8_t present = 0;        ///< Channel bits of the raw sample
+  std::uint8_t present = 0;        ///< Channel bits of the raw sample, less any with a NaN/inf
   Vec3 accel_g = Vec3::Zero();     ///< A·(m − b) [g]
   Vec3 accel_unit = Vec3::Zero();
   Vec3 gyro_rad_s = Vec3::Zero();  ///< (reading − bias)/scale [rad/s]

@@ -13,8 +13,8 @@
 
 #include <cmath>
 #include <filesystem>
-#include <limits>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <random>
 #include <string>
@@ -70,6 +70,13 @@ class RecordingSink final : public ServiceSink {
   }
   void onCorrected(const CorrectedSample& c) override {
     ++corrected;
+    auto has = [&](Channel ch) { return (c.present & static_cast<std::uint8_t>(ch)) != 0; };
+    const bool finite = (!has(Channel::accel) || (c.accel_g.allFinite() && c.accel_unit.allFinite())) &&
+                        (!has(Channel::gyro) || c.gyro_rad_s.allFinite()) &&
+                        (!has(Channel::mag) || (c.mag_uT.allFinite() && c.mag_unit.allFinite()));
+    if (!finite) ++nonfinite_corrected;
+    if (!has(Channel::accel)) ++without_accel;
+    if (!has(Channel::mag)) ++without_mag;
     if (c.accepted[0]) {
       ++accel_corrected;
       accel_norm_sq_err += (c.accel_g.norm() - 1.0) * (c.accel_g.norm() - 1.0);
@@ -77,6 +84,7 @@ class RecordingSink final : public ServiceSink {
     if (c.allAccepted()) ++all_accepted;
   }
   std::size_t params = 0, corrected = 0, accel_corrected = 0, all_accepted = 0;
+  std::size_t nonfinite_corrected = 0, without_accel = 0, without_mag = 0;
   std::array<std::size_t, 3> status{};
   std::array<OnlineState, 3> last_state{};
   std::array<Accepted, 3> last_params;
@@ -223,7 +231,7 @@ TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
   const auto steps = scenario(3, 70.0);
   const double nan = std::nan("");
   const double inf = std::numeric_limits<double>::infinity();
-  std::uint64_t bad_accel = 0, bad_mag = 0, bad_while_gyro = 0;
+  std::uint64_t bad_accel = 0, bad_mag = 0, spoilt = 0, bad_while_gyro = 0;
   for (std::size_t i = 0; i < steps.size(); ++i) {
     Sample x = steps[i].sample;
     const bool spoil_accel = i % 97 == 50, spoil_mag = i % 89 == 40, spoil_gyro = i % 83 == 30;
@@ -235,15 +243,18 @@ TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
     svc.update("imu0", x);
     bad_accel += spoil_accel ? 1 : 0;
     bad_mag += spoil_mag ? 1 : 0;
+    spoilt += spoil_accel || spoil_mag || spoil_gyro ? 1 : 0;
     if (gyro_running && (spoil_accel || spoil_mag || spoil_gyro)) ++bad_while_gyro;
   }
   const OnlineRun& run = svc.pipeline("imu0")->run();
   ASSERT_TRUE(run.accel && run.mag && run.gyro);
   EXPECT_GT(bad_while_gyro, 10U);
-  std::uint64_t spoilt = 0;
-  for (std::size_t i = 0; i < steps.size(); ++i) spoilt += (i % 97 == 50 || i % 89 == 40 || i % 83 == 30) ? 1 : 0;
   EXPECT_EQ(svc.summary().front().nonfinite, spoilt);  // what `imucal run` reports per sensor
   EXPECT_EQ(run.accel->counters().rejected_nonfinite, bad_accel);
+  // Their corrected samples leave the spoilt channel out instead of publishing a NaN.
+  EXPECT_EQ(sink.nonfinite_corrected, 0U);
+  EXPECT_EQ(sink.without_accel, bad_accel);
+  EXPECT_EQ(sink.without_mag, bad_mag);
   EXPECT_EQ(run.mag->counters().rejected_nonfinite, bad_mag);
   EXPECT_EQ(run.gyro->counters().rejected_nonfinite, static_cast<std::int64_t>(bad_while_gyro));
   const GyroEstimate g = run.gyro->estimate();
