@@ -17,6 +17,19 @@ constexpr std::int64_t kNever = std::numeric_limits<std::int64_t>::min();
 
 constexpr std::uint8_t bit(Channel c) { return static_cast<std::uint8_t>(c); }
 
+/// The present channels of s that hold a NaN or an infinity, as Channel bits.
+std::uint8_t nonFiniteChannels(const Sample& s) {
+  std::uint8_t bad = 0;
+  auto check = [&](Channel c, bool finite) {
+    if (s.has(c) && !finite) bad = static_cast<std::uint8_t>(bad | bit(c));
+  };
+  check(Channel::accel, s.accel_g.allFinite());
+  check(Channel::gyro, s.gyro_dps.allFinite());
+  check(Channel::mag, s.mag_uT.allFinite());
+  check(Channel::temp, std::isfinite(s.temp_c));
+  return bad;
+}
+
 /// The accel/mag estimate as a KindEstimate (standard deviations from the covariance of θ).
 KindEstimate fromEllipsoid(const OnlineEllipsoid& e) {
   const OnlineEstimate& s = e.estimate();
@@ -140,15 +153,11 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     x.t_ns = raw.t_ns + s.offset_ns;
   }
   s.last_t_ns = x.t_ns;
-  if ((raw.has(Channel::accel) && !raw.accel_g.allFinite()) ||
-      (raw.has(Channel::gyro) && !raw.gyro_dps.allFinite()) ||
-      (raw.has(Channel::mag) && !raw.mag_uT.allFinite()) ||
-      (raw.has(Channel::temp) && !std::isfinite(raw.temp_c))) {
-    ++s.nonfinite;  // the estimators reject it (and count it); correct() leaves that channel out
-  }
+  const std::uint8_t bad = nonFiniteChannels(raw);
+  if (bad != 0) ++s.nonfinite;  // the estimators reject it (and count it)
   // Corrected with the calibration accepted before this sample, and sent before the estimators
   // take it: its latency does not include theirs (a solve every 25..100 samples).
-  correct(s, raw);
+  correct(s, raw, bad);
   if (flush_corrected) sink_.flush();
   s.pipe.update(x);
   const OnlineRun& run = s.pipe.run();
@@ -230,33 +239,29 @@ void Service::decideGyro(Sensor& s, std::int64_t t_ns) {
   sink_.onParams(ParamsUpdate{s.id, Kind::gyro, &a});
 }
 
-void Service::correct(const Sensor& s, const Sample& raw) {
+void Service::correct(const Sensor& s, const Sample& raw, std::uint8_t nonfinite) {
   CorrectedSample c;
   c.sensor_id = s.id;
   c.stamp_ns = raw.t_ns;
-  c.present = raw.present;
   // A channel with a NaN or infinity is left out (its present bit cleared), as the estimators
   // leave the sample out: a subscriber never receives a non-finite vector.
-  auto usable = [&](Channel ch, bool finite) {
-    if (!raw.has(ch)) return false;
-    if (!finite) c.present = static_cast<std::uint8_t>(c.present & ~bit(ch));
-    return finite;
-  };
-  if (usable(Channel::accel, raw.accel_g.allFinite())) {
+  c.present = static_cast<std::uint8_t>(raw.present & ~nonfinite);
+  auto usable = [&](Channel ch) { return (c.present & bit(ch)) != 0; };
+  if (usable(Channel::accel)) {
     const Accepted& a = s.acc[index(Kind::accel)];
     c.accepted[0] = a.valid;
     c.accel_g = a.valid ? a.est.cal.correct(raw.accel_g) : raw.accel_g;
     const double n = c.accel_g.norm();
     if (n > 0.0) c.accel_unit = c.accel_g / n;
   }
-  if (usable(Channel::gyro, raw.gyro_dps.allFinite())) {
+  if (usable(Channel::gyro)) {
     const Accepted& a = s.acc[index(Kind::gyro)];
     c.accepted[1] = a.valid;
     const Vec3 dps = a.valid ? Vec3((raw.gyro_dps - a.est.gyro_bias_dps).cwiseQuotient(a.est.gyro_scale))
                              : raw.gyro_dps;
     c.gyro_rad_s = kDegToRad * dps;
   }
-  if (usable(Channel::mag, raw.mag_uT.allFinite())) {
+  if (usable(Channel::mag)) {
     const Accepted& a = s.acc[index(Kind::mag)];
     c.accepted[2] = a.valid;
     c.mag_uT = a.valid ? Vec3(a.est.cal.correct(raw.mag_uT) * s.mag_scale) : raw.mag_uT;

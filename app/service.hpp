@@ -159,7 +159,8 @@ class Service {
   void decideEllipsoid(Sensor& s, Kind k, std::int64_t t_ns);
   void decideGyro(Sensor& s, std::int64_t t_ns);
   void emitStatus(Sensor& s, std::int64_t t_ns);
-  void correct(const Sensor& s, const Sample& raw);
+  /// Publishes raw corrected, without the channels in nonfinite (Channel bits).
+  void correct(const Sensor& s, const Sample& raw, std::uint8_t nonfinite);
 
   ServiceOptions options_;
   ServiceSink& sink_;

@@ -729,8 +729,7 @@ int main(int argc, char** argv) {
     else if (k == "--rounds") a.rounds = std::max(1, std::stoi(val()));
     else if (k == "--concurrent") a.concurrent = true;
     else if (k == "--phases" || k == "--taking") {
-      const std::set<std::string> known = k == "--phases" ? std::set<std::string>{"paced", "closed", "throughput"}
-                                                          : std::set<std::string>{"waitset", "listener"};
+      const std::set<std::string> known = k == "--phases" ? Args{}.phases : Args{}.taking;  // the defaults: all
       std::set<std::string>& chosen = k == "--phases" ? a.phases : a.taking;
       chosen.clear();
       std::stringstream list(val());
