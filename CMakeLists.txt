@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(imucal VERSION 0.1.0 LANGUAGES C CXX)  # C: idlc generates the DDS types in C
+project(imucal VERSION 0.2.0 LANGUAGES C CXX)  # C: idlc generates the DDS types in C
 
 # A default build type only when none is given (multi-config generators choose their own).
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -8,10 +8,17 @@ endif()
 
 option(IMUCAL_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(IMUCAL_BUILD_BENCH "Build the Google Benchmark programs and studies" ON)
+# OFF: the libraries without DDS (estimator, hardware, simulation, service) on Eigen and the
+# header-only nlohmann_json alone; no Cyclone DDS, CLI11 or gnuplot. transport, the imucal
+# command line (it publishes over DDS) and the DDS tests and benchmarks are left out.
+option(IMUCAL_WITH_DDS "Build the DDS transport and the imucal command line" ON)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 include(cmake/imucal_target.cmake)
+include(cmake/imucal_version.cmake)
+include(cmake/imucal_install.cmake)
+include(cmake/imucal_man.cmake)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
@@ -32,8 +39,12 @@ endif()
 add_subdirectory(estimator)
 add_subdirectory(simulation)
 add_subdirectory(hardware)
-add_subdirectory(transport)
-add_subdirectory(app)
+if(IMUCAL_WITH_DDS)
+  add_subdirectory(transport)
+  add_subdirectory(app)
+endif()
+imucal_install_package()
+include(cmake/imucal_package.cmake)
 
 if(IMUCAL_BUILD_TESTS)
   enable_testing()

@@ -34,3 +34,6 @@ target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 imucal_configure_target(imucal)
 imucal_use_tcmalloc(imucal)
+
+imucal_install_program(imucal)
+imucal_add_man_pages(imucal)

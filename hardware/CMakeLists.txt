@@ -13,3 +13,5 @@ target_include_directories(imucal_hardware PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(imucal_hardware PUBLIC imucal::estimator)
 imucal_configure_target(imucal_hardware)
+
+imucal_install_library(imucal_hardware hardware)

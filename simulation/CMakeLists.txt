@@ -9,3 +9,5 @@ target_include_directories(imucal_simulation PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(imucal_simulation PUBLIC imucal::estimator)
 imucal_configure_target(imucal_simulation)
+
+imucal_install_library(imucal_simulation simulation)

@@ -22,5 +22,7 @@ target_include_directories(imucal_transport
   PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(imucal_transport
   PUBLIC imucal::estimator
-  PRIVATE imucal_idl CycloneDDS::ddsc)
+  PRIVATE $<BUILD_INTERFACE:imucal_idl> CycloneDDS::ddsc)  # imucal.c is compiled in
 imucal_configure_target(imucal_transport)
+
+imucal_install_library(imucal_transport transport)
