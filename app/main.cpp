@@ -1,12 +1,69 @@
 // imucal: calibrate 9-DOF IMUs (accelerometer, gyroscope, magnetometer).
 #include "commands.hpp"
 
+#include <imucal/version.hpp>
+
+#include <algorithm>
 #include <cerrno>
+#include <cstddef>
 #include <cstdio>
 #include <cstring>
 #include <iostream>
+#include <limits>
 #include <string>
 #include <vector>
+
+namespace {
+
+/// "imucal 0.2.0", and " (git <describe>)" when built from a git checkout.
+std::string versionText() {
+  std::string text = std::string("imucal ") + imucal::kVersion;
+  if (imucal::kGitRevision[0] != '\0') text += std::string(" (git ") + imucal::kGitRevision + ")";
+  return text;
+}
+
+/// Levenshtein distance: the fewest insertions, deletions and substitutions from a to b.
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];  // row[i-1][j-1]
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = std::min({above + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+/// The root takes no positional argument, so a first argument that is not an option must name a
+/// command. One that names none is reported with the closest command when that is at most a
+/// third of the word's letters away ("imucal: unknown command 'calibrat'; did you mean
+/// 'calibrate'?"); returns whether it was reported.
+bool reportUnknownCommand(const CLI::App& root, int argc, char** argv) {
+  if (argc < 2 || argv[1][0] == '-') return false;
+  const std::string word = argv[1];
+  std::string closest;
+  std::size_t closest_distance = std::numeric_limits<std::size_t>::max();
+  for (const CLI::App* sub : root.get_subcommands([](const CLI::App*) { return true; })) {
+    if (sub->check_name(word)) return false;
+    const std::size_t d = editDistance(word, sub->get_name());
+    if (d < closest_distance) {
+      closest_distance = d;
+      closest = sub->get_name();
+    }
+  }
+  std::cerr << "imucal: unknown command '" << word << "'";
+  if (closest_distance <= std::max<std::size_t>(1, word.size() / 3)) {
+    std::cerr << "; did you mean '" << closest << "'?";
+  }
+  std::cerr << "\nRun 'imucal --help' for the list of commands.\n";
+  return true;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace imucal::app;
@@ -15,16 +72,20 @@ int main(int argc, char** argv) {
       "Sample files are CSV with a header naming columns from t,ax,ay,az,gx,gy,gz,mx,my,mz,temp\n"
       "(t in s), or headerless with --columns. Run 'imucal COMMAND --help' for each command."};
   root.require_subcommand(1);
+  root.set_version_flag("--version", versionText());
   std::vector<Command> commands{addDemoCommand(root), addSimulateCommand(root),
                                 addCalibrateCommand(root), addFit2dCommand(root),
                                 addTwoPointCommand(root), addGyroCommand(root),
                                 addRecordCommand(root), addEchoCommand(root), addReportCommand(root),
                                 addRunCommand(root)};
+  if (reportUnknownCommand(root, argc, argv)) return kExitUsage;
   try {
     root.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
     return root.exit(e);
   } catch (const CLI::CallForAllHelp& e) {
+    return root.exit(e);
+  } catch (const CLI::CallForVersion& e) {
     return root.exit(e);
   } catch (const CLI::ParseError& e) {
     root.exit(e);
