@@ -44,10 +44,12 @@ imucal_add_bench(bench_serial SOURCES bench_serial.cpp LIBS imucal::hardware)
 
 # DDS (issue 4): raw -> OnlinePipeline relay (or `--service CMD`) -> corrected across processes on
 # loopback, latency and throughput, next to ddsperf with the same config (docs/dds.md).
+if(IMUCAL_WITH_DDS)
 add_executable(bench_dds bench_dds.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp)
 target_link_libraries(bench_dds PRIVATE imucal::transport imucal::estimator imucal::simulation)
 imucal_configure_target(bench_dds)
 imucal_use_tcmalloc(bench_dds)  # like imucal: the benchmark's own writes and takes need the CPU too
+endif()
 
 # The service of `imucal run` in process, without DDS: CPU per raw sample for 1..1000 sensors.
 imucal_add_bench(bench_service SOURCES bench_service.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp

@@ -11,6 +11,8 @@ imucal_add_test(app_gyro_tests SOURCES test_cli_gyro.cpp LIBS imucal::hardware n
 add_dependencies(app_gyro_tests imucal)
 imucal_add_test(app_record_tests SOURCES test_cli_record.cpp LIBS imucal::hardware)
 add_dependencies(app_record_tests imucal)
+imucal_add_test(app_version_tests SOURCES test_cli_version.cpp LIBS imucal::estimator)
+add_dependencies(app_version_tests imucal)
 
 # The online pipeline of app/online.cpp (compiled in) on simulated streams.
 imucal_add_test(app_online_pipeline_tests
