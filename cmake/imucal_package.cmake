@@ -15,5 +15,9 @@ set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)       # Depends: from the binaries (dpkg-shlibdeps)
 # What the headers and the CMake package need (the tool runs without them), and gnuplot for
 # `imucal report`.
-set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "libeigen3-dev (>= 3.4), cyclonedds-dev, gnuplot-nox")
+if(IMUCAL_WITH_DDS)
+  set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "libeigen3-dev (>= 3.4), cyclonedds-dev, gnuplot-nox")
+else()
+  set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "libeigen3-dev (>= 3.4)")
+endif()
 include(CPack)

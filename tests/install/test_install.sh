@@ -7,7 +7,8 @@
 #      comma list) and refuses the next minor version;
 #   2. builds examples/consumer against the prefix; runs consumer_online on a simulated lab
 #      tumble and compares its biases with the simulator's truth; with DDS, runs consumer_params
-#      against a short `imucal run` on the loopback configuration (DDS domain 150);
+#      against a short `imucal run` (60 s of the simulator at 15x: the first params come after
+#      about 20 s) on the loopback configuration, DDS domain 150;
 #   3. configures a fresh -DIMUCAL_WITH_DDS=OFF build with Cyclone DDS and CLI11 hidden: no
 #      transport or imucal target. With IMUCAL_TEST_NO_DDS_BUILD=1 it also builds and installs
 #      that tree and builds and runs consumer_online against it.
@@ -59,7 +60,7 @@ endforeach()
 message(STATUS "imucal \${imucal_VERSION} at \${imucal_DIR}, DDS \${imucal_WITH_DDS}")
 CMAKE
   cmake -S "$dir" -B "$dir/build" -DCMAKE_PREFIX_PATH="$prefix" > "$dir/log" 2>&1 ||
-    { cat "$dir/log"; fail "find_package(imucal) in a fresh project"; }
+    { cat "$dir/log" >&2; fail "find_package(imucal) in a fresh project"; }
   grep "^-- imucal " "$dir/log"
 }
 
@@ -158,7 +159,7 @@ if [ -x "$tmp/consumer/consumer_params" ]; then
   pids+=($!)
   consumer=$!
   sleep 1  # the reader exists before the first accepted calibration
-  "$prefix/bin/imucal" run --domain 150 --duration 20 --speed 15 > "$tmp/run.out" 2> "$tmp/run.err" &
+  "$prefix/bin/imucal" run --domain 150 --duration 60 --speed 15 > "$tmp/run.out" 2> "$tmp/run.err" &
   pids+=($!)
   service=$!
   wait "$service" || { cat "$tmp/run.err"; fail "imucal run exited $?"; }
