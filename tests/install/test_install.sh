@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# test_install.sh SOURCE_DIR BUILD_DIR LIBDIR VERSION TARGETS [COMPILER_LAUNCHER]
-# (ctest: install_consume.) Installs the build BUILD_DIR as it is (never rebuilt) into a
-# temporary prefix, then:
+# test_install.sh [--no-dds-build] SOURCE_DIR BUILD_DIR LIBDIR VERSION TARGETS [COMPILER_LAUNCHER]
+# ctest install_consume: installs the build BUILD_DIR as it is (never rebuilt) into a temporary
+# prefix, then
 #   1. bin/imucal --version, pkg-config --exists imucal, and a fresh CMake project in which
 #      find_package(imucal VERSION CONFIG REQUIRED) defines imucal::<t> for each of TARGETS (a
 #      comma list) and refuses the next minor version;
@@ -10,10 +10,21 @@
 #      against a short `imucal run` (60 s of the simulator at 15x: the first params come after
 #      about 20 s) on the loopback configuration, DDS domain 150;
 #   3. configures a fresh -DIMUCAL_WITH_DDS=OFF build with Cyclone DDS and CLI11 hidden: no
-#      transport or imucal target. With IMUCAL_TEST_NO_DDS_BUILD=1 it also builds and installs
-#      that tree and builds and runs consumer_online against it.
+#      transport or imucal target, every other library there.
+# ctest install_no_dds (--no-dds-build; only with IMUCAL_TEST_NO_DDS_BUILD=1, else it skips with
+# exit 77: the build takes minutes): configures, builds and installs that OFF tree, checks its
+# package (no transport) and builds and runs consumer_online against it.
 # Every process it starts is killed by PID on exit, and the temporary folder is removed.
 set -euo pipefail
+mode=install
+if [ "${1:-}" = --no-dds-build ]; then
+  mode=no-dds-build
+  shift
+  if [ "${IMUCAL_TEST_NO_DDS_BUILD:-0}" != 1 ]; then
+    echo "install_no_dds skipped: set IMUCAL_TEST_NO_DDS_BUILD=1 to build and install -DIMUCAL_WITH_DDS=OFF (minutes)"
+    exit 77
+  fi
+fi
 src=$1 build=$2 libdir=$3 version=$4 targets=$5 launcher=${6:-}
 minor_version=${version%.*}
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/imucal-install-test.XXXXXX")
@@ -107,88 +118,94 @@ CMAKE
     }' || fail "consumer_online: a bias is further from the truth than its tolerance"
 }
 
-prefix=$tmp/prefix
-step "cmake --install $build --prefix <tmp>/prefix"
-cmake --install "$build" --prefix "$prefix" > "$tmp/install.log" || { cat "$tmp/install.log"; fail "cmake --install"; }
-for f in bin/imucal "$libdir/cmake/imucal/imucalConfig.cmake" "$libdir/cmake/imucal/imucalTargets.cmake" \
-         "$libdir/cmake/imucal/imucalConfigVersion.cmake" "$libdir/pkgconfig/imucal.pc" \
-         include/imucal/version.hpp include/imucal/estimator/online_ellipsoid.hpp \
-         share/imucal/idl/imucal.idl share/imucal/idl/imucal.h share/imucal/idl/imucal.c \
-         share/imucal/examples/cyclonedds-loopback.xml share/imucal/examples/imucal.env.example \
-         lib/systemd/system/imucal@.service share/man/man1/imucal.1 share/man/man1/imucal-run.1; do
-  [ -e "$prefix/$f" ] || fail "not installed: $f"
-done
-for t in ${targets//,/ }; do
-  [ -e "$prefix/$libdir/libimucal_$t.a" ] || fail "not installed: $libdir/libimucal_$t.a"
-done
-grep -q "^ExecStart=$prefix/bin/imucal run " "$prefix/lib/systemd/system/imucal@.service" ||
-  fail "the unit's ExecStart does not name $prefix/bin/imucal"
+# configure_off: a fresh -DIMUCAL_WITH_DDS=OFF build folder $tmp/off, Cyclone DDS and CLI11
+# hidden; no DDS target, every library of TARGETS but transport.
+configure_off() {
+  step "-DIMUCAL_WITH_DDS=OFF: configure from scratch without Cyclone DDS and CLI11"
+  off=$tmp/off
+  cmake -S "$src" -B "$off" -DIMUCAL_WITH_DDS=OFF -DCMAKE_DISABLE_FIND_PACKAGE_CycloneDDS=ON \
+    -DCMAKE_DISABLE_FIND_PACKAGE_CLI11=ON -DIMUCAL_BUILD_TESTS=OFF -DIMUCAL_BUILD_BENCH=OFF \
+    "${cmake_args[@]}" > "$tmp/off.log" 2>&1 || { cat "$tmp/off.log"; fail "configuring with -DIMUCAL_WITH_DDS=OFF"; }
+  cmake --build "$off" --target help > "$tmp/off-targets.txt"
+  if grep -Eq '^\.\.\. (imucal|imucal_transport|imucal_idl)( |$)' "$tmp/off-targets.txt"; then
+    fail "-DIMUCAL_WITH_DDS=OFF configures a DDS target: $(grep -E '^\.\.\. (imucal|imucal_transport|imucal_idl)( |$)' "$tmp/off-targets.txt")"
+  fi
+  off_targets=${targets/,transport/}
+  for t in ${off_targets//,/ }; do
+    grep -q "^\.\.\. imucal_$t$" "$tmp/off-targets.txt" || fail "-DIMUCAL_WITH_DDS=OFF has no imucal_$t"
+  done
+}
 
-step "imucal --version"
-v=$("$prefix/bin/imucal" --version) || fail "imucal --version"
-echo "$v"
-[[ "$v" =~ ^imucal\ ${version//./\\.}(\ \(git\ [^\)]+\))?$ ]] || fail "imucal --version printed '$v'"
+install_and_consume() {
+  prefix=$tmp/prefix
+  step "cmake --install $build --prefix <tmp>/prefix"
+  cmake --install "$build" --prefix "$prefix" > "$tmp/install.log" || { cat "$tmp/install.log"; fail "cmake --install"; }
+  for f in bin/imucal "$libdir/cmake/imucal/imucalConfig.cmake" "$libdir/cmake/imucal/imucalTargets.cmake" \
+           "$libdir/cmake/imucal/imucalConfigVersion.cmake" "$libdir/pkgconfig/imucal.pc" \
+           include/imucal/version.hpp include/imucal/estimator/online_ellipsoid.hpp \
+           share/imucal/idl/imucal.idl share/imucal/idl/imucal.h share/imucal/idl/imucal.c \
+           share/imucal/examples/cyclonedds-loopback.xml share/imucal/examples/imucal.env.example \
+           lib/systemd/system/imucal@.service share/man/man1/imucal.1 share/man/man1/imucal-run.1; do
+    [ -e "$prefix/$f" ] || fail "not installed: $f"
+  done
+  for t in ${targets//,/ }; do
+    [ -e "$prefix/$libdir/libimucal_$t.a" ] || fail "not installed: $libdir/libimucal_$t.a"
+  done
+  grep -q "^ExecStart=$prefix/bin/imucal run " "$prefix/lib/systemd/system/imucal@.service" ||
+    fail "the unit's ExecStart does not name $prefix/bin/imucal"
 
-step "pkg-config"
-export PKG_CONFIG_PATH=$prefix/$libdir/pkgconfig
-pkg-config --exists imucal || fail "pkg-config --exists imucal"
-[ "$(pkg-config --modversion imucal)" = "$version" ] || fail "pkg-config --modversion imucal"
-pkg-config --cflags --libs imucal
-pkg-config --cflags imucal | grep -q -- "-I$prefix/include" || fail "imucal.pc's Cflags do not name $prefix/include"
+  step "imucal --version"
+  v=$("$prefix/bin/imucal" --version) || fail "imucal --version"
+  echo "$v"
+  [[ "$v" =~ ^imucal\ ${version//./\\.}(\ \(git\ [^\)]+\))?$ ]] || fail "imucal --version printed '$v'"
 
-step "find_package(imucal $minor_version CONFIG REQUIRED): ${targets//,/ }"
-found=$(check_package "$prefix" "$targets" "") || exit 1
-echo "$found"
+  step "pkg-config"
+  export PKG_CONFIG_PATH=$prefix/$libdir/pkgconfig
+  pkg-config --exists imucal || fail "pkg-config --exists imucal"
+  [ "$(pkg-config --modversion imucal)" = "$version" ] || fail "pkg-config --modversion imucal"
+  pkg-config --cflags --libs imucal
+  pkg-config --cflags imucal | grep -q -- "-I$prefix/include" || fail "imucal.pc's Cflags do not name $prefix/include"
 
-step "examples/consumer against the prefix"
-cmake -S "$src/examples/consumer" -B "$tmp/consumer" -DCMAKE_PREFIX_PATH="$prefix" "${cmake_args[@]}" \
-  > "$tmp/consumer.log" 2>&1 || { cat "$tmp/consumer.log"; fail "configuring examples/consumer"; }
-cmake --build "$tmp/consumer" -j "$jobs" >> "$tmp/consumer.log" 2>&1 || { cat "$tmp/consumer.log"; fail "building examples/consumer"; }
-[ -x "$tmp/consumer/consumer_online_pc" ] || fail "consumer_online_pc (linked through pkg-config) was not built"
+  step "find_package(imucal $minor_version CONFIG REQUIRED): ${targets//,/ }"
+  found=$(check_package "$prefix" "$targets" "") || exit 1
+  echo "$found"
 
-step "consumer_online on a simulated lab tumble"
-"$prefix/bin/imucal" simulate --case lab --samples 1000 --seed 1 --out "$tmp/lab.csv" --truth "$tmp/truth.json" \
-  2> "$tmp/simulate.err" || { cat "$tmp/simulate.err"; fail "imucal simulate"; }
-run_consumer_online "$tmp/consumer/consumer_online" "$tmp/lab.csv" "$tmp/truth.json"
-"$tmp/consumer/consumer_online_pc" "$tmp/lab.csv" > "$tmp/pc.out" || fail "consumer_online_pc"
+  step "examples/consumer against the prefix"
+  cmake -S "$src/examples/consumer" -B "$tmp/consumer" -DCMAKE_PREFIX_PATH="$prefix" "${cmake_args[@]}" \
+    > "$tmp/consumer.log" 2>&1 || { cat "$tmp/consumer.log"; fail "configuring examples/consumer"; }
+  cmake --build "$tmp/consumer" -j "$jobs" >> "$tmp/consumer.log" 2>&1 || { cat "$tmp/consumer.log"; fail "building examples/consumer"; }
+  [ -x "$tmp/consumer/consumer_online_pc" ] || fail "consumer_online_pc (linked through pkg-config) was not built"
 
-if [ -x "$tmp/consumer/consumer_params" ]; then
-  step "consumer_params against imucal run (DDS domain 150, loopback)"
-  export CYCLONEDDS_URI=file://$prefix/share/imucal/examples/cyclonedds-loopback.xml
-  "$tmp/consumer/consumer_params" --domain 150 --count 3 --timeout 60 > "$tmp/params.out" 2> "$tmp/params.err" &
-  pids+=($!)
-  consumer=$!
-  sleep 1  # the reader exists before the first accepted calibration
-  "$prefix/bin/imucal" run --domain 150 --duration 60 --speed 15 > "$tmp/run.out" 2> "$tmp/run.err" &
-  pids+=($!)
-  service=$!
-  wait "$service" || { cat "$tmp/run.err"; fail "imucal run exited $?"; }
-  cat "$tmp/run.err"
-  rc=0
-  wait "$consumer" || rc=$?
-  cat "$tmp/params.out"
-  [ "$rc" -eq 0 ] || { cat "$tmp/params.err"; fail "consumer_params exited $rc"; }
-  [ "$(grep -c '^params imu0 ' "$tmp/params.out")" -ge 3 ] || fail "consumer_params printed fewer than 3 params of imu0"
-else
-  [[ "$found" != *"DDS ON"* ]] || fail "the package has DDS but consumer_params was not built"
-fi
+  step "consumer_online on a simulated lab tumble"
+  "$prefix/bin/imucal" simulate --case lab --samples 1000 --seed 1 --out "$tmp/lab.csv" --truth "$tmp/truth.json" \
+    2> "$tmp/simulate.err" || { cat "$tmp/simulate.err"; fail "imucal simulate"; }
+  run_consumer_online "$tmp/consumer/consumer_online" "$tmp/lab.csv" "$tmp/truth.json"
+  "$tmp/consumer/consumer_online_pc" "$tmp/lab.csv" > "$tmp/pc.out" || fail "consumer_online_pc"
 
-step "-DIMUCAL_WITH_DDS=OFF: configure from scratch without Cyclone DDS and CLI11"
-off=$tmp/off
-cmake -S "$src" -B "$off" -DIMUCAL_WITH_DDS=OFF -DCMAKE_DISABLE_FIND_PACKAGE_CycloneDDS=ON \
-  -DCMAKE_DISABLE_FIND_PACKAGE_CLI11=ON -DIMUCAL_BUILD_TESTS=OFF -DIMUCAL_BUILD_BENCH=OFF \
-  "${cmake_args[@]}" > "$tmp/off.log" 2>&1 || { cat "$tmp/off.log"; fail "configuring with -DIMUCAL_WITH_DDS=OFF"; }
-cmake --build "$off" --target help > "$tmp/off-targets.txt"
-if grep -Eq '^\.\.\. (imucal|imucal_transport|imucal_idl)( |$)' "$tmp/off-targets.txt"; then
-  fail "-DIMUCAL_WITH_DDS=OFF configures a DDS target: $(grep -E '^\.\.\. (imucal|imucal_transport|imucal_idl)( |$)' "$tmp/off-targets.txt")"
-fi
-off_targets=${targets/,transport/}
-for t in ${off_targets//,/ }; do
-  grep -q "^\.\.\. imucal_$t$" "$tmp/off-targets.txt" || fail "-DIMUCAL_WITH_DDS=OFF has no imucal_$t"
-done
+  if [ -x "$tmp/consumer/consumer_params" ]; then
+    step "consumer_params against imucal run (DDS domain 150, loopback)"
+    export CYCLONEDDS_URI=file://$prefix/share/imucal/examples/cyclonedds-loopback.xml
+    "$tmp/consumer/consumer_params" --domain 150 --count 3 --timeout 60 > "$tmp/params.out" 2> "$tmp/params.err" &
+    pids+=($!)
+    consumer=$!
+    sleep 1  # the reader exists before the first accepted calibration
+    "$prefix/bin/imucal" run --domain 150 --duration 60 --speed 15 > "$tmp/run.out" 2> "$tmp/run.err" &
+    pids+=($!)
+    service=$!
+    wait "$service" || { cat "$tmp/run.err"; fail "imucal run exited $?"; }
+    cat "$tmp/run.err"
+    rc=0
+    wait "$consumer" || rc=$?
+    cat "$tmp/params.out"
+    [ "$rc" -eq 0 ] || { cat "$tmp/params.err"; fail "consumer_params exited $rc"; }
+    [ "$(grep -c '^params imu0 ' "$tmp/params.out")" -ge 3 ] || fail "consumer_params printed fewer than 3 params of imu0"
+  else
+    [[ "$found" != *"DDS ON"* ]] || fail "the package has DDS but consumer_params was not built"
+  fi
+}
 
-if [ "${IMUCAL_TEST_NO_DDS_BUILD:-0}" = 1 ]; then
-  step "-DIMUCAL_WITH_DDS=OFF: build and install (IMUCAL_TEST_NO_DDS_BUILD=1)"
+build_off() {
+  step "-DIMUCAL_WITH_DDS=OFF: build and install"
   cmake --build "$off" -j "$jobs" > "$tmp/off-build.log" 2>&1 || { tail -50 "$tmp/off-build.log"; fail "building with -DIMUCAL_WITH_DDS=OFF"; }
   cmake --install "$off" --prefix "$tmp/off-prefix" > "$tmp/off-install.log" || fail "installing the OFF build"
   [ ! -e "$tmp/off-prefix/bin/imucal" ] || fail "the OFF build installed bin/imucal"
@@ -200,5 +217,16 @@ if [ "${IMUCAL_TEST_NO_DDS_BUILD:-0}" = 1 ]; then
   cmake --build "$tmp/off-consumer" -j "$jobs" --target consumer_online >> "$tmp/off-consumer.log" 2>&1 ||
     { cat "$tmp/off-consumer.log"; fail "building consumer_online (OFF)"; }
   run_consumer_online "$tmp/off-consumer/consumer_online" "$tmp/lab.csv" "$tmp/truth.json"
+}
+
+if [ "$mode" = install ]; then
+  install_and_consume
+  configure_off
+else
+  step "a simulated lab tumble (the build's imucal)"
+  "$build/bin/imucal" simulate --case lab --samples 1000 --seed 1 --out "$tmp/lab.csv" --truth "$tmp/truth.json" \
+    2> "$tmp/simulate.err" || { cat "$tmp/simulate.err"; fail "imucal simulate"; }
+  configure_off
+  build_off
 fi
 step "done"
