@@ -32,6 +32,7 @@ endif()
 add_subdirectory(estimator)
 add_subdirectory(simulation)
 add_subdirectory(hardware)
+add_subdirectory(service)
 add_subdirectory(transport)
 add_subdirectory(app)
 

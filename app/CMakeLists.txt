@@ -1,36 +1,49 @@
-# The imucal command line: where estimator, simulation and hardware meet.
+# app/: the imucal command line. The offline jobs (offline/) and the report (report/) are
+# libraries of their own, so the commands stay thin and the tests and studies can link the jobs.
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
+
+# The offline jobs: calibrate (the lab's table), the params and truth files, gyro segment timing,
+# the online trace.
+add_library(imucal_offline STATIC
+  offline/calibrate.cpp
+  offline/json_io.cpp
+  offline/gyro_timing.cpp
+  offline/online_trace.cpp
+  offline/sample_input.cpp
+  offline/progress.cpp
+)
+target_include_directories(imucal_offline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/offline)
+target_link_libraries(imucal_offline PUBLIC imucal::estimator imucal::simulation imucal::hardware
+  nlohmann_json::nlohmann_json)
+imucal_configure_target(imucal_offline)
+
+# imucal report: figures (gnuplot at run time) and the HTML page.
+add_library(imucal_report STATIC
+  report/plot.cpp
+  report/html.cpp
+  report/trace_file.cpp
+  report/sections.cpp
+)
+target_include_directories(imucal_report PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/report)
+target_link_libraries(imucal_report PUBLIC imucal_offline)
+imucal_configure_target(imucal_report)
 
 add_executable(imucal
   main.cpp
   input.cpp
-  json_io.cpp
-  calibrate.cpp
   cmd_calibrate.cpp
   cmd_simulate.cpp
   cmd_fit2d.cpp
   cmd_two_point.cpp
   cmd_gyro.cpp
-  gyro_timing.cpp
-  online.cpp
-  sources.cpp
   cmd_record.cpp
   cmd_echo.cpp
   simulate_publish.cpp
-  progress.cpp
   cmd_report.cpp
-  report/plot.cpp
-  report/html.cpp
-  report/trace_file.cpp
-  report/sections.cpp
-  state_file.cpp
-  service.cpp
   cmd_run.cpp
-  dds_sink.cpp
 )
-target_link_libraries(imucal PRIVATE imucal::estimator imucal::simulation imucal::hardware
-  imucal::transport
-  CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(imucal PRIVATE imucal_offline imucal_report imucal::service imucal::transport
+  CLI11::CLI11)
 imucal_configure_target(imucal)
 imucal_use_tcmalloc(imucal)

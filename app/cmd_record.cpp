@@ -18,8 +18,8 @@
 
 #include "commands.hpp"
 #include "stop_signals.hpp"
-#include "sources.hpp"
-#include "span_clock.hpp"
+#include <imucal/service/sources.hpp>
+#include <imucal/service/span_clock.hpp>
 
 namespace imucal::app {
 
@@ -50,7 +50,7 @@ int fail(const std::string& msg, int code = kExitFailed) {
 
 
 int runRecord(const RecordArgs& a) {
-  auto opened = openSource(a.source);
+  auto opened = service::openSource(a.source);
   if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
   std::unique_ptr<hw::SampleSource> src = std::move(opened).value();
 
@@ -84,7 +84,7 @@ int runRecord(const RecordArgs& a) {
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
   auto last_flush = start;
-  SpanClock span(start);
+  service::SpanClock span(start);
   const auto duration_ns = static_cast<std::int64_t>(a.duration_s * 1e9);
   std::size_t written = 0;
   std::size_t incomplete = 0;
@@ -137,7 +137,7 @@ int runRecord(const RecordArgs& a) {
   const bool kept = rc == kExitOk;  // a failed rename set rc
   const hw::SourceStatus st = src->status();
   std::cerr << "recorded " << counted(written, "sample") << " from " << src->describe() << " to "
-            << (kept ? a.out : partial) << "; " << describeDrops(st);
+            << (kept ? a.out : partial) << "; " << service::describeDrops(st);
   if (incomplete != 0) std::cerr << "; " << incomplete << " incomplete samples not written";
   if (st.state == hw::SourceState::stopped) std::cerr << " (stopped by a signal)";
   if (!kept) std::cerr << "; cut short: " << a.out << " was left as it was";
@@ -151,7 +151,7 @@ Command addRecordCommand(CLI::App& root) {
   auto a = std::make_shared<RecordArgs>();
   CLI::App* cmd = root.add_subcommand(
       "record", "Record the samples of a source (device, replay or simulator) to a sample CSV");
-  cmd->footer(sourceSpecHelp() +
+  cmd->footer(service::sourceSpecHelp() +
               "\nThe file gets a header and one line a sample in engineering units (t in s,\n"
               "accel g, gyro deg/s, mag uT, temp C); it is flushed every 0.5 s. Ctrl-C stops\n"
               "the recording cleanly. The samples go to FILE.partial while recording, which\n"

@@ -14,9 +14,10 @@
 #include "commands.hpp"
 #include "json_io.hpp"
 #include "progress.hpp"
-#include "report/html.hpp"
-#include "report/plot.hpp"
-#include "report/sections.hpp"
+#include "html.hpp"
+#include "plot.hpp"
+#include "input.hpp"
+#include "sections.hpp"
 
 namespace imucal::app {
 

@@ -16,18 +16,19 @@
 #include "commands.hpp"
 #include "json_io.hpp"
 #include "stop_signals.hpp"
-#include "dds_sink.hpp"
-#include "service.hpp"
-#include "sources.hpp"
+#include <imucal/transport/service_bridge.hpp>
+#include <imucal/service/run_loop.hpp>
+#include <imucal/service/service.hpp>
+#include <imucal/service/sources.hpp>
 
 namespace imucal::app {
 
 namespace {
 
-std::atomic<RunStop*> g_stop{nullptr};
+std::atomic<service::RunStop*> g_stop{nullptr};
 
 extern "C" void onRunSignal(int /*sig*/) {
-  if (RunStop* s = g_stop.load()) s->stop();  // an atomic store and the source's stop()
+  if (service::RunStop* s = g_stop.load()) s->stop();  // an atomic store and the source's stop()
 }
 
 struct RunArgs {
@@ -54,7 +55,7 @@ const char* shortState(OnlineState s) {
   return s == OnlineState::calibrated ? "calibrated" : (s == OnlineState::converging ? "converging" : "collecting");
 }
 
-std::string sensorLine(const SensorSummary& m) {
+std::string sensorLine(const service::SensorSummary& m) {
   std::ostringstream os;
   os.setf(std::ios::fixed);
   os << m.id << ": " << m.samples << " samples";
@@ -78,7 +79,7 @@ std::string sensorLine(const SensorSummary& m) {
 /// The live status on a terminal: one line per sensor (an aggregate beyond 8 sensors), redrawn.
 class LiveLine {
  public:
-  void draw(const Service& svc) {
+  void draw(const service::Service& svc) {
     const auto sum = svc.summary();
     std::string text;
     if (lines_ > 0) text += "\x1b[" + std::to_string(lines_) + "F";  // back to the first line
@@ -118,7 +119,7 @@ class LiveLine {
 
 /// The source text with realtime=0 for sim and replay (the service paces them by --speed).
 Result<std::string, std::string> unpacedSpec(const std::string& text) {
-  auto spec = parseSourceSpec(text);
+  auto spec = service::parseSourceSpec(text);
   if (!spec) return Unexpected{spec.error()};
   if ((spec.value().kind == "sim" || spec.value().kind == "replay") && spec.value().params.count("realtime") == 0) {
     return text + (text.find('?') == std::string::npos ? "?realtime=0" : "&realtime=0");
@@ -138,7 +139,7 @@ int runRun(const RunArgs& a) {
     }
   }
 
-  ServiceOptions so;
+  service::ServiceOptions so;
   so.online.forgetting_time_s = a.forgetting_s;
   if (a.field_uT > 0.0) {
     so.online.mag_radius = a.field_uT;
@@ -147,17 +148,17 @@ int runRun(const RunArgs& a) {
 
   // The state file first: a bad one, or one that cannot be written, stops the command before
   // anything is written.
-  if (auto spec = parseSourceSpec(a.source); spec && spec.value().kind == "replay") {
+  if (auto spec = service::parseSourceSpec(a.source); spec && spec.value().kind == "replay") {
     if (std::string why = outputClash({{"the replay file", spec.value().target}}, {{"--state", a.state}}); !why.empty()) {
       return fail(why, kExitUsage);
     }
   }
   if (!a.state.empty()) {
-    if (auto why = checkStateWritable(a.state)) return fail("--state " + a.state + ": cannot save the state: " + *why);
+    if (auto why = service::checkStateWritable(a.state)) return fail("--state " + a.state + ": cannot save the state: " + *why);
   }
-  std::optional<ServiceState> resumed;
+  std::optional<service::ServiceState> resumed;
   if (!a.state.empty() && !a.reset) {
-    auto loaded = loadStateFile(a.state);
+    auto loaded = service::loadStateFile(a.state);
     if (!loaded) {
       return fail("cannot resume: " + loaded.error() +
                   "\n  the file is left as it is; if it is the state of an earlier run, --reset starts from scratch "
@@ -175,7 +176,7 @@ int runRun(const RunArgs& a) {
       if (why.rfind("unknown source", 0) == 0) why += "; run also takes dds (every sensor_id on imucal/raw)";
       return fail(why, kExitUsage);
     }
-    auto opened = openSource(spec.value());
+    auto opened = service::openSource(spec.value());
     if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
     src = std::move(opened).value();
   }
@@ -183,7 +184,7 @@ int runRun(const RunArgs& a) {
   // DDS: one participant (the transport's configuration: the repository's loopback one unless
   // CYCLONEDDS_URI says otherwise), the three writers and, for --source dds, the raw reader.
   std::optional<transport::Participant> participant;
-  std::optional<DdsSink> dds_sink;
+  std::optional<transport::DdsSink> dds_sink;
   std::optional<transport::RawReader> raw_reader;
   try {
     participant.emplace(static_cast<std::uint32_t>(a.domain));
@@ -195,24 +196,24 @@ int runRun(const RunArgs& a) {
   } catch (const std::exception& e) {
     return fail(std::string("DDS (domain ") + std::to_string(a.domain) + "): " + e.what());
   }
-  Service service(so, *dds_sink);
+  service::Service svc(so, *dds_sink);
   if (resumed) {
-    if (auto why = service.restore(*resumed)) {
+    if (auto why = svc.restore(*resumed)) {
       return fail("cannot resume from " + a.state + ": " + *why +
                   "\n  the file is left as it is; --reset starts from scratch and overwrites it");
     }
     std::ostringstream os;
     os << "resumed from " << a.state << ":";
-    for (const auto& m : service.summary()) {
+    for (const auto& m : svc.summary()) {
       os << " " << m.id << " (" << m.samples << " samples; accel v" << m.version[0] << ", gyro v" << m.version[1]
          << ", mag v" << m.version[2] << ")";
     }
     std::cerr << "imucal run: " << os.str() << '\n';
-    service.publishAccepted();
-    service.flush();
+    svc.publishAccepted();
+    svc.flush();
   }
 
-  RunStop stop;
+  service::RunStop stop;
   if (src) stop.attach(src.get());
   g_stop.store(&stop);
   struct ClearStop {
@@ -220,7 +221,7 @@ int runRun(const RunArgs& a) {
   } clear_stop;  // declared first: cleared after the handlers are restored
   const ScopedStopSignals signals(onRunSignal);
 
-  RunLoopOptions lo;
+  service::RunLoopOptions lo;
   lo.speed = speed;
   lo.duration_s = a.duration_s;
   lo.sensor_id = a.sensor_id;
@@ -230,7 +231,7 @@ int runRun(const RunArgs& a) {
   lo.on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
   LiveLine live;
   if (::isatty(STDERR_FILENO) == 1) {
-    lo.on_tick = [&live](const Service& svc, bool final) {
+    lo.on_tick = [&live](const service::Service& svc, bool final) {
       if (final) {
         live.clear();
       } else {
@@ -238,12 +239,12 @@ int runRun(const RunArgs& a) {
       }
     };
   }
-  const RunLoopResult res = src ? runSourceLoop(service, *src, lo, stop) : runDdsLoop(service, *raw_reader, lo, stop);
-  for (const auto& m : service.summary()) std::cerr << sensorLine(m) << '\n';
+  const service::RunLoopResult res = src ? service::runSourceLoop(svc, *src, lo, stop) : transport::runDdsLoop(svc, *raw_reader, lo, stop);
+  for (const auto& m : svc.summary()) std::cerr << sensorLine(m) << '\n';
   std::cerr << "imucal run: " << counted(res.samples, "sample") << " from "
-            << (src ? src->describe() : "imucal/raw (" + std::to_string(service.sensors()) + " sensors)");
-  if (src) std::cerr << "; " << describeDrops(src->status());
-  if (service.dropped() != 0) std::cerr << "; " << service.dropped() << " without a time stamp dropped";
+            << (src ? src->describe() : "imucal/raw (" + std::to_string(svc.sensors()) + " sensors)");
+  if (src) std::cerr << "; " << service::describeDrops(src->status());
+  if (svc.dropped() != 0) std::cerr << "; " << svc.dropped() << " without a time stamp dropped";
   if (dds_sink->errors() != 0) std::cerr << "; " << dds_sink->errors() << " DDS write errors (first: " << dds_sink->firstError() << ")";
   if (!a.state.empty() && res.ok) std::cerr << "; state saved to " << a.state << " (" << counted(res.saves, "save") << ")";
   if (res.stopped) std::cerr << " (stopped by a signal)";
@@ -262,7 +263,7 @@ Command addRunCommand(CLI::App& root) {
   auto a = std::make_shared<RunArgs>();
   CLI::App* cmd = root.add_subcommand(
       "run", "The calibration service: calibrate a live stream sample by sample, publish the result");
-  cmd->footer(sourceSpecHelp() +
+  cmd->footer(service::sourceSpecHelp() +
               "  dds   raw samples of every sensor_id on imucal/raw (DDS)\n"
               "\nThe default source is the simulator's service scenario (tumble, stillness, a\n"
               "magnetic disturbance, a drifting hard iron, gyro bias and scale). sim and replay\n"

@@ -2,6 +2,9 @@
 // The imucal subcommands. Each adds itself to the root app and returns how to run it; only
 // app/ turns errors into exit codes (0 success, 1 the job failed, 2 bad usage).
 #include <CLI/CLI.hpp>
+
+#include "wording.hpp"
+
 #include <functional>
 #include <string>
 
@@ -40,10 +43,6 @@ int simulateGyroCase(const std::string& scenario, const sim::GyroCaseOptions& op
 }  // namespace imucal::app
 
 namespace imucal::app {
-/// "1 sample", "2 samples": a count with its noun in the right number.
-inline std::string counted(std::size_t n, const std::string& noun) {
-  return std::to_string(n) + " " + noun + (n == 1 ? "" : "s");
-}
 /// A number in [lo, hi] for a floating-point option. Unlike CLI::Range it refuses NaN (which
 /// passes every comparison) and names its bounds in short form, not as 300 digits of DBL_MAX.
 CLI::Validator finiteRange(double lo, double hi);

@@ -21,10 +21,9 @@ target_link_libraries(study_ellipsoid_efficiency PRIVATE imucal::estimator imuca
                       CLI11::CLI11 nlohmann_json::nlohmann_json)
 imucal_configure_target(study_ellipsoid_efficiency)
 
-imucal_add_bench(bench_gyro SOURCES bench_gyro.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp
-                 LIBS imucal::estimator imucal::simulation)
+imucal_add_bench(bench_gyro SOURCES bench_gyro.cpp LIBS imucal::estimator imucal::simulation)
 # 24 h stability of the online pipeline (issue 3, Stability); --hours 0.2 runs as a ctest test.
-add_executable(study_stability study_stability.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp)
+add_executable(study_stability study_stability.cpp)
 target_link_libraries(study_stability PRIVATE imucal::estimator imucal::simulation CLI11::CLI11)
 imucal_configure_target(study_stability)
 add_test(NAME study_stability_short COMMAND study_stability --hours 0.2 --checkpoint-s 60)
@@ -44,13 +43,12 @@ imucal_add_bench(bench_serial SOURCES bench_serial.cpp LIBS imucal::hardware)
 
 # DDS (issue 4): raw -> OnlinePipeline relay (or `--service CMD`) -> corrected across processes on
 # loopback, latency and throughput, next to ddsperf with the same config (docs/dds.md).
-add_executable(bench_dds bench_dds.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp)
+add_executable(bench_dds bench_dds.cpp)
 target_link_libraries(bench_dds PRIVATE imucal::transport imucal::estimator imucal::simulation)
 imucal_configure_target(bench_dds)
 imucal_use_tcmalloc(bench_dds)  # like imucal: the benchmark's own writes and takes need the CPU too
 
 # The service of `imucal run` in process, without DDS: CPU per raw sample for 1..1000 sensors.
-imucal_add_bench(bench_service SOURCES bench_service.cpp ${PROJECT_SOURCE_DIR}/app/online.cpp
-                 ${PROJECT_SOURCE_DIR}/app/service.cpp ${PROJECT_SOURCE_DIR}/app/state_file.cpp
-                 LIBS imucal::estimator imucal::simulation imucal::hardware nlohmann_json::nlohmann_json)
+imucal_add_bench(bench_service SOURCES bench_service.cpp
+                 LIBS imucal::service imucal::simulation imucal::hardware)
 imucal_use_tcmalloc(bench_service)  # the allocator imucal runs with

@@ -12,7 +12,7 @@
 // thread) instead of a waitset thread.
 // This process writes imucal/raw and reads imucal/corrected. The process in the middle is, by
 // default, this program re-executed as a relay (`bench_dds --relay`): it takes imucal/raw, runs
-// app::OnlinePipeline (the estimators of `imucal calibrate --method online`, one per sensor_id)
+// OnlinePipeline (the estimators of `imucal calibrate --method online`, one per sensor_id)
 // on every sample, corrects it with the current estimates (transport::correct) and writes
 // imucal/corrected. With --service, that command is started instead (e.g. `imucal run --source
 // dds`); it must copy the raw stamp into the corrected stamp.
@@ -61,7 +61,7 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "../app/online.hpp"
+#include <imucal/estimator/online_pipeline.hpp>
 #include "service_streams.hpp"
 
 extern char** environ;
@@ -86,11 +86,11 @@ extern "C" void onTerm(int /*sig*/) { g_stop = 1; }
 // --- the relay: raw -> pipeline -> corrected ---------------------------------------------------
 
 struct SensorState {
-  imucal::app::OnlinePipeline pipeline;
+  imucal::OnlinePipeline pipeline;
   std::int64_t last_t = -1;
 };
 
-tp::Correction correctionOf(const imucal::app::OnlineRun& run) {
+tp::Correction correctionOf(const imucal::OnlineRun& run) {
   tp::Correction k;
   if (run.accel && run.accel->estimate().state != imucal::OnlineState::collecting) {
     k.accel = run.accel->estimate().cal;
@@ -119,7 +119,7 @@ int relay(std::uint32_t domain, bool pipeline, bool batching, bool listener) {
   tp::RawReader in(p, {.reliable = std::nullopt, .depth = 4096});
   tp::CorrectedWriter out(p);
   std::unordered_map<std::string, SensorState> sensors;
-  imucal::app::OnlineSettings settings;
+  imucal::OnlineSettings settings;
   settings.rate_hz = 100.0;
   const std::uint8_t channels =
       static_cast<std::uint8_t>(static_cast<unsigned>(Channel::time) | static_cast<unsigned>(Channel::accel) |
@@ -135,7 +135,7 @@ int relay(std::uint32_t domain, bool pipeline, bool batching, bool listener) {
       if (raw.sensor_id.rfind("lat", 0) == 0) hop1.push_back(b0 - raw.sample.t_ns);  // latency phase
       auto it = sensors.find(raw.sensor_id);
       if (it == sensors.end()) {
-        it = sensors.emplace(raw.sensor_id, SensorState{imucal::app::OnlinePipeline(settings, channels)}).first;
+        it = sensors.emplace(raw.sensor_id, SensorState{imucal::OnlinePipeline(settings, channels)}).first;
       }
       SensorState& s = it->second;
       if (pipeline && raw.sample.t_ns > s.last_t) {  // the pipeline needs increasing stamps

@@ -16,7 +16,7 @@
 #include <imucal/estimator/stillness.hpp>
 #include <imucal/simulation/tumble.hpp>
 
-#include "../app/online.hpp"
+#include <imucal/estimator/online_pipeline.hpp>
 
 #include <cmath>
 #include <cstddef>
@@ -162,11 +162,11 @@ void BM_OnlinePipeline(benchmark::State& state) {
     state.SkipWithError("simulation failed");
     return;
   }
-  imucal::app::OnlineSettings settings;
+  imucal::OnlineSettings settings;
   settings.accel_radius = d.accel_cal.radius;
   settings.mag_radius = d.mag_cal.radius;
   settings.rate_hz = kRateHz;
-  imucal::app::OnlinePipeline pipe(settings, 0x0F);  // time, accel, gyro, mag
+  imucal::OnlinePipeline pipe(settings, 0x0F);  // time, accel, gyro, mag
   for (const Sample& s : d.samples) pipe.update(s);
   if (!pipe.run().gyro) {
     state.SkipWithError("gyro filter did not start");

@@ -15,7 +15,8 @@
 #include <string>
 #include <vector>
 
-#include "../app/service.hpp"
+#include <imucal/service/service.hpp>
+#include <imucal/service/state_file.hpp>
 #include "service_streams.hpp"
 
 namespace {
@@ -27,8 +28,8 @@ const std::vector<std::vector<Sample>>& data() {
   return d;
 }
 
-imucal::app::ServiceOptions options() {
-  imucal::app::ServiceOptions o;
+imucal::service::ServiceOptions options() {
+  imucal::service::ServiceOptions o;
   o.online.rate_hz = 100.0;
   return o;
 }
@@ -40,7 +41,7 @@ std::vector<std::string> ids(std::size_t k) {
 }
 
 /// Feeds samples [from, to) of every sensor, round robin (sample k of every sensor, then k + 1).
-void feed(imucal::app::Service& svc, const std::vector<std::string>& id, std::size_t from, std::size_t to) {
+void feed(imucal::service::Service& svc, const std::vector<std::string>& id, std::size_t from, std::size_t to) {
   const auto& d = data();
   for (std::size_t k = from; k < to; ++k) {
     for (std::size_t i = 0; i < id.size(); ++i) svc.update(id[i], d[i % d.size()][k]);
@@ -50,10 +51,10 @@ void feed(imucal::app::Service& svc, const std::vector<std::string>& id, std::si
 void BM_ServiceStartup(benchmark::State& state) {
   const auto id = ids(static_cast<std::size_t>(state.range(0)));
   (void)data();  // simulated before the clock runs
-  imucal::app::NullSink sink;
+  imucal::service::NullSink sink;
   for (auto _ : state) {
     state.PauseTiming();
-    auto svc = std::make_unique<imucal::app::Service>(options(), sink);
+    auto svc = std::make_unique<imucal::service::Service>(options(), sink);
     state.ResumeTiming();
     feed(*svc, id, 0, 500);
     state.PauseTiming();
@@ -66,8 +67,8 @@ BENCHMARK(BM_ServiceStartup)->Arg(1)->Arg(100)->Arg(1000)->Unit(benchmark::kMill
 
 void BM_ServiceSteady(benchmark::State& state) {
   const auto id = ids(static_cast<std::size_t>(state.range(0)));
-  imucal::app::NullSink sink;
-  imucal::app::Service svc(options(), sink);
+  imucal::service::NullSink sink;
+  imucal::service::Service svc(options(), sink);
   feed(svc, id, 0, 3000);
   std::size_t k = 3000;
   for (auto _ : state) {
@@ -83,8 +84,8 @@ BENCHMARK(BM_ServiceSteady)->Arg(1)->Arg(100)->Arg(1000)->Unit(benchmark::kMilli
 /// where the service runs) and the JSON encoding (encodeState) apart.
 void BM_ServiceSnapshot(benchmark::State& state) {
   const auto id = ids(static_cast<std::size_t>(state.range(0)));
-  imucal::app::NullSink sink;
-  imucal::app::Service svc(options(), sink);
+  imucal::service::NullSink sink;
+  imucal::service::Service svc(options(), sink);
   feed(svc, id, 0, 3000);
   for (auto _ : state) benchmark::DoNotOptimize(svc.saveState());
 }
@@ -92,12 +93,12 @@ BENCHMARK(BM_ServiceSnapshot)->Arg(1000)->Unit(benchmark::kMillisecond)->Iterati
 
 void BM_ServiceEncodeState(benchmark::State& state) {
   const auto id = ids(static_cast<std::size_t>(state.range(0)));
-  imucal::app::NullSink sink;
-  imucal::app::Service svc(options(), sink);
+  imucal::service::NullSink sink;
+  imucal::service::Service svc(options(), sink);
   feed(svc, id, 0, 3000);
-  const imucal::app::ServiceState st = svc.saveState();
+  const imucal::service::ServiceState st = svc.saveState();
   std::size_t bytes = 0;
-  for (auto _ : state) bytes = imucal::app::encodeState(st).size();
+  for (auto _ : state) bytes = imucal::service::encodeState(st).size();
   state.counters["bytes"] = static_cast<double>(bytes);
 }
 BENCHMARK(BM_ServiceEncodeState)->Arg(1000)->Unit(benchmark::kMillisecond)->Iterations(3);

@@ -28,7 +28,7 @@
 #include <cstdio>
 #include <optional>
 
-#include "../app/online.hpp"
+#include <imucal/estimator/online_pipeline.hpp>
 
 namespace {
 
@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   imucal::sim::ScenarioGenerator gen = std::move(made).value();
-  imucal::app::OnlineSettings settings;
+  imucal::OnlineSettings settings;
   settings.accel_radius = gen.accel().radius();
   settings.mag_radius = gen.mag().radius();
   settings.rate_hz = 100.0;
@@ -93,7 +93,7 @@ int main(int argc, char** argv) {
   std::printf("mag hard-iron drift model: walk %.3g field/sqrt(s), wander %.3g field; forgetting %.3g s\n",
               mag_bias_walk, mag_bias_wander, forgetting_s);
   const auto ch = [](imucal::Channel c) { return static_cast<std::uint8_t>(c); };
-  imucal::app::OnlinePipeline pipe(settings, ch(imucal::Channel::time) | ch(imucal::Channel::accel) |
+  imucal::OnlinePipeline pipe(settings, ch(imucal::Channel::time) | ch(imucal::Channel::accel) |
                                                  ch(imucal::Channel::gyro) |
                                                  ch(imucal::Channel::mag) | ch(imucal::Channel::temp));
 
@@ -115,7 +115,7 @@ int main(int argc, char** argv) {
   for (std::size_t k = 0; k < total; ++k) {
     step = gen.next();
     pipe.update(step.sample);
-    const imucal::app::OnlineRun& run = pipe.run();
+    const imucal::OnlineRun& run = pipe.run();
     // Still segments of the schedule: snapshot at the start, compare at the end.
     const bool still_segment = step.kind == imucal::sim::SegmentKind::still;
     if (still_segment != prev_still_segment) {
@@ -184,7 +184,7 @@ int main(int argc, char** argv) {
   }
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double cpu_s = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
-  const imucal::app::OnlineRun& run = pipe.run();
+  const imucal::OnlineRun& run = pipe.run();
   std::printf("\nsamples %zu (%.2f h at 100 Hz), wall %.1f s, CPU %.1f s (%.0f ns per sample incl. "
               "simulation)\n", total, hours, wall_s, cpu_s, 1e9 * cpu_s / static_cast<double>(total));
   std::printf("checkpoints %lld: non-finite %lld, covariance not positive definite %lld\n",

@@ -8,6 +8,7 @@ add_library(imucal_estimator
   src/static_segments.cpp
   src/lab_pass.cpp
   src/online_ellipsoid.cpp
+  src/online_pipeline.cpp
   src/naive.cpp
   src/statistics.cpp
   src/stillness.cpp

@@ -1,5 +1,6 @@
 # imucal::transport: the topics of idl/imucal.idl over Cyclone DDS (C API behind a small RAII
-# layer), and the conversions between estimator types and the IDL structs.
+# layer), the conversions between estimator types and the IDL structs, and the service's bridge
+# to DDS (DdsSink, runDdsLoop): the one place where the service meets DDS.
 find_package(CycloneDDS REQUIRED)
 
 idlc_generate(TARGET imucal_idl FILES ${PROJECT_SOURCE_DIR}/idl/imucal.idl)
@@ -15,12 +16,13 @@ add_library(imucal_transport
   src/participant.cpp
   src/endpoints.cpp
   src/convert.cpp
+  src/service_bridge.cpp
 )
 add_library(imucal::transport ALIAS imucal_transport)
 target_include_directories(imucal_transport
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(imucal_transport
-  PUBLIC imucal::estimator
+  PUBLIC imucal::estimator imucal::service
   PRIVATE imucal_idl CycloneDDS::ddsc)
 imucal_configure_target(imucal_transport)

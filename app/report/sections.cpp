@@ -12,9 +12,9 @@
 #include <numbers>
 #include <sstream>
 
-#include "../calibrate.hpp"
-#include "../gyro_timing.hpp"
-#include "../json_io.hpp"
+#include "calibrate.hpp"
+#include "gyro_timing.hpp"
+#include "json_io.hpp"
 #include "trace_file.hpp"
 
 namespace imucal::app::report {

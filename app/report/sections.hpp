@@ -15,7 +15,7 @@
 #include <utility>
 #include <vector>
 
-#include "../input.hpp"
+#include "sample_input.hpp"
 #include "html.hpp"
 #include "plot.hpp"
 

@@ -12,14 +12,14 @@
 #include <thread>
 #include <vector>
 
-#include "../../app/state_file.hpp"
+#include <imucal/service/state_file.hpp>
 #include "cli_harness.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
-using imucal::app::Kind;
+using imucal::service::Kind;
 
 using imucal::test::Child;
 using imucal::test::Finished;
@@ -44,11 +44,11 @@ class Run : public imucal::test::CliTest {
     Child c = start(args);
     return waitChild(c);
   }
-  static imucal::app::ServiceState load(const fs::path& p) {
-    auto r = imucal::app::loadStateFile(p);
+  static imucal::service::ServiceState load(const fs::path& p) {
+    auto r = imucal::service::loadStateFile(p);
     EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error());
     EXPECT_TRUE(r.ok() && r.value().has_value()) << p << " missing";
-    return r.ok() && r.value() ? *r.value() : imucal::app::ServiceState{};
+    return r.ok() && r.value() ? *r.value() : imucal::service::ServiceState{};
   }
 };
 
@@ -63,7 +63,7 @@ TEST_F(Run, SimulatorAtFullSpeedSavesAStateWithEveryKindAccepted) {
   ASSERT_EQ(s.sensors.size(), 1U);
   EXPECT_EQ(s.sensors[0].id, "imu0");
   EXPECT_EQ(s.sensors[0].samples, 7500);
-  for (Kind k : imucal::app::kKinds) EXPECT_TRUE(s.sensors[0].accepted[index(k)].valid) << name(k);
+  for (Kind k : imucal::service::kKinds) EXPECT_TRUE(s.sensors[0].accepted[index(k)].valid) << name(k);
   EXPECT_FALSE(fs::exists(file("state.json.tmp")));
 
   // A restart resumes: it says so with the saved versions and carries on counting samples.
@@ -134,7 +134,7 @@ TEST_F(Run, KillNineNeverLeavesACorruptStateAndARestartResumesItsAcceptedCalibra
   for (int i = 0; i < 40; ++i) {
     std::this_thread::sleep_for(50ms);
     if (!fs::exists(st)) continue;
-    auto r = imucal::app::loadStateFile(st);
+    auto r = imucal::service::loadStateFile(st);
     ASSERT_TRUE(r.ok()) << "read " << i << ": " << r.error();
     ++valid_reads;
   }

@@ -3,4 +3,6 @@ imucal_add_test(estimator_basic_tests SOURCES test_ellipse2d.cpp test_naive.cpp 
 imucal_add_test(estimator_ellipsoid_tests SOURCES test_ellipsoid.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_test(estimator_gyro_tests SOURCES test_stillness.cpp test_gyro_filter.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_test(estimator_online_tests SOURCES test_online_ellipsoid.cpp LIBS imucal::estimator imucal::simulation)
+# The online pipeline (ellipsoids and the gyro filter together) on simulated streams.
+imucal_add_test(estimator_online_pipeline_tests SOURCES test_online_pipeline.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_test(estimator_gyro_characterisation_tests SOURCES test_gyro_characterisation.cpp test_static_segments.cpp LIBS imucal::estimator imucal::simulation)

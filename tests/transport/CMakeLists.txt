@@ -18,3 +18,9 @@ imucal_add_test(transport_cli_tests
   LIBS imucal::transport imucal::simulation nlohmann_json::nlohmann_json)
 target_compile_definitions(transport_cli_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
 add_dependencies(transport_cli_tests imucal publish_params_helper)
+
+# runDdsLoop in process (transport/src/service_bridge.cpp): every raw sample once, in order, on
+# either path.
+imucal_add_test(transport_service_bridge_tests
+  SOURCES test_service_bridge.cpp
+  LIBS imucal::transport imucal::service imucal::simulation)

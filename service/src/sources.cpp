@@ -1,6 +1,6 @@
 // `--source` specifications, and the simulator as a source (an adapter: simulation/ knows nothing
 // of sources).
-#include "sources.hpp"
+#include <imucal/service/sources.hpp>
 
 #include <imucal/hardware/mpu9250.hpp>
 #include <imucal/hardware/replay_source.hpp>
@@ -14,7 +14,7 @@
 #include <mutex>
 #include <set>
 
-namespace imucal::app {
+namespace imucal::service {
 
 namespace {
 
@@ -402,4 +402,4 @@ std::string describeDrops(const hw::SourceStatus& st) {
   return s.empty() ? "dropped nothing" : "dropped/seen " + s;
 }
 
-}  // namespace imucal::app
+}  // namespace imucal::service

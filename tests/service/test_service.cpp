@@ -20,11 +20,12 @@
 #include <string>
 #include <vector>
 
-#include "../../app/service.hpp"
-#include "../../app/span_clock.hpp"
-#include "../../app/state_file.hpp"
+#include <imucal/service/run_loop.hpp>
+#include <imucal/service/service.hpp>
+#include <imucal/service/span_clock.hpp>
+#include <imucal/service/state_file.hpp>
 
-namespace imucal::app {
+namespace imucal::service {
 namespace {
 
 namespace fs = std::filesystem;
@@ -492,11 +493,11 @@ TEST(StateFile, EncodingIsARoundTrip) {
 }
 
 }  // namespace
-}  // namespace imucal::app
+}  // namespace imucal::service
 
 namespace {
 
-using SpanClock = imucal::app::SpanClock;
+using SpanClock = imucal::service::SpanClock;
 using std::chrono::milliseconds;
 
 TEST(SpanClock, SampleTimeWhileSamplesComeHostTimeWhileTheSourceIsQuiet) {

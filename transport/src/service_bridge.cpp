@@ -1,4 +1,4 @@
-#include "dds_sink.hpp"
+#include <imucal/transport/service_bridge.hpp>
 
 #include <atomic>
 #include <chrono>
@@ -8,16 +8,16 @@
 #include <string>
 #include <vector>
 
-namespace imucal::app {
+namespace imucal::transport {
 
 namespace {
 
-Sensor sensorOf(Kind k) {
-  return k == Kind::accel ? Sensor::accel : (k == Kind::gyro ? Sensor::gyro : Sensor::mag);
+Sensor sensorOf(service::Kind k) {
+  return k == service::Kind::accel ? Sensor::accel : (k == service::Kind::gyro ? Sensor::gyro : Sensor::mag);
 }
 
-void fill(transport::Calibration& c, transport::Quality& q, Kind k, const KindEstimate& e) {
-  if (k == Kind::gyro) {
+void fill(Calibration& c, Quality& q, service::Kind k, const service::KindEstimate& e) {
+  if (k == service::Kind::gyro) {
     c.A = Mat3::Identity();
     c.b = Vec3::Zero();
     c.radius = 0.0;
@@ -41,13 +41,13 @@ void fill(transport::Calibration& c, transport::Quality& q, Kind k, const KindEs
 
 }  // namespace
 
-DdsSink::DdsSink(transport::Participant& participant, bool reliable_corrected)
+DdsSink::DdsSink(Participant& participant, bool reliable_corrected)
     : params_(participant),
       status_(participant),
-      corrected_(participant, transport::EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt,
+      corrected_(participant, EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt,
                                                          std::nullopt}) {}
 
-void DdsSink::onParams(const ParamsUpdate& p) {
+void DdsSink::onParams(const service::ParamsUpdate& p) {
   pm_.sensor_id.assign(p.sensor_id);
   pm_.kind = sensorOf(p.kind);
   fill(pm_.cal, pm_.quality, p.kind, p.accepted->est);
@@ -56,18 +56,18 @@ void DdsSink::onParams(const ParamsUpdate& p) {
   survive([&] { params_.write(pm_); });
 }
 
-void DdsSink::onStatus(const StatusUpdate& s) {
+void DdsSink::onStatus(const service::StatusUpdate& s) {
   sm_.sensor_id.assign(s.sensor_id);
   sm_.kind = sensorOf(s.kind);
   sm_.stamp_ns = s.estimate->stamp_ns;
   sm_.state = s.state;
-  sm_.reason.assign(s.reason.substr(0, transport::kMaxReasonLength));
+  sm_.reason.assign(s.reason.substr(0, kMaxReasonLength));
   fill(sm_.estimate, sm_.quality, s.kind, *s.estimate);
   sm_.accepted_version = static_cast<std::uint32_t>(s.version);
   survive([&] { status_.write(sm_); });
 }
 
-void DdsSink::onCorrected(const CorrectedSample& c) {
+void DdsSink::onCorrected(const service::CorrectedSample& c) {
   cm_.sensor_id.assign(c.sensor_id);
   cm_.stamp_ns = c.stamp_ns;
   cm_.accel_g = c.accel_g;
@@ -90,8 +90,8 @@ void DdsSink::flush() {
   });
 }
 
-RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const RunLoopOptions& o,
-                         RunStop& stop) {
+service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, const service::RunLoopOptions& o,
+                         service::RunStop& stop) {
   using Clock = std::chrono::steady_clock;
   // Who processes a raw sample (docs/service.md): Cyclone calls the reader's listener on its
   // receive thread once per sample it delivers. A sample that finds the receive thread rested
@@ -104,14 +104,14 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
   // raw topic slows to its repair rate) and the batched writes leave in few datagrams.
   constexpr Clock::duration kMinIdle = std::chrono::microseconds(10);
   constexpr auto kWait = std::chrono::milliseconds(5);  // bounds a wake-up lost in a race
-  RunLoopResult res;
-  LoopKeeper keeper(service, o, res);
+  service::RunLoopResult res;
+  service::LoopKeeper keeper(svc, o, res);
   const auto start = Clock::now();
   std::mutex m;  // the service, res, batch, failure
   std::condition_variable cv;
   std::atomic<bool> pending{false};  // the listener saw data that nobody has taken yet
   std::atomic<Clock::rep> last_return{0};  // when the listener last returned
-  std::vector<transport::RawMessage> batch;
+  std::vector<RawMessage> batch;
   batch.reserve(256);
   std::optional<std::string> failure;
   // Takes everything available, runs it through the service, flushes; called with m held.
@@ -128,8 +128,8 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
       }
       try {
         const bool lone = batch.size() == 1;  // its corrected vector leaves before the estimators run
-        for (const transport::RawMessage& s : batch) {
-          service.update(s.sensor_id, s.sample, 0, lone);
+        for (const RawMessage& s : batch) {
+          svc.update(s.sensor_id, s.sample, 0, lone);
           ++res.samples;
         }
       } catch (const std::exception& e) {  // never through Cyclone's C frames (the listener)
@@ -138,7 +138,7 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
       }
       any = true;
     }
-    if (any) service.flush();
+    if (any) svc.flush();
   };
   auto nowTicks = [] { return Clock::now().time_since_epoch().count(); };
   reader.onDataAvailable([&] {
@@ -170,8 +170,8 @@ RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader, const R
   }
   res.stopped = stop.stopped();
   if (res.ok) (void)keeper.save();
-  if (o.on_tick) o.on_tick(service, true);
+  if (o.on_tick) o.on_tick(svc, true);
   return res;
 }
 
-}  // namespace imucal::app
+}  // namespace imucal::transport

@@ -3,9 +3,9 @@
 // compare the methods on training and validation data (the lab's table), and against the truth
 // of a simulation when it is known.
 #include "json_io.hpp"
-#include "online.hpp"
 
 #include <imucal/estimator/ellipsoid.hpp>
+#include <imucal/estimator/online_pipeline.hpp>
 #include <imucal/estimator/statistics.hpp>
 
 #include <iosfwd>

@@ -1,4 +1,4 @@
-#include "state_file.hpp"
+#include <imucal/service/state_file.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -14,7 +14,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
-namespace imucal::app {
+namespace imucal::service {
 
 namespace {
 
@@ -574,4 +574,4 @@ std::optional<std::string> saveStateFile(const std::string& path, const ServiceS
   return std::nullopt;
 }
 
-}  // namespace imucal::app
+}  // namespace imucal::service

@@ -25,9 +25,9 @@
 #include <string>
 #include <vector>
 
-#include "online.hpp"
+#include <imucal/estimator/online_pipeline.hpp>
 
-namespace imucal::app {
+namespace imucal::service {
 
 /// The three sensor kinds of the service, the index of the per-kind arrays.
 enum class Kind : std::uint8_t { accel = 0, gyro = 1, mag = 2 };
@@ -98,4 +98,4 @@ inline constexpr const char* kStateFormat = "imucal.state/1";
 /// Writes FILE atomically (FILE.tmp, fsync, rename, fsync of the folder); the error says why.
 [[nodiscard]] std::optional<std::string> saveStateFile(const std::string& path, const ServiceState& state);
 
-}  // namespace imucal::app
+}  // namespace imucal::service

@@ -1,4 +1,5 @@
 #include "calibrate.hpp"
+#include "online_trace.hpp"
 
 #include <algorithm>
 #include <cstdio>
@@ -50,8 +51,9 @@ CalibrationReport runCalibration(std::span<const Sample> train,
     os.mag_radius = settings.field_uT.value_or(1.0);
     os.rate_hz = settings.rate_hz;
     os.forgetting_time_s = settings.forgetting_time_s;
-    os.trace_every = settings.trace_every;
-    online = runOnline(train, os, settings.trace);
+    online = runOnline(train, os,
+                       settings.trace != nullptr ? onlineTrace(*settings.trace, settings.trace_every)
+                                                 : OnlineObserver{});
     if (online->gyro) {
       const GyroEstimate e = online->gyro->estimate();
       report.gyro = GyroReport{e, online->gyro->counters(), gyroVerdict(e, GyroGate{})};

@@ -17,7 +17,7 @@
 #include <string>
 #include <string_view>
 
-namespace imucal::app {
+namespace imucal::service {
 
 struct SourceSpec {
   std::string kind;                           ///< serial, mpu9250, replay, sim
@@ -45,4 +45,4 @@ struct OpenSourceError {
 /// "dropped nothing".
 [[nodiscard]] std::string describeDrops(const hw::SourceStatus& st);
 
-}  // namespace imucal::app
+}  // namespace imucal::service

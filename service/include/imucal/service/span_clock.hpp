@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <optional>
 
-namespace imucal::app {
+namespace imucal::service {
 
 class SpanClock {
  public:
@@ -42,4 +42,4 @@ class SpanClock {
   Clock::time_point last_host_;
 };
 
-}  // namespace imucal::app
+}  // namespace imucal::service

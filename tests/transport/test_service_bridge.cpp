@@ -13,21 +13,22 @@
 #include <thread>
 #include <vector>
 
-#include "../../app/dds_sink.hpp"
+#include <imucal/service/run_loop.hpp>
+#include <imucal/transport/service_bridge.hpp>
 
 namespace {
 
 using namespace std::chrono_literals;
 using imucal::Sample;
-namespace app = imucal::app;
+namespace svc = imucal::service;
 namespace tp = imucal::transport;
 
 /// Records the stamps of the corrected samples per sensor and counts flushes.
-class RecordingSink final : public app::ServiceSink {
+class RecordingSink final : public svc::ServiceSink {
  public:
-  void onParams(const app::ParamsUpdate&) override {}
-  void onStatus(const app::StatusUpdate&) override {}
-  void onCorrected(const app::CorrectedSample& c) override {
+  void onParams(const svc::ParamsUpdate&) override {}
+  void onStatus(const svc::StatusUpdate&) override {}
+  void onCorrected(const svc::CorrectedSample& c) override {
     const std::lock_guard<std::mutex> lock(m_);
     stamps_[std::string(c.sensor_id)].push_back(c.stamp_ns);
     ++total_;
@@ -72,13 +73,13 @@ TEST(DdsLoop, EverySampleOfASlowStreamAndOfABurstIsCorrectedOnceInOrder) {
   tp::RawReader reader(p, {.reliable = std::nullopt, .depth = 0});  // KEEP_ALL: nothing dropped
   tp::RawWriter writer(p, {.reliable = std::nullopt, .depth = 0});
   RecordingSink sink;
-  app::ServiceOptions so;
+  svc::ServiceOptions so;
   so.online.rate_hz = 100.0;
-  app::Service service(so, sink);
-  app::RunStop stop;
-  app::RunLoopOptions o;
-  app::RunLoopResult res;
-  std::thread loop([&] { res = app::runDdsLoop(service, reader, o, stop); });
+  svc::Service service(so, sink);
+  svc::RunStop stop;
+  svc::RunLoopOptions o;
+  svc::RunLoopResult res;
+  std::thread loop([&] { res = tp::runDdsLoop(service, reader, o, stop); });
 
   const std::vector<Sample> data = simulated(1000);
   std::size_t written = 0;

@@ -5,17 +5,18 @@
 // default configuration is the repository's loopback one (or CYCLONEDDS_URI when set).
 #include <imucal/transport/transport.hpp>
 
-#include "service.hpp"
+#include <imucal/service/run_loop.hpp>
+#include <imucal/service/service.hpp>
 
-namespace imucal::app {
+namespace imucal::transport {
 
-class DdsSink final : public ServiceSink {
+class DdsSink final : public service::ServiceSink {
  public:
-  /// Creates the three writers on the participant (throws transport::Error).
-  explicit DdsSink(transport::Participant& participant, bool reliable_corrected = false);
-  void onParams(const ParamsUpdate& p) override;
-  void onStatus(const StatusUpdate& s) override;
-  void onCorrected(const CorrectedSample& c) override;
+  /// Creates the three writers on the participant (throws Error).
+  explicit DdsSink(Participant& participant, bool reliable_corrected = false);
+  void onParams(const service::ParamsUpdate& p) override;
+  void onStatus(const service::StatusUpdate& s) override;
+  void onCorrected(const service::CorrectedSample& c) override;
   /// Flushes the three writers (the service enables write batching: docs/dds.md).
   void flush() override;
   /// Write errors survived (each also counted, the first kept in words).
@@ -32,12 +33,12 @@ class DdsSink final : public ServiceSink {
       if (errors_++ == 0) first_error_ = e.what();
     }
   }
-  transport::ParamsWriter params_;
-  transport::StatusWriter status_;
-  transport::CorrectedWriter corrected_;
-  transport::ParamsMessage pm_;
-  transport::StatusMessage sm_;
-  transport::CorrectedMessage cm_;
+  ParamsWriter params_;
+  StatusWriter status_;
+  CorrectedWriter corrected_;
+  ParamsMessage pm_;
+  StatusMessage sm_;
+  CorrectedMessage cm_;
   std::uint64_t errors_ = 0;
   std::string first_error_;
 };
@@ -47,7 +48,7 @@ class DdsSink final : public ServiceSink {
 /// receive thread rested (10 µs since the reader's data-available listener last returned) is
 /// processed there; a stream is taken in batches on this thread, which the listener wakes. One
 /// mutex serialises the two.
-[[nodiscard]] RunLoopResult runDdsLoop(Service& service, transport::RawReader& reader,
-                                       const RunLoopOptions& options, RunStop& stop);
+[[nodiscard]] service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader,
+                                       const service::RunLoopOptions& options, service::RunStop& stop);
 
-}  // namespace imucal::app
+}  // namespace imucal::transport

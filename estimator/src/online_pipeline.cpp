@@ -1,42 +1,10 @@
-#include "online.hpp"
+#include <imucal/estimator/online_pipeline.hpp>
 
 #include <algorithm>
-#include <ostream>
 
-namespace imucal::app {
+namespace imucal {
 
 namespace {
-
-void traceHeader(std::ostream& out) {
-  out << "# imucal online trace: per sensor every K samples; accel in g, mag in uT, gyro in "
-         "deg/s; *_std are 1-sigma standard deviations\n"
-         "t,sensor,state,samples,coverage,noise_sigma,bx,by,bz,bx_std,by_std,bz_std,"
-         "A00,A01,A02,A10,A11,A12,A20,A21,A22,sx,sy,sz,sx_std,sy_std,sz_std\n";
-}
-
-void traceEllipsoid(std::ostream& out, double t_s, const char* sensor, const OnlineEllipsoid& e) {
-  const OnlineEstimate& s = e.estimate();
-  out << t_s << ',' << sensor << ',' << name(s.state) << ',' << e.counters().applied << ',' << s.coverage << ','
-      << s.noise_sigma;
-  for (int i = 0; i < 3; ++i) out << ',' << s.cal.b(i);
-  for (int i = 0; i < 3; ++i) out << ',' << s.bias_std(i);
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) out << ',' << s.cal.A(i, j);
-  }
-  out << ",,,,,,\n";
-}
-
-void traceGyro(std::ostream& out, double t_s, const GyroFilter& g) {
-  const GyroEstimate s = g.estimate();
-  out << t_s << ",gyro," << (s.initialised ? "estimating" : "collecting") << ','
-      << g.counters().predictions << ",,";
-  for (int i = 0; i < 3; ++i) out << ',' << s.bias_dps(i);
-  for (int i = 0; i < 3; ++i) out << ',' << s.bias_std_dps(i);
-  out << ",,,,,,,,,";
-  for (int i = 0; i < 3; ++i) out << ',' << s.scale(i);
-  for (int i = 0; i < 3; ++i) out << ',' << s.scale_std(i);
-  out << '\n';
-}
 
 /// Standard deviation of a corrected direction [rad]: the noise relative to the radius.
 double directionStd(const OnlineEstimate& e) {
@@ -93,49 +61,78 @@ void OnlinePipeline::startGyro() {
     run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
   }
   run_.gyro_start_sample = samples_;
-  accel_revision_ = run_.accel->revision();
-  if (run_.mag) mag_revision_ = run_.mag->revision();
+  accel_handed_ = run_.accel->revision();
+  if (run_.mag) mag_handed_ = run_.mag->revision();
 }
 
-void OnlinePipeline::update(const Sample& s) {
+bool OnlinePipeline::moved(Sensor k) {
+  const OnlineEllipsoid& e = k == Sensor::accel ? *run_.accel : *run_.mag;
+  const auto i = static_cast<std::size_t>(k);
+  const bool m = e.revision() != seen_revision_[i] || e.counters().restarts != seen_restarts_[i];
+  seen_revision_[i] = e.revision();
+  seen_restarts_[i] = e.counters().restarts;
+  return m;
+}
+
+PipelineChanges OnlinePipeline::update(const Sample& s) {
+  PipelineChanges ch;
   if (run_.accel && s.has(Channel::accel)) (void)run_.accel->update(s.accel_g, s.t_ns);
   if (run_.mag && s.has(Channel::mag)) (void)run_.mag->update(s.mag_uT, s.t_ns);
-  if (want_gyro_ && !run_.gyro) startGyro();
+  if (want_gyro_ && !run_.gyro) {
+    startGyro();
+    ch.gyro_started = run_.gyro.has_value();
+  }
   if (run_.gyro) {
     // Keep the filter's calibrations current: hand them over after each new solve, and when the
     // covariance grew with the drift model while no sample was accepted (revision()).
-    if (run_.accel->revision() != accel_revision_) {
-      accel_revision_ = run_.accel->revision();
+    if (run_.accel->revision() != accel_handed_) {
+      accel_handed_ = run_.accel->revision();
       run_.gyro->setAccelCalibration(run_.accel->estimate().cal, 0.0,
                                      run_.accel->estimate().covariance);
+      ch.gyro_handover = true;
     }
-    if (run_.mag && run_.mag->revision() != mag_revision_) {
-      mag_revision_ = run_.mag->revision();
+    if (run_.mag && run_.mag->revision() != mag_handed_) {
+      mag_handed_ = run_.mag->revision();
       run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
+      ch.gyro_handover = true;
     }
     (void)run_.gyro->update(s);
   }
+  if (run_.accel) ch.ellipsoid[static_cast<std::size_t>(Sensor::accel)] = moved(Sensor::accel);
+  if (run_.mag) ch.ellipsoid[static_cast<std::size_t>(Sensor::mag)] = moved(Sensor::mag);
   ++samples_;
+  return ch;
 }
 
 void OnlinePipeline::restore(OnlineRun run, std::int64_t samples) {
   run_ = std::move(run);
   samples_ = samples;
-  if (run_.accel) accel_revision_ = run_.accel->revision();
-  if (run_.mag) mag_revision_ = run_.mag->revision();
+  if (run_.accel) {
+    accel_handed_ = run_.accel->revision();
+    (void)moved(Sensor::accel);
+  }
+  if (run_.mag) {
+    mag_handed_ = run_.mag->revision();
+    (void)moved(Sensor::mag);
+  }
 }
 
 void OnlinePipeline::finish() {
-  if (run_.accel) (void)run_.accel->solve();
-  if (run_.mag) (void)run_.mag->solve();
+  if (run_.accel) {
+    (void)run_.accel->solve();
+    (void)moved(Sensor::accel);
+  }
+  if (run_.mag) {
+    (void)run_.mag->solve();
+    (void)moved(Sensor::mag);
+  }
 }
 
 OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& settings,
-                    std::ostream* trace) {
+                    const OnlineObserver& observer) {
   std::uint8_t channels = 0;
   for (const Sample& s : samples) channels |= s.present;
   OnlinePipeline pipe(settings, channels);
-  if (trace != nullptr) traceHeader(*trace);
   const double dt_ns = 1e9 / settings.rate_hz;
   for (std::size_t i = 0; i < samples.size(); ++i) {
     Sample s = samples[i];
@@ -143,14 +140,8 @@ OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& setti
       s.t_ns = static_cast<std::int64_t>(static_cast<double>(i) * dt_ns);
       s.set(Channel::time);
     }
-    pipe.update(s);
-    if (trace != nullptr && (i + 1) % settings.trace_every == 0) {
-      const OnlineRun& run = pipe.run();
-      const double t_s = static_cast<double>(s.t_ns) * 1e-9;
-      if (run.accel) traceEllipsoid(*trace, t_s, "accel", *run.accel);
-      if (run.mag) traceEllipsoid(*trace, t_s, "mag", *run.mag);
-      if (run.gyro) traceGyro(*trace, t_s, *run.gyro);
-    }
+    (void)pipe.update(s);
+    if (observer) observer(i, s, pipe.run());
   }
   pipe.finish();
   return pipe.release();
@@ -174,4 +165,4 @@ GyroVerdict gyroVerdict(const GyroEstimate& g, const GyroGate& gate) {
   return {OnlineState::calibrated, "bias and scale std meet the thresholds"};
 }
 
-}  // namespace imucal::app
+}  // namespace imucal

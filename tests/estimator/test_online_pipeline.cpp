@@ -12,7 +12,7 @@
 #include <cstdio>
 #include <vector>
 
-#include "../../app/online.hpp"
+#include <imucal/estimator/online_pipeline.hpp>
 
 namespace imucal {
 namespace {
@@ -38,7 +38,7 @@ PipelineRun runPipeline(std::uint64_t seed, const std::vector<sim::Segment>& seg
   auto gen = sim::ScenarioGenerator::create(so);
   EXPECT_TRUE(gen.ok());
   sim::ScenarioGenerator g = std::move(gen).value();
-  app::OnlineSettings settings;
+  OnlineSettings settings;
   settings.accel_radius = g.accel().radius();
   settings.mag_radius = g.mag().radius();
   settings.rate_hz = 50.0;
@@ -47,14 +47,14 @@ PipelineRun runPipeline(std::uint64_t seed, const std::vector<sim::Segment>& seg
                                 static_cast<std::uint8_t>(Channel::accel) |
                                 static_cast<std::uint8_t>(Channel::gyro) |
                                 static_cast<std::uint8_t>(Channel::mag);
-  app::OnlinePipeline pipe(settings, channels);
+  OnlinePipeline pipe(settings, channels);
   sim::ScenarioStep last;
   while (!g.done()) {
     last = g.next();
     pipe.update(last.sample);
   }
   PipelineRun r;
-  const app::OnlineRun& run = pipe.run();
+  const OnlineRun& run = pipe.run();
   if (!run.gyro) return r;
   r.gyro_started = true;
   r.gyro_start_s = static_cast<double>(run.gyro_start_sample) / 50.0;

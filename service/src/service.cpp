@@ -1,15 +1,12 @@
-#include "service.hpp"
-#include "span_clock.hpp"
+#include <imucal/service/service.hpp>
 
 #include <imucal/estimator/ellipsoid_mle.hpp>
-#include <imucal/hardware/source.hpp>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <thread>
 
-namespace imucal::app {
+namespace imucal::service {
 
 namespace {
 
@@ -96,16 +93,13 @@ bool CorrectedSample::allAccepted() const {
   return true;
 }
 
-struct Service::Sensor {
-  Sensor(std::string id_, std::uint8_t ch, const OnlineSettings& settings)
+struct Service::Imu {
+  Imu(std::string id_, std::uint8_t ch, const OnlineSettings& settings)
       : id(std::move(id_)), channels(ch), pipe(settings, ch) {}
   std::string id;
   std::uint8_t channels = 0;
   OnlinePipeline pipe;
   std::array<Accepted, 3> acc;
-  std::array<std::uint64_t, 3> seen_revision{};  ///< OnlineEllipsoid::revision() at the last decision
-  std::array<std::uint64_t, 3> seen_restarts{};
-  std::array<bool, 3> seen_gyro{};  // only [gyro]: the filter existed at the last decision
   std::int64_t last_status_ns = kNever;
   std::int64_t last_gyro_ns = kNever;
   std::int64_t last_t_ns = kNever;  ///< pipeline time of the last sample
@@ -122,13 +116,13 @@ struct Service::Sensor {
 Service::Service(const ServiceOptions& options, ServiceSink& sink) : options_(options), sink_(sink) {}
 Service::~Service() = default;
 
-Service::Sensor& Service::sensorFor(std::string_view id, std::uint8_t channels) {
+Service::Imu& Service::sensorFor(std::string_view id, std::uint8_t channels) {
   if (last_ != nullptr && last_->id == id) return *last_;
   auto it = sensors_.find(std::string(id));
   if (it == sensors_.end()) {
     const std::uint8_t ch = static_cast<std::uint8_t>(channels | bit(Channel::time));
-    auto s = std::make_unique<Sensor>(std::string(id), ch, options_.online);
-    Sensor* p = s.get();
+    auto s = std::make_unique<Imu>(std::string(id), ch, options_.online);
+    Imu* p = s.get();
     sensors_.emplace(p->id, std::move(s));
     order_.push_back(p);
     last_ = p;
@@ -143,7 +137,7 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     ++dropped_;
     return;
   }
-  Sensor& s = sensorFor(sensor_id, channels != 0 ? channels : raw.present);
+  Imu& s = sensorFor(sensor_id, channels != 0 ? channels : raw.present);
   // The pipeline needs increasing time: a stamp at or before the last one (a restarted source,
   // a clock reset) continues one nominal step after it.
   Sample x = raw;
@@ -160,19 +154,11 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
   // take it: its latency does not include theirs (a solve every 25..100 samples).
   correct(s, raw, bad);
   if (flush_corrected) sink_.flush();
-  s.pipe.update(x);
+  const PipelineChanges changed = s.pipe.update(x);
   const OnlineRun& run = s.pipe.run();
-  for (Kind k : {Kind::accel, Kind::mag}) {
-    const OnlineEllipsoid* e = ellipsoidOf(run, k);
-    if (e == nullptr) continue;
-    const std::size_t i = index(k);
-    // A solve, or the drift model's covariance growth at rest (which can end `calibrated`).
-    if (e->revision() != s.seen_revision[i] || e->counters().restarts != s.seen_restarts[i]) {
-      s.seen_revision[i] = e->revision();
-      s.seen_restarts[i] = e->counters().restarts;
-      decideEllipsoid(s, k, raw.t_ns);
-    }
-  }
+  // A solve, a restart, or the drift model's covariance growth at rest (which can end `calibrated`).
+  if (changed.changed(Sensor::accel)) decideEllipsoid(s, Kind::accel, raw.t_ns);
+  if (changed.changed(Sensor::mag)) decideEllipsoid(s, Kind::mag, raw.t_ns);
   if (run.gyro && (s.last_gyro_ns == kNever ||
                    raw.t_ns - s.last_gyro_ns >= static_cast<std::int64_t>(options_.gyro_decide_period_s * 1e9) ||
                    raw.t_ns < s.last_gyro_ns)) {
@@ -186,7 +172,7 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
   }
 }
 
-void Service::decideEllipsoid(Sensor& s, Kind k, std::int64_t t_ns) {
+void Service::decideEllipsoid(Imu& s, Kind k, std::int64_t t_ns) {
   const OnlineEllipsoid* e = ellipsoidOf(s.pipe.run(), k);
   Accepted& a = s.acc[index(k)];
   bool changed = false;
@@ -213,7 +199,7 @@ void Service::decideEllipsoid(Sensor& s, Kind k, std::int64_t t_ns) {
   sink_.onParams(ParamsUpdate{s.id, k, &a});
 }
 
-void Service::decideGyro(Sensor& s, std::int64_t t_ns) {
+void Service::decideGyro(Imu& s, std::int64_t t_ns) {
   const GyroFilter& g = *s.pipe.run().gyro;
   Accepted& a = s.acc[index(Kind::gyro)];
   const GyroEstimate e = g.estimate();
@@ -238,7 +224,7 @@ void Service::decideGyro(Sensor& s, std::int64_t t_ns) {
   sink_.onParams(ParamsUpdate{s.id, Kind::gyro, &a});
 }
 
-void Service::correct(const Sensor& s, const Sample& raw, std::uint8_t nonfinite) {
+void Service::correct(const Imu& s, const Sample& raw, std::uint8_t nonfinite) {
   CorrectedSample c;
   c.sensor_id = s.id;
   c.stamp_ns = raw.t_ns;
@@ -270,7 +256,7 @@ void Service::correct(const Sensor& s, const Sample& raw, std::uint8_t nonfinite
   sink_.onCorrected(c);
 }
 
-void Service::emitStatus(Sensor& s, std::int64_t t_ns) {
+void Service::emitStatus(Imu& s, std::int64_t t_ns) {
   const OnlineRun& run = s.pipe.run();
   for (Kind k : kKinds) {
     if (!s.has(k)) continue;
@@ -298,13 +284,10 @@ void Service::emitStatus(Sensor& s, std::int64_t t_ns) {
 }
 
 void Service::finish() {
-  for (Sensor* s : order_) {
+  for (Imu* s : order_) {
     s->pipe.finish();
     for (Kind k : {Kind::accel, Kind::mag}) {
-      if (const OnlineEllipsoid* e = ellipsoidOf(s->pipe.run(), k)) {
-        s->seen_revision[index(k)] = e->revision();
-        decideEllipsoid(*s, k, s->last_t_ns - s->offset_ns);
-      }
+      if (ellipsoidOf(s->pipe.run(), k) != nullptr) decideEllipsoid(*s, k, s->last_t_ns - s->offset_ns);
     }
     if (s->pipe.run().gyro) decideGyro(*s, s->last_t_ns - s->offset_ns);
     emitStatus(*s, s->last_t_ns - s->offset_ns);
@@ -314,7 +297,7 @@ void Service::finish() {
 ServiceState Service::saveState() const {
   ServiceState st;
   st.settings = options_.online;
-  for (const Sensor* s : order_) {
+  for (const Imu* s : order_) {
     SensorState ss;
     ss.id = s->id;
     ss.channels = s->channels;
@@ -341,9 +324,9 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
            ", " + std::to_string(b.forgetting_time_s) + " s";
   }
   if (!sensors_.empty()) return "restore() after samples";
-  std::vector<std::unique_ptr<Sensor>> made;
+  std::vector<std::unique_ptr<Imu>> made;
   for (const SensorState& ss : state.sensors) {
-    auto s = std::make_unique<Sensor>(ss.id, ss.channels, options_.online);
+    auto s = std::make_unique<Imu>(ss.id, ss.channels, options_.online);
     const std::string where = "sensor " + ss.id + ": ";
     OnlineRun run = std::move(s->pipe.release());
     if (run.accel.has_value() != ss.accel.has_value() || run.mag.has_value() != ss.mag.has_value()) {
@@ -368,12 +351,6 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
     run.gyro_start_sample = ss.gyro_start_sample;
     s->pipe.restore(std::move(run), ss.samples);
     s->acc = ss.accepted;
-    for (Kind k : {Kind::accel, Kind::mag}) {
-      if (const OnlineEllipsoid* e = ellipsoidOf(s->pipe.run(), k)) {
-        s->seen_revision[index(k)] = e->revision();
-        s->seen_restarts[index(k)] = e->counters().restarts;
-      }
-    }
     const Accepted& m = s->acc[index(Kind::mag)];
     if (m.valid) {
       s->mag_scale = (options_.mag_field_uT > 0.0 ? options_.mag_field_uT : m.est.cal.sensorRadius()) /
@@ -383,7 +360,7 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
     made.push_back(std::move(s));
   }
   for (auto& s : made) {
-    Sensor* p = s.get();
+    Imu* p = s.get();
     sensors_.emplace(p->id, std::move(s));
     order_.push_back(p);
   }
@@ -391,7 +368,7 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
 }
 
 void Service::publishAccepted() {
-  for (Sensor* s : order_) {
+  for (Imu* s : order_) {
     for (Kind k : kKinds) {
       if (s->acc[index(k)].valid) sink_.onParams(ParamsUpdate{s->id, k, &s->acc[index(k)]});
     }
@@ -400,7 +377,7 @@ void Service::publishAccepted() {
 
 std::vector<SensorSummary> Service::summary() const {
   std::vector<SensorSummary> out;
-  for (const Sensor* s : order_) {
+  for (const Imu* s : order_) {
     SensorSummary m;
     m.id = s->id;
     m.samples = s->pipe.samples();
@@ -438,158 +415,4 @@ const OnlinePipeline* Service::pipeline(std::string_view sensor_id) const {
   return it == sensors_.end() ? nullptr : &it->second->pipe;
 }
 
-// --- the loop -----------------------------------------------------------------------------
-
-void RunStop::stop() noexcept {
-  stopped_.store(true, std::memory_order_release);
-  if (hw::SampleSource* s = source_.load(std::memory_order_acquire)) s->stop();
-}
-
-namespace {
-std::chrono::steady_clock::duration seconds(double s) {
-  return std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(s));
-}
-}  // namespace
-
-LoopKeeper::LoopKeeper(Service& service, const RunLoopOptions& options, RunLoopResult& result)
-    : service_(service), o_(options), res_(result) {
-  const auto now = Clock::now();
-  last_save_ = now - std::chrono::hours(1);
-  last_checkpoint_ = now;
-  last_tick_ = now;
-}
-
-LoopKeeper::~LoopKeeper() { (void)finishSave(true); }
-
-bool LoopKeeper::finishSave(bool wait) {
-  if (!in_flight_.valid()) return true;
-  if (!wait && in_flight_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return true;
-  if (auto why = in_flight_.get()) {
-    res_.ok = false;
-    res_.error = *why;
-    return false;
-  }
-  ++res_.saves;
-  return true;
-}
-
-bool LoopKeeper::save() {
-  if (o_.state_path.empty()) return true;
-  if (!finishSave(true)) return false;
-  if (auto why = saveStateFile(o_.state_path, service_.saveState())) {
-    res_.ok = false;
-    res_.error = *why;
-    return false;
-  }
-  service_.clearChanged();
-  last_save_ = last_checkpoint_ = Clock::now();
-  ++res_.saves;
-  return true;
-}
-
-bool LoopKeeper::poll() {
-  const auto now = Clock::now();
-  if (!o_.state_path.empty()) {
-    if (!finishSave(false)) return false;
-    const bool due_change = service_.changes() > 0 && now - last_save_ >= seconds(o_.save_interval_s);
-    const bool due_checkpoint = o_.checkpoint_s > 0.0 && now - last_checkpoint_ >= seconds(o_.checkpoint_s);
-    const bool rested = now - last_save_ >= 10 * Clock::duration(last_took_.load());
-    if ((due_change || due_checkpoint) && rested && !in_flight_.valid()) {
-      in_flight_ = std::async(std::launch::async, [this, path = o_.state_path, state = service_.saveState()] {
-        const auto t0 = Clock::now();
-        auto why = saveStateFile(path, state);
-        last_took_.store((Clock::now() - t0).count());
-        return why;
-      });
-      service_.clearChanged();
-      last_save_ = last_checkpoint_ = now;
-    }
-  }
-  if (o_.on_tick && now - last_tick_ >= seconds(o_.tick_s)) {
-    last_tick_ = now;
-    o_.on_tick(service_, false);
-  }
-  return true;
-}
-
-RunLoopResult runSourceLoop(Service& service, hw::SampleSource& source, const RunLoopOptions& o,
-                            RunStop& stop) {
-  using Clock = std::chrono::steady_clock;
-  RunLoopResult res;
-  LoopKeeper keeper(service, o, res);
-  std::optional<std::int64_t> t0;
-  std::optional<std::int64_t> prev_t;
-  Clock::time_point pace0;
-  SpanClock span(Clock::now());  // --duration: sample time, and host time while the source is quiet
-  const auto duration_ns = static_cast<std::int64_t>(o.duration_s * 1e9);
-  const std::uint8_t channels = source.channels();
-  while (!stop.stopped()) {
-    auto r = source.next(std::chrono::milliseconds(100));
-    if (!r) {
-      res.ok = false;
-      res.error = r.error().describe();
-      break;
-    }
-    if (!r.value()) {
-      const hw::SourceStatus st = source.status();
-      if (st.state == hw::SourceState::ended ||
-          (o.duration_s > 0.0 && span.spanNs(Clock::now()) >= duration_ns)) {
-        service.finish();
-        break;
-      }
-      if (st.state == hw::SourceState::stopped) break;
-      if (!keeper.poll()) break;
-      continue;
-    }
-    const Sample& s = *r.value();
-    const std::optional<std::int64_t> last_t = prev_t;  // the stamp before this sample's
-    if (s.has(Channel::time)) {
-      if (prev_t && s.t_ns - *prev_t > res.largest_gap_ns) {
-        res.largest_gap_ns = s.t_ns - *prev_t;
-        res.gap_after_ns = *prev_t;
-      }
-      prev_t = s.t_ns;
-    }
-    span.sample(Clock::now(), s.has(Channel::time) ? std::optional<std::int64_t>(s.t_ns) : std::nullopt);
-    if (o.duration_s > 0.0 && span.spanNs(Clock::now()) >= duration_ns) {
-      service.finish();
-      break;
-    }
-    if (s.has(Channel::time)) {
-      const auto now = Clock::now();
-      if (!t0) {
-        t0 = s.t_ns;
-        pace0 = now;
-      }
-      const std::int64_t dt = s.t_ns - *t0;
-      if (o.speed > 0.0) {
-        const auto due = pace0 + seconds(static_cast<double>(dt) * 1e-9 / o.speed);
-        if (const auto wait = due - Clock::now(); wait > std::chrono::seconds(10) && o.on_notice) {
-          // Paced, a pause in the stamps is a pause of the run: said, so it is not taken for a hang.
-          o.on_notice(source.describe() + ": waiting " + std::to_string(std::chrono::duration<double>(wait).count()) +
-                      " s for the sample stamped t = " + std::to_string(static_cast<double>(s.t_ns) * 1e-9) + " s (" +
-                      std::to_string(static_cast<double>(s.t_ns - last_t.value_or(*t0)) * 1e-9) +
-                      " s after the one before): a pause in the recording or a corrupt stamp; --speed max does not wait");
-        }
-        for (auto t = Clock::now(); t < due && !stop.stopped() && res.ok; t = Clock::now()) {
-          std::this_thread::sleep_for(std::min<Clock::duration>(due - t, std::chrono::milliseconds(20)));
-          if (!keeper.poll()) break;
-        }
-        if (stop.stopped() || !res.ok) break;
-      }
-    }
-    service.update(o.sensor_id, s, channels);
-    ++res.samples;
-    if ((res.samples & 63U) == 0 || o.speed > 0.0) {
-      service.flush();
-      if (!keeper.poll()) break;
-    }
-  }
-  service.flush();
-  res.stopped = stop.stopped();
-  if (res.ok) (void)keeper.save();
-  if (o.on_tick) o.on_tick(service, true);
-  return res;
-}
-
-}  // namespace imucal::app
+}  // namespace imucal::service

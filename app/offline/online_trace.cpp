@@ -1,0 +1,53 @@
+#include "online_trace.hpp"
+
+#include <ostream>
+
+namespace imucal::app {
+
+namespace {
+
+void traceHeader(std::ostream& out) {
+  out << "# imucal online trace: per sensor every K samples; accel in g, mag in uT, gyro in "
+         "deg/s; *_std are 1-sigma standard deviations\n"
+         "t,sensor,state,samples,coverage,noise_sigma,bx,by,bz,bx_std,by_std,bz_std,"
+         "A00,A01,A02,A10,A11,A12,A20,A21,A22,sx,sy,sz,sx_std,sy_std,sz_std\n";
+}
+
+void traceEllipsoid(std::ostream& out, double t_s, const char* sensor, const OnlineEllipsoid& e) {
+  const OnlineEstimate& s = e.estimate();
+  out << t_s << ',' << sensor << ',' << name(s.state) << ',' << e.counters().applied << ',' << s.coverage << ','
+      << s.noise_sigma;
+  for (int i = 0; i < 3; ++i) out << ',' << s.cal.b(i);
+  for (int i = 0; i < 3; ++i) out << ',' << s.bias_std(i);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) out << ',' << s.cal.A(i, j);
+  }
+  out << ",,,,,,\n";
+}
+
+void traceGyro(std::ostream& out, double t_s, const GyroFilter& g) {
+  const GyroEstimate s = g.estimate();
+  out << t_s << ",gyro," << (s.initialised ? "estimating" : "collecting") << ','
+      << g.counters().predictions << ",,";
+  for (int i = 0; i < 3; ++i) out << ',' << s.bias_dps(i);
+  for (int i = 0; i < 3; ++i) out << ',' << s.bias_std_dps(i);
+  out << ",,,,,,,,,";
+  for (int i = 0; i < 3; ++i) out << ',' << s.scale(i);
+  for (int i = 0; i < 3; ++i) out << ',' << s.scale_std(i);
+  out << '\n';
+}
+
+}  // namespace
+
+OnlineObserver onlineTrace(std::ostream& out, std::size_t every) {
+  traceHeader(out);
+  return [&out, every](std::size_t i, const Sample& s, const OnlineRun& run) {
+    if ((i + 1) % every != 0) return;
+    const double t_s = static_cast<double>(s.t_ns) * 1e-9;
+    if (run.accel) traceEllipsoid(out, t_s, "accel", *run.accel);
+    if (run.mag) traceEllipsoid(out, t_s, "mag", *run.mag);
+    if (run.gyro) traceGyro(out, t_s, *run.gyro);
+  };
+}
+
+}  // namespace imucal::app

@@ -1,0 +1,100 @@
+#pragma once
+/// The online estimators of one IMU, run sample by sample: the accelerometer and magnetometer
+/// ellipsoids (recursive ALS, online_ellipsoid.hpp) and the gyro filter (attitude, bias, scale,
+/// frame misalignments, gyro_filter.hpp). The gyro filter starts once the accelerometer (and the
+/// magnetometer, when there is one) is calibrated, and every new ellipsoid solve is handed over
+/// to it. update() says what changed, so that a caller (the service, a trace) never re-derives
+/// it from the estimators' counters.
+#include <imucal/estimator/gyro_filter.hpp>
+#include <imucal/estimator/online_ellipsoid.hpp>
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <span>
+#include <string>
+
+namespace imucal {
+
+struct OnlineSettings {
+  double accel_radius = 1.0;  ///< |corrected accel| [g]
+  double mag_radius = 1.0;    ///< |corrected mag| [µT], or 1 (field units)
+  double rate_hz = 50.0;      ///< for logs without a time column; sizes the stillness window [Hz]
+  double forgetting_time_s = 0.0;  ///< OnlineEllipsoidOptions::forgetting_time_s [s] (0: none)
+  double gyro_noise_dps = 0.1;     ///< white gyro noise σ per sample given to the gyro filter [deg/s]
+  /// The magnetometer's hard-iron drift model (OnlineEllipsoidOptions::bias_walk, bias_wander);
+  /// the accelerometer keeps the estimator's defaults.
+  double mag_bias_walk = OnlineEllipsoidOptions{}.bias_walk;      ///< [field/√s]
+  double mag_bias_wander = OnlineEllipsoidOptions{}.bias_wander;  ///< [field]
+};
+
+struct OnlineRun {
+  std::optional<OnlineEllipsoid> accel;
+  std::optional<OnlineEllipsoid> mag;
+  std::optional<GyroFilter> gyro;
+  std::int64_t gyro_start_sample = -1;  ///< index of the sample the gyro filter started with
+};
+
+/// What one OnlinePipeline::update() changed.
+struct PipelineChanges {
+  /// By Sensor (accel, mag; gyro unused): the ellipsoid solved anew, restarted, or its drift
+  /// model grew the covariance at rest (OnlineEllipsoid::revision() or counters().restarts moved).
+  std::array<bool, 3> ellipsoid{};
+  bool gyro_started = false;   ///< the gyro filter was created by this sample
+  bool gyro_handover = false;  ///< a new accel or mag calibration was handed to the gyro filter
+  [[nodiscard]] bool changed(Sensor s) const { return ellipsoid[static_cast<std::size_t>(s)]; }
+};
+
+/// The estimators for the channels given at construction (a bit mask of Channel values).
+class OnlinePipeline {
+ public:
+  OnlinePipeline(const OnlineSettings& settings, std::uint8_t channels);
+  /// One sample; it must carry a time stamp (Channel::time), increasing from sample to sample.
+  PipelineChanges update(const Sample& s);
+  /// Final solves of the ellipsoids (at the end of a log).
+  void finish();
+  [[nodiscard]] const OnlineRun& run() const { return run_; }
+  [[nodiscard]] OnlineRun&& release() { return std::move(run_); }
+  /// Continues from saved estimators (a restarted service): the run as saved and the number of
+  /// samples seen so far. The estimators must match the channels given at construction.
+  void restore(OnlineRun run, std::int64_t samples);
+  [[nodiscard]] std::int64_t samples() const { return samples_; }
+
+ private:
+  void startGyro();
+  /// Marks the ellipsoid's revision and restarts as seen; true when they moved.
+  bool moved(Sensor k);
+  OnlineSettings settings_;
+  bool want_gyro_ = false;
+  std::int64_t samples_ = 0;
+  std::uint64_t accel_handed_ = 0;  ///< OnlineEllipsoid::revision() last handed to the gyro filter
+  std::uint64_t mag_handed_ = 0;
+  std::array<std::uint64_t, 3> seen_revision_{};  ///< by Sensor: revision() at the last update
+  std::array<std::uint64_t, 3> seen_restarts_{};
+  OnlineRun run_;
+};
+
+/// Called after each sample of runOnline(): its index, the sample (with its time stamp) and the
+/// estimators after it.
+using OnlineObserver = std::function<void(std::size_t index, const Sample& s, const OnlineRun& run)>;
+
+/// Runs every estimator the samples have data for over a log (samples without a time stamp are
+/// stamped at settings.rate_hz), then the final solves.
+[[nodiscard]] OnlineRun runOnline(std::span<const Sample> samples, const OnlineSettings& settings,
+                                  const OnlineObserver& observer = {});
+
+/// The gyro filter's accept gate, shared by `calibrate --method online` and the service: an
+/// estimate is accepted (state calibrated) once every bias std and every scale std is at most
+/// these, its values finite and its scales positive.
+struct GyroGate {
+  double bias_std_max_dps = 0.05;  ///< [deg/s]
+  double scale_std_max = 0.01;     ///< [1]
+};
+struct GyroVerdict {
+  OnlineState state = OnlineState::collecting;
+  std::string reason;  ///< in words, with what the user can do
+};
+[[nodiscard]] GyroVerdict gyroVerdict(const GyroEstimate& g, const GyroGate& gate);
+
+}  // namespace imucal
