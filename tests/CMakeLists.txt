@@ -26,6 +26,7 @@ endfunction()
 add_subdirectory(estimator)
 add_subdirectory(simulation)
 add_subdirectory(hardware)
+add_subdirectory(service)
 if(IMUCAL_WITH_DDS)  # the imucal command line and the DDS tests
   add_subdirectory(transport)
   add_subdirectory(app)

@@ -5,11 +5,7 @@
 #   tree built and the imucal binary, so it is registered only with DDS.
 # - install_no_dds (opt-in, IMUCAL_TEST_NO_DDS_BUILD=1) builds, installs and consumes that OFF tree.
 # - install_deb (opt-in, IMUCAL_TEST_DEB=1, root) packs, installs, runs and removes the .deb.
-set(expected estimator hardware simulation)
-if(TARGET imucal_service)  # until the tree move (service/) is merged
-  list(APPEND expected service)
-endif()
-list(APPEND expected transport)
+set(expected estimator hardware simulation service transport)  # the exported imucal::<name>
 list(JOIN expected "," expected)
 
 add_test(NAME install_consume
