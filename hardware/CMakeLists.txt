@@ -1,6 +1,8 @@
 # Sources of real samples: recorded logs now, devices later.
 add_library(imucal_hardware
-  src/sample_csv.cpp
+  src/units.cpp
+  src/line_parser.cpp
+  src/sample_file.cpp
   src/waker.cpp
   src/line_framer.cpp
   src/replay_source.cpp

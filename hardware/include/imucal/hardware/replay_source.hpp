@@ -5,7 +5,7 @@
 /// By default samples come as fast as next() is called. With `realtime` they are paced by their
 /// time column: sample k is delivered no earlier than start + (t_k − t_0) on the host's monotonic
 /// clock (a file without a time column cannot be paced: bad_spec). Time stamps are the file's.
-#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/hardware/sample_file.hpp>
 #include <imucal/hardware/source.hpp>
 #include <imucal/hardware/waker.hpp>
 

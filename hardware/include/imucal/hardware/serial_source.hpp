@@ -5,7 +5,7 @@
 /// - The port: termios raw mode (cfmakeraw), 8N1, no flow control, CLOCAL|CREAD, the configured
 ///   baud rate, non-blocking reads woken by poll(2). Opened O_NOCTTY.
 /// - Lines: LineFramer (partial reads, LF/CR/CRLF, garbage, overlong lines); every line is parsed
-///   by the SampleLineParser of sample_csv.hpp with the given columns and units, so a serial line
+///   by the SampleLineParser of line_parser.hpp with the given columns and units, so a serial line
 ///   and a logged file follow the same rules (and the same counters in SourceStatus).
 /// - Text lines (a terminal program's header, a firmware's boot banner) before the first sample of
 ///   a connection count as preamble; after it, as malformed.
@@ -31,7 +31,7 @@
 /// - No bytes for stall_after while connected: state stalled (the port stays open).
 /// - No thread of its own: all work happens inside next(), and stop() only signals (see source.hpp).
 #include <imucal/hardware/line_framer.hpp>
-#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/hardware/line_parser.hpp>
 #include <imucal/hardware/source.hpp>
 #include <imucal/hardware/waker.hpp>
 
@@ -43,19 +43,12 @@
 
 namespace imucal::hw {
 
-/// The MPU-9250 raw-count preset (ScaleOptions with units = raw).
-[[nodiscard]] inline ScaleOptions rawCounts() {
-  ScaleOptions s;
-  s.units = Units::raw;
-  return s;
-}
-
 struct SerialOptions {
   std::string path;                 ///< e.g. /dev/ttyUSB0 (a symlink such as /dev/serial/by-id/...)
   int baud = 115200;                ///< [bit/s]; one of the termios rates 1200..4000000
   std::vector<std::string> columns{"ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz"};
   ScaleOptions scale = rawCounts();  ///< raw MPU-9250 counts by default
-  bool partial_axes = false;        ///< see CsvOptions::partial_axes
+  bool partial_axes = false;        ///< accept a sensor with only some axes (SampleLineParser)
   bool sync_on_connect = true;      ///< discard bytes up to the first line end after a connect
   bool wait_for_device = false;     ///< open() succeeds while the device is absent (then retries)
   std::size_t max_line_bytes = 1024;  ///< longer lines are malformed (overlong)
