@@ -1,4 +1,5 @@
-# Sources of real samples: recorded logs now, devices later.
+# Sources of real samples: sample files (read and written), serial lines, the MPU-9250 over I2C,
+# and the replay of a recorded file.
 add_library(imucal_hardware
   src/units.cpp
   src/line_parser.cpp

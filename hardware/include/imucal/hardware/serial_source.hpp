@@ -12,10 +12,9 @@
 /// - Batching (`batch`, default 10 ms): after poll(2) reports the first bytes, the source waits
 ///   `batch` (woken early only by stop()) and reads everything that arrived; while reads keep
 ///   returning bytes it sleeps one batch and reads again without polling, so one wake-up serves
-///   several lines (a read that fills the buffer is followed by another at once). A wake-up costs
-///   10-35 µs of CPU on the virtual machines we measured on, 1-3.5 % of a core at 1 kHz with one
-///   wake-up per line (batch 0); docs/hardware.md has the cost with the default. The price is up
-///   to `batch` of extra latency; 0 turns it off.
+///   several lines (a read that fills the buffer is followed by another at once): a wake-up costs
+///   far more CPU than framing and parsing a line (docs/hardware.md has the measurements). The
+///   price is up to `batch` of extra latency; 0 turns it off.
 /// - Time stamps: the device's when the columns include `t` or `t_ms`; else the host's monotonic
 ///   clock: the k lines completed by one read are stamped evenly over the interval from the
 ///   wake-up (when their first bytes arrived) to the end of the read, line i of k at

@@ -1,7 +1,7 @@
 #pragma once
 /// Where samples come from while a program runs: a serial line, an I2C device, a recorded file or
-/// the simulator. The service (issue 4) and `imucal record` consume every one of them through
-/// SampleSource and never see the device behind it.
+/// the simulator. The service and `imucal record` consume every one of them through SampleSource
+/// and never see the device behind it.
 ///
 /// Contract of every source
 /// ------------------------
