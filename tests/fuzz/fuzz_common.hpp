@@ -2,7 +2,7 @@
 // Shared by the fuzz targets: layouts chosen by the first input byte, and the one property every
 // target checks: whatever the bytes, a sample that comes out is finite (no NaN or Inf ever
 // reaches an estimator). A violation aborts, which libFuzzer and the replay driver report.
-#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/hardware/units.hpp>
 
 #include <cmath>
 #include <cstdio>

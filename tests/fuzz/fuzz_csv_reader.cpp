@@ -2,6 +2,8 @@
 // its top bit is set, a file whose first line is the header) and skip_bad; the rest is the file,
 // written to an in-memory file (memfd) and read through /proc/self/fd. Properties: no crash or
 // sanitizer report, finite samples, errors carry a line number inside the file.
+#include <imucal/hardware/sample_file.hpp>
+
 #include <cstdint>
 #include <cstdlib>
 #include <string>

@@ -4,6 +4,7 @@
 // and from the given columns. Properties: no crash or sanitizer report, finite samples, lines
 // no longer than the framer's limit, and the framer's view of a line never contains a line end.
 #include <imucal/hardware/line_framer.hpp>
+#include <imucal/hardware/line_parser.hpp>
 
 #include <algorithm>
 #include <cstdint>

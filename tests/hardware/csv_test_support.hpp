@@ -2,7 +2,7 @@
 // Small helpers for the sample CSV tests: synthetic files in a per-test temporary folder.
 #include <gtest/gtest.h>
 
-#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/hardware/sample_file.hpp>
 
 #include <filesystem>
 #include <fstream>

@@ -6,7 +6,8 @@
 
 #include <gtest/gtest.h>
 
-#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/hardware/sample_file.hpp>
+#include <imucal/hardware/units.hpp>
 
 namespace imucal::hw {
 namespace {

@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
-#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/hardware/line_parser.hpp>
+#include <imucal/hardware/sample_file.hpp>
+#include <imucal/hardware/units.hpp>
 
 #include <cmath>
 #include <random>

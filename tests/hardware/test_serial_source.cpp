@@ -12,7 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <imucal/hardware/line_framer.hpp>
-#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/hardware/sample_file.hpp>
 #include <imucal/hardware/serial_source.hpp>
 
 #include <atomic>
