@@ -11,8 +11,6 @@
 namespace imucal {
 namespace {
 
-using Vec6 = Eigen::Matrix<double, 6, 1>;
-using Mat6 = Eigen::Matrix<double, 6, 6>;
 
 Unexpected<FitError> fail(FitError::Code code, std::string message) {
   return Unexpected<FitError>{FitError{code, std::move(message)}};

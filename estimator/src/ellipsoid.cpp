@@ -147,8 +147,6 @@ std::optional<FitError> checkCoverage(std::span<const Vec3> m, const EllipsoidCa
 /// [y;1] = P·[m;1] with P = [A B; 0 1], H = P·(Σ [m;1][m;1]ᵀ)·Pᵀ comes from moments of the raw
 /// data computed once; only the projections y/|y| need a pass over the samples per iteration.
 Result<EllipsoidFit, FitError> fitLab(std::span<const Vec3> m, const EllipsoidFitOptions& opt) {
-  using Mat4 = Eigen::Matrix4d;
-  using Mat43 = Eigen::Matrix<double, 4, 3>;
   Vec3 mean = Vec3::Zero();
   for (const Vec3& x : m) mean += x;
   mean /= static_cast<double>(m.size());

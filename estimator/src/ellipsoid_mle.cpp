@@ -139,9 +139,6 @@ Mat9 ellipsoidFisherInformation(const Vec9& theta, std::span<const Vec3> points,
 Result<AlgebraicEllipsoid, FitError> fitEllipsoidAlgebraic(std::span<const Vec3> m) {
   if (m.size() < 9) return fail(FitError::Code::too_few_samples, "algebraic fit needs 9 samples");
   const Normalisation nz = normalisation(m);
-  using Vec10 = Eigen::Matrix<double, 10, 1>;
-  using Mat10 = Eigen::Matrix<double, 10, 10>;
-  using Mat6 = Eigen::Matrix<double, 6, 6>;
   // φ = (x², y², z², 2yz, 2xz, 2xy, 2x, 2y, 2z, 1) for the quadric
   // a x² + b y² + c z² + 2f yz + 2g xz + 2h xy + 2p x + 2q y + 2r z + d = 0.
   Mat10 S = Mat10::Zero();

@@ -1,4 +1,5 @@
 #include <imucal/estimator/gyro_characterisation.hpp>
+#include <imucal/estimator/units.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -8,8 +9,6 @@ namespace imucal {
 
 namespace {
 
-constexpr double kSqrtSecondsPerHour = 60.0;        // √(3600 s/h)
-constexpr double kSecondsPerHour = 3600.0;
 constexpr double kBiasInstabilityFactor = 0.664;    // √(2 ln 2 / π), IEEE 952 C.2
 
 std::optional<std::string> checkRates(std::span<const Vec3> r, double dt_s) {

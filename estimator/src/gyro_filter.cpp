@@ -2,26 +2,23 @@
 // misalignments: see gyro_filter.hpp for the model, the equations and the numerics.
 #include <imucal/estimator/gyro_filter.hpp>
 #include <imucal/estimator/ellipsoid_mle.hpp>
+#include <imucal/estimator/units.hpp>
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 #include <sstream>
 
 namespace imucal {
 
 namespace {
 
-constexpr double kDegToRad = std::numbers::pi / 180.0;
 constexpr int N = kGyroStates;
 constexpr int kTheta = 0, kBias = 3, kScale = 6, kAlphaA = 9, kAlphaM = 12, kDip = 15;
 constexpr int kCalA = 0, kCalM = 9;  // columns of the accel / mag calibration errors in P_xc
 using CrossCov = GyroCrossCovariance;
-using Vec18 = Eigen::Matrix<double, 18, 1>;
-using Row9 = Eigen::Matrix<double, 1, 9>;
 
 /// Symmetric (to 1e−12 relative) and its Cholesky factorisation succeeds.
 template <class M>
@@ -148,7 +145,7 @@ Eigen::Matrix<double, 3, 9> calibrationJacobian(const Mat3& T, const Mat3& Tinv,
   J.col(7) = Vec3(0.0, w.z(), w.y());
   J.col(8) = Vec3(0.0, 0.0, w.z());
   // (I − ẑẑᵀ)·J
-  const Eigen::Matrix<double, 1, 9> zj = z.transpose() * J;
+  const Row9 zj = z.transpose() * J;
   J.noalias() -= z * zj;
   return J;
 }
@@ -161,59 +158,10 @@ void tangentBasis(const Vec3& h, Vec3& e1, Vec3& e2) {
   e2 = h.cross(e1);
 }
 
-/// Exp(φ) for the per-sample step: a series below 0.1 rad (error < 1e−15), sincos above.
-Quat stepQuat(const Vec3& phi) {
-  const double a2 = phi.squaredNorm();
-  if (a2 < 1e-2) {
-    const double a4 = a2 * a2;
-    const double c = 1.0 - a2 / 8.0 + a4 / 384.0 - a4 * a2 / 46080.0;
-    const double sa = 0.5 - a2 / 48.0 + a4 / 3840.0 - a4 * a2 / 645120.0;  // sin(a/2)/a
-    return Quat(c, sa * phi.x(), sa * phi.y(), sa * phi.z());
-  }
-  const double a = std::sqrt(a2);
-  const double sa = std::sin(0.5 * a) / a;
-  return Quat(std::cos(0.5 * a), sa * phi.x(), sa * phi.y(), sa * phi.z());
-}
-
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
 namespace gyro {
-
-Mat3 skew(const Vec3& v) {
-  Mat3 m;
-  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
-  return m;
-}
-
-Quat expQuat(const Vec3& theta_rad) {
-  const double a = theta_rad.norm();
-  if (a < 1e-8) {
-    // Series: cos(a/2) ≈ 1 − a²/8, sin(a/2)/a ≈ 1/2 − a²/48.
-    Quat q(1.0 - a * a / 8.0, 0.5 * theta_rad.x(), 0.5 * theta_rad.y(), 0.5 * theta_rad.z());
-    q.normalize();
-    return q;
-  }
-  const double s = std::sin(0.5 * a) / a;
-  return Quat(std::cos(0.5 * a), s * theta_rad.x(), s * theta_rad.y(), s * theta_rad.z());
-}
-
-Vec3 logQuat(const Quat& q_in) {
-  Quat q = q_in;
-  if (q.w() < 0.0) q.coeffs() = -q.coeffs();
-  const Vec3 v = q.vec();
-  const double n = v.norm();
-  if (n < 1e-12) return 2.0 * v / q.w();
-  return (2.0 * std::atan2(n, q.w()) / n) * v;
-}
-
-Mat3 rightJacobian(const Vec3& phi) {
-  const double a = phi.norm();
-  const Mat3 K = skew(phi);
-  if (a < 1e-5) return Mat3::Identity() - 0.5 * K + (1.0 / 6.0) * K * K;
-  const double a2 = a * a;
-  return Mat3::Identity() - ((1.0 - std::cos(a)) / a2) * K + ((a - std::sin(a)) / (a2 * a)) * K * K;
-}
 
 Vec3 bodyRate(const Vec3& gyro_dps, const Vec3& bias_dps, const Vec3& scale, Mat3* d_bias,
               Mat3* d_scale) {
@@ -227,7 +175,7 @@ Vec3 bodyRate(const Vec3& gyro_dps, const Vec3& bias_dps, const Vec3& scale, Mat
 Vec3 bodyDirection(const Quat& q_wb, const Vec3& u_w, Mat3* d_theta) {
   // h = R_wbᵀ·u_w; with R_wb = R̂·Exp(δθ): h(δθ) ≈ (I − [δθ]×)·ĥ = ĥ + [ĥ]×·δθ.
   const Vec3 h = q_wb.conjugate() * u_w;
-  if (d_theta != nullptr) *d_theta = skew(h);
+  if (d_theta != nullptr) *d_theta = so3::skew(h);
   return h;
 }
 
@@ -238,25 +186,11 @@ Quat propagate(const Quat& q_wb, const Vec3& gyro_dps, const Vec3& bias_dps, con
   const Vec3 w = bodyRate(gyro_dps, bias_dps, scale, want_f ? &d_b : nullptr,
                           want_f ? &d_s : nullptr);
   const Vec3 step = w * dt_s;
-  const double a = step.norm();
-  Quat dq;
-  double c1 = 0.5, c2 = 1.0 / 6.0;  // J_r = I − c1·[φ]× + c2·[φ]×²
-  if (a < 1e-5) {
-    dq = expQuat(step);
-    c1 = 0.5 - a * a / 24.0;
-    c2 = 1.0 / 6.0 - a * a / 120.0;
-  } else {
-    // One sincos of a/2 gives Exp and J_r: sin a = 2·s·c, 1 − cos a = 2·s².
-    const double sh = std::sin(0.5 * a), ch = std::cos(0.5 * a);
-    const Vec3 v = (sh / a) * step;
-    dq = Quat(ch, v.x(), v.y(), v.z());
-    c1 = 2.0 * sh * sh / (a * a);
-    c2 = (a - 2.0 * sh * ch) / (a * a * a);
-  }
+  Mat3 jr;
+  const Quat dq = so3::exp(step, want_f ? &jr : nullptr);  // one sincos gives Exp and J_r
   if (phi != nullptr) *phi = dq.toRotationMatrix().transpose();  // Exp(−φ)
   if (want_f) {
-    const Mat3 K = skew(step);
-    const Mat3 jr_dt = (Mat3::Identity() - c1 * K + c2 * (K * K)) * dt_s;
+    const Mat3 jr_dt = jr * dt_s;
     // d_b and d_s are diagonal: scale the columns.
     if (f_bias != nullptr) *f_bias = jr_dt * d_b.diagonal().asDiagonal();
     if (f_scale != nullptr) *f_scale = jr_dt * d_s.diagonal().asDiagonal();
@@ -419,7 +353,7 @@ void GyroFilter::setCalibration(EllipsoidCalibration& current, Mat3& R, double& 
     const Eigen::FullPivLU<Mat3> lu(current.A);
     if (lu.isInvertible()) {
       const Vec3 rho = rotationPart(cal.A * lu.inverse());
-      if (rho.allFinite()) R = gyro::expQuat(rho).toRotationMatrix() * R;
+      if (rho.allFinite()) R = so3::exp(rho).toRotationMatrix() * R;
     }
   }
   if (usable(cal)) {
@@ -523,7 +457,7 @@ GyroUpdateStatus GyroFilter::predict(const Sample& s, bool zero_rate) {
   } else {
     const Vec3 u = s.gyro_dps - bias_dps_;
     const Vec3 phi = (kDegToRad * dt) * u.cwiseProduct(inv_scale_);
-    q_wb_ = q_wb_ * stepQuat(phi);
+    q_wb_ = q_wb_ * so3::expSeries(phi);
     q_wb_.coeffs() *= 0.5 * (3.0 - q_wb_.squaredNorm());  // first-order renormalisation
     const Mat3 R = q_wb_.toRotationMatrix();
     const Mat3 Rmid = 0.5 * (iv_.Rprev + R);
@@ -611,8 +545,8 @@ void GyroFilter::closeInterval(GyroStepReport& report) {
     const Vec3 z = (R_x * (RKt * w_sum)).normalized();
     Vec3 e1, e2;
     tangentBasis(h, e1, e2);
-    const Mat3 Ht = R_x * gyro::skew(hb);
-    const Mat3 Ha = -gyro::skew(h);
+    const Mat3 Ht = R_x * so3::skew(hb);
+    const Mat3 Ha = -so3::skew(h);
     Eigen::Matrix<double, 2, N> Hd = Eigen::Matrix<double, 2, N>::Zero();
     Hd.block<1, 3>(0, kTheta) = e1.transpose() * Ht;
     Hd.block<1, 3>(1, kTheta) = e2.transpose() * Ht;
@@ -761,7 +695,7 @@ GyroUpdateStatus GyroFilter::commitCorrection(GyroCovariance& Pn, CrossCov& Pxcn
     if (consider_) Pxcn = (Pxcn.array().abs() < 1e-200).select(0.0, Pxcn);
   }
   const Vec3 dtheta = dx.head<3>();
-  q_wb_ = (q_wb_ * gyro::expQuat(dtheta)).normalized();
+  q_wb_ = (q_wb_ * so3::exp(dtheta)).normalized();
   bias_dps_ += dx.segment<3>(kBias);
   if (dip_n_ > 0) {
     // The dip state c = dip_sum_/dip_n_ (dip_n_ = 1 from the first pair on).
@@ -771,8 +705,8 @@ GyroUpdateStatus GyroFilter::commitCorrection(GyroCovariance& Pn, CrossCov& Pxcn
   scale_ += dx.segment<3>(kScale);
   inv_scale_ = scale_.cwiseInverse();
   if (options_.estimate_misalignment) {
-    R_a_ = gyro::expQuat(dx.segment<3>(kAlphaA)).toRotationMatrix() * R_a_;
-    R_m_ = gyro::expQuat(dx.segment<3>(kAlphaM)).toRotationMatrix() * R_m_;
+    R_a_ = so3::exp(dx.segment<3>(kAlphaA)).toRotationMatrix() * R_a_;
+    R_m_ = so3::exp(dx.segment<3>(kAlphaM)).toRotationMatrix() * R_m_;
   }
   // Reset of the error to the new nominal: δθ⁺ = G·δθ, G = I − ½[δθ]×.
   // G·v = v − ½·δθ × v: T = G·P_θ· column by column, then P_θθ = T_θθ·Gᵀ row by row.
@@ -928,9 +862,9 @@ GyroEstimate GyroFilter::estimate() const {
   e.attitude_std_rad = sd(kTheta);
   e.bias_std_dps = sd(kBias);
   e.scale_std = sd(kScale);
-  e.accel_misalignment_rad = gyro::logQuat(Quat(R_a_));
+  e.accel_misalignment_rad = so3::log(Quat(R_a_));
   e.accel_misalignment_std_rad = sd(kAlphaA);
-  e.mag_misalignment_rad = gyro::logQuat(Quat(R_m_));
+  e.mag_misalignment_rad = so3::log(Quat(R_m_));
   e.mag_misalignment_std_rad = sd(kAlphaM);
   e.field_cos_dip = fieldWorld().z();
   return e;

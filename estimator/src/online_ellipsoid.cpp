@@ -12,9 +12,6 @@ namespace imucal {
 
 namespace {
 
-using Vec10 = Eigen::Matrix<double, 10, 1>;
-using Mat10 = Eigen::Matrix<double, 10, 10>;
-
 /// Index of the power sum x^a y^b z^c (a + b + c ≤ 4) in the 35 moments.
 struct MomentIndex {
   std::array<std::array<std::array<int, 5>, 5>, 5> idx{};
@@ -539,8 +536,6 @@ Mat9 OnlineEllipsoid::secondOrderNoise(const Vec9& theta, const Jacobian& J, con
   //                                         + 2·(∇p_l·∇p_m)·|∇f|² + 2·d_l·d_m,
   // c = ∇fᵀF∇p and d = ∇p·∇f quadratics (coefficients C, D), so the sums over the samples are
   // UᵀΨU, UᵀΨC, DᵀΨD and, with ∇p = B·x̃ (x̃ = (x, 1)), tr(B_l·𝓜·B_mᵀ), 𝓜 = Σ|∇f|²·x̃x̃ᵀ.
-  using Mat34 = Eigen::Matrix<double, 3, 4>;
-  using Mat4 = Eigen::Matrix4d;
   const auto gradient = [](const Vec10& u) {  // ∇p = B·x̃
     Mat34 B;
     B.leftCols<3>() = 2.0 * quadricMatrix(u);

@@ -1,7 +1,10 @@
 #pragma once
 // Internal to simulation/: the random streams, rotation helpers, truth draws and the smooth path
 // shared by the tumble and scenario generators (moved verbatim from tumble.cpp, so every seed
-// keeps producing the same data). The model equations are in the public headers.
+// keeps producing the same data; Exp and Log are the estimator's so3.hpp, bit-identical to the
+// copies they replaced). The model equations are in the public headers.
+#include <imucal/estimator/so3.hpp>
+#include <imucal/estimator/units.hpp>
 #include <imucal/simulation/tumble.hpp>
 
 #include <Eigen/LU>
@@ -21,7 +24,6 @@ namespace imucal::sim::detail {
 
 
 constexpr double kPi = std::numbers::pi;
-constexpr double kDegPerRad = 180.0 / kPi;
 constexpr double kMaxCount = 32767.0;  // 16-bit signed sensor registers, symmetric clamp
 
 // One independent random stream per purpose, so that fixing one truth or changing the number of
@@ -106,27 +108,6 @@ class Rng {
   bool has_spare_ = false;
 };
 
-/// Exp: rotation vector θ [rad] → unit quaternion (cos(|θ|/2), sin(|θ|/2)·θ/|θ|).
-inline Quat expQ(const Vec3& theta) {
-  const double a = theta.norm();
-  if (a < 1e-8) {  // second-order series; exact to rounding at this size
-    Quat q(1.0 - a * a / 8.0, 0.5 * theta.x(), 0.5 * theta.y(), 0.5 * theta.z());
-    q.normalize();
-    return q;
-  }
-  const double s = std::sin(0.5 * a) / a;
-  return Quat(std::cos(0.5 * a), s * theta.x(), s * theta.y(), s * theta.z());
-}
-
-/// Log: unit quaternion → rotation vector [rad] of the shortest rotation, |θ| <= π.
-inline Vec3 logQ(Quat q) {
-  if (q.w() < 0) q.coeffs() = -q.coeffs();
-  const Vec3 v = q.vec();
-  const double s = v.norm();
-  if (s < 1e-10) return (2.0 / q.w()) * v;
-  return (2.0 * std::atan2(s, q.w()) / s) * v;
-}
-
 /// The half turn about body x: v_b → diag(1, −1, −1)·v_b.
 inline Quat flipX() { return Quat(0.0, 1.0, 0.0, 0.0); }
 
@@ -202,7 +183,7 @@ class SmoothRate {
       phase_[n] = rng.uniform(0.0, 2.0 * kPi);
       ms += 0.5 * amp_[n] * amp_[n];
     }
-    const double target = o.smooth_rate_rms_dps / kDegPerRad;
+    const double target = o.smooth_rate_rms_dps / kRadToDeg;
     const double f = ms > 0 ? target / std::sqrt(ms) : 0.0;
     for (double& a : amp_) a *= f;
     k_ = k;
@@ -279,11 +260,11 @@ inline Vec3 smoothInterval(const SmoothRate& rate, Quat& q, double t0, double dt
   for (const Vec3& w_rand : w_mid) {
     Vec3 w = w_rand;
     if (hemisphere) w += hemisphereSteer(q.conjugate() * up_w, w_rand);
-    q = q * expQ(w * h);
+    q = q * so3::exp(w * h);
     q.normalize();
   }
   if (q.w() < 0) q.coeffs() = -q.coeffs();
-  return logQ(q_prev.conjugate() * q) / dt;
+  return so3::log(q_prev.conjugate() * q) / dt;
 }
 
 }  // namespace imucal::sim::detail

@@ -1,5 +1,7 @@
 #include <imucal/simulation/gyro_cases.hpp>
 
+#include <imucal/estimator/units.hpp>
+
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -8,8 +10,7 @@ namespace imucal::sim {
 
 namespace {
 
-constexpr double kSqrtSecondsPerHour = 60.0;
-constexpr double kRrwPerSi = 216000.0;  // deg/h/√h per deg/s/√s
+constexpr double kRrwPerSi = kSecondsPerHour * kSqrtSecondsPerHour;  // deg/h/√h per deg/s/√s
 
 class Normal {
  public:

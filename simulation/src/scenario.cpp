@@ -11,8 +11,6 @@ using namespace detail;  // NOLINT: the shared internals of this folder
 
 namespace {
 
-constexpr double kRadPerDeg = kPi / 180.0;
-
 std::size_t samplesAt(double t_s, double rate_hz) {
   return static_cast<std::size_t>(std::llround(t_s * rate_hz));
 }
@@ -241,12 +239,12 @@ struct ScenarioGenerator::Impl {
         const auto phi = [&](std::size_t n) {
           const double deg = n >= n_move ? std::abs(seg.angle_deg)
                                          : seg.rate_dps * static_cast<double>(n) / opt.base.rate_hz;
-          return sign * deg * kRadPerDeg;
+          return sign * deg * kDegToRad;
         };
         const double phi0 = phi(j);
         const double phi1 = phi(j + 1);
         const Vec3 e = Vec3::Unit(seg.axis);
-        q = q_seg_start * expQ(e * phi1);
+        q = q_seg_start * so3::exp(e * phi1);
         q.normalize();
         if (q.w() < 0) q.coeffs() = -q.coeffs();
         return e * ((phi1 - phi0) / dt);
@@ -315,7 +313,7 @@ struct ScenarioGenerator::Impl {
     // The same expression order as TumbleGenerator, so that zero effects give identical samples.
     s.accel_g = accel.D * st.accel_body_true + accel.b + accel.noise_sigma * noise_a.normal3();
     s.mag_uT = mag.D * (st.mag_body_true + dist) + mag.b + h + mag.noise_sigma * noise_m.normal3();
-    st.omega_body_true_dps = omega_rad * kDegPerRad;
+    st.omega_body_true_dps = omega_rad * kRadToDeg;
     s.gyro_dps = gyro.scale.cwiseProduct(st.omega_body_true_dps) + st.gyro_bias_dps +
                  gyro.noise_dps * noise_g.normal3();
     if (opt.base.quantise) {

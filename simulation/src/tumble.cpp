@@ -143,7 +143,7 @@ struct TumbleGenerator::Impl {
     s.set(Channel::accel);
     s.set(Channel::mag);
     if (gyro) {
-      st.omega_body_true_dps = omega_rad * kDegPerRad;
+      st.omega_body_true_dps = omega_rad * kRadToDeg;
       s.gyro_dps = gyro->scale.cwiseProduct(st.omega_body_true_dps) + gyro->bias_dps +
                    gyro->noise_dps * noise_g.normal3();
       if (opt.quantise) s.gyro_dps = quantise(s.gyro_dps, gyro->lsb_per_unit);

@@ -4,3 +4,4 @@ imucal_add_test(estimator_ellipsoid_tests SOURCES test_ellipsoid.cpp LIBS imucal
 imucal_add_test(estimator_gyro_tests SOURCES test_stillness.cpp test_gyro_filter.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_test(estimator_online_tests SOURCES test_online_ellipsoid.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_test(estimator_gyro_characterisation_tests SOURCES test_gyro_characterisation.cpp test_static_segments.cpp LIBS imucal::estimator imucal::simulation)
+imucal_add_test(estimator_so3_tests SOURCES test_so3.cpp LIBS imucal::estimator)

@@ -24,35 +24,7 @@ using test::Normal;
 
 // --- Jacobians ---------------------------------------------------------------------------------
 
-TEST(GyroMath, ExpAndLogAreInverseFromTinyAnglesToNearlyAHalfTurn) {
-  for (double a : {0.0, 1e-12, 1e-9, 1e-6, 1e-3, 0.5, 2.0, 3.1, std::numbers::pi - 1e-6}) {
-    const Vec3 th = a * Vec3(0.3, -0.5, 0.81).normalized();
-    const Quat q = gyro::expQuat(th);
-    EXPECT_NEAR(q.norm(), 1.0, 1e-15);
-    EXPECT_MATRIX_NEAR(gyro::logQuat(q), th, 1e-12 + 1e-9 * a);
-    // Agrees with Eigen's angle-axis.
-    if (a > 0) {
-      const Quat e(Eigen::AngleAxisd(a, th.normalized()));
-      EXPECT_NEAR(std::abs(q.dot(e)), 1.0, 1e-14) << a;
-    }
-  }
-}
-
-TEST(GyroMath, RightJacobianMatchesCentralDifferences) {
-  for (double a : {1e-7, 0.03, 1.2}) {
-    const Vec3 phi = a * Vec3(-0.2, 0.9, 0.4).normalized();
-    const Mat3 J = gyro::rightJacobian(phi);
-    Mat3 num;
-    const double h = 1e-6;
-    for (int i = 0; i < 3; ++i) {
-      const Vec3 d = h * Vec3::Unit(i);
-      const Quat q0inv = gyro::expQuat(phi).conjugate();
-      num.col(i) = (gyro::logQuat(q0inv * gyro::expQuat(phi + d)) -
-                    gyro::logQuat(q0inv * gyro::expQuat(phi - d))) / (2 * h);
-    }
-    EXPECT_MATRIX_NEAR(J, num, 1e-8);
-  }
-}
+// Exp, Log and the right Jacobian are tested in test_so3.cpp.
 
 TEST(GyroMath, BodyRateJacobiansMatchCentralDifferences) {
   const Vec3 g(40.0, -75.0, 12.0), b(1.5, -0.7, 2.0), s(1.02, 0.97, 1.01);
@@ -70,7 +42,7 @@ TEST(GyroMath, BodyRateJacobiansMatchCentralDifferences) {
 }
 
 TEST(GyroMath, DirectionJacobianMatchesCentralDifferences) {
-  const Quat q = gyro::expQuat(Vec3(0.7, -1.1, 2.3));
+  const Quat q = so3::exp(Vec3(0.7, -1.1, 2.3));
   const Vec3 u = Vec3(0.45, 0.0, 0.89).normalized();
   Mat3 H;
   (void)gyro::bodyDirection(q, u, &H);
@@ -78,22 +50,22 @@ TEST(GyroMath, DirectionJacobianMatchesCentralDifferences) {
   const double h = 1e-6;
   for (int i = 0; i < 3; ++i) {
     const Vec3 d = h * Vec3::Unit(i);
-    num.col(i) = (gyro::bodyDirection(q * gyro::expQuat(d), u) -
-                  gyro::bodyDirection(q * gyro::expQuat(-d), u)) / (2 * h);
+    num.col(i) = (gyro::bodyDirection(q * so3::exp(d), u) -
+                  gyro::bodyDirection(q * so3::exp(-d), u)) / (2 * h);
   }
   EXPECT_MATRIX_NEAR(H, num, 1e-9);
 }
 
 TEST(GyroMath, PropagationJacobiansMatchCentralDifferencesOfTheErrorState) {
   // δθ' = Log(q̂'⁻¹ ⊗ q'(δx)) with q' = (q̂ ⊗ Exp(δθ)) ⊗ Exp(ω(b̂ + δb, ŝ + δs)·Δt).
-  const Quat q = gyro::expQuat(Vec3(-0.4, 0.2, 1.4));
+  const Quat q = so3::exp(Vec3(-0.4, 0.2, 1.4));
   const Vec3 g(150.0, -80.0, 60.0), b(1.2, -1.9, 0.3), s(0.975, 1.03, 1.01);
   const double dt = 0.02;
   Mat3 phi, fb, fs;
   const Quat q1 = gyro::propagate(q, g, b, s, dt, &phi, &fb, &fs);
   auto err = [&](const Vec3& dth, const Vec3& db, const Vec3& ds) {
-    const Quat qp = gyro::propagate(q * gyro::expQuat(dth), g, b + db, s + ds, dt);
-    return gyro::logQuat(q1.conjugate() * qp);
+    const Quat qp = gyro::propagate(q * so3::exp(dth), g, b + db, s + ds, dt);
+    return so3::log(q1.conjugate() * qp);
   };
   Mat3 nphi, nfb, nfs;
   const double h = 1e-6;

@@ -10,6 +10,8 @@
 #include <numbers>
 #include <vector>
 
+#include <imucal/estimator/units.hpp>
+
 #include "eigen_near.hpp"
 #include "statistics_helpers.hpp"
 
@@ -33,8 +35,6 @@ void operator delete(void* p, std::size_t /*n*/) noexcept { std::free(p); }
 namespace imucal::sim {
 namespace {
 
-constexpr double kDegPerRad = 180.0 / std::numbers::pi;
-constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 constexpr double kZ = 3.29;  // two-sided 99.9 % normal quantile for the chi-square bands
 
 ScenarioGenerator make(const ScenarioOptions& o) {
@@ -301,7 +301,7 @@ TEST(ScenarioSegments, AttitudeIsContinuousAndTheGyroIntegratesThroughEveryBound
   while (!g.done()) {
     const ScenarioStep st = g.next();
     const Vec3 omega_dps = (st.sample.gyro_dps - st.gyro_bias_dps).cwiseQuotient(g.gyro().scale);
-    q = q * expQ(omega_dps * kRadPerDeg * dt);
+    q = q * expQ(omega_dps * kDegToRad * dt);
     q.normalize();
     max_err = std::max(max_err, test::angleBetween(q, st.q_wb));
     max_step = std::max(max_step, test::angleBetween(q_prev_true, st.q_wb));
@@ -312,7 +312,7 @@ TEST(ScenarioSegments, AttitudeIsContinuousAndTheGyroIntegratesThroughEveryBound
   EXPECT_EQ(k, 1800U);
   EXPECT_LT(max_err, 1e-9) << "integrated gyro vs true attitude [rad]";
   // No jump anywhere: every step is bounded by the largest true rate times Δt.
-  EXPECT_LE(max_step, max_rate * kRadPerDeg * dt * (1.0 + 1e-9));
+  EXPECT_LE(max_step, max_rate * kDegToRad * dt * (1.0 + 1e-9));
 }
 
 TEST(ScenarioSegments, RotateTurnsThroughTheStatedAngleAboutTheBodyAxisThenStops) {
@@ -338,7 +338,7 @@ TEST(ScenarioSegments, RotateTurnsThroughTheStatedAngleAboutTheBodyAxisThenStops
   }
   EXPECT_EQ(moving, 120U);
   EXPECT_NEAR(integrated_deg, 120.0, 1e-9);
-  const Quat expected = q_before * expQ(Vec3(0, 0, 120.0 * kRadPerDeg));
+  const Quat expected = q_before * expQ(Vec3(0, 0, 120.0 * kDegToRad));
   EXPECT_LT(test::angleBetween(st.q_wb, expected), 1e-12);
   EXPECT_TRUE(st.still);
 }

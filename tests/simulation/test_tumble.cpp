@@ -8,13 +8,14 @@
 #include <cstdio>
 #include <numbers>
 
+#include <imucal/estimator/units.hpp>
+
 #include "eigen_near.hpp"
 #include "statistics_helpers.hpp"
 
 namespace imucal::sim {
 namespace {
 
-constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 
 TumbleData simulate(const TumbleOptions& o) {
   auto r = simulateTumble(o);
@@ -380,7 +381,7 @@ TEST(SmoothPath, NoiseFreeGyroIntegratesBackToTheAttitude) {
     Eigen::Quaterniond q = d.q_wb[0];
     double worst = 0;
     for (std::size_t k = 1; k < d.samples.size(); ++k) {
-      const Vec3 w_rad = (d.samples[k].gyro_dps - d.gyro->bias_dps).cwiseQuotient(d.gyro->scale) / kDegPerRad;
+      const Vec3 w_rad = (d.samples[k].gyro_dps - d.gyro->bias_dps).cwiseQuotient(d.gyro->scale) / kRadToDeg;
       const Vec3 theta = w_rad * dt;
       const double a = theta.norm();
       const Eigen::Quaterniond dq(Eigen::AngleAxisd(a, a > 0 ? Vec3(theta / a) : Vec3::UnitX()));
@@ -514,7 +515,7 @@ TEST(TumbleGenerator, OneHourSmoothHemisphereStreamStaysValid) {
     ASSERT_EQ(st.sample.t_ns, static_cast<std::int64_t>(k) * 20'000'000);
     if (k == kSamples - 3000) q = st.q_wb;
     if (k > kSamples - 3000) {
-      const Vec3 theta = st.sample.gyro_dps * (dt / kDegPerRad);
+      const Vec3 theta = st.sample.gyro_dps * (dt / kRadToDeg);
       const double a = theta.norm();
       q = q * Quat(Eigen::AngleAxisd(a, a > 0 ? Vec3(theta / a) : Vec3::UnitX()));
       q.normalize();

@@ -25,9 +25,6 @@
 
 namespace imucal {
 
-using Vec9 = Eigen::Matrix<double, 9, 1>;
-using Mat9 = Eigen::Matrix<double, 9, 9>;
-
 /// Parameter vector θ = (b_x, b_y, b_z, T_xx, T_xy, T_xz, T_yy, T_yz, T_zz).
 [[nodiscard]] Vec9 packEllipsoid(const Mat3& T, const Vec3& b);
 void unpackEllipsoid(const Vec9& theta, Mat3& T, Vec3& b);

@@ -114,6 +114,7 @@
 /// closes the interval reports the interval's outcome. Counters count samples.
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/result.hpp>
+#include <imucal/estimator/so3.hpp>
 #include <imucal/estimator/stillness.hpp>
 #include <imucal/estimator/types.hpp>
 
@@ -125,9 +126,6 @@
 
 namespace imucal {
 
-using Quat = Eigen::Quaterniond;
-using Vec9 = Eigen::Matrix<double, 9, 1>;
-using Mat9 = Eigen::Matrix<double, 9, 9>;
 /// The gyro filter's error state (δθ, δb, δs, δα_a, δα_m, δc) and its covariance.
 inline constexpr int kGyroStates = 16;
 using GyroStateVec = Eigen::Matrix<double, kGyroStates, 1>;
@@ -136,15 +134,6 @@ using GyroCovariance = Eigen::Matrix<double, kGyroStates, kGyroStates>;
 using GyroCrossCovariance = Eigen::Matrix<double, kGyroStates, 18>;
 
 namespace gyro {
-
-/// Exp: R³ → unit quaternions, Exp(θ) = [cos(|θ|/2), sin(|θ|/2)·θ/|θ|] (series below 1e−8 rad).
-[[nodiscard]] Quat expQuat(const Vec3& theta_rad);
-/// Log: the inverse of expQuat on unit quaternions (the shorter rotation) [rad].
-[[nodiscard]] Vec3 logQuat(const Quat& q);
-/// [v]×, the cross-product matrix: [v]×·w = v × w.
-[[nodiscard]] Mat3 skew(const Vec3& v);
-/// Right Jacobian of SO(3): Exp(φ + δ) ≈ Exp(φ)·Exp(J_r(φ)·δ).
-[[nodiscard]] Mat3 rightJacobian(const Vec3& phi_rad);
 
 /// ω_b = k·diag(s)⁻¹·(g − b) [rad/s]; optional Jacobians ∂ω/∂b [rad/s per deg/s], ∂ω/∂s [rad/s].
 [[nodiscard]] Vec3 bodyRate(const Vec3& gyro_dps, const Vec3& bias_dps, const Vec3& scale,

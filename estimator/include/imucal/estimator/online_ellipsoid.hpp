@@ -219,7 +219,7 @@ struct OnlineEllipsoidState {
   bool have_estimate = false;
   Vec9 theta = Vec9::Zero();           ///< (b, T) of the latest estimate
   double s2_last = 0.0;
-  Eigen::Matrix<double, 10, 1> v_last = Eigen::Matrix<double, 10, 1>::Zero();
+  Vec10 v_last = Vec10::Zero();
   double gate_fast_sq = 0.0;
   double s2_sensor = 1.0;
   double change_cusum = 0.0;
@@ -270,8 +270,6 @@ class OnlineEllipsoid {
   void updateCoverage(const Vec3& m, double decay);
   void refreshState();
   bool solveOnce();
-  using Vec10 = Eigen::Matrix<double, 10, 1>;
-  using Mat10 = Eigen::Matrix<double, 10, 10>;
   static bool coldNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v);
   bool refineNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v) const;
   void restart(const std::string& why);

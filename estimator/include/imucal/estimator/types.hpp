@@ -1,18 +1,35 @@
 #pragma once
-/// The fixed-size Eigen types and the sample type that every layer of imucal shares.
+/// The fixed-size Eigen types and the sample type that every layer of imucal shares. Every
+/// matrix, vector and quaternion alias of imucal is defined here and nowhere else.
 ///
 /// Units are part of the names: accelerometer in g, gyroscope in deg/s, magnetometer in µT,
 /// temperature in °C, time as int64 nanoseconds. Whatever a file or device delivers is converted
-/// into these units at the edge (hardware/, simulation/), never inside the estimators.
+/// into these units at the edge (hardware/, simulation/), never inside the estimators
+/// (conversions: units.hpp).
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cstdint>
 
 namespace imucal {
 
 using Vec2 = Eigen::Vector2d;
 using Vec3 = Eigen::Vector3d;
+using Vec4 = Eigen::Vector4d;
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Vec9 = Eigen::Matrix<double, 9, 1>;    ///< e.g. the ellipsoid parameters θ = (b, T)
+using Vec10 = Eigen::Matrix<double, 10, 1>;  ///< e.g. the algebraic quadric's coefficients
+using Vec18 = Eigen::Matrix<double, 18, 1>;
+using Row9 = Eigen::Matrix<double, 1, 9>;
 using Mat2 = Eigen::Matrix2d;
 using Mat3 = Eigen::Matrix3d;
+using Mat4 = Eigen::Matrix4d;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using Mat9 = Eigen::Matrix<double, 9, 9>;
+using Mat10 = Eigen::Matrix<double, 10, 10>;
+using Mat34 = Eigen::Matrix<double, 3, 4>;
+using Mat43 = Eigen::Matrix<double, 4, 3>;
+/// Unit quaternion of a rotation (so3.hpp); q_wb maps body-frame vectors to the world frame.
+using Quat = Eigen::Quaterniond;
 
 /// Which channels a sample carries (bit set).
 enum class Channel : std::uint8_t {

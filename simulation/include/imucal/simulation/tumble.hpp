@@ -64,8 +64,6 @@
 
 namespace imucal::sim {
 
-using Quat = Eigen::Quaterniond;
-
 /// Truth of one vector sensor (accelerometer or magnetometer): m = D·R_bw·v_world + b + n.
 struct SensorTruth {
   Mat3 D = Mat3::Identity();      ///< distortion (scale, cross-coupling, soft iron) [1]
