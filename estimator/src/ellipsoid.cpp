@@ -295,7 +295,9 @@ Result<EllipsoidFit, FitError> fitOnlineMethod(std::span<const Vec3> m,
                                                const EllipsoidFitOptions& opt) {
   OnlineEllipsoidOptions oo;
   oo.radius = opt.radius;
-  OnlineEllipsoid est(oo);
+  auto created = OnlineEllipsoid::create(oo);
+  if (!created) return Unexpected{FitError{FitError::Code::invalid_options, created.error()}};
+  OnlineEllipsoid est = std::move(created).value();
   constexpr std::int64_t kStepNs = 20'000'000;  // a nominal 50 Hz
   for (std::size_t i = 0; i < m.size(); ++i) (void)est.update(m[i], static_cast<std::int64_t>(i) * kStepNs);
   (void)est.solve();

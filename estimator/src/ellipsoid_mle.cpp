@@ -5,6 +5,7 @@
 #include <Eigen/LU>
 #include <array>
 #include <cmath>
+#include <string>
 
 namespace imucal {
 
@@ -190,7 +191,13 @@ Result<AlgebraicEllipsoid, FitError> fitEllipsoidAlgebraic(std::span<const Vec3>
   return AlgebraicEllipsoid{sqrtSpd(Mn) / nz.scale, nz.mean + nz.scale * c0};
 }
 
+std::optional<std::string> MleOptions::validate() const {
+  if (max_iterations < 1) return "max_iterations must be at least 1, got " + std::to_string(max_iterations);
+  return std::nullopt;
+}
+
 Result<MleSolution, FitError> fitEllipsoidMle(std::span<const Vec3> m, const MleOptions& options) {
+  if (auto why = options.validate()) return fail(FitError::Code::invalid_options, "mle: " + *why);
   if (m.size() < 10) return fail(FitError::Code::too_few_samples, "mle needs at least 10 samples");
   const Normalisation nz = normalisation(m);
   std::vector<Vec3> x(m.size());

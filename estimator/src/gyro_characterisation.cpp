@@ -2,6 +2,7 @@
 #include <imucal/estimator/units.hpp>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <numeric>
 
@@ -206,6 +207,8 @@ Result<AllanDeviation, std::string> allanDeviation(std::span<const Vec3> r, doub
 
 NoiseCoefficients fitNoiseCoefficients(const AllanDeviation& a, const AllanOptions& o) {
   NoiseCoefficients c;
+  assert(!o.validate() && "fitNoiseCoefficients: invalid AllanOptions");
+  if (o.validate()) return c;
   const std::size_t p = a.tau_s.size();
   if (p < 3) return c;
   for (int j = 0; j < 3; ++j) {

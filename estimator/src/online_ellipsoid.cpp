@@ -4,6 +4,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -113,7 +114,10 @@ Mat3 sqrtSpd(const Mat3& M, double* lambda_min_sqrt = nullptr) {
 std::optional<std::string> OnlineEllipsoidOptions::validate() const {
   if (!(radius > 0.0) || !std::isfinite(radius)) return "radius must be positive";
   if (!(forgetting_time_s >= 0.0)) return "forgetting time must be >= 0 s (0 = none)";
-  if (still_window < 2 || still_window > 256) return "still window must be 2..256 samples";
+  if (still_window < 2 || still_window > kMaxStillWindow) {
+    return "still_window must be 2.." + std::to_string(kMaxStillWindow) + " samples, got " +
+           std::to_string(still_window);
+  }
   if (!(still_sigmas >= 0.0)) return "still threshold must be >= 0";
   if (!(gate_sigmas >= 0.0)) return "gate must be >= 0 (0 disables)";
   if (solve_interval < 1) return "solve interval must be >= 1";
@@ -161,7 +165,13 @@ const char* name(OnlineState s) {
   return "unknown";
 }
 
+Result<OnlineEllipsoid, std::string> OnlineEllipsoid::create(const OnlineEllipsoidOptions& options) {
+  if (auto why = options.validate()) return Unexpected{*why};
+  return OnlineEllipsoid(options);
+}
+
 OnlineEllipsoid::OnlineEllipsoid(const OnlineEllipsoidOptions& options) : opt_(options) {
+  assert(!opt_.validate() && "OnlineEllipsoid: invalid options (use OnlineEllipsoid::create)");
   estimate_.cal.radius = opt_.radius;
   estimate_.reason = "no samples yet";
 }

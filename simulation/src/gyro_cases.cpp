@@ -58,7 +58,7 @@ GyroCase generate(const GyroCaseOptions& o, std::size_t n, Omega omega) {
 
 }  // namespace
 
-std::string GyroCaseOptions::validateMessage() const {
+std::optional<std::string> GyroCaseOptions::validate() const {
   if (!(rate_hz > 0.0) || !std::isfinite(rate_hz)) return "rate must be positive [Hz]";
   if (!(duration_s > 0.0) || !std::isfinite(duration_s)) return "duration must be positive [s]";
   if (!bias0_dps.allFinite() || !temp_coeff_dps_per_c.allFinite()) return "bias not finite";
@@ -78,18 +78,18 @@ std::string GyroCaseOptions::validateMessage() const {
     return "two positive peak rates [deg/s]";
   }
   if (!(lead_s >= 0.0) || !(pause_s >= 0.0)) return "lead and pause must be >= 0 [s]";
-  return {};
+  return std::nullopt;
 }
 
 Result<GyroCase, std::string> simulateGyroStationary(const GyroCaseOptions& o) {
-  if (auto why = o.validateMessage(); !why.empty()) return Unexpected{why};
+  if (auto why = o.validate()) return Unexpected{*why};
   const auto n = static_cast<std::size_t>(std::llround(o.duration_s * o.rate_hz));
   if (n < 2) return Unexpected{std::string("fewer than 2 samples")};
   return generate(o, n, [](std::size_t) { return Vec3(Vec3::Zero()); });
 }
 
 Result<GyroCase, std::string> simulateGyroRotation(const GyroCaseOptions& o) {
-  if (auto why = o.validateMessage(); !why.empty()) return Unexpected{why};
+  if (auto why = o.validate()) return Unexpected{*why};
   const double dt = 1.0 / o.rate_hz;
   // The schedule: (start sample, samples, axis, signed angle, duration).
   struct Turn {

@@ -696,6 +696,60 @@ TEST(OnlineEllipsoidOptions, ValidateSaysWhichOptionIsWrong) {
   }
 }
 
+TEST(OnlineEllipsoidOptions, CreateRefusesAStillWindowOutsideTheRingNamingIt) {
+  for (int w : {0, 1, OnlineEllipsoidOptions::kMaxStillWindow + 1}) {
+    OnlineEllipsoidOptions o;
+    o.still_window = w;
+    const auto r = OnlineEllipsoid::create(o);
+    ASSERT_FALSE(r.ok()) << "still_window = " << w << " accepted";
+    EXPECT_NE(r.error().find("still_window"), std::string::npos) << r.error();
+    EXPECT_NE(r.error().find(std::to_string(w)), std::string::npos) << r.error();
+  }
+}
+
+TEST(OnlineEllipsoidOptions, CreateRefusesWhatValidateRefuses) {
+  OnlineEllipsoidOptions o;
+  o.prior_weight = 0.0;
+  const auto r = OnlineEllipsoid::create(o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error(), *o.validate());
+  EXPECT_TRUE(OnlineEllipsoid::create().ok());
+}
+
+TEST(OnlineEllipsoidOptions, TheLargestStillWindowWorksOnASimulatedStream) {
+  // still_window = 256 fills the whole stillness ring (2 × 256 samples): a tumble calibrates,
+  // and the still minute after it is recognised as still.
+  sim::ScenarioOptions so;
+  so.base.seed = 23;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(120.0), sim::Segment::still(60.0)};
+  sim::ScenarioGenerator gen = makeScenario(so);
+  const std::size_t tumble_samples = gen.spans()[0].count;
+  OnlineEllipsoidOptions o;
+  o.still_window = OnlineEllipsoidOptions::kMaxStillWindow;
+  auto created = OnlineEllipsoid::create(o);
+  ASSERT_TRUE(created.ok()) << created.error();
+  OnlineEllipsoid est = std::move(created).value();
+  std::uint64_t still_samples = 0, still_rejected = 0;
+  while (!gen.done()) {
+    const sim::ScenarioStep step = gen.next();
+    const UpdateStatus st = est.update(step.sample.accel_g, step.sample.t_ns);
+    if (gen.index() == tumble_samples) {
+      ASSERT_TRUE(est.solve()) << est.estimate().reason;
+      EXPECT_EQ(est.estimate().state, OnlineState::calibrated) << est.estimate().reason;
+    }
+    if (step.kind == sim::SegmentKind::still) {
+      ++still_samples;
+      still_rejected += st == UpdateStatus::rejected_still ? 1 : 0;
+    }
+  }
+  ASSERT_TRUE(est.solve());
+  EXPECT_TRUE(allFinite(est.estimate()));
+  EXPECT_EQ(est.estimate().state, OnlineState::calibrated) << est.estimate().reason;
+  // After two windows (512 samples, 10 s) of rest the samples are recognised as still.
+  EXPECT_GT(still_rejected, still_samples / 2) << still_rejected << " of " << still_samples;
+}
+
 TEST(OnlineEllipsoidOptions, ValidateRejectsCoverageThresholdsOutsideTheirRange) {
   // A coverage threshold above 1 can never be met, and a cell weight of 0 counts every cell as
   // seen (coverage 100 % from the first sample): both are wrong options validate() should name.

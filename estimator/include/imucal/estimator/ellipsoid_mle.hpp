@@ -21,7 +21,9 @@
 #include <imucal/estimator/result.hpp>
 #include <imucal/estimator/types.hpp>
 
+#include <optional>
 #include <span>
+#include <string>
 
 namespace imucal {
 
@@ -50,8 +52,11 @@ struct AlgebraicEllipsoid {
 [[nodiscard]] Result<AlgebraicEllipsoid, FitError> fitEllipsoidAlgebraic(std::span<const Vec3> m);
 
 struct MleOptions {
-  int max_iterations = 100;        ///< Levenberg–Marquardt iteration limit
+  int max_iterations = 100;        ///< Levenberg–Marquardt iteration limit (>= 1)
   bool correct_noise_bias = true;  ///< shrink the semi-axes by σ̂²/s (see above)
+
+  /// Empty when valid, else why not (naming the option).
+  [[nodiscard]] std::optional<std::string> validate() const;
 };
 
 struct MleSolution {
@@ -63,7 +68,8 @@ struct MleSolution {
 };
 
 /// The geometric fit from the algebraic start (a sphere fit when that is not an ellipsoid).
-/// Expects finite, non-planar input (fitEllipsoid checks it).
+/// Expects finite, non-planar input (fitEllipsoid checks it); invalid options are
+/// FitError::Code::invalid_options.
 [[nodiscard]] Result<MleSolution, FitError> fitEllipsoidMle(std::span<const Vec3> m,
                                                             const MleOptions& options = {});
 

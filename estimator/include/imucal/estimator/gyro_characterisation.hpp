@@ -144,6 +144,8 @@ struct NoiseCoefficients {
                                                                  double dt_s,
                                                                  const AllanOptions& options);
 
+/// Precondition: options.validate() is empty, as allanDeviation() checked for the same options
+/// (asserted in Debug builds); with invalid options nothing is read off (all empty).
 [[nodiscard]] NoiseCoefficients fitNoiseCoefficients(const AllanDeviation& adev,
                                                      const AllanOptions& options);
 

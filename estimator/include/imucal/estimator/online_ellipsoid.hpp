@@ -120,9 +120,12 @@
 namespace imucal {
 
 struct OnlineEllipsoidOptions {
+  /// The largest still_window: the stillness ring holds 2·kMaxStillWindow samples.
+  static constexpr int kMaxStillWindow = 256;
+
   double radius = 1.0;              ///< radius of the corrected vectors [radius unit]
   double forgetting_time_s = 0.0;   ///< time constant of forgetting [s of accepted data]; 0 = none
-  int still_window = 25;            ///< samples per window of the stillness test (2..256)
+  int still_window = 25;            ///< samples per window of the stillness test (2..kMaxStillWindow)
   double still_sigmas = 4.0;        ///< stillness threshold in standard errors of a window mean
   double gate_sigmas = 5.0;         ///< innovation gate [standard deviations]; 0 disables
   int solve_interval = 100;         ///< re-solve after this many accepted samples
@@ -152,6 +155,7 @@ struct OnlineEllipsoidOptions {
   double bias_walk = 2e-5;     ///< [radius/√s]
   double bias_wander = 0.005;  ///< [radius]
 
+  /// Empty when valid, else why not (naming the option).
   [[nodiscard]] std::optional<std::string> validate() const;
 };
 
@@ -232,6 +236,11 @@ struct OnlineEllipsoidState {
 
 class OnlineEllipsoid {
  public:
+  /// The way to make one: fails with the reason (naming the option) when the options are invalid.
+  [[nodiscard]] static Result<OnlineEllipsoid, std::string> create(
+      const OnlineEllipsoidOptions& options = {});
+  /// Precondition: options.validate() is empty (asserted in Debug builds; an invalid
+  /// still_window would index past the stillness ring). Prefer create(), which checks.
   explicit OnlineEllipsoid(const OnlineEllipsoidOptions& options = {});
 
   /// One measurement m [sensor unit] at time t_ns [ns]. O(1); re-solves every solve_interval
@@ -261,7 +270,7 @@ class OnlineEllipsoid {
 
  private:
   static constexpr int kMoments = 35;
-  static constexpr int kWindow = 256;
+  static constexpr int kWindow = OnlineEllipsoidOptions::kMaxStillWindow;
   static constexpr int kCells = 54;
 
   void accumulate(const Vec3& x_scaled, double weight, double decay);

@@ -22,6 +22,7 @@
 #include <imucal/estimator/types.hpp>
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,7 +46,8 @@ struct GyroCaseOptions {
   double lead_s = 5.0;                          ///< still before the first rotation [s]
   double pause_s = 4.0;                         ///< still after each rotation [s]
 
-  [[nodiscard]] std::string validateMessage() const;  ///< empty when valid
+  /// Empty when valid, else why not (as every options struct of imucal).
+  [[nodiscard]] std::optional<std::string> validate() const;
 };
 
 struct SimulatedRotation {
