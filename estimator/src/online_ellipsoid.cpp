@@ -674,10 +674,11 @@ bool OnlineEllipsoid::solveOnce() {
       grad.noalias() += w_prior * r * g;
     }
   };
-  // Determinacy: the generalised eigenvalues λ of H_c·u = λ·H_raw·u (noise-corrected against raw
-  // information of the samples) are the signal fraction of the information along u: ≈ 1 where
+  // Determinacy: the generalised eigenvalues λ of H_c·u = λ·(H_raw + L_p)·u (noise-corrected
+  // against raw information of the samples and the prior) are the signal fraction of the
+  // information along u: ≈ 1 where
   // the motion determines the parameters, 0 ± √(2/N) where the data are noise only (the axis of
-  // a planar rotation). Directions with λ < κ = max(0.05, 4·√(2/N)) are not determined by the data.
+  // a planar rotation). Directions with λ < κ = max(0.1, 10·√(2/N)) are not determined by the data.
   const double kappa = std::max(0.1, 10.0 * std::sqrt(2.0 / weight_sum_));
   Mat9 Lp;
   Vec9 gp;
@@ -700,8 +701,8 @@ bool OnlineEllipsoid::solveOnce() {
     // Partial coverage: minimise ½Σr² (the noise-corrected data term, restricted to the determined
     // directions) + ½Σ w·r_p² (the prior) by Gauss–Newton from the last estimate (or the prior),
     // so the undetermined directions stay at the prior instead of following the noise:
-    //   H̃ = H_raw·V_K·diag(λ_K)·V_Kᵀ·H_raw,   g̃ = H_raw·V_K·V_Kᵀ·∇,   (H̃ + L_p)·δ = −(g̃ + g_p),
-    // with V the H_raw-orthonormal generalised eigenvectors and K = {λ ≥ κ}.
+    //   H̃ = B·V_K·diag(λ_K)·V_Kᵀ·B,   g̃ = B·V_K·V_Kᵀ·∇,   (H̃ + L_p)·δ = −(g̃ + g_p),
+    // with B = H_raw + L_p, V the B-orthonormal generalised eigenvectors and K = {λ ≥ κ}.
     theta = have_estimate_ ? theta_ : priorTheta(prior);
     Mat9 Ht = Mat9::Zero();
     bool ok = false;

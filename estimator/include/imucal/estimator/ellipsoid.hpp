@@ -73,9 +73,9 @@ struct EllipsoidFit {
   std::size_t samples = 0;  ///< samples used
   int iterations = 0;       ///< iterations run
   double residual_rms = 0;  ///< RMS of |corrected| − radius over the fit data [radius unit]
-  /// mle: estimated standard deviation of the measurement noise [sensor unit], from the residuals.
+  /// mle and online: estimated standard deviation of the measurement noise [sensor unit].
   double noise_sigma = 0;
-  /// mle: 1-σ standard deviation of each bias component [sensor unit].
+  /// mle and online: 1-σ standard deviation of each bias component [sensor unit].
   Vec3 bias_std = Vec3::Zero();
   /// lab with keep_history: (Atilde, Btilde) after each iteration.
   std::vector<std::pair<Mat3, Vec3>> history;

@@ -1,6 +1,6 @@
 #pragma once
-/// Gyroscope characterisation from logs (issue 6): bias, bias drift, Allan deviation with noise
-/// coefficients, and the scale factor by angle integration.
+/// Gyroscope characterisation from logs: bias, bias drift, Allan deviation with noise
+/// coefficients, and the scale factor by angle integration (measurements: docs/gyro.md).
 ///
 /// Model (per axis, rates in deg/s, time in s)
 /// ------------------------------------------
@@ -25,10 +25,11 @@
 ///
 /// Noise coefficients (IEEE 952 table C.2)
 ///   angle random walk:  σ(τ) = N/√τ          → N = σ(τ)·√τ over the −1/2 slope region,
-///                                               reported at τ = 1 s, in deg/√h = 60·deg/√s;
+///                                               reported at τ = 1 s, in deg/√h (N [deg/√h] =
+///                                               60·N [deg/√s], kSqrtSecondsPerHour);
 ///   bias instability:   flat minimum σ_min = 0.664·B  → B = σ_min/0.664, in deg/h;
 ///   rate random walk:   σ(τ) = K·√(τ/3)       → K = σ(τ)·√(3/τ) over the +1/2 slope region,
-///                                               in deg/h/√h = 216000·deg/s/√s.
+///                                               in deg/h/√h (K [deg/h/√h] = 216000·K [deg/s/√s]).
 /// A region is the set of points whose local log-log slope (between the neighbours two points
 /// apart) is within ±slope_tolerance of −1/2 (ARW, before the minimum) or +1/2 (RRW, after it);
 /// the coefficient is the edf-weighted geometric mean over the region. A coefficient the data do

@@ -1,52 +1,52 @@
 #pragma once
 /// Online gyroscope bias and per-axis scale: an error-state Kalman filter of attitude, bias,
 /// scale and the misalignment of the calibrated accelerometer and magnetometer frames relative to
-/// the gyro, aided by the calibrated accelerometer and magnetometer (issue 3, requirement 3).
+/// the gyro, aided by the calibrated accelerometer and magnetometer. Design notes, measurements
+/// and the history of the model: docs/online_gyro.md.
 ///
 /// State and units
 /// ---------------
 ///   nominal:  q_wb (unit quaternion, gyro/body frame → world), b [deg/s], s (per-axis scale) [1],
 ///             R_a, R_m (rotations body → calibrated accel / mag frame) [1]
-///   error:    δx = (δθ [rad], δb [deg/s], δs [1], δα_a [rad], δα_m [rad], δc [1]) ∈ R¹⁶,
-///             c the cosine of the angle between gravity and the field (see "World frame"),
-///             q_wb = q̂_wb ⊗ Exp(δθ) (right perturbation), b = b̂ + δb, s = ŝ + δs,
-///             R_a = Exp(δα_a)·R̂_a, R_m = Exp(δα_m)·R̂_m (left perturbations);  P = Cov(δx).
+///   error:    δx = (δθ [rad], δb [deg/s], δs [1], δα_a [rad], δα_m [rad], δc [1]) ∈ R¹⁶
+///             (kGyroStates), c the cosine of the angle between gravity and the field (see
+///             "World frame"), q_wb = q̂_wb ⊗ Exp(δθ) (right perturbation, so3.hpp), b = b̂ + δb,
+///             s = ŝ + δs, R_a = Exp(δα_a)·R̂_a, R_m = Exp(δα_m)·R̂_m (left perturbations);
+///             P = Cov(δx).
 ///
 /// Why the misalignments. An ellipsoid fit determines A only up to a rotation (the fit is of
 /// AᵀA; imucal reports the symmetric A), so a calibration estimated from a tumble gives vectors
-/// c = A·(m − b_cal) = R·v_b in a frame rotated by an unobservable R (about 1° for the lab's
-/// distortions) from the sensor's true axes, differently for accel and mag. Taken as the gyro
-/// frame, that rotation turns every body rate ω into a rate error (R − I)·ω of ~1 % of the rate,
-/// which the bias and scale absorb (2–4σ off after 60 s of tumbling). R_a and R_m are constant
-/// unknowns here (no process noise); the gyro integrates rates in its own frame, so they are
+/// c = A·(m − b_cal) = R·v_b in a frame rotated by an unobservable R from the sensor's true axes,
+/// differently for accel and mag. Taken as the gyro frame, that rotation turns every body rate ω
+/// into a rate error (R − I)·ω, which the bias and scale would absorb. R_a and R_m are constant
+/// unknowns (no process noise); the gyro integrates rates in its own frame, so they are
 /// observable as soon as the device turns about two different axes. A new calibration handed over
 /// with setAccelCalibration()/setMagCalibration() changes the frame by the rotation part of
 /// M = A_new·A_old⁻¹ (first order: vee((M − Mᵀ)/2)), which is composed into R̂ so that the
 /// state stays continuous.
 ///
 /// Gyro model (exact inverse of the simulator's gyro = diag(s)·ω̄ + b + n):
-///     ω_b = k · diag(s)⁻¹ · (g − b),     k = π/180  [rad/s],
+///     ω_b = k · diag(s)⁻¹ · (g − b),     k = kDegToRad = π/180  [rad/s],
 /// where g is the gyro sample at t_k and ω_b the mean body rate over (t_{k−1}, t_k].
 ///
 /// Prediction, every gyro sample (Δt = (t_k − t_{k−1})·1e−9 s): the nominal attitude
-///     q̂ ← q̂ ⊗ Exp(ω̂·Δt)          (series for |ω̂Δt| < 0.1 rad: no trigonometry per sample),
+///     q̂ ← q̂ ⊗ Exp(ω̂·Δt)          (so3::expSeries: no trigonometry per sample),
 /// with the per-step error transition
 ///     δθ' = Exp(−φ)·δθ + J_r(φ)·Δt·(∂ω/∂b·δb + ∂ω/∂s·δs) + J_r(φ)·Δt·k·diag(ŝ)⁻¹·n,   φ = ω̂Δt,
-///     ∂ω/∂b = −k·diag(1/ŝ),   ∂ω/∂s = −k·diag((g − b̂)/ŝ²).
-/// The covariance is propagated once per update interval (update_interval_s, 0.1 s by default)
-/// with the accumulated transition of its K samples. With R_j the nominal rotation after sample j
-/// of the interval (R_0 at its start) the product of the steps telescopes,
+///     ∂ω/∂b = −k·diag(1/ŝ),   ∂ω/∂s = −k·diag((g − b̂)/ŝ²)    (gyro::propagate).
+/// The covariance is propagated once per update interval (update_interval_s) with the accumulated
+/// transition of its K samples. With R_j the nominal rotation after sample j of the interval (R_0
+/// at its start) the product of the steps telescopes,
 ///     Φ_K···Φ_{j+1} = R_Kᵀ·R_j,  and  R_j·J_r(φ_j) = R_{j−½} + O(φ²) ≈ ½(R_{j−1} + R_j),
 /// so the interval's transition is
 ///     Φ = R_Kᵀ·R_0,   F_b = −k·R_Kᵀ·(Σ_j Δt_j·R_{j−½})·diag(1/ŝ),
 ///     F_s = −k·R_Kᵀ·(Σ_j Δt_j·R_{j−½}·diag(g_j − b̂))·diag(1/ŝ²),
 ///     Q_θ = R_Kᵀ·(Σ_j (kσ_gΔt_j)²·R_j·diag(1/ŝ²)·R_jᵀ)·R_K  ≼  Σ_j (kσ_gΔt_j)²·max_i(1/ŝ_i²)·I,
 /// the isotropic majorant being used (conservative by the scale anisotropy, ~6 % of the variance
-/// for ±3 % scale errors); the sums Σ Δt·R and Σ Δt·R·diag(g − b̂) are two 3×3 sums per sample; b̂ and ŝ do not change within the interval (only a
-/// correction changes them, at its end). P is then propagated by blocks: only the three attitude
-/// rows of F = [[Φ, F_b, F_s, 0, 0], [0, I, …]] differ from the identity. b and s are random walks
-/// (bias_walk, scale_walk). Δt <= 0 or > max_dt_s is rejected (counted; for a gap the clock is
-/// re-anchored, nothing else).
+/// for ±3 % scale errors). b̂ and ŝ do not change within the interval (only a correction changes
+/// them, at its end). Only the three attitude rows of F = [[Φ, F_b, F_s, 0, 0, 0], [0, I, …]]
+/// differ from the identity. b and s are random walks (bias_walk, scale_walk). Δt <= 0 or
+/// > max_dt_s is rejected (counted; for a gap the clock is re-anchored, nothing else).
 ///
 /// Direction updates (calibrated unit vectors), once per update interval:
 ///     z_j = c_j/|c_j|,  c = A·(m − b_cal),   h(x) = R_a·R_wbᵀ·u_w,
@@ -55,35 +55,33 @@
 /// averaged in the world frame as the nominal attitude sees them, w̄ = mean_j R_j·R̂_aᵀ·z_j, and
 /// used as one measurement at the interval's end, z̄ = R̂_a·R_Kᵀ·w̄/|w̄|, with the noise of a
 /// mean, σ_dir²/n: to first order z_j = R_aR_jᵀu_w + [·]×δθ_j + n_j with δθ_j = R_jᵀR_K·δθ_K (the
-/// bias's effect on δθ within 0.1 s, ~1e−4 rad, is neglected), so w̄ carries exactly the
-/// information of the n samples. Only the two components of z̄ − ĥ in the tangent plane of ĥ carry
-/// information: y = E·(z̄ − ĥ), H = E·∂h/∂δx, R = σ_dir²/n·I₂, E = (e1, e2) an orthonormal
-/// tangent basis; with a calibration floor (options) R = (σ_dir²/n + floor²)·I₂. The accelerometer's specific force is used only when | |c|/radius − 1 | <=
-/// accel_norm_tolerance (no linear acceleration); u_w = e_z of the filter's world frame.
+/// bias's effect on δθ within one interval is neglected), so w̄ carries the information of the
+/// n samples. Only the two components of z̄ − ĥ in the tangent plane of ĥ carry information:
+/// y = E·(z̄ − ĥ), H = E·∂h/∂δx, R = (σ_dir²/n + floor²)·I₂, E = (e1, e2) an orthonormal tangent
+/// basis, floor the option's calibration floor. The accelerometer's specific force is used only
+/// when | |c|/radius − 1 | <= accel_norm_tolerance (no linear acceleration); u_w = e_z of the
+/// filter's world frame.
 ///
 /// World frame and the magnetometer. The filter's world frame is defined by the data: e_z along
 /// the measured gravity and e_x along the horizontal part of the field, so the field direction is
 /// u_m = (√(1 − c²), 0, c) with c = cos(angle between gravity and field), a state (δc, prior σ
 /// initial_dip_std around the first pair's ẑ_a·ẑ_m), observed by the mag rows through
-/// ∂h/∂c = R_m·R_wbᵀ·(−c/√(1 − c²), 0, 1). (A running mean of ẑ_a·ẑ_m, used before, is biased by
-/// the calibration errors and was taken as exact: the bias NEES was ~1.5× its dof from that
-/// alone.) Stored as dip_sum_/dip_n_ with dip_n_ = 1. The attitude is initialised TRIAD-style from
-/// the first accepted pair. Disturbances are
-/// caught by the magnitude check | |c|/radius − 1 | <= mag_norm_tolerance and by the innovation
-/// gate. Without a magnetometer the heading is unobservable and its variance grows; bias and scale
-/// about the vertical then depend on the motion turning that axis away from vertical.
+/// ∂h/∂c = R_m·R_wbᵀ·(−c/√(1 − c²), 0, 1). The attitude is initialised TRIAD-style from the first
+/// accepted pair. Disturbances are caught by the magnitude check | |c|/radius − 1 | <=
+/// mag_norm_tolerance and by the innovation gate. Without a magnetometer the heading is
+/// unobservable and its variance grows; bias and scale about the vertical then depend on the
+/// motion turning that axis away from vertical.
 ///
 /// Calibration errors (consider parameters, Schmidt–Kalman). The calibrations are estimates: with
 /// θ = (b, T), A = radius·T, estimated as θ̂ = θ + ε, a corrected direction is
 ///     ẑ(θ̂) = ẑ(θ) + J(ẑ)·ε,   J(ẑ) = (I − ẑẑᵀ)·[ −T | ∂(δT·T⁻¹ẑ)/∂δT_sym ]   (3×9),
-/// an error that depends on the attitude and does not average out over intervals (a white floor
-/// per interval is reduced √n-fold by averaging and leaves the bias over-confident: NEES ≈ 2.7×
-/// its dof over 20 tumble seeds with online calibrations). Given the ellipsoid's covariance C of θ
-/// (setAccelCalibration(cal, floor, C)), ε_a and ε_m (18 parameters) are consider states: they
+/// an error that depends on the attitude and does not average out over intervals (so a white
+/// floor per interval would leave the bias over-confident). Given the ellipsoid's covariance C of
+/// θ (setAccelCalibration(cal, floor, C)), ε_a and ε_m (18 parameters) are consider states: they
 /// enter every direction row as h_c = eᵢᵀ·J(z̄) (J at the interval's mean measured direction),
-/// P keeps their cross-covariance P_xc (15×18), their covariance C is never reduced (their
-/// estimate stays 0; the ellipsoid, not this filter, estimates them). Per row, with
-/// PHx = P·h_x + P_xc·h_c, PHc = P_xcᵀ·h_x + C·h_c, σ² = h_xᵀ·PHx + h_cᵀ·PHc + r:
+/// P keeps their cross-covariance P_xc (16×18, GyroCrossCovariance), their covariance C is never
+/// reduced (their estimate stays 0; the ellipsoid, not this filter, estimates them). Per row,
+/// with PHx = P·h_x + P_xc·h_c, PHc = P_xcᵀ·h_x + C·h_c, σ² = h_xᵀ·PHx + h_cᵀ·PHc + r:
 ///     k = PHx/σ²,  P ← P − σ²·kkᵀ,  P_xc ← P_xc − k·PHcᵀ;
 /// the gates use the same σ² (S = H_x·PHx + H_c·PHc + R). The attitude rows of P_xc are
 /// propagated with F_θ and reset with G like those of P. A new calibration maps the cross-
@@ -105,7 +103,7 @@
 /// (3 dof), S factorised by Cholesky, never inverted; each group is gated against the prior, the
 /// accepted rows are then applied as sequential scalar updates (R is diagonal). For the optimal
 /// gain k = P·h/σ², σ² = hᵀPh + r, the Joseph form (I − khᵀ)P(I − khᵀ)ᵀ + r·kkᵀ equals
-/// P − σ²·kkᵀ exactly; it is evaluated in that form (one rank-one correction, about 2·15² flops per
+/// P − σ²·kkᵀ exactly; it is evaluated in that form (one rank-one correction, about 2·16² flops per
 /// row), σ² checked > 0, P re-symmetrised after the interval's rows and its diagonal checked.
 /// After each correction the error is reset to the new nominal, P_θ· ← G·P_θ·, G = I − ½[δθ]×.
 /// A rejected measurement (non-finite, norm, gate, failed factorisation, or a non-positive
@@ -154,8 +152,7 @@ struct GyroFilterOptions {
   double gyro_noise_dps = 0.1;             ///< white gyro noise σ per axis per sample [deg/s]
   /// Bias random walk [deg/s/√s]; the default is the service scenario's (simulation/scenario.hpp,
   /// 2·10⁻⁴): a smaller value than the device's makes the bias std over-confident between still
-  /// periods (24 h study: worst |error|/std 5.3 in the first hour with 1e−4, 2.9 with 2e−4 and
-  /// without the magnetometer).
+  /// periods (docs/online_gyro.md, 24 h stability).
   double bias_walk_dps_per_sqrt_s = 2e-4;
   double scale_walk_per_sqrt_s = 1e-6;     ///< scale random walk [1/√s]
   double initial_bias_std_dps = 3.0;       ///< prior σ of each bias component [deg/s]
@@ -305,7 +302,7 @@ class GyroFilter {
 
   /// The estimate; the standard deviations are those of the last update interval.
   [[nodiscard]] GyroEstimate estimate() const;
-  /// P of (δθ, δb, δs, δα_a, δα_m) as of the last update interval.
+  /// P of (δθ, δb, δs, δα_a, δα_m, δc) as of the last update interval.
   [[nodiscard]] const GyroCovariance& covariance() const { return P_; }
   /// True when P is symmetric (to 1e−12 relative) and its Cholesky factorisation succeeds.
   [[nodiscard]] bool covarianceIsPositiveDefinite() const;
@@ -369,7 +366,8 @@ class GyroFilter {
   Mat3 T_a_ = Mat3::Identity(), T_m_ = Mat3::Identity();        // T = A/radius
   Mat3 Tinv_a_ = Mat3::Identity(), Tinv_m_ = Mat3::Identity();  // T⁻¹
   bool consider_ = false;  // a calibration covariance was given (else P_xc_ stays 0, skipped)
-  double dip_sum_ = 0.0;   // Σ (a·m)/(r_a r_m)
+  // The dip state c = dip_sum_/dip_n_, dip_n_ = 1 from the first accel/mag pair on (0 before).
+  double dip_sum_ = 0.0;
   std::int64_t dip_n_ = 0;
   std::int64_t still_period_seen_ = -1;  // detector commit count already applied
   std::int64_t accel_gated_run_ = 0;      // gravity-direction samples in a row rejected by the gate

@@ -1,6 +1,7 @@
 #pragma once
 /// Recursive ellipsoid calibration of an accelerometer or magnetometer, sample by sample, in
-/// constant time and memory.
+/// constant time and memory. Measurements (speed, efficiency against the Cramér–Rao bound, NEES)
+/// and the history of the design: docs/online.md.
 ///
 /// Design: recursive adjusted least squares (ALS) on exact sufficient statistics.
 /// -------------------------------------------------------------------------------
@@ -40,11 +41,10 @@
 /// is a polynomial of degree 4 in the points, so it comes from the same corrected moments, and σ̂²
 /// is estimated from the same data (the projection P = I − Ψ′a·aᵀ/(aᵀΨ′a), Ψ′ = ∂Ψ/∂σ²). So
 ///     Cov = σ̂²·info⁻¹ + info⁻¹·Π·JᵀP·G·PᵀJ·Πᵀ·info⁻¹ / mean|∇f|⁴
-/// (Π = I, or the projection on the determined directions below). On full coverage the σ⁴ term
-/// adds about 2 % to the bias variance at σ = 5 %; on a hemisphere, where the first-order
-/// information of the bias along the axis is small, 20–40 % (it grows as σ²); without it the
-/// hemisphere NEES was 3.3–3.5 (500 seeds), with it 2.97 (docs/online.md). The σ⁶, σ⁸ terms
-/// add 0.3 % at σ = 5 % and are left out.
+/// (Π = I, or the projection on the determined directions below). The σ⁴ term grows relative to
+/// the first as σ² and matters where the first-order information is small (the bias along the
+/// axis of a hemisphere; docs/online.md). The σ⁶, σ⁸ terms are left out (0.3 % of the variance at
+/// σ = 5 %).
 ///
 /// Robustness:
 ///  - Non-finite samples are rejected and counted; the state is untouched.
@@ -135,7 +135,7 @@ struct OnlineEllipsoidOptions {
   std::optional<EllipsoidCalibration> prior;  ///< prior ellipsoid; default: a sphere about 0
   double calibrated_bias_std = 0.02;  ///< calibrated when every bias std < this × radius in sensor units
   double calibrated_coverage = 0.5;   ///< ... and coverage at least this
-  double coverage_min_weight = 3.0;
+  double coverage_min_weight = 3.0;  ///< a direction cell is seen from this weight on [samples]
   /// This many samples in a row failing the gate mean the sensor changed (re-magnetised): the
   /// estimator starts again [samples].
   int reset_after_gated = 500;
@@ -193,7 +193,9 @@ struct OnlineEstimate {
   Mat9 covariance = Mat9::Zero();   ///< of θ = (b, T) as in packEllipsoid [sensor units]
   Vec3 bias_std = Vec3::Zero();     ///< [sensor unit]
   double noise_sigma = 0.0;         ///< σ̂ [sensor unit]
-  double coverage = 0.0;            ///< fraction of direction cells seen [0, 1]
+  /// min(fraction of the 54 direction cells seen, 3·λ_min of the corrected directions' second
+  /// moment) [0, 1] (header comment, Partial coverage).
+  double coverage = 0.0;
   double samples = 0.0;             ///< effective number of accepted samples (after forgetting)
   std::string reason;               ///< why the state is what it is, in words
 };

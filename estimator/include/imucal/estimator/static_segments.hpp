@@ -1,5 +1,5 @@
 #pragma once
-/// Static / moving segments of a sampled vector signal (issue 6, items 4 and 6).
+/// Static / moving segments of a sampled vector signal.
 ///
 /// One detector serves the gyroscope (rotation logs: static periods around each rotation) and the
 /// accelerometer and magnetometer (two-point captures: the part where the sensor lay still).

@@ -1,5 +1,6 @@
 #pragma once
-/// Stillness detector and gyroscope bias from still periods (issue 3, requirement 3).
+/// Stillness detector and gyroscope bias from still periods (used by the gyro filter,
+/// gyro_filter.hpp).
 ///
 /// Model
 /// -----

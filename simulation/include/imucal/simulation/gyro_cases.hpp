@@ -1,5 +1,5 @@
 #pragma once
-/// Simulated gyroscope logs with known truth for the characterisation commands (issue 6, item 7):
+/// Simulated gyroscope logs with known truth for the characterisation commands (docs/gyro.md):
 /// `imucal simulate --case stationary|rotation`.
 ///
 /// Model, per axis j, sample k at t_k = k·dt (rates in deg/s):
@@ -8,8 +8,8 @@
 ///     b_j,k+1 = b_j,k + K_rrw,j·√dt·w_j,k, w ~ N(0,1)   rate random walk K_rrw [deg/s/√s]
 ///     T_k = T_0 + ramp·t_k                          temperature [°C], logged in the temp column
 /// so that the Allan deviation is σ²(τ) = N²/τ + K_rrw²·τ/3 (+ (c·ramp)²τ²/2 from the ramp).
-/// Units of the options as the lab quotes them: ARW in deg/√h (= 60 deg/√s), RRW in deg/h/√h
-/// (= 216000 deg/s/√s).
+/// Units of the options as the lab quotes them: ARW in deg/√h (N [deg/√s] = ARW/60), RRW in
+/// deg/h/√h (K_rrw [deg/s/√s] = RRW/216000); units.hpp.
 ///
 /// stationary: ω = 0 for duration_s.
 /// rotation: static lead_s; then for each axis in `axes` two rotations, +angle and −angle, each

@@ -61,7 +61,7 @@
 /// exactly the streams of the tumble simulator (TumbleOptions::seed); each new effect has its own
 /// stream, so switching an effect on or off leaves every other draw unchanged.
 ///
-/// Default service scenario (defaultServiceScenario(), issue 4), at 50 Hz, one cycle of 770 s:
+/// Default service scenario (defaultServiceScenario()), at 50 Hz, one cycle of 770 s:
 ///
 ///     t [s]     0 ──── 60 ─── 80 ──────────── 140 ─── 170 ─────────────────── 770
 ///     segment   tumble  still   tumble           still   tumble
@@ -179,7 +179,7 @@ struct ScenarioOptions {
   [[nodiscard]] std::optional<std::string> validate() const;
 };
 
-/// The "full scenario" of issue 4 (timeline in the header comment): tumble, stillness, a
+/// The default service scenario (timeline in the header comment): tumble, stillness, a
 /// disturbance, a drifting hard iron, gyro bias, scale and bias random walk, at 50 Hz, repeating.
 [[nodiscard]] ScenarioOptions defaultServiceScenario();
 

@@ -34,12 +34,13 @@
 ///     gyro_k = diag(scale)·ω̄_k + bias + n_k,   n_k ~ N(0, noise² I₃)   [deg/s]
 /// where ω̄_k is the *mean body rate over the interval ending at sample k*: the constant body
 /// rate that carries the attitude of sample k−1 into that of sample k in Δt = 1/rate_hz,
-///     q_wb,k = q_wb,k−1 ⊗ Exp(ω̄_k·Δt),     Exp(θ) = [cos(|θ|/2), sin(|θ|/2)·θ/|θ|].
+///     q_wb,k = q_wb,k−1 ⊗ Exp(ω̄_k·Δt),     Exp(θ) = [cos(|θ|/2), sin(|θ|/2)·θ/|θ|] (so3::exp).
 /// Integrating the noise-free, bias- and scale-corrected gyro with this recursion from q_wb,0
 /// reproduces the attitude to rounding error; equivalently v_b,k = Exp(−ω̄_k·Δt)·v_b,k−1.
 /// (Sample 0's rate is the mean over the interval before t = 0, so it is as meaningful as any
 /// other.) Quantised, when quantisation is on, to the gyro's own sensitivity (default ±2000 deg/s
-/// full scale, 16.4 LSB per deg/s). Later issues add bias random walk and angle random walk.
+/// full scale, 16.4 LSB per deg/s). A bias random walk, angle random walk and temperature are
+/// the streaming scenario's effects (scenario.hpp).
 ///
 /// Randomness
 /// ----------
