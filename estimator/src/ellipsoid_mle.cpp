@@ -5,6 +5,7 @@
 #include <Eigen/LU>
 #include <array>
 #include <cmath>
+#include <string>
 
 namespace imucal {
 
@@ -139,9 +140,6 @@ Mat9 ellipsoidFisherInformation(const Vec9& theta, std::span<const Vec3> points,
 Result<AlgebraicEllipsoid, FitError> fitEllipsoidAlgebraic(std::span<const Vec3> m) {
   if (m.size() < 9) return fail(FitError::Code::too_few_samples, "algebraic fit needs 9 samples");
   const Normalisation nz = normalisation(m);
-  using Vec10 = Eigen::Matrix<double, 10, 1>;
-  using Mat10 = Eigen::Matrix<double, 10, 10>;
-  using Mat6 = Eigen::Matrix<double, 6, 6>;
   // φ = (x², y², z², 2yz, 2xz, 2xy, 2x, 2y, 2z, 1) for the quadric
   // a x² + b y² + c z² + 2f yz + 2g xz + 2h xy + 2p x + 2q y + 2r z + d = 0.
   Mat10 S = Mat10::Zero();
@@ -193,7 +191,13 @@ Result<AlgebraicEllipsoid, FitError> fitEllipsoidAlgebraic(std::span<const Vec3>
   return AlgebraicEllipsoid{sqrtSpd(Mn) / nz.scale, nz.mean + nz.scale * c0};
 }
 
+std::optional<std::string> MleOptions::validate() const {
+  if (max_iterations < 1) return "max_iterations must be at least 1, got " + std::to_string(max_iterations);
+  return std::nullopt;
+}
+
 Result<MleSolution, FitError> fitEllipsoidMle(std::span<const Vec3> m, const MleOptions& options) {
+  if (auto why = options.validate()) return fail(FitError::Code::invalid_options, "mle: " + *why);
   if (m.size() < 10) return fail(FitError::Code::too_few_samples, "mle needs at least 10 samples");
   const Normalisation nz = normalisation(m);
   std::vector<Vec3> x(m.size());

@@ -4,6 +4,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -11,9 +12,6 @@
 namespace imucal {
 
 namespace {
-
-using Vec10 = Eigen::Matrix<double, 10, 1>;
-using Mat10 = Eigen::Matrix<double, 10, 10>;
 
 /// Index of the power sum x^a y^b z^c (a + b + c ≤ 4) in the 35 moments.
 struct MomentIndex {
@@ -116,7 +114,10 @@ Mat3 sqrtSpd(const Mat3& M, double* lambda_min_sqrt = nullptr) {
 std::optional<std::string> OnlineEllipsoidOptions::validate() const {
   if (!(radius > 0.0) || !std::isfinite(radius)) return "radius must be positive";
   if (!(forgetting_time_s >= 0.0)) return "forgetting time must be >= 0 s (0 = none)";
-  if (still_window < 2 || still_window > 256) return "still window must be 2..256 samples";
+  if (still_window < 2 || still_window > kMaxStillWindow) {
+    return "still_window must be 2.." + std::to_string(kMaxStillWindow) + " samples, got " +
+           std::to_string(still_window);
+  }
   if (!(still_sigmas >= 0.0)) return "still threshold must be >= 0";
   if (!(gate_sigmas >= 0.0)) return "gate must be >= 0 (0 disables)";
   if (solve_interval < 1) return "solve interval must be >= 1";
@@ -164,7 +165,13 @@ const char* name(OnlineState s) {
   return "unknown";
 }
 
+Result<OnlineEllipsoid, std::string> OnlineEllipsoid::create(const OnlineEllipsoidOptions& options) {
+  if (auto why = options.validate()) return Unexpected{*why};
+  return OnlineEllipsoid(options);
+}
+
 OnlineEllipsoid::OnlineEllipsoid(const OnlineEllipsoidOptions& options) : opt_(options) {
+  assert(!opt_.validate() && "OnlineEllipsoid: invalid options (use OnlineEllipsoid::create)");
   estimate_.cal.radius = opt_.radius;
   estimate_.reason = "no samples yet";
 }
@@ -539,8 +546,6 @@ Mat9 OnlineEllipsoid::secondOrderNoise(const Vec9& theta, const Jacobian& J, con
   //                                         + 2·(∇p_l·∇p_m)·|∇f|² + 2·d_l·d_m,
   // c = ∇fᵀF∇p and d = ∇p·∇f quadratics (coefficients C, D), so the sums over the samples are
   // UᵀΨU, UᵀΨC, DᵀΨD and, with ∇p = B·x̃ (x̃ = (x, 1)), tr(B_l·𝓜·B_mᵀ), 𝓜 = Σ|∇f|²·x̃x̃ᵀ.
-  using Mat34 = Eigen::Matrix<double, 3, 4>;
-  using Mat4 = Eigen::Matrix4d;
   const auto gradient = [](const Vec10& u) {  // ∇p = B·x̃
     Mat34 B;
     B.leftCols<3>() = 2.0 * quadricMatrix(u);
@@ -669,10 +674,11 @@ bool OnlineEllipsoid::solveOnce() {
       grad.noalias() += w_prior * r * g;
     }
   };
-  // Determinacy: the generalised eigenvalues λ of H_c·u = λ·H_raw·u (noise-corrected against raw
-  // information of the samples) are the signal fraction of the information along u: ≈ 1 where
+  // Determinacy: the generalised eigenvalues λ of H_c·u = λ·(H_raw + L_p)·u (noise-corrected
+  // against raw information of the samples and the prior) are the signal fraction of the
+  // information along u: ≈ 1 where
   // the motion determines the parameters, 0 ± √(2/N) where the data are noise only (the axis of
-  // a planar rotation). Directions with λ < κ = max(0.05, 4·√(2/N)) are not determined by the data.
+  // a planar rotation). Directions with λ < κ = max(0.1, 10·√(2/N)) are not determined by the data.
   const double kappa = std::max(0.1, 10.0 * std::sqrt(2.0 / weight_sum_));
   Mat9 Lp;
   Vec9 gp;
@@ -695,8 +701,8 @@ bool OnlineEllipsoid::solveOnce() {
     // Partial coverage: minimise ½Σr² (the noise-corrected data term, restricted to the determined
     // directions) + ½Σ w·r_p² (the prior) by Gauss–Newton from the last estimate (or the prior),
     // so the undetermined directions stay at the prior instead of following the noise:
-    //   H̃ = H_raw·V_K·diag(λ_K)·V_Kᵀ·H_raw,   g̃ = H_raw·V_K·V_Kᵀ·∇,   (H̃ + L_p)·δ = −(g̃ + g_p),
-    // with V the H_raw-orthonormal generalised eigenvectors and K = {λ ≥ κ}.
+    //   H̃ = B·V_K·diag(λ_K)·V_Kᵀ·B,   g̃ = B·V_K·V_Kᵀ·∇,   (H̃ + L_p)·δ = −(g̃ + g_p),
+    // with B = H_raw + L_p, V the B-orthonormal generalised eigenvectors and K = {λ ≥ κ}.
     theta = have_estimate_ ? theta_ : priorTheta(prior);
     Mat9 Ht = Mat9::Zero();
     bool ok = false;

@@ -1,6 +1,7 @@
 #pragma once
 /// Recursive ellipsoid calibration of an accelerometer or magnetometer, sample by sample, in
-/// constant time and memory.
+/// constant time and memory. Measurements (speed, efficiency against the Cramér–Rao bound, NEES)
+/// and the history of the design: docs/online.md.
 ///
 /// Design: recursive adjusted least squares (ALS) on exact sufficient statistics.
 /// -------------------------------------------------------------------------------
@@ -40,11 +41,10 @@
 /// is a polynomial of degree 4 in the points, so it comes from the same corrected moments, and σ̂²
 /// is estimated from the same data (the projection P = I − Ψ′a·aᵀ/(aᵀΨ′a), Ψ′ = ∂Ψ/∂σ²). So
 ///     Cov = σ̂²·info⁻¹ + info⁻¹·Π·JᵀP·G·PᵀJ·Πᵀ·info⁻¹ / mean|∇f|⁴
-/// (Π = I, or the projection on the determined directions below). On full coverage the σ⁴ term
-/// adds about 2 % to the bias variance at σ = 5 %; on a hemisphere, where the first-order
-/// information of the bias along the axis is small, 20–40 % (it grows as σ²); without it the
-/// hemisphere NEES was 3.3–3.5 (500 seeds), with it 2.97 (docs/online.md). The σ⁶, σ⁸ terms
-/// add 0.3 % at σ = 5 % and are left out.
+/// (Π = I, or the projection on the determined directions below). The σ⁴ term grows relative to
+/// the first as σ² and matters where the first-order information is small (the bias along the
+/// axis of a hemisphere; docs/online.md). The σ⁶, σ⁸ terms are left out (0.3 % of the variance at
+/// σ = 5 %).
 ///
 /// Robustness:
 ///  - Non-finite samples are rejected and counted; the state is untouched.
@@ -120,9 +120,12 @@
 namespace imucal {
 
 struct OnlineEllipsoidOptions {
+  /// The largest still_window: the stillness ring holds 2·kMaxStillWindow samples.
+  static constexpr int kMaxStillWindow = 256;
+
   double radius = 1.0;              ///< radius of the corrected vectors [radius unit]
   double forgetting_time_s = 0.0;   ///< time constant of forgetting [s of accepted data]; 0 = none
-  int still_window = 25;            ///< samples per window of the stillness test (2..256)
+  int still_window = 25;            ///< samples per window of the stillness test (2..kMaxStillWindow)
   double still_sigmas = 4.0;        ///< stillness threshold in standard errors of a window mean
   double gate_sigmas = 5.0;         ///< innovation gate [standard deviations]; 0 disables
   int solve_interval = 100;         ///< re-solve after this many accepted samples
@@ -132,7 +135,7 @@ struct OnlineEllipsoidOptions {
   std::optional<EllipsoidCalibration> prior;  ///< prior ellipsoid; default: a sphere about 0
   double calibrated_bias_std = 0.02;  ///< calibrated when every bias std < this × radius in sensor units
   double calibrated_coverage = 0.5;   ///< ... and coverage at least this
-  double coverage_min_weight = 3.0;
+  double coverage_min_weight = 3.0;  ///< a direction cell is seen from this weight on [samples]
   /// This many samples in a row failing the gate mean the sensor changed (re-magnetised): the
   /// estimator starts again [samples].
   int reset_after_gated = 500;
@@ -152,6 +155,7 @@ struct OnlineEllipsoidOptions {
   double bias_walk = 2e-5;     ///< [radius/√s]
   double bias_wander = 0.005;  ///< [radius]
 
+  /// Empty when valid, else why not (naming the option).
   [[nodiscard]] std::optional<std::string> validate() const;
 };
 
@@ -189,7 +193,9 @@ struct OnlineEstimate {
   Mat9 covariance = Mat9::Zero();   ///< of θ = (b, T) as in packEllipsoid [sensor units]
   Vec3 bias_std = Vec3::Zero();     ///< [sensor unit]
   double noise_sigma = 0.0;         ///< σ̂ [sensor unit]
-  double coverage = 0.0;            ///< fraction of direction cells seen [0, 1]
+  /// min(fraction of the 54 direction cells seen, 3·λ_min of the corrected directions' second
+  /// moment) [0, 1] (header comment, Partial coverage).
+  double coverage = 0.0;
   double samples = 0.0;             ///< effective number of accepted samples (after forgetting)
   std::string reason;               ///< why the state is what it is, in words
 };
@@ -219,7 +225,7 @@ struct OnlineEllipsoidState {
   bool have_estimate = false;
   Vec9 theta = Vec9::Zero();           ///< (b, T) of the latest estimate
   double s2_last = 0.0;
-  Eigen::Matrix<double, 10, 1> v_last = Eigen::Matrix<double, 10, 1>::Zero();
+  Vec10 v_last = Vec10::Zero();
   double gate_fast_sq = 0.0;
   double s2_sensor = 1.0;
   double change_cusum = 0.0;
@@ -232,6 +238,11 @@ struct OnlineEllipsoidState {
 
 class OnlineEllipsoid {
  public:
+  /// The way to make one: fails with the reason (naming the option) when the options are invalid.
+  [[nodiscard]] static Result<OnlineEllipsoid, std::string> create(
+      const OnlineEllipsoidOptions& options = {});
+  /// Precondition: options.validate() is empty (asserted in Debug builds; an invalid
+  /// still_window would index past the stillness ring). Prefer create(), which checks.
   explicit OnlineEllipsoid(const OnlineEllipsoidOptions& options = {});
 
   /// One measurement m [sensor unit] at time t_ns [ns]. O(1); re-solves every solve_interval
@@ -261,7 +272,7 @@ class OnlineEllipsoid {
 
  private:
   static constexpr int kMoments = 35;
-  static constexpr int kWindow = 256;
+  static constexpr int kWindow = OnlineEllipsoidOptions::kMaxStillWindow;
   static constexpr int kCells = 54;
 
   void accumulate(const Vec3& x_scaled, double weight, double decay);
@@ -270,8 +281,6 @@ class OnlineEllipsoid {
   void updateCoverage(const Vec3& m, double decay);
   void refreshState();
   bool solveOnce();
-  using Vec10 = Eigen::Matrix<double, 10, 1>;
-  using Mat10 = Eigen::Matrix<double, 10, 10>;
   static bool coldNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v);
   bool refineNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v) const;
   void restart(const std::string& why);
