@@ -1,5 +1,6 @@
 // imucal fit2d FILE --radius R : the lab's 2D ellipse calibration.
 #include <imucal/estimator/ellipse2d.hpp>
+#include <imucal/estimator/units.hpp>
 
 #include <cstdio>
 #include <iostream>
@@ -72,7 +73,7 @@ int runFit2d(const Fit2dArgs& a) {
         "  centre = (%.6f, %.6f) %s   semi-axes = (%.6f, %.6f) %s   angle = %.4f deg\n"
         "  corrected = A2 (p - centre), A2 = [[%.6g, %.6g], [%.6g, %.6g]]\n",
         f.centre(0), f.centre(1), u.c_str(), f.semi_axes(0), f.semi_axes(1), u.c_str(),
-        f.angle * 180.0 / 3.14159265358979323846, f.A2(0, 0), f.A2(0, 1), f.A2(1, 0), f.A2(1, 1));
+        f.angle * kRadToDeg, f.A2(0, 0), f.A2(0, 1), f.A2(1, 0), f.A2(1, 1));
     const NormComparison2d n = compareNorms(p, f.calibration());
     printNorms("after [R units]", n.after);
   }

@@ -1,5 +1,6 @@
 // imucal gyro bias|drift|allan|scale FILE ... (issue 6), and the gyro cases of imucal simulate.
 #include <imucal/estimator/gyro_characterisation.hpp>
+#include <imucal/estimator/units.hpp>
 #include <imucal/simulation/gyro_cases.hpp>
 
 #include <algorithm>
@@ -585,7 +586,7 @@ int simulateGyroCase(const std::string& scenario, const sim::GyroCaseOptions& o,
              {"bias_mean_dps", toJson(mean)},
              {"bias_end_dps", toJson(g.bias_dps.back())},
              {"arw_deg_per_sqrt_h", toJson(o.arw_deg_per_sqrt_h)},
-             {"white_sigma_dps", toJson(Vec3(o.arw_deg_per_sqrt_h / 60.0 * std::sqrt(o.rate_hz)))},
+             {"white_sigma_dps", toJson(Vec3(o.arw_deg_per_sqrt_h / kSqrtSecondsPerHour * std::sqrt(o.rate_hz)))},
              {"rrw_deg_per_h_per_sqrt_h", toJson(o.rrw_deg_per_h_per_sqrt_h)},
              {"temp0_c", o.temp0_c},
              {"temp_ramp_c_per_h", o.temp_ramp_c_per_h},

@@ -4,6 +4,7 @@
 #include <imucal/estimator/gyro_characterisation.hpp>
 #include <imucal/estimator/static_segments.hpp>
 #include <imucal/estimator/statistics.hpp>
+#include <imucal/estimator/units.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -958,7 +959,7 @@ Figure allanFigure(const std::string& prefix, const GyroLog& g, const AllanDevia
     const double tau0 = a.tau_s.front();
     const double tau1 = a.tau_s.back();
     if (arw_n > 0) {
-      const double n_dps = arw_sum / arw_n / 60.0;  // deg/sqrt(h) -> deg/sqrt(s)
+      const double n_dps = arw_sum / arw_n / kSqrtSecondsPerHour;  // deg/sqrt(h) -> deg/sqrt(s)
       p.functions.push_back({num(n_dps, 10) + "/sqrt(x)", "lines dt 2 lw 2 lc rgb '#000000'",
                              "slope -1/2: angle random walk N = " + num(arw_sum / arw_n, 4) + " deg/sqrt(h)"});
     } else {
