@@ -34,7 +34,7 @@ Json toJsonRow(const Mat3& m) {  // row-major, 9 numbers (as in the IDL)
   return Json::array({m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1), m(2, 2)});
 }
 
-Json calibrationJson(const tp::Calibration& c, Sensor kind) {
+Json calibrationJson(const Calibration& c, Sensor kind) {
   if (kind == Sensor::gyro) {
     return {{"gyro_bias_dps", toJson(c.gyro_bias_dps)},
             {"gyro_scale", toJson(c.gyro_scale)},
@@ -44,7 +44,7 @@ Json calibrationJson(const tp::Calibration& c, Sensor kind) {
   return {{"A", toJsonRow(c.A)},       {"b", toJson(c.b)},         {"radius", c.radius},
           {"A_std", toJsonRow(c.A_std)}, {"b_std", toJson(c.b_std)}};
 }
-Json qualityJson(const tp::Quality& q) {
+Json qualityJson(const Quality& q) {
   return {{"coverage", q.coverage}, {"residual", q.residual}, {"samples", q.samples}};
 }
 
@@ -68,7 +68,7 @@ std::string stampText(std::int64_t ns) {
 std::string unitSuffix(Sensor k) { return k == Sensor::accel ? "_g" : "_uT"; }
 
 /// " coverage=... residual_<unit>=... samples=..." of an ellipsoid (accel, mag).
-std::string qualityText(const tp::Quality& q, Sensor k) {
+std::string qualityText(const Quality& q, Sensor k) {
   return " coverage=" + num(q.coverage) + " residual" + unitSuffix(k) + "=" + num(q.residual) +
          " samples=" + num(q.samples);
 }
@@ -135,33 +135,31 @@ std::string line(const tp::StatusMessage& m, bool json) {
 }
 
 std::string line(const tp::CorrectedMessage& m, bool json) {
+  const CorrectedSample& c = m.sample;
+  const auto accepted = [&c](Sensor s) { return c.accepted[index(s)]; };
   if (json) {
-    Json j{{"topic", "corrected"}, {"sensor_id", m.sensor_id}, {"stamp_ns", m.stamp_ns},
-           {"present", m.present}};
-    if ((m.present & static_cast<std::uint8_t>(Channel::accel)) != 0) {
-      j["accel_g"] = toJson(m.accel_g);
-      j["accel_unit"] = toJson(m.accel_unit);
-      j["accel_accepted"] = m.accel_accepted;
+    Json j{{"topic", "corrected"}, {"sensor_id", m.sensor_id}, {"stamp_ns", c.t_ns}, {"present", c.present}};
+    if (c.has(Channel::accel)) {
+      j["accel_g"] = toJson(c.accel_g);
+      j["accel_unit"] = toJson(c.accel_unit);
+      j["accel_accepted"] = accepted(Sensor::accel);
     }
-    if ((m.present & static_cast<std::uint8_t>(Channel::gyro)) != 0) {
-      j["gyro_rad_s"] = toJson(m.gyro_rad_s);
-      j["gyro_accepted"] = m.gyro_accepted;
+    if (c.has(Channel::gyro)) {
+      j["gyro_rad_s"] = toJson(c.gyro_rad_s);
+      j["gyro_accepted"] = accepted(Sensor::gyro);
     }
-    if ((m.present & static_cast<std::uint8_t>(Channel::mag)) != 0) {
-      j["mag_uT"] = toJson(m.mag_uT);
-      j["mag_unit"] = toJson(m.mag_unit);
-      j["mag_accepted"] = m.mag_accepted;
+    if (c.has(Channel::mag)) {
+      j["mag_uT"] = toJson(c.mag_uT);
+      j["mag_unit"] = toJson(c.mag_unit);
+      j["mag_accepted"] = accepted(Sensor::mag);
     }
     return j.dump();
   }
-  std::string t = "corrected " + m.sensor_id + " t_s=" + stampText(m.stamp_ns);
+  std::string t = "corrected " + m.sensor_id + " t_s=" + stampText(c.t_ns);
   auto flag = [](bool a) { return a ? "" : "*"; };
-  if ((m.present & static_cast<std::uint8_t>(Channel::accel)) != 0)
-    t += " accel_g=" + vecText(m.accel_g) + flag(m.accel_accepted);
-  if ((m.present & static_cast<std::uint8_t>(Channel::gyro)) != 0)
-    t += " gyro_rad_s=" + vecText(m.gyro_rad_s) + flag(m.gyro_accepted);
-  if ((m.present & static_cast<std::uint8_t>(Channel::mag)) != 0)
-    t += " mag_uT=" + vecText(m.mag_uT) + flag(m.mag_accepted);
+  if (c.has(Channel::accel)) t += " accel_g=" + vecText(c.accel_g) + flag(accepted(Sensor::accel));
+  if (c.has(Channel::gyro)) t += " gyro_rad_s=" + vecText(c.gyro_rad_s) + flag(accepted(Sensor::gyro));
+  if (c.has(Channel::mag)) t += " mag_uT=" + vecText(c.mag_uT) + flag(accepted(Sensor::mag));
   return t;
 }
 

@@ -13,7 +13,7 @@
 // This process writes imucal/raw and reads imucal/corrected. The process in the middle is, by
 // default, this program re-executed as a relay (`bench_dds --relay`): it takes imucal/raw, runs
 // OnlinePipeline (the estimators of `imucal calibrate --method online`, one per sensor_id)
-// on every sample, corrects it with the current estimates (transport::correct) and writes
+// on every sample, corrects it with the current estimates (imucal::correct) and writes
 // imucal/corrected. With --service, that command is started instead (e.g. `imucal run --source
 // dds`); it must copy the raw stamp into the corrected stamp.
 //
@@ -35,6 +35,7 @@
 #include <imucal/transport/transport.hpp>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -61,6 +62,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <imucal/estimator/calibration.hpp>
 #include <imucal/estimator/online_pipeline.hpp>
 #include "service_streams.hpp"
 
@@ -90,26 +92,27 @@ struct SensorState {
   std::int64_t last_t = -1;
 };
 
-tp::Correction correctionOf(const imucal::OnlineRun& run) {
-  tp::Correction k;
-  if (run.accel && run.accel->estimate().state != imucal::OnlineState::collecting) {
-    k.accel = run.accel->estimate().cal;
-    k.accel_accepted = run.accel->estimate().state == imucal::OnlineState::calibrated;
-  }
-  if (run.mag && run.mag->estimate().state != imucal::OnlineState::collecting) {
-    k.mag = run.mag->estimate().cal;
-    k.mag_accepted = run.mag->estimate().state == imucal::OnlineState::calibrated;
-  }
-  if (run.gyro) {
-    const imucal::GyroEstimate g = run.gyro->estimate();
-    if (g.initialised) {
-      k.gyro_bias_dps = g.bias_dps;
-      k.gyro_scale = g.scale;
-      k.gyro_accepted = g.bias_std_dps.maxCoeff() < 0.05;
+/// The current estimates of a pipeline as calibrations to apply: accel and mag once past
+/// collecting, gyro once initialised (the service applies accepted ones only; the relay times the
+/// same correct() on what it has).
+struct CurrentCalibrations {
+  std::array<imucal::Calibration, 3> cal;
+  imucal::Correction correction;
+  explicit CurrentCalibrations(const imucal::OnlineRun& run) {
+    using imucal::Sensor;
+    const auto use = [this](Sensor s, const imucal::Calibration& c) {
+      cal[imucal::index(s)] = c;
+      correction.cal[imucal::index(s)] = &cal[imucal::index(s)];
+    };
+    if (run.accel && run.accel->estimate().state != imucal::OnlineState::collecting) {
+      use(Sensor::accel, imucal::calibrationOf(run.accel->estimate()));
     }
+    if (run.mag && run.mag->estimate().state != imucal::OnlineState::collecting) {
+      use(Sensor::mag, imucal::calibrationOf(run.mag->estimate()));
+    }
+    if (run.gyro && run.gyro->estimate().initialised) use(Sensor::gyro, imucal::calibrationOf(run.gyro->estimate()));
   }
-  return k;
-}
+};
 
 int relay(std::uint32_t domain, bool pipeline, bool batching, bool listener) {
   std::signal(SIGTERM, onTerm);
@@ -142,7 +145,8 @@ int relay(std::uint32_t domain, bool pipeline, bool batching, bool listener) {
         s.pipeline.update(raw.sample);
         s.last_t = raw.sample.t_ns;
       }
-      tp::correct(raw, correctionOf(s.pipeline.run()), c);
+      c.sensor_id = raw.sensor_id;
+      c.sample = imucal::correct(raw.sample, CurrentCalibrations(s.pipeline.run()).correction);
       out.write(c);
       ++n;
     }
@@ -319,7 +323,7 @@ PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& st
     bool ours = false;
     for (const auto& c : got) {
       if (c.sensor_id.rfind(prefix, 0) != 0) continue;
-      lat.push_back(now - c.stamp_ns);
+      lat.push_back(now - c.sample.t_ns);
       ++received;
       ours = true;
       last_received.store(now);

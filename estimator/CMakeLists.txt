@@ -9,6 +9,7 @@ add_library(imucal_estimator
   src/lab_pass.cpp
   src/online_ellipsoid.cpp
   src/online_pipeline.cpp
+  src/calibration.cpp
   src/naive.cpp
   src/statistics.cpp
   src/stillness.cpp

@@ -1,5 +1,5 @@
 # imucal::transport: the topics of idl/imucal.idl over Cyclone DDS (C API behind a small RAII
-# layer), the conversions between estimator types and the IDL structs, and the service's bridge
+# layer), the conversions between the estimator vocabulary and the IDL structs, and the service's bridge
 # to DDS (DdsSink, runDdsLoop): the one place where the service meets DDS.
 find_package(CycloneDDS REQUIRED)
 
@@ -15,7 +15,6 @@ add_library(imucal_transport
   src/error.cpp
   src/participant.cpp
   src/endpoints.cpp
-  src/convert.cpp
   src/service_bridge.cpp
 )
 add_library(imucal::transport ALIAS imucal_transport)

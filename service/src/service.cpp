@@ -1,7 +1,5 @@
 #include <imucal/service/service.hpp>
 
-#include <imucal/estimator/ellipsoid_mle.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -10,60 +8,30 @@ namespace imucal::service {
 
 namespace {
 
-constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
 constexpr std::int64_t kNever = std::numeric_limits<std::int64_t>::min();
 
 constexpr std::uint8_t bit(Channel c) { return static_cast<std::uint8_t>(c); }
 
-/// The present channels of s that hold a NaN or an infinity, as Channel bits.
-std::uint8_t nonFiniteChannels(const Sample& s) {
-  std::uint8_t bad = 0;
-  auto check = [&](Channel c, bool finite) {
-    if (s.has(c) && !finite) bad = static_cast<std::uint8_t>(bad | bit(c));
-  };
-  check(Channel::accel, s.accel_g.allFinite());
-  check(Channel::gyro, s.gyro_dps.allFinite());
-  check(Channel::mag, s.mag_uT.allFinite());
-  check(Channel::temp, std::isfinite(s.temp_c));
-  return bad;
+/// The accel/mag estimate (standard deviations from the covariance of θ).
+CalibrationEstimate fromEllipsoid(const OnlineEllipsoid& e) {
+  return {calibrationOf(e.estimate()), qualityOf(e.estimate()), 0};
 }
 
-/// The accel/mag estimate as a KindEstimate (standard deviations from the covariance of θ).
-KindEstimate fromEllipsoid(const OnlineEllipsoid& e) {
-  const OnlineEstimate& s = e.estimate();
-  KindEstimate k;
-  k.cal = s.cal;
-  const Vec9 sd = s.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
-  Mat3 t_std;
-  Vec3 b_std;
-  unpackEllipsoid(sd, t_std, b_std);
-  k.b_std = b_std;
-  k.A_std = s.cal.radius * t_std;
-  k.quality.coverage = s.coverage;
-  k.quality.residual = s.noise_sigma;
-  k.quality.samples = s.samples;
-  return k;
-}
-
-KindEstimate fromGyro(const GyroFilter& g) {
-  const GyroEstimate e = g.estimate();
-  KindEstimate k;
-  k.gyro_bias_dps = e.bias_dps;
-  k.gyro_bias_std_dps = e.bias_std_dps;
-  k.gyro_scale = e.scale;
-  k.gyro_scale_std = e.scale_std;
+CalibrationEstimate fromGyro(const GyroFilter& g) {
+  CalibrationEstimate k;
+  k.cal = calibrationOf(g.estimate());
   k.quality.samples = static_cast<double>(g.counters().predictions);
   return k;
 }
 
 /// Largest |new − old| / std_new over the parameters of the kind.
-double largestMove(Kind k, const KindEstimate& cand, const KindEstimate& acc) {
+double largestMove(Sensor k, const Calibration& cand, const Calibration& acc) {
   double worst = 0.0;
   const auto move = [&worst](double a, double b, double sd) {
     const double d = std::abs(a - b);
     worst = std::max(worst, sd > 0.0 ? d / sd : (d > 0.0 ? std::numeric_limits<double>::infinity() : 0.0));
   };
-  if (k == Kind::gyro) {
+  if (k == Sensor::gyro) {
     for (int i = 0; i < 3; ++i) {
       move(cand.gyro_bias_dps(i), acc.gyro_bias_dps(i), cand.gyro_bias_std_dps(i));
       move(cand.gyro_scale(i), acc.gyro_scale(i), cand.gyro_scale_std(i));
@@ -71,27 +39,24 @@ double largestMove(Kind k, const KindEstimate& cand, const KindEstimate& acc) {
     return worst;
   }
   for (int i = 0; i < 3; ++i) {
-    move(cand.cal.b(i), acc.cal.b(i), cand.b_std(i));
-    for (int j = i; j < 3; ++j) move(cand.cal.A(i, j), acc.cal.A(i, j), cand.A_std(i, j));
+    move(cand.b(i), acc.b(i), cand.b_std(i));
+    for (int j = i; j < 3; ++j) move(cand.A(i, j), acc.A(i, j), cand.A_std(i, j));
   }
   return worst;
 }
 
-const OnlineEllipsoid* ellipsoidOf(const OnlineRun& run, Kind k) {
-  if (k == Kind::accel) return run.accel ? &*run.accel : nullptr;
-  if (k == Kind::mag) return run.mag ? &*run.mag : nullptr;
+const OnlineEllipsoid* ellipsoidOf(const OnlineRun& run, Sensor k) {
+  if (k == Sensor::accel) return run.accel ? &*run.accel : nullptr;
+  if (k == Sensor::mag) return run.mag ? &*run.mag : nullptr;
   return nullptr;
 }
 
-}  // namespace
-
-bool CorrectedSample::allAccepted() const {
-  const std::uint8_t need[3] = {bit(Channel::accel), bit(Channel::gyro), bit(Channel::mag)};
-  for (std::size_t i = 0; i < 3; ++i) {
-    if ((present & need[i]) != 0 && !accepted[i]) return false;
-  }
-  return true;
+/// corrected mag [µT] = A·(m − b)·scale: the field asked for, or the ellipsoid's own size in µT.
+double magScale(const Calibration& c, double field_uT) {
+  return (field_uT > 0.0 ? field_uT : c.ellipsoid().sensorRadius()) / c.radius;
 }
+
+}  // namespace
 
 struct Service::Imu {
   Imu(std::string id_, std::uint8_t ch, const OnlineSettings& settings)
@@ -106,9 +71,9 @@ struct Service::Imu {
   std::int64_t offset_ns = 0;       ///< added to the sample's time (time jumps backwards, restarts)
   double mag_scale = 1.0;           ///< corrected mag [µT] = A·(m − b)·mag_scale
   std::uint64_t nonfinite = 0;      ///< samples with a NaN or infinity (the estimators reject them)
-  [[nodiscard]] bool has(Kind k) const {
-    const Channel c = k == Kind::accel ? Channel::accel : (k == Kind::gyro ? Channel::gyro : Channel::mag);
-    if (k == Kind::gyro) return (channels & bit(c)) != 0 && (channels & bit(Channel::accel)) != 0;
+  [[nodiscard]] bool has(Sensor k) const {
+    const Channel c = k == Sensor::accel ? Channel::accel : (k == Sensor::gyro ? Channel::gyro : Channel::mag);
+    if (k == Sensor::gyro) return (channels & bit(c)) != 0 && (channels & bit(Channel::accel)) != 0;
     return (channels & bit(c)) != 0;
   }
 };
@@ -148,17 +113,16 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     x.t_ns = raw.t_ns + s.offset_ns;
   }
   s.last_t_ns = x.t_ns;
-  const std::uint8_t bad = nonFiniteChannels(raw);
-  if (bad != 0) ++s.nonfinite;  // the estimators reject it (and count it)
+  if (nonFiniteChannels(raw) != 0) ++s.nonfinite;  // the estimators reject it (and count it)
   // Corrected with the calibration accepted before this sample, and sent before the estimators
   // take it: its latency does not include theirs (a solve every 25..100 samples).
-  correct(s, raw, bad);
+  correct(s, raw);
   if (flush_corrected) sink_.flush();
   const PipelineChanges changed = s.pipe.update(x);
   const OnlineRun& run = s.pipe.run();
   // A solve, a restart, or the drift model's covariance growth at rest (which can end `calibrated`).
-  if (changed.changed(Sensor::accel)) decideEllipsoid(s, Kind::accel, raw.t_ns);
-  if (changed.changed(Sensor::mag)) decideEllipsoid(s, Kind::mag, raw.t_ns);
+  if (changed.changed(Sensor::accel)) decideEllipsoid(s, Sensor::accel, raw.t_ns);
+  if (changed.changed(Sensor::mag)) decideEllipsoid(s, Sensor::mag, raw.t_ns);
   if (run.gyro && (s.last_gyro_ns == kNever ||
                    raw.t_ns - s.last_gyro_ns >= static_cast<std::int64_t>(options_.gyro_decide_period_s * 1e9) ||
                    raw.t_ns < s.last_gyro_ns)) {
@@ -172,14 +136,14 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
   }
 }
 
-void Service::decideEllipsoid(Imu& s, Kind k, std::int64_t t_ns) {
+void Service::decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns) {
   const OnlineEllipsoid* e = ellipsoidOf(s.pipe.run(), k);
   Accepted& a = s.acc[index(k)];
   bool changed = false;
   if (e->estimate().state == OnlineState::calibrated) {
-    KindEstimate cand = fromEllipsoid(*e);
+    CalibrationEstimate cand = fromEllipsoid(*e);
     cand.stamp_ns = t_ns;
-    if (!a.valid || !a.current || largestMove(k, cand, a.est) > options_.change_fraction) {
+    if (!a.valid || !a.current || largestMove(k, cand.cal, a.est.cal) > options_.change_fraction) {
       a.valid = true;
       a.current = true;
       a.est = cand;
@@ -192,23 +156,20 @@ void Service::decideEllipsoid(Imu& s, Kind k, std::int64_t t_ns) {
   if (!changed) return;
   ++a.version;
   ++changes_;
-  if (k == Kind::mag) {
-    const EllipsoidCalibration& c = a.est.cal;
-    s.mag_scale = (options_.mag_field_uT > 0.0 ? options_.mag_field_uT : c.sensorRadius()) / c.radius;
-  }
+  if (k == Sensor::mag) s.mag_scale = magScale(a.est.cal, options_.mag_field_uT);
   sink_.onParams(ParamsUpdate{s.id, k, &a});
 }
 
 void Service::decideGyro(Imu& s, std::int64_t t_ns) {
   const GyroFilter& g = *s.pipe.run().gyro;
-  Accepted& a = s.acc[index(Kind::gyro)];
+  Accepted& a = s.acc[index(Sensor::gyro)];
   const GyroEstimate e = g.estimate();
   const bool good = gyroVerdict(e, options_.gyro_gate).state == OnlineState::calibrated;
   bool changed = false;
   if (good) {
-    KindEstimate cand = fromGyro(g);
+    CalibrationEstimate cand = fromGyro(g);
     cand.stamp_ns = t_ns;
-    if (!a.valid || !a.current || largestMove(Kind::gyro, cand, a.est) > options_.change_fraction) {
+    if (!a.valid || !a.current || largestMove(Sensor::gyro, cand.cal, a.est.cal) > options_.change_fraction) {
       a.valid = true;
       a.current = true;
       a.est = cand;
@@ -221,53 +182,31 @@ void Service::decideGyro(Imu& s, std::int64_t t_ns) {
   if (!changed) return;
   ++a.version;
   ++changes_;
-  sink_.onParams(ParamsUpdate{s.id, Kind::gyro, &a});
+  sink_.onParams(ParamsUpdate{s.id, Sensor::gyro, &a});
 }
 
-void Service::correct(const Imu& s, const Sample& raw, std::uint8_t nonfinite) {
-  CorrectedSample c;
-  c.sensor_id = s.id;
-  c.stamp_ns = raw.t_ns;
-  // A channel with a NaN or infinity is left out (its present bit cleared), as the estimators
-  // leave the sample out: a subscriber never receives a non-finite vector.
-  c.present = static_cast<std::uint8_t>(raw.present & ~nonfinite);
-  auto usable = [&](Channel ch) { return (c.present & bit(ch)) != 0; };
-  if (usable(Channel::accel)) {
-    const Accepted& a = s.acc[index(Kind::accel)];
-    c.accepted[0] = a.valid;
-    c.accel_g = a.valid ? a.est.cal.correct(raw.accel_g) : raw.accel_g;
-    const double n = c.accel_g.norm();
-    if (n > 0.0) c.accel_unit = c.accel_g / n;
+void Service::correct(const Imu& s, const Sample& raw) {
+  Correction k;
+  for (Sensor kind : kSensors) {
+    const Accepted& a = s.acc[index(kind)];
+    if (a.valid) k.cal[index(kind)] = &a.est.cal;
   }
-  if (usable(Channel::gyro)) {
-    const Accepted& a = s.acc[index(Kind::gyro)];
-    c.accepted[1] = a.valid;
-    const Vec3 dps = a.valid ? Vec3((raw.gyro_dps - a.est.gyro_bias_dps).cwiseQuotient(a.est.gyro_scale))
-                             : raw.gyro_dps;
-    c.gyro_rad_s = kDegToRad * dps;
-  }
-  if (usable(Channel::mag)) {
-    const Accepted& a = s.acc[index(Kind::mag)];
-    c.accepted[2] = a.valid;
-    c.mag_uT = a.valid ? Vec3(a.est.cal.correct(raw.mag_uT) * s.mag_scale) : raw.mag_uT;
-    const double n = c.mag_uT.norm();
-    if (n > 0.0) c.mag_unit = c.mag_uT / n;
-  }
-  sink_.onCorrected(c);
+  k.mag_scale = s.mag_scale;
+  sink_.onCorrected(s.id, imucal::correct(raw, k));
 }
 
 void Service::emitStatus(Imu& s, std::int64_t t_ns) {
   const OnlineRun& run = s.pipe.run();
-  for (Kind k : kKinds) {
+  for (Sensor k : kSensors) {
     if (!s.has(k)) continue;
-    KindEstimate est;
+    CalibrationEstimate est;
     OnlineState state = OnlineState::collecting;
     std::string reason;
     if (const OnlineEllipsoid* e = ellipsoidOf(run, k)) {
       est = fromEllipsoid(*e);
       state = e->estimate().state;
       reason = e->estimate().reason;
-    } else if (k == Kind::gyro) {
+    } else if (k == Sensor::gyro) {
       if (!run.gyro) {
         reason = run.mag ? "waiting for the accelerometer and magnetometer calibrations"
                          : "waiting for the accelerometer calibration";
@@ -286,7 +225,7 @@ void Service::emitStatus(Imu& s, std::int64_t t_ns) {
 void Service::finish() {
   for (Imu* s : order_) {
     s->pipe.finish();
-    for (Kind k : {Kind::accel, Kind::mag}) {
+    for (Sensor k : {Sensor::accel, Sensor::mag}) {
       if (ellipsoidOf(s->pipe.run(), k) != nullptr) decideEllipsoid(*s, k, s->last_t_ns - s->offset_ns);
     }
     if (s->pipe.run().gyro) decideGyro(*s, s->last_t_ns - s->offset_ns);
@@ -332,7 +271,7 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
     if (run.accel.has_value() != ss.accel.has_value() || run.mag.has_value() != ss.mag.has_value()) {
       return where + "the estimators saved do not match its channels";
     }
-    if (ss.gyro && !s->has(Kind::gyro)) return where + "a gyro filter state without gyro channels";
+    if (ss.gyro && !s->has(Sensor::gyro)) return where + "a gyro filter state without gyro channels";
     if (run.accel) {
       if (auto why = run.accel->restoreState(*ss.accel)) return where + "accel estimator: " + *why;
     }
@@ -351,11 +290,8 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
     run.gyro_start_sample = ss.gyro_start_sample;
     s->pipe.restore(std::move(run), ss.samples);
     s->acc = ss.accepted;
-    const Accepted& m = s->acc[index(Kind::mag)];
-    if (m.valid) {
-      s->mag_scale = (options_.mag_field_uT > 0.0 ? options_.mag_field_uT : m.est.cal.sensorRadius()) /
-                     m.est.cal.radius;
-    }
+    const Accepted& m = s->acc[index(Sensor::mag)];
+    if (m.valid) s->mag_scale = magScale(m.est.cal, options_.mag_field_uT);
     s->last_t_ns = last_t;
     made.push_back(std::move(s));
   }
@@ -369,7 +305,7 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
 
 void Service::publishAccepted() {
   for (Imu* s : order_) {
-    for (Kind k : kKinds) {
+    for (Sensor k : kSensors) {
       if (s->acc[index(k)].valid) sink_.onParams(ParamsUpdate{s->id, k, &s->acc[index(k)]});
     }
   }
@@ -383,7 +319,7 @@ std::vector<SensorSummary> Service::summary() const {
     m.samples = s->pipe.samples();
     m.nonfinite = s->nonfinite;
     const OnlineRun& run = s->pipe.run();
-    for (Kind k : kKinds) {
+    for (Sensor k : kSensors) {
       m.present[index(k)] = s->has(k);
       m.version[index(k)] = s->acc[index(k)].version;
     }
@@ -405,7 +341,7 @@ std::vector<SensorSummary> Service::summary() const {
   return out;
 }
 
-const Accepted* Service::accepted(std::string_view sensor_id, Kind k) const {
+const Accepted* Service::accepted(std::string_view sensor_id, Sensor k) const {
   auto it = sensors_.find(std::string(sensor_id));
   return it == sensors_.end() ? nullptr : &it->second->acc[index(k)];
 }

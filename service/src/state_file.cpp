@@ -37,14 +37,15 @@ json quat(const Quat& q) { return json::array({q.w(), q.x(), q.y(), q.z()}); }
 
 json calJson(const EllipsoidCalibration& c) { return {{"A", mat3(c.A)}, {"b", vec3(c.b)}, {"radius", c.radius}}; }
 
-json estimateJson(const KindEstimate& e) {
-  return {{"cal", calJson(e.cal)},
-          {"b_std", vec3(e.b_std)},
-          {"A_std", mat3(e.A_std)},
-          {"gyro_bias_dps", vec3(e.gyro_bias_dps)},
-          {"gyro_bias_std_dps", vec3(e.gyro_bias_std_dps)},
-          {"gyro_scale", vec3(e.gyro_scale)},
-          {"gyro_scale_std", vec3(e.gyro_scale_std)},
+json estimateJson(const CalibrationEstimate& e) {
+  const Calibration& c = e.cal;
+  return {{"cal", calJson(c.ellipsoid())},
+          {"b_std", vec3(c.b_std)},
+          {"A_std", mat3(c.A_std)},
+          {"gyro_bias_dps", vec3(c.gyro_bias_dps)},
+          {"gyro_bias_std_dps", vec3(c.gyro_bias_std_dps)},
+          {"gyro_scale", vec3(c.gyro_scale)},
+          {"gyro_scale_std", vec3(c.gyro_scale_std)},
           {"coverage", e.quality.coverage},
           {"residual", e.quality.residual},
           {"samples", e.quality.samples},
@@ -251,20 +252,27 @@ EllipsoidCalibration readCal(const Node& n) {
   return c;
 }
 
-KindEstimate readEstimate(const Node& n) {
-  KindEstimate e;
-  e.cal = readCal(n.at("cal"));
-  e.b_std = n.at("b_std").vec3();
-  e.A_std = n.at("A_std").mat3();
-  e.gyro_bias_dps = n.at("gyro_bias_dps").vec3();
-  e.gyro_bias_std_dps = n.at("gyro_bias_std_dps").vec3();
-  e.gyro_scale = n.at("gyro_scale").vec3();
-  e.gyro_scale_std = n.at("gyro_scale_std").vec3();
-  if (e.b_std.minCoeff() < 0 || e.A_std.minCoeff() < 0 || e.gyro_bias_std_dps.minCoeff() < 0 ||
-      e.gyro_scale_std.minCoeff() < 0) {
+/// An accepted or current calibration. Its radius is 0 for gyro and for accel or mag before any
+/// acceptance (files of imucal 0.1 have 1 there); an accepted accel or mag radius is positive.
+CalibrationEstimate readEstimate(const Node& n, Sensor kind, bool valid) {
+  CalibrationEstimate e;
+  Calibration& c = e.cal;
+  const Node cal = n.at("cal");
+  c.A = cal.at("A").mat3();
+  c.b = cal.at("b").vec3();
+  c.radius = cal.at("radius").nonneg();
+  if (valid && kind != Sensor::gyro && !(c.radius > 0.0)) cal.at("radius").fail("must be positive");
+  c.b_std = n.at("b_std").vec3();
+  c.A_std = n.at("A_std").mat3();
+  c.gyro_bias_dps = n.at("gyro_bias_dps").vec3();
+  c.gyro_bias_std_dps = n.at("gyro_bias_std_dps").vec3();
+  c.gyro_scale = n.at("gyro_scale").vec3();
+  c.gyro_scale_std = n.at("gyro_scale_std").vec3();
+  if (c.b_std.minCoeff() < 0 || c.A_std.minCoeff() < 0 || c.gyro_bias_std_dps.minCoeff() < 0 ||
+      c.gyro_scale_std.minCoeff() < 0) {
     n.fail("a standard deviation is negative");
   }
-  if (!(e.gyro_scale.minCoeff() > 0.0)) n.at("gyro_scale").fail("must be positive");
+  if (!(c.gyro_scale.minCoeff() > 0.0)) n.at("gyro_scale").fail("must be positive");
   e.quality.coverage = n.at("coverage").nonneg();
   e.quality.residual = n.at("residual").nonneg();
   e.quality.samples = n.at("samples").nonneg();
@@ -272,12 +280,12 @@ KindEstimate readEstimate(const Node& n) {
   return e;
 }
 
-Accepted readAccepted(const Node& n) {
+Accepted readAccepted(const Node& n, Sensor kind) {
   Accepted a;
   a.valid = n.at("valid").boolean();
   a.version = n.at("version").u64();
   a.current = n.at("current").boolean();
-  a.est = readEstimate(n.at("estimate"));
+  a.est = readEstimate(n.at("estimate"), kind, a.valid);
   if (a.valid != (a.version > 0)) n.fail("valid and version disagree");
   return a;
 }
@@ -427,7 +435,7 @@ SensorState readSensor(const Node& n) {
   s.samples = n.at("samples").i64();
   if (s.samples < 0) n.at("samples").fail("negative");
   const Node acc = n.at("accepted");
-  for (Kind k : kKinds) s.accepted[index(k)] = readAccepted(acc.at(name(k)));
+  for (Sensor k : kSensors) s.accepted[index(k)] = readAccepted(acc.at(name(k)), k);
   const Node est = n.at("estimator");
   if (est.has("accel")) s.accel = readEllipsoid(est.at("accel"));
   if (est.has("mag")) s.mag = readEllipsoid(est.at("mag"));
@@ -442,7 +450,7 @@ std::string encodeState(const ServiceState& state) {
   json sensors = json::array();
   for (const SensorState& s : state.sensors) {
     json acc = json::object();
-    for (Kind k : kKinds) acc[name(k)] = acceptedJson(s.accepted[index(k)]);
+    for (Sensor k : kSensors) acc[name(k)] = acceptedJson(s.accepted[index(k)]);
     json est = json::object();
     if (s.accel) est["accel"] = ellipsoidJson(*s.accel);
     if (s.mag) est["mag"] = ellipsoidJson(*s.mag);

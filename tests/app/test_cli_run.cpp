@@ -19,7 +19,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
-using imucal::service::Kind;
 
 using imucal::test::Child;
 using imucal::test::Finished;
@@ -63,7 +62,7 @@ TEST_F(Run, SimulatorAtFullSpeedSavesAStateWithEveryKindAccepted) {
   ASSERT_EQ(s.sensors.size(), 1U);
   EXPECT_EQ(s.sensors[0].id, "imu0");
   EXPECT_EQ(s.sensors[0].samples, 7500);
-  for (Kind k : imucal::service::kKinds) EXPECT_TRUE(s.sensors[0].accepted[index(k)].valid) << name(k);
+  for (imucal::Sensor k : imucal::kSensors) EXPECT_TRUE(s.sensors[0].accepted[index(k)].valid) << name(k);
   EXPECT_FALSE(fs::exists(file("state.json.tmp")));
 
   // A restart resumes: it says so with the saved versions and carries on counting samples.

@@ -1,5 +1,6 @@
 # Tests of estimator/ are registered here with imucal_add_test().
-imucal_add_test(estimator_basic_tests SOURCES test_ellipse2d.cpp test_naive.cpp test_statistics.cpp LIBS imucal::estimator)
+imucal_add_test(estimator_basic_tests SOURCES test_ellipse2d.cpp test_naive.cpp test_statistics.cpp test_calibration.cpp
+  LIBS imucal::estimator)
 imucal_add_test(estimator_ellipsoid_tests SOURCES test_ellipsoid.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_test(estimator_gyro_tests SOURCES test_stillness.cpp test_gyro_filter.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_test(estimator_online_tests SOURCES test_online_ellipsoid.cpp LIBS imucal::estimator imucal::simulation)

@@ -70,9 +70,9 @@ class RecordingSink final : public ServiceSink {
     last_state[index(s.kind)] = s.state;
     EXPECT_FALSE(s.reason.empty());
   }
-  void onCorrected(const CorrectedSample& c) override {
+  void onCorrected(std::string_view /*sensor_id*/, const CorrectedSample& c) override {
     ++corrected;
-    auto has = [&](Channel ch) { return (c.present & static_cast<std::uint8_t>(ch)) != 0; };
+    auto has = [&](Channel ch) { return c.has(ch); };
     const bool finite = (!has(Channel::accel) || (c.accel_g.allFinite() && c.accel_unit.allFinite())) &&
                         (!has(Channel::gyro) || c.gyro_rad_s.allFinite()) &&
                         (!has(Channel::mag) || (c.mag_uT.allFinite() && c.mag_unit.allFinite()));
@@ -117,34 +117,34 @@ TEST(Service, SimulatorScenarioConvergesToTheTruthWithinItsStandardDeviations) {
   Service svc(ServiceOptions{}, sink);
   for (const auto& st : steps) svc.update("imu0", st.sample);
 
-  const Accepted* acc = svc.accepted("imu0", Kind::accel);
-  const Accepted* mag = svc.accepted("imu0", Kind::mag);
-  const Accepted* gyr = svc.accepted("imu0", Kind::gyro);
+  const Accepted* acc = svc.accepted("imu0", Sensor::accel);
+  const Accepted* mag = svc.accepted("imu0", Sensor::mag);
+  const Accepted* gyr = svc.accepted("imu0", Sensor::gyro);
   ASSERT_TRUE(acc && mag && gyr);
   ASSERT_TRUE(acc->valid && mag->valid && gyr->valid);
   EXPECT_TRUE(acc->current && mag->current);
   for (int i = 0; i < 3; ++i) {
     // The accepted bias is within 4 of its own standard deviations of the truth.
-    EXPECT_LE(std::abs(acc->est.cal.b(i) - truth.accel.b(i)), 4.0 * acc->est.b_std(i)) << "accel axis " << i;
-    EXPECT_LE(std::abs(mag->est.cal.b(i) - truth.mag.b(i)), 4.0 * mag->est.b_std(i)) << "mag axis " << i;
-    EXPECT_GT(acc->est.b_std(i), 0.0);
+    EXPECT_LE(std::abs(acc->est.cal.b(i) - truth.accel.b(i)), 4.0 * acc->est.cal.b_std(i)) << "accel axis " << i;
+    EXPECT_LE(std::abs(mag->est.cal.b(i) - truth.mag.b(i)), 4.0 * mag->est.cal.b_std(i)) << "mag axis " << i;
+    EXPECT_GT(acc->est.cal.b_std(i), 0.0);
   }
   // The shape: the corrected norm of noise-free truth points within 1 % (σ = 5 %, N ≈ 5000).
-  EXPECT_LT(normErrorOnTruth(acc->est.cal, truth.accel, 1), 0.01);
-  EXPECT_LT(normErrorOnTruth(mag->est.cal, truth.mag, 2), 0.01);
+  EXPECT_LT(normErrorOnTruth(acc->est.cal.ellipsoid(), truth.accel, 1), 0.01);
+  EXPECT_LT(normErrorOnTruth(mag->est.cal.ellipsoid(), truth.mag, 2), 0.01);
   // Gyro: bias of the last sample (with its random walk) and scale.
   const Vec3 bias_true = steps.back().gyro_bias_dps;
   for (int i = 0; i < 3; ++i) {
-    EXPECT_LE(std::abs(gyr->est.gyro_bias_dps(i) - bias_true(i)), 0.1) << "gyro bias axis " << i;
-    EXPECT_LE(std::abs(gyr->est.gyro_scale(i) - truth.gyro.scale(i)), 0.01) << "gyro scale axis " << i;
-    EXPECT_LE(gyr->est.gyro_bias_std_dps(i), ServiceOptions{}.gyro_gate.bias_std_max_dps);
+    EXPECT_LE(std::abs(gyr->est.cal.gyro_bias_dps(i) - bias_true(i)), 0.1) << "gyro bias axis " << i;
+    EXPECT_LE(std::abs(gyr->est.cal.gyro_scale(i) - truth.gyro.scale(i)), 0.01) << "gyro scale axis " << i;
+    EXPECT_LE(gyr->est.cal.gyro_bias_std_dps(i), ServiceOptions{}.gyro_gate.bias_std_max_dps);
   }
 
   // Every sample corrected; a status per second and kind; params only on accepted changes, with
   // versions 1, 2, 3, ... per kind.
   EXPECT_EQ(sink.corrected, steps.size());
   for (std::size_t k = 0; k < 3; ++k) {
-    EXPECT_NEAR(static_cast<double>(sink.status[k]), 165.0, 2.0) << name(kKinds[k]);
+    EXPECT_NEAR(static_cast<double>(sink.status[k]), 165.0, 2.0) << name(kSensors[k]);
     ASSERT_FALSE(sink.versions[k].empty());
     for (std::size_t i = 0; i < sink.versions[k].size(); ++i) EXPECT_EQ(sink.versions[k][i], i + 1);
   }
@@ -168,7 +168,7 @@ TEST(Service, NothingIsAcceptedBeforeTheEstimatorIsCalibrated) {
   EXPECT_EQ(sink.params, 0U);
   EXPECT_EQ(sink.accel_corrected, 0U);
   EXPECT_EQ(sink.corrected, steps.size());
-  EXPECT_FALSE(svc.accepted("imu0", Kind::accel)->valid);
+  EXPECT_FALSE(svc.accepted("imu0", Sensor::accel)->valid);
   EXPECT_NE(sink.last_state[0], OnlineState::calibrated);
 }
 
@@ -183,7 +183,7 @@ TEST(Service, AnAcceptedMagIsNoLongerCurrentOnceItsDriftOutgrowsTheGate) {
   RecordingSink sink;
   Service svc(o, sink);
   for (const auto& st : steps) svc.update("imu0", st.sample);
-  const Accepted before = *svc.accepted("imu0", Kind::mag);
+  const Accepted before = *svc.accepted("imu0", Sensor::mag);
   ASSERT_TRUE(before.valid && before.current) << "mag not accepted after 150 s";
   ASSERT_EQ(svc.pipeline("imu0")->run().mag->estimate().state, OnlineState::calibrated);
   const std::uint64_t solves = svc.pipeline("imu0")->run().mag->counters().solves;
@@ -197,7 +197,7 @@ TEST(Service, AnAcceptedMagIsNoLongerCurrentOnceItsDriftOutgrowsTheGate) {
   ASSERT_EQ(mag.counters().solves, solves) << "the still samples were accepted";
   ASSERT_GT(mag.counters().drift_refreshes, 0U);
   ASSERT_EQ(mag.estimate().state, OnlineState::converging) << mag.estimate().reason;
-  const Accepted* after = svc.accepted("imu0", Kind::mag);
+  const Accepted* after = svc.accepted("imu0", Sensor::mag);
   EXPECT_TRUE(after->valid);
   EXPECT_FALSE(after->current);
   EXPECT_EQ(after->version, before.version + 1);
@@ -215,12 +215,12 @@ TEST(Service, ManySensorsEachGetTheirOwnPipeline) {
   }
   ASSERT_EQ(svc.sensors(), 2U);
   const Truth ta = truthOf(1), tb = truthOf(2);
-  const Accepted* aa = svc.accepted("imu-a", Kind::mag);
-  const Accepted* ab = svc.accepted("imu-b", Kind::mag);
+  const Accepted* aa = svc.accepted("imu-a", Sensor::mag);
+  const Accepted* ab = svc.accepted("imu-b", Sensor::mag);
   ASSERT_TRUE(aa->valid && ab->valid);
   for (int i = 0; i < 3; ++i) {
-    EXPECT_LE(std::abs(aa->est.cal.b(i) - ta.mag.b(i)), 4.0 * aa->est.b_std(i));
-    EXPECT_LE(std::abs(ab->est.cal.b(i) - tb.mag.b(i)), 4.0 * ab->est.b_std(i));
+    EXPECT_LE(std::abs(aa->est.cal.b(i) - ta.mag.b(i)), 4.0 * aa->est.cal.b_std(i));
+    EXPECT_LE(std::abs(ab->est.cal.b(i) - tb.mag.b(i)), 4.0 * ab->est.cal.b_std(i));
   }
 }
 
@@ -262,12 +262,12 @@ TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
   const GyroEstimate g = run.gyro->estimate();
   EXPECT_TRUE(g.bias_dps.allFinite() && g.scale.allFinite() && run.gyro->covariance().allFinite());
   const Truth t = truthOf(3);
-  for (Kind k : {Kind::accel, Kind::mag}) {
+  for (Sensor k : {Sensor::accel, Sensor::mag}) {
     const Accepted* a = svc.accepted("imu0", k);
     ASSERT_TRUE(a != nullptr && a->valid) << static_cast<int>(k);
     ASSERT_TRUE(a->est.cal.A.allFinite() && a->est.cal.b.allFinite());
-    const sim::SensorTruth& tk = k == Kind::accel ? t.accel : t.mag;
-    for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(a->est.cal.b(i) - tk.b(i)), 4.0 * a->est.b_std(i));
+    const sim::SensorTruth& tk = k == Sensor::accel ? t.accel : t.mag;
+    for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(a->est.cal.b(i) - tk.b(i)), 4.0 * a->est.cal.b_std(i));
   }
 }
 
@@ -327,7 +327,7 @@ TEST_F(ServiceFiles, ReplayAtFullSpeedGivesThePipelinesOwnResult) {
   EXPECT_EQ(run.gyro->estimate().bias_dps, ref.gyro->estimate().bias_dps);
   // What the service accepted is the pipeline's final calibrated estimate, or within
   // change_fraction of its std.
-  const Accepted* acc = svc.accepted("imu0", Kind::accel);
+  const Accepted* acc = svc.accepted("imu0", Sensor::accel);
   ASSERT_TRUE(acc->valid);
   for (int i = 0; i < 3; ++i) {
     EXPECT_LE(std::abs(acc->est.cal.b(i) - ref.accel->estimate().cal.b(i)), 0.5 * ref.accel->estimate().bias_std(i) + 1e-15);
@@ -376,15 +376,15 @@ TEST_F(ServiceFiles, SavedStateResumesWithTheSameAcceptedCalibration) {
             first.pipeline("imu0")->run().gyro->calibrationCrossCovariance());
   second.publishAccepted();
   // Right after the restore: the same accepted calibrations, versions included.
-  for (Kind k : kKinds) {
+  for (Sensor k : kSensors) {
     const Accepted* a = first.accepted("imu0", k);
     const Accepted* b = second.accepted("imu0", k);
     ASSERT_TRUE(a->valid) << name(k);
     EXPECT_EQ(a->version, b->version) << name(k);
     EXPECT_EQ(a->est.cal.A, b->est.cal.A) << name(k);
     EXPECT_EQ(a->est.cal.b, b->est.cal.b) << name(k);
-    EXPECT_EQ(a->est.gyro_bias_dps, b->est.gyro_bias_dps) << name(k);
-    EXPECT_EQ(a->est.b_std, b->est.b_std) << name(k);
+    EXPECT_EQ(a->est.cal.gyro_bias_dps, b->est.cal.gyro_bias_dps) << name(k);
+    EXPECT_EQ(a->est.cal.b_std, b->est.cal.b_std) << name(k);
     EXPECT_EQ(rsink.last_params[index(k)].version, a->version);
   }
   EXPECT_EQ(second.pipeline("imu0")->samples(), static_cast<std::int64_t>(cut));
@@ -397,7 +397,7 @@ TEST_F(ServiceFiles, SavedStateResumesWithTheSameAcceptedCalibration) {
   // ... and so is their covariance, the drift model's share included.
   EXPECT_EQ(w.mag->estimate().covariance, s.mag->estimate().covariance);
   EXPECT_EQ(w.accel->estimate().bias_std, s.accel->estimate().bias_std);
-  EXPECT_EQ(whole.accepted("imu0", Kind::mag)->version, second.accepted("imu0", Kind::mag)->version);
+  EXPECT_EQ(whole.accepted("imu0", Sensor::mag)->version, second.accepted("imu0", Sensor::mag)->version);
   // The gyro filter resumes with a new interval and stillness window: close, not bit-equal.
   for (int i = 0; i < 3; ++i) {
     EXPECT_NEAR(w.gyro->estimate().bias_dps(i), s.gyro->estimate().bias_dps(i),
@@ -433,7 +433,7 @@ TEST_F(ServiceFiles, ACorruptOrIncompatibleStateIsRejectedWithTheReason) {
   EXPECT_NE(r.error().find("incompatible version"), std::string::npos) << r.error();
   // A NaN (written as null by JSON) with a valid checksum: the field is named, nothing loaded.
   ServiceState st = svc.saveState();
-  st.sensors[0].accepted[index(Kind::mag)].est.cal.b(1) = std::nan("");
+  st.sensors[0].accepted[index(Sensor::mag)].est.cal.b(1) = std::nan("");
   r = decodeState(encodeState(st), "s.json");
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.error().find("sensors[0].accepted.mag.estimate.cal.b[1]: null"), std::string::npos) << r.error();

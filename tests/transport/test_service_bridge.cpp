@@ -28,9 +28,9 @@ class RecordingSink final : public svc::ServiceSink {
  public:
   void onParams(const svc::ParamsUpdate&) override {}
   void onStatus(const svc::StatusUpdate&) override {}
-  void onCorrected(const svc::CorrectedSample& c) override {
+  void onCorrected(std::string_view sensor_id, const imucal::CorrectedSample& c) override {
     const std::lock_guard<std::mutex> lock(m_);
-    stamps_[std::string(c.sensor_id)].push_back(c.stamp_ns);
+    stamps_[std::string(sensor_id)].push_back(c.t_ns);
     ++total_;
   }
   void flush() override {

@@ -235,16 +235,14 @@ TEST(TransportRoundTrip, ParamsStatusCorrectedEveryFieldExact) {
     CorrectedWriter w(p, {.reliable = true, .depth = std::nullopt});
     CorrectedMessage m;
     m.sensor_id = "imu7";
-    m.stamp_ns = 123;
-    m.accel_g = randVec(rng);
-    m.accel_unit = randVec(rng);
-    m.gyro_rad_s = randVec(rng);
-    m.mag_uT = randVec(rng);
-    m.mag_unit = randVec(rng);
-    m.present = 15;
-    m.accel_accepted = true;
-    m.gyro_accepted = false;
-    m.mag_accepted = true;
+    m.sample.t_ns = 123;
+    m.sample.accel_g = randVec(rng);
+    m.sample.accel_unit = randVec(rng);
+    m.sample.gyro_rad_s = randVec(rng);
+    m.sample.mag_uT = randVec(rng);
+    m.sample.mag_unit = randVec(rng);
+    m.sample.present = 15;
+    m.sample.accepted = {true, false, true};
     w.write(m);
     auto got = takeN(r, 1);
     ASSERT_EQ(got.size(), 1U);
@@ -385,60 +383,6 @@ TEST(TransportReader, DataAvailableListenerTakesOnTheReceiveThreadAndCanBeRemove
   EXPECT_EQ(rest.front().sample.t_ns, 300);
   const std::lock_guard<std::mutex> lock(m);
   EXPECT_EQ(got.size(), 300U);
-}
-
-TEST(TransportConvert, CalibrationOfOnlineEstimateMapsTheCovarianceOfT) {
-  OnlineEstimate e;
-  e.cal.radius = 2.0;
-  e.cal.A = Mat3::Identity() * 2.0;
-  e.cal.b = Vec3(1, 2, 3);
-  Vec9 var;
-  var << 1, 4, 9, 16, 25, 36, 49, 64, 81;  // b_x, b_y, b_z, T_xx, T_xy, T_xz, T_yy, T_yz, T_zz
-  e.covariance = var.asDiagonal();
-  e.coverage = 0.5;
-  e.noise_sigma = 0.01;
-  e.samples = 100;
-  const Calibration c = calibrationOf(e);
-  EXPECT_EQ(c.A, e.cal.A);
-  EXPECT_EQ(c.b, e.cal.b);
-  EXPECT_EQ(c.b_std, Vec3(1, 2, 3));
-  Mat3 a_std;
-  a_std << 8, 10, 12, 10, 14, 16, 12, 16, 18;  // radius · √var(T_ij), symmetric
-  EXPECT_EQ(c.A_std, a_std);
-  EXPECT_EQ(qualityOf(e), (Quality{0.5, 0.01, 100}));
-  e.covariance(4, 4) = std::nan("");
-  EXPECT_EQ(calibrationOf(e).A_std(0, 1), 0.0);  // never a NaN on the wire
-}
-
-TEST(TransportConvert, CorrectAppliesEachCalibration) {
-  RawMessage raw;
-  raw.sensor_id = "s";
-  raw.sample.t_ns = 77;
-  raw.sample.accel_g = Vec3(1.1, 0.1, 0.1);
-  raw.sample.gyro_dps = Vec3(181.0, 1.0, -89.0);
-  raw.sample.mag_uT = Vec3(0.0, 0.0, 0.0);
-  raw.sample.present = 1 | 2 | 4 | 8;
-  Correction k;
-  k.accel = EllipsoidCalibration{Mat3::Identity() * 2.0, Vec3(0.1, 0.1, 0.1), 2.0};
-  k.accel_accepted = true;
-  k.gyro_bias_dps = Vec3(1.0, 1.0, 1.0);
-  k.gyro_scale = Vec3(2.0, 1.0, 0.5);
-  CorrectedMessage c = correct(raw, k);
-  EXPECT_EQ(c.stamp_ns, 77);
-  EXPECT_EQ(c.present, 15);
-  EXPECT_MATRIX_NEAR(c.accel_g, Vec3(2.0, 0.0, 0.0), 1e-12);
-  EXPECT_MATRIX_NEAR(c.accel_unit, Vec3(1.0, 0.0, 0.0), 1e-12);
-  EXPECT_MATRIX_NEAR(c.gyro_rad_s, Vec3(std::numbers::pi / 2, 0.0, -std::numbers::pi), 1e-12);
-  EXPECT_EQ(c.mag_unit, Vec3::Zero());  // zero vector: no direction, no NaN
-  EXPECT_TRUE(c.accel_accepted);
-  EXPECT_FALSE(c.gyro_accepted);  // bias present but not accepted
-  EXPECT_FALSE(c.mag_accepted);
-  raw.sample.present = 1 | 8;
-  raw.sample.mag_uT = Vec3(0.0, 30.0, 40.0);
-  c = correct(raw, {});
-  EXPECT_EQ(c.accel_g, Vec3::Zero());
-  EXPECT_EQ(c.mag_uT, raw.sample.mag_uT);  // uncorrected pass-through
-  EXPECT_MATRIX_NEAR(c.mag_unit, Vec3(0.0, 0.6, 0.8), 1e-15);
 }
 
 }  // namespace

@@ -205,30 +205,32 @@ struct Traits<CorrectedMessage> {
   static constexpr const char* topic = kCorrectedTopic;
   static constexpr QosDefaults qos{false, false, 8, 64};
   static void toIdl(const CorrectedMessage& m, Idl& d) {
+    const CorrectedSample& c = m.sample;
     putId(m.sensor_id, d.sensor_id);
-    d.stamp_ns = m.stamp_ns;
-    putVec(m.accel_g, d.accel_g);
-    putVec(m.accel_unit, d.accel_unit);
-    putVec(m.gyro_rad_s, d.gyro_rad_s);
-    putVec(m.mag_uT, d.mag_uT);
-    putVec(m.mag_unit, d.mag_unit);
-    d.present = m.present;
-    d.accel_accepted = m.accel_accepted;
-    d.gyro_accepted = m.gyro_accepted;
-    d.mag_accepted = m.mag_accepted;
+    d.stamp_ns = c.t_ns;
+    putVec(c.accel_g, d.accel_g);
+    putVec(c.accel_unit, d.accel_unit);
+    putVec(c.gyro_rad_s, d.gyro_rad_s);
+    putVec(c.mag_uT, d.mag_uT);
+    putVec(c.mag_unit, d.mag_unit);
+    d.present = c.present;
+    d.accel_accepted = c.accepted[index(Sensor::accel)];
+    d.gyro_accepted = c.accepted[index(Sensor::gyro)];
+    d.mag_accepted = c.accepted[index(Sensor::mag)];
   }
   static void fromIdl(const Idl& d, CorrectedMessage& m) {
+    CorrectedSample& c = m.sample;
     getString(d.sensor_id, m.sensor_id);
-    m.stamp_ns = d.stamp_ns;
-    getVec(d.accel_g, m.accel_g);
-    getVec(d.accel_unit, m.accel_unit);
-    getVec(d.gyro_rad_s, m.gyro_rad_s);
-    getVec(d.mag_uT, m.mag_uT);
-    getVec(d.mag_unit, m.mag_unit);
-    m.present = d.present;
-    m.accel_accepted = d.accel_accepted;
-    m.gyro_accepted = d.gyro_accepted;
-    m.mag_accepted = d.mag_accepted;
+    c.t_ns = d.stamp_ns;
+    getVec(d.accel_g, c.accel_g);
+    getVec(d.accel_unit, c.accel_unit);
+    getVec(d.gyro_rad_s, c.gyro_rad_s);
+    getVec(d.mag_uT, c.mag_uT);
+    getVec(d.mag_unit, c.mag_unit);
+    c.present = d.present;
+    c.accepted[index(Sensor::accel)] = d.accel_accepted;
+    c.accepted[index(Sensor::gyro)] = d.gyro_accepted;
+    c.accepted[index(Sensor::mag)] = d.mag_accepted;
   }
 };
 

@@ -10,47 +10,17 @@
 
 namespace imucal::transport {
 
-namespace {
-
-Sensor sensorOf(service::Kind k) {
-  return k == service::Kind::accel ? Sensor::accel : (k == service::Kind::gyro ? Sensor::gyro : Sensor::mag);
-}
-
-void fill(Calibration& c, Quality& q, service::Kind k, const service::KindEstimate& e) {
-  if (k == service::Kind::gyro) {
-    c.A = Mat3::Identity();
-    c.b = Vec3::Zero();
-    c.radius = 0.0;
-    c.A_std = Mat3::Zero();
-    c.b_std = Vec3::Zero();
-  } else {
-    c.A = e.cal.A;
-    c.b = e.cal.b;
-    c.radius = e.cal.radius;
-    c.A_std = e.A_std;
-    c.b_std = e.b_std;
-  }
-  c.gyro_bias_dps = e.gyro_bias_dps;
-  c.gyro_scale = e.gyro_scale;
-  c.gyro_bias_std_dps = e.gyro_bias_std_dps;
-  c.gyro_scale_std = e.gyro_scale_std;
-  q.coverage = e.quality.coverage;
-  q.residual = e.quality.residual;
-  q.samples = e.quality.samples;
-}
-
-}  // namespace
-
 DdsSink::DdsSink(Participant& participant, bool reliable_corrected)
     : params_(participant),
       status_(participant),
-      corrected_(participant, EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt,
-                                                         std::nullopt}) {}
+      corrected_(participant,
+                 EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt}) {}
 
 void DdsSink::onParams(const service::ParamsUpdate& p) {
   pm_.sensor_id.assign(p.sensor_id);
-  pm_.kind = sensorOf(p.kind);
-  fill(pm_.cal, pm_.quality, p.kind, p.accepted->est);
+  pm_.kind = p.kind;
+  pm_.cal = p.accepted->est.cal;
+  pm_.quality = p.accepted->est.quality;
   pm_.version = static_cast<std::uint32_t>(p.accepted->version);
   pm_.stamp_ns = p.accepted->est.stamp_ns;
   survive([&] { params_.write(pm_); });
@@ -58,27 +28,19 @@ void DdsSink::onParams(const service::ParamsUpdate& p) {
 
 void DdsSink::onStatus(const service::StatusUpdate& s) {
   sm_.sensor_id.assign(s.sensor_id);
-  sm_.kind = sensorOf(s.kind);
+  sm_.kind = s.kind;
   sm_.stamp_ns = s.estimate->stamp_ns;
   sm_.state = s.state;
   sm_.reason.assign(s.reason.substr(0, kMaxReasonLength));
-  fill(sm_.estimate, sm_.quality, s.kind, *s.estimate);
+  sm_.estimate = s.estimate->cal;
+  sm_.quality = s.estimate->quality;
   sm_.accepted_version = static_cast<std::uint32_t>(s.version);
   survive([&] { status_.write(sm_); });
 }
 
-void DdsSink::onCorrected(const service::CorrectedSample& c) {
-  cm_.sensor_id.assign(c.sensor_id);
-  cm_.stamp_ns = c.stamp_ns;
-  cm_.accel_g = c.accel_g;
-  cm_.accel_unit = c.accel_unit;
-  cm_.gyro_rad_s = c.gyro_rad_s;
-  cm_.mag_uT = c.mag_uT;
-  cm_.mag_unit = c.mag_unit;
-  cm_.present = c.present;
-  cm_.accel_accepted = c.accepted[0];
-  cm_.gyro_accepted = c.accepted[1];
-  cm_.mag_accepted = c.accepted[2];
+void DdsSink::onCorrected(std::string_view sensor_id, const CorrectedSample& c) {
+  cm_.sensor_id.assign(sensor_id);
+  cm_.sample = c;
   survive([&] { corrected_.write(cm_); });
 }
 
@@ -91,7 +53,7 @@ void DdsSink::flush() {
 }
 
 service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, const service::RunLoopOptions& o,
-                         service::RunStop& stop) {
+                                  service::RunStop& stop) {
   using Clock = std::chrono::steady_clock;
   // Who processes a raw sample (docs/service.md): Cyclone calls the reader's listener on its
   // receive thread once per sample it delivers. A sample that finds the receive thread rested

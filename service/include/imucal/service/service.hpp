@@ -15,6 +15,7 @@
 //   the accepted calibration was not current. When the estimator leaves `calibrated` (e.g. the
 //   board was re-magnetised), the accepted calibration stays in use but is marked not current
 //   (version + 1); a new acceptance makes it current again.
+#include <imucal/estimator/calibration.hpp>
 #include <imucal/estimator/online_pipeline.hpp>
 #include <imucal/estimator/types.hpp>
 #include <imucal/service/state_file.hpp>
@@ -32,32 +33,17 @@ namespace imucal::service {
 
 struct ParamsUpdate {
   std::string_view sensor_id;
-  Kind kind = Kind::accel;
+  Sensor kind = Sensor::accel;
   const Accepted* accepted = nullptr;
 };
 
 struct StatusUpdate {
   std::string_view sensor_id;
-  Kind kind = Kind::accel;
+  Sensor kind = Sensor::accel;
   OnlineState state = OnlineState::collecting;
   std::string_view reason;
-  const KindEstimate* estimate = nullptr;  ///< the current (unaccepted) estimate
+  const CalibrationEstimate* estimate = nullptr;  ///< the current (unaccepted) estimate
   std::uint64_t version = 0;               ///< of the accepted calibration (0: none)
-};
-
-/// One corrected sample. Kinds that are absent from the raw sample are zero and not `present`.
-struct CorrectedSample {
-  std::string_view sensor_id;
-  std::int64_t stamp_ns = 0;
-  std::uint8_t present = 0;        ///< Channel bits of the raw sample, less any with a NaN/inf
-  Vec3 accel_g = Vec3::Zero();     ///< A·(m − b) [g]
-  Vec3 accel_unit = Vec3::Zero();
-  Vec3 gyro_rad_s = Vec3::Zero();  ///< (reading − bias)/scale [rad/s]
-  Vec3 mag_uT = Vec3::Zero();      ///< [µT]
-  Vec3 mag_unit = Vec3::Zero();
-  /// By Kind: the calibration applied is an accepted one (else the raw value is passed through).
-  std::array<bool, 3> accepted{};
-  [[nodiscard]] bool allAccepted() const;  ///< every present kind accepted
 };
 
 class ServiceSink {
@@ -68,7 +54,7 @@ class ServiceSink {
   virtual ~ServiceSink() = default;
   virtual void onParams(const ParamsUpdate& p) = 0;
   virtual void onStatus(const StatusUpdate& s) = 0;
-  virtual void onCorrected(const CorrectedSample& c) = 0;
+  virtual void onCorrected(std::string_view sensor_id, const CorrectedSample& c) = 0;
   /// Sends what the sink holds back (DDS write batching); the loops call it after each batch.
   virtual void flush() {}
 };
@@ -78,7 +64,7 @@ class NullSink final : public ServiceSink {
  public:
   void onParams(const ParamsUpdate&) override {}
   void onStatus(const StatusUpdate&) override {}
-  void onCorrected(const CorrectedSample&) override {}
+  void onCorrected(std::string_view, const CorrectedSample&) override {}
 };
 
 struct ServiceOptions {
@@ -137,7 +123,7 @@ class Service {
   void clearChanged() { changes_ = 0; }
 
   [[nodiscard]] std::vector<SensorSummary> summary() const;
-  [[nodiscard]] const Accepted* accepted(std::string_view sensor_id, Kind k) const;
+  [[nodiscard]] const Accepted* accepted(std::string_view sensor_id, Sensor k) const;
   [[nodiscard]] const OnlinePipeline* pipeline(std::string_view sensor_id) const;
   [[nodiscard]] std::size_t sensors() const { return order_.size(); }
   [[nodiscard]] std::uint64_t dropped() const { return dropped_; }
@@ -146,11 +132,11 @@ class Service {
  private:
   struct Imu;
   Imu& sensorFor(std::string_view id, std::uint8_t channels);
-  void decideEllipsoid(Imu& s, Kind k, std::int64_t t_ns);
+  void decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns);
   void decideGyro(Imu& s, std::int64_t t_ns);
   void emitStatus(Imu& s, std::int64_t t_ns);
-  /// Publishes raw corrected, without the channels in nonfinite (Channel bits).
-  void correct(const Imu& s, const Sample& raw, std::uint8_t nonfinite);
+  /// Publishes raw corrected with the accepted calibrations (imucal::correct).
+  void correct(const Imu& s, const Sample& raw);
 
   ServiceOptions options_;
   ServiceSink& sink_;

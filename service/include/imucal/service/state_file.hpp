@@ -15,9 +15,11 @@
 // first problem is reported with the file and the field's path. Writing is atomic: FILE.tmp,
 // fsync, rename over FILE, fsync of the folder, so FILE is always either the old or the new
 // complete document, even after kill -9 or a power cut.
-#include <imucal/estimator/ellipsoid.hpp>
+#include <imucal/estimator/calibration.hpp>
 #include <imucal/estimator/gyro_filter.hpp>
 #include <imucal/estimator/online_ellipsoid.hpp>
+#include <imucal/estimator/online_pipeline.hpp>
+#include <imucal/estimator/result.hpp>
 
 #include <array>
 #include <cstdint>
@@ -25,52 +27,21 @@
 #include <string>
 #include <vector>
 
-#include <imucal/estimator/online_pipeline.hpp>
-
 namespace imucal::service {
 
-/// The three sensor kinds of the service, the index of the per-kind arrays.
-enum class Kind : std::uint8_t { accel = 0, gyro = 1, mag = 2 };
-inline constexpr std::array<Kind, 3> kKinds{Kind::accel, Kind::gyro, Kind::mag};
-[[nodiscard]] constexpr const char* name(Kind k) {
-  return k == Kind::accel ? "accel" : (k == Kind::gyro ? "gyro" : "mag");
-}
-[[nodiscard]] constexpr std::size_t index(Kind k) { return static_cast<std::size_t>(k); }
-
-struct Quality {
-  double coverage = 0.0;  ///< fraction of directions seen [0, 1] (gyro: 0)
-  double residual = 0.0;  ///< estimated noise σ̂ [sensor unit] (gyro: 0)
-  double samples = 0.0;   ///< effective samples (gyro: filter predictions)
-};
-
-/// A calibration of one kind with its uncertainty: the accepted one (params) or the current
-/// estimate (status). accel / mag: corrected = A·(m − b), |corrected| ≈ radius; gyro: true rate
-/// = (reading − bias)/scale.
-struct KindEstimate {
-  EllipsoidCalibration cal;           ///< accel [g], mag [µT]
-  Vec3 b_std = Vec3::Zero();          ///< [sensor unit]
-  Mat3 A_std = Mat3::Zero();          ///< std of each A entry (A is symmetric) [radius unit/sensor unit]
-  Vec3 gyro_bias_dps = Vec3::Zero();
-  Vec3 gyro_bias_std_dps = Vec3::Zero();
-  Vec3 gyro_scale = Vec3::Ones();
-  Vec3 gyro_scale_std = Vec3::Zero();
-  Quality quality;
-  std::int64_t stamp_ns = 0;          ///< sample time of the estimate
-};
-
-/// The accepted calibration of one kind: what applications use.
+/// The accepted calibration of one sensor: what applications use.
 struct Accepted {
   bool valid = false;          ///< something has been accepted
   std::uint64_t version = 0;   ///< bumped at every meaningful change (0: never accepted)
   bool current = false;        ///< the estimator still agrees (it is calibrated)
-  KindEstimate est;
+  CalibrationEstimate est;
 };
 
 struct SensorState {
   std::string id;
   std::uint8_t channels = 0;         ///< Channel bit set of the pipeline
   std::int64_t samples = 0;          ///< samples seen by the pipeline
-  std::array<Accepted, 3> accepted;  ///< by Kind
+  std::array<Accepted, 3> accepted;  ///< by Sensor (index())
   std::optional<OnlineEllipsoidState> accel, mag;
   std::optional<GyroFilterState> gyro;
   std::int64_t gyro_start_sample = -1;

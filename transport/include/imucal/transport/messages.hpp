@@ -1,6 +1,8 @@
 #pragma once
-/// The C++ side of the topics of idl/imucal.idl, in estimator types and units. The IDL structs
-/// themselves stay inside transport/ (src/), which converts between the two.
+/// The C++ side of the topics of idl/imucal.idl, in the estimator's vocabulary and units
+/// (calibration.hpp: Calibration, Quality, CorrectedSample). The IDL structs themselves stay
+/// inside transport/ (src/), which converts between the two.
+#include <imucal/estimator/calibration.hpp>
 #include <imucal/estimator/online_ellipsoid.hpp>
 #include <imucal/estimator/types.hpp>
 
@@ -39,27 +41,6 @@ struct RawMessage {
   }
 };
 
-/// A calibration of one kind (see idl/imucal.idl: accel/mag use A, b, radius; gyro the gyro_*).
-struct Calibration {
-  Mat3 A = Mat3::Identity();  ///< corrected = A·(m − b)
-  Vec3 b = Vec3::Zero();      ///< [sensor unit]
-  double radius = 0.0;        ///< |corrected| [g, µT or 1]; 0 for gyro
-  Mat3 A_std = Mat3::Zero();
-  Vec3 b_std = Vec3::Zero();
-  Vec3 gyro_bias_dps = Vec3::Zero();  ///< true rate = (reading − bias) / scale
-  Vec3 gyro_scale = Vec3::Ones();
-  Vec3 gyro_bias_std_dps = Vec3::Zero();
-  Vec3 gyro_scale_std = Vec3::Zero();
-  friend bool operator==(const Calibration&, const Calibration&) = default;
-};
-
-struct Quality {
-  double coverage = 0.0;  ///< [0, 1]
-  double residual = 0.0;  ///< noise σ̂ / residual level [sensor unit]
-  double samples = 0.0;   ///< effective samples
-  friend bool operator==(const Quality&, const Quality&) = default;
-};
-
 /// imucal/params: the accepted calibration of (sensor_id, kind).
 struct ParamsMessage {
   std::string sensor_id;
@@ -84,19 +65,10 @@ struct StatusMessage {
   friend bool operator==(const StatusMessage&, const StatusMessage&) = default;
 };
 
-/// imucal/corrected: the corrected vectors of one sample.
+/// imucal/corrected: the corrected vectors of one sample (imucal::correct()).
 struct CorrectedMessage {
   std::string sensor_id;
-  std::int64_t stamp_ns = 0;  ///< the raw sample's stamp [ns]
-  Vec3 accel_g = Vec3::Zero();
-  Vec3 accel_unit = Vec3::Zero();
-  Vec3 gyro_rad_s = Vec3::Zero();
-  Vec3 mag_uT = Vec3::Zero();
-  Vec3 mag_unit = Vec3::Zero();
-  std::uint8_t present = 0;  ///< Channel bits of what was corrected (and Channel::time)
-  bool accel_accepted = false;
-  bool gyro_accepted = false;
-  bool mag_accepted = false;
+  CorrectedSample sample;  ///< t_ns is the raw sample's stamp [ns]
   friend bool operator==(const CorrectedMessage&, const CorrectedMessage&) = default;
 };
 

@@ -16,7 +16,7 @@ class DdsSink final : public service::ServiceSink {
   explicit DdsSink(Participant& participant, bool reliable_corrected = false);
   void onParams(const service::ParamsUpdate& p) override;
   void onStatus(const service::StatusUpdate& s) override;
-  void onCorrected(const service::CorrectedSample& c) override;
+  void onCorrected(std::string_view sensor_id, const CorrectedSample& c) override;
   /// Flushes the three writers (the service enables write batching: docs/dds.md).
   void flush() override;
   /// Write errors survived (each also counted, the first kept in words).
@@ -49,6 +49,6 @@ class DdsSink final : public service::ServiceSink {
 /// processed there; a stream is taken in batches on this thread, which the listener wakes. One
 /// mutex serialises the two.
 [[nodiscard]] service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader,
-                                       const service::RunLoopOptions& options, service::RunStop& stop);
+                                                const service::RunLoopOptions& options, service::RunStop& stop);
 
 }  // namespace imucal::transport

@@ -1,6 +1,5 @@
 #pragma once
 /// imucal::transport: the DDS topics of idl/imucal.idl over Cyclone DDS (docs/dds.md).
-#include <imucal/transport/convert.hpp>
 #include <imucal/transport/endpoints.hpp>
 #include <imucal/transport/error.hpp>
 #include <imucal/transport/messages.hpp>
