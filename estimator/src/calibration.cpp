@@ -1,14 +1,12 @@
 #include <imucal/estimator/calibration.hpp>
 #include <imucal/estimator/ellipsoid_mle.hpp>
+#include <imucal/estimator/units.hpp>
 
 #include <cmath>
-#include <numbers>
 
 namespace imucal {
 
 namespace {
-
-constexpr double kDegToRad = std::numbers::pi / 180.0;
 
 constexpr std::uint8_t bit(Channel c) { return static_cast<std::uint8_t>(c); }
 
