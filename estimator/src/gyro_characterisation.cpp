@@ -1,6 +1,8 @@
 #include <imucal/estimator/gyro_characterisation.hpp>
+#include <imucal/estimator/units.hpp>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <numeric>
 
@@ -8,8 +10,6 @@ namespace imucal {
 
 namespace {
 
-constexpr double kSqrtSecondsPerHour = 60.0;        // √(3600 s/h)
-constexpr double kSecondsPerHour = 3600.0;
 constexpr double kBiasInstabilityFactor = 0.664;    // √(2 ln 2 / π), IEEE 952 C.2
 
 std::optional<std::string> checkRates(std::span<const Vec3> r, double dt_s) {
@@ -207,6 +207,8 @@ Result<AllanDeviation, std::string> allanDeviation(std::span<const Vec3> r, doub
 
 NoiseCoefficients fitNoiseCoefficients(const AllanDeviation& a, const AllanOptions& o) {
   NoiseCoefficients c;
+  assert(!o.validate() && "fitNoiseCoefficients: invalid AllanOptions");
+  if (o.validate()) return c;
   const std::size_t p = a.tau_s.size();
   if (p < 3) return c;
   for (int j = 0; j < 3; ++j) {

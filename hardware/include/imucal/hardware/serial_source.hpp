@@ -5,17 +5,16 @@
 /// - The port: termios raw mode (cfmakeraw), 8N1, no flow control, CLOCAL|CREAD, the configured
 ///   baud rate, non-blocking reads woken by poll(2). Opened O_NOCTTY.
 /// - Lines: LineFramer (partial reads, LF/CR/CRLF, garbage, overlong lines); every line is parsed
-///   by the SampleLineParser of sample_csv.hpp with the given columns and units, so a serial line
+///   by the SampleLineParser of line_parser.hpp with the given columns and units, so a serial line
 ///   and a logged file follow the same rules (and the same counters in SourceStatus).
 /// - Text lines (a terminal program's header, a firmware's boot banner) before the first sample of
 ///   a connection count as preamble; after it, as malformed.
 /// - Batching (`batch`, default 10 ms): after poll(2) reports the first bytes, the source waits
 ///   `batch` (woken early only by stop()) and reads everything that arrived; while reads keep
 ///   returning bytes it sleeps one batch and reads again without polling, so one wake-up serves
-///   several lines (a read that fills the buffer is followed by another at once). A wake-up costs
-///   10-35 µs of CPU on the virtual machines we measured on, 1-3.5 % of a core at 1 kHz with one
-///   wake-up per line (batch 0); docs/hardware.md has the cost with the default. The price is up
-///   to `batch` of extra latency; 0 turns it off.
+///   several lines (a read that fills the buffer is followed by another at once): a wake-up costs
+///   far more CPU than framing and parsing a line (docs/hardware.md has the measurements). The
+///   price is up to `batch` of extra latency; 0 turns it off.
 /// - Time stamps: the device's when the columns include `t` or `t_ms`; else the host's monotonic
 ///   clock: the k lines completed by one read are stamped evenly over the interval from the
 ///   wake-up (when their first bytes arrived) to the end of the read, line i of k at
@@ -31,7 +30,7 @@
 /// - No bytes for stall_after while connected: state stalled (the port stays open).
 /// - No thread of its own: all work happens inside next(), and stop() only signals (see source.hpp).
 #include <imucal/hardware/line_framer.hpp>
-#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/hardware/line_parser.hpp>
 #include <imucal/hardware/source.hpp>
 #include <imucal/hardware/waker.hpp>
 
@@ -43,19 +42,12 @@
 
 namespace imucal::hw {
 
-/// The MPU-9250 raw-count preset (ScaleOptions with units = raw).
-[[nodiscard]] inline ScaleOptions rawCounts() {
-  ScaleOptions s;
-  s.units = Units::raw;
-  return s;
-}
-
 struct SerialOptions {
   std::string path;                 ///< e.g. /dev/ttyUSB0 (a symlink such as /dev/serial/by-id/...)
   int baud = 115200;                ///< [bit/s]; one of the termios rates 1200..4000000
   std::vector<std::string> columns{"ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz"};
   ScaleOptions scale = rawCounts();  ///< raw MPU-9250 counts by default
-  bool partial_axes = false;        ///< see CsvOptions::partial_axes
+  bool partial_axes = false;        ///< accept a sensor with only some axes (SampleLineParser)
   bool sync_on_connect = true;      ///< discard bytes up to the first line end after a connect
   bool wait_for_device = false;     ///< open() succeeds while the device is absent (then retries)
   std::size_t max_line_bytes = 1024;  ///< longer lines are malformed (overlong)
