@@ -8,7 +8,7 @@
 //   accel radius 1
 // Exit 0 when the file was read, 1 when it could not be, 2 on bad usage.
 #include <imucal/estimator/online_ellipsoid.hpp>
-#include <imucal/hardware/sample_csv.hpp>
+#include <imucal/hardware/sample_file.hpp>
 #include <imucal/version.hpp>
 
 #include <cstdint>
@@ -60,11 +60,17 @@ int main(int argc, char** argv) {
     return 1;
   }
   imucal::hw::SampleCsvReader reader = std::move(opened).value();
-  imucal::OnlineEllipsoidOptions accel_options;
   imucal::OnlineEllipsoidOptions mag_options;
   mag_options.radius = mag_radius;
-  imucal::OnlineEllipsoid accel(accel_options);
-  imucal::OnlineEllipsoid mag(mag_options);
+  auto accel_made = imucal::OnlineEllipsoid::create({});
+  auto mag_made = imucal::OnlineEllipsoid::create(mag_options);
+  if (!accel_made || !mag_made) {
+    std::fprintf(stderr, "consumer_online: %s\n",
+                 (!accel_made ? accel_made.error() : mag_made.error()).c_str());
+    return 2;
+  }
+  imucal::OnlineEllipsoid accel = std::move(accel_made).value();
+  imucal::OnlineEllipsoid mag = std::move(mag_made).value();
   bool have_accel = false;
   bool have_mag = false;
   std::int64_t n = 0;
