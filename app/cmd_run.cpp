@@ -117,16 +117,6 @@ class LiveLine {
   int lines_ = 0;
 };
 
-/// The source text with realtime=0 for sim and replay (the service paces them by --speed).
-Result<std::string, std::string> unpacedSpec(const std::string& text) {
-  auto spec = service::parseSourceSpec(text);
-  if (!spec) return Unexpected{spec.error()};
-  if ((spec.value().kind == "sim" || spec.value().kind == "replay") && spec.value().params.count("realtime") == 0) {
-    return text + (text.find('?') == std::string::npos ? "?realtime=0" : "&realtime=0");
-  }
-  return text;
-}
-
 int runRun(const RunArgs& a) {
   double speed = 0.0;
   if (a.speed != "max") {
@@ -146,10 +136,24 @@ int runRun(const RunArgs& a) {
     so.mag_field_uT = a.field_uT;
   }
 
+  // The source's specification, parsed once; sim and replay are paced here, by --speed.
+  const bool dds_source = a.source == "dds";
+  service::SourceSpec spec;
+  if (!dds_source) {
+    auto parsed = service::parseSourceSpec(a.source);
+    if (!parsed) {
+      std::string why = parsed.error();
+      if (why.rfind("unknown source", 0) == 0) why += "; run also takes dds (every sensor_id on imucal/raw)";
+      return fail(why, kExitUsage);
+    }
+    spec = std::move(parsed).value();
+    if (spec.kind == "sim" || spec.kind == "replay") spec.params.try_emplace("realtime", "0");
+  }
+
   // The state file first: a bad one, or one that cannot be written, stops the command before
   // anything is written.
-  if (auto spec = service::parseSourceSpec(a.source); spec && spec.value().kind == "replay") {
-    if (std::string why = outputClash({{"the replay file", spec.value().target}}, {{"--state", a.state}}); !why.empty()) {
+  if (spec.kind == "replay") {
+    if (std::string why = outputClash({{"the replay file", spec.target}}, {{"--state", a.state}}); !why.empty()) {
       return fail(why, kExitUsage);
     }
   }
@@ -167,16 +171,9 @@ int runRun(const RunArgs& a) {
     resumed = std::move(loaded).value();
   }
 
-  const bool dds_source = a.source == "dds";
   std::unique_ptr<hw::SampleSource> src;
   if (!dds_source) {
-    auto spec = unpacedSpec(a.source);
-    if (!spec) {
-      std::string why = spec.error();
-      if (why.rfind("unknown source", 0) == 0) why += "; run also takes dds (every sensor_id on imucal/raw)";
-      return fail(why, kExitUsage);
-    }
-    auto opened = service::openSource(spec.value());
+    auto opened = service::openSource(spec);
     if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
     src = std::move(opened).value();
   }

@@ -317,6 +317,27 @@ Opened openMpu9250(const SourceSpec& spec) {
   return std::unique_ptr<hw::SampleSource>(std::move(r).value());
 }
 
+/// The table of sources: a new kind of source is one row here, its open function above and a
+/// paragraph of sourceSpecHelp().
+struct SourceKind {
+  const char* name;
+  Opened (*open)(const SourceSpec&);
+  bool has_target;  ///< a device or file follows "name:"
+};
+constexpr SourceKind kSourceKinds[] = {
+    {"serial", openSerial, true},
+    {"mpu9250", openMpu9250, true},
+    {"replay", openReplay, true},
+    {"sim", openSim, false},
+};
+
+const SourceKind* kindNamed(const std::string& name) {
+  for (const SourceKind& k : kSourceKinds) {
+    if (name == k.name) return &k;
+  }
+  return nullptr;
+}
+
 }  // namespace
 
 Result<SourceSpec, std::string> parseSourceSpec(std::string_view text) {
@@ -332,7 +353,8 @@ Result<SourceSpec, std::string> parseSourceSpec(std::string_view text) {
     spec.kind = std::string(text.substr(0, q));
     rest = q == std::string_view::npos ? std::string_view{} : text.substr(q);
   }
-  if (spec.kind != "serial" && spec.kind != "mpu9250" && spec.kind != "replay" && spec.kind != "sim") {
+  const SourceKind* kind = kindNamed(spec.kind);
+  if (kind == nullptr) {
     return Unexpected{"unknown source '" + spec.kind + "' in '" + std::string(text) +
                       "' (serial:DEVICE, mpu9250:I2C_DEVICE, replay:FILE or sim)"};
   }
@@ -352,23 +374,25 @@ Result<SourceSpec, std::string> parseSourceSpec(std::string_view text) {
       spec.params[key] = eq == std::string_view::npos ? std::string() : std::string(kv.substr(eq + 1));
     }
   }
-  if (spec.kind == "sim" && !spec.target.empty()) {
-    return Unexpected{std::string("sim takes no target (sim or sim?rate=100&...)")};
+  if (!kind->has_target && !spec.target.empty()) {
+    return Unexpected{spec.kind + " takes no target (" + spec.kind + " or " + spec.kind + "?key=value&...)"};
   }
-  if (spec.kind != "sim" && spec.target.empty()) {
+  if (kind->has_target && spec.target.empty()) {
     return Unexpected{spec.kind + ": no device or file after '" + spec.kind + ":'"};
   }
   return spec;
 }
 
+Result<std::unique_ptr<hw::SampleSource>, OpenSourceError> openSource(const SourceSpec& spec) {
+  const SourceKind* kind = kindNamed(spec.kind);
+  if (kind == nullptr) return Unexpected{OpenSourceError{true, "unknown source '" + spec.kind + "'"}};
+  return kind->open(spec);
+}
+
 Result<std::unique_ptr<hw::SampleSource>, OpenSourceError> openSource(std::string_view text) {
   auto spec = parseSourceSpec(text);
   if (!spec) return Unexpected{OpenSourceError{true, spec.error()}};
-  const SourceSpec& s = spec.value();
-  if (s.kind == "serial") return openSerial(s);
-  if (s.kind == "replay") return openReplay(s);
-  if (s.kind == "sim") return openSim(s);
-  return openMpu9250(s);
+  return openSource(spec.value());
 }
 
 std::string sourceSpecHelp() {

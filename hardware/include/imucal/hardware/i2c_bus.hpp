@@ -38,7 +38,8 @@ class I2cBus {
 };
 
 /// /dev/i2c-N through the i2c-dev interface: each access is one I2C_RDWR ioctl (a write message
-/// and, for reads, a read message joined by a repeated start). Move-only RAII over the file.
+/// and, for reads, a read message joined by a repeated start). RAII over the file: open() hands
+/// it out in a unique_ptr, and it can be neither copied nor moved (the file closes with it).
 class LinuxI2cBus final : public I2cBus {
  public:
   static Result<std::unique_ptr<LinuxI2cBus>, BusError> open(const std::string& path);

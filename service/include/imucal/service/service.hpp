@@ -1,5 +1,5 @@
 #pragma once
-// The calibration service of `imucal run` (issue 4): samples of one or many sensors (by
+// The calibration service of `imucal run` (docs/service.md): samples of one or many sensors (by
 // sensor_id) go through an OnlinePipeline each; the service decides what is accepted, versions
 // it, corrects every sample with the accepted calibration and tells a ServiceSink (DDS, a test,
 // nothing). No I/O here but the sink; the state file is state_file.hpp, the loops run_loop.hpp.

@@ -34,6 +34,8 @@ struct OpenSourceError {
   std::string message;
 };
 
+/// Opens the source a parsed specification names.
+[[nodiscard]] Result<std::unique_ptr<hw::SampleSource>, OpenSourceError> openSource(const SourceSpec& spec);
 /// Parses the specification and opens the source it names.
 [[nodiscard]] Result<std::unique_ptr<hw::SampleSource>, OpenSourceError> openSource(
     std::string_view text);

@@ -1,5 +1,5 @@
 #pragma once
-// The service over DDS (issue 4): DdsSink publishes what the service decides on imucal/params,
+// The service over DDS (docs/dds.md): DdsSink publishes what the service decides on imucal/params,
 // imucal/status and imucal/corrected; runDdsLoop feeds the service from imucal/raw (every
 // sensor_id it sees gets its own pipeline). The participant comes from imucal::transport, whose
 // default configuration is the repository's loopback one (or CYCLONEDDS_URI when set).
