@@ -126,7 +126,8 @@ std::string line(const tp::StatusMessage& m, bool json) {
                 {"reason", m.reason},
                 {"quality", qualityJson(m.quality)},
                 {"estimate", calibrationJson(m.estimate, m.kind)},
-                {"accepted_version", m.accepted_version}}
+                {"accepted_version", m.accepted_version},
+                {"writer", m.writer}}
         .dump();
   }
   return "status " + m.sensor_id + " " + name(m.kind) + " " + name(m.state) +

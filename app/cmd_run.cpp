@@ -228,11 +228,11 @@ int runRun(const RunArgs& a) {
   lo.on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
   LiveLine live;
   if (::isatty(STDERR_FILENO) == 1) {
-    lo.on_tick = [&live](const service::Service& svc, bool final) {
+    lo.on_tick = [&live](const service::Service& running, bool final) {
       if (final) {
         live.clear();
       } else {
-        live.draw(svc);
+        live.draw(running);
       }
     };
   }

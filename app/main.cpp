@@ -15,13 +15,6 @@
 
 namespace {
 
-/// "imucal 0.2.0", and " (git <describe>)" when built from a git checkout.
-std::string versionText() {
-  std::string text = std::string("imucal ") + imucal::kVersion;
-  if (imucal::kGitRevision[0] != '\0') text += std::string(" (git ") + imucal::kGitRevision + ")";
-  return text;
-}
-
 /// Levenshtein distance: the fewest insertions, deletions and substitutions from a to b.
 std::size_t editDistance(const std::string& a, const std::string& b) {
   std::vector<std::size_t> row(b.size() + 1);
@@ -72,7 +65,7 @@ int main(int argc, char** argv) {
       "Sample files are CSV with a header naming columns from t,ax,ay,az,gx,gy,gz,mx,my,mz,temp\n"
       "(t in s), or headerless with --columns. Run 'imucal COMMAND --help' for each command."};
   root.require_subcommand(1);
-  root.set_version_flag("--version", versionText());
+  root.set_version_flag("--version", imucal::kVersionText);
   std::vector<Command> commands{addDemoCommand(root), addSimulateCommand(root),
                                 addCalibrateCommand(root), addFit2dCommand(root),
                                 addTwoPointCommand(root), addGyroCommand(root),

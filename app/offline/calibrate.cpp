@@ -1,4 +1,6 @@
 #include "calibrate.hpp"
+
+#include <imucal/version.hpp>
 #include "online_trace.hpp"
 
 #include <algorithm>
@@ -244,6 +246,7 @@ Json reportJson(const CalibrationReport& report) {
 Json paramsJson(const CalibrationReport& report, const hw::DropCounts& drops) {
   Json j;
   j["format"] = "imucal.params/1";
+  j["writer"] = kVersionText;
   j["model"] = "corrected = A (m - b), |corrected| = radius; corrected / radius = Atilde m + Btilde";
   j["units"] = {{"accel", "g"}, {"mag", "uT"}};
   for (const SensorReport& s : report.sensors) {

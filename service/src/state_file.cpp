@@ -1,5 +1,7 @@
 #include <imucal/service/state_file.hpp>
 
+#include <imucal/version.hpp>
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -462,7 +464,10 @@ std::string encodeState(const ServiceState& state) {
                        {"accepted", acc},
                        {"estimator", est}});
   }
-  json doc = {{"format", kStateFormat}, {"settings", settingsJson(state.settings)}, {"sensors", sensors}};
+  json doc = {{"format", kStateFormat},
+              {"writer", kVersionText},
+              {"settings", settingsJson(state.settings)},
+              {"sensors", sensors}};
   doc["checksum"] = fnv1a64(doc.dump());
   return doc.dump() + "\n";
 }
@@ -501,6 +506,12 @@ Result<ServiceState, std::string> decodeState(const std::string& text, const std
   try {
     const Node root(doc, "");
     ServiceState st;
+    if (auto w = doc.find("writer"); w != doc.end()) {  // absent in the files of imucal 0.1
+      if (!w->is_string() || w->get_ref<const std::string&>().size() > kMaxWriterLength) {
+        root.at("writer").fail("must be a text of at most " + std::to_string(kMaxWriterLength) + " bytes");
+      }
+      st.writer = w->get<std::string>();
+    }
     st.settings = readSettings(root.at("settings"));
     const Node sensors = root.at("sensors");
     for (std::size_t i = 0; i < sensors.size(); ++i) {

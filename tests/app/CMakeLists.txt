@@ -11,7 +11,7 @@ imucal_add_test(app_gyro_tests SOURCES test_cli_gyro.cpp LIBS imucal::hardware n
 add_dependencies(app_gyro_tests imucal)
 imucal_add_test(app_record_tests SOURCES test_cli_record.cpp LIBS imucal::hardware)
 add_dependencies(app_record_tests imucal)
-imucal_add_test(app_version_tests SOURCES test_cli_version.cpp LIBS imucal::estimator)
+imucal_add_test(app_version_tests SOURCES test_cli_version.cpp LIBS imucal::estimator nlohmann_json::nlohmann_json)
 add_dependencies(app_version_tests imucal)
 
 imucal_add_test(app_report_tests SOURCES test_cli_report.cpp LIBS nlohmann_json::nlohmann_json)

@@ -5,6 +5,9 @@
 
 #include <imucal/version.hpp>
 
+#include <nlohmann/json.hpp>
+
+#include <fstream>
 #include <regex>
 #include <string>
 
@@ -49,6 +52,18 @@ TEST_F(CliVersion, UnrelatedWordSuggestsNothing) {
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("imucal: unknown command 'frobnicate'"), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find("did you mean"), std::string::npos) << r.err;
+}
+
+TEST_F(CliVersion, TheParamsFileNamesTheImucalThatWroteIt) {
+  const std::string samples = file("train.csv").string();
+  const std::string params = file("params.json").string();
+  ASSERT_EQ(run({"simulate", "--case", "lab", "--samples", "600", "--seed", "3", "--out", samples}).exit_code, 0);
+  const imucal::test::Finished r = run({"calibrate", samples, "--method", "mle", "--out", params});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(params);
+  const nlohmann::json doc = nlohmann::json::parse(in);
+  EXPECT_EQ(doc.at("format"), "imucal.params/1");
+  EXPECT_EQ(doc.at("writer"), imucal::kVersionText);
 }
 
 TEST_F(CliVersion, KnownCommandIsNotReportedAsUnknown) {

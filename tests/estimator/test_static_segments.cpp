@@ -56,7 +56,9 @@ TEST(StaticSegments, GyroRotationBetweenStillPeriodsGivesStaticMovingStatic) {
   // Every sample whose true rate exceeds 4σ·... is in the moving segment: the static periods hold
   // no rotation that would bias the bias (threshold mean_factor·σ = 0.4 deg/s).
   for (std::size_t k = 0; k < s.x.size(); ++k) {
-    if (s.true_rate[k] > o.mean_factor * kSigma) EXPECT_FALSE(r.value().is_static[k]) << k;
+    if (s.true_rate[k] > o.mean_factor * kSigma) {
+      EXPECT_FALSE(r.value().is_static[k]) << k;
+    }
   }
   // ... and the static periods are not much shorter than the truth: the motion's edges take at
   // most one window (W = 50 samples) plus the raised cosine's slow start (rate below 0.4 deg/s

@@ -10,6 +10,7 @@
 #include <imucal/hardware/replay_source.hpp>
 #include <imucal/hardware/sample_csv.hpp>
 #include <imucal/simulation/scenario.hpp>
+#include <imucal/version.hpp>
 
 #include <cmath>
 #include <filesystem>
@@ -55,6 +56,17 @@ Truth truthOf(std::uint64_t seed) {
   auto g = sim::ScenarioGenerator::create(so);
   EXPECT_TRUE(g.ok());
   return {g.value().accel(), g.value().mag(), g.value().gyro()};
+}
+
+/// The document with the checksum the reader computes for its content (the one it reports in
+/// its mismatch message), as a file written by another version would have.
+nlohmann::json withContentChecksum(nlohmann::json doc) {
+  const auto mismatch = decodeState(doc.dump(), "s.json");
+  if (mismatch.ok()) return doc;
+  const std::string& msg = mismatch.error();
+  const std::size_t from = msg.find("content ") + 8;
+  doc["checksum"] = msg.substr(from, msg.find(')', from) - from);
+  return doc;
 }
 
 /// Counts what the service emits, and keeps the last of each.
@@ -463,12 +475,7 @@ TEST_F(ServiceFiles, ACorruptOrIncompatibleStateIsRejectedWithTheReason) {
   for (auto& sensor : older["sensors"]) {
     ASSERT_EQ(sensor["estimator"]["gyro"].erase("consider"), 1U);
   }
-  const auto mismatch = decodeState(older.dump(), "s.json");
-  ASSERT_FALSE(mismatch.ok());
-  const std::string& msg = mismatch.error();
-  const std::size_t from = msg.find("content ") + 8;
-  older["checksum"] = msg.substr(from, msg.find(')', from) - from);
-  dec = decodeState(older.dump(), "s.json");
+  dec = decodeState(withContentChecksum(older).dump(), "s.json");
   ASSERT_TRUE(dec.ok()) << dec.error();
   EXPECT_FALSE(dec.value().sensors[0].gyro->consider);
   EXPECT_TRUE(dec.value().sensors[0].gyro->P_xc.isZero(0.0));
@@ -479,6 +486,29 @@ TEST_F(ServiceFiles, ACorruptOrIncompatibleStateIsRejectedWithTheReason) {
   why = other_svc.restore(decodeState(good, "s.json").value());
   ASSERT_TRUE(why.has_value());
   EXPECT_NE(why->find("mag radius"), std::string::npos) << *why;
+}
+
+TEST(StateFile, NamesTheImucalThatWroteItAndLoadsFilesWithoutOne) {
+  const std::string text = encodeState(ServiceState{});
+  const nlohmann::json doc = nlohmann::json::parse(text);
+  EXPECT_EQ(doc.at("writer"), kVersionText);
+  auto dec = decodeState(text, "s.json");
+  ASSERT_TRUE(dec.ok()) << dec.error();
+  EXPECT_EQ(dec.value().writer, kVersionText);
+  // A file of imucal 0.1 has no writer: it loads, with an empty one.
+  nlohmann::json older = doc;
+  older.erase("writer");
+  dec = decodeState(withContentChecksum(older).dump(), "s.json");
+  ASSERT_TRUE(dec.ok()) << dec.error();
+  EXPECT_EQ(dec.value().writer, "");
+  // A writer that is not a short text is refused and named.
+  for (const nlohmann::json& bad : {nlohmann::json(42), nlohmann::json(std::string(kMaxWriterLength + 1, 'w'))}) {
+    nlohmann::json odd = doc;
+    odd["writer"] = bad;
+    dec = decodeState(withContentChecksum(odd).dump(), "s.json");
+    ASSERT_FALSE(dec.ok());
+    EXPECT_NE(dec.error().find("s.json: writer: must be a text"), std::string::npos) << dec.error();
+  }
 }
 
 TEST(StateFile, EncodingIsARoundTrip) {

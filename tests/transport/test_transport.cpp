@@ -219,16 +219,18 @@ TEST(TransportRoundTrip, ParamsStatusCorrectedEveryFieldExact) {
     StatusWriter w(p);
     StatusMessage m{"imu7", Sensor::gyro, 99, OnlineState::converging,
                     "bias std 0.3 > 0.02 (units: deg/s); coverage 40 %", {0.4, 0.01, 77.0},
-                    randCal(rng), 3};
+                    randCal(rng), 3, "imucal 0.2.0 (git 1a2b3c4)"};
     w.write(m);
     StatusMessage long_reason = m;
     long_reason.sensor_id = "imu8";
     long_reason.reason = std::string(400, 'r');
+    long_reason.writer = std::string(100, 'w');
     w.write(long_reason);
     auto got = takeN(r, 2);
     ASSERT_EQ(got.size(), 2U);
     EXPECT_EQ(got[0], m);
     EXPECT_EQ(got[1].reason, std::string(kMaxReasonLength, 'r'));
+    EXPECT_EQ(got[1].writer, std::string(kMaxWriterLength, 'w'));
   }
   {
     CorrectedReader r(p, {.reliable = true, .depth = std::nullopt});

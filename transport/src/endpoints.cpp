@@ -185,6 +185,9 @@ struct Traits<StatusMessage> {
     transport::toIdl(m.quality, d.quality);
     transport::toIdl(m.estimate, d.estimate);
     d.accepted_version = m.accepted_version;
+    const std::size_t w = std::min(m.writer.size(), kMaxWriterLength);
+    std::memcpy(d.writer, m.writer.data(), w);
+    d.writer[w] = '\0';
   }
   static void fromIdl(const Idl& d, StatusMessage& m) {
     getString(d.sensor_id, m.sensor_id);
@@ -195,6 +198,7 @@ struct Traits<StatusMessage> {
     transport::fromIdl(d.quality, m.quality);
     transport::fromIdl(d.estimate, m.estimate);
     m.accepted_version = d.accepted_version;
+    getString(d.writer, m.writer);
   }
 };
 

@@ -1,8 +1,11 @@
 #include <imucal/transport/service_bridge.hpp>
 
+#include <imucal/version.hpp>
+
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <cstring>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -35,6 +38,7 @@ void DdsSink::onStatus(const service::StatusUpdate& s) {
   sm_.estimate = s.estimate->cal;
   sm_.quality = s.estimate->quality;
   sm_.accepted_version = static_cast<std::uint32_t>(s.version);
+  sm_.writer.assign(kVersionText, std::min(std::strlen(kVersionText), kMaxWriterLength));
   survive([&] { status_.write(sm_); });
 }
 

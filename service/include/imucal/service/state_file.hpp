@@ -2,7 +2,7 @@
 // The service's state file (`imucal run --state FILE`): the accepted calibration of every sensor
 // and the estimator state needed to resume, as versioned JSON with a checksum.
 //
-//   {"format": "imucal.state/1",
+//   {"format": "imucal.state/1", "writer": "imucal 0.2.0",
 //    "settings": {"accel_radius": 1, "mag_radius": 1, "forgetting_time_s": 0, ...},
 //    "sensors": [{"id": "imu0", "channels": 31, "samples": 12345,
 //                 "accepted": {"accel": {...}, "gyro": {...}, "mag": {...}},
@@ -48,11 +48,15 @@ struct SensorState {
 };
 
 struct ServiceState {
+  /// The imucal that wrote the file (its kVersionText, e.g. "imucal 0.2.0 (git 1a2b3c4)"); empty
+  /// for files of imucal 0.1. Informational: encodeState() always writes the running version.
+  std::string writer;
   OnlineSettings settings;           ///< the pipeline settings the state was made with
   std::vector<SensorState> sensors;
 };
 
 inline constexpr const char* kStateFormat = "imucal.state/1";
+inline constexpr std::size_t kMaxWriterLength = 200;  ///< of ServiceState::writer [bytes]
 
 /// The JSON text of a state (with its checksum), newline-terminated.
 [[nodiscard]] std::string encodeState(const ServiceState& state);

@@ -22,6 +22,8 @@ inline std::string sensorIdProblem(const std::string& id) {
 }
 /// Status::reason is truncated to this many bytes.
 inline constexpr std::size_t kMaxReasonLength = 255;
+/// Status::writer is truncated to this many bytes (the IDL's string<63>).
+inline constexpr std::size_t kMaxWriterLength = 63;
 
 inline constexpr const char* kRawTopic = "imucal/raw";
 inline constexpr const char* kParamsTopic = "imucal/params";
@@ -62,6 +64,7 @@ struct StatusMessage {
   Quality quality;
   Calibration estimate;  ///< the current, not necessarily accepted, estimate
   std::uint32_t accepted_version = 0;  ///< version of the accepted params (0: none yet)
+  std::string writer;  ///< the imucal that publishes it (kVersionText); cut to kMaxWriterLength
   friend bool operator==(const StatusMessage&, const StatusMessage&) = default;
 };
 
