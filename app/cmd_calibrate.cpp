@@ -2,8 +2,10 @@
 #include <imucal/simulation/tumble.hpp>
 
 #include <iostream>
-#include <sstream>
 #include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "calibrate.hpp"
 #include "commands.hpp"
@@ -46,13 +48,14 @@ CalibrateSettings settingsFrom(const std::string& sensor, const std::string& met
 
 void addMethodOptions(CLI::App* cmd, std::string& method, int& iterations, double& percentile,
                       std::optional<double>& field_uT) {
-  cmd->add_option("--method", method,
-                  "naive (per-axis percentile extremes), lab (iterative least squares of "
-                  "Dorveaux et al. 2009, as in the lab), mle (geometric maximum likelihood), "
-                  "online (the recursive estimators sample by sample, with the gyro filter when "
-                  "the file has gyro columns), or all")
-      ->check(CLI::IsMember({"naive", "lab", "mle", "online", "all"}))
-      ->capture_default_str();
+  std::string help;
+  std::vector<std::string> names;
+  for (const EllipsoidMethodInfo& info : kEllipsoidMethods) {
+    help += std::string(info.name) + " (" + info.summary + "), ";
+    names.emplace_back(info.name);
+  }
+  names.emplace_back("all");
+  cmd->add_option("--method", method, help + "or all")->check(CLI::IsMember(names))->capture_default_str();
   cmd->add_option("--iterations", iterations, "Iterations of the lab method")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();

@@ -136,6 +136,8 @@ int runRun(const RunArgs& a) {
     so.mag_field_uT = a.field_uT;
   }
 
+  if (auto why = so.validate()) return fail(*why, kExitUsage);
+
   // The source's specification, parsed once; sim and replay are paced here, by --speed.
   const bool dds_source = a.source == "dds";
   service::SourceSpec spec;

@@ -4,7 +4,7 @@
 //                          prediction, accel and mag direction updates) on a 100 Hz tumble
 //   BM_GyroFilterStill     the same on stationary data (zero-rate updates instead of prediction)
 //   BM_StillnessDetector   ns per sample of the stillness detector alone
-//   BM_OnlinePipeline      ns per 9-DOF sample of the whole online pipeline (app/online.cpp:
+//   BM_OnlinePipeline      ns per 9-DOF sample of the whole online pipeline (estimator/src/online_pipeline.cpp:
 //                          accel + mag OnlineEllipsoid + gyro filter + stillness), issue 3 Speed
 // (The 24 h stability run is bench/study_stability.cpp.)
 //
@@ -152,7 +152,7 @@ void BM_StillnessDetector(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 
-/// The whole online pipeline per 9-DOF sample, as app/online.cpp runs it: accel and mag
+/// The whole online pipeline per 9-DOF sample, as estimator/src/online_pipeline.cpp runs it: accel and mag
 /// OnlineEllipsoid (updates and their periodic solves), the gyro filter with its stillness
 /// detector. The pipeline is first run once over the 10-minute tumble (untimed) so that both
 /// ellipsoids are calibrated and the gyro filter runs; then samples are timed.

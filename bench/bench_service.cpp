@@ -1,4 +1,4 @@
-// bench_service: CPU per raw sample of the service of `imucal run` (app/service.cpp) in process,
+// bench_service: CPU per raw sample of the service of `imucal run` (service/src/service.cpp) in process,
 // without DDS (a sink that drops everything), for one sensor and for many sensors fed round robin
 // as `run --source dds` sees them (docs/dds.md: what limits the DDS service's throughput).
 //

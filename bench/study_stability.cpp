@@ -1,6 +1,6 @@
 // Issue 3, Acceptance "Stability": hours of the default service scenario (simulation/scenario.hpp
 // defaultServiceScenario: tumble, still, a magnetic disturbance, a drifting hard iron, gyro bias
-// random walk, temperature ramp) at 100 Hz through the whole online pipeline as app/online.cpp
+// random walk, temperature ramp) at 100 Hz through the whole online pipeline as estimator/src/online_pipeline.cpp
 // runs it (accel and mag OnlineEllipsoid, gyro filter with its stillness detector), at full speed.
 //
 // Checks, at every checkpoint (--checkpoint-s of simulated time):

@@ -16,10 +16,16 @@
 
 namespace imucal::app {
 
+/// Every method of kEllipsoidMethods, in its order.
+[[nodiscard]] inline std::vector<EllipsoidMethod> allEllipsoidMethods() {
+  std::vector<EllipsoidMethod> all;
+  for (const EllipsoidMethodInfo& info : kEllipsoidMethods) all.push_back(info.method);
+  return all;
+}
+
 struct CalibrateSettings {
   std::vector<Sensor> sensors{Sensor::accel, Sensor::mag};
-  std::vector<EllipsoidMethod> methods{EllipsoidMethod::naive, EllipsoidMethod::lab,
-                                       EllipsoidMethod::mle, EllipsoidMethod::online};
+  std::vector<EllipsoidMethod> methods = allEllipsoidMethods();  ///< default: every method
   int lab_iterations = 20;
   double naive_percentile = 1.0;   ///< [%]
   std::optional<double> field_uT;  ///< magnetometer radius [µT]; 1 (field units) when absent

@@ -28,20 +28,16 @@ double EllipsoidCalibration::sensorRadius() const {
 }
 
 const char* name(EllipsoidMethod m) {
-  switch (m) {
-    case EllipsoidMethod::naive: return "naive";
-    case EllipsoidMethod::lab: return "lab";
-    case EllipsoidMethod::mle: return "mle";
-    case EllipsoidMethod::online: return "online";
+  for (const EllipsoidMethodInfo& info : kEllipsoidMethods) {
+    if (info.method == m) return info.name;
   }
   return "unknown";
 }
 
 std::optional<EllipsoidMethod> parseEllipsoidMethod(const std::string& s) {
-  if (s == "naive") return EllipsoidMethod::naive;
-  if (s == "lab") return EllipsoidMethod::lab;
-  if (s == "mle") return EllipsoidMethod::mle;
-  if (s == "online") return EllipsoidMethod::online;
+  for (const EllipsoidMethodInfo& info : kEllipsoidMethods) {
+    if (s == info.name) return info.method;
+  }
   return std::nullopt;
 }
 

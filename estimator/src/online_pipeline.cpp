@@ -1,6 +1,9 @@
 #include <imucal/estimator/online_pipeline.hpp>
 
 #include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <string>
 
 namespace imucal {
 
@@ -19,21 +22,45 @@ double accelStillStd(const OnlineEstimate& e) { return std::max(0.02, 1.6 * e.no
 
 }  // namespace
 
+OnlineEllipsoidOptions OnlineSettings::accelOptions() const {
+  OnlineEllipsoidOptions eo;
+  eo.forgetting_time_s = forgetting_time_s;
+  eo.radius = accel_radius;
+  return eo;
+}
+
+OnlineEllipsoidOptions OnlineSettings::magOptions() const {
+  OnlineEllipsoidOptions eo = accelOptions();
+  eo.radius = mag_radius;
+  eo.bias_walk = mag_bias_walk;  // the hard iron drifts more than an accel offset
+  eo.bias_wander = mag_bias_wander;
+  return eo;
+}
+
+std::optional<std::string> OnlineSettings::validate() const {
+  const auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  const auto nonneg = [](double v) { return std::isfinite(v) && v >= 0.0; };
+  if (!positive(accel_radius)) return "accel_radius must be a finite number above 0 (" + std::to_string(accel_radius) + ")";
+  if (!positive(mag_radius)) return "mag_radius must be a finite number above 0 (" + std::to_string(mag_radius) + ")";
+  if (!positive(rate_hz)) return "rate_hz must be a finite number above 0 (" + std::to_string(rate_hz) + ")";
+  if (!positive(gyro_noise_dps)) {
+    return "gyro_noise_dps must be a finite number above 0 (" + std::to_string(gyro_noise_dps) + ")";
+  }
+  if (!nonneg(forgetting_time_s)) {
+    return "forgetting_time_s must be 0 (none) or a finite positive time (" + std::to_string(forgetting_time_s) + ")";
+  }
+  if (!nonneg(mag_bias_walk) || !nonneg(mag_bias_wander)) return "mag_bias_walk and mag_bias_wander must be finite and >= 0";
+  if (auto why = accelOptions().validate()) return "accel ellipsoid: " + *why;
+  if (auto why = magOptions().validate()) return "mag ellipsoid: " + *why;
+  return std::nullopt;
+}
+
 OnlinePipeline::OnlinePipeline(const OnlineSettings& settings, std::uint8_t channels)
     : settings_(settings) {
   const auto has = [channels](Channel c) { return (channels & static_cast<std::uint8_t>(c)) != 0; };
-  OnlineEllipsoidOptions eo;
-  eo.forgetting_time_s = settings.forgetting_time_s;
-  if (has(Channel::accel)) {
-    eo.radius = settings.accel_radius;
-    run_.accel.emplace(eo);
-  }
-  if (has(Channel::mag)) {
-    eo.radius = settings.mag_radius;
-    eo.bias_walk = settings.mag_bias_walk;  // the hard iron drifts more than an accel offset
-    eo.bias_wander = settings.mag_bias_wander;
-    run_.mag.emplace(eo);
-  }
+  assert(!settings.validate());
+  if (has(Channel::accel)) run_.accel.emplace(settings.accelOptions());
+  if (has(Channel::mag)) run_.mag.emplace(settings.magOptions());
   want_gyro_ = has(Channel::gyro) && has(Channel::accel);
 }
 

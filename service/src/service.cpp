@@ -1,6 +1,7 @@
 #include <imucal/service/service.hpp>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <limits>
 
@@ -71,14 +72,30 @@ struct Service::Imu {
   std::int64_t offset_ns = 0;       ///< added to the sample's time (time jumps backwards, restarts)
   double mag_scale = 1.0;           ///< corrected mag [µT] = A·(m − b)·mag_scale
   std::uint64_t nonfinite = 0;      ///< samples with a NaN or infinity (the estimators reject them)
+  /// The sensor is estimated here (the gyro filter also needs the accelerometer).
   [[nodiscard]] bool has(Sensor k) const {
-    const Channel c = k == Sensor::accel ? Channel::accel : (k == Sensor::gyro ? Channel::gyro : Channel::mag);
-    if (k == Sensor::gyro) return (channels & bit(c)) != 0 && (channels & bit(Channel::accel)) != 0;
-    return (channels & bit(c)) != 0;
+    const bool own = (channels & bit(channelOf(k))) != 0;
+    return k == Sensor::gyro ? own && (channels & bit(Channel::accel)) != 0 : own;
   }
 };
 
-Service::Service(const ServiceOptions& options, ServiceSink& sink) : options_(options), sink_(sink) {}
+std::optional<std::string> ServiceOptions::validate() const {
+  if (auto why = online.validate()) return why;
+  const auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  if (!positive(change_fraction)) return "change_fraction must be a finite number above 0";
+  if (!positive(status_period_s) || !positive(gyro_decide_period_s)) {
+    return "status_period_s and gyro_decide_period_s must be finite and above 0 [s]";
+  }
+  if (!positive(gyro_gate.bias_std_max_dps) || !positive(gyro_gate.scale_std_max)) {
+    return "the gyro gate's bias and scale std thresholds must be finite and above 0";
+  }
+  if (!std::isfinite(mag_field_uT) || mag_field_uT < 0.0) return "mag_field_uT must be 0 (the ellipsoid's size) or above";
+  return std::nullopt;
+}
+
+Service::Service(const ServiceOptions& options, ServiceSink& sink) : options_(options), sink_(sink) {
+  assert(!options.validate());
+}
 Service::~Service() = default;
 
 Service::Imu& Service::sensorFor(std::string_view id, std::uint8_t channels) {

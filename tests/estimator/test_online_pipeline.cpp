@@ -1,4 +1,4 @@
-// The online pipeline as `calibrate --method online` runs it (app/online.cpp): accel and mag
+// The online pipeline as `calibrate --method online` runs it (estimator/src/online_pipeline.cpp): accel and mag
 // ellipsoids estimated online from the stream, the gyro filter started once they are calibrated
 // and fed with those tumble calibrations (each frame rotated by an unobservable rotation
 // relative to the gyro). Issue 3, Acceptance "Gyro".
@@ -10,6 +10,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <optional>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include <imucal/estimator/online_pipeline.hpp>
@@ -141,6 +144,68 @@ TEST(OnlinePipeline, StillnessAfterTheTumbleConvergesToWithinThreeSigmaOverRootN
           << "seed " << seed << " axis " << i;
     }
   }
+}
+
+TEST(OnlinePipeline, UpdateReportsEachSolveAndRestartAndTheGyroStartOnce) {
+  sim::ScenarioOptions so;
+  so.base.seed = 21;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(60.0), sim::Segment::still(20.0), sim::Segment::tumble(30.0)};
+  auto gen = sim::ScenarioGenerator::create(so);
+  ASSERT_TRUE(gen.ok()) << gen.error();
+  sim::ScenarioGenerator g = std::move(gen).value();
+  OnlineSettings settings;
+  settings.accel_radius = g.accel().radius();
+  settings.mag_radius = g.mag().radius();
+  ASSERT_FALSE(settings.validate().has_value());
+  OnlinePipeline pipe(settings, 1 | 2 | 4 | 8);
+  // What the estimators' own counters say changed, read before and after each update.
+  const auto mark = [](const std::optional<OnlineEllipsoid>& e) {
+    return std::pair{e->revision(), e->counters().restarts};
+  };
+  std::size_t accel_changes = 0, mag_changes = 0, starts = 0, handovers = 0, n = 0;
+  std::int64_t start_index = -1;
+  while (!g.done()) {
+    const auto accel_before = mark(pipe.run().accel);
+    const auto mag_before = mark(pipe.run().mag);
+    const bool had_gyro = pipe.run().gyro.has_value();
+    const PipelineChanges ch = pipe.update(g.next().sample);
+    EXPECT_EQ(ch.changed(Sensor::accel), mark(pipe.run().accel) != accel_before) << "sample " << n;
+    EXPECT_EQ(ch.changed(Sensor::mag), mark(pipe.run().mag) != mag_before) << "sample " << n;
+    EXPECT_FALSE(ch.changed(Sensor::gyro));
+    EXPECT_EQ(ch.gyro_started, !had_gyro && pipe.run().gyro.has_value()) << "sample " << n;
+    if (ch.gyro_handover) EXPECT_TRUE(pipe.run().gyro.has_value());
+    accel_changes += ch.changed(Sensor::accel) ? 1 : 0;
+    mag_changes += ch.changed(Sensor::mag) ? 1 : 0;
+    handovers += ch.gyro_handover ? 1 : 0;
+    if (ch.gyro_started) {
+      ++starts;
+      start_index = static_cast<std::int64_t>(n);
+    }
+    ++n;
+  }
+  EXPECT_EQ(starts, 1U);
+  EXPECT_EQ(start_index, pipe.run().gyro_start_sample);
+  // Solves come every 25..100 samples: reported often, never on every sample.
+  EXPECT_GT(accel_changes, n / 100);
+  EXPECT_LT(accel_changes, n / 10);
+  EXPECT_GT(mag_changes, n / 100);
+  EXPECT_GT(handovers, 0U);
+}
+
+TEST(OnlineSettings, ValidateNamesTheSettingThatCannotRun) {
+  EXPECT_FALSE(OnlineSettings{}.validate().has_value());
+  const auto why = [](void (*change)(OnlineSettings&)) {
+    OnlineSettings s;
+    change(s);
+    return s.validate().value_or("");
+  };
+  EXPECT_NE(why([](OnlineSettings& s) { s.accel_radius = 0.0; }).find("accel_radius"), std::string::npos);
+  EXPECT_NE(why([](OnlineSettings& s) { s.mag_radius = std::nan(""); }).find("mag_radius"), std::string::npos);
+  EXPECT_NE(why([](OnlineSettings& s) { s.rate_hz = -50.0; }).find("rate_hz"), std::string::npos);
+  EXPECT_NE(why([](OnlineSettings& s) { s.gyro_noise_dps = 0.0; }).find("gyro_noise_dps"), std::string::npos);
+  EXPECT_NE(why([](OnlineSettings& s) { s.forgetting_time_s = -1.0; }).find("forgetting_time_s"), std::string::npos);
+  EXPECT_NE(why([](OnlineSettings& s) { s.mag_bias_walk = -1e-3; }).find("mag_bias_walk"), std::string::npos);
 }
 
 }  // namespace

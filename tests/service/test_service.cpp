@@ -1,5 +1,5 @@
-// The calibration service of `imucal run` (app/service.cpp) and its state file
-// (app/state_file.cpp), in process: on the simulator's service scenario it converges to the
+// The calibration service of `imucal run` (service/src/service.cpp) and its state file
+// (service/src/state_file.cpp), in process: on the simulator's service scenario it converges to the
 // simulation truth and accepts only calibrated estimates; a replayed file gives the pipeline's
 // own result; a saved and restored state continues with the same accepted calibration; a corrupt
 // state is rejected with the field that is wrong.
@@ -119,6 +119,25 @@ double normErrorOnTruth(const EllipsoidCalibration& cal, const sim::SensorTruth&
     sq += e * e;
   }
   return std::sqrt(sq / N);
+}
+
+TEST(ServiceOptions, ValidateRefusesWhatTheServiceCannotRunWith) {
+  EXPECT_FALSE(ServiceOptions{}.validate().has_value());
+  ServiceOptions o;
+  o.online.accel_radius = -1.0;
+  EXPECT_NE(o.validate().value_or("").find("accel_radius"), std::string::npos);
+  o = ServiceOptions{};
+  o.change_fraction = 0.0;
+  EXPECT_NE(o.validate().value_or("").find("change_fraction"), std::string::npos);
+  o = ServiceOptions{};
+  o.status_period_s = std::nan("");
+  EXPECT_NE(o.validate().value_or("").find("status_period_s"), std::string::npos);
+  o = ServiceOptions{};
+  o.gyro_gate.scale_std_max = 0.0;
+  EXPECT_NE(o.validate().value_or("").find("gyro gate"), std::string::npos);
+  o = ServiceOptions{};
+  o.mag_field_uT = -48.0;
+  EXPECT_NE(o.validate().value_or("").find("mag_field_uT"), std::string::npos);
 }
 
 TEST(Service, SimulatorScenarioConvergesToTheTruthWithinItsStandardDeviations) {

@@ -1,4 +1,4 @@
-// runDdsLoop (app/dds_sink.cpp) in process: raw samples written on a DDS domain reach the service
+// runDdsLoop (transport/src/service_bridge.cpp) in process: raw samples written on a DDS domain reach the service
 // once each, in order per sensor, whichever path takes them (the listener's inline path after a
 // pause, the service thread's batches in a stream). Domain 135, loopback configuration.
 #include <gtest/gtest.h>

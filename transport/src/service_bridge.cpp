@@ -2,6 +2,7 @@
 
 #include <imucal/version.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -17,7 +18,9 @@ DdsSink::DdsSink(Participant& participant, bool reliable_corrected)
     : params_(participant),
       status_(participant),
       corrected_(participant,
-                 EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt}) {}
+                 EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt}) {
+  sm_.writer.assign(kVersionText, std::min(std::strlen(kVersionText), kMaxWriterLength));  // the same on every status
+}
 
 void DdsSink::onParams(const service::ParamsUpdate& p) {
   pm_.sensor_id.assign(p.sensor_id);
@@ -38,7 +41,6 @@ void DdsSink::onStatus(const service::StatusUpdate& s) {
   sm_.estimate = s.estimate->cal;
   sm_.quality = s.estimate->quality;
   sm_.accepted_version = static_cast<std::uint32_t>(s.version);
-  sm_.writer.assign(kVersionText, std::min(std::strlen(kVersionText), kMaxWriterLength));
   survive([&] { status_.write(sm_); });
 }
 

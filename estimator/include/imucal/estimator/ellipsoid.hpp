@@ -24,6 +24,7 @@
 #include <imucal/estimator/result.hpp>
 #include <imucal/estimator/types.hpp>
 
+#include <array>
 #include <optional>
 #include <span>
 #include <string>
@@ -52,6 +53,21 @@ struct EllipsoidCalibration {
 /// online: the recursive estimator of online_ellipsoid.hpp run over the samples in order (at a
 /// nominal 50 Hz when fitted here; the app feeds it the log's own time stamps).
 enum class EllipsoidMethod { naive, lab, mle, online };
+
+/// The table of methods: a new method is an enum value, a row here and a case in fitEllipsoid().
+/// The command line takes its names and help from it, and `--method all` runs every row.
+struct EllipsoidMethodInfo {
+  EllipsoidMethod method;
+  const char* name;     ///< as on the command line and in the params file
+  const char* summary;  ///< one line for --help
+};
+inline constexpr std::array<EllipsoidMethodInfo, 4> kEllipsoidMethods{{
+    {EllipsoidMethod::naive, "naive", "per-axis percentile extremes"},
+    {EllipsoidMethod::lab, "lab", "iterative least squares of Dorveaux et al. 2009, as in the lab"},
+    {EllipsoidMethod::mle, "mle", "geometric maximum likelihood"},
+    {EllipsoidMethod::online, "online",
+     "the recursive estimators sample by sample, with the gyro filter when the file has gyro columns"},
+}};
 [[nodiscard]] const char* name(EllipsoidMethod m);
 [[nodiscard]] std::optional<EllipsoidMethod> parseEllipsoidMethod(const std::string& s);
 

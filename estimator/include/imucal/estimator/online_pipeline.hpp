@@ -27,6 +27,14 @@ struct OnlineSettings {
   /// the accelerometer keeps the estimator's defaults.
   double mag_bias_walk = OnlineEllipsoidOptions{}.bias_walk;      ///< [field/√s]
   double mag_bias_wander = OnlineEllipsoidOptions{}.bias_wander;  ///< [field]
+
+  /// Why these settings cannot run (a radius, rate or noise that is not a finite positive
+  /// number, a negative forgetting time or drift, or ellipsoid options they make invalid), or
+  /// nothing when they can.
+  [[nodiscard]] std::optional<std::string> validate() const;
+  /// The options of the accelerometer's and the magnetometer's ellipsoid.
+  [[nodiscard]] OnlineEllipsoidOptions accelOptions() const;
+  [[nodiscard]] OnlineEllipsoidOptions magOptions() const;
 };
 
 struct OnlineRun {
@@ -49,6 +57,7 @@ struct PipelineChanges {
 /// The estimators for the channels given at construction (a bit mask of Channel values).
 class OnlinePipeline {
  public:
+  /// settings must be valid (OnlineSettings::validate(); asserted in Debug builds).
   OnlinePipeline(const OnlineSettings& settings, std::uint8_t channels);
   /// One sample; it must carry a time stamp (Channel::time), increasing from sample to sample.
   PipelineChanges update(const Sample& s);

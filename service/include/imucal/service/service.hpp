@@ -31,6 +31,7 @@
 
 namespace imucal::service {
 
+/// What the sink is told. The views and pointers are valid during the call only.
 struct ParamsUpdate {
   std::string_view sensor_id;
   Sensor kind = Sensor::accel;
@@ -43,7 +44,7 @@ struct StatusUpdate {
   OnlineState state = OnlineState::collecting;
   std::string_view reason;
   const CalibrationEstimate* estimate = nullptr;  ///< the current (unaccepted) estimate
-  std::uint64_t version = 0;               ///< of the accepted calibration (0: none)
+  std::uint64_t version = 0;                      ///< of the accepted calibration (0: none)
 };
 
 class ServiceSink {
@@ -70,12 +71,16 @@ class NullSink final : public ServiceSink {
 struct ServiceOptions {
   OnlineSettings online;
   double change_fraction = 0.5;          ///< version rule: move > this × std [1]
-  GyroGate gyro_gate;                    ///< gyro accept gate (online.hpp)
+  GyroGate gyro_gate;                    ///< gyro accept gate (online_pipeline.hpp)
   double status_period_s = 1.0;          ///< sample time between status reports per sensor [s]
   double gyro_decide_period_s = 1.0;     ///< sample time between gyro accept decisions [s]
   /// Corrected mag: the accepted A·(m − b) times this / radius [µT]; 0: the ellipsoid's own size
   /// in µT (its sensorRadius()), so the corrected field keeps the sensor's scale.
   double mag_field_uT = 0.0;
+
+  /// Why the service cannot run with these options (the pipeline settings', a fraction or period
+  /// that is not a finite positive number, a gate that is not positive), or nothing.
+  [[nodiscard]] std::optional<std::string> validate() const;
 };
 
 /// Per-sensor summary for status lines and the exit summary.
@@ -92,6 +97,7 @@ struct SensorSummary {
 
 class Service {
  public:
+  /// options must be valid (ServiceOptions::validate(); asserted in Debug builds).
   Service(const ServiceOptions& options, ServiceSink& sink);
   ~Service();
   Service(const Service&) = delete;
