@@ -174,7 +174,9 @@ TEST(OnlinePipeline, UpdateReportsEachSolveAndRestartAndTheGyroStartOnce) {
     EXPECT_EQ(ch.changed(Sensor::mag), mark(pipe.run().mag) != mag_before) << "sample " << n;
     EXPECT_FALSE(ch.changed(Sensor::gyro));
     EXPECT_EQ(ch.gyro_started, !had_gyro && pipe.run().gyro.has_value()) << "sample " << n;
-    if (ch.gyro_handover) EXPECT_TRUE(pipe.run().gyro.has_value());
+    if (ch.gyro_handover) {
+      EXPECT_TRUE(pipe.run().gyro.has_value()) << "sample " << n;
+    }
     accel_changes += ch.changed(Sensor::accel) ? 1 : 0;
     mag_changes += ch.changed(Sensor::mag) ? 1 : 0;
     handovers += ch.gyro_handover ? 1 : 0;
@@ -186,10 +188,15 @@ TEST(OnlinePipeline, UpdateReportsEachSolveAndRestartAndTheGyroStartOnce) {
   }
   EXPECT_EQ(starts, 1U);
   EXPECT_EQ(start_index, pipe.run().gyro_start_sample);
-  // Solves come every 25..100 samples: reported often, never on every sample.
-  EXPECT_GT(accel_changes, n / 100);
-  EXPECT_LT(accel_changes, n / 10);
-  EXPECT_GT(mag_changes, n / 100);
+  // Each reported change is at least one of the counters behind revision() and restarts moving,
+  // and one update moves at most those three: a solve, a drift refresh, a restart.
+  for (const auto& [changes, e] : {std::pair{accel_changes, &*pipe.run().accel}, std::pair{mag_changes, &*pipe.run().mag}}) {
+    const std::uint64_t moved = e->counters().solves + e->counters().drift_refreshes + e->counters().restarts;
+    EXPECT_GT(changes, 0U);
+    EXPECT_LE(changes, moved);
+    EXPECT_GE(3 * changes, moved);
+    EXPECT_LT(changes, n / 10);  // never on every sample
+  }
   EXPECT_GT(handovers, 0U);
 }
 
