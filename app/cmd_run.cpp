@@ -73,6 +73,7 @@ std::string sensorLine(const service::SensorSummary& m) {
   }
   if (m.present[1]) os << " | gyro " << shortState(m.state[1]) << " v" << m.version[1];
   if (m.nonfinite > 0) os << " | " << m.nonfinite << " with NaN/inf rejected";
+  if (m.out_of_range > 0) os << " | " << m.out_of_range << " with values out of range left out";
   return os.str();
 }
 

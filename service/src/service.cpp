@@ -52,6 +52,19 @@ const OnlineEllipsoid* ellipsoidOf(const OnlineRun& run, Sensor k) {
   return nullptr;
 }
 
+/// The present channels of s with a finite component beyond kMaxAccel_g, kMaxGyro_dps or
+/// kMaxMag_uT, as Channel bits (NaN and infinity are nonFiniteChannels').
+std::uint8_t outOfRangeChannels(const Sample& s) {
+  std::uint8_t far = 0;
+  const auto check = [&](Channel c, const Vec3& v, double max) {
+    if (s.has(c) && v.allFinite() && v.cwiseAbs().maxCoeff() > max) far = static_cast<std::uint8_t>(far | bit(c));
+  };
+  check(Channel::accel, s.accel_g, kMaxAccel_g);
+  check(Channel::gyro, s.gyro_dps, kMaxGyro_dps);
+  check(Channel::mag, s.mag_uT, kMaxMag_uT);
+  return far;
+}
+
 /// corrected mag [µT] = A·(m − b)·scale: the field asked for, or the ellipsoid's own size in µT.
 double magScale(const Calibration& c, double field_uT) {
   return (field_uT > 0.0 ? field_uT : c.ellipsoid().sensorRadius()) / c.radius;
@@ -72,6 +85,7 @@ struct Service::Imu {
   std::int64_t offset_ns = 0;       ///< added to the sample's time (time jumps backwards, restarts)
   double mag_scale = 1.0;           ///< corrected mag [µT] = A·(m − b)·mag_scale
   std::uint64_t nonfinite = 0;      ///< samples with a NaN or infinity (the estimators reject them)
+  std::uint64_t out_of_range = 0;   ///< samples with a channel left out as out of range
   /// The sensor is estimated here (the gyro filter also needs the accelerometer).
   [[nodiscard]] bool has(Sensor k) const {
     const bool own = (channels & bit(channelOf(k))) != 0;
@@ -120,9 +134,16 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     return;
   }
   Imu& s = sensorFor(sensor_id, channels != 0 ? channels : raw.present);
+  // A channel beyond any sensor's range is left out here, before the estimators and the
+  // correction (a NaN reaches the estimators, which reject and count it).
+  Sample in = raw;
+  if (const std::uint8_t far = outOfRangeChannels(raw); far != 0) {
+    in.present = static_cast<std::uint8_t>(in.present & ~far);
+    ++s.out_of_range;
+  }
   // The pipeline needs increasing time: a stamp at or before the last one (a restarted source,
   // a clock reset) continues one nominal step after it.
-  Sample x = raw;
+  Sample x = in;
   x.t_ns = raw.t_ns + s.offset_ns;
   if (s.last_t_ns != kNever && x.t_ns <= s.last_t_ns) {
     const auto step = static_cast<std::int64_t>(1e9 / options_.online.rate_hz);
@@ -133,7 +154,7 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
   if (nonFiniteChannels(raw) != 0) ++s.nonfinite;  // the estimators reject it (and count it)
   // Corrected with the calibration accepted before this sample, and sent before the estimators
   // take it: its latency does not include theirs (a solve every 25..100 samples).
-  correct(s, raw);
+  correct(s, in);
   if (flush_corrected) sink_.flush();
   const PipelineChanges changed = s.pipe.update(x);
   const OnlineRun& run = s.pipe.run();
@@ -335,6 +356,7 @@ std::vector<SensorSummary> Service::summary() const {
     m.id = s->id;
     m.samples = s->pipe.samples();
     m.nonfinite = s->nonfinite;
+    m.out_of_range = s->out_of_range;
     const OnlineRun& run = s->pipe.run();
     for (Sensor k : kSensors) {
       m.present[index(k)] = s->has(k);

@@ -255,6 +255,43 @@ TEST(Service, ManySensorsEachGetTheirOwnPipeline) {
   }
 }
 
+TEST(Service, ValuesBeyondAnySensorsRangeAreLeftOutAndCannotSpoilTheState) {
+  // As from a broken or hostile publisher on imucal/raw: a few samples with one huge but finite
+  // component (1e80 g would overflow the ellipsoid's moments to infinity, and the saved state
+  // would no longer load). The channel is left out before the estimators and the correction.
+  RecordingSink sink;
+  Service svc(ServiceOptions{}, sink);
+  const auto steps = scenario(4, 70.0);
+  std::uint64_t far_accel = 0, far_mag = 0, spoilt = 0;
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    Sample x = steps[i].sample;
+    const bool accel = i % 97 == 5, mag = i % 89 == 7, gyro = i % 83 == 9;
+    if (accel) x.accel_g(0) = 1e80;
+    if (mag) x.mag_uT(1) = -1e200;
+    if (gyro) x.gyro_dps(2) = 2.0 * kMaxGyro_dps;
+    svc.update("imu0", x);
+    far_accel += accel ? 1 : 0;
+    far_mag += mag ? 1 : 0;
+    spoilt += accel || mag || gyro ? 1 : 0;
+  }
+  ASSERT_GT(far_accel, 5U);
+  EXPECT_EQ(svc.summary().front().out_of_range, spoilt);
+  EXPECT_EQ(svc.summary().front().nonfinite, 0U);
+  EXPECT_EQ(sink.without_accel, far_accel);  // corrected without the channel, never with 1e80
+  EXPECT_EQ(sink.without_mag, far_mag);
+  EXPECT_EQ(sink.nonfinite_corrected, 0U);
+  // The state saved now loads again, and the calibration converged as without those samples.
+  const auto decoded = decodeState(encodeState(svc.saveState()), "s.json");
+  ASSERT_TRUE(decoded.ok()) << decoded.error();
+  const Truth t = truthOf(4);
+  for (Sensor k : {Sensor::accel, Sensor::mag}) {
+    const Accepted* a = svc.accepted("imu0", k);
+    ASSERT_TRUE(a != nullptr && a->valid) << name(k);
+    const sim::SensorTruth& tk = k == Sensor::accel ? t.accel : t.mag;
+    for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(a->est.cal.b(i) - tk.b(i)), 4.0 * a->est.cal.b_std(i)) << name(k);
+  }
+}
+
 TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
   // As from a foreign publisher on imucal/raw: a NaN or an infinity in one channel of a few
   // samples. Each estimator that takes that channel rejects the sample and counts it (the gyro

@@ -31,6 +31,15 @@
 
 namespace imucal::service {
 
+/// The largest magnitude of a sample component the service takes [g, deg/s, µT]: 60 times and
+/// more the full scale of any MEMS part (16 g, 2000 deg/s, 4900 µT), so only a corrupt value or a
+/// wrong unit goes beyond. Such a channel is left out of the sample before the estimators and the
+/// correction see it, and counted (a value of 1e80 would overflow the ellipsoid's moments to
+/// infinity and make the saved state unloadable).
+inline constexpr double kMaxAccel_g = 1e3;
+inline constexpr double kMaxGyro_dps = 1e5;
+inline constexpr double kMaxMag_uT = 1e5;
+
 /// What the sink is told. The views and pointers are valid during the call only.
 struct ParamsUpdate {
   std::string_view sensor_id;
@@ -93,6 +102,7 @@ struct SensorSummary {
   double accel_coverage = 0, mag_coverage = 0;
   double accel_residual = 0, mag_residual = 0;  ///< σ̂ [g], [µT]
   std::uint64_t nonfinite = 0;  ///< samples with a NaN or infinity, rejected by the estimators
+  std::uint64_t out_of_range = 0;  ///< samples with a channel beyond kMax*, left out before them
 };
 
 class Service {
