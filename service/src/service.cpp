@@ -151,10 +151,11 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
     x.t_ns = raw.t_ns + s.offset_ns;
   }
   s.last_t_ns = x.t_ns;
-  if (nonFiniteChannels(raw) != 0) ++s.nonfinite;  // the estimators reject it (and count it)
   // Corrected with the calibration accepted before this sample, and sent before the estimators
   // take it: its latency does not include theirs (a solve every 25..100 samples).
-  correct(s, in);
+  // A channel correct() left out holds a NaN or an infinity: the estimators reject the sample
+  // (and count it) too.
+  if (correct(s, in) != 0) ++s.nonfinite;
   if (flush_corrected) sink_.flush();
   const PipelineChanges changed = s.pipe.update(x);
   const OnlineRun& run = s.pipe.run();
@@ -223,14 +224,16 @@ void Service::decideGyro(Imu& s, std::int64_t t_ns) {
   sink_.onParams(ParamsUpdate{s.id, Sensor::gyro, &a});
 }
 
-void Service::correct(const Imu& s, const Sample& raw) {
+std::uint8_t Service::correct(const Imu& s, const Sample& raw) {
   Correction k;
   for (Sensor kind : kSensors) {
     const Accepted& a = s.acc[index(kind)];
     if (a.valid) k.cal[index(kind)] = &a.est.cal;
   }
   k.mag_scale = s.mag_scale;
-  sink_.onCorrected(s.id, imucal::correct(raw, k));
+  const CorrectedSample c = imucal::correct(raw, k);
+  sink_.onCorrected(s.id, c);
+  return static_cast<std::uint8_t>(raw.present & ~c.present);
 }
 
 void Service::emitStatus(Imu& s, std::int64_t t_ns) {

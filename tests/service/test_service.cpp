@@ -255,6 +255,18 @@ TEST(Service, ManySensorsEachGetTheirOwnPipeline) {
   }
 }
 
+/// Every accepted accel and mag bias within 4σ of the truth of scenario(seed, ...).
+void expectBiasesWithin4Sigma(const Service& svc, std::uint64_t seed) {
+  const Truth t = truthOf(seed);
+  for (Sensor k : {Sensor::accel, Sensor::mag}) {
+    const Accepted* a = svc.accepted("imu0", k);
+    ASSERT_TRUE(a != nullptr && a->valid) << name(k);
+    ASSERT_TRUE(a->est.cal.A.allFinite() && a->est.cal.b.allFinite()) << name(k);
+    const sim::SensorTruth& tk = k == Sensor::accel ? t.accel : t.mag;
+    for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(a->est.cal.b(i) - tk.b(i)), 4.0 * a->est.cal.b_std(i)) << name(k);
+  }
+}
+
 TEST(Service, ValuesBeyondAnySensorsRangeAreLeftOutAndCannotSpoilTheState) {
   // As from a broken or hostile publisher on imucal/raw: a few samples with one huge but finite
   // component (1e80 g would overflow the ellipsoid's moments to infinity, and the saved state
@@ -283,13 +295,7 @@ TEST(Service, ValuesBeyondAnySensorsRangeAreLeftOutAndCannotSpoilTheState) {
   // The state saved now loads again, and the calibration converged as without those samples.
   const auto decoded = decodeState(encodeState(svc.saveState()), "s.json");
   ASSERT_TRUE(decoded.ok()) << decoded.error();
-  const Truth t = truthOf(4);
-  for (Sensor k : {Sensor::accel, Sensor::mag}) {
-    const Accepted* a = svc.accepted("imu0", k);
-    ASSERT_TRUE(a != nullptr && a->valid) << name(k);
-    const sim::SensorTruth& tk = k == Sensor::accel ? t.accel : t.mag;
-    for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(a->est.cal.b(i) - tk.b(i)), 4.0 * a->est.cal.b_std(i)) << name(k);
-  }
+  expectBiasesWithin4Sigma(svc, 4);
 }
 
 TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
@@ -329,14 +335,7 @@ TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
   EXPECT_EQ(run.gyro->counters().rejected_nonfinite, static_cast<std::int64_t>(bad_while_gyro));
   const GyroEstimate g = run.gyro->estimate();
   EXPECT_TRUE(g.bias_dps.allFinite() && g.scale.allFinite() && run.gyro->covariance().allFinite());
-  const Truth t = truthOf(3);
-  for (Sensor k : {Sensor::accel, Sensor::mag}) {
-    const Accepted* a = svc.accepted("imu0", k);
-    ASSERT_TRUE(a != nullptr && a->valid) << static_cast<int>(k);
-    ASSERT_TRUE(a->est.cal.A.allFinite() && a->est.cal.b.allFinite());
-    const sim::SensorTruth& tk = k == Sensor::accel ? t.accel : t.mag;
-    for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(a->est.cal.b(i) - tk.b(i)), 4.0 * a->est.cal.b_std(i));
-  }
+  expectBiasesWithin4Sigma(svc, 3);
 }
 
 class ServiceFiles : public ::testing::Test {

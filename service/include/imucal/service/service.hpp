@@ -151,8 +151,9 @@ class Service {
   void decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns);
   void decideGyro(Imu& s, std::int64_t t_ns);
   void emitStatus(Imu& s, std::int64_t t_ns);
-  /// Publishes raw corrected with the accepted calibrations (imucal::correct).
-  void correct(const Imu& s, const Sample& raw);
+  /// Publishes raw corrected with the accepted calibrations (imucal::correct); returns the
+  /// Channel bits it left out (non-finite).
+  std::uint8_t correct(const Imu& s, const Sample& raw);
 
   ServiceOptions options_;
   ServiceSink& sink_;
