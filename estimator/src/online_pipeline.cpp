@@ -1,5 +1,7 @@
 #include <imucal/estimator/online_pipeline.hpp>
 
+#include <imucal/estimator/calibration.hpp>
+
 #include <algorithm>
 #include <cassert>
 #include <cmath>
@@ -57,10 +59,15 @@ std::optional<std::string> OnlineSettings::validate() const {
 
 OnlinePipeline::OnlinePipeline(const OnlineSettings& settings, std::uint8_t channels)
     : settings_(settings) {
-  const auto has = [channels](Channel c) { return (channels & static_cast<std::uint8_t>(c)) != 0; };
   assert(!settings.validate());
-  if (has(Channel::accel)) run_.accel.emplace(settings.accelOptions());
-  if (has(Channel::mag)) run_.mag.emplace(settings.magOptions());
+  addChannels(channels);
+}
+
+void OnlinePipeline::addChannels(std::uint8_t channels) {
+  channels_ = static_cast<std::uint8_t>(channels_ | channels);
+  const auto has = [this](Channel c) { return (channels_ & static_cast<std::uint8_t>(c)) != 0; };
+  if (has(Channel::accel) && !run_.accel) run_.accel.emplace(settings_.accelOptions());
+  if (has(Channel::mag) && !run_.mag) run_.mag.emplace(settings_.magOptions());
   want_gyro_ = has(Channel::gyro) && has(Channel::accel);
 }
 
@@ -103,6 +110,8 @@ bool OnlinePipeline::moved(Sensor k) {
 
 PipelineChanges OnlinePipeline::update(const Sample& s) {
   PipelineChanges ch;
+  // A channel appears with its first finite value (a NaN-only channel gets no estimator).
+  if ((s.present & ~channels_) != 0) addChannels(static_cast<std::uint8_t>(s.present & ~nonFiniteChannels(s)));
   if (run_.accel && s.has(Channel::accel)) (void)run_.accel->update(s.accel_g, s.t_ns);
   if (run_.mag && s.has(Channel::mag)) (void)run_.mag->update(s.mag_uT, s.t_ns);
   if (want_gyro_ && !run_.gyro) {
@@ -118,7 +127,8 @@ PipelineChanges OnlinePipeline::update(const Sample& s) {
                                      run_.accel->estimate().covariance);
       ch.gyro_handover = true;
     }
-    if (run_.mag && run_.mag->revision() != mag_handed_) {
+    // (A magnetometer that appeared after the filter started is not used by it.)
+    if (run_.mag && run_.gyro->options().use_mag && run_.mag->revision() != mag_handed_) {
       mag_handed_ = run_.mag->revision();
       run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
       ch.gyro_handover = true;

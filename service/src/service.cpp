@@ -73,11 +73,9 @@ double magScale(const Calibration& c, double field_uT) {
 }  // namespace
 
 struct Service::Imu {
-  Imu(std::string id_, std::uint8_t ch, const OnlineSettings& settings)
-      : id(std::move(id_)), channels(ch), pipe(settings, ch) {}
+  Imu(std::string id_, std::uint8_t ch, const OnlineSettings& settings) : id(std::move(id_)), pipe(settings, ch) {}
   std::string id;
-  std::uint8_t channels = 0;
-  OnlinePipeline pipe;
+  OnlinePipeline pipe;  ///< its channels(): those seen so far (a channel may appear later)
   std::array<Accepted, 3> acc;
   std::int64_t last_status_ns = kNever;
   std::int64_t last_gyro_ns = kNever;
@@ -88,6 +86,7 @@ struct Service::Imu {
   std::uint64_t out_of_range = 0;   ///< samples with a channel left out as out of range
   /// The sensor is estimated here (the gyro filter also needs the accelerometer).
   [[nodiscard]] bool has(Sensor k) const {
+    const std::uint8_t channels = pipe.channels();
     const bool own = (channels & bit(channelOf(k))) != 0;
     return k == Sensor::gyro ? own && (channels & bit(Channel::accel)) != 0 : own;
   }
@@ -280,7 +279,7 @@ ServiceState Service::saveState() const {
   for (const Imu* s : order_) {
     SensorState ss;
     ss.id = s->id;
-    ss.channels = s->channels;
+    ss.channels = s->pipe.channels();
     ss.samples = s->pipe.samples();
     ss.accepted = s->acc;
     const OnlineRun& run = s->pipe.run();

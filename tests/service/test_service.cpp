@@ -338,6 +338,48 @@ TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
   expectBiasesWithin4Sigma(svc, 3);
 }
 
+TEST(Service, AChannelThatAppearsLaterGetsItsEstimatorAndIsSaved) {
+  // A magnetometer (and a gyro) not ready at boot: the first 5 s of samples carry only the
+  // accelerometer, the next 5 s a NaN magnetometer (no estimator for a channel without a finite
+  // value yet). Every kind is then calibrated as usual, and the state records the channels.
+  RecordingSink sink;
+  Service svc(ServiceOptions{}, sink);
+  const auto steps = scenario(6, 140.0);
+  const std::uint8_t accel_only = static_cast<std::uint8_t>(Channel::time) | static_cast<std::uint8_t>(Channel::accel);
+  bool checked_early = false;
+  for (const auto& st : steps) {
+    Sample x = st.sample;
+    const double t_s = static_cast<double>(x.t_ns - steps.front().sample.t_ns) * 1e-9;
+    if (t_s < 5.0) x.present = static_cast<std::uint8_t>(x.present & accel_only);
+    if (t_s >= 5.0 && t_s < 10.0) x.mag_uT(0) = std::nan("");
+    svc.update("imu0", x);
+    if (!checked_early && t_s >= 9.9) {
+      checked_early = true;
+      const OnlinePipeline* p = svc.pipeline("imu0");
+      EXPECT_FALSE(p->run().mag.has_value()) << "a NaN-only channel got an estimator";
+      EXPECT_EQ(p->channels() & static_cast<std::uint8_t>(Channel::mag), 0);
+      EXPECT_NE(p->channels() & static_cast<std::uint8_t>(Channel::gyro), 0);
+    }
+  }
+  ASSERT_TRUE(checked_early);
+  const OnlineRun& run = svc.pipeline("imu0")->run();
+  ASSERT_TRUE(run.accel && run.mag && run.gyro);
+  const Accepted* gyr = svc.accepted("imu0", Sensor::gyro);
+  ASSERT_TRUE(gyr != nullptr && gyr->valid) << "the gyro was never calibrated";
+  expectBiasesWithin4Sigma(svc, 6);
+  // The saved state names every channel seen, and a restored service goes on with all three.
+  const ServiceState saved = svc.saveState();
+  ASSERT_EQ(saved.sensors.size(), 1U);
+  EXPECT_NE(saved.sensors[0].channels & static_cast<std::uint8_t>(Channel::mag), 0);
+  const auto decoded = decodeState(encodeState(saved), "s.json");
+  ASSERT_TRUE(decoded.ok()) << decoded.error();
+  NullSink none;
+  Service again(ServiceOptions{}, none);
+  ASSERT_FALSE(again.restore(decoded.value()));
+  const OnlineRun& back = again.pipeline("imu0")->run();
+  EXPECT_TRUE(back.accel && back.mag && back.gyro);
+}
+
 class ServiceFiles : public ::testing::Test {
  protected:
   void SetUp() override {

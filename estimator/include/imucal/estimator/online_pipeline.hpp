@@ -54,13 +54,19 @@ struct PipelineChanges {
   [[nodiscard]] bool changed(Sensor s) const { return ellipsoid[static_cast<std::size_t>(s)]; }
 };
 
-/// The estimators for the channels given at construction (a bit mask of Channel values).
+/// The estimators of the channels given at construction (a bit mask of Channel values) and of
+/// every channel that appears later: a magnetometer that is not ready at boot gets its ellipsoid
+/// with its first sample (and the gyro filter then waits for it too, if it has not started yet;
+/// a filter already running goes on without the magnetometer).
 class OnlinePipeline {
  public:
   /// settings must be valid (OnlineSettings::validate(); asserted in Debug builds).
   OnlinePipeline(const OnlineSettings& settings, std::uint8_t channels);
   /// One sample; it must carry a time stamp (Channel::time), increasing from sample to sample.
   PipelineChanges update(const Sample& s);
+  /// The Channel bits seen so far (those of the construction and every channel that has had a
+  /// finite value since).
+  [[nodiscard]] std::uint8_t channels() const { return channels_; }
   /// Final solves of the ellipsoids (at the end of a log).
   void finish();
   [[nodiscard]] const OnlineRun& run() const { return run_; }
@@ -72,9 +78,12 @@ class OnlinePipeline {
 
  private:
   void startGyro();
+  /// Creates the estimators of the channels in `channels` that have none yet.
+  void addChannels(std::uint8_t channels);
   /// Marks the ellipsoid's revision and restarts as seen; true when they moved.
   bool moved(Sensor k);
   OnlineSettings settings_;
+  std::uint8_t channels_ = 0;
   bool want_gyro_ = false;
   std::int64_t samples_ = 0;
   std::uint64_t accel_handed_ = 0;  ///< OnlineEllipsoid::revision() last handed to the gyro filter

@@ -115,7 +115,9 @@ class Service {
 
   /// One raw sample of a sensor (it must carry a time stamp; samples without one are dropped
   /// and counted). A sensor_id seen for the first time gets its own pipeline, with the
-  /// channels of `channels` (0: those of this first sample). The sample is corrected with the
+  /// channels of `channels` (0: those of this first sample); a channel that appears later (a
+  /// magnetometer not ready at boot) gets its estimator with its first finite value, and the
+  /// state file records the channels seen (SensorState::channels). The sample is corrected with the
   /// calibration accepted before it, then the estimators take it; flush_corrected: the sink is
   /// flushed in between, so that a lone sample's corrected vector leaves before the estimators
   /// run (runDdsLoop's low-latency path).

@@ -39,7 +39,7 @@ struct Accepted {
 
 struct SensorState {
   std::string id;
-  std::uint8_t channels = 0;         ///< Channel bit set of the pipeline
+  std::uint8_t channels = 0;         ///< Channel bits the sensor has had so far (its estimators)
   std::int64_t samples = 0;          ///< samples seen by the pipeline
   std::array<Accepted, 3> accepted;  ///< by Sensor (index())
   std::optional<OnlineEllipsoidState> accel, mag;
