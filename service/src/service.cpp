@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cassert>
+#include <chrono>
 #include <cmath>
 #include <limits>
 
@@ -52,18 +53,122 @@ const OnlineEllipsoid* ellipsoidOf(const OnlineRun& run, Sensor k) {
   return nullptr;
 }
 
-/// The present channels of s with a finite component beyond kMaxAccel_g, kMaxGyro_dps or
-/// kMaxMag_uT, as Channel bits (NaN and infinity are nonFiniteChannels').
-std::uint8_t outOfRangeChannels(const Sample& s) {
+/// The present channels of s with a finite component beyond the full scale fs, as Channel bits
+/// (NaN and infinity are nonFiniteChannels').
+std::uint8_t outOfRangeChannels(const Sample& s, const FullScale& fs) {
   std::uint8_t far = 0;
   const auto check = [&](Channel c, const Vec3& v, double max) {
     if (s.has(c) && v.allFinite() && v.cwiseAbs().maxCoeff() > max) far = static_cast<std::uint8_t>(far | bit(c));
   };
-  check(Channel::accel, s.accel_g, kMaxAccel_g);
-  check(Channel::gyro, s.gyro_dps, kMaxGyro_dps);
-  check(Channel::mag, s.mag_uT, kMaxMag_uT);
+  check(Channel::accel, s.accel_g, fs.accel_g);
+  check(Channel::gyro, s.gyro_dps, fs.gyro_dps);
+  check(Channel::mag, s.mag_uT, fs.mag_uT);
   return far;
 }
+
+/// Stamps the service handles, raw and after its offset [ns]: within ±(2^62 − 1) (±146 years),
+/// so the difference of any two is an int64 (the pipeline's and the service's time steps).
+constexpr std::int64_t kMaxStamp_ns = (std::int64_t{1} << 62) - 1;
+bool stampOk(std::int64_t t) { return t >= -kMaxStamp_ns && t <= kMaxStamp_ns; }
+
+/// t − since ≥ period without overflow (t, since within kMaxStamp_ns; since may be kNever).
+bool elapsed(std::int64_t t, std::int64_t since, std::int64_t period) {
+  std::int64_t d = 0;
+  if (__builtin_sub_overflow(t, since, &d)) return t > since;
+  return d >= period;
+}
+
+/// The length of the valid UTF-8 sequence at s[i] (no overlong form, no surrogate, at most
+/// U+10FFFF) and its code point, or 0.
+std::size_t utf8At(std::string_view s, std::size_t i, char32_t& cp) {
+  const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+  const unsigned char c = b(i);
+  if (c < 0x80) {
+    cp = c;
+    return 1;
+  }
+  std::size_t n = 0;
+  unsigned char lo = 0x80, hi = 0xBF;
+  if (c >= 0xC2 && c <= 0xDF) {
+    n = 2;
+    cp = c & 0x1FU;
+  } else if (c >= 0xE0 && c <= 0xEF) {
+    n = 3;
+    cp = c & 0x0FU;
+    if (c == 0xE0) lo = 0xA0;
+    if (c == 0xED) hi = 0x9F;  // no surrogates
+  } else if (c >= 0xF0 && c <= 0xF4) {
+    n = 4;
+    cp = c & 0x07U;
+    if (c == 0xF0) lo = 0x90;
+    if (c == 0xF4) hi = 0x8F;  // at most U+10FFFF
+  } else {
+    return 0;
+  }
+  if (i + n > s.size()) return 0;
+  for (std::size_t k = 1; k < n; ++k) {
+    const unsigned char x = b(i + k);
+    if (x < (k == 1 ? lo : 0x80) || x > (k == 1 ? hi : 0xBF)) return 0;
+    cp = (cp << 6U) | (x & 0x3FU);
+  }
+  return n;
+}
+
+bool isControl(char32_t cp) { return cp < 0x20 || (cp >= 0x7F && cp <= 0x9F); }
+
+}  // namespace
+
+std::optional<std::string> checkSensorId(std::string_view id) {
+  const std::string rule =
+      ": a sensor id has 1.." + std::to_string(kMaxSensorIdBytes) + " bytes of UTF-8 without control characters";
+  if (id.empty()) return "sensor id is empty" + rule;
+  if (id.size() > kMaxSensorIdBytes) {
+    return "sensor id '" + escapeId(id.substr(0, kMaxSensorIdBytes)) + "...' has " + std::to_string(id.size()) +
+           " bytes" + rule;
+  }
+  for (std::size_t i = 0; i < id.size();) {
+    char32_t cp = 0;
+    const std::size_t n = utf8At(id, i, cp);
+    if (n == 0) return "sensor id '" + escapeId(id) + "' is not valid UTF-8 (byte " + std::to_string(i + 1) + ")" + rule;
+    if (isControl(cp)) {
+      return "sensor id '" + escapeId(id) + "' has a control character (byte " + std::to_string(i + 1) + ")" + rule;
+    }
+    i += n;
+  }
+  return std::nullopt;
+}
+
+std::string escapeId(std::string_view text) {
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string out;
+  out.reserve(text.size());
+  for (std::size_t i = 0; i < text.size();) {
+    char32_t cp = 0;
+    const std::size_t n = utf8At(text, i, cp);
+    if (n != 0 && !isControl(cp) && cp != '\\') {
+      out.append(text.substr(i, n));
+      i += n;
+      continue;
+    }
+    if (n == 1 && cp == '\\') {
+      out += "\\\\";
+      ++i;
+      continue;
+    }
+    // A control character or a byte that is not part of a valid sequence: each byte as \xHH.
+    const std::size_t m = n == 0 ? 1 : n;
+    for (std::size_t k = 0; k < m; ++k) {
+      const auto c = static_cast<unsigned char>(text[i + k]);
+      out += "\\x";
+      out += kHex[c >> 4U];
+      out += kHex[c & 0x0FU];
+    }
+    i += m;
+  }
+  return out;
+}
+
+namespace {
 
 /// corrected mag [µT] = A·(m − b)·scale: the field asked for, or the ellipsoid's own size in µT.
 double magScale(const Calibration& c, double field_uT) {
@@ -86,6 +191,8 @@ struct Service::Imu {
   double mag_scale = 1.0;           ///< corrected mag [µT] = A·(m − b)·mag_scale
   std::uint64_t nonfinite = 0;      ///< samples with a NaN or infinity (the estimators reject them)
   std::uint64_t out_of_range = 0;   ///< samples with a channel left out as out of range
+  std::int64_t last_seen_ns = 0;    ///< the service's clock at its last sample (idle expiry)
+  [[nodiscard]] bool calibrated() const { return acc[0].valid || acc[1].valid || acc[2].valid; }
   /// The sensor is estimated here (the gyro filter also needs the accelerometer).
   [[nodiscard]] bool has(Sensor k) const {
     const bool own = (channels & bit(channelOf(k))) != 0;
@@ -104,6 +211,15 @@ std::optional<std::string> ServiceOptions::validate() const {
     return "the gyro gate's bias and scale std thresholds must be finite and above 0";
   }
   if (!std::isfinite(mag_field_uT) || mag_field_uT < 0.0) return "mag_field_uT must be 0 (the ellipsoid's size) or above";
+  if (!positive(full_scale.accel_g) || !positive(full_scale.gyro_dps) || !positive(full_scale.mag_uT)) {
+    return "the full scale of every kind must be finite and above 0 [g, deg/s, uT]";
+  }
+  if (max_sensors < 1) return "max_sensors must be at least 1";
+  const auto nonneg = [](double v) { return std::isfinite(v) && v >= 0.0; };
+  if (!nonneg(idle_uncalibrated_s) || !nonneg(idle_calibrated_s)) {
+    return "the idle times must be finite and 0 (never) or above [s]";
+  }
+  if (save_min_samples < 0) return "save_min_samples must be 0 or above";
   return std::nullopt;
 }
 
@@ -112,45 +228,124 @@ Service::Service(const ServiceOptions& options, ServiceSink& sink) : options_(op
 }
 Service::~Service() = default;
 
-Service::Imu& Service::sensorFor(std::string_view id, std::uint8_t channels) {
-  if (last_ != nullptr && last_->id == id) return *last_;
+std::int64_t Service::now() const {
+  if (options_.clock_ns) return options_.clock_ns();
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+void Service::notice(const std::string& what) const {
+  if (options_.on_notice) options_.on_notice(what);
+}
+
+Service::Imu* Service::sensorFor(std::string_view id, std::uint8_t channels) {
+  if (last_ != nullptr && last_->id == id) return last_;
   auto it = sensors_.find(std::string(id));
-  if (it == sensors_.end()) {
-    const std::uint8_t ch = static_cast<std::uint8_t>(channels | bit(Channel::time));
-    auto s = std::make_unique<Imu>(std::string(id), ch, options_.online);
-    Imu* p = s.get();
-    sensors_.emplace(p->id, std::move(s));
-    order_.push_back(p);
-    last_ = p;
-    return *p;
+  if (it != sensors_.end()) {
+    last_ = it->second.get();
+    return last_;
   }
-  last_ = it->second.get();
-  return *last_;
+  // A new id: checked once here (an id in sensors_ passed), refused ids counted per sample and
+  // told once each, for the first kReportedIds.
+  if (auto why = checkSensorId(id)) {
+    ++drops_.bad_id;
+    const std::string key(id.substr(0, kMaxSensorIdBytes + 1));
+    if (reported_bad_.size() < kReportedIds &&
+        std::find(reported_bad_.begin(), reported_bad_.end(), key) == reported_bad_.end()) {
+      reported_bad_.push_back(key);
+      notice(*why + ": its samples are dropped and counted" +
+             (reported_bad_.size() == kReportedIds ? " (further bad ids are counted, not told)" : ""));
+    }
+    return nullptr;
+  }
+  if (order_.size() >= options_.max_sensors) {
+    // Room from idle sensors, at most once a second of the service's clock (a sweep is O(sensors)).
+    const std::int64_t t = now();
+    if (elapsed(t, last_sweep_ns_, 1'000'000'000) || drops_.over_cap == 0) {
+      last_sweep_ns_ = t;
+      expireIdle();
+    }
+    if (order_.size() >= options_.max_sensors) {
+      if (drops_.over_cap == 0 || reported_over_cap_ < kReportedIds) {
+        ++reported_over_cap_;
+        notice("sensor id '" + escapeId(id) + "' refused: " + std::to_string(options_.max_sensors) +
+               " sensors are live (--max-sensors); its samples are dropped and counted" +
+               (reported_over_cap_ == kReportedIds ? " (further refused ids are counted, not told)" : ""));
+      }
+      ++drops_.over_cap;
+      return nullptr;
+    }
+  }
+  const std::uint8_t ch = static_cast<std::uint8_t>(channels | bit(Channel::time));
+  auto s = std::make_unique<Imu>(std::string(id), ch, options_.online);
+  Imu* p = s.get();
+  sensors_.emplace(p->id, std::move(s));
+  order_.push_back(p);
+  last_ = p;
+  return p;
+}
+
+std::size_t Service::expireIdle() {
+  const std::int64_t t = now();
+  const auto idle = [&](const Imu& s) {
+    const double limit_s = s.calibrated() ? options_.idle_calibrated_s : options_.idle_uncalibrated_s;
+    return limit_s > 0.0 && elapsed(t, s.last_seen_ns, static_cast<std::int64_t>(std::min(limit_s, 9e9) * 1e9));
+  };
+  std::size_t gone = 0;
+  std::erase_if(order_, [&](Imu* s) {
+    if (!idle(*s)) return false;
+    if (last_ == s) last_ = nullptr;
+    sensors_.erase(sensors_.find(s->id));  // deletes *s
+    ++gone;
+    return true;
+  });
+  drops_.expired += gone;
+  return gone;
 }
 
 void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t channels, bool flush_corrected) {
   if (!raw.has(Channel::time)) {
-    ++dropped_;
+    ++drops_.no_stamp;
     return;
   }
-  Imu& s = sensorFor(sensor_id, channels != 0 ? channels : raw.present);
-  // A channel beyond any sensor's range is left out here, before the estimators and the
-  // correction (a NaN reaches the estimators, which reject and count it).
+  if (!stampOk(raw.t_ns)) {
+    ++drops_.bad_stamp;
+    return;
+  }
+  Imu* const found = sensorFor(sensor_id, channels != 0 ? channels : raw.present);
+  if (found == nullptr) return;
+  Imu& s = *found;
+  // The pipeline needs increasing time: a stamp at or before the last one (a restarted source,
+  // a clock reset) continues one nominal step after it. A stamp whose time would leave
+  // ±kMaxStamp_ns is dropped (counted).
+  std::int64_t t = 0;
+  if (__builtin_add_overflow(raw.t_ns, s.offset_ns, &t) || !stampOk(t)) {
+    ++drops_.bad_stamp;
+    return;
+  }
+  std::int64_t offset = s.offset_ns;
+  if (s.last_t_ns != kNever && t <= s.last_t_ns) {
+    const auto step = static_cast<std::int64_t>(1e9 / options_.online.rate_hz);
+    if (__builtin_add_overflow(s.last_t_ns, step, &t) || !stampOk(t) || __builtin_sub_overflow(t, raw.t_ns, &offset)) {
+      ++drops_.bad_stamp;
+      return;
+    }
+  }
+  s.offset_ns = offset;
+  s.last_t_ns = t;
+  s.last_seen_ns = now();
+  if (elapsed(s.last_seen_ns, last_sweep_ns_, 1'000'000'000)) {
+    last_sweep_ns_ = s.last_seen_ns;
+    (void)expireIdle();  // never s: it was seen just now
+  }
+  // A channel beyond its full scale is left out here, before the estimators and the correction
+  // (a NaN reaches the estimators, which reject and count it).
   Sample in = raw;
-  if (const std::uint8_t far = outOfRangeChannels(raw); far != 0) {
+  if (const std::uint8_t far = outOfRangeChannels(raw, options_.full_scale); far != 0) {
     in.present = static_cast<std::uint8_t>(in.present & ~far);
     ++s.out_of_range;
   }
-  // The pipeline needs increasing time: a stamp at or before the last one (a restarted source,
-  // a clock reset) continues one nominal step after it.
   Sample x = in;
-  x.t_ns = raw.t_ns + s.offset_ns;
-  if (s.last_t_ns != kNever && x.t_ns <= s.last_t_ns) {
-    const auto step = static_cast<std::int64_t>(1e9 / options_.online.rate_hz);
-    s.offset_ns = s.last_t_ns + step - raw.t_ns;
-    x.t_ns = raw.t_ns + s.offset_ns;
-  }
-  s.last_t_ns = x.t_ns;
+  x.t_ns = t;
   // Corrected with the calibration accepted before this sample, and sent before the estimators
   // take it: its latency does not include theirs (a solve every 25..100 samples).
   // A channel correct() left out holds a NaN or an infinity: the estimators reject the sample
@@ -162,14 +357,13 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
   // A solve, a restart, or the drift model's covariance growth at rest (which can end `calibrated`).
   if (changed.changed(Sensor::accel)) decideEllipsoid(s, Sensor::accel, raw.t_ns);
   if (changed.changed(Sensor::mag)) decideEllipsoid(s, Sensor::mag, raw.t_ns);
-  if (run.gyro && (s.last_gyro_ns == kNever ||
-                   raw.t_ns - s.last_gyro_ns >= static_cast<std::int64_t>(options_.gyro_decide_period_s * 1e9) ||
-                   raw.t_ns < s.last_gyro_ns)) {
+  if (run.gyro && (s.last_gyro_ns == kNever || raw.t_ns < s.last_gyro_ns ||
+                   elapsed(raw.t_ns, s.last_gyro_ns, static_cast<std::int64_t>(options_.gyro_decide_period_s * 1e9)))) {
     s.last_gyro_ns = raw.t_ns;
     decideGyro(s, raw.t_ns);
   }
   if (s.last_status_ns == kNever || raw.t_ns < s.last_status_ns ||
-      raw.t_ns - s.last_status_ns >= static_cast<std::int64_t>(options_.status_period_s * 1e9)) {
+      elapsed(raw.t_ns, s.last_status_ns, static_cast<std::int64_t>(options_.status_period_s * 1e9))) {
     s.last_status_ns = raw.t_ns;
     emitStatus(s, raw.t_ns);
   }
@@ -277,7 +471,21 @@ void Service::finish() {
 ServiceState Service::saveState() const {
   ServiceState st;
   st.settings = options_.online;
+  // Every sensor with an accepted calibration; of the others, those with save_min_samples
+  // samples, at most save_uncalibrated_max of them (the most samples first): a stream of ids
+  // that never calibrate cannot grow the file (~13 KB of JSON per sensor).
+  std::vector<const Imu*> unsure;
   for (const Imu* s : order_) {
+    if (!s->calibrated() && s->pipe.samples() >= options_.save_min_samples) unsure.push_back(s);
+  }
+  if (unsure.size() > options_.save_uncalibrated_max) {
+    std::nth_element(unsure.begin(), unsure.begin() + static_cast<std::ptrdiff_t>(options_.save_uncalibrated_max),
+                     unsure.end(), [](const Imu* a, const Imu* b) { return a->pipe.samples() > b->pipe.samples(); });
+    unsure.resize(options_.save_uncalibrated_max);
+  }
+  std::sort(unsure.begin(), unsure.end());
+  for (const Imu* s : order_) {
+    if (!s->calibrated() && !std::binary_search(unsure.begin(), unsure.end(), s)) continue;
     SensorState ss;
     ss.id = s->id;
     ss.channels = s->channels;
@@ -304,9 +512,16 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
            ", " + std::to_string(b.forgetting_time_s) + " s";
   }
   if (!sensors_.empty()) return "restore() after samples";
+  if (state.sensors.size() > options_.max_sensors) {
+    return "the state holds " + std::to_string(state.sensors.size()) + " sensors, more than the " +
+           std::to_string(options_.max_sensors) + " allowed (--max-sensors)";
+  }
   std::vector<std::unique_ptr<Imu>> made;
+  const std::int64_t t_now = now();
   for (const SensorState& ss : state.sensors) {
+    if (auto why = checkSensorId(ss.id)) return *why;
     auto s = std::make_unique<Imu>(ss.id, ss.channels, options_.online);
+    s->last_seen_ns = t_now;  // idle from the start of this run
     const std::string where = "sensor " + ss.id + ": ";
     OnlineRun run = std::move(s->pipe.release());
     if (run.accel.has_value() != ss.accel.has_value() || run.mag.has_value() != ss.mag.has_value()) {
@@ -335,6 +550,11 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
     if (m.valid) s->mag_scale = magScale(m.est.cal, options_.mag_field_uT);
     s->last_t_ns = last_t;
     made.push_back(std::move(s));
+  }
+  for (std::size_t i = 0; i < made.size(); ++i) {
+    for (std::size_t j = 0; j < i; ++j) {
+      if (made[j]->id == made[i]->id) return "sensor id '" + escapeId(made[i]->id) + "' twice";
+    }
   }
   for (auto& s : made) {
     Imu* p = s.get();

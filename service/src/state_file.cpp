@@ -1,4 +1,5 @@
 #include <imucal/service/state_file.hpp>
+#include <imucal/service/service.hpp>  // checkSensorId
 
 #include <imucal/version.hpp>
 
@@ -430,7 +431,7 @@ OnlineSettings readSettings(const Node& n) {
 SensorState readSensor(const Node& n) {
   SensorState s;
   s.id = n.at("id").str();
-  if (s.id.empty()) n.at("id").fail("empty");
+  if (auto why = checkSensorId(s.id)) n.at("id").fail(*why);
   const std::int64_t ch = n.at("channels").i64();
   if (ch < 0 || ch > 255) n.at("channels").fail("out of range");
   s.channels = static_cast<std::uint8_t>(ch);

@@ -280,7 +280,7 @@ TEST(Service, ValuesBeyondAnySensorsRangeAreLeftOutAndCannotSpoilTheState) {
     const bool accel = i % 97 == 5, mag = i % 89 == 7, gyro = i % 83 == 9;
     if (accel) x.accel_g(0) = 1e80;
     if (mag) x.mag_uT(1) = -1e200;
-    if (gyro) x.gyro_dps(2) = 2.0 * kMaxGyro_dps;
+    if (gyro) x.gyro_dps(2) = 2.0 * FullScale{}.gyro_dps;
     svc.update("imu0", x);
     far_accel += accel ? 1 : 0;
     far_mag += mag ? 1 : 0;

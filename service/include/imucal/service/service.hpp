@@ -22,6 +22,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -31,14 +32,30 @@
 
 namespace imucal::service {
 
-/// The largest magnitude of a sample component the service takes [g, deg/s, µT]: 60 times and
-/// more the full scale of any MEMS part (16 g, 2000 deg/s, 4900 µT), so only a corrupt value or a
-/// wrong unit goes beyond. Such a channel is left out of the sample before the estimators and the
-/// correction see it, and counted (a value of 1e80 would overflow the ellipsoid's moments to
-/// infinity and make the saved state unloadable).
-inline constexpr double kMaxAccel_g = 1e3;
-inline constexpr double kMaxGyro_dps = 1e5;
-inline constexpr double kMaxMag_uT = 1e5;
+/// The largest magnitude of a sample component the service takes, per kind [g, deg/s, µT]:
+/// the full scale of the sensor. The defaults are the widest ranges of real MEMS parts (±16 g,
+/// ±2000 deg/s, ±4900 µT); a value beyond is no reading (a corrupt value, a wrong unit) and is
+/// left out of the sample before the estimators and the correction see it, and counted (a value
+/// of 1e80 would overflow the ellipsoid's moments to infinity and make the saved state
+/// unloadable). A source in other units (raw counts, mG) needs a full scale in those units.
+struct FullScale {
+  double accel_g = 16.0;
+  double gyro_dps = 2000.0;
+  double mag_uT = 4900.0;
+  friend bool operator==(const FullScale&, const FullScale&) = default;
+};
+
+/// sensor_id: 1..63 bytes (the IDL's string<63>).
+inline constexpr std::size_t kMaxSensorIdBytes = 63;
+
+/// Why `id` cannot be a sensor id (the service's, the state file's and --sensor-id's rule:
+/// 1..63 bytes of valid UTF-8 (no overlong form, no surrogate) without control characters
+/// (C0, DEL, C1)), or nothing. The reason quotes the id escaped (escapeId).
+[[nodiscard]] std::optional<std::string> checkSensorId(std::string_view id);
+
+/// `text` safe for a terminal: printable ASCII as it is, a backslash as \\, every other byte
+/// as \xHH (control bytes, and the bytes of non-ASCII characters).
+[[nodiscard]] std::string escapeId(std::string_view text);
 
 /// What the sink is told. The views and pointers are valid during the call only.
 struct ParamsUpdate {
@@ -86,6 +103,28 @@ struct ServiceOptions {
   /// Corrected mag: the accepted A·(m − b) times this / radius [µT]; 0: the ellipsoid's own size
   /// in µT (its sensorRadius()), so the corrected field keeps the sensor's scale.
   double mag_field_uT = 0.0;
+  /// Values beyond these are left out of the sample and counted (FullScale) [g, deg/s, µT].
+  FullScale full_scale;
+  /// At most this many sensor ids at a time; a sample of a new id beyond is refused and counted
+  /// (after expiring idle sensors) [sensors].
+  std::size_t max_sensors = 1024;
+  /// A sensor without an accepted calibration that sent nothing for this long is forgotten (its
+  /// estimators and its place in the state file) [s of host time, Service's clock]; 0: never.
+  double idle_uncalibrated_s = 300.0;
+  /// The same for a sensor with an accepted calibration (a saved one too) [s]; 0: never.
+  double idle_calibrated_s = 0.0;
+  /// A sensor is saved in the state file once it has an accepted calibration or at least this
+  /// many samples [samples] (13 KB of JSON each: a stream of short-lived ids cannot grow the file).
+  std::int64_t save_min_samples = 1000;
+  /// Of the sensors without an accepted calibration, at most this many (those with the most
+  /// samples) are saved [sensors]: the file stays under ~2 MB however many ids come and go.
+  std::size_t save_uncalibrated_max = 128;
+
+  /// Told what the user should know (a refused id, the sensor cap reached): at most a few lines
+  /// per run, the ids escaped (escapeId). Empty: nothing is told.
+  std::function<void(const std::string&)> on_notice;
+  /// The service's clock for idle expiry [ns, monotonic]; empty: std::chrono::steady_clock.
+  std::function<std::int64_t()> clock_ns;
 
   /// Why the service cannot run with these options (the pipeline settings', a fraction or period
   /// that is not a finite positive number, a gate that is not positive), or nothing.
@@ -102,7 +141,17 @@ struct SensorSummary {
   double accel_coverage = 0, mag_coverage = 0;
   double accel_residual = 0, mag_residual = 0;  ///< σ̂ [g], [µT]
   std::uint64_t nonfinite = 0;  ///< samples with a NaN or infinity, rejected by the estimators
-  std::uint64_t out_of_range = 0;  ///< samples with a channel beyond kMax*, left out before them
+  std::uint64_t out_of_range = 0;  ///< samples with a channel beyond the full scale, left out before them
+};
+
+/// What the service dropped before any sensor's estimators (counts of samples).
+struct ServiceDrops {
+  std::uint64_t no_stamp = 0;       ///< without a time stamp
+  std::uint64_t bad_stamp = 0;      ///< a stamp the service cannot handle (int64 overflow)
+  std::uint64_t bad_id = 0;         ///< a sensor id that checkSensorId() refuses
+  std::uint64_t over_cap = 0;       ///< of a new id while max_sensors sensors were live
+  std::uint64_t expired = 0;        ///< sensors forgotten as idle (not samples)
+  [[nodiscard]] std::uint64_t samples() const { return no_stamp + bad_stamp + bad_id + over_cap; }
 };
 
 class Service {
@@ -142,12 +191,22 @@ class Service {
   [[nodiscard]] const Accepted* accepted(std::string_view sensor_id, Sensor k) const;
   [[nodiscard]] const OnlinePipeline* pipeline(std::string_view sensor_id) const;
   [[nodiscard]] std::size_t sensors() const { return order_.size(); }
-  [[nodiscard]] std::uint64_t dropped() const { return dropped_; }
+  /// Samples dropped before any sensor (ServiceDrops::samples()).
+  [[nodiscard]] std::uint64_t dropped() const { return drops_.samples(); }
+  [[nodiscard]] const ServiceDrops& drops() const { return drops_; }
+  /// Forgets the sensors idle beyond idle_uncalibrated_s / idle_calibrated_s now (update() does
+  /// it about once a second and before refusing a new id at the cap); returns how many.
+  std::size_t expireIdle();
+  /// How many bad ids and refused ids are told through on_notice at most.
+  static constexpr std::size_t kReportedIds = 8;
   [[nodiscard]] const ServiceOptions& options() const { return options_; }
 
  private:
   struct Imu;
-  Imu& sensorFor(std::string_view id, std::uint8_t channels);
+  /// The sensor of id, made if new; nullptr (counted) for an id refused (bad, or beyond the cap).
+  Imu* sensorFor(std::string_view id, std::uint8_t channels);
+  [[nodiscard]] std::int64_t now() const;
+  void notice(const std::string& what) const;
   void decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns);
   void decideGyro(Imu& s, std::int64_t t_ns);
   void emitStatus(Imu& s, std::int64_t t_ns);
@@ -161,7 +220,10 @@ class Service {
   std::vector<Imu*> order_;  ///< in order of first sight
   Imu* last_ = nullptr;      ///< cache of the last sensor looked up
   std::uint64_t changes_ = 0;
-  std::uint64_t dropped_ = 0;
+  ServiceDrops drops_;
+  std::vector<std::string> reported_bad_;  ///< bad ids told (at most kReportedIds)
+  std::size_t reported_over_cap_ = 0;      ///< refused ids told
+  std::int64_t last_sweep_ns_ = 0;         ///< last expireIdle() from update()
 };
 
 }  // namespace imucal::service

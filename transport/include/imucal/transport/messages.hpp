@@ -5,6 +5,7 @@
 #include <imucal/estimator/calibration.hpp>
 #include <imucal/estimator/online_ellipsoid.hpp>
 #include <imucal/estimator/types.hpp>
+#include <imucal/service/service.hpp>  // checkSensorId
 
 #include <cstdint>
 #include <string>
@@ -12,14 +13,11 @@
 namespace imucal::transport {
 
 /// sensor_id: 1..63 bytes (the IDL's string<63>); a writer refuses others with an Error.
-inline constexpr std::size_t kMaxSensorIdLength = 63;
-/// Why `id` cannot be a sensor_id, or empty when it can (what a writer checks, for checking a
-/// command-line option before anything runs).
-inline std::string sensorIdProblem(const std::string& id) {
-  if (!id.empty() && id.size() <= kMaxSensorIdLength && id.find('\0') == std::string::npos) return {};
-  return "sensor_id '" + id + "' has " + std::to_string(id.size()) + " bytes: it must have 1.." +
-         std::to_string(kMaxSensorIdLength) + " and no NUL";
-}
+inline constexpr std::size_t kMaxSensorIdLength = service::kMaxSensorIdBytes;
+/// Why `id` cannot be a sensor_id, or empty when it can (service::checkSensorId: 1..63 bytes of
+/// UTF-8 without control characters; what a writer checks, and a command-line option before
+/// anything runs).
+inline std::string sensorIdProblem(const std::string& id) { return service::checkSensorId(id).value_or(""); }
 /// Status::reason is truncated to this many bytes.
 inline constexpr std::size_t kMaxReasonLength = 255;
 /// Status::writer is truncated to this many bytes (the IDL's string<63>).
