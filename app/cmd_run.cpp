@@ -44,7 +44,33 @@ struct RunArgs {
   double save_interval_s = 1.0;
   double checkpoint_s = 30.0;
   bool reliable_corrected = false;
+  std::string full_scale;      ///< "accel=16,gyro=2000,mag=4900" (any of them) [g, deg/s, uT]
+  std::size_t max_sensors = 1024;
+  double sensor_idle_s = -1.0;  ///< < 0: the defaults (300 s without a calibration, never with one)
 };
+
+/// Parses --full-scale "accel=16,gyro=2000,mag=4900" (any of the three, in any order) into fs;
+/// why it cannot, or nothing.
+std::optional<std::string> parseFullScale(const std::string& text, service::FullScale& fs) {
+  std::istringstream in(text);
+  for (std::string item; std::getline(in, item, ',');) {
+    const auto eq = item.find('=');
+    const std::string key = item.substr(0, eq);
+    double* dst = key == "accel" ? &fs.accel_g : key == "gyro" ? &fs.gyro_dps : key == "mag" ? &fs.mag_uT : nullptr;
+    if (eq == std::string::npos || dst == nullptr) {
+      return "--full-scale '" + text + "': expected accel=G,gyro=DPS,mag=UT (any of them)";
+    }
+    try {
+      std::size_t used = 0;
+      const std::string v = item.substr(eq + 1);
+      *dst = std::stod(v, &used);
+      if (used != v.size()) throw std::invalid_argument("");
+    } catch (const std::exception&) {
+      return "--full-scale '" + text + "': " + key + " is not a number";
+    }
+  }
+  return std::nullopt;
+}
 
 int fail(const std::string& msg, int code = kExitFailed) {
   std::cerr << "imucal run: " << msg << '\n';
@@ -136,6 +162,16 @@ int runRun(const RunArgs& a) {
     so.online.mag_radius = a.field_uT;
     so.mag_field_uT = a.field_uT;
   }
+
+  if (!a.full_scale.empty()) {
+    if (auto why = parseFullScale(a.full_scale, so.full_scale)) return fail(*why, kExitUsage);
+  }
+  so.max_sensors = a.max_sensors;
+  if (a.sensor_idle_s >= 0.0) {
+    so.idle_uncalibrated_s = a.sensor_idle_s;
+    so.idle_calibrated_s = a.sensor_idle_s;
+  }
+  so.on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
 
   if (auto why = so.validate()) return fail(*why, kExitUsage);
 
@@ -244,7 +280,13 @@ int runRun(const RunArgs& a) {
   std::cerr << "imucal run: " << counted(res.samples, "sample") << " from "
             << (src ? src->describe() : "imucal/raw (" + std::to_string(svc.sensors()) + " sensors)");
   if (src) std::cerr << "; " << service::describeDrops(src->status());
-  if (svc.dropped() != 0) std::cerr << "; " << svc.dropped() << " without a time stamp dropped";
+  if (const service::ServiceDrops& d = svc.drops(); d.samples() != 0 || d.expired != 0) {
+    if (d.no_stamp != 0) std::cerr << "; " << d.no_stamp << " without a time stamp dropped";
+    if (d.bad_stamp != 0) std::cerr << "; " << d.bad_stamp << " with a stamp beyond +-2^62 ns dropped";
+    if (d.bad_id != 0) std::cerr << "; " << d.bad_id << " with a bad sensor id dropped";
+    if (d.over_cap != 0) std::cerr << "; " << d.over_cap << " of new ids beyond --max-sensors " << so.max_sensors << " refused";
+    if (d.expired != 0) std::cerr << "; " << counted(d.expired, "idle sensor") << " forgotten";
+  }
   if (dds_sink->errors() != 0) std::cerr << "; " << dds_sink->errors() << " DDS write errors (first: " << dds_sink->firstError() << ")";
   if (!a.state.empty() && res.ok) std::cerr << "; state saved to " << a.state << " (" << counted(res.saves, "save") << ")";
   if (res.stopped) std::cerr << " (stopped by a signal)";
@@ -271,10 +313,16 @@ Command addRunCommand(CLI::App& root) {
               "With --state the accepted calibration and the estimator state are saved atomically\n"
               "on every accepted change (at most once per --save-interval), every --checkpoint and\n"
               "at exit, and loaded at start; a corrupt or incompatible file stops the command and\n"
-              "is left untouched (--reset starts from scratch). SIGINT/SIGTERM stop cleanly.");
+              "is left untouched (--reset starts from scratch). SIGINT/SIGTERM stop cleanly.\n"
+              "\nEvery source's samples pass one gate (docs/service.md, limits and bad input):\n"
+              "values beyond --full-scale are left out, stamps beyond +-2^62 ns, sensor ids\n"
+              "that are not 1..63 bytes of UTF-8 without control characters and new ids beyond\n"
+              "--max-sensors are dropped; all are counted in the summary. The state file keeps\n"
+              "the sensors with an accepted calibration and at most 128 others (of 1000 samples\n"
+              "or more).");
   cmd->add_option("--source", a->source, "Where samples come from (default sim)");
   cmd->add_option("--sensor-id", a->sensor_id, "sensor_id of a single-sensor source (1..63 bytes, default imu0)")
-      ->check(transport::sensorIdProblem, "1..63 bytes");
+      ->check([](const std::string& id) { return service::checkSensorId(id).value_or(""); }, "1..63 bytes");
   cmd->add_option("--state", a->state, "State file to resume from and save to (JSON)");
   cmd->add_flag("--reset", a->reset, "Start from scratch, ignoring (and then overwriting) --state");
   cmd->add_option("--domain", a->domain, "DDS domain id (0..230, default 0)")
@@ -291,6 +339,17 @@ Command addRunCommand(CLI::App& root) {
       ->check(finiteRange(0.0, 3600.0));
   cmd->add_option("--checkpoint", a->checkpoint_s, "Save the estimator state this often [s] (0: only on changes)")
       ->check(finiteRange(0.0, 1e6));
+  cmd->add_option("--full-scale", a->full_scale,
+                  "Full scale per kind, e.g. accel=16,gyro=2000,mag=4900 [g, deg/s, uT] (any of them; default "
+                  "16 g, 2000 deg/s, 4900 uT): a sample's values beyond are left out and counted");
+  cmd->add_option("--max-sensors", a->max_sensors,
+                  "At most this many sensor ids at a time; samples of new ids beyond are refused and counted "
+                  "(default 1024)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1} << 20U));
+  cmd->add_option("--sensor-idle", a->sensor_idle_s,
+                  "Forget a sensor that sent nothing for this long [s of host time], calibrated or not (0: never; "
+                  "default: 300 s for a sensor without an accepted calibration, never for one with)")
+      ->check(finiteRange(0.0, 1e9));
   cmd->add_flag("--reliable-corrected", a->reliable_corrected, "Publish imucal/corrected RELIABLE (default BEST_EFFORT)");
   return Command{cmd, [a] { return runRun(*a); }};
 }

@@ -10,3 +10,13 @@ foreach(target line_parser csv_reader)
            COMMAND fuzz_replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target})
   set_tests_properties(fuzz_corpus_${target} PROPERTIES TIMEOUT 60)
 endforeach()
+
+# The service's DDS input path (Service::update, then a state save and reload): the estimator and
+# the service, no DDS.
+add_executable(fuzz_replay_service_input fuzz_service_input.cpp replay_corpus.cpp)
+target_link_libraries(fuzz_replay_service_input PRIVATE imucal::service)
+imucal_configure_target(fuzz_replay_service_input)
+set_target_properties(fuzz_replay_service_input PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_test(NAME fuzz_corpus_service_input
+         COMMAND fuzz_replay_service_input ${CMAKE_CURRENT_SOURCE_DIR}/corpus/service_input)
+set_tests_properties(fuzz_corpus_service_input PROPERTIES TIMEOUT 60)
