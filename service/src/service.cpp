@@ -252,7 +252,7 @@ Service::Imu* Service::sensorFor(std::string_view id, std::uint8_t channels) {
     if (reported_bad_.size() < kReportedIds &&
         std::find(reported_bad_.begin(), reported_bad_.end(), key) == reported_bad_.end()) {
       reported_bad_.push_back(key);
-      notice(*why + ": its samples are dropped and counted" +
+      notice(*why + "; its samples are dropped and counted" +
              (reported_bad_.size() == kReportedIds ? " (further bad ids are counted, not told)" : ""));
     }
     return nullptr;

@@ -24,3 +24,15 @@ add_dependencies(transport_cli_tests imucal publish_params_helper)
 imucal_add_test(transport_service_bridge_tests
   SOURCES test_service_bridge.cpp
   LIBS imucal::transport imucal::service imucal::simulation)
+
+# A local writer of raw samples that RawWriter refuses (issue 17): the IDL struct through
+# dds_write, so the test can send empty and non-UTF-8 sensor ids and huge values to `imucal run`.
+add_executable(raw_writer_helper raw_writer_helper.cpp)
+target_link_libraries(raw_writer_helper PRIVATE imucal::transport imucal_idl CycloneDDS::ddsc)
+imucal_configure_target(raw_writer_helper)
+set_target_properties(raw_writer_helper PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+imucal_add_test(transport_run_input_tests
+  SOURCES test_run_dds_input.cpp
+  LIBS imucal::transport)
+target_compile_definitions(transport_run_input_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
+add_dependencies(transport_run_input_tests imucal raw_writer_helper)
