@@ -3,7 +3,8 @@
 // with SIGTERM and started again on the same state, which must resume. Without the service's
 // gate, a value of 1e80 made the saved state unloadable ("cannot resume: ... moments[25]: null")
 // and a non-UTF-8 sensor_id aborted the run at its save (an uncaught JSON type error); an empty
-// one was saved and refused at the next start. Domains 173 and 174.
+// one was saved and refused at the next start; channels missing from the first sample were never
+// estimated. Domains 173 to 175.
 #include <gtest/gtest.h>
 
 #include <csignal>
@@ -73,6 +74,21 @@ TEST_F(RunDdsInput, BadSensorIdsAreDroppedToldOnceEscapedAndTheStateResumes) {
   EXPECT_EQ(again.exit_code, 0) << again.err;
   EXPECT_NE(again.err.find("resumed from " + file("state.json").string() + ": imu0 (1500 samples"), std::string::npos)
       << again.err;
+}
+
+TEST_F(RunDdsInput, ChannelsThatAppearLaterAreEstimatedAndSaved) {
+  // The first 300 samples lack the gyro and the magnetometer: both still get their estimators
+  // when they appear (before, the first sample fixed the channels: no mag and no gyro, ever),
+  // and the state saved with them resumes.
+  const auto [first, again] = feed("late", "175");
+  EXPECT_EQ(first.exit_code, 0) << first.err;
+  EXPECT_NE(first.err.find("imu0: 1500 samples"), std::string::npos) << first.err;
+  EXPECT_NE(first.err.find("| mag "), std::string::npos) << first.err;
+  EXPECT_NE(first.err.find("| gyro "), std::string::npos) << first.err;
+  EXPECT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.err.find("resumed from " + file("state.json").string() + ": imu0 (1500 samples"), std::string::npos)
+      << again.err;
+  EXPECT_NE(again.err.find("| mag "), std::string::npos) << again.err;
 }
 
 TEST_F(RunDdsInput, ABadSensorIdOptionIsRefusedAtStart) {
