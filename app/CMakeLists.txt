@@ -12,6 +12,7 @@ add_library(imucal_offline STATIC
   offline/online_trace.cpp
   offline/sample_input.cpp
   offline/progress.cpp
+  offline/terminal_text.cpp
 )
 target_include_directories(imucal_offline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/offline)
 target_link_libraries(imucal_offline PUBLIC imucal::estimator imucal::simulation imucal::hardware

@@ -150,7 +150,7 @@ int runCalibrate(const CalibrateArgs& a) {
     std::cerr << "wrote " << a.trace << '\n';
   }
   if (a.json) {
-    std::cout << reportJson(report).dump(2) << '\n';
+    std::cout << dumpJson(reportJson(report), 2) << '\n';
   } else {
     printTable(std::cout, report);
   }
@@ -170,7 +170,7 @@ int runCalibrate(const CalibrateArgs& a) {
                 << ": a calibration failed (the existing file, if any, is left as it was)\n";
       return kExitFailed;
     }
-    auto w = writeFileAtomically(a.out, paramsJson(report, train.value().drops).dump(2) + "\n");
+    auto w = writeFileAtomically(a.out, dumpJson(paramsJson(report, train.value().drops), 2) + "\n");
     if (!w) {
       std::cerr << "imucal calibrate: " << w.error() << '\n';
       return kExitFailed;

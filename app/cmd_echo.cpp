@@ -12,6 +12,8 @@
 #include "commands.hpp"
 #include "dds_cli.hpp"
 #include "json_io.hpp"
+#include "stop_signals.hpp"
+#include "terminal_text.hpp"
 
 namespace imucal::app {
 
@@ -83,9 +85,9 @@ std::string line(const tp::RawMessage& m, bool json) {
     if (s.has(Channel::gyro)) j["gyro"] = toJson(s.gyro_dps);
     if (s.has(Channel::mag)) j["mag"] = toJson(s.mag_uT);
     if (s.has(Channel::temp)) j["temperature"] = s.temp_c;
-    return j.dump();
+    return dumpJson(j);
   }
-  std::string t = "raw " + m.sensor_id + " t_s=" + stampText(s.t_ns);
+  std::string t = "raw " + terminalSafe(m.sensor_id) + " t_s=" + stampText(s.t_ns);
   if (s.has(Channel::accel)) t += " accel_g=" + vecText(s.accel_g);
   if (s.has(Channel::gyro)) t += " gyro_dps=" + vecText(s.gyro_dps);
   if (s.has(Channel::mag)) t += " mag_uT=" + vecText(s.mag_uT);
@@ -95,16 +97,15 @@ std::string line(const tp::RawMessage& m, bool json) {
 
 std::string line(const tp::ParamsMessage& m, bool json) {
   if (json) {
-    return Json{{"topic", "params"},
+    return dumpJson(Json{{"topic", "params"},
                 {"sensor_id", m.sensor_id},
                 {"kind", name(m.kind)},
                 {"version", m.version},
                 {"stamp_ns", m.stamp_ns},
                 {"cal", calibrationJson(m.cal, m.kind)},
-                {"quality", qualityJson(m.quality)}}
-        .dump();
+                {"quality", qualityJson(m.quality)}});
   }
-  std::string t = "params " + m.sensor_id + " " + name(m.kind) + " v" + std::to_string(m.version);
+  std::string t = "params " + terminalSafe(m.sensor_id) + " " + name(m.kind) + " v" + std::to_string(m.version);
   if (m.kind == Sensor::gyro) {
     t += " bias_dps=" + vecText(m.cal.gyro_bias_dps) + " scale=" + vecText(m.cal.gyro_scale) +
          " samples=" + num(m.quality.samples);
@@ -118,7 +119,7 @@ std::string line(const tp::ParamsMessage& m, bool json) {
 
 std::string line(const tp::StatusMessage& m, bool json) {
   if (json) {
-    return Json{{"topic", "status"},
+    return dumpJson(Json{{"topic", "status"},
                 {"sensor_id", m.sensor_id},
                 {"kind", name(m.kind)},
                 {"stamp_ns", m.stamp_ns},
@@ -127,12 +128,11 @@ std::string line(const tp::StatusMessage& m, bool json) {
                 {"quality", qualityJson(m.quality)},
                 {"estimate", calibrationJson(m.estimate, m.kind)},
                 {"accepted_version", m.accepted_version},
-                {"writer", m.writer}}
-        .dump();
+                {"writer", m.writer}});
   }
-  return "status " + m.sensor_id + " " + name(m.kind) + " " + name(m.state) +
+  return "status " + terminalSafe(m.sensor_id) + " " + name(m.kind) + " " + name(m.state) +
          (m.kind == Sensor::gyro ? " samples=" + num(m.quality.samples) : qualityText(m.quality, m.kind)) +
-         " accepted=v" + std::to_string(m.accepted_version) + " (" + m.reason + ")";
+         " accepted=v" + std::to_string(m.accepted_version) + " (" + terminalSafe(m.reason) + ")";
 }
 
 std::string line(const tp::CorrectedMessage& m, bool json) {
@@ -154,9 +154,9 @@ std::string line(const tp::CorrectedMessage& m, bool json) {
       j["mag_unit"] = toJson(c.mag_unit);
       j["mag_accepted"] = accepted(Sensor::mag);
     }
-    return j.dump();
+    return dumpJson(j);
   }
-  std::string t = "corrected " + m.sensor_id + " t_s=" + stampText(c.t_ns);
+  std::string t = "corrected " + terminalSafe(m.sensor_id) + " t_s=" + stampText(c.t_ns);
   auto flag = [](bool a) { return a ? "" : "*"; };
   if (c.has(Channel::accel)) t += " accel_g=" + vecText(c.accel_g) + flag(accepted(Sensor::accel));
   if (c.has(Channel::gyro)) t += " gyro_rad_s=" + vecText(c.gyro_rad_s) + flag(accepted(Sensor::gyro));
@@ -167,6 +167,7 @@ std::string line(const tp::CorrectedMessage& m, bool json) {
 template <class Msg>
 int echo(const EchoArgs& a, const char* topic) {
   std::atomic<bool>& stop = installStopSignals();
+  if (const int sig = stopSignalSeen().load()) return exitStoppedAtStartup("echo", sig, "nothing received");
   try {
     tp::Participant participant(a.domain);
     tp::EndpointOptions opt;
@@ -251,7 +252,7 @@ Command addEchoCommand(CLI::App& root) {
   cmd->add_flag("--reliable", a->reliable,
                 "corrected: subscribe RELIABLE (matches only a service that publishes corrected "
                 "RELIABLE)");
-  return {cmd, [a] { return runEcho(*a); }};
+  return {cmd, [a] { return runEcho(*a); }, /*watches_stop=*/true};
 }
 
 }  // namespace imucal::app

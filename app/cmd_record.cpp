@@ -53,6 +53,7 @@ int runRecord(const RecordArgs& a) {
   auto opened = service::openSource(a.source);
   if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
   std::unique_ptr<hw::SampleSource> src = std::move(opened).value();
+  if (const int sig = stopSignalSeen().load()) return exitStoppedAtStartup("record", sig, "nothing written");
 
   // The samples go to OUT.partial as they arrive and it becomes OUT only when the recording
   // ends as asked (end of source, --duration, --samples, a stop signal): a recording cut short
@@ -80,6 +81,12 @@ int runRecord(const RecordArgs& a) {
     ~ClearStop() { g_recording.store(nullptr); }
   } clear_stop;  // declared first: cleared after the handlers are restored
   const ScopedStopSignals signals(onStopSignal);
+  // A signal before this handler took over (from here on it ends the recording as asked).
+  if (const int sig = stopSignalSeen().load()) {
+    out.close();
+    fs::remove(partial, ec);
+    return exitStoppedAtStartup("record", sig, "nothing written");
+  }
 
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
@@ -165,7 +172,7 @@ Command addRecordCommand(CLI::App& root) {
       ->check(finiteRange(0.0, 1e9));
   cmd->add_option("--samples", a->samples, "Stop after this many samples (0: no limit)");
   cmd->add_flag("--quiet", a->quiet, "Do not report state changes of the source");
-  return Command{cmd, [a] { return runRecord(*a); }};
+  return Command{cmd, [a] { return runRecord(*a); }, /*watches_stop=*/true};
 }
 
 }  // namespace imucal::app

@@ -51,6 +51,10 @@ int fail(const std::string& msg, int code = kExitFailed) {
   return code;
 }
 
+/// A SIGINT/SIGTERM received since main() began, checked around the slow start-up steps (state
+/// load, DDS participant): the run ends before its loop, with the state file as it was.
+int stoppedAtStartup(int sig) { return exitStoppedAtStartup("run", sig, "state untouched"); }
+
 const char* shortState(OnlineState s) {
   return s == OnlineState::calibrated ? "calibrated" : (s == OnlineState::converging ? "converging" : "collecting");
 }
@@ -153,6 +157,7 @@ int runRun(const RunArgs& a) {
     if (spec.kind == "sim" || spec.kind == "replay") spec.params.try_emplace("realtime", "0");
   }
 
+  if (const int sig = stopSignalSeen().load()) return stoppedAtStartup(sig);
   // The state file first: a bad one, or one that cannot be written, stops the command before
   // anything is written.
   if (spec.kind == "replay") {
@@ -174,6 +179,7 @@ int runRun(const RunArgs& a) {
     resumed = std::move(loaded).value();
   }
 
+  if (const int sig = stopSignalSeen().load()) return stoppedAtStartup(sig);
   std::unique_ptr<hw::SampleSource> src;
   if (!dds_source) {
     auto opened = service::openSource(spec);
@@ -196,6 +202,7 @@ int runRun(const RunArgs& a) {
   } catch (const std::exception& e) {
     return fail(std::string("DDS (domain ") + std::to_string(a.domain) + "): " + e.what());
   }
+  if (const int sig = stopSignalSeen().load()) return stoppedAtStartup(sig);
   service::Service svc(so, *dds_sink);
   if (resumed) {
     if (auto why = svc.restore(*resumed)) {
@@ -220,6 +227,8 @@ int runRun(const RunArgs& a) {
     ~ClearStop() { g_stop.store(nullptr); }
   } clear_stop;  // declared first: cleared after the handlers are restored
   const ScopedStopSignals signals(onRunSignal);
+  // A signal before this handler took over (from here on it stops the loop, which saves).
+  if (const int sig = stopSignalSeen().load()) return stoppedAtStartup(sig);
 
   service::RunLoopOptions lo;
   lo.speed = speed;
@@ -254,6 +263,10 @@ int runRun(const RunArgs& a) {
   }
   std::cerr << '\n';
   if (!res.ok) return fail(res.error);
+  // A recording that gave nothing to calibrate failed, like an empty file (issue 17).
+  if (spec.kind == "replay" && !res.stopped && res.samples <= svc.dropped()) {
+    return fail(src->describe() + ": no usable sample (" + service::describeDrops(src->status()) + ")");
+  }
   return kExitOk;
 }
 
@@ -271,7 +284,10 @@ Command addRunCommand(CLI::App& root) {
               "With --state the accepted calibration and the estimator state are saved atomically\n"
               "on every accepted change (at most once per --save-interval), every --checkpoint and\n"
               "at exit, and loaded at start; a corrupt or incompatible file stops the command and\n"
-              "is left untouched (--reset starts from scratch). SIGINT/SIGTERM stop cleanly.");
+              "is left untouched (--reset starts from scratch). SIGINT/SIGTERM stop cleanly: the\n"
+              "state is saved and the exit code is 0; one that comes during start-up (before the\n"
+              "first sample) ends the run with exit code 130 (SIGINT) or 143 (SIGTERM), the\n"
+              "state file untouched.");
   cmd->add_option("--source", a->source, "Where samples come from (default sim)");
   cmd->add_option("--sensor-id", a->sensor_id, "sensor_id of a single-sensor source (1..63 bytes, default imu0)")
       ->check(transport::sensorIdProblem, "1..63 bytes");
@@ -292,7 +308,7 @@ Command addRunCommand(CLI::App& root) {
   cmd->add_option("--checkpoint", a->checkpoint_s, "Save the estimator state this often [s] (0: only on changes)")
       ->check(finiteRange(0.0, 1e6));
   cmd->add_flag("--reliable-corrected", a->reliable_corrected, "Publish imucal/corrected RELIABLE (default BEST_EFFORT)");
-  return Command{cmd, [a] { return runRun(*a); }};
+  return Command{cmd, [a] { return runRun(*a); }, /*watches_stop=*/true};
 }
 
 }  // namespace imucal::app

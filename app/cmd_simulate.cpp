@@ -12,6 +12,7 @@
 #include "commands.hpp"
 #include "dds_cli.hpp"
 #include "json_io.hpp"
+#include "stop_signals.hpp"
 
 namespace imucal::app {
 
@@ -100,7 +101,7 @@ int simulateEllipse(const SimulateArgs& a) {
            {"ellipse2d",
             {{"x0", t.center(0)}, {"y0", t.center(1)}, {"a", t.semi_axes(0)}, {"b", t.semi_axes(1)},
              {"rotation_rad", t.rotation_rad}, {"radius", t.radius}, {"noise_sigma", t.noise_sigma}}}};
-    files.push_back({a.truth, j.dump(2) + "\n"});
+    files.push_back({a.truth, dumpJson(j, 2) + "\n"});
   }
   if (auto ok = writeFilesAtomically(files); !ok) return fail(ok.error());
   std::cerr << "wrote " << counted(samples.size(), "sample") << " to " << a.out << '\n';
@@ -120,6 +121,8 @@ int runSimulate(const SimulateArgs& a) {
     p.duration_s = a.duration_given ? a.duration_s : 0.0;
     return simulatePublish(p);
   }
+  // A simulation to a file does not watch for a stop: the signals' default action again.
+  if (const int sig = releaseStartupStopSignals()) return exitStoppedAtStartup("simulate", sig, "nothing written");
   if (a.out.empty()) {
     std::cerr << "imucal simulate: --out is required (or --publish)\n";
     return kExitUsage;
@@ -167,7 +170,7 @@ int runSimulate(const SimulateArgs& a) {
   auto w = hw::writeSampleCsv(csv, data.value().samples, channels, scale);
   if (!w) return fail(w.error().describe());
   std::vector<FileText> files{{a.out, csv.str()}};
-  if (!a.truth.empty()) files.push_back({a.truth, truthJson(data.value(), o).dump(2) + "\n"});
+  if (!a.truth.empty()) files.push_back({a.truth, dumpJson(truthJson(data.value(), o), 2) + "\n"});
   if (auto ok = writeFilesAtomically(files); !ok) return fail(ok.error());
   std::cerr << "wrote " << counted(data.value().samples.size(), "sample") << " to " << a.out
             << (a.units == "raw" ? " (raw counts: read back with --units raw --gyro-range 2000)" : "")
@@ -236,7 +239,7 @@ Command addSimulateCommand(CLI::App& root) {
       if (o->count() > 0 && !o->get_lnames().empty()) a->given.push_back("--" + o->get_lnames().front());
     }
   });
-  return {cmd, [a] { return runSimulate(*a); }};
+  return {cmd, [a] { return runSimulate(*a); }, /*watches_stop=*/true};
 }
 
 }  // namespace imucal::app

@@ -126,7 +126,7 @@ int runTwoPoint(const TwoPointArgs& a) {
            {"scale_std", t.scale_std}, {"up_mean", t.up_mean},
            {"down_mean", t.down_mean}, {"n_up", t.n_up},
            {"n_down", t.n_down},       {"units", {{"offset", u}, {"scale", u + " per reference unit"}}}};
-    std::cout << j.dump(2) << '\n';
+    std::cout << dumpJson(j, 2) << '\n';
   } else {
     std::printf("%s %s two-point against reference %g:\n", name(sensor), a.axis.c_str(), reference);
     std::printf("  up mean   %14.6f %s (n = %zu)\n  down mean %14.6f %s (n = %zu)\n", t.up_mean,

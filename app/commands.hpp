@@ -13,11 +13,16 @@ namespace imucal::app {
 struct Command {
   CLI::App* cmd = nullptr;
   std::function<int()> run;
+  /// The command watches for SIGINT/SIGTERM itself from its start (stop_signals.hpp): run,
+  /// record, echo, simulate (--publish). The others get the signals' default action back first.
+  bool watches_stop = false;
 };
 
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailed = 1;
 inline constexpr int kExitUsage = 2;
+// 130 (SIGINT) and 143 (SIGTERM): a command that runs until stopped, stopped during its start-up,
+// before it wrote anything (stop_signals.hpp, stoppedExitCode()).
 
 Command addSimulateCommand(CLI::App& root);
 Command addCalibrateCommand(CLI::App& root);

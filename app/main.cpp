@@ -1,5 +1,7 @@
 // imucal: calibrate 9-DOF IMUs (accelerometer, gyroscope, magnetometer).
 #include "commands.hpp"
+#include "stop_signals.hpp"
+#include "terminal_text.hpp"
 
 #include <imucal/version.hpp>
 
@@ -56,10 +58,24 @@ bool reportUnknownCommand(const CLI::App& root, int argc, char** argv) {
   return true;
 }
 
+/// Installs the start-up stop handler before the shared libraries' constructors and the static
+/// initialisers run (DT_PREINIT_ARRAY: right after the dynamic loader has relocated the program,
+/// tens of ms before main() on a loaded machine). Only a signal during the loader's own work is
+/// earlier, and that ends the process before any of its code ran (no state touched).
+void preinitStopSignals(int /*argc*/, char** /*argv*/, char** /*envp*/) { imucal::app::installStartupStopSignals(); }
+[[gnu::section(".preinit_array"), gnu::used]] void (*const kPreinitStopSignals)(int, char**, char**) = preinitStopSignals;
+
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace imucal::app;
+  // First of all (again, if the pre-init step above did it): a SIGINT/SIGTERM from here on is
+  // recorded, not fatal, until the command either takes the signals over (run, record, echo,
+  // simulate) or gets their default action back.
+  installStartupStopSignals();
+  // Everything printed through std::cout and std::cerr has its control bytes and invalid UTF-8
+  // shown as \xnn (terminal_text.hpp): input text quoted in a message cannot drive the terminal.
+  const TerminalSafeStreams terminal_safe;
   CLI::App root{
       "imucal: calibrate 9-DOF IMUs (accelerometer in g, gyroscope in deg/s, magnetometer in uT).\n"
       "Sample files are CSV with a header naming columns from t,ax,ay,az,gx,gy,gz,mx,my,mz,temp\n"
@@ -86,6 +102,9 @@ int main(int argc, char** argv) {
   }
   for (const Command& c : commands) {
     if (!c.cmd->parsed()) continue;
+    if (!c.watches_stop) {
+      if (const int sig = releaseStartupStopSignals()) return exitStoppedAtStartup(c.cmd->get_name(), sig, "nothing done");
+    }
     const int rc = c.run();
     // A result that never reached its file (a full disk, a closed pipe) is a failure, not a
     // success with an empty file: both the streams and stdio (printf) are checked.

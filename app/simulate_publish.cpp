@@ -65,11 +65,12 @@ int simulatePublish(const PublishArgs& a) {
                                       {"noise_dps", gt.noise_dps}}}};
     gens.push_back(std::move(g).value());
   }
+  std::atomic<bool>& stop = installStopSignals();
+  if (const int sig = stopSignalSeen().load()) return exitStoppedAtStartup("simulate", sig, "nothing published or written");
   if (!a.truth.empty()) {
-    auto ok = writeFileAtomically(a.truth, truth.dump(2) + "\n");
+    auto ok = writeFileAtomically(a.truth, dumpJson(truth, 2) + "\n");
     if (!ok) return fail(ok.error());
   }
-  std::atomic<bool>& stop = installStopSignals();
   try {
     transport::Participant participant(a.domain);
     transport::setWriteBatching(true);  // the samples of one period leave together (flush below)

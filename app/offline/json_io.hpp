@@ -16,6 +16,14 @@ namespace imucal::app {
 
 using Json = nlohmann::ordered_json;
 
+/// j as JSON text (indent < 0: one line) that never throws: a string that is not valid UTF-8 (a
+/// sensor_id from DDS, a file name, a CSV cell) has its bad bytes replaced by U+FFFD, since JSON
+/// text is UTF-8 (nlohmann's dump() would throw type_error 316 and abort the command).
+template <class BasicJson>
+[[nodiscard]] std::string dumpJson(const BasicJson& j, int indent = -1) {
+  return j.dump(indent, ' ', false, BasicJson::error_handler_t::replace);
+}
+
 [[nodiscard]] Json toJson(const Mat3& m);
 [[nodiscard]] Json toJson(const Vec3& v);
 [[nodiscard]] Result<Mat3, std::string> mat3FromJson(const Json& j, const std::string& where);

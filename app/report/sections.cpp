@@ -708,7 +708,7 @@ Result<Section, std::string> samplesSection(const std::string& path, const hw::S
   std::ostringstream table;
   printTable(table, rep);
   sec.addFile(prefix + "table.txt", table.str(), "the lab's table as 'imucal calibrate' prints it");
-  sec.addFile(prefix + "calibration.json", reportJson(rep).dump(2) + "\n",
+  sec.addFile(prefix + "calibration.json", dumpJson(reportJson(rep), 2) + "\n",
               "every method's result (A, b, Atilde, Btilde, norms) as 'imucal calibrate --json' prints it");
   sec.addFile(prefix + "trace.csv", trace.str(),
               "the online trace ('imucal calibrate --method online --trace'), every " +

@@ -26,3 +26,12 @@ target_compile_definitions(app_run_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SO
 imucal_add_test(app_run_dds_tests SOURCES test_cli_run_dds.cpp LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(app_run_dds_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(app_run_dds_tests imucal)
+
+# A DDS writer made from the IDL with the Cyclone C API alone (any sensor_id bytes), for the
+# echo tests of input that imucal::transport's writers refuse.
+find_package(CycloneDDS REQUIRED)
+add_executable(raw_params_writer raw_params_writer.cpp)
+target_link_libraries(raw_params_writer PRIVATE imucal_idl CycloneDDS::ddsc)
+set_target_properties(raw_params_writer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_dependencies(app_run_dds_tests raw_params_writer)
+target_compile_definitions(app_run_dds_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")

@@ -961,4 +961,27 @@ TEST_F(CliUsage, EveryCommandHasHelpThatExitsZero) {
   EXPECT_NE(r.out.find("raw"), std::string::npos);
 }
 
+// Issue 17: control bytes from input files reached the terminal raw (a CSV cell holding ESC [2J
+// cleared the screen of whoever read the error). Every message is printed through one escaping
+// stream buffer (app/offline/terminal_text.hpp): ESC, BEL and bytes that are not UTF-8 as \xnn,
+// valid UTF-8 (µ) kept as it is.
+TEST_F(Cli, ControlBytesFromAnInputFileAreEscapedInTheErrorMessages) {
+  writeFile(file("header.csv"), "\x1b[2J\x07junk,more\n1,2\n");
+  writeFile(file("cell.csv"), "t,ax,ay,az\n0,\x1b[2J\x07\xff\xc2\xb5,1,2\n");
+  const RunResult h = run({"calibrate", file("header.csv").string()});
+  EXPECT_EQ(h.exit_code, 1) << h.err;
+  EXPECT_NE(h.err.find("header '\\x1b[2J\\x07junk,more'"), std::string::npos) << h.err;
+  const RunResult c = run({"calibrate", file("cell.csv").string()});
+  EXPECT_EQ(c.exit_code, 1) << c.err;
+  EXPECT_NE(c.err.find("'\\x1b[2J\\x07\\xff\xc2\xb5'"), std::string::npos) << c.err;
+  const RunResult n = run({"calibrate", file("no\x1b[2Jsuch.csv").string()});  // a file name
+  EXPECT_EQ(n.exit_code, 2) << n.err;
+  EXPECT_NE(n.err.find("no\\x1b[2Jsuch.csv"), std::string::npos) << n.err;
+  for (const RunResult* r : {&h, &c, &n}) {
+    EXPECT_EQ(r->err.find('\x1b'), std::string::npos) << r->err;
+    EXPECT_EQ(r->err.find('\x07'), std::string::npos) << r->err;
+    EXPECT_EQ(r->err.find('\xff'), std::string::npos) << r->err;
+  }
+}
+
 }  // namespace

@@ -25,6 +25,7 @@ using imucal::test::Finished;
 using imucal::test::readFile;
 using imucal::test::signalChild;
 using imucal::test::waitChild;
+using imucal::test::writeFile;
 
 class Run : public imucal::test::CliTest {
  protected:
@@ -174,6 +175,61 @@ TEST_F(Run, SigtermStopsCleanlyAndSavesTheState) {
   const auto s = load(st);
   ASSERT_EQ(s.sensors.size(), 1U);
   EXPECT_GT(s.sensors[0].samples, 10);
+}
+
+// Issue 17: a SIGTERM in the first ~100 ms (before the run's own handler) killed the process
+// with rc 143 and no message. At every delay of a fixed list, from 0 to 200 ms, the run must end
+// by itself: exit 143 with the start-up message and the state file byte for byte as it was, or
+// exit 0 as a stop of the running loop, which saves a state that loads. The one exception is a
+// signal that finds no handler installed at all (SigCgt, read just before the kill): the process
+// is still in the dynamic loader, before any of its code ran (a few ms; the handler is installed
+// at pre-init). Before the fix the first handler came with the loop, so no run ever exited 143.
+TEST_F(Run, SigtermDuringStartUpExitsWithItsCodeAndMessageAndLeavesTheStateAsItWas) {
+  const fs::path st = file("state.json");
+  ASSERT_EQ(run({"--speed", "max", "--duration", "5", "--state", st}).exit_code, 0);
+  const std::string saved = readFile(st);
+  int during_startup = 0;
+  for (const int delay_ms : {0, 1, 2, 5, 10, 20, 35, 50, 75, 100, 150, 200}) {
+    ASSERT_EQ(readFile(st), saved);
+    Child c = start({"--source", "sim", "--speed", "1", "--state", st});
+    ASSERT_GT(c.pid, 0);  // never kill(-1): that signals every process of the user
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
+    const bool handled = imucal::test::catchesSignal(c.pid, SIGTERM);
+    ASSERT_EQ(signalChild(c.pid, SIGTERM), 0);
+    const Finished f = waitChild(c);
+    if (f.signal == SIGTERM && !handled) {
+      EXPECT_EQ(readFile(st), saved) << delay_ms << " ms";  // ended in the loader
+      continue;
+    }
+    EXPECT_EQ(f.signal, 0) << "killed by signal " << f.signal << " at " << delay_ms << " ms: " << f.err;
+    if (f.exit_code == 143) {
+      ++during_startup;
+      EXPECT_NE(f.err.find("imucal run: stopped by SIGTERM during start-up; state untouched"), std::string::npos)
+          << delay_ms << " ms: " << f.err;
+      EXPECT_EQ(readFile(st), saved) << delay_ms << " ms";
+    } else {
+      EXPECT_EQ(f.exit_code, 0) << delay_ms << " ms: " << f.err;
+      EXPECT_NE(f.err.find("(stopped by a signal)"), std::string::npos) << delay_ms << " ms: " << f.err;
+      const auto s = load(st);
+      EXPECT_EQ(s.sensors.size(), 1U) << delay_ms << " ms";
+      writeFile(st, saved);  // the next delay starts from the same file
+    }
+  }
+  EXPECT_GT(during_startup, 0) << "no delay hit the start-up: the list does not test it";
+}
+
+// Issue 17: a replay whose rows are all malformed exited 0 with "0 samples"; it fails like an
+// empty file (exit 1, the reason named), and a NaN row is refused at its line.
+TEST_F(Run, AReplayWithNoUsableSampleFailsLikeAnEmptyFile) {
+  writeFile(file("empty.csv"), "");
+  writeFile(file("malformed.csv"), "t,ax,ay,az\nx,y,z,w\na,b,c,d\n");
+  writeFile(file("nan.csv"), "t,ax,ay,az\n0,nan,nan,nan\n0.01,nan,nan,nan\n");
+  for (const char* name : {"empty.csv", "malformed.csv", "nan.csv"}) {
+    const Finished r = run({"--source", "replay:" + file(name).string(), "--speed", "max"});
+    EXPECT_EQ(r.exit_code, 1) << name << ": " << r.err;
+  }
+  const Finished r = run({"--source", "replay:" + file("malformed.csv").string(), "--speed", "max"});
+  EXPECT_NE(r.err.find("no usable sample"), std::string::npos) << r.err;
 }
 
 TEST_F(Run, AJumpInTheStampsIsReportedAndATimeGoingBackStopsTheReplayAtItsLine) {

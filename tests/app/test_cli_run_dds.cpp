@@ -114,4 +114,91 @@ TEST_F(RunDds, TenSimulatedSensorsConvergeToTheirTruthAndALateEchoGetsEveryCalib
   EXPECT_EQ(st.at("sensors").size(), 10U);
 }
 
+/// Starts raw_params_writer (tests/app/raw_params_writer.cpp), which publishes one params
+/// message with the sensor_id `id` from the Cyclone C API alone, and waits for its "ready".
+Child startRawParamsWriter(const std::string& domain, const std::string& id, const fs::path& dir) {
+  std::string hex;
+  for (const unsigned char c : id) {
+    static constexpr char kHex[] = "0123456789abcdef";
+    hex += kHex[c >> 4];
+    hex += kHex[c & 0xF];
+  }
+  imucal::test::Redirect io;
+  io.out = dir / "writer.stdout";
+  io.err = dir / "writer.stderr";
+  Child w = imucal::test::spawnChild({IMUCAL_TEST_BINARY_DIR "/raw_params_writer", domain, hex, "60"}, io);
+  for (int k = 0; k < 400 && readFile(io.out).find("ready") == std::string::npos; ++k) {
+    std::this_thread::sleep_for(50ms);  // polled: at most 20 s for the participant and the write
+  }
+  EXPECT_NE(readFile(io.out).find("ready"), std::string::npos) << readFile(io.err);
+  return w;
+}
+
+// Issue 17: a sensor_id from DDS that is not valid UTF-8 aborted `echo params --json` (rc 134,
+// nlohmann's type_error at dump), and the human output printed its control bytes raw (a
+// terminal clears its screen on ESC [2J). Both now print it: escaped as \xnn in the human line,
+// with U+FFFD for the invalid byte in the JSON (whose \u escapes keep the control bytes).
+TEST_F(RunDds, EchoPrintsAnIdWithControlBytesAndInvalidUtf8EscapedAndNeverAborts) {
+  const std::string domain = "132";
+  const std::string id = "bad\xff\x1b[2J\x07id";
+  Child w = startRawParamsWriter(domain, id, dir_);
+  live_.push_back(w);
+  Child& human = start({"echo", "params", "--domain", domain, "--count", "1", "--timeout", "20"});
+  const Finished he = waitChild(human);
+  EXPECT_EQ(he.exit_code, 0) << he.err;
+  const std::string text = readFile(human.out);
+  EXPECT_NE(text.find("params bad\\xff\\x1b[2J\\x07id accel v1"), std::string::npos) << text;
+  EXPECT_EQ(text.find('\x1b'), std::string::npos) << text;
+  EXPECT_EQ(text.find('\xff'), std::string::npos) << text;
+  EXPECT_EQ(text.find('\x07'), std::string::npos) << text;
+
+  Child& js = start({"echo", "params", "--json", "--domain", domain, "--count", "1", "--timeout", "20"});
+  const Finished je = waitChild(js);
+  EXPECT_EQ(je.signal, 0) << je.err;
+  ASSERT_EQ(je.exit_code, 0) << je.err;
+  const json j = json::parse(readFile(js.out));
+  EXPECT_EQ(j.at("sensor_id").get<std::string>(), "bad\xef\xbf\xbd\x1b[2J\x07id");  // U+FFFD for \xff
+  EXPECT_EQ(j.at("kind"), "accel");
+}
+
+// Issue 17, signals from the first instruction, for the DDS source: SIGTERM at each delay of a
+// fixed list from 0 to 200 ms after the start of `run --source dds --state` ends it by itself
+// (exit 143 with the start-up message, or 0 once its loop runs), and the state file is then
+// absent (no sample arrived, nothing to save before the loop) or valid JSON of a state. As in
+// test_cli_run.cpp, a signal that finds no handler at all (still in the dynamic loader) may end
+// the process; before the fix no run ever exited 143.
+TEST_F(RunDds, SigtermDuringStartUpOfADdsRunExitsCleanly) {
+  const std::string domain = "133";
+  const fs::path state = dir_ / "state.json";
+  int during_startup = 0;
+  for (const int delay_ms : {0, 2, 5, 10, 20, 50, 100, 200}) {
+    Child& run = start({"run", "--source", "dds", "--domain", domain, "--state", state.string()});
+    ASSERT_GT(run.pid, 0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
+    const bool handled = imucal::test::catchesSignal(run.pid, SIGTERM);
+    ASSERT_EQ(signalChild(run.pid, SIGTERM), 0);
+    const Finished f = waitChild(run);
+    const std::string err = readFile(run.err);
+    if (f.signal == SIGTERM && !handled) {
+      EXPECT_FALSE(fs::exists(state)) << delay_ms << " ms";  // ended in the loader
+      continue;
+    }
+    EXPECT_EQ(f.signal, 0) << "killed by signal " << f.signal << " at " << delay_ms << " ms: " << err;
+    if (f.exit_code == 143) {
+      ++during_startup;
+      EXPECT_NE(err.find("imucal run: stopped by SIGTERM during start-up; state untouched"), std::string::npos)
+          << delay_ms << " ms: " << err;
+      EXPECT_FALSE(fs::exists(state)) << delay_ms << " ms";
+    } else {
+      EXPECT_EQ(f.exit_code, 0) << delay_ms << " ms: " << err;
+      if (fs::exists(state)) {
+        const json st = json::parse(readFile(state), nullptr, false);
+        EXPECT_FALSE(st.is_discarded()) << delay_ms << " ms";
+        fs::remove(state);
+      }
+    }
+  }
+  EXPECT_GT(during_startup, 0) << "no delay hit the start-up: the list does not test it";
+}
+
 }  // namespace

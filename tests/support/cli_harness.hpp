@@ -3,6 +3,7 @@
 //   spawnChild, waitChild   posix_spawn with stdin/stdout/stderr opened on files (Redirect), and
 //                           wait4 (retrying on EINTR) into a Finished: exit code, signal, peak
 //                           memory, and the stdout and stderr the child wrote to its files;
+//   catchesSignal           whether a process has installed a handler for a signal;
 //   signalChild             kill() that refuses a pid <= 0: kill(-1, s) signals every process of
 //                           the user and kill(0, s) the test's own process group;
 //   CliTest                 a fixture with a folder of its own per test and process (ctest runs
@@ -118,6 +119,16 @@ inline int signalChild(pid_t pid, int sig) {
     return -1;
   }
   return ::kill(pid, sig);
+}
+
+/// Whether the process has a handler for sig installed (its /proc/PID/status SigCgt mask): false
+/// for a process still in the dynamic loader, before any of its own code ran.
+inline bool catchesSignal(pid_t pid, int sig) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("SigCgt:", 0) == 0) return ((std::stoull(line.substr(7), nullptr, 16) >> (sig - 1)) & 1U) != 0;
+  }
+  return false;
 }
 
 /// Waits for the child to end (retrying on EINTR), sets its pid to -1 and reads its output files.
