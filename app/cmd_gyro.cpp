@@ -160,7 +160,7 @@ int runBias(const BiasArgs& a) {
            {"skip_s", a.o.skip_s},
            {"window_s", r.duration_s},
            {"rate_hz", 1.0 / g.value().dt_s}};
-    std::cout << j.dump(2) << '\n';
+    std::cout << dumpJson(j, 2) << '\n';
     return kExitOk;
   }
   std::printf("gyro bias over %.3f s (%zu samples) after skipping %.3f s, at %.4g Hz:\n",
@@ -209,7 +209,7 @@ int runDrift(const DriftArgs& a) {
            {"skip_s", a.o.skip_s},
            {"samples", r.samples},
            {"rate_hz", 1.0 / g.value().dt_s}};
-    std::cout << j.dump(2) << '\n';
+    std::cout << dumpJson(j, 2) << '\n';
     return kExitOk;
   }
   std::printf("gyro drift over %.1f s (%zu samples, %.4g Hz), bias of the first %.1f s "
@@ -257,7 +257,33 @@ int runAllan(const AllanArgs& a) {
   if (!ad) return fail("allan", ad.error());
   const AllanDeviation& r = ad.value();
   const NoiseCoefficients c = fitNoiseCoefficients(r, a.o);
-  const auto& ax = g.value().axes;
+  // An axis that repeats its readings too often (stuck, or flat at its resolution:
+  // kAllanMaxRepeatFraction) shows no noise to read: said, and left out like an absent axis.
+  std::array<bool, 3> ax = g.value().axes;
+  std::string flat_notes;
+  for (std::size_t j = 0; j < 3; ++j) {
+    if (!ax[j] || !r.flat[j]) continue;
+    ax[j] = false;
+    char buf[320];
+    if (r.distinct_values[j] == 1) {
+      std::snprintf(buf, sizeof buf, "g%s is stuck: all %zu samples read %.9g deg/s", kAxisName[j], r.samples,
+                    rates.front()(static_cast<Eigen::Index>(j)));
+    } else {
+      std::snprintf(buf, sizeof buf,
+                    "g%s is flat at its resolution: %.1f %% of successive samples are equal (%s%zu distinct "
+                    "values); white noise of one step or more repeats in at most 27 %%, and above %.0f %% the "
+                    "noise is below half a step",
+                    kAxisName[j], 100.0 * r.repeat_fraction[j], r.distinct_values[j] >= 16 ? "at least " : "",
+                    r.distinct_values[j], 100.0 * kAllanMaxRepeatFraction);
+    }
+    flat_notes += std::string(flat_notes.empty() ? "" : "; ") + buf;
+  }
+  if (!flat_notes.empty()) {
+    if (!ax[0] && !ax[1] && !ax[2]) {
+      return fail("allan", flat_notes + ": no Allan deviation, ARW or confidence interval can be read off");
+    }
+    std::cerr << "imucal gyro allan: warning: " << flat_notes << ": that axis is left out (no ARW)\n";
+  }
   if (a.c.json) {
     Json adev = Json::array();
     Json lo = Json::array();
@@ -279,7 +305,15 @@ int runAllan(const AllanArgs& a) {
            {"confidence", a.o.confidence},
            {"samples", r.samples},
            {"rate_hz", 1.0 / r.dt_s}};
-    std::cout << j.dump(2) << '\n';
+    Json repeats = Json::array();
+    Json flat = Json::array();
+    for (std::size_t k = 0; k < 3; ++k) {
+      repeats.push_back(g.value().axes[k] ? Json(r.repeat_fraction[k]) : Json(nullptr));
+      flat.push_back(g.value().axes[k] ? Json(r.flat[k]) : Json(nullptr));
+    }
+    j["repeat_fraction"] = repeats;
+    j["flat"] = flat;
+    std::cout << dumpJson(j, 2) << '\n';
     return kExitOk;
   }
   std::printf("overlapping Allan deviation of %zu samples at %.4g Hz (%.1f s), %.1f %% "
@@ -406,7 +440,7 @@ int runScale(const ScaleArgs& a) {
            {"noise_sigma_dps", toJson(r.segmentation.noise_sigma)},
            {"rate_hz", 1.0 / g.value().dt_s},
            {"model", "true rate = scale * (reading - bias)"}};
-    std::cout << j.dump(2) << '\n';
+    std::cout << dumpJson(j, 2) << '\n';
     return r.rotations.empty() ? fail("scale", noRotation(r)) : kExitOk;
   }
   std::printf("gyro scale factor by angle integration, known angle %s deg (true rate = K * "
@@ -482,7 +516,9 @@ Command addGyroCommand(CLI::App& root) {
       "allan",
       "Overlapping Allan deviation [deg/s] at log-spaced cluster times [s] with confidence "
       "intervals; angle random walk [deg/sqrt(h)], bias instability [deg/h], rate random walk "
-      "[deg/h/sqrt(h)]");
+      "[deg/h/sqrt(h)]. An axis whose successive samples are equal more than half of the time "
+      "(stuck, or noise below one step of its resolution) is said and left out; exit 1 when "
+      "every axis is");
   addCommon(*ca, al->c);
   ca->add_option("--skip", al->skip_s, "Warm-up skipped at the start [s]")
       ->check(finiteRange(0.0, 1e9))
@@ -592,7 +628,7 @@ int simulateGyroCase(const std::string& scenario, const sim::GyroCaseOptions& o,
              {"temp_ramp_c_per_h", o.temp_ramp_c_per_h},
              {"temp_coeff_dps_per_c", toJson(o.temp_coeff_dps_per_c)},
              {"rotations", rots}}}};
-    files.push_back({truth, j.dump(2) + "\n"});
+    files.push_back({truth, dumpJson(j, 2) + "\n"});
   }
   if (auto ok = writeFilesAtomically(files); !ok) {
     std::cerr << "imucal simulate: " << ok.error() << '\n';

@@ -154,6 +154,21 @@ Result<AllanDeviation, std::string> allanDeviation(std::span<const Vec3> r, doub
   AllanDeviation a;
   a.dt_s = dt_s;
   a.samples = n;
+  // Repeats and distinct values per axis (exact comparisons: a reading repeats bit for bit).
+  for (int j = 0; j < 3; ++j) {
+    std::size_t repeats = 0;
+    std::vector<double> distinct;
+    for (std::size_t k = 0; k < n; ++k) {
+      if (k > 0 && r[k](j) == r[k - 1](j)) ++repeats;
+      if (distinct.size() < 16 && std::find(distinct.begin(), distinct.end(), r[k](j)) == distinct.end()) {
+        distinct.push_back(r[k](j));
+      }
+    }
+    const auto ju = static_cast<std::size_t>(j);
+    a.repeat_fraction[ju] = static_cast<double>(repeats) / static_cast<double>(n - 1);
+    a.flat[ju] = a.repeat_fraction[ju] > kAllanMaxRepeatFraction;
+    a.distinct_values[ju] = distinct.size();
+  }
   // Cluster sizes, log-spaced and distinct, up to ⌊(N−1)/2⌋.
   const std::size_t m_max = (n - 1) / 2;
   for (int i = 0;; ++i) {
@@ -213,6 +228,7 @@ NoiseCoefficients fitNoiseCoefficients(const AllanDeviation& a, const AllanOptio
   if (p < 3) return c;
   for (int j = 0; j < 3; ++j) {
     const std::vector<double>& s = a.adev_dps[j];
+    if (a.flat[static_cast<std::size_t>(j)]) continue;  // its resolution, not its noise
     if (std::any_of(s.begin(), s.end(), [](double v) { return !(v > 0.0); })) continue;
     const auto imin = static_cast<std::size_t>(std::min_element(s.begin(), s.end()) - s.begin());
     auto slope = [&](std::size_t i) {

@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -26,6 +27,7 @@ using Json = nlohmann::json;
 using RunResult = imucal::test::Finished;
 using imucal::test::readFile;
 using imucal::test::writeFile;
+using imucal::Vec3;
 
 constexpr double kSigma100Hz = 0.6 / 60.0 * 10.0;  // deg/s per sample at 100 Hz
 
@@ -228,6 +230,79 @@ TEST_F(CliGyro, ScaleOfALogWithoutRotationsFails) {
   const RunResult ok = run({"gyro", "scale", file("rot.csv").string(), "--angle", "180"});
   EXPECT_EQ(ok.exit_code, 0) << ok.err;
   EXPECT_EQ(ok.err.find("warning"), std::string::npos) << ok.err;
+}
+
+// Issue 17: a stuck gyro (every sample equal) gave "ARW 0.0000" with confidence intervals, and a
+// quantised-flat one (a few values, changing far more rarely than the rate) an ARW of its steps.
+// Such an axis repeats itself in more than half of its successive pairs (kAllanMaxRepeatFraction),
+// which white noise of one step or more never does: it is said, and nothing is read off it.
+TEST_F(CliGyro, AllanOfAStuckOrQuantisedFlatGyroSaysSoAndReportsNoArw) {
+  auto log = [&](const fs::path& p, auto rate_at) {
+    std::string text = "t,gx,gy,gz\n";
+    for (int k = 0; k < 6000; ++k) {
+      const Vec3 w = rate_at(k);
+      text += std::to_string(0.01 * k) + "," + std::to_string(w(0)) + "," + std::to_string(w(1)) + "," +
+              std::to_string(w(2)) + "\n";
+    }
+    writeFile(p, text);
+  };
+  log(file("stuck.csv"), [](int) { return Vec3(0.5, -0.25, 0.125); });
+  // Three values, one step of 0.061 deg/s (a 16-bit part at 2000 deg/s) apart, held 100 samples.
+  log(file("flat.csv"), [](int k) { return Vec3(0.061 * ((k / 100) % 3), 0.061 * ((k / 150) % 2), 0.0); });
+  for (const char* name : {"stuck.csv", "flat.csv"}) {
+    for (const bool json : {false, true}) {
+      std::vector<std::string> args{"gyro", "allan", file(name).string()};
+      if (json) args.push_back("--json");
+      const RunResult r = run(args);
+      EXPECT_EQ(r.exit_code, 1) << name << ": " << r.out << r.err;
+      EXPECT_EQ(r.out.find("ARW"), std::string::npos) << name << ": " << r.out;
+      EXPECT_EQ(r.out.find("arw"), std::string::npos) << name << ": " << r.out;
+      EXPECT_NE(r.err.find("no Allan deviation, ARW or confidence interval"), std::string::npos) << name << ": " << r.err;
+      EXPECT_NE(r.err.find(std::string(name) == "stuck.csv" ? "gx is stuck: all 6000 samples read 0.5 deg/s"
+                                                            : "gx is flat at its resolution: 99.0 %"),
+                std::string::npos)
+          << r.err;
+    }
+  }
+}
+
+// The criterion does not refuse real noise: white noise of σ = one step q (σ = 0.1 deg/s at
+// 100 Hz, rounded to q = 0.1 deg/s) repeats in Σₖ pₖ² = 27.1 % of its pairs (pₖ the chance of
+// step k), and its ARW is that of σ·√(1 + 1/12) (the rounding adds q²/12): 0.6·1.041 =
+// 0.625 deg/√h, within the 10 % of the simulated test above. A stuck x axis beside it is left
+// out, with a warning.
+TEST_F(CliGyro, AllanOfNoiseAtOneStepKeepsItsArwAndLeavesOutAStuckAxis) {
+  imucal::test::Normal normal(17);
+  const double q = 0.1;
+  std::string text = "t,gx,gy,gz\n";
+  for (int k = 0; k < 90000; ++k) {
+    auto quantised = [&](double bias) { return q * std::round((bias + kSigma100Hz * normal()) / q); };
+    text += std::to_string(0.01 * k) + ",0.25," + std::to_string(quantised(0.013)) + "," +
+            std::to_string(quantised(-0.021)) + "\n";  // the biases below
+  }
+  writeFile(file("noise.csv"), text);
+  const RunResult r = run({"gyro", "allan", file("noise.csv").string(), "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: gx is stuck"), std::string::npos) << r.err;
+  const Json j = Json::parse(r.out);
+  EXPECT_TRUE(j["arw_deg_per_sqrt_h"][0].is_null());
+  EXPECT_TRUE(j["adev_lo_dps"][0].is_null());
+  EXPECT_TRUE(j["flat"][0].get<bool>());
+  EXPECT_DOUBLE_EQ(j["repeat_fraction"][0].get<double>(), 1.0);
+  const std::array<double, 3> bias{0.0, 0.013, -0.021};
+  for (std::size_t a = 1; a < 3; ++a) {
+    EXPECT_FALSE(j["flat"][a].get<bool>()) << a;
+    double same_step = 0.0;  // Σₖ pₖ²: two independent readings in the same step
+    for (int k = -60; k <= 60; ++k) {
+      auto cdf = [&](double x) { return 0.5 * std::erfc(-(x - bias[a]) / (kSigma100Hz * std::sqrt(2.0))); };
+      const double p = cdf((k + 0.5) * q) - cdf((k - 0.5) * q);
+      same_step += p * p;
+    }
+    EXPECT_NEAR(same_step, 0.271, 0.001);
+    // 90 000 pairs: the fraction's standard deviation is about 0.0015.
+    EXPECT_NEAR(j["repeat_fraction"][a].get<double>(), same_step, 0.01) << a;
+    EXPECT_NEAR(j["arw_deg_per_sqrt_h"][a].get<double>(), 0.6 * std::sqrt(1.0 + 1.0 / 12.0), 0.06) << a;
+  }
 }
 
 TEST_F(CliGyro, TwoPointStaticKeepsOnlyTheStillPartOfEachCapture) {

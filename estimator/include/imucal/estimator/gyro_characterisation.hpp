@@ -121,6 +121,17 @@ struct AllanOptions {
   [[nodiscard]] std::optional<std::string> validate() const;
 };
 
+/// An axis whose successive samples are exactly equal in more than this fraction of the N − 1
+/// pairs shows its resolution, not its white noise: no ARW (nor any coefficient) is read off it.
+/// Why one half: white noise of standard deviation σ read with a step q (one LSB) gives two
+/// equal successive readings with probability Σₖ pₖ² (pₖ: the chance of step k), which tends to
+/// q / (2·√π·σ) for σ ≫ q: 27 % at σ = q, 14 % at σ = 2q, and 50 % near σ = q/2 (46..52 % by
+/// where the mean falls in its step). Beyond that the quantisation noise (variance q²/12, a
+/// third of σ² at σ = q/2) is no longer small next to the white noise, and the short-τ Allan
+/// deviation measures the step. A stuck axis (every sample equal) has the fraction 1; one that
+/// changes once every k samples, 1 − 1/k.
+inline constexpr double kAllanMaxRepeatFraction = 0.5;
+
 struct AllanDeviation {
   std::vector<double> tau_s;                  ///< cluster times [s]
   std::vector<std::size_t> cluster;           ///< m: samples per cluster
@@ -130,9 +141,17 @@ struct AllanDeviation {
   std::array<std::vector<double>, 3> hi_dps;    ///< upper confidence bound [deg/s]
   double dt_s = 0.0;
   std::size_t samples = 0;
+  /// Per axis: the fraction of the N − 1 successive pairs of samples that are exactly equal.
+  std::array<double, 3> repeat_fraction{};
+  /// Per axis: repeat_fraction > kAllanMaxRepeatFraction (stuck, or flat at its resolution):
+  /// fitNoiseCoefficients() reads nothing off it and its confidence intervals mean nothing.
+  std::array<bool, 3> flat{};
+  /// Per axis: the number of distinct values, counted up to 16 (16 means 16 or more).
+  std::array<std::size_t, 3> distinct_values{};
 };
 
-/// Noise coefficients read off an Allan deviation (empty where the data do not show them).
+/// Noise coefficients read off an Allan deviation (empty where the data do not show them, and
+/// on every axis that is AllanDeviation::flat).
 struct NoiseCoefficients {
   std::array<std::optional<double>, 3> arw_deg_per_sqrt_h;          ///< N
   std::array<std::optional<double>, 3> bias_instability_deg_per_h;  ///< B = σ_min/0.664
