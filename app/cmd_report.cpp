@@ -133,10 +133,7 @@ int runReport(const ReportArgs& a) {
                                      {"height", f.height}});
     }
     for (const auto& [name, content] : s.files) {
-      std::ofstream o(staging.dir / name, std::ios::binary | std::ios::trunc);
-      o << content;
-      o.close();
-      if (!o) return fail("cannot write " + (staging.dir / name).string());
+      if (auto w = report::writeTextFile(staging.dir / name, content); !w) return fail(w.error());
       manifest["files"].push_back(name);
     }
   }
@@ -180,11 +177,10 @@ int runReport(const ReportArgs& a) {
     return t;
   }() : a.title;
   {
-    std::ofstream o(staging.dir / "report.json", std::ios::binary | std::ios::trunc);
-    o << manifest.dump(2) << '\n';
-    std::ofstream h(staging.dir / "index.html", std::ios::binary | std::ios::trunc);
-    h << report::htmlPage(title, page.body());
-    if (!o || !h) return fail("cannot write the page into " + staging.dir.string());
+    // Both checked after the last byte reached the file (an ofstream's error at its close, in
+    // its destructor, went unnoticed: a truncated page on a full disk).
+    if (auto w = report::writeTextFile(staging.dir / "report.json", dumpJson(manifest, 2) + "\n"); !w) return fail(w.error());
+    if (auto w = report::writeTextFile(staging.dir / "index.html", report::htmlPage(title, page.body())); !w) return fail(w.error());
   }
   // Move into place: everything, then the page last.
   std::vector<fs::path> files;

@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -279,13 +280,7 @@ Result<Gnuplot, std::string> findGnuplot(const std::string& program) {
 
 Result<bool, std::string> renderFigure(const Figure& fig, const fs::path& dir,
                                        const Gnuplot& gnuplot, std::string& warnings) {
-  auto write = [&](const std::string& file, const std::string& text) -> Result<bool, std::string> {
-    std::ofstream out(dir / file, std::ios::binary | std::ios::trunc);
-    out << text;
-    out.close();
-    if (!out) return Unexpected{"cannot write " + (dir / file).string()};
-    return true;
-  };
+  auto write = [&](const std::string& file, const std::string& text) { return writeTextFile(dir / file, text); };
   for (std::size_t k = 0; k < fig.tables.size(); ++k) {
     auto w = write(fig.tableFile(k), fig.tables[k].csv(fig.table_comments[k]));
     if (!w) return w;
@@ -296,20 +291,49 @@ Result<bool, std::string> renderFigure(const Figure& fig, const fs::path& dir,
   if (!r.start_error.empty()) return Unexpected{"cannot run gnuplot: " + r.start_error};
   if (r.exit_code == 127) return Unexpected{"cannot run " + gnuplot.program};
   if (r.signal != 0) {
-    return Unexpected{"gnuplot was killed by signal " + std::to_string(r.signal) + " on " + script};
+    return Unexpected{"gnuplot was killed by signal " + std::to_string(r.signal) + " on " + script + fullDiskHint(dir)};
   }
   if (r.exit_code != 0) {
-    return Unexpected{"gnuplot failed (exit " + std::to_string(r.exit_code) + ") on " +
-                      script + " (figure '" + fig.name + "'):\n" + trimmed(r.err)};
+    return Unexpected{"gnuplot failed (exit " + std::to_string(r.exit_code) + ") on " + script + " (figure '" +
+                      fig.name + "')" + fullDiskHint(dir) + ":\n" + trimmed(r.err)};
   }
   for (const char* ext : {".png", ".svg"}) {
     std::error_code ec;
     if (fs::file_size(dir / (fig.name + ext), ec) == 0 || ec) {
-      return Unexpected{"gnuplot wrote no " + fig.name + ext + " from " + script + "\n" + trimmed(r.err)};
+      return Unexpected{"gnuplot wrote no " + fig.name + ext + " from " + script + fullDiskHint(dir) + "\n" + trimmed(r.err)};
     }
   }
   if (!r.err.empty()) warnings += fig.name + ": " + trimmed(r.err) + "\n";
   return true;
+}
+
+Result<bool, std::string> writeTextFile(const fs::path& path, const std::string& text) {
+  auto failed = [&](const char* what) -> Result<bool, std::string> {
+    return Unexpected{std::string(what) + " " + path.string() + ": " + std::strerror(errno)};
+  };
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return failed("cannot create");
+  std::size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      if (n == 0) errno = ENOSPC;
+      const int e = errno;
+      ::close(fd);
+      errno = e;
+      return failed("cannot write");
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::close(fd) != 0) return failed("cannot write");  // NFS and the like report late
+  return true;
+}
+
+std::string fullDiskHint(const fs::path& dir) {
+  struct statvfs st {};
+  if (::statvfs(dir.c_str(), &st) != 0 || st.f_bavail > 0) return {};
+  return " (the file system of " + dir.string() + " is full)";
 }
 
 }  // namespace imucal::app::report

@@ -108,4 +108,12 @@ struct Gnuplot {
 /// Quotes a string for a gnuplot script (single quotes; embedded quotes doubled).
 [[nodiscard]] std::string gpQuote(const std::string& s);
 
+/// Writes text to path (created or truncated); an error names the file and the system's reason
+/// ("cannot write DIR/x.csv: No space left on device").
+[[nodiscard]] Result<bool, std::string> writeTextFile(const std::filesystem::path& path, const std::string& text);
+
+/// " (the file system of DIR is full)" when it has no block left for this user, else empty: said
+/// after a failure of gnuplot, whose own message on a full disk is often none.
+[[nodiscard]] std::string fullDiskHint(const std::filesystem::path& dir);
+
 }  // namespace imucal::app::report

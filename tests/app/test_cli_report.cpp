@@ -15,6 +15,9 @@
 #include <string>
 #include <vector>
 
+#include <csignal>
+#include <sys/resource.h>
+
 #include "cli_harness.hpp"
 
 namespace {
@@ -202,6 +205,34 @@ TEST_F(CliReport, MissingGnuplotIsAClearError) {
   const RunResult p = run({"report", s.string(), "--out", file("rep").string(), "--gnuplot", "/no/such/gnuplot"});
   EXPECT_EQ(p.exit_code, 1);
   EXPECT_NE(p.err.find("/no/such/gnuplot"), std::string::npos) << p.err;
+}
+
+// Issue 17: a report that failed on a full disk blamed gnuplot, or said "cannot write FILE"
+// without why. A write that fails (here: over a file-size limit, RLIMIT_FSIZE, which needs no
+// root, with SIGXFSZ ignored so that write() returns EFBIG as on a full disk it returns ENOSPC)
+// is named with its file and the system's reason, and no page is left.
+TEST_F(CliReport, AFailedWriteNamesTheFileAndTheReason) {
+  const fs::path g = file("still.csv");
+  ASSERT_EQ(run({"simulate", "--case", "stationary", "--duration", "120", "--rate", "100", "--seed", "3",
+                 "--out", g.string()}).exit_code, 0);
+  rlimit old{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+  rlimit small = old;
+  small.rlim_cur = 16 * 1024;  // [bytes]: below every figure's data table (12 000 samples)
+  struct sigaction ignore {};
+  struct sigaction old_xfsz {};
+  ignore.sa_handler = SIG_IGN;
+  ASSERT_EQ(::sigaction(SIGXFSZ, &ignore, &old_xfsz), 0);
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  imucal::test::Child c = start({"report", g.string(), "--out", file("rep").string()});  // inherits both
+  ::setrlimit(RLIMIT_FSIZE, &old);
+  ::sigaction(SIGXFSZ, &old_xfsz, nullptr);
+  const RunResult r = imucal::test::waitChild(c);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("imucal report: cannot write " + file("rep").string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(std::string(".csv: ") + std::strerror(EFBIG)), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("gnuplot"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(file("rep") / "index.html"));
 }
 
 }  // namespace
