@@ -16,6 +16,7 @@
 #include "commands.hpp"
 #include "json_io.hpp"
 #include "stop_signals.hpp"
+#include "terminal_text.hpp"
 #include <imucal/transport/service_bridge.hpp>
 #include <imucal/service/run_loop.hpp>
 #include <imucal/service/service.hpp>
@@ -62,7 +63,7 @@ const char* shortState(OnlineState s) {
 std::string sensorLine(const service::SensorSummary& m) {
   std::ostringstream os;
   os.setf(std::ios::fixed);
-  os << m.id << ": " << m.samples << " samples";
+  os << terminalSafe(m.id) << ": " << m.samples << " samples";  // also drawn by stdio (LiveLine)
   if (m.present[0]) {
     os.precision(0);
     os << " | accel " << shortState(m.state[0]) << " cov " << 100 * m.accel_coverage << "%";

@@ -1,4 +1,5 @@
 #include "progress.hpp"
+#include "terminal_text.hpp"
 
 #include <unistd.h>
 
@@ -28,7 +29,7 @@ bool Progress::enabled() {
 }
 
 Progress::Progress(std::string label, std::uint64_t total)
-    : label_(std::move(label)), total_(total), on_(enabled()) {
+    : label_(terminalSafe(label)), total_(total), on_(enabled()) {  // a file name: printed by stdio
   start_ = std::chrono::steady_clock::now();
   // The first draw waits one interval: a job that ends sooner shows nothing (unless forced).
   next_draw_ = forced() ? start_ : start_ + kRedraw;
