@@ -163,7 +163,8 @@ Command addRecordCommand(CLI::App& root) {
               "accel g, gyro deg/s, mag uT, temp C); it is flushed every 0.5 s. Ctrl-C stops\n"
               "the recording cleanly. The samples go to FILE.partial while recording, which\n"
               "becomes FILE when the recording ends as asked; cut short by an error (or a crash)\n"
-              "they stay in FILE.partial and an existing FILE is left as it was.");
+              "they stay in FILE.partial and an existing FILE is left as it was. SIGINT/SIGTERM\n"
+              "during start-up (before the first sample) exit 130/143 with nothing written.");
   cmd->add_option("--source", a->source, "Where the samples come from (see below)")->required();
   cmd->add_option("--out", a->out, "Output sample file (CSV)")->required();
   cmd->add_option("--duration", a->duration_s,

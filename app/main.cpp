@@ -81,6 +81,9 @@ int main(int argc, char** argv) {
       "Sample files are CSV with a header naming columns from t,ax,ay,az,gx,gy,gz,mx,my,mz,temp\n"
       "(t in s), or headerless with --columns. Run 'imucal COMMAND --help' for each command."};
   root.require_subcommand(1);
+  root.footer("Exit codes: 0 success, 1 the job failed, 2 bad usage; 130 (SIGINT) or 143 (SIGTERM):\n"
+              "a command that runs until stopped (run, record, echo, simulate --publish) was stopped\n"
+              "during its start-up, before it wrote anything.");
   root.set_version_flag("--version", imucal::kVersionText);
   std::vector<Command> commands{addDemoCommand(root), addSimulateCommand(root),
                                 addCalibrateCommand(root), addFit2dCommand(root),
