@@ -18,10 +18,12 @@ using Json = nlohmann::ordered_json;
 
 /// j as JSON text (indent < 0: one line) that never throws: a string that is not valid UTF-8 (a
 /// sensor_id from DDS, a file name, a CSV cell) has its bad bytes replaced by U+FFFD, since JSON
-/// text is UTF-8 (nlohmann's dump() would throw type_error 316 and abort the command).
+/// text is UTF-8 (nlohmann's dump() would throw type_error 316 and abort the command). The text
+/// is ASCII (\uXXXX beyond it): DEL and the C1 controls, which nlohmann writes raw otherwise,
+/// would be escaped by the terminal-safe stdout (terminal_text.hpp) into something not JSON.
 template <class BasicJson>
 [[nodiscard]] std::string dumpJson(const BasicJson& j, int indent = -1) {
-  return j.dump(indent, ' ', false, BasicJson::error_handler_t::replace);
+  return j.dump(indent, ' ', /*ensure_ascii=*/true, BasicJson::error_handler_t::replace);
 }
 
 [[nodiscard]] Json toJson(const Mat3& m);

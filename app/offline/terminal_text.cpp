@@ -94,6 +94,7 @@ TerminalSafeBuf::~TerminalSafeBuf() {
 }
 
 bool TerminalSafeBuf::put(std::string_view s) {
+  const std::lock_guard<std::mutex> lock(mutex_);
   std::string in;
   if (!held_.empty()) {
     in = held_;

@@ -14,6 +14,7 @@
 // where they are all printed; tab and line feed pass there (messages have several lines).
 // The control sequences imucal draws on purpose (the live status of run, the progress bar) go
 // through stdio (fputs to stderr), not through these streams.
+#include <mutex>
 #include <streambuf>
 #include <string>
 #include <string_view>
@@ -26,7 +27,8 @@ namespace imucal::app {
 
 /// A stream buffer that writes what it is given to `out` through terminalSafe(text, true). A
 /// UTF-8 sequence split across two writes is held (at most 3 bytes) until its end arrives;
-/// whatever is held at destruction is written escaped.
+/// whatever is held at destruction is written escaped. Writes from several threads are
+/// serialised (a message from a background thread must not tear the held sequence).
 class TerminalSafeBuf : public std::streambuf {
  public:
   explicit TerminalSafeBuf(std::streambuf* out) : out_(out) {}
@@ -43,6 +45,7 @@ class TerminalSafeBuf : public std::streambuf {
   /// Escapes held_ + [s, s+n) to out_, holding back an unfinished UTF-8 sequence at the end.
   bool put(std::string_view s);
   std::streambuf* out_;
+  std::mutex mutex_;
   std::string held_;
 };
 

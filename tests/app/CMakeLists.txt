@@ -11,6 +11,8 @@ imucal_add_test(app_gyro_tests SOURCES test_cli_gyro.cpp LIBS imucal::hardware n
 add_dependencies(app_gyro_tests imucal)
 imucal_add_test(app_record_tests SOURCES test_cli_record.cpp LIBS imucal::hardware)
 add_dependencies(app_record_tests imucal)
+# The terminal-safe text of app/offline (no executable needed).
+imucal_add_test(app_terminal_text_tests SOURCES test_terminal_text.cpp LIBS imucal_offline)
 imucal_add_test(app_version_tests SOURCES test_cli_version.cpp LIBS imucal::estimator nlohmann_json::nlohmann_json)
 add_dependencies(app_version_tests imucal)
 

@@ -136,18 +136,19 @@ Child startRawParamsWriter(const std::string& domain, const std::string& id, con
 
 // Issue 17: a sensor_id from DDS that is not valid UTF-8 aborted `echo params --json` (rc 134,
 // nlohmann's type_error at dump), and the human output printed its control bytes raw (a
-// terminal clears its screen on ESC [2J). Both now print it: escaped as \xnn in the human line,
-// with U+FFFD for the invalid byte in the JSON (whose \u escapes keep the control bytes).
+// terminal clears its screen on ESC [2J). Both now print it: escaped as \xnn in the human line
+// (µ kept), with U+FFFD for the invalid byte in the JSON, which is ASCII (\u escapes keep the
+// control bytes, DEL and the C1 CSI, and µ).
 TEST_F(RunDds, EchoPrintsAnIdWithControlBytesAndInvalidUtf8EscapedAndNeverAborts) {
   const std::string domain = "132";
-  const std::string id = "bad\xff\x1b[2J\x07id";
+  const std::string id = "bad\xff\x1b[2J\x07\x7f\xc2\x9b\xc2\xb5id";  // ESC, BEL, DEL, CSI (C1), µ
   Child w = startRawParamsWriter(domain, id, dir_);
   live_.push_back(w);
   Child& human = start({"echo", "params", "--domain", domain, "--count", "1", "--timeout", "20"});
   const Finished he = waitChild(human);
   EXPECT_EQ(he.exit_code, 0) << he.err;
   const std::string text = readFile(human.out);
-  EXPECT_NE(text.find("params bad\\xff\\x1b[2J\\x07id accel v1"), std::string::npos) << text;
+  EXPECT_NE(text.find("params bad\\xff\\x1b[2J\\x07\\x7f\\xc2\\x9b\xc2\xb5id accel v1"), std::string::npos) << text;
   EXPECT_EQ(text.find('\x1b'), std::string::npos) << text;
   EXPECT_EQ(text.find('\xff'), std::string::npos) << text;
   EXPECT_EQ(text.find('\x07'), std::string::npos) << text;
@@ -157,7 +158,7 @@ TEST_F(RunDds, EchoPrintsAnIdWithControlBytesAndInvalidUtf8EscapedAndNeverAborts
   EXPECT_EQ(je.signal, 0) << je.err;
   ASSERT_EQ(je.exit_code, 0) << je.err;
   const json j = json::parse(readFile(js.out));
-  EXPECT_EQ(j.at("sensor_id").get<std::string>(), "bad\xef\xbf\xbd\x1b[2J\x07id");  // U+FFFD for \xff
+  EXPECT_EQ(j.at("sensor_id").get<std::string>(), "bad\xef\xbf\xbd\x1b[2J\x07\x7f\xc2\x9b\xc2\xb5id");  // U+FFFD for \xff
   EXPECT_EQ(j.at("kind"), "accel");
 }
 
