@@ -20,6 +20,7 @@
 #include <imucal/service/run_loop.hpp>
 #include <imucal/service/service.hpp>
 #include <imucal/service/sources.hpp>
+#include <imucal/service/state_file.hpp>
 
 namespace imucal::app {
 
@@ -160,8 +161,12 @@ int runRun(const RunArgs& a) {
       return fail(why, kExitUsage);
     }
   }
+  std::optional<service::StateLock> state_lock;  // held until the run returns: one process per state file
   if (!a.state.empty()) {
     if (auto why = service::checkStateWritable(a.state)) return fail("--state " + a.state + ": cannot save the state: " + *why);
+    auto locked = service::StateLock::acquire(a.state);
+    if (!locked) return fail("--state " + locked.error());
+    state_lock.emplace(std::move(locked).value());
   }
   std::optional<service::ServiceState> resumed;
   if (!a.state.empty() && !a.reset) {
@@ -247,6 +252,7 @@ int runRun(const RunArgs& a) {
   if (svc.dropped() != 0) std::cerr << "; " << svc.dropped() << " without a time stamp dropped";
   if (dds_sink->errors() != 0) std::cerr << "; " << dds_sink->errors() << " DDS write errors (first: " << dds_sink->firstError() << ")";
   if (!a.state.empty() && res.ok) std::cerr << "; state saved to " << a.state << " (" << counted(res.saves, "save") << ")";
+  if (res.failed_saves != 0) std::cerr << "; " << counted(res.failed_saves, "failed state save") << " (retried)";
   if (res.stopped) std::cerr << " (stopped by a signal)";
   if (res.largest_gap_ns > 1'000'000'000) {  // worth a word at any IMU rate
     std::cerr << "; the stamps jump " << static_cast<double>(res.largest_gap_ns) * 1e-9 << " s after t = "

@@ -98,7 +98,7 @@ void BM_ServiceEncodeState(benchmark::State& state) {
   feed(svc, id, 0, 3000);
   const imucal::service::ServiceState st = svc.saveState();
   std::size_t bytes = 0;
-  for (auto _ : state) bytes = imucal::service::encodeState(st).size();
+  for (auto _ : state) bytes = imucal::service::encodeState(st).value().size();
   state.counters["bytes"] = static_cast<double>(bytes);
 }
 BENCHMARK(BM_ServiceEncodeState)->Arg(1000)->Unit(benchmark::kMillisecond)->Iterations(3);

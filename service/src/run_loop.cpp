@@ -5,6 +5,8 @@
 #include <imucal/hardware/source.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <thread>
 
 namespace imucal::service {
@@ -33,26 +35,60 @@ LoopKeeper::~LoopKeeper() { (void)finishSave(true); }
 bool LoopKeeper::finishSave(bool wait) {
   if (!in_flight_.valid()) return true;
   if (!wait && in_flight_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return true;
-  if (auto why = in_flight_.get()) {
+  if (auto why = in_flight_.get()) return failed(*why);
+  succeeded();
+  return true;
+}
+
+bool LoopKeeper::failed(const std::string& why) {
+  ++res_.failed_saves;
+  ++failed_in_a_row_;
+  if (failed_in_a_row_ >= o_.max_failed_saves) {
     res_.ok = false;
-    res_.error = *why;
+    res_.error = why + " (" + std::to_string(failed_in_a_row_) +
+                 " state saves in a row failed; the file keeps the last state saved)";
     return false;
   }
-  ++res_.saves;
+  const double wait_s = std::min(o_.save_retry_max_s, o_.save_retry_s * std::ldexp(1.0, failed_in_a_row_ - 1));
+  retry_at_ = Clock::now() + seconds(wait_s);
+  if (o_.on_notice) {
+    char when[32];
+    std::snprintf(when, sizeof when, "%.3g s", wait_s);
+    o_.on_notice("state save failed (" + std::to_string(failed_in_a_row_) + " in a row; at most " +
+                 std::to_string(o_.max_failed_saves) + "): " + why + "; still serving, next try in " + when);
+  }
   return true;
+}
+
+void LoopKeeper::succeeded() {
+  ++res_.saves;
+  if (failed_in_a_row_ > 0 && o_.on_notice) {
+    o_.on_notice("state saved again to " + o_.state_path + " after " + std::to_string(failed_in_a_row_) +
+                 " failed saves");
+  }
+  failed_in_a_row_ = 0;
 }
 
 bool LoopKeeper::save() {
   if (o_.state_path.empty()) return true;
-  if (!finishSave(true)) return false;
+  if (in_flight_.valid()) {
+    if (auto why = in_flight_.get()) {
+      ++res_.failed_saves;
+      ++failed_in_a_row_;
+      if (o_.on_notice) o_.on_notice("state save failed (" + std::to_string(failed_in_a_row_) + " in a row): " + *why + "; trying once more now");
+    } else {
+      succeeded();
+    }
+  }
   if (auto why = saveStateFile(o_.state_path, service_.saveState())) {
+    ++res_.failed_saves;
     res_.ok = false;
     res_.error = *why;
     return false;
   }
   service_.clearChanged();
   last_save_ = last_checkpoint_ = Clock::now();
-  ++res_.saves;
+  succeeded();
   return true;
 }
 
@@ -60,10 +96,12 @@ bool LoopKeeper::poll() {
   const auto now = Clock::now();
   if (!o_.state_path.empty()) {
     if (!finishSave(false)) return false;
+    const bool failing = failed_in_a_row_ > 0;  // then saves wait for retry_at_, and one is due then
     const bool due_change = service_.changes() > 0 && now - last_save_ >= seconds(o_.save_interval_s);
     const bool due_checkpoint = o_.checkpoint_s > 0.0 && now - last_checkpoint_ >= seconds(o_.checkpoint_s);
     const bool rested = now - last_save_ >= 10 * Clock::duration(last_took_.load());
-    if ((due_change || due_checkpoint) && rested && !in_flight_.valid()) {
+    const bool due = failing ? now >= retry_at_ : (due_change || due_checkpoint) && rested;
+    if (due && !in_flight_.valid()) {
       in_flight_ = std::async(std::launch::async, [this, path = o_.state_path, state = service_.saveState()] {
         const auto t0 = Clock::now();
         auto why = saveStateFile(path, state);

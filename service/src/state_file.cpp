@@ -1,5 +1,6 @@
 #include <imucal/service/state_file.hpp>
 
+#include <imucal/service/json_guard.hpp>
 #include <imucal/version.hpp>
 
 #include <nlohmann/json.hpp>
@@ -10,10 +11,11 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
+#include <utility>
 
 #include <fcntl.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace imucal::service {
@@ -160,6 +162,31 @@ std::string fnv1a64(const std::string& text) {
   char buf[17];
   std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
   return std::string("fnv1a64:") + buf;
+}
+
+/// The first number of j that is not finite (nlohmann would write it as null, which no reader
+/// takes back), as `path: inf`; path is extended while walking and restored.
+std::optional<std::string> firstNonFinite(const json& j, std::string& path) {
+  if (j.is_number_float()) {
+    const double v = j.get<double>();
+    if (std::isfinite(v)) return std::nullopt;
+    return path + ": " + (std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf"));
+  }
+  const std::size_t n = path.size();
+  if (j.is_array()) {
+    for (std::size_t i = 0; i < j.size(); ++i) {
+      path += "[" + std::to_string(i) + "]";
+      if (auto bad = firstNonFinite(j[i], path)) return bad;
+      path.resize(n);
+    }
+  } else if (j.is_object()) {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      path += (n == 0 ? "" : ".") + it.key();
+      if (auto bad = firstNonFinite(*it, path)) return bad;
+      path.resize(n);
+    }
+  }
+  return std::nullopt;
 }
 
 // --- reading ------------------------------------------------------------------------------
@@ -448,9 +475,18 @@ SensorState readSensor(const Node& n) {
 
 }  // namespace
 
-std::string encodeState(const ServiceState& state) {
+Result<std::string, std::string> encodeState(const ServiceState& state) {
   json sensors = json::array();
-  for (const SensorState& s : state.sensors) {
+  for (std::size_t i = 0; i < state.sensors.size(); ++i) {
+    const SensorState& s = state.sensors[i];
+    const std::string where = "sensors[" + std::to_string(i) + "] \"" + printableBytes(s.id) + "\"";
+    // What the reader refuses is not written: a saved file always loads.
+    if (s.id.empty()) return Unexpected{"sensors[" + std::to_string(i) + "].id: empty"};
+    try {
+      (void)json(s.id).dump();
+    } catch (const json::exception&) {
+      return Unexpected{where + ".id: not valid UTF-8"};
+    }
     json acc = json::object();
     for (Sensor k : kSensors) acc[name(k)] = acceptedJson(s.accepted[index(k)]);
     json est = json::object();
@@ -458,39 +494,42 @@ std::string encodeState(const ServiceState& state) {
     if (s.mag) est["mag"] = ellipsoidJson(*s.mag);
     if (s.gyro) est["gyro"] = gyroJson(*s.gyro);
     est["gyro_start_sample"] = s.gyro_start_sample;
-    sensors.push_back({{"id", s.id},
-                       {"channels", s.channels},
-                       {"samples", s.samples},
-                       {"accepted", acc},
-                       {"estimator", est}});
+    json one = {{"id", s.id}, {"channels", s.channels}, {"samples", s.samples}, {"accepted", acc}, {"estimator", est}};
+    std::string path = where;
+    if (auto bad = firstNonFinite(one, path)) return Unexpected{*bad};
+    sensors.push_back(std::move(one));
   }
+  json settings = settingsJson(state.settings);
+  std::string path = "settings";
+  if (auto bad = firstNonFinite(settings, path)) return Unexpected{*bad};
   json doc = {{"format", kStateFormat},
               {"writer", kVersionText},
-              {"settings", settingsJson(state.settings)},
-              {"sensors", sensors}};
-  doc["checksum"] = fnv1a64(doc.dump());
-  return doc.dump() + "\n";
+              {"settings", std::move(settings)},
+              {"sensors", std::move(sensors)}};
+  try {
+    doc["checksum"] = fnv1a64(doc.dump());
+    return doc.dump() + "\n";
+  } catch (const json::exception& e) {  // ill-formed UTF-8 in a text (an estimator's reason)
+    return Unexpected{std::string("cannot encode: ") + jsonErrorText(e)};
+  }
 }
 
 Result<ServiceState, std::string> decodeState(const std::string& text, const std::string& where) {
   const auto first = text.find_first_not_of(" \t\r\n");
   if (first != std::string::npos && text[first] != '{') {
     return Unexpected{where + ": not an imucal state file (not JSON: it begins with '" +
-                      text.substr(first, std::min<std::size_t>(20, text.find('\n', first) - first)) + "')"};
+                      printableBytes(std::string_view(text).substr(first, text.find('\n', first) - first), 20) + "')"};
   }
-  json doc;
-  try {
-    doc = json::parse(text);
-  } catch (const json::parse_error& e) {
-    return Unexpected{where + ": not valid JSON (truncated or corrupt?): " + e.what()};
-  }
+  auto parsed = parseJson<json>(text, where, kMaxStateFileBytes);
+  if (!parsed) return Unexpected{parsed.error()};
+  json doc = std::move(parsed).value();
   if (!doc.is_object()) return Unexpected{where + ": not a JSON object"};
   auto f = doc.find("format");
   if (f == doc.end() || !f->is_string()) return Unexpected{where + ": no \"format\" (not an imucal state file)"};
   if (const std::string format = f->get<std::string>(); format != kStateFormat) {
     // Another version of the state file, or another of imucal's files (a params file, a truth).
     const bool state = format.rfind("imucal.state/", 0) == 0;
-    return Unexpected{where + ": format \"" + format + "\" is not " + kStateFormat +
+    return Unexpected{where + ": format \"" + printableBytes(format) + "\" is not " + kStateFormat +
                       (state ? " (incompatible version)" : " (not a state file)")};
   }
   auto c = doc.find("checksum");
@@ -517,14 +556,14 @@ Result<ServiceState, std::string> decodeState(const std::string& text, const std
     for (std::size_t i = 0; i < sensors.size(); ++i) {
       st.sensors.push_back(readSensor(sensors.at(i)));
       for (std::size_t j = 0; j + 1 < st.sensors.size(); ++j) {
-        if (st.sensors[j].id == st.sensors.back().id) sensors.at(i).fail("sensor id '" + st.sensors[j].id + "' twice");
+        if (st.sensors[j].id == st.sensors.back().id) sensors.at(i).fail("sensor id '" + printableBytes(st.sensors[j].id) + "' twice");
       }
     }
     return st;
   } catch (const Bad& b) {
     return Unexpected{where + ": " + b.what};
-  } catch (const json::exception& e) {
-    return Unexpected{where + ": " + e.what()};
+  } catch (const std::exception& e) {  // a type the checks above missed: refused, never a crash
+    return Unexpected{where + ": " + jsonErrorText(e)};
   }
 }
 
@@ -534,12 +573,9 @@ Result<std::optional<ServiceState>, std::string> loadStateFile(const std::string
     if (ec) return Unexpected{path + ": " + ec.message()};
     return std::optional<ServiceState>{};
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Unexpected{path + ": cannot open: " + std::strerror(errno)};
-  std::ostringstream os;
-  os << in.rdbuf();
-  if (!in.good() && !in.eof()) return Unexpected{path + ": read failed"};
-  auto st = decodeState(os.str(), path);
+  auto text = readBoundedFile(path, kMaxStateFileBytes);
+  if (!text) return Unexpected{text.error()};
+  auto st = decodeState(text.value(), path);
   if (!st) return Unexpected{st.error()};
   return std::optional<ServiceState>{std::move(st).value()};
 }
@@ -555,34 +591,38 @@ std::optional<std::string> checkStateWritable(const std::string& path) {
 }
 
 std::optional<std::string> saveStateFile(const std::string& path, const ServiceState& state) {
-  const std::string text = encodeState(state);
-  const std::string tmp = path + ".tmp";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return tmp + ": cannot create: " + std::strerror(errno);
+  auto text = encodeState(state);
+  if (!text) return path + ": not saved (the file is left as it was): " + text.error();
+  // A name of this save's own (two writers never share one), removed on every failure.
+  std::string tmp = path + ".tmp.XXXXXX";
+  const int fd = ::mkostemp(tmp.data(), O_CLOEXEC);
+  if (fd < 0) return path + ": cannot create a temporary file beside it: " + std::strerror(errno);
+  struct Temporary {
+    const std::string& name;
+    int fd;
+    bool renamed = false;
+    ~Temporary() {
+      if (fd >= 0) ::close(fd);
+      if (!renamed) ::unlink(name.c_str());
+    }
+  } guard{tmp, fd};
+  const auto failed = [&](const char* what) { return tmp + ": " + what + " failed: " + std::strerror(errno); };
+  if (::fchmod(fd, 0644) != 0) return failed("chmod");  // mkstemp makes 0600; as a plain open did
+  const std::string& body = text.value();
   std::size_t off = 0;
-  while (off < text.size()) {
-    const ssize_t n = ::write(fd, text.data() + off, text.size() - off);
+  while (off < body.size()) {
+    const ssize_t n = ::write(fd, body.data() + off, body.size() - off);
     if (n < 0) {
       if (errno == EINTR) continue;
-      const std::string why = tmp + ": write failed: " + std::strerror(errno);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return why;
+      return failed("write");
     }
     off += static_cast<std::size_t>(n);
   }
-  if (::fsync(fd) != 0) {
-    const std::string why = tmp + ": fsync failed: " + std::strerror(errno);
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    return why;
-  }
-  if (::close(fd) != 0) return tmp + ": close failed: " + std::strerror(errno);
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = path + ": rename failed: " + std::strerror(errno);
-    ::unlink(tmp.c_str());
-    return why;
-  }
+  if (::fsync(fd) != 0) return failed("fsync");
+  guard.fd = -1;
+  if (::close(fd) != 0) return failed("close");
+  if (::rename(tmp.c_str(), path.c_str()) != 0) return path + ": rename failed: " + std::strerror(errno);
+  guard.renamed = true;
   std::filesystem::path dir = std::filesystem::path(path).parent_path();
   if (dir.empty()) dir = ".";
   const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
@@ -591,6 +631,54 @@ std::optional<std::string> saveStateFile(const std::string& path, const ServiceS
     ::close(dfd);
   }
   return std::nullopt;
+}
+
+// --- the lock -----------------------------------------------------------------------------
+
+StateLock::StateLock(int fd, std::string lock_path) : fd_(fd), lock_path_(std::move(lock_path)) {}
+
+StateLock::StateLock(StateLock&& o) noexcept : fd_(std::exchange(o.fd_, -1)), lock_path_(std::move(o.lock_path_)) {}
+
+StateLock& StateLock::operator=(StateLock&& o) noexcept {
+  if (this != &o) {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = std::exchange(o.fd_, -1);
+    lock_path_ = std::move(o.lock_path_);
+  }
+  return *this;
+}
+
+StateLock::~StateLock() {
+  if (fd_ >= 0) ::close(fd_);  // releases the flock; the file stays (see the header)
+}
+
+Result<StateLock, std::string> StateLock::acquire(const std::string& state_path) {
+  std::string lock_path = state_path + ".lock";
+  const int fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0644);
+  if (fd < 0) return Unexpected{lock_path + ": cannot create the lock file: " + std::strerror(errno)};
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    std::string holder;
+    char buf[32] = {};
+    const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+    ::close(fd);
+    if (err != EWOULDBLOCK) return Unexpected{lock_path + ": cannot lock: " + std::strerror(err)};
+    long pid = 0;
+    if (n > 0 && std::sscanf(buf, "%ld", &pid) == 1 && pid > 0) {
+      holder = "pid " + std::to_string(pid);
+    } else {
+      holder = "a process that has not written its pid yet";
+    }
+    return Unexpected{state_path + ": in use by another imucal run (" + holder + ", which holds " + lock_path +
+                      "); two services on one state file would overwrite each other's sensors"};
+  }
+  const std::string pid = std::to_string(static_cast<long>(::getpid())) + "\n";
+  if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid.data(), pid.size(), 0) != static_cast<ssize_t>(pid.size())) {
+    const std::string why = lock_path + ": cannot write the pid: " + std::strerror(errno);
+    ::close(fd);
+    return Unexpected{why};
+  }
+  return StateLock(fd, std::move(lock_path));
 }
 
 }  // namespace imucal::service

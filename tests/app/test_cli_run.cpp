@@ -63,7 +63,9 @@ TEST_F(Run, SimulatorAtFullSpeedSavesAStateWithEveryKindAccepted) {
   EXPECT_EQ(s.sensors[0].id, "imu0");
   EXPECT_EQ(s.sensors[0].samples, 7500);
   for (imucal::Sensor k : imucal::kSensors) EXPECT_TRUE(s.sensors[0].accepted[index(k)].valid) << name(k);
-  EXPECT_FALSE(fs::exists(file("state.json.tmp")));
+  for (const auto& e : fs::directory_iterator(st.parent_path())) {
+    EXPECT_EQ(e.path().filename().string().find("state.json.tmp"), std::string::npos) << e.path();
+  }
 
   // A restart resumes: it says so with the saved versions and carries on counting samples.
   Finished r2 = run({"--source", "sim?seed=3", "--speed", "max", "--duration", "10", "--state", st});
@@ -174,6 +176,29 @@ TEST_F(Run, SigtermStopsCleanlyAndSavesTheState) {
   const auto s = load(st);
   ASSERT_EQ(s.sensors.size(), 1U);
   EXPECT_GT(s.sensors[0].samples, 10);
+}
+
+TEST_F(Run, ASecondRunOnTheSameStateFileIsRefusedNamingTheHoldersPid) {
+  // Two services on one file used to race: one exited with `rename failed`, and the survivor's
+  // file silently lacked the other's sensors.
+  const fs::path st = file("state.json");
+  Child first = start({"--speed", "1", "--state", st});  // real time, endless
+  ASSERT_GT(first.pid, 0);  // never kill(-1): that signals every process of the user
+  const std::string pid_line = std::to_string(first.pid) + "\n";
+  for (int i = 0; i < 200 && readFile(st.string() + ".lock") != pid_line; ++i) std::this_thread::sleep_for(50ms);
+  ASSERT_EQ(readFile(st.string() + ".lock"), pid_line) << "the lock file holds the holder's pid";
+  const Finished second = run({"--speed", "max", "--duration", "5", "--state", st});
+  EXPECT_EQ(second.exit_code, 1) << second.err;
+  EXPECT_NE(second.err.find("imucal run: --state " + st.string() + ": in use by another imucal run (pid " +
+                            std::to_string(first.pid) + ", which holds " + st.string() + ".lock)"),
+            std::string::npos) << second.err;
+  ASSERT_EQ(signalChild(first.pid, SIGTERM), 0);
+  const Finished f = waitChild(first);
+  EXPECT_EQ(f.exit_code, 0) << f.err;
+  EXPECT_EQ(load(st).sensors.size(), 1U);
+  // Once the holder has gone, the file is free again (the lock goes with the process).
+  const Finished third = run({"--speed", "max", "--duration", "5", "--state", st});
+  EXPECT_EQ(third.exit_code, 0) << third.err;
 }
 
 TEST_F(Run, AJumpInTheStampsIsReportedAndATimeGoingBackStopsTheReplayAtItsLine) {

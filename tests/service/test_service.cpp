@@ -12,19 +12,30 @@
 #include <imucal/simulation/scenario.hpp>
 #include <imucal/version.hpp>
 
+#include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <iterator>
 #include <limits>
 #include <map>
 #include <random>
 #include <string>
+#include <thread>
+#include <tuple>
 #include <vector>
 
 #include <imucal/service/run_loop.hpp>
 #include <imucal/service/service.hpp>
+#include <imucal/service/json_guard.hpp>
 #include <imucal/service/span_clock.hpp>
 #include <imucal/service/state_file.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
 
 namespace imucal::service {
 namespace {
@@ -293,7 +304,7 @@ TEST(Service, ValuesBeyondAnySensorsRangeAreLeftOutAndCannotSpoilTheState) {
   EXPECT_EQ(sink.without_mag, far_mag);
   EXPECT_EQ(sink.nonfinite_corrected, 0U);
   // The state saved now loads again, and the calibration converged as without those samples.
-  const auto decoded = decodeState(encodeState(svc.saveState()), "s.json");
+  const auto decoded = decodeState(encodeState(svc.saveState()).value(), "s.json");
   ASSERT_TRUE(decoded.ok()) << decoded.error();
   expectBiasesWithin4Sigma(svc, 4);
 }
@@ -336,6 +347,21 @@ TEST(Service, NonFiniteSamplesAreRejectedAndCountedAndNeverReachAnEstimate) {
   const GyroEstimate g = run.gyro->estimate();
   EXPECT_TRUE(g.bias_dps.allFinite() && g.scale.allFinite() && run.gyro->covariance().allFinite());
   expectBiasesWithin4Sigma(svc, 3);
+}
+
+/// The entries of a folder whose name starts with prefix (temporary files of a save).
+std::vector<std::string> entriesStartingWith(const fs::path& dir, const std::string& prefix) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind(prefix, 0) == 0) out.push_back(n);
+  }
+  return out;
+}
+
+std::string readAll(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
 class ServiceFiles : public ::testing::Test {
@@ -413,7 +439,7 @@ TEST_F(ServiceFiles, SavedStateResumesWithTheSameAcceptedCalibration) {
   }
   const fs::path file = dir_ / "state.json";
   ASSERT_FALSE(saveStateFile(file, first.saveState()).has_value());
-  EXPECT_FALSE(fs::exists(dir_ / "state.json.tmp"));
+  EXPECT_TRUE(entriesStartingWith(dir_, "state.json.tmp").empty());
   auto loaded = loadStateFile(file);
   ASSERT_TRUE(loaded.ok()) << loaded.error();
   ASSERT_TRUE(loaded.value().has_value());
@@ -478,7 +504,7 @@ TEST_F(ServiceFiles, ACorruptOrIncompatibleStateIsRejectedWithTheReason) {
   NullSink sink;
   Service svc(ServiceOptions{}, sink);
   for (const auto& st : steps) svc.update("imu0", st.sample);
-  const std::string good = encodeState(svc.saveState());
+  const std::string good = encodeState(svc.saveState()).value();
   ASSERT_TRUE(decodeState(good, "s.json").ok());
 
   // Truncated (a write cut short).
@@ -498,16 +524,18 @@ TEST_F(ServiceFiles, ACorruptOrIncompatibleStateIsRejectedWithTheReason) {
   r = decodeState(other, "s.json");
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.error().find("incompatible version"), std::string::npos) << r.error();
-  // A NaN (written as null by JSON) with a valid checksum: the field is named, nothing loaded.
-  ServiceState st = svc.saveState();
-  st.sensors[0].accepted[index(Sensor::mag)].est.cal.b(1) = std::nan("");
-  r = decodeState(encodeState(st), "s.json");
+  // A NaN (written as null by JSON, as imucal 0.2 did) with a valid checksum: the field is named,
+  // nothing loaded.
+  nlohmann::json with_null = nlohmann::json::parse(good);
+  with_null["sensors"][0]["accepted"]["mag"]["estimate"]["cal"]["b"][1] = nullptr;
+  r = decodeState(withContentChecksum(with_null).dump(), "s.json");
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.error().find("sensors[0].accepted.mag.estimate.cal.b[1]: null"), std::string::npos) << r.error();
+  ServiceState st;
   // An estimator state that does not hold (T not positive definite) is refused by restore().
   st = svc.saveState();
   st.sensors[0].accel->theta(3) = -1.0;
-  auto dec = decodeState(encodeState(st), "s.json");
+  auto dec = decodeState(encodeState(st).value(), "s.json");
   ASSERT_TRUE(dec.ok()) << dec.error();
   Service fresh(ServiceOptions{}, sink);
   auto why = fresh.restore(dec.value());
@@ -518,7 +546,7 @@ TEST_F(ServiceFiles, ACorruptOrIncompatibleStateIsRejectedWithTheReason) {
   ASSERT_TRUE(st.sensors[0].gyro.has_value());
   st.sensors[0].gyro->consider = true;
   st.sensors[0].gyro->C_accel = -Mat9::Identity();
-  dec = decodeState(encodeState(st), "s.json");
+  dec = decodeState(encodeState(st).value(), "s.json");
   ASSERT_TRUE(dec.ok()) << dec.error();
   Service fresh_gyro(ServiceOptions{}, sink);
   why = fresh_gyro.restore(dec.value());
@@ -543,8 +571,355 @@ TEST_F(ServiceFiles, ACorruptOrIncompatibleStateIsRejectedWithTheReason) {
   EXPECT_NE(why->find("mag radius"), std::string::npos) << *why;
 }
 
+/// The state of a service that ran the scenario for two sensors (seconds each).
+ServiceState twoSensorState(std::uint64_t seed, double seconds) {
+  NullSink sink;
+  Service svc(ServiceOptions{}, sink);
+  for (const auto& st : scenario(seed, seconds)) {
+    svc.update("imu0", st.sample);
+    svc.update("imu7", st.sample);
+  }
+  return svc.saveState();
+}
+
+TEST_F(ServiceFiles, TheWriterRefusesANonFiniteNumberNamingTheSensorAndTheFieldAndLeavesTheFileAsItWas) {
+  ServiceState st = twoSensorState(12, 40.0);
+  ASSERT_EQ(st.sensors.size(), 2U);
+  ASSERT_EQ(st.sensors[1].id, "imu7");
+  ASSERT_TRUE(st.sensors[1].accel.has_value());
+  const fs::path file = dir_ / "state.json";
+  ASSERT_FALSE(saveStateFile(file, st).has_value());
+  const std::string good = readAll(file);
+
+  // An overflowed power sum (what one 1e80 sample on imucal/raw used to make): JSON would write
+  // it as null, and the next start would refuse the file.
+  ServiceState bad = st;
+  bad.sensors[1].accel->moments[25] = std::numeric_limits<double>::infinity();
+  auto enc = encodeState(bad);
+  ASSERT_FALSE(enc.ok());
+  EXPECT_EQ(enc.error(), "sensors[1] \"imu7\".estimator.accel.moments[25]: inf");
+  auto why = saveStateFile(file, bad);
+  ASSERT_TRUE(why.has_value());
+  EXPECT_NE(why->find(file.string() + ": not saved (the file is left as it was): sensors[1] \"imu7\".estimator.accel.moments[25]: inf"),
+            std::string::npos) << *why;
+  EXPECT_EQ(readAll(file), good) << "the last good state stays";
+  EXPECT_TRUE(entriesStartingWith(dir_, "state.json.tmp").empty());
+  ASSERT_TRUE(loadStateFile(file).ok());
+
+  // A NaN in an accepted calibration, a -inf in the settings.
+  bad = st;
+  bad.sensors[0].accepted[index(Sensor::mag)].est.cal.b(1) = std::nan("");
+  EXPECT_EQ(encodeState(bad).error(), "sensors[0] \"imu0\".accepted.mag.estimate.cal.b[1]: nan");
+  bad = st;
+  bad.settings.gyro_noise_dps = -std::numeric_limits<double>::infinity();
+  EXPECT_EQ(encodeState(bad).error(), "settings.gyro_noise_dps: -inf");
+  // Ids the reader refuses: empty, not UTF-8 (nlohmann's dump threw, and the process aborted).
+  bad = st;
+  bad.sensors[1].id.clear();
+  EXPECT_EQ(encodeState(bad).error(), "sensors[1].id: empty");
+  bad = st;
+  bad.sensors[1].id = "bad\xff";
+  EXPECT_EQ(encodeState(bad).error(), "sensors[1] \"bad\\xff\".id: not valid UTF-8");
+  EXPECT_EQ(readAll(file), good);
+}
+
+TEST_F(ServiceFiles, SavesUseATemporaryFileOfTheirOwnAndLeaveNoneBehindWhenTheyFail) {
+  const ServiceState st = twoSensorState(13, 20.0);
+  const fs::path file = dir_ / "state.json";
+  // Something named FILE.tmp (a fixed temporary name of imucal 0.2, here a folder) is no obstacle.
+  fs::create_directories(dir_ / "state.json.tmp" / "x");
+  auto why = saveStateFile(file, st);
+  ASSERT_FALSE(why.has_value()) << *why;
+  EXPECT_TRUE(loadStateFile(file).ok());
+  EXPECT_EQ(entriesStartingWith(dir_, "state.json.tmp"), std::vector<std::string>{"state.json.tmp"});
+  // A rename that fails (FILE is a folder that is not empty): the error, and no temporary left.
+  const fs::path folder = dir_ / "busy.json";
+  fs::create_directories(folder / "x");
+  why = saveStateFile(folder, st);
+  ASSERT_TRUE(why.has_value());
+  EXPECT_NE(why->find("rename failed"), std::string::npos) << *why;
+  EXPECT_TRUE(entriesStartingWith(dir_, "busy.json.tmp").empty());
+  // No folder to write in.
+  why = saveStateFile(dir_ / "gone" / "s.json", st);
+  ASSERT_TRUE(why.has_value());
+  EXPECT_NE(why->find("cannot create a temporary file"), std::string::npos) << *why;
+}
+
+TEST_F(ServiceFiles, OneProcessAtATimeHoldsAStateFileAndASecondIsToldTheHoldersPid) {
+  const std::string file = (dir_ / "state.json").string();
+  // Another process holds it (a fork, as a second `imucal run` would be).
+  int up[2], down[2];
+  ASSERT_EQ(::pipe(up), 0);
+  ASSERT_EQ(::pipe(down), 0);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    auto held = StateLock::acquire(file);
+    const char ok = held.ok() ? 'y' : 'n';
+    (void)!::write(up[1], &ok, 1);
+    char c;
+    (void)!::read(down[0], &c, 1);  // until the parent has tried
+    ::_exit(held.ok() ? 0 : 1);
+  }
+  char ok = 0;
+  ASSERT_EQ(::read(up[0], &ok, 1), 1);
+  ASSERT_EQ(ok, 'y');
+  auto second = StateLock::acquire(file);
+  ASSERT_FALSE(second.ok());
+  EXPECT_NE(second.error().find(file + ": in use by another imucal run (pid " + std::to_string(child) + ","),
+            std::string::npos) << second.error();
+  (void)!::write(down[1], "x", 1);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  for (int fd : {up[0], up[1], down[0], down[1]}) ::close(fd);
+  // The holder is gone: the lock is free (the kernel's: no stale lock), and it names this process.
+  {
+    auto mine = StateLock::acquire(file);
+    ASSERT_TRUE(mine.ok()) << mine.error();
+    EXPECT_EQ(mine.value().lockPath(), file + ".lock");
+    auto again = StateLock::acquire(file);  // another open file description, as another process
+    ASSERT_FALSE(again.ok());
+    EXPECT_NE(again.error().find("(pid " + std::to_string(::getpid()) + ","), std::string::npos) << again.error();
+  }
+  EXPECT_TRUE(StateLock::acquire(file).ok()) << "released with the object";
+}
+
+/// The scenario's samples; before sample `hold_at` it calls hold() until that returns false
+/// (meanwhile it delivers nothing, as a quiet source), at most 20 s of host time.
+class ScriptedSource final : public hw::SampleSource {
+ public:
+  ScriptedSource(std::vector<sim::ScenarioStep> steps, std::size_t break_at, std::function<void()> on_break,
+                 std::size_t hold_at, std::function<bool()> hold)
+      : steps_(std::move(steps)), break_at_(break_at), on_break_(std::move(on_break)), hold_at_(hold_at),
+        hold_(std::move(hold)) {}
+  Result<std::optional<Sample>, hw::SourceError> next(std::chrono::milliseconds /*timeout*/) override {
+    if (i_ == break_at_ && on_break_) std::exchange(on_break_, nullptr)();
+    if (i_ == hold_at_ && hold_) {
+      if (held_since_ == std::chrono::steady_clock::time_point{}) held_since_ = std::chrono::steady_clock::now();
+      if (std::chrono::steady_clock::now() - held_since_ > std::chrono::seconds(20)) {
+        timed_out_ = true;
+        i_ = steps_.size();  // ends the run: the test then fails on what it did not see
+      } else if (hold_()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        return std::optional<Sample>{};
+      } else {
+        hold_ = nullptr;
+      }
+    }
+    if (i_ >= steps_.size()) {
+      ended_ = true;
+      return std::optional<Sample>{};
+    }
+    return std::optional<Sample>{steps_[i_++].sample};
+  }
+  void stop() noexcept override {}
+  [[nodiscard]] hw::SourceStatus status() const override {
+    hw::SourceStatus s;
+    s.state = ended_ ? hw::SourceState::ended : hw::SourceState::streaming;
+    return s;
+  }
+  [[nodiscard]] std::uint8_t channels() const override { return steps_.front().sample.present; }
+  [[nodiscard]] std::string describe() const override { return "scripted"; }
+  bool timed_out_ = false;
+
+ private:
+  std::vector<sim::ScenarioStep> steps_;
+  std::size_t i_ = 0, break_at_;
+  std::function<void()> on_break_;
+  std::size_t hold_at_;
+  std::function<bool()> hold_;
+  bool ended_ = false;
+  std::chrono::steady_clock::time_point held_since_{};
+};
+
+/// The loop's options for the retry tests: a save as often as possible, retries after 10 ms.
+RunLoopOptions retryingOptions(const fs::path& file, std::vector<std::string>& notices) {
+  RunLoopOptions lo;
+  lo.state_path = file.string();
+  lo.save_interval_s = 0.0;
+  lo.checkpoint_s = 0.001;
+  lo.save_retry_s = 0.01;
+  lo.save_retry_max_s = 0.04;
+  lo.on_notice = [&notices](const std::string& n) { notices.push_back(n); };
+  return lo;
+}
+
+std::size_t countContaining(const std::vector<std::string>& v, const std::string& what) {
+  return static_cast<std::size_t>(std::count_if(v.begin(), v.end(), [&](const std::string& s) {
+    return s.find(what) != std::string::npos;
+  }));
+}
+
+TEST_F(ServiceFiles, AFailedSaveIsReportedAndRetriedWhileTheLoopGoesOnServing) {
+  // The state's folder is replaced by a file mid-run (root can write into a read-only folder, so
+  // that would not make the saves fail), then put back once two saves have failed.
+  const fs::path folder = dir_ / "state";
+  fs::create_directories(folder);
+  const fs::path file = folder / "s.json";
+  const fs::path away = dir_ / "state.away";
+  const auto steps = scenario(14, 60.0);
+  std::vector<std::string> notices;
+  const RunLoopOptions lo = retryingOptions(file, notices);
+  ScriptedSource src(
+      steps, 500,
+      [&] {
+        fs::rename(folder, away);
+        std::ofstream(folder.string()) << "not a folder";
+      },
+      1000,
+      [&] {
+        if (countContaining(notices, "state save failed") < 2) return true;
+        fs::remove(folder);
+        fs::rename(away, folder);
+        return false;
+      });
+  NullSink sink;
+  Service svc(ServiceOptions{}, sink);
+  RunStop stop;
+  const RunLoopResult res = runSourceLoop(svc, src, lo, stop);
+  ASSERT_FALSE(src.timed_out_) << "saves did not fail twice within 20 s";
+  ASSERT_TRUE(res.ok) << res.error;
+  EXPECT_EQ(res.samples, steps.size()) << "it served on";
+  EXPECT_GE(res.failed_saves, 2U);
+  EXPECT_EQ(countContaining(notices, "state save failed"), res.failed_saves);
+  EXPECT_GE(countContaining(notices, "still serving, next try in"), 2U);
+  EXPECT_GE(countContaining(notices, "cannot create a temporary file beside it"), 2U) << notices.front();
+  EXPECT_EQ(countContaining(notices, "state saved again to " + file.string()), 1U);
+  // The final state is on disk, and no temporary file is left.
+  auto loaded = loadStateFile(file);
+  ASSERT_TRUE(loaded.ok() && loaded.value().has_value()) << (loaded.ok() ? "missing" : loaded.error());
+  EXPECT_EQ(loaded.value()->sensors.at(0).samples, static_cast<std::int64_t>(steps.size()));
+  EXPECT_TRUE(entriesStartingWith(folder, "s.json.tmp").empty());
+}
+
+TEST_F(ServiceFiles, TheLoopStopsAfterTooManyFailedSavesInARowAndAFailedFinalSaveIsAnError) {
+  const fs::path folder = dir_ / "state";
+  fs::create_directories(folder);
+  const fs::path file = folder / "s.json";
+  const auto steps = scenario(15, 30.0);
+  const auto breakFolder = [&] {
+    fs::rename(folder, dir_ / "state.away");
+    std::ofstream(folder.string()) << "not a folder";
+  };
+  {
+    // Never repaired: after max_failed_saves failures in a row the loop ends with the error.
+    std::vector<std::string> notices;
+    RunLoopOptions lo = retryingOptions(file, notices);
+    lo.max_failed_saves = 3;
+    ScriptedSource src(steps, 200, breakFolder, 200, [] { return true; });
+    NullSink sink;
+    Service svc(ServiceOptions{}, sink);
+    RunStop stop;
+    const RunLoopResult res = runSourceLoop(svc, src, lo, stop);
+    ASSERT_FALSE(src.timed_out_);
+    ASSERT_FALSE(res.ok);
+    EXPECT_EQ(res.failed_saves, 3U);
+    EXPECT_NE(res.error.find("3 state saves in a row failed; the file keeps the last state saved"), std::string::npos)
+        << res.error;
+    EXPECT_EQ(countContaining(notices, "state save failed"), 2U) << "the third is the loop's error";
+    EXPECT_EQ(res.samples, 200U);
+  }
+  fs::remove(folder);
+  fs::rename(dir_ / "state.away", folder);
+  {
+    // The folder goes just before the end: the final save fails, and that is the result.
+    std::vector<std::string> notices;
+    RunLoopOptions lo = retryingOptions(file, notices);
+    lo.checkpoint_s = 0.0;
+    lo.save_interval_s = 3600.0;
+    ScriptedSource src(steps, steps.size(), breakFolder, steps.size() + 1, nullptr);
+    NullSink sink;
+    Service svc(ServiceOptions{}, sink);
+    RunStop stop;
+    const RunLoopResult res = runSourceLoop(svc, src, lo, stop);
+    ASSERT_FALSE(res.ok);
+    EXPECT_NE(res.error.find("cannot create a temporary file beside it"), std::string::npos) << res.error;
+    EXPECT_EQ(res.samples, steps.size());
+  }
+}
+
+TEST(StateFile, TheReaderRefusesHostileDocumentsNamingTheFileAndTheField) {
+  ServiceState st = twoSensorState(16, 20.0);
+  st.sensors[0].accel->moments[25] = 12345.5;  // a marker to put text in its place
+  const std::string good = encodeState(st).value();
+  ASSERT_TRUE(decodeState(good, "s.json").ok());
+  const auto with = [&](const std::string& marker_text) {
+    std::string t = good;
+    const std::size_t at = t.find("12345.5");
+    EXPECT_NE(at, std::string::npos);
+    return t.replace(at, 7, marker_text);
+  };
+  // A number beyond double range (nlohmann threw out_of_range: SIGABRT).
+  for (const char* huge : {"1e999", "-1e999", "1E+400"}) {
+    auto r = decodeState(with(huge), "s.json");
+    ASSERT_FALSE(r.ok()) << huge;
+    EXPECT_NE(r.error().find(std::string("s.json: sensors[0].estimator.accel.moments[25]: ") + huge +
+                             " is beyond the range of a double (line 1, column "),
+              std::string::npos) << r.error();
+  }
+  // A tiny one is a number like any other (0): the checksum then fails.
+  EXPECT_NE(decodeState(with("1e-999"), "s.json").error().find("checksum mismatch"), std::string::npos);
+  // 100 000 levels of nesting (SIGSEGV in the copy for the checksum): refused before parsing.
+  const std::string head = "{\"format\":\"imucal.state/1\",\"checksum\":\"fnv1a64:0\",\"x\":";
+  const std::string deep = head + std::string(100000, '[') + std::string(100000, ']') + "}";
+  auto r = decodeState(deep, "s.json");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("s.json: x[0][0]"), std::string::npos) << r.error().substr(0, 300);
+  EXPECT_LT(r.error().size(), 250U) << "a deep path is shortened";
+  // The 64th '[' opens the 65th level (the document's object is the first).
+  EXPECT_NE(r.error().find("[0]: nested deeper than 64 levels (line 1, column " + std::to_string(head.size() + 64) + ")"),
+            std::string::npos)
+      << r.error().substr(0, 300);
+  // Brackets inside strings are not nesting.
+  EXPECT_FALSE(jsonTextProblem("{\"a\":\"" + std::string(1000, '[') + "\\\"\"}", 1000000).has_value());
+  // Wrong types, with a valid checksum: named, never an exception.
+  nlohmann::json doc = nlohmann::json::parse(good);
+  for (const auto& [path, value, expect] : std::vector<std::tuple<std::string, nlohmann::json, std::string>>{
+           {"/sensors/0/samples", "many", "sensors[0].samples: not an integer"},
+           {"/sensors/0/id", 7, "sensors[0].id: not a string"},
+           {"/sensors/1/estimator/accel/moments", nlohmann::json::object(), "sensors[1].estimator.accel.moments: not an array"},
+           {"/sensors", nlohmann::json::object(), "sensors: not an array"},
+           {"/settings", nlohmann::json::array(), "settings: not an object"},
+           {"/sensors/0/accepted/gyro/version", -3, "sensors[0].accepted.gyro.version: negative"},
+           {"/sensors/0/estimator/accel/counters/solves", 1.5, "sensors[0].estimator.accel.counters.solves: not an integer"},
+           {"/sensors/0/estimator/accel/ring_head", 18446744073709551615ULL, "sensors[0].estimator.accel.ring_head: out of range"}}) {
+    nlohmann::json odd = doc;
+    odd[nlohmann::json::json_pointer(path)] = value;
+    r = decodeState(withContentChecksum(odd).dump(), "s.json");
+    ASSERT_FALSE(r.ok()) << path;
+    EXPECT_NE(r.error().find("s.json: " + expect), std::string::npos) << r.error();
+  }
+  // Truncated anywhere: refused.
+  for (std::size_t cut : {std::size_t{1}, std::size_t{100}, good.size() / 3, good.size() - 3}) {
+    r = decodeState(good.substr(0, cut), "s.json");
+    ASSERT_FALSE(r.ok()) << cut;
+    EXPECT_NE(r.error().find("s.json: not valid JSON (truncated or corrupt?)"), std::string::npos) << r.error();
+  }
+  // Ill-formed UTF-8 in a string: refused by the parser, and the byte is shown escaped.
+  std::string utf = good;
+  utf.replace(utf.find("\"imu7\""), 6, "\"imu\xff\"");
+  r = decodeState(utf, "s.json");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("s.json: not valid JSON (truncated or corrupt?): "), std::string::npos) << r.error();
+  EXPECT_NE(r.error().find("ill-formed UTF-8"), std::string::npos) << r.error();
+  EXPECT_EQ(r.error().find('\xff'), std::string::npos) << "no raw input byte in the message";
+}
+
+TEST_F(ServiceFiles, AStateFileLargerThanTheBoundIsRefusedWithoutReadingIt) {
+  // A sparse file of 300 MiB (no disk space used).
+  const fs::path file = dir_ / "huge.json";
+  std::ofstream(file.string()) << "{";
+  fs::resize_file(file, std::uintmax_t{300} << 20);
+  auto r = loadStateFile(file.string());
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error(), file.string() + ": 300.0 MiB is more than the 256.0 MiB such a file may have (not one of imucal's files?)");
+  // The same bound on text in memory.
+  EXPECT_EQ(jsonTextProblem(std::string(2000, ' '), 1000).value_or(""), "2000 bytes is more than the 1000 bytes such a file may have");
+}
+
 TEST(StateFile, NamesTheImucalThatWroteItAndLoadsFilesWithoutOne) {
-  const std::string text = encodeState(ServiceState{});
+  const std::string text = encodeState(ServiceState{}).value();
   const nlohmann::json doc = nlohmann::json::parse(text);
   EXPECT_EQ(doc.at("writer"), kVersionText);
   auto dec = decodeState(text, "s.json");
@@ -571,10 +946,10 @@ TEST(StateFile, EncodingIsARoundTrip) {
   NullSink sink;
   Service svc(ServiceOptions{}, sink);
   for (const auto& st : steps) svc.update("imu0", st.sample);
-  const std::string a = encodeState(svc.saveState());
+  const std::string a = encodeState(svc.saveState()).value();
   auto d = decodeState(a, "x");
   ASSERT_TRUE(d.ok()) << d.error();
-  EXPECT_EQ(encodeState(d.value()), a);
+  EXPECT_EQ(encodeState(d.value()).value(), a);
 }
 
 }  // namespace

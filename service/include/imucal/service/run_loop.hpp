@@ -28,8 +28,15 @@ struct RunLoopOptions {
   /// Called about every tick_s of host time (live status line) and once at the end.
   std::function<void(const Service&, bool final)> on_tick;
   double tick_s = 0.5;
-  /// Told what the user should know while the loop runs (a long wait for a paced sample).
+  /// Told what the user should know while the loop runs (a long wait for a paced sample, a
+  /// failed state save and its retry).
   std::function<void(const std::string&)> on_notice;
+  /// A failed state save is retried after save_retry_s, doubling up to save_retry_max_s, while
+  /// the loop goes on serving; after max_failed_saves failures in a row the loop stops with the
+  /// last one's error (the file keeps the last good state).
+  double save_retry_s = 1.0;      ///< [s]
+  double save_retry_max_s = 60.0; ///< [s]
+  int max_failed_saves = 10;
 };
 
 struct RunLoopResult {
@@ -37,6 +44,7 @@ struct RunLoopResult {
   std::string error;         ///< why the loop stopped with an error (source or state file)
   std::size_t samples = 0;
   std::size_t saves = 0;
+  std::size_t failed_saves = 0;  ///< state saves that failed (each reported through on_notice)
   bool stopped = false;      ///< by stop()
   /// The largest forward step between consecutive stamps of a source (a recording's pause, or a
   /// corrupt stamp, which can also end --duration at once) and the stamp before it [ns].
@@ -58,13 +66,16 @@ class RunStop {
 };
 
 /// The periodic duties of a loop: state saves (accepted changes, rate-limited; checkpoints) and
-/// the on_tick callback. poll() returns false when a save failed (res.error says why).
+/// the on_tick callback. A failed save is reported (on_notice, res.failed_saves) and retried with
+/// backoff (RunLoopOptions::save_retry_s); poll() returns false once max_failed_saves saves in a
+/// row have failed (res.error says why).
 /// A periodic save takes a snapshot of the service here (Service::saveState: ~50 ms for 1000
 /// sensors) and encodes and writes it on a background thread (the JSON of 1000 sensors is
 /// ~22 MB, ~0.7 s to encode: bench_service), so the loop keeps taking samples meanwhile; one
 /// save at a time, and the next one no sooner than 10 × the last one took after it (so saving
 /// takes at most ~10 % of a core however many sensors there are). save() is synchronous (the
-/// final save): it waits for a save in flight, then writes the current state.
+/// final save): it waits for a save in flight, then writes the current state, once; false when
+/// that failed.
 class LoopKeeper {
  public:
   LoopKeeper(Service& service, const RunLoopOptions& options, RunLoopResult& result);
@@ -76,13 +87,17 @@ class LoopKeeper {
 
  private:
   using Clock = std::chrono::steady_clock;
-  bool finishSave(bool wait);  ///< collects a save in flight; false when it failed
+  bool finishSave(bool wait);  ///< collects a save in flight; false when the failures are too many
+  bool failed(const std::string& why);  ///< counts and reports a failed save; false: too many
+  void succeeded();
   Service& service_;
   const RunLoopOptions& o_;
   RunLoopResult& res_;
   Clock::time_point last_save_, last_checkpoint_, last_tick_;
   std::future<std::optional<std::string>> in_flight_;  ///< the background save's error, if any
   std::atomic<Clock::rep> last_took_{0};                ///< duration of the last background save
+  int failed_in_a_row_ = 0;
+  Clock::time_point retry_at_;  ///< no save before this while saves fail
 };
 
 /// Feeds a source's samples to the service under one sensor id, paced by --speed, saving the
