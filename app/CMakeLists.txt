@@ -15,7 +15,7 @@ add_library(imucal_offline STATIC
 )
 target_include_directories(imucal_offline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/offline)
 target_link_libraries(imucal_offline PUBLIC imucal::estimator imucal::simulation imucal::hardware
-  nlohmann_json::nlohmann_json)
+  imucal::service nlohmann_json::nlohmann_json)
 imucal_configure_target(imucal_offline)
 
 # imucal report: figures (gnuplot at run time) and the HTML page.

@@ -1,5 +1,7 @@
 #include "json_io.hpp"
 
+#include <imucal/service/json_guard.hpp>
+
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -85,8 +87,10 @@ Result<sim::SensorTruth, std::string> truthFrom(const Json& j, const std::string
   t.D = D.value();
   t.b = b.value();
   t.v_world = v.value();
-  if (j.contains("noise_sigma") && j["noise_sigma"].is_number()) {
-    t.noise_sigma = j["noise_sigma"].get<double>();
+  if (j.contains("noise_sigma")) {
+    const Json& n = j["noise_sigma"];
+    if (!n.is_number() || !(n.get<double>() >= 0.0)) return Unexpected{where + ".noise_sigma: not a number >= 0"};
+    t.noise_sigma = n.get<double>();
   }
   return t;
 }
@@ -108,22 +112,32 @@ Json truthJson(const sim::TumbleData& data, const sim::TumbleOptions& options) {
   return j;
 }
 
+Result<SensorTruthFile, std::string> parseTruth(const std::string& text, const std::string& where) {
+  auto parsed = service::parseJson<Json>(text, where, service::kMaxSmallJsonBytes);
+  if (!parsed) return Unexpected{parsed.error()};
+  const Json& j = parsed.value();
+  try {
+    const auto format = j.is_object() ? j.find("format") : j.end();
+    if (!j.is_object() || format == j.end() || !format->is_string() || *format != "imucal.truth/1") {
+      return Unexpected{where + ": not an imucal.truth/1 file (no \"format\": \"imucal.truth/1\")"};
+    }
+    SensorTruthFile f;
+    for (const char* key : {"accel", "mag"}) {
+      if (!j.contains(key)) continue;
+      auto t = truthFrom(j[key], where + ": " + key);
+      if (!t) return Unexpected{t.error()};
+      (std::string(key) == "accel" ? f.accel : f.mag) = t.value();
+    }
+    return f;
+  } catch (const std::exception& e) {  // a type the checks above missed: refused, never a crash
+    return Unexpected{where + ": " + service::jsonErrorText(e)};
+  }
+}
+
 Result<SensorTruthFile, std::string> readTruth(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) return Unexpected{path.string() + ": cannot open the truth file"};
-  Json j = Json::parse(in, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded()) return Unexpected{path.string() + ": not valid JSON"};
-  if (!j.is_object() || j.value("format", "") != "imucal.truth/1") {
-    return Unexpected{path.string() + ": not an imucal.truth/1 file"};
-  }
-  SensorTruthFile f;
-  for (const char* key : {"accel", "mag"}) {
-    if (!j.contains(key)) continue;
-    auto t = truthFrom(j[key], path.string() + ": " + key);
-    if (!t) return Unexpected{t.error()};
-    (std::string(key) == "accel" ? f.accel : f.mag) = t.value();
-  }
-  return f;
+  auto text = service::readBoundedFile(path.string(), service::kMaxSmallJsonBytes);
+  if (!text) return Unexpected{text.error() + " (the truth file)"};
+  return parseTruth(text.value(), path.string());
 }
 
 namespace {

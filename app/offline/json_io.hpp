@@ -30,7 +30,12 @@ struct SensorTruthFile {
   std::optional<sim::SensorTruth> accel;
   std::optional<sim::SensorTruth> mag;
 };
+/// Reads a truth file: at most 4 MiB (service::kMaxSmallJsonBytes) and 64 levels of nesting; any
+/// problem (syntax, `1e999`, a wrong type, a missing or non-finite entry) is an error naming the
+/// file and the field, never an exception.
 [[nodiscard]] Result<SensorTruthFile, std::string> readTruth(const std::filesystem::path& path);
+/// The same on the text of a truth file; the errors start with `where`.
+[[nodiscard]] Result<SensorTruthFile, std::string> parseTruth(const std::string& text, const std::string& where);
 
 /// Writes text to path through a temporary file in the same folder and a rename, so a reader
 /// (or a crash) never sees a partial file and an existing file is replaced only by a complete one.

@@ -26,3 +26,5 @@ target_compile_definitions(app_run_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SO
 imucal_add_test(app_run_dds_tests SOURCES test_cli_run_dds.cpp LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(app_run_dds_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(app_run_dds_tests imucal)
+# The truth reader in process (app/offline/json_io: hostile documents).
+imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp LIBS imucal_offline)
