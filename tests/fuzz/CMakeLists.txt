@@ -1,9 +1,14 @@
 # The libFuzzer targets' entry points built with the default compiler into a plain driver that
 # replays the seed corpus (tests/fuzz/corpus/<target>/): regression tests without clang.
 # scripts/fuzz builds the same entry points with clang -fsanitize=fuzzer,address,undefined.
-foreach(target line_parser csv_reader)
+find_package(nlohmann_json 3.10 REQUIRED)
+set(fuzz_libs_line_parser imucal::hardware)
+set(fuzz_libs_csv_reader imucal::hardware)
+set(fuzz_libs_state_reader imucal::service nlohmann_json::nlohmann_json)
+set(fuzz_libs_truth_reader imucal_offline)
+foreach(target line_parser csv_reader state_reader truth_reader)
   add_executable(fuzz_replay_${target} fuzz_${target}.cpp replay_corpus.cpp)
-  target_link_libraries(fuzz_replay_${target} PRIVATE imucal::hardware)
+  target_link_libraries(fuzz_replay_${target} PRIVATE ${fuzz_libs_${target}})
   imucal_configure_target(fuzz_replay_${target})
   set_target_properties(fuzz_replay_${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_test(NAME fuzz_corpus_${target}
