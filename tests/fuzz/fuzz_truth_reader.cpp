@@ -22,6 +22,12 @@ void requireFinite(const imucal::sim::SensorTruth& t) {
 
 }  // namespace
 
+#ifdef IMUCAL_FUZZ_WITHOUT_ESTIMATOR
+// scripts/fuzz links json_io.cpp without the estimator library (compiling it with the sanitizers
+// takes minutes); paramsEntry, which is not fuzzed, is the only user of this one function of it.
+const char* imucal::name(EllipsoidMethod /*m*/) { return "?"; }
+#endif
+
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   auto t = imucal::app::parseTruth(text, "fuzz");
