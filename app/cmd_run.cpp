@@ -252,7 +252,7 @@ int runRun(const RunArgs& a) {
   if (svc.dropped() != 0) std::cerr << "; " << svc.dropped() << " without a time stamp dropped";
   if (dds_sink->errors() != 0) std::cerr << "; " << dds_sink->errors() << " DDS write errors (first: " << dds_sink->firstError() << ")";
   if (!a.state.empty() && res.ok) std::cerr << "; state saved to " << a.state << " (" << counted(res.saves, "save") << ")";
-  if (res.failed_saves != 0) std::cerr << "; " << counted(res.failed_saves, "failed state save") << " (retried)";
+  if (res.failed_saves != 0) std::cerr << "; " << counted(res.failed_saves, "failed state save");
   if (res.stopped) std::cerr << " (stopped by a signal)";
   if (res.largest_gap_ns > 1'000'000'000) {  // worth a word at any IMU rate
     std::cerr << "; the stamps jump " << static_cast<double>(res.largest_gap_ns) * 1e-9 << " s after t = "
