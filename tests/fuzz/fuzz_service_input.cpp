@@ -161,7 +161,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   svc.finish();
   const service::ServiceState saved = svc.saveState();
-  const std::string text = service::encodeState(saved);
+  auto encoded = service::encodeState(saved);
+  if (!encoded) failWith("the saved state does not encode", encoded.error());
+  const std::string text = std::move(encoded).value();
   auto decoded = service::decodeState(text, "fuzz.json");
   if (!decoded) failWith("the saved state does not decode", decoded.error());
   service::NullSink sink2;

@@ -48,7 +48,9 @@ Sample plain(std::int64_t t_ns) {
 /// The state round trip every test ends with: what is saved loads again and restores.
 void expectStateReloads(const Service& svc, const ServiceOptions& o) {
   const ServiceState st = svc.saveState();
-  const auto decoded = decodeState(encodeState(st), "s.json");
+  const auto encoded = encodeState(st);
+  ASSERT_TRUE(encoded.ok()) << encoded.error();
+  const auto decoded = decodeState(encoded.value(), "s.json");
   ASSERT_TRUE(decoded.ok()) << decoded.error();
   NullSink sink;
   Service again(o, sink);
@@ -298,10 +300,10 @@ TEST(ServiceGate, AFloodOfDistinctIdsKeepsMemoryAndTheStateFileBounded) {
   EXPECT_EQ(svc.sensors(), o.max_sensors);
   EXPECT_EQ(svc.drops().over_cap, 30U * (kIds - o.max_sensors));
   EXPECT_LT(rss1, std::size_t{100} << 20U) << "RSS " << rss1 / 1e6 << " MB (before " << rss0 / 1e6 << " MB)";
-  const std::string state = encodeState(svc.saveState());
+  const std::string state = encodeState(svc.saveState()).value();
   EXPECT_LT(state.size(), std::size_t{10} << 20U) << state.size() / 1e6 << " MB";
   std::printf("flood: RSS %.1f MB -> %.1f MB, %zu sensors live, state %.3f MB\n", rss0 / 1e6, rss1 / 1e6,
-              svc.sensors(), state.size() / 1e6);
+              svc.sensors(), static_cast<double>(state.size()) / 1e6);
 }
 
 }  // namespace
