@@ -2,7 +2,8 @@
 // (sensor id bytes, stamp, present bits, values including huge, NaN, infinite and denormal ones)
 // go through Service::update as runDdsLoop gives them (the id as Traits<RawMessage>::fromIdl
 // makes it: the bytes of the IDL's char[64] up to the first NUL, so 0..64 bytes; the sample
-// fields as they are), with bursts of plausible samples (a tumbling sensor on both spheres) so
+// fields as they are), with bursts of plausible samples (a rigid tumble: accel, mag and gyro of
+// one motion, turning and holding still) so
 // the estimators solve and accept and the bad samples meet calibrated sensors too. The fuzzer
 // feeds Service::update directly: the IDL struct needs Cyclone's generated types, and fromIdl is
 // a copy of the fields. At the end the property of issue 17: saveState -> encodeState ->
@@ -12,6 +13,8 @@
 // records, each a kind byte and its payload (see below), until the bytes end.
 #include <imucal/service/service.hpp>
 #include <imucal/service/state_file.hpp>
+
+#include <Eigen/Geometry>
 
 #include <cmath>
 #include <cstdint>
@@ -138,21 +141,28 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         ++samples;
         break;
       }
-      default: {  // a burst of a tumbling sensor: accel on a 1 g sphere, mag on a 48 uT one
+      default: {  // a burst of a rigid tumble: accel and mag of one attitude, the gyro its rate
         const std::size_t n = 50 * (1 + static_cast<std::size_t>(in.u8() % 40));
         const double bias = (in.u8() - 128.0) / 512.0;
         const std::uint8_t present = (kind % 4) == 2 ? 0x0F : 0x03;
+        constexpr double kRateZ = 1.37, kRateX = 0.291;  // [rad/s] about world x, then body z
+        const Vec3 g(0.0, 0.0, 1.0), m(20.0, 0.0, -43.0);  // [g], [uT] in the world frame
         for (std::size_t k = 0; k < n && samples < kMaxSamples; ++k, ++samples, ++phase) {
-          const double a = phase * 0.0137, b = phase * 0.00291;
-          const Vec3 u(std::cos(a) * std::cos(b), std::sin(a) * std::cos(b), std::sin(b));
+          // 0.5 s turning, 1 s still (the accelerometer's ellipsoid takes still samples).
+          const bool turning = phase % 150 < 50;
+          const double steps = (phase / 150) * 50.0 + std::min<double>(phase % 150, 50);
+          const double a = steps * kRateZ * 0.01, b = steps * kRateX * 0.01;  // 100 Hz
+          const Mat3 Rz = Eigen::AngleAxisd(a, Vec3::UnitZ()).toRotationMatrix();
+          const Mat3 R = Eigen::AngleAxisd(b, Vec3::UnitX()).toRotationMatrix() * Rz;  // body to world
+          const Vec3 w_body = Rz.transpose() * Vec3(kRateX, 0.0, 0.0) + Vec3(0.0, 0.0, kRateZ);  // [rad/s]
           Sample s;
           if (t > std::numeric_limits<std::int64_t>::max() - 10'000'000) t = 0;
           t += 10'000'000;
           s.t_ns = t;
           s.present = present;
-          s.accel_g = 1.02 * u + Vec3::Constant(bias);
-          s.gyro_dps = Vec3(0.3, -0.2, 0.1) + 40.0 * Vec3(std::sin(a), std::cos(b), 0.0);
-          s.mag_uT = 48.0 * Vec3(u.y(), u.z(), u.x()) + Vec3(10.0, -5.0, 3.0 + bias);
+          s.accel_g = 1.02 * (R.transpose() * g) + Vec3::Constant(bias);
+          s.gyro_dps = (turning ? w_body : Vec3::Zero()) * (180.0 / 3.14159265358979323846) + Vec3(0.3, -0.2, 0.1);
+          s.mag_uT = R.transpose() * m + Vec3(10.0, -5.0, 3.0 + bias);
           svc.update(id, s);
         }
         break;
