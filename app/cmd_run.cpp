@@ -318,7 +318,7 @@ Command addRunCommand(CLI::App& root) {
               "values beyond --full-scale are left out, stamps beyond +-2^62 ns, sensor ids\n"
               "that are not 1..63 bytes of UTF-8 without control characters and new ids beyond\n"
               "--max-sensors are dropped; all are counted in the summary. The state file keeps\n"
-              "the sensors with an accepted calibration and at most 128 others (of 1000 samples\n"
+              "the sensors with an accepted calibration and at most 128 others (of 10 samples\n"
               "or more).");
   cmd->add_option("--source", a->source, "Where samples come from (default sim)");
   cmd->add_option("--sensor-id", a->sensor_id, "sensor_id of a single-sensor source (1..63 bytes, default imu0)")

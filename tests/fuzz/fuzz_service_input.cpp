@@ -69,15 +69,21 @@ double value(Bytes& in) {
   return (static_cast<double>(sel) - 152.0) / 100.0 * (1.0 + in.u8() / 64.0);  // about ±1..5
 }
 
+/// last + d, or last when that overflows (the target's own arithmetic is defined too).
+std::int64_t plus(std::int64_t last, std::int64_t d) {
+  std::int64_t t = 0;
+  return __builtin_add_overflow(last, d, &t) ? last : t;
+}
+
 std::int64_t stamp(Bytes& in, std::int64_t last) {
   const std::uint8_t sel = in.u8();
   switch (sel % 8) {
     case 0: return in.raw<std::int64_t>();
     case 1: return std::numeric_limits<std::int64_t>::max() - in.u8();
     case 2: return std::numeric_limits<std::int64_t>::min() + in.u8();
-    case 3: return last - static_cast<std::int64_t>(in.u8()) * 1'000'000;  // backwards
-    case 4: return (std::int64_t{1} << 62) + in.u8() - 128;               // the service's bound
-    default: return last + 10'000'000;                                      // 100 Hz
+    case 3: return plus(last, -static_cast<std::int64_t>(in.u8()) * 1'000'000);  // backwards
+    case 4: return (std::int64_t{1} << 62) + in.u8() - 128;                      // the service's bound
+    default: return plus(last, 10'000'000);                                        // 100 Hz
   }
 }
 

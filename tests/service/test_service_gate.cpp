@@ -259,12 +259,16 @@ TEST(ServiceGate, TheStateKeepsCalibratedSensorsAndOnlyTheLongestOthers) {
   for (const SensorState& s : svc.saveState().sensors) saved.push_back(s.id);
   EXPECT_EQ(saved, (std::vector<std::string>{"cal", "n40", "n30"}));  // in order of first sight
   expectStateReloads(svc, o);
-  // The defaults: an uncalibrated sensor is saved from 1000 samples on.
+  // The defaults: an uncalibrated sensor is saved from 10 samples on, at most 128 of them.
   Service svc2(ServiceOptions{}, sink);
-  for (int i = 0; i < 999; ++i) svc2.update("short", plain(std::int64_t{i} * 10'000'000));
+  for (int i = 0; i < 9; ++i) svc2.update("short", plain(std::int64_t{i} * 10'000'000));
   EXPECT_TRUE(svc2.saveState().sensors.empty());
-  svc2.update("short", plain(std::int64_t{999} * 10'000'000));
+  svc2.update("short", plain(std::int64_t{9} * 10'000'000));
   EXPECT_EQ(svc2.saveState().sensors.size(), 1U);
+  for (int id = 0; id < 200; ++id) {
+    for (int i = 0; i < 10; ++i) svc2.update("s" + std::to_string(id), plain(std::int64_t{i} * 10'000'000));
+  }
+  EXPECT_EQ(svc2.saveState().sensors.size(), 128U);
 }
 
 /// The resident set of this process [bytes] (/proc/self/statm).
@@ -298,7 +302,9 @@ TEST(ServiceGate, AFloodOfDistinctIdsKeepsMemoryAndTheStateFileBounded) {
   EXPECT_EQ(svc.sensors(), o.max_sensors);
   EXPECT_EQ(svc.drops().over_cap, 30U * (kIds - o.max_sensors));
   EXPECT_LT(rss1, std::size_t{100} << 20U) << "RSS " << rss1 / 1e6 << " MB (before " << rss0 / 1e6 << " MB)";
-  const std::string state = encodeState(svc.saveState());
+  const ServiceState saved = svc.saveState();
+  EXPECT_EQ(saved.sensors.size(), o.save_uncalibrated_max);  // none calibrated, each with 30 samples
+  const std::string state = encodeState(saved);
   EXPECT_LT(state.size(), std::size_t{10} << 20U) << state.size() / 1e6 << " MB";
   std::printf("flood: RSS %.1f MB -> %.1f MB, %zu sensors live, state %.3f MB\n", rss0 / 1e6, rss1 / 1e6,
               svc.sensors(), state.size() / 1e6);

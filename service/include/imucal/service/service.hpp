@@ -114,10 +114,11 @@ struct ServiceOptions {
   /// The same for a sensor with an accepted calibration (a saved one too) [s]; 0: never.
   double idle_calibrated_s = 0.0;
   /// A sensor is saved in the state file once it has an accepted calibration or at least this
-  /// many samples [samples] (13 KB of JSON each: a stream of short-lived ids cannot grow the file).
-  std::int64_t save_min_samples = 1000;
+  /// many samples [samples] (an id that sent a handful, a probe or a typo, is not kept).
+  std::int64_t save_min_samples = 10;
   /// Of the sensors without an accepted calibration, at most this many (those with the most
-  /// samples) are saved [sensors]: the file stays under ~2 MB however many ids come and go.
+  /// samples) are saved [sensors]: ~13 KB of JSON each, so the file stays under ~2 MB however
+  /// many ids that never calibrate come and go.
   std::size_t save_uncalibrated_max = 128;
 
   /// Told what the user should know (a refused id, the sensor cap reached): at most a few lines
