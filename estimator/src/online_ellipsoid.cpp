@@ -100,6 +100,29 @@ std::array<Vec3, 14> priorDirections() {
   return d;
 }
 
+/// The largest sample component accepted [sensor unit]: the stillness ring's sums of at most
+/// 2·kMaxStillWindow samples then stay far inside the double range.
+constexpr double kMaxMagnitude = 1e300;
+/// The bound every power sum is kept below (header comment, Non-finite).
+constexpr double kMaxPowerSum = 1e300;
+/// The magnitude gate's lower end: |m| below this fraction of the RMS |m| of the accepted samples
+/// (clean samples reached 0.034 of it in the study, a hard iron close to the field's magnitude).
+constexpr double kMagnitudeFloor = 0.01;
+/// While the start window's solve fails, it is tried again every this many further samples.
+constexpr int kStartRetry = 25;
+
+/// t − t0 [s] for t > t0, without int64 overflow (the difference of two int64 fits a uint64).
+double secondsBetween(std::int64_t t0, std::int64_t t) {
+  return static_cast<double>(static_cast<std::uint64_t>(t) - static_cast<std::uint64_t>(t0)) * 1e-9;
+}
+
+/// The median of v (the upper middle for an even size); reorders v. v must not be empty.
+double median(std::vector<double>& v) {
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
 /// M^½ of a symmetric positive definite 3×3 matrix, and optionally λ_min(M^½).
 Mat3 sqrtSpd(const Mat3& M, double* lambda_min_sqrt = nullptr) {
   Eigen::SelfAdjointEigenSolver<Mat3> es;
@@ -122,6 +145,14 @@ std::optional<std::string> OnlineEllipsoidOptions::validate() const {
   if (!(gate_sigmas >= 0.0)) return "gate must be >= 0 (0 disables)";
   if (solve_interval < 1) return "solve interval must be >= 1";
   if (min_samples < 10) return "at least 10 samples are needed before the first solve";
+  if (min_samples > kMaxStartWindow) {
+    return "min_samples must be at most " + std::to_string(kMaxStartWindow) + " (the start window), got " +
+           std::to_string(min_samples);
+  }
+  if (!(start_spread > 1.0) || !std::isfinite(start_spread)) return "start_spread must be above 1";
+  if (!(magnitude_gate == 0.0 || magnitude_gate > 1.0) || !std::isfinite(magnitude_gate)) {
+    return "magnitude_gate must be 0 (off) or above 1";
+  }
   if (!(initial_noise_fraction > 0.0)) return "initial noise fraction must be positive";
   if (!(prior_weight > 0.0)) return "prior weight must be positive";
   if (!(calibrated_bias_std > 0.0)) return "calibrated bias threshold must be positive";
@@ -148,10 +179,11 @@ std::optional<std::string> OnlineEllipsoidOptions::validate() const {
 const char* name(UpdateStatus s) {
   switch (s) {
     case UpdateStatus::applied: return "applied";
-    case UpdateStatus::rejected_nonfinite: return "rejected: non-finite or bad time";
+    case UpdateStatus::rejected_nonfinite: return "rejected: non-finite, beyond the number range, or bad time";
     case UpdateStatus::rejected_still: return "rejected: no motion";
     case UpdateStatus::rejected_gate: return "rejected: outlier";
     case UpdateStatus::rejected_change: return "rejected: the data no longer fit the calibration (restarted)";
+    case UpdateStatus::held: return "held in the start window";
   }
   return "unknown";
 }
@@ -178,7 +210,13 @@ OnlineEllipsoid::OnlineEllipsoid(const OnlineEllipsoidOptions& options) : opt_(o
 
 double OnlineEllipsoid::sigmaGuess() const {
   if (have_estimate_) return estimate_.noise_sigma;
-  return opt_.initial_noise_fraction * scale_;
+  // Before the first solve: a fraction of the median |m| of the stillness window (robust to an
+  // outlier among the first samples, which would otherwise make every later sample look still).
+  std::vector<double> n;
+  n.reserve(static_cast<std::size_t>(ring_count_));
+  for (int i = 0; i < ring_count_; ++i) n.push_back(ring_[static_cast<std::size_t>(i)].norm());
+  const double med = n.empty() ? 0.0 : median(n);
+  return opt_.initial_noise_fraction * (med > 0.0 ? med : 1.0);
 }
 
 bool OnlineEllipsoid::stillNow(const Vec3& m) {
@@ -236,6 +274,15 @@ void OnlineEllipsoid::accumulate(const Vec3& x, double weight, double decay) {
   weight_sum_ = decay * weight_sum_ + weight;
 }
 
+bool OnlineEllipsoid::powerSumsStayFinite(const Vec3& x, double decay) const {
+  // |x^a·y^b·z^c| ≤ 1 + x⁴ + y⁴ + z⁴ for a + b + c ≤ 4 (weighted AM–GM), so every power sum is
+  // at most W + M₄₀₀ + M₀₄₀ + M₀₀₄ (sums of non-negative terms): below kMaxPowerSum, all are finite.
+  const auto mom = [this](int a, int b, int c) { return moments_[static_cast<std::size_t>(kIndex.idx[a][b][c])]; };
+  const double bound = decay * (weight_sum_ + mom(4, 0, 0) + mom(0, 4, 0) + mom(0, 0, 4)) + 1.0 +
+                       x.cwiseAbs2().squaredNorm();
+  return bound <= kMaxPowerSum;  // false for NaN and infinity too
+}
+
 void OnlineEllipsoid::updateCoverage(const Vec3& u, double decay) {
   if (decay != 1.0) {
     for (double& c : cells_) c *= decay;
@@ -244,27 +291,42 @@ void OnlineEllipsoid::updateCoverage(const Vec3& u, double decay) {
 }
 
 UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
-  if (!m.allFinite() || (have_t_ && t_ns <= last_t_ns_)) {
+  // Everything that could leave the double range is checked before anything changes.
+  const bool time_ok = !have_t_ || t_ns > last_t_ns_;
+  const double dt_s = have_t_ && time_ok ? secondsBetween(last_t_ns_, t_ns) : 0.0;
+  // Forgetting advances with accepted time only (a gap counts as at most one second).
+  double decay = 1.0;
+  if (opt_.forgetting_time_s > 0.0) decay = std::exp(-std::min(dt_s, 1.0) / opt_.forgetting_time_s);
+  if (!m.allFinite() || !time_ok || !(m.cwiseAbs().maxCoeff() <= kMaxMagnitude) ||
+      (initialised_ && !powerSumsStayFinite((m - origin_) * inv_scale_, decay))) {
     ++counters_.rejected_nonfinite;
     return UpdateStatus::rejected_nonfinite;
   }
-  if (!initialised_) {
-    // The scaled frame: origin at 0 and the first sample's norm as unit keep |x| = O(1) for any
-    // bias up to a few times the radius, without knowing the centre yet.
-    origin_.setZero();
-    scale_ = m.norm() > 0.0 ? m.norm() : 1.0;
-    inv_scale_ = 1.0 / scale_;
-    initialised_ = true;
-  }
-  const double dt_s = have_t_ ? static_cast<double>(t_ns - last_t_ns_) * 1e-9 : 0.0;
   last_t_ns_ = t_ns;
   have_t_ = true;
   if (opt_.bias_walk > 0.0 && dt_s > 0.0) ageDrift(dt_s);
 
-  if (stillNow(m)) {
+  const bool calibrated = have_estimate_ && estimate_.state == OnlineState::calibrated;
+  bool outlier = false;
+  if (initialised_ && !calibrated && opt_.magnitude_gate > 0.0) {
+    // Magnitude gate (header comment, Robust start), before the stillness test (whose threshold
+    // comes from the estimate the gate distrusts): |x|² against κ²·max(1, mean |x|²) and
+    // 10⁻⁴·mean |x|² in the scaled frame (origin 0, unit the start window's median |m|).
+    const Vec3 x = (m - origin_) * inv_scale_;
+    const double mean_sq = weight_sum_ > 0.0
+                               ? (moments_[static_cast<std::size_t>(kIndex.idx[2][0][0])] +
+                                  moments_[static_cast<std::size_t>(kIndex.idx[0][2][0])] +
+                                  moments_[static_cast<std::size_t>(kIndex.idx[0][0][2])]) / weight_sum_
+                               : 1.0;
+    const double x2 = x.squaredNorm();
+    outlier = !(x2 <= opt_.magnitude_gate * opt_.magnitude_gate * std::max(1.0, mean_sq)) ||
+              x2 < kMagnitudeFloor * kMagnitudeFloor * mean_sq;
+  }
+  if (!outlier && stillNow(m)) {
     ++counters_.rejected_still;
     return UpdateStatus::rejected_still;
   }
+  if (!initialised_) return hold(m);
 
   // z = T·(m − b): the corrected direction (corrected = radius·z), for the gate and the cells.
   Vec3 z;
@@ -275,7 +337,7 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
   } else {
     z = m - origin_;
   }
-  if (have_estimate_ && opt_.gate_sigmas > 0.0 && estimate_.state == OnlineState::calibrated) {
+  if (calibrated && opt_.gate_sigmas > 0.0) {
     // The residual r = (|z| − 1)/|T·ẑ| and |T·ẑ| ≥ λ_min(T), the predicted variance
     // σ̂² + gᵀ·Cov·g ≥ σ̂²: so (|z| − 1)² < k²·σ̂²·λ_min(T)² passes the full gate for certain,
     // and only the rest (a few per mille of clean samples) needs the gradient and Cov.
@@ -285,21 +347,23 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
       const double r = ellipsoidResidual(theta_, m, &g);
       const double var = estimate_.noise_sigma * estimate_.noise_sigma +
                          g.dot(estimate_.covariance * g);
-      if (r * r > opt_.gate_sigmas * opt_.gate_sigmas * var) {
-        ++counters_.rejected_gate;
-        if (++gated_in_a_row_ >= static_cast<std::uint64_t>(opt_.reset_after_gated)) {
-          ++counters_.restarts;
-          // Not a passing disturbance: the sensor itself changed (re-magnetised, remounted).
-          // Start again from nothing rather than defend a calibration that no longer holds.
-          restart("the field changed: " + std::to_string(gated_in_a_row_) +
-                  " samples in a row failed the gate; calibrating again");
-        }
-        return UpdateStatus::rejected_gate;
-      }
+      outlier = !(r * r <= opt_.gate_sigmas * opt_.gate_sigmas * var);  // NaN fails
     }
   }
+  if (outlier) {
+    ++counters_.rejected_gate;
+    if (++gated_in_a_row_ >= static_cast<std::uint64_t>(opt_.reset_after_gated)) {
+      ++counters_.restarts;
+      // Not a passing disturbance: the sensor itself changed (re-magnetised, remounted), or the
+      // start was wrong. Start again from nothing rather than defend a calibration that no
+      // longer holds.
+      restart("the field changed: " + std::to_string(gated_in_a_row_) +
+              " samples in a row failed the gate; calibrating again");
+    }
+    return UpdateStatus::rejected_gate;
+  }
   gated_in_a_row_ = 0;
-  if (have_estimate_ && opt_.change_level > 0.0 && estimate_.state == OnlineState::calibrated) {
+  if (calibrated && opt_.change_level > 0.0) {
     // Change detector (CUSUM, Page 1954) on e = r²/σ̂², r = (|z| − 1)/|T·ẑ| the residual of a sample
     // that passed the gate: E[e] ≈ 1 while the calibration holds; a re-magnetised board raises it
     // for most directions even where the single samples still pass the gate.
@@ -319,9 +383,6 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     }
   }
 
-  // Forgetting advances with accepted time only (a gap counts as at most one second).
-  double decay = 1.0;
-  if (opt_.forgetting_time_s > 0.0) decay = std::exp(-std::min(dt_s, 1.0) / opt_.forgetting_time_s);
   accumulate((m - origin_) * inv_scale_, 1.0, decay);
   if (opt_.bias_walk > 0.0) {
     // The new sample is at age 0: G unchanged but for the forgetting of the old weights.
@@ -336,6 +397,91 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     solve();
   }
   return UpdateStatus::applied;
+}
+
+UpdateStatus OnlineEllipsoid::hold(const Vec3& m) {
+  if (start_.empty()) {
+    start_.reserve(static_cast<std::size_t>(opt_.min_samples));
+    estimate_.reason = "collecting the start window";
+  }
+  start_.push_back(m);
+  const int n = static_cast<int>(start_.size());
+  if (n >= OnlineEllipsoidOptions::kMaxStartWindow ||
+      (n >= opt_.min_samples && (n - opt_.min_samples) % kStartRetry == 0)) {
+    solveStartWindow();
+  }
+  return UpdateStatus::held;
+}
+
+void OnlineEllipsoid::solveStartWindow() {
+  // Robust start (header comment): c₀ the coordinate-wise median of the window, d_i = |m_i − c₀|,
+  // the samples with d_i > start_spread·median(d) are outliers; the scale is the median |m| of
+  // the rest. Breakdown point 50 %: fewer than half the window can move c₀ and median(d) by no
+  // more than the spread of the clean half.
+  const std::size_t n = start_.size();
+  std::vector<double> v(n);
+  Vec3 c0;
+  for (int i = 0; i < 3; ++i) {
+    for (std::size_t k = 0; k < n; ++k) v[k] = start_[k](i);
+    c0(i) = median(v);
+  }
+  std::vector<double> dist(n);
+  for (std::size_t k = 0; k < n; ++k) dist[k] = (start_[k] - c0).norm();
+  v = dist;
+  const double limit = opt_.start_spread * median(v);
+  v.clear();
+  for (std::size_t k = 0; k < n; ++k) {
+    if (dist[k] <= limit) v.push_back(start_[k].norm());
+  }
+  const double s = v.empty() ? 0.0 : median(v);
+  // Accumulate the kept samples into fresh statistics (a failed attempt leaves none behind).
+  origin_.setZero();
+  scale_ = s > 0.0 && std::isfinite(s) ? s : 1.0;
+  inv_scale_ = 1.0 / scale_;
+  moments_.fill(0.0);
+  cells_.fill(0.0);
+  weight_sum_ = 0.0;
+  drift_e_ = 0.0;
+  drift_g_ = 0.0;
+  std::uint64_t kept = 0;
+  std::uint64_t outliers = 0;
+  std::uint64_t out_of_range = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!(dist[k] <= limit)) {
+      ++outliers;
+      continue;
+    }
+    const Vec3 x = (start_[k] - origin_) * inv_scale_;
+    if (!powerSumsStayFinite(x, 1.0)) {
+      ++out_of_range;
+      continue;
+    }
+    accumulate(x, 1.0, 1.0);  // within the window: no forgetting, every sample at age 0
+    if (opt_.bias_walk > 0.0) drift_e_ += 1.0;
+    updateCoverage(start_[k] - origin_, 1.0);
+    ++kept;
+  }
+  since_solve_ = kept;
+  const bool ok = kept >= 10 && solve();
+  if (ok || n >= static_cast<std::size_t>(OnlineEllipsoidOptions::kMaxStartWindow)) {
+    initialised_ = true;
+    std::vector<Vec3>().swap(start_);
+    counters_.applied += kept;
+    counters_.rejected_gate += outliers;
+    counters_.rejected_nonfinite += out_of_range;
+    if (!ok) refreshState();
+    return;
+  }
+  // No ellipsoid yet: keep holding; the statistics are rebuilt at the next attempt.
+  origin_.setZero();
+  scale_ = 1.0;
+  inv_scale_ = 1.0;
+  moments_.fill(0.0);
+  cells_.fill(0.0);
+  weight_sum_ = 0.0;
+  drift_e_ = 0.0;
+  drift_g_ = 0.0;
+  since_solve_ = 0;
 }
 
 void OnlineEllipsoid::ageDrift(double dt_s) {
@@ -761,25 +907,16 @@ bool OnlineEllipsoid::solveOnce() {
   unpackEllipsoid(theta, T, b);
   double lam_min_t = 0.0;
   (void)sqrtSpd(T * T, &lam_min_t);
-  theta_ = theta;
-  have_estimate_ = true;
-  s2_last_ = s2;
-  v_last_ = v;
-  T_ = T;
   const double sigma_sensor = std::sqrt(s2) * scale_;
-  gate_fast_sq_ = opt_.gate_sigmas * opt_.gate_sigmas * sigma_sensor * sigma_sensor * lam_min_t * lam_min_t;
-  still_threshold_sq_ = -1.0;  // σ̂ changed: recompute the stillness threshold
-  s2_sensor_ = sigma_sensor * sigma_sensor;
-  estimate_.cal.A = opt_.radius * T;
-  estimate_.cal.b = b;
-  estimate_.cal.radius = opt_.radius;
-  estimate_.noise_sigma = sigma_sensor;
+  const double s2_sensor = sigma_sensor * sigma_sensor;
+  const double sensor_radius = 1.0 / std::cbrt(std::abs(T.determinant()));  // as sensorRadius()
 
   // Information of the geometric residual r ≈ f/|∇f| of the samples, from the same statistics:
   // Σ ∂r∂rᵀ = Jᵀ·(Σ φφᵀ/|∇f|²)·J ≈ Jᵀ·Ψ(σ̂²)·J / mean|∇f|², with J = ∂θ_alg/∂θ, plus the prior's.
   // Computed afresh at every solve, so it is always linearised at the current estimate.
   const Eigen::LDLT<Mat9> ldlt(info);
   const bool info_ok = ldlt.info() == Eigen::Success && ldlt.vectorD().minCoeff() > 0.0;
+  Mat9 covariance;
   if (info_ok) {
     // Cov = σ̂²·info⁻¹ (first order) + info⁻¹·Π·G·Πᵀ·info⁻¹, G the σ⁴ term of the estimating
     // function's covariance (secondOrderNoise): a sandwich, since the ALS is not the ML estimate.
@@ -797,22 +934,17 @@ bool OnlineEllipsoid::solveOnce() {
       R = g_ldlt.transpositionsP().transpose() * (L * g_ldlt.vectorD().cwiseMax(0.0).cwiseSqrt().asDiagonal());
     }
     const Mat9 Z = determined ? (info_inv * R).eval() : (info_inv * Pi * R).eval();
-    Mat9 cov = s2_sensor_ * info_inv + Z * Z.transpose();
-    estimate_.covariance = 0.5 * (cov + cov.transpose());
-    estimate_.bias_std = estimate_.covariance.topLeftCorner<3, 3>().diagonal().cwiseSqrt();
+    const Mat9 cov = s2_sensor * info_inv + Z * Z.transpose();
+    covariance = 0.5 * (cov + cov.transpose());
   } else {
     // Never the zero of a failed factorisation: an uncertainty of ten radii.
-    const double big = 10.0 * estimate_.cal.sensorRadius();
-    estimate_.covariance = Mat9::Identity() * big * big;
-    estimate_.bias_std = Vec3::Constant(big);
+    const double big = 10.0 * sensor_radius;
+    covariance = Mat9::Identity() * big * big;
   }
-  bias_var_base_ = estimate_.covariance.topLeftCorner<3, 3>().diagonal();
-  drift_scale_sq_ = opt_.bias_wander * opt_.bias_wander * estimate_.cal.sensorRadius() * estimate_.cal.sensorRadius();
-  applyDrift(driftVariance());
-  undetermined_ = !determined || !info_ok;
   // How the corrected directions spread: 3·λ_min of their (noise-corrected) second moment,
   // from the moments of degree ≤ 2. 1 for a sphere or a hemisphere, near 0 for a circle or a
   // thin band, whatever the cells say (they are filled through the estimate of the moment).
+  double lmin = 0.0;
   {
     const auto mom = [this](int a, int bb, int cc) {
       return moments_[static_cast<std::size_t>(kIndex.idx[a][bb][cc])];
@@ -827,11 +959,37 @@ bool OnlineEllipsoid::solveOnce() {
     const Mat3 Sc = Sxx - c * Sx.transpose() - Sx * c.transpose() + w * c * c.transpose() -
                     s2 * w * Mat3::Identity();
     const Mat3 U = Tn * Sc * Tn / w;
-    const double lmin =
-        Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (U + U.transpose()), Eigen::EigenvaluesOnly)
-            .eigenvalues()(0);
-    direction_spread_ = std::clamp(3.0 * lmin, 0.0, 1.0);
+    lmin = Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (U + U.transpose()), Eigen::EigenvaluesOnly)
+               .eigenvalues()(0);
   }
+  // Nothing non-finite and no covariance that is not positive definite reaches the estimate:
+  // such a solve is refused and counted, the last estimate stays (header comment, Non-finite).
+  if (!theta.allFinite() || !v.allFinite() || !std::isfinite(s2) || !std::isfinite(sigma_sensor) ||
+      !std::isfinite(lam_min_t) || !std::isfinite(sensor_radius) || !std::isfinite(lmin) ||
+      !covariance.allFinite() || Eigen::LLT<Mat9>(covariance).info() != Eigen::Success) {
+    ++counters_.failed_solves;
+    estimate_.reason = "the solve gave a non-finite estimate or a covariance that is not positive definite";
+    return false;
+  }
+  theta_ = theta;
+  have_estimate_ = true;
+  s2_last_ = s2;
+  v_last_ = v;
+  T_ = T;
+  gate_fast_sq_ = opt_.gate_sigmas * opt_.gate_sigmas * s2_sensor * lam_min_t * lam_min_t;
+  still_threshold_sq_ = -1.0;  // σ̂ changed: recompute the stillness threshold
+  s2_sensor_ = s2_sensor;
+  estimate_.cal.A = opt_.radius * T;
+  estimate_.cal.b = b;
+  estimate_.cal.radius = opt_.radius;
+  estimate_.noise_sigma = sigma_sensor;
+  estimate_.covariance = covariance;
+  estimate_.bias_std = covariance.topLeftCorner<3, 3>().diagonal().cwiseSqrt();
+  bias_var_base_ = estimate_.covariance.topLeftCorner<3, 3>().diagonal();
+  drift_scale_sq_ = opt_.bias_wander * opt_.bias_wander * estimate_.cal.sensorRadius() * estimate_.cal.sensorRadius();
+  applyDrift(driftVariance());
+  undetermined_ = !determined || !info_ok;
+  direction_spread_ = std::clamp(3.0 * lmin, 0.0, 1.0);
   refreshState();
   return true;
 }
@@ -882,6 +1040,7 @@ void OnlineEllipsoid::refreshState() {
 OnlineEllipsoidState OnlineEllipsoid::saveState() const {
   OnlineEllipsoidState s;
   s.initialised = initialised_;
+  s.start = start_;
   s.origin = origin_;
   s.scale = scale_;
   s.moments = moments_;
@@ -928,6 +1087,14 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
       s.drift_e < 0.0 || !finite(s.drift_g) || s.drift_g < 0.0 || !finite(s.drift_var) || s.drift_var < 0.0) {
     return "a statistic is not finite or is negative";
   }
+  if (s.start.size() > static_cast<std::size_t>(OnlineEllipsoidOptions::kMaxStartWindow)) {
+    return "start window of " + std::to_string(s.start.size()) + " samples, more than " +
+           std::to_string(OnlineEllipsoidOptions::kMaxStartWindow);
+  }
+  if (s.initialised && !s.start.empty()) return "a start window held after the start";
+  for (const Vec3& v : s.start) {
+    if (!v.allFinite() || !(v.cwiseAbs().maxCoeff() <= kMaxMagnitude)) return "a start window sample is not finite";
+  }
   if (s.ring.size() > static_cast<std::size_t>(cap)) {
     return "stillness window of " + std::to_string(s.ring.size()) + " samples, more than 2 x still_window = " +
            std::to_string(cap) + " (saved under other options?)";
@@ -961,6 +1128,7 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
   if (s.have_estimate && !(s.initialised)) return "an estimate without data";
 
   initialised_ = s.initialised;
+  start_ = s.start;
   origin_ = s.origin;
   scale_ = s.scale;
   inv_scale_ = 1.0 / s.scale;

@@ -122,6 +122,8 @@ namespace imucal {
 struct OnlineEllipsoidOptions {
   /// The largest still_window: the stillness ring holds 2·kMaxStillWindow samples.
   static constexpr int kMaxStillWindow = 256;
+  /// The largest start window (min_samples) and the most samples held while the first solves fail.
+  static constexpr int kMaxStartWindow = 512;
 
   double radius = 1.0;              ///< radius of the corrected vectors [radius unit]
   double forgetting_time_s = 0.0;   ///< time constant of forgetting [s of accepted data]; 0 = none
@@ -129,7 +131,16 @@ struct OnlineEllipsoidOptions {
   double still_sigmas = 4.0;        ///< stillness threshold in standard errors of a window mean
   double gate_sigmas = 5.0;         ///< innovation gate [standard deviations]; 0 disables
   int solve_interval = 100;         ///< re-solve after this many accepted samples
-  int min_samples = 50;             ///< accepted samples before the first solve
+  /// Moving samples of the start window (held, then accumulated at once, header comment Robust
+  /// start): the first solve is on them (10..kMaxStartWindow) [samples].
+  int min_samples = 50;
+  /// Start window: a sample farther from the window's coordinate-wise median than this many
+  /// times the median of those distances is an outlier (> 1) [1].
+  double start_spread = 5.0;
+  /// Before the estimate is calibrated: a sample whose magnitude |m| exceeds this many times the
+  /// larger of the start window's median |m| and the RMS |m| of the accepted samples is an
+  /// outlier (header comment, Robust start; 0 disables) [1].
+  double magnitude_gate = 4.0;
   double initial_noise_fraction = 0.05;  ///< σ guess before the first solve, fraction of |m|
   double prior_weight = 0.01;       ///< total weight of the prior, in samples (> 0)
   std::optional<EllipsoidCalibration> prior;  ///< prior ellipsoid; default: a sphere about 0
@@ -161,10 +172,15 @@ struct OnlineEllipsoidOptions {
 
 enum class UpdateStatus : std::uint8_t {
   applied,             ///< accumulated into the statistics
-  rejected_nonfinite,  ///< a NaN or Inf component, or a non-increasing time stamp
+  /// A NaN or Inf component, a value whose power sums would leave the double range (header
+  /// comment, Non-finite), or a non-increasing time stamp.
+  rejected_nonfinite,
   rejected_still,      ///< the attitude is not changing: no new information
   rejected_gate,       ///< the residual failed the innovation gate (an outlier)
   rejected_change,     ///< the change detector fired on this sample: the estimator restarted
+  /// Held in the start window: accumulated, or rejected as an outlier (counted in rejected_gate),
+  /// when the window is solved.
+  held,
 };
 [[nodiscard]] const char* name(UpdateStatus s);
 
@@ -179,7 +195,7 @@ struct OnlineCounters {
   std::uint64_t applied = 0;
   std::uint64_t rejected_nonfinite = 0;
   std::uint64_t rejected_still = 0;
-  std::uint64_t rejected_gate = 0;
+  std::uint64_t rejected_gate = 0;  ///< by the gate, the magnitude gate or the start window
   std::uint64_t solves = 0;
   std::uint64_t failed_solves = 0;
   std::uint64_t restarts = 0;  ///< by the gate run or the change detector
@@ -204,7 +220,8 @@ struct OnlineEstimate {
 /// running estimator (OnlineEllipsoid::saveState / restoreState). Restored into an estimator built
 /// with the same options, the estimator continues exactly as the saved one would have.
 struct OnlineEllipsoidState {
-  bool initialised = false;
+  bool initialised = false;            ///< the start window is solved (origin and scale chosen)
+  std::vector<Vec3> start;             ///< the start window's samples held so far [sensor unit]
   Vec3 origin = Vec3::Zero();          ///< o of x = (m − o)/s [sensor unit]
   double scale = 1.0;                  ///< s [sensor unit]
   std::array<double, 35> moments{};    ///< power sums, scaled frame
@@ -276,6 +293,12 @@ class OnlineEllipsoid {
   static constexpr int kCells = 54;
 
   void accumulate(const Vec3& x_scaled, double weight, double decay);
+  /// Accumulating x (scaled frame) after forgetting by decay keeps every power sum finite.
+  [[nodiscard]] bool powerSumsStayFinite(const Vec3& x_scaled, double decay) const;
+  /// Holds a moving sample of the start window; solves the window when it is complete.
+  UpdateStatus hold(const Vec3& m);
+  /// The robust start (header comment): outliers of the window out, the rest accumulated, solved.
+  void solveStartWindow();
   bool stillNow(const Vec3& m);
   double sigmaGuess() const;
   void updateCoverage(const Vec3& m, double decay);
@@ -300,7 +323,8 @@ class OnlineEllipsoid {
                                       const std::array<Mat10, 3>& psi_parts, double s2, double grad2) const;
 
   OnlineEllipsoidOptions opt_;
-  bool initialised_ = false;
+  bool initialised_ = false;       ///< the start window is solved
+  std::vector<Vec3> start_;        ///< the start window held so far (emptied once solved)
   Vec3 origin_ = Vec3::Zero();  ///< o of x = (m − o)/s
   double scale_ = 1.0;          ///< s
   double inv_scale_ = 1.0;      ///< 1/s
