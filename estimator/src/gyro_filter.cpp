@@ -208,6 +208,7 @@ const char* name(GyroUpdateStatus s) {
     case GyroUpdateStatus::absent: return "absent";
     case GyroUpdateStatus::not_initialised: return "not_initialised";
     case GyroUpdateStatus::rejected_nonfinite: return "rejected_nonfinite";
+    case GyroUpdateStatus::rejected_range: return "rejected_range";
     case GyroUpdateStatus::rejected_dt: return "rejected_dt";
     case GyroUpdateStatus::rejected_norm: return "rejected_norm";
     case GyroUpdateStatus::rejected_gate: return "rejected_gate";
@@ -233,6 +234,7 @@ std::optional<std::string> GyroFilterOptions::validate() const {
   if (!positive(direction_gate_chi2)) return fmt("direction_gate_chi2 must be > 0, got", direction_gate_chi2);
   if (!positive(bias_gate_chi2)) return fmt("bias_gate_chi2 must be > 0, got", bias_gate_chi2);
   if (!positive(max_dt_s)) return fmt("max_dt_s must be > 0 [s], got", max_dt_s);
+  if (!positive(max_rate_dps)) return fmt("max_rate_dps must be > 0 [deg/s], got", max_rate_dps);
   if (!nonneg(accel_direction_floor_rad)) return fmt("accel_direction_floor_rad must be >= 0 [rad], got", accel_direction_floor_rad);
   if (!nonneg(mag_direction_floor_rad)) return fmt("mag_direction_floor_rad must be >= 0 [rad], got", mag_direction_floor_rad);
   if (!positive(initial_misalignment_std_rad)) return fmt("initial_misalignment_std_rad must be > 0 [rad], got", initial_misalignment_std_rad);
@@ -436,7 +438,11 @@ GyroUpdateStatus GyroFilter::predict(const Sample& s, bool zero_rate) {
     last_t_ns_ = s.t_ns;
     return initialised_ ? GyroUpdateStatus::absent : GyroUpdateStatus::not_initialised;
   }
-  const double dt = static_cast<double>(s.t_ns - last_t_ns_) * 1e-9;
+  // t − t_last without int64 overflow (the difference of two int64 fits a uint64 when positive).
+  const double dt = s.t_ns > last_t_ns_
+                        ? static_cast<double>(static_cast<std::uint64_t>(s.t_ns) -
+                                              static_cast<std::uint64_t>(last_t_ns_)) * 1e-9
+                        : 0.0;
   if (!(dt > 0.0)) {
     ++counters_.rejected_dt;
     return GyroUpdateStatus::rejected_dt;
@@ -474,14 +480,17 @@ GyroUpdateStatus GyroFilter::predict(const Sample& s, bool zero_rate) {
 
 void GyroFilter::propagateCovariance() {
   if (iv_.steps == 0) return;
+  // Into copies: a propagation whose result is not finite is refused (counted), P stays.
+  GyroCovariance P = P_;
+  CrossCov Pxc = P_xc_;
   const Mat3 RKt = iv_.Rprev.transpose();
   const Mat3 phi = RKt * iv_.R0;
   const Mat3 f_b = (RKt * iv_.M1) * (-kDegToRad * inv_scale_).asDiagonal();
   const Mat3 f_s = (RKt * iv_.M2) * (-kDegToRad * inv_scale_.cwiseAbs2()).asDiagonal();
   // Only the attitude rows of F differ from I: T = F_θ·P (3×N), then P_θθ = T·F_θᵀ.
-  Eigen::Matrix<double, 3, N> T = phi * P_.topRows<3>();
-  T.noalias() += f_b * P_.middleRows<3>(kBias);
-  T.noalias() += f_s * P_.middleRows<3>(kScale);
+  Eigen::Matrix<double, 3, N> T = phi * P.topRows<3>();
+  T.noalias() += f_b * P.middleRows<3>(kBias);
+  T.noalias() += f_s * P.middleRows<3>(kScale);
   Mat3 ptt = T.leftCols<3>() * phi.transpose();
   ptt.noalias() += T.middleCols<3>(kBias) * f_b.transpose();
   ptt.noalias() += T.middleCols<3>(kScale) * f_s.transpose();
@@ -489,18 +498,24 @@ void GyroFilter::propagateCovariance() {
   // bounded by its isotropic majorant qa·max(1/ŝ²)·I (rotation invariant; conservative by at most
   // the scale anisotropy, ~6 % of the variance for ±3 % scale errors).
   ptt.diagonal().array() += iv_.Q.diagonal().array() + iv_.q_moving * inv_scale_.cwiseAbs2().maxCoeff();
-  P_.topLeftCorner<3, 3>() = 0.5 * (ptt + ptt.transpose());
-  P_.topRightCorner<3, N - 3>() = T.rightCols<N - 3>();
-  P_.bottomLeftCorner<N - 3, 3>() = T.rightCols<N - 3>().transpose();
+  P.topLeftCorner<3, 3>() = 0.5 * (ptt + ptt.transpose());
+  P.topRightCorner<3, N - 3>() = T.rightCols<N - 3>();
+  P.bottomLeftCorner<N - 3, 3>() = T.rightCols<N - 3>().transpose();
   if (consider_) {
-    Eigen::Matrix<double, 3, 18> Tc = phi * P_xc_.topRows<3>();
-    Tc.noalias() += f_b * P_xc_.middleRows<3>(kBias);
-    Tc.noalias() += f_s * P_xc_.middleRows<3>(kScale);
-    P_xc_.topRows<3>() = Tc;
+    Eigen::Matrix<double, 3, 18> Tc = phi * Pxc.topRows<3>();
+    Tc.noalias() += f_b * Pxc.middleRows<3>(kBias);
+    Tc.noalias() += f_s * Pxc.middleRows<3>(kScale);
+    Pxc.topRows<3>() = Tc;
   }
   const double wb = options_.bias_walk_dps_per_sqrt_s, ws = options_.scale_walk_per_sqrt_s;
-  P_.block<3, 3>(kBias, kBias).diagonal().array() += wb * wb * iv_.dt_s;
-  P_.block<3, 3>(kScale, kScale).diagonal().array() += ws * ws * iv_.dt_s;
+  P.block<3, 3>(kBias, kBias).diagonal().array() += wb * wb * iv_.dt_s;
+  P.block<3, 3>(kScale, kScale).diagonal().array() += ws * ws * iv_.dt_s;
+  if (!diagonalPositive(P) || (consider_ && !Pxc.allFinite())) {
+    ++counters_.rejected_numerical;
+    return;
+  }
+  P_ = P;
+  if (consider_) P_xc_ = Pxc;
 }
 
 void GyroFilter::closeInterval(GyroStepReport& report) {
@@ -686,7 +701,9 @@ GyroUpdateStatus GyroFilter::updateBias(const Vec3& z, const Vec3& r_var) {
 
 GyroUpdateStatus GyroFilter::commitCorrection(GyroCovariance& Pn, CrossCov& Pxcn,
                                               const GyroStateVec& dx) {
-  if (!diagonalPositive(Pn) || !std::isfinite(dx.sum()) || !std::isfinite(Pxcn.sum())) {
+  const Vec3 scale_new = scale_ + dx.segment<3>(kScale);
+  if (!diagonalPositive(Pn) || !std::isfinite(dx.sum()) || !std::isfinite(Pxcn.sum()) ||
+      !(scale_new.minCoeff() > 0.0)) {
     ++counters_.rejected_numerical;
     return GyroUpdateStatus::rejected_numerical;
   }
@@ -749,6 +766,13 @@ GyroStepReport GyroFilter::update(const Sample& s) {
     r.detector = StillnessStatus::rejected_nonfinite;
     return r;
   }
+  if (has_gyro && !(s.gyro_dps.cwiseAbs().maxCoeff() <= options_.max_rate_dps)) {
+    // No gyroscope reads this: rejected whole, before the detector and the clock see it.
+    ++counters_.rejected_range;
+    r.predict = r.accel = r.mag = r.stillness = GyroUpdateStatus::rejected_range;
+    r.detector = StillnessStatus::rejected_nonfinite;  // not shown to the detector
+    return r;
+  }
 
   // 1. Stillness: a new commit gives a pseudo-measurement; later still samples are zero-rate.
   bool zero_rate = false;
@@ -790,7 +814,7 @@ GyroStepReport GyroFilter::update(const Sample& s) {
   if (has_accel) {
     const Vec3 c = accel_cal_.A * (s.accel_g - accel_cal_.b);
     const double n = c.norm();
-    if (std::abs(n / accel_cal_.radius - 1.0) > options_.accel_norm_tolerance) {
+    if (!(std::abs(n / accel_cal_.radius - 1.0) <= options_.accel_norm_tolerance)) {  // NaN fails
       r.accel = GyroUpdateStatus::rejected_norm;
       ++counters_.accel_rejected_norm;
     } else {
@@ -801,7 +825,7 @@ GyroStepReport GyroFilter::update(const Sample& s) {
   if (has_mag) {
     const Vec3 c = mag_cal_.A * (s.mag_uT - mag_cal_.b);
     const double n = c.norm();
-    if (std::abs(n / mag_cal_.radius - 1.0) > options_.mag_norm_tolerance) {
+    if (!(std::abs(n / mag_cal_.radius - 1.0) <= options_.mag_norm_tolerance)) {  // NaN fails
       r.mag = GyroUpdateStatus::rejected_norm;
       ++counters_.mag_rejected_norm;
     } else {

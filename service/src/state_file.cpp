@@ -65,15 +65,22 @@ json countersJson(const OnlineCounters& c) {
           {"restarts", c.restarts},     {"drift_refreshes", c.drift_refreshes}};
 }
 
-json ellipsoidJson(const OnlineEllipsoidState& s) {
-  json ring = json::array();
-  for (const Vec3& v : s.ring) {
-    ring.push_back(v(0));
-    ring.push_back(v(1));
-    ring.push_back(v(2));
+/// Vectors as one flat array of triples.
+json triples(const std::vector<Vec3>& vs) {
+  json a = json::array();
+  for (const Vec3& v : vs) {
+    a.push_back(v(0));
+    a.push_back(v(1));
+    a.push_back(v(2));
   }
+  return a;
+}
+
+json ellipsoidJson(const OnlineEllipsoidState& s) {
+  const json ring = triples(s.ring);
   const OnlineEstimate& e = s.estimate;
   return {{"initialised", s.initialised},
+          {"start", triples(s.start)},
           {"origin", vec3(s.origin)},
           {"scale", s.scale},
           {"moments", s.moments},
@@ -140,7 +147,7 @@ json gyroJson(const GyroFilterState& s) {
            json::array({c.samples, c.rejected_nonfinite, c.predictions, c.rejected_dt, c.accel_applied,
             c.accel_rejected_norm, c.accel_rejected_gate, c.mag_applied, c.mag_rejected_norm,
             c.mag_rejected_gate, c.still_bias_applied, c.zero_rate_applied, c.zero_rate_rejected_gate,
-            c.rejected_numerical, c.attitude_resets})}};
+            c.rejected_numerical, c.attitude_resets, c.rejected_range})}};
 }
 
 json settingsJson(const OnlineSettings& s) {
@@ -309,6 +316,17 @@ OnlineCounters readCounters(const Node& n) {
 OnlineEllipsoidState readEllipsoid(const Node& n) {
   OnlineEllipsoidState s;
   s.initialised = n.at("initialised").boolean();
+  // The start window held before the first solve; files written before the robust start have
+  // none (their estimators had accumulated every sample at once).
+  if (n.has("start")) {
+    const Node start = n.at("start");
+    if (start.size() % 3 != 0 || start.size() > 3 * static_cast<std::size_t>(OnlineEllipsoidOptions::kMaxStartWindow)) {
+      start.fail("must hold at most " + std::to_string(OnlineEllipsoidOptions::kMaxStartWindow) + " triples");
+    }
+    for (std::size_t i = 0; i < start.size(); i += 3) {
+      s.start.emplace_back(start.at(i).num(), start.at(i + 1).num(), start.at(i + 2).num());
+    }
+  }
   s.origin = n.at("origin").vec3();
   s.scale = n.at("scale").num();
   const Node m = n.at("moments");
@@ -400,14 +418,16 @@ GyroFilterState readGyro(const Node& n) {
   s.dip_sum = n.at("dip_sum").num();
   s.dip_n = n.at("dip_n").i64();
   const Node c = n.at("counters");
-  c.expectSize(15);
-  std::int64_t* f[15] = {&s.counters.samples, &s.counters.rejected_nonfinite, &s.counters.predictions,
+  // 16 counters; files written before rejected_range have the first 15 (it starts from 0).
+  if (c.size() != 15) c.expectSize(16);
+  std::int64_t* f[16] = {&s.counters.samples, &s.counters.rejected_nonfinite, &s.counters.predictions,
                          &s.counters.rejected_dt, &s.counters.accel_applied, &s.counters.accel_rejected_norm,
                          &s.counters.accel_rejected_gate, &s.counters.mag_applied, &s.counters.mag_rejected_norm,
                          &s.counters.mag_rejected_gate, &s.counters.still_bias_applied,
                          &s.counters.zero_rate_applied, &s.counters.zero_rate_rejected_gate,
-                         &s.counters.rejected_numerical, &s.counters.attitude_resets};
-  for (std::size_t i = 0; i < 15; ++i) {
+                         &s.counters.rejected_numerical, &s.counters.attitude_resets,
+                         &s.counters.rejected_range};
+  for (std::size_t i = 0; i < c.size(); ++i) {
     *f[i] = c.at(i).i64();
     if (*f[i] < 0) c.at(i).fail("negative");
   }

@@ -96,6 +96,13 @@
 /// per-axis test, the bias correlations are neglected in this gate) falls back to the ordinary
 /// prediction.
 ///
+/// Range and non-finite values. A sample with a NaN or infinity, or a gyro component beyond
+/// ±max_rate_dps, is rejected whole before anything else (counted; the state, the clock and the
+/// stillness detector untouched, so the next sample integrates over both intervals). A single
+/// rate of 10¹⁰ deg/s among the first samples moved the bias by 10–150 of its std after 60 s
+/// (docs/online_gyro.md). A covariance propagation or correction whose result is not finite (or
+/// whose nominal scale would not stay positive) is refused and counted as rejected_numerical.
+///
 /// Lost attitude: after reset_after_rejections gravity-direction samples in a row rejected by the
 /// gate the attitude restarts from the current pair (TRIAD), keeping bias, scale, misalignments.
 ///
@@ -179,6 +186,11 @@ struct GyroFilterOptions {
   double direction_gate_chi2 = 13.82;      ///< accel/mag innovation gate, χ²₂ at 99.9 % [1]
   double bias_gate_chi2 = 16.27;           ///< still-bias/zero-rate gate, χ²₃ at 99.9 % [1]
   double max_dt_s = 0.5;                   ///< larger time steps are gaps [s]
+  /// A sample with a gyro component beyond ± this is rejected whole (counted in rejected_range):
+  /// no gyroscope reads more (the widest MEMS full scale is ±4000 deg/s), and one such rate
+  /// turns the attitude by a random angle that ruins bias and scale (header comment, Range)
+  /// [deg/s].
+  double max_rate_dps = 4000.0;
   /// After this many consecutive gravity directions rejected by the gate the attitude is taken
   /// as lost and restarted from the current accel/mag pair (TRIAD) [samples].
   int reset_after_rejections = 100;
@@ -196,6 +208,7 @@ enum class GyroUpdateStatus : std::uint8_t {
   absent,               ///< channel not in the sample, disabled, or not applicable now
   not_initialised,      ///< waiting for the first accepted accelerometer sample
   rejected_nonfinite,   ///< NaN or infinity in the sample (the whole sample is rejected)
+  rejected_range,       ///< a gyro component beyond ±max_rate_dps (the whole sample is rejected)
   rejected_dt,          ///< Δt <= 0 or > max_dt_s
   rejected_norm,        ///< | |v|/r − 1 | above the tolerance
   rejected_gate,        ///< NIS above the gate (direction_gate_chi2 or bias_gate_chi2)
@@ -224,6 +237,7 @@ struct GyroFilterCounters {
   std::int64_t zero_rate_applied = 0, zero_rate_rejected_gate = 0;
   std::int64_t rejected_numerical = 0;   ///< failed Cholesky or non-positive covariance
   std::int64_t attitude_resets = 0;      ///< restarts after reset_after_rejections gated accels
+  std::int64_t rejected_range = 0;       ///< whole samples rejected for a rate beyond max_rate_dps
 };
 
 struct GyroEstimate {
