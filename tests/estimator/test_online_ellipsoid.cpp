@@ -649,6 +649,273 @@ TEST(OnlineEllipsoidInput, NonFiniteSamplesAndNonIncreasingTimesAreRejectedAndLe
   EXPECT_EQ(dirty.estimate().coverage, clean.estimate().coverage);
 }
 
+/// Every field of two saved states, exactly; the counters but rejected_nonfinite, which the
+/// caller checks.
+void expectSameState(const OnlineEllipsoidState& a, const OnlineEllipsoidState& b) {
+  EXPECT_EQ(a.initialised, b.initialised);
+  ASSERT_EQ(a.start.size(), b.start.size());
+  for (std::size_t i = 0; i < a.start.size(); ++i) EXPECT_EQ(a.start[i], b.start[i]);
+  EXPECT_EQ(a.origin, b.origin);
+  EXPECT_EQ(a.scale, b.scale);
+  EXPECT_EQ(a.moments, b.moments);
+  EXPECT_EQ(a.gated_in_a_row, b.gated_in_a_row);
+  EXPECT_EQ(a.undetermined, b.undetermined);
+  EXPECT_EQ(a.direction_spread, b.direction_spread);
+  EXPECT_EQ(a.weight_sum, b.weight_sum);
+  EXPECT_EQ(a.last_t_ns, b.last_t_ns);
+  EXPECT_EQ(a.have_t, b.have_t);
+  EXPECT_EQ(a.since_solve, b.since_solve);
+  ASSERT_EQ(a.ring.size(), b.ring.size());
+  for (std::size_t i = 0; i < a.ring.size(); ++i) EXPECT_EQ(a.ring[i], b.ring[i]);
+  EXPECT_EQ(a.ring_head, b.ring_head);
+  EXPECT_EQ(a.sum_recent, b.sum_recent);
+  EXPECT_EQ(a.sum_older, b.sum_older);
+  EXPECT_EQ(a.cells, b.cells);
+  EXPECT_EQ(a.have_estimate, b.have_estimate);
+  EXPECT_EQ(a.theta, b.theta);
+  EXPECT_EQ(a.s2_last, b.s2_last);
+  EXPECT_EQ(a.v_last, b.v_last);
+  EXPECT_EQ(a.gate_fast_sq, b.gate_fast_sq);
+  EXPECT_EQ(a.s2_sensor, b.s2_sensor);
+  EXPECT_EQ(a.change_cusum, b.change_cusum);
+  EXPECT_EQ(a.drift_e, b.drift_e);
+  EXPECT_EQ(a.drift_g, b.drift_g);
+  EXPECT_EQ(a.drift_var, b.drift_var);
+  EXPECT_EQ(a.estimate.state, b.estimate.state);
+  EXPECT_EQ(a.estimate.cal.A, b.estimate.cal.A);
+  EXPECT_EQ(a.estimate.cal.b, b.estimate.cal.b);
+  EXPECT_EQ(a.estimate.covariance, b.estimate.covariance);
+  EXPECT_EQ(a.estimate.bias_std, b.estimate.bias_std);
+  EXPECT_EQ(a.estimate.noise_sigma, b.estimate.noise_sigma);
+  EXPECT_EQ(a.estimate.coverage, b.estimate.coverage);
+  EXPECT_EQ(a.estimate.samples, b.estimate.samples);
+  EXPECT_EQ(a.estimate.reason, b.estimate.reason);
+  EXPECT_EQ(a.counters.applied, b.counters.applied);
+  EXPECT_EQ(a.counters.rejected_still, b.counters.rejected_still);
+  EXPECT_EQ(a.counters.rejected_gate, b.counters.rejected_gate);
+  EXPECT_EQ(a.counters.solves, b.counters.solves);
+  EXPECT_EQ(a.counters.failed_solves, b.counters.failed_solves);
+  EXPECT_EQ(a.counters.restarts, b.counters.restarts);
+  EXPECT_EQ(a.counters.drift_refreshes, b.counters.drift_refreshes);
+}
+
+bool stateFinite(const OnlineEllipsoidState& s) {
+  bool ok = s.origin.allFinite() && std::isfinite(s.scale) && s.theta.allFinite() && s.v_last.allFinite() &&
+            s.sum_recent.allFinite() && s.sum_older.allFinite() && allFinite(s.estimate);
+  for (double m : s.moments) ok = ok && std::isfinite(m);
+  for (const Vec3& v : s.ring) ok = ok && v.allFinite();
+  return ok;
+}
+
+TEST(OnlineEllipsoidInput, HugeFiniteSamplesIntoACalibratedSensorAreRejectedAndLeaveTheStateBitIdentical) {
+  // Issue 17: one raw value of 1e80 (1e160 into a long-calibrated sensor) overflowed the power
+  // sums to infinity, and the saved state could not be loaded again. Such a sample is now
+  // rejected as non-finite before anything changes.
+  sim::TumbleOptions o;
+  o.samples = 3000;
+  o.seed = 5;
+  o.path = sim::Path::smooth;
+  auto data = sim::simulateTumble(o);
+  ASSERT_TRUE(data.ok());
+  const auto& s = data.value().samples;
+  OnlineEllipsoid est;
+  for (const Sample& x : s) (void)est.update(x.accel_g, x.t_ns);
+  ASSERT_EQ(est.estimate().state, OnlineState::calibrated) << est.estimate().reason;
+  std::int64_t t = s.back().t_ns;
+  for (const double v : {1e80, -1e160, 1e200, 1e300, 1e306, std::numeric_limits<double>::max()}) {
+    const OnlineEllipsoidState before = est.saveState();
+    t += 20'000'000;
+    EXPECT_EQ(est.update(Vec3(0.1, v, 0.3), t), UpdateStatus::rejected_nonfinite) << v;
+    const OnlineEllipsoidState after = est.saveState();
+    expectSameState(after, before);
+    EXPECT_EQ(after.counters.rejected_nonfinite, before.counters.rejected_nonfinite + 1) << v;
+    EXPECT_TRUE(stateFinite(after)) << v;
+    ASSERT_TRUE(est.solve());
+    EXPECT_TRUE(allFinite(est.estimate()));
+  }
+}
+
+TEST(OnlineEllipsoidInput, HugeFiniteSamplesAtTheStartLeaveEveryStatisticFinite) {
+  // Into the start window (held, then rejected there) and into a converging estimator.
+  sim::TumbleOptions o;
+  o.samples = 3000;
+  o.seed = 6;
+  o.path = sim::Path::smooth;
+  auto data = sim::simulateTumble(o);
+  ASSERT_TRUE(data.ok());
+  const auto& s = data.value().samples;
+  for (const std::size_t at : {std::size_t{0}, std::size_t{4}, std::size_t{60}, std::size_t{200}}) {
+    OnlineEllipsoid est;
+    for (std::size_t k = 0; k < s.size(); ++k) {
+      (void)est.update(k == at ? Vec3(1e80, -1e160, 3.0) : s[k].accel_g, s[k].t_ns);
+      if (k == at) {
+        EXPECT_TRUE(stateFinite(est.saveState())) << "after the huge sample at " << at;
+      }
+    }
+    ASSERT_TRUE(est.solve());
+    EXPECT_TRUE(stateFinite(est.saveState())) << at;
+    EXPECT_EQ(est.counters().rejected_nonfinite + est.counters().rejected_gate, 1U) << at;
+    EXPECT_EQ(est.estimate().state, OnlineState::calibrated) << at << ": " << est.estimate().reason;
+  }
+}
+
+// --- robust start -------------------------------------------------------------------------------
+
+struct FinalFit {
+  Vec9 theta = Vec9::Zero();  ///< (b, T) as packEllipsoid
+  Vec9 sd = Vec9::Zero();     ///< √diag of the reported covariance of θ
+  OnlineState state = OnlineState::collecting;
+  OnlineCounters counters;
+};
+
+FinalFit fitStream(const std::vector<Vec3>& m, const std::vector<std::int64_t>& t, double radius) {
+  OnlineEllipsoidOptions opt;
+  opt.radius = radius;
+  OnlineEllipsoid est(opt);
+  for (std::size_t k = 0; k < m.size(); ++k) (void)est.update(m[k], t[k]);
+  EXPECT_TRUE(est.solve()) << est.estimate().reason;
+  const OnlineEstimate& e = est.estimate();
+  EXPECT_TRUE(allFinite(e));
+  FinalFit f;
+  f.theta = packEllipsoid(e.cal.A / e.cal.radius, e.cal.b);
+  f.sd = e.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+  f.state = e.state;
+  f.counters = est.counters();
+  return f;
+}
+
+/// max_i |θ_i − θ_clean,i| / sd_clean,i over b and T.
+double moveInStd(const FinalFit& f, const FinalFit& clean) {
+  return (f.theta - clean.theta).cwiseQuotient(clean.sd).cwiseAbs().maxCoeff();
+}
+
+/// The 60 s smooth tumble of the accelerometer (sensor 0) or the magnetometer (1), clean and
+/// with `spoil` applied; the final calibration's move in units of the clean run's std.
+template <class Spoil>
+double outlierMove(std::uint64_t seed, int sensor, Spoil spoil, FinalFit* out = nullptr) {
+  sim::TumbleOptions o;
+  o.samples = 3000;
+  o.seed = seed;
+  o.path = sim::Path::smooth;
+  auto data = sim::simulateTumble(o);
+  EXPECT_TRUE(data.ok());
+  const sim::TumbleData& d = data.value();
+  const double radius = sensor == 0 ? d.accel.v_world.norm() : d.mag.v_world.norm();
+  std::vector<Vec3> m;
+  std::vector<std::int64_t> t;
+  for (const Sample& x : d.samples) {
+    m.push_back(sensor == 0 ? x.accel_g : x.mag_uT);
+    t.push_back(x.t_ns);
+  }
+  const FinalFit clean = fitStream(m, t, radius);
+  EXPECT_EQ(clean.state, OnlineState::calibrated);
+  spoil(m, radius);
+  const FinalFit f = fitStream(m, t, radius);
+  if (out != nullptr) *out = f;
+  return moveInStd(f, clean);
+}
+
+TEST(OnlineEllipsoidRobustStart, OneHugeOrModerateOutlierAnywhereMovesTheCalibrationLessThanItsStd) {
+  // Issue 17: one 1e10 sample as the 5th left the accelerometer uncalibrated for good (b off by
+  // 270 std, T by 500); a 10×-radius one by up to 3·10⁴ std. Positions: the first sample, the
+  // 5th, the last of the start window (the first solve), just after it, mid-run, the last
+  // second. Measured after the fix: at most 0.06 std over these seeds.
+  for (const std::uint64_t seed : {1U, 2U, 3U}) {
+    for (const int sensor : {0, 1}) {
+      for (const std::size_t at : {std::size_t{0}, std::size_t{4}, std::size_t{49}, std::size_t{60},
+                                   std::size_t{1500}, std::size_t{2970}}) {
+        const double huge = outlierMove(seed, sensor, [at](std::vector<Vec3>& m, double) {
+          m[at] = Vec3(1e10, -3e9, 2e9);
+        });
+        EXPECT_LT(huge, 1.0) << "1e10 at sample " << at << ", seed " << seed << ", sensor " << sensor;
+        const double moderate = outlierMove(seed, sensor, [at](std::vector<Vec3>& m, double r) {
+          m[at] += 10.0 * r * Vec3(0.6, -0.48, 0.64);
+        });
+        EXPECT_LT(moderate, 1.0) << "10 radii at sample " << at << ", seed " << seed << ", sensor " << sensor;
+      }
+    }
+  }
+}
+
+TEST(OnlineEllipsoidRobustStart, TenPercentOfSamplesScaledByAMillionLeaveTheCalibrationWithinTwoStd) {
+  // 10 % of the samples, at random, scaled ×10⁶ (before: b off by 3·10⁸ std). The start window's
+  // median rule and the magnitude gate reject them; what is left is a clean run with 90 % of
+  // the samples (measured: at most 0.75 std from the clean run's calibration).
+  for (const std::uint64_t seed : {1U, 2U, 3U}) {
+    for (const int sensor : {0, 1}) {
+      FinalFit f;
+      const double move = outlierMove(
+          seed, sensor,
+          [seed](std::vector<Vec3>& m, double) {
+            std::mt19937_64 rng(seed);
+            std::uniform_real_distribution<double> u(0.0, 1.0);
+            for (Vec3& v : m) {
+              if (u(rng) < 0.1) v *= 1e6;
+            }
+          },
+          &f);
+      EXPECT_LT(move, 2.0) << "seed " << seed << ", sensor " << sensor;
+      EXPECT_EQ(f.state, OnlineState::calibrated);
+      EXPECT_GT(f.counters.rejected_gate, 250U);
+      EXPECT_EQ(f.counters.restarts, 0U);
+    }
+  }
+}
+
+TEST(OnlineEllipsoidRobustStart, AScaledBurstAtTheStartIsLeftByARestartAndNotKeptForGood) {
+  // The first 300 samples (6 s) ×10⁶: indistinguishable from the sensor at the start, so the
+  // estimator starts on them; the clean samples after fail the magnitude gate (far below the
+  // RMS |m| of the accepted ones), and reset_after_gated of them in a row restart it on clean
+  // data (before: calibrated never, b off by 10⁸ std). Measured: 0.4–2.2 std from the clean run.
+  for (const std::uint64_t seed : {1U, 2U, 3U}) {
+    for (const int sensor : {0, 1}) {
+      FinalFit f;
+      const double move = outlierMove(
+          seed, sensor,
+          [](std::vector<Vec3>& m, double) {
+            for (std::size_t k = 0; k < 300; ++k) m[k] *= 1e6;
+          },
+          &f);
+      EXPECT_EQ(f.counters.restarts, 1U) << "seed " << seed << ", sensor " << sensor;
+      EXPECT_EQ(f.state, OnlineState::calibrated) << "seed " << seed << ", sensor " << sensor;
+      EXPECT_LT(move, 4.0) << "seed " << seed << ", sensor " << sensor;
+    }
+  }
+}
+
+TEST(OnlineEllipsoidRobustStart, AStateSavedInTheStartWindowContinuesExactly) {
+  sim::TumbleOptions o;
+  o.samples = 600;
+  o.seed = 8;
+  o.path = sim::Path::smooth;
+  auto data = sim::simulateTumble(o);
+  ASSERT_TRUE(data.ok());
+  const auto& s = data.value().samples;
+  OnlineEllipsoid whole;
+  OnlineEllipsoid first;
+  for (std::size_t k = 0; k < 30; ++k) {
+    (void)whole.update(s[k].accel_g, s[k].t_ns);
+    EXPECT_EQ(first.update(s[k].accel_g, s[k].t_ns), UpdateStatus::held);
+  }
+  const OnlineEllipsoidState mid = first.saveState();
+  EXPECT_FALSE(mid.initialised);
+  EXPECT_EQ(mid.start.size(), 30U);
+  OnlineEllipsoid second;
+  ASSERT_FALSE(second.restoreState(mid).has_value());
+  for (std::size_t k = 30; k < s.size(); ++k) {
+    (void)whole.update(s[k].accel_g, s[k].t_ns);
+    (void)second.update(s[k].accel_g, s[k].t_ns);
+  }
+  expectSameState(second.saveState(), whole.saveState());
+  // A start window after the start, or a non-finite sample in it, is refused.
+  OnlineEllipsoidState bad = whole.saveState();
+  bad.start.push_back(Vec3::Ones());
+  EXPECT_TRUE(OnlineEllipsoid().restoreState(bad).has_value());
+  bad = mid;
+  bad.start[3].x() = std::numeric_limits<double>::infinity();
+  EXPECT_TRUE(OnlineEllipsoid().restoreState(bad).has_value());
+}
+
 TEST(OnlineEllipsoidInput, BeforeAnySampleThereIsNoEstimateAndTheReasonSaysSo) {
   OnlineEllipsoid est;
   EXPECT_EQ(est.estimate().state, OnlineState::collecting);
