@@ -265,6 +265,71 @@ TEST(GyroFilter, NonFiniteSamplesAreRejectedCountedAndLeaveTheStateUntouched) {
   EXPECT_EQ(r.predict, GyroUpdateStatus::applied);
 }
 
+TEST(GyroFilter, RatesBeyondTheRangeAreRejectedWholeCountedAndLeaveTheStateBitIdentical) {
+  // Issue 17: a rate of 1e160 deg/s made the attitude NaN (a state that cannot be saved); 1e10
+  // turned it by a random angle. Such a sample is rejected before anything changes.
+  auto data = sim::simulateTumble(tumbleOptions(79, 600));
+  ASSERT_TRUE(data.ok());
+  const sim::TumbleData& d = data.value();
+  GyroFilter f = makeFilter(labOptions(d.rate_hz), d);
+  for (std::size_t k = 0; k < 500; ++k) (void)f.update(d.samples[k]);
+  ASSERT_TRUE(f.estimate().initialised);
+  std::int64_t rejected = 0;
+  for (const double v : {4000.5, 1e10, -1e80, 1e160, std::numeric_limits<double>::max()}) {
+    const GyroFilterState a = f.saveState();
+    Sample s = d.samples[500];
+    s.gyro_dps = Vec3(0.5, v, -1.0);
+    const GyroStepReport r = f.update(s);
+    EXPECT_EQ(r.predict, GyroUpdateStatus::rejected_range) << v;
+    EXPECT_EQ(r.accel, GyroUpdateStatus::rejected_range) << v;
+    const GyroFilterState b = f.saveState();
+    EXPECT_EQ(b.counters.rejected_range, a.counters.rejected_range + 1) << v;
+    EXPECT_EQ(b.counters.samples, a.counters.samples + 1) << v;
+    EXPECT_EQ(b.counters.predictions, a.counters.predictions);
+    EXPECT_EQ(b.counters.accel_applied, a.counters.accel_applied);
+    EXPECT_EQ(b.counters.rejected_numerical, a.counters.rejected_numerical);
+    EXPECT_EQ(b.have_time, a.have_time);
+    EXPECT_EQ(b.last_t_ns, a.last_t_ns);
+    EXPECT_EQ(b.q_wb.coeffs(), a.q_wb.coeffs());
+    EXPECT_EQ(b.bias_dps, a.bias_dps);
+    EXPECT_EQ(b.scale, a.scale);
+    EXPECT_EQ(b.R_a, a.R_a);
+    EXPECT_EQ(b.R_m, a.R_m);
+    EXPECT_EQ(b.P, a.P);
+    EXPECT_EQ(b.P_xc, a.P_xc);
+    EXPECT_EQ(b.dip_sum, a.dip_sum);
+    EXPECT_EQ(b.dip_n, a.dip_n);
+    ++rejected;
+  }
+  EXPECT_EQ(f.counters().rejected_range, rejected);
+  EXPECT_EQ(f.counters().rejected_nonfinite, 0);
+  // The next good sample is processed normally (over both intervals), and everything is finite.
+  EXPECT_EQ(f.update(d.samples[500]).predict, GyroUpdateStatus::applied);
+  for (std::size_t k = 501; k < d.samples.size(); ++k) (void)f.update(d.samples[k]);
+  EXPECT_TRUE(f.covarianceIsPositiveDefinite());
+  EXPECT_TRUE(f.estimate().bias_dps.allFinite());
+  EXPECT_TRUE(f.estimate().q_wb.coeffs().allFinite());
+}
+
+TEST(GyroFilter, OneHugeRateAmongTheFirstSamplesLeavesTheBiasWithinItsStd) {
+  // Issue 17 item 3: one 1e10 deg/s sample at samples 1..100 of the 60 s tumble moved the final
+  // bias by 10–160 of its std (attitude resets and all); rejected, it moves it < 0.2 std.
+  for (const std::uint64_t seed : {1001U, 1002U}) {
+    const TumbleRun clean = runTumble(seed, 3000);
+    for (const std::size_t at : {std::size_t{1}, std::size_t{4}, std::size_t{30}, std::size_t{100},
+                                 std::size_t{1500}}) {
+      const TumbleRun r = runTumble(seed, 3000, [at](std::size_t k, Sample& s, const sim::TumbleData&) {
+        if (k == at) s.gyro_dps = Vec3(1e10, -3e9, 2e9);
+      });
+      EXPECT_EQ(r.counters.rejected_range, 1);
+      for (int i = 0; i < 3; ++i) {
+        EXPECT_NEAR(r.est.bias_dps[i], clean.est.bias_dps[i], clean.est.bias_std_dps[i])
+            << "seed " << seed << ", 1e10 deg/s at sample " << at << ", axis " << i;
+      }
+    }
+  }
+}
+
 TEST(GyroFilter, NonPositiveTimeStepIsRejectedAndCounted) {
   auto data = sim::simulateTumble(tumbleOptions(78, 200));
   ASSERT_TRUE(data.ok());

@@ -200,6 +200,70 @@ TEST(OnlinePipeline, UpdateReportsEachSolveAndRestartAndTheGyroStartOnce) {
   EXPECT_GT(handovers, 0U);
 }
 
+TEST(OnlinePipeline, HugeValuesInEveryChannelLeaveEveryEstimatorAsItWasAndAreCounted) {
+  // Issue 17: 1e160 in a raw sample (1e80 before calibration) overflowed the ellipsoids' power
+  // sums and made the state unloadable. Fed to the pipeline directly (no range check before it),
+  // such a sample is rejected by each estimator and leaves it as it was, counted.
+  sim::ScenarioOptions so;
+  so.base.seed = 3001;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(60.0)};
+  auto gen = sim::ScenarioGenerator::create(so);
+  ASSERT_TRUE(gen.ok());
+  sim::ScenarioGenerator g = std::move(gen).value();
+  OnlineSettings settings;
+  settings.accel_radius = g.accel().radius();
+  settings.mag_radius = g.mag().radius();
+  settings.gyro_noise_dps = g.gyro().noise_dps;
+  const std::uint8_t channels = static_cast<std::uint8_t>(Channel::time) | static_cast<std::uint8_t>(Channel::accel) |
+                                static_cast<std::uint8_t>(Channel::gyro) | static_cast<std::uint8_t>(Channel::mag);
+  OnlinePipeline pipe(settings, channels);
+  sim::ScenarioStep last;
+  while (!g.done()) {
+    last = g.next();
+    (void)pipe.update(last.sample);
+  }
+  ASSERT_TRUE(pipe.run().gyro.has_value());
+  Sample huge = last.sample;
+  for (const double v : {1e80, 1e160}) {
+    const OnlineEllipsoidState a0 = pipe.run().accel->saveState();
+    const OnlineEllipsoidState m0 = pipe.run().mag->saveState();
+    const GyroFilterState g0 = pipe.run().gyro->saveState();
+    huge.t_ns += 20'000'000;
+    huge.accel_g = Vec3(v, 0.0, -v);
+    huge.mag_uT = Vec3(0.0, v, 1.0);
+    huge.gyro_dps = Vec3(-v, 1.0, 0.0);
+    const PipelineChanges ch = pipe.update(huge);
+    EXPECT_FALSE(ch.changed(Sensor::accel) || ch.changed(Sensor::mag) || ch.gyro_handover);
+    const OnlineEllipsoidState a1 = pipe.run().accel->saveState();
+    const OnlineEllipsoidState m1 = pipe.run().mag->saveState();
+    const GyroFilterState g1 = pipe.run().gyro->saveState();
+    for (const auto* p : {&a0, &m0}) {
+      const OnlineEllipsoidState& before = *p;
+      const OnlineEllipsoidState& after = p == &a0 ? a1 : m1;
+      EXPECT_EQ(after.moments, before.moments) << v;
+      EXPECT_EQ(after.theta, before.theta) << v;
+      EXPECT_EQ(after.estimate.covariance, before.estimate.covariance) << v;
+      EXPECT_EQ(after.ring.size(), before.ring.size()) << v;
+      EXPECT_EQ(after.ring_head, before.ring_head) << v;
+      EXPECT_EQ(after.sum_recent, before.sum_recent) << v;
+      EXPECT_EQ(after.last_t_ns, before.last_t_ns) << v;
+      EXPECT_EQ(after.drift_g, before.drift_g) << v;
+      EXPECT_EQ(after.counters.rejected_nonfinite, before.counters.rejected_nonfinite + 1) << v;
+      EXPECT_EQ(after.counters.applied, before.counters.applied) << v;
+    }
+    EXPECT_EQ(g1.q_wb.coeffs(), g0.q_wb.coeffs());
+    EXPECT_EQ(g1.bias_dps, g0.bias_dps);
+    EXPECT_EQ(g1.P, g0.P);
+    EXPECT_EQ(g1.last_t_ns, g0.last_t_ns);
+    EXPECT_EQ(g1.counters.rejected_range, g0.counters.rejected_range + 1);
+  }
+  pipe.finish();
+  EXPECT_TRUE(pipe.run().accel->estimate().cal.A.allFinite());
+  EXPECT_TRUE(pipe.run().mag->estimate().covariance.allFinite());
+  EXPECT_TRUE(pipe.run().gyro->covarianceIsPositiveDefinite());
+}
+
 TEST(OnlineSettings, ValidateNamesTheSettingThatCannotRun) {
   EXPECT_FALSE(OnlineSettings{}.validate().has_value());
   const auto why = [](void (*change)(OnlineSettings&)) {

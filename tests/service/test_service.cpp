@@ -566,6 +566,48 @@ TEST(StateFile, NamesTheImucalThatWroteItAndLoadsFilesWithoutOne) {
   }
 }
 
+TEST(StateFile, KeepsTheStartWindowAndTheGyroRangeCounterAndLoadsFilesWithoutThem) {
+  // 20 samples: the ellipsoids still hold their start window (issue 17, robust start).
+  const auto steps = scenario(9, 100.0);
+  NullSink sink;
+  Service early(ServiceOptions{}, sink);
+  for (std::size_t i = 0; i < 20; ++i) early.update("imu0", steps[i].sample);
+  const ServiceState st = early.saveState();
+  ASSERT_EQ(st.sensors.at(0).accel->start.size(), 20U);
+  auto dec = decodeState(encodeState(st), "s.json");
+  ASSERT_TRUE(dec.ok()) << dec.error();
+  ASSERT_EQ(dec.value().sensors.at(0).accel->start.size(), 20U);
+  EXPECT_EQ(dec.value().sensors.at(0).accel->start[7], st.sensors.at(0).accel->start[7]);
+  Service resumed(ServiceOptions{}, sink);
+  ASSERT_FALSE(resumed.restore(dec.value()).has_value());
+  // The gyro filter's counters carry rejected_range (16); a file with the first 15 and no
+  // "start" (written before both) loads with them empty.
+  Service late(ServiceOptions{}, sink);
+  for (const auto& step : steps) late.update("imu0", step.sample);
+  ServiceState lst = late.saveState();
+  ASSERT_TRUE(lst.sensors.at(0).gyro.has_value());
+  lst.sensors.at(0).gyro->counters.rejected_range = 3;
+  const std::string text = encodeState(lst);
+  dec = decodeState(text, "s.json");
+  ASSERT_TRUE(dec.ok()) << dec.error();
+  EXPECT_EQ(dec.value().sensors.at(0).gyro->counters.rejected_range, 3);
+  nlohmann::json older = nlohmann::json::parse(text);
+  for (auto& sensor : older["sensors"]) {
+    ASSERT_EQ(sensor["estimator"]["accel"].erase("start"), 1U);
+    ASSERT_EQ(sensor["estimator"]["mag"].erase("start"), 1U);
+    auto& c = sensor["estimator"]["gyro"]["counters"];
+    ASSERT_EQ(c.size(), 16U);
+    c.erase(15);
+  }
+  dec = decodeState(withContentChecksum(older).dump(), "s.json");
+  ASSERT_TRUE(dec.ok()) << dec.error();
+  EXPECT_TRUE(dec.value().sensors.at(0).accel->start.empty());
+  EXPECT_EQ(dec.value().sensors.at(0).gyro->counters.rejected_range, 0);
+  EXPECT_EQ(dec.value().sensors.at(0).gyro->counters.attitude_resets, lst.sensors.at(0).gyro->counters.attitude_resets);
+  Service old_file(ServiceOptions{}, sink);
+  EXPECT_FALSE(old_file.restore(dec.value()).has_value());
+}
+
 TEST(StateFile, EncodingIsARoundTrip) {
   const auto steps = scenario(9, 100.0);
   NullSink sink;
