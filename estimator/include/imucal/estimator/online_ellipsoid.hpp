@@ -5,7 +5,7 @@
 ///
 /// Design: recursive adjusted least squares (ALS) on exact sufficient statistics.
 /// -------------------------------------------------------------------------------
-/// With x = (m − o)/s (a fixed origin o and scale s chosen from the first sample, for
+/// With x = (m − o)/s (a fixed origin o = 0 and scale s, the median |m| of the start window, for
 /// conditioning) the surface is the quadric θᵀφ(x) = 0 with
 ///     φ(x) = (x², y², z², xy, xz, yz, x, y, z, 1).
 /// The plain scatter Σ φφᵀ is biased by the noise: for x = x₀ + n, n ~ N(0, σ²I), E[x²] = x₀² + σ²
@@ -47,15 +47,45 @@
 /// σ = 5 %).
 ///
 /// Robustness:
-///  - Non-finite samples are rejected and counted; the state is untouched.
+///  - Non-finite: a sample with a NaN or Inf, a component beyond 10³⁰⁰, or one whose power sums
+///    would leave the double range is rejected (rejected_nonfinite) before anything changes, so
+///    the state is bit-identical. The last test is exact and O(1): |x^a·y^b·z^c| ≤ 1 + x⁴ + y⁴ + z⁴
+///    for a + b + c ≤ 4, so every power sum is at most W + M₄₀₀ + M₀₄₀ + M₀₀₄; the sample is taken
+///    only if that bound stays below 10³⁰⁰ after it (|m| about 10⁷⁵ times the start window's
+///    median |m|). A solve whose estimate is not finite or whose covariance is not positive
+///    definite (Cholesky) is refused and counted as a failed solve; the last estimate stays.
+///  - Robust start. The power sums cannot forget an outlier (a 10¹⁰ sample adds 10⁴⁰ to Σx⁴), so
+///    nothing is accumulated before the data say what an outlier is. The first `min_samples`
+///    moving samples are held (the start window); then c₀ = their coordinate-wise median,
+///    d_i = |m_i − c₀| and every sample with d_i > `start_spread`·median(d) is an outlier
+///    (counted in rejected_gate). Both medians have a breakdown point of 50 %, so any minority
+///    of outliers, however large, moves neither; a clean window spans an arc of the ellipsoid,
+///    whose distances from its median point are within about twice their median. The rest are
+///    accumulated at once (origin 0, scale the median |m| of the kept samples) and solved; while
+///    that solve finds no ellipsoid the window keeps growing and is solved again every 25
+///    samples (at most kMaxStartWindow samples, then the samples are taken as they are).
+///    Until the estimate is calibrated (the gate below then takes over) a magnitude gate rejects
+///    a sample with |m| > `magnitude_gate`·max(s, RMS|m|) or |m| < 0.01·RMS|m|, s the start
+///    window's median |m| and RMS over the accepted samples (from M₂₀₀ + M₀₂₀ + M₀₀₂). A clean
+///    sample has |b| − R ≤ |m| ≤ |b| + R, so the ratio to the RMS stays near 1 unless the bias is
+///    close to the radius: over the efficiency study's 1600 runs clean samples reached 2.6 and
+///    0.034, a sample 10 radii off 4.8 or more. A gate on the early estimate itself would not do:
+///    before calibration its fit can be so far off that a point 10 radii away has |T̂(m − b̂)| ≈ 1,
+///    and clean samples reached 15 predicted standard deviations. The magnitude gate acts before
+///    the stillness test (whose threshold comes from the estimate it distrusts) and counts
+///    towards `reset_after_gated`, so a wrong start (e.g. the first seconds scaled ×10⁶) ends in
+///    a restart on the clean data instead of lasting. Effect, measured on the 60 s tumble
+///    (tests OnlineEllipsoidRobustStart): one 10¹⁰ or 10-radius sample anywhere moves b and T by
+///    < 0.06 of their std (before: up to 3·10⁴); 10 % of the samples ×10⁶ by < 0.75 std.
+///    docs/online.md, Robust start.
 ///  - No excitation: a sliding window compares the mean of the last `still_window` samples with
 ///    the mean of the window before; when they differ by less than `still_sigmas` standard errors
 ///    (σ̂·√(2/W)) the attitude is not changing and the sample is not accumulated (counted as
 ///    still). Forgetting (below) advances only with accepted samples, so the statistics neither
 ///    drift nor fade while the sensor rests.
 ///  - Outliers (a magnet nearby): once the estimate is calibrated, a sample whose residual r
-///    exceeds `gate_sigmas` times its predicted standard deviation √(σ̂² + gᵀ·Cov·g) is rejected
-///    and counted; the state is untouched. With z = T·(m − b), r = (|z| − 1)/|T·ẑ| and
+///    exceeds `gate_sigmas` times its predicted standard deviation √(σ̂² + gᵀ·Cov·g) (or is NaN)
+///    is rejected and counted; the statistics are untouched. With z = T·(m − b), r = (|z| − 1)/|T·ẑ| and
 ///    |T·ẑ| ≥ λ_min(T), so (|z| − 1)² < k²·σ̂²·λ_min(T)² passes the gate for certain: only the
 ///    other samples (outliers and a few per mille of clean ones) pay for g and gᵀ·Cov·g. The
 ///    decisions are exactly those of the full gate.
