@@ -991,7 +991,7 @@ TEST(StateFile, KeepsTheStartWindowAndTheGyroRangeCounterAndLoadsFilesWithoutThe
   for (std::size_t i = 0; i < 20; ++i) early.update("imu0", steps[i].sample);
   const ServiceState st = early.saveState();
   ASSERT_EQ(st.sensors.at(0).accel->start.size(), 20U);
-  auto dec = decodeState(encodeState(st), "s.json");
+  auto dec = decodeState(encodeState(st).value(), "s.json");
   ASSERT_TRUE(dec.ok()) << dec.error();
   ASSERT_EQ(dec.value().sensors.at(0).accel->start.size(), 20U);
   EXPECT_EQ(dec.value().sensors.at(0).accel->start[7], st.sensors.at(0).accel->start[7]);
@@ -1004,7 +1004,7 @@ TEST(StateFile, KeepsTheStartWindowAndTheGyroRangeCounterAndLoadsFilesWithoutThe
   ServiceState lst = late.saveState();
   ASSERT_TRUE(lst.sensors.at(0).gyro.has_value());
   lst.sensors.at(0).gyro->counters.rejected_range = 3;
-  const std::string text = encodeState(lst);
+  const std::string text = encodeState(lst).value();
   dec = decodeState(text, "s.json");
   ASSERT_TRUE(dec.ok()) << dec.error();
   EXPECT_EQ(dec.value().sensors.at(0).gyro->counters.rejected_range, 3);
