@@ -248,6 +248,9 @@ TEST_F(Run, ASecondRunOnTheSameStateFileIsRefusedNamingTheHoldersPid) {
   EXPECT_NE(second.err.find("imucal run: --state " + st.string() + ": in use by another imucal run (pid " +
                             std::to_string(first.pid) + ", which holds " + st.string() + ".lock)"),
             std::string::npos) << second.err;
+  // A second of the simulator at 50 Hz: the holder's sensor has the 10 samples that get an
+  // uncalibrated sensor into the state file (ServiceOptions::save_min_samples).
+  std::this_thread::sleep_for(1s);
   ASSERT_EQ(signalChild(first.pid, SIGTERM), 0);
   const Finished f = waitChild(first);
   EXPECT_EQ(f.exit_code, 0) << f.err;
