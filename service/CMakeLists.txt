@@ -7,6 +7,7 @@ add_library(imucal_service
   src/service.cpp
   src/state_file.cpp
   src/json_guard.cpp
+  src/text.cpp
   src/run_loop.cpp
   src/sources.cpp
 )

@@ -1,5 +1,7 @@
 #include <imucal/service/json_guard.hpp>
 
+#include <imucal/service/text.hpp>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -14,17 +16,7 @@
 namespace imucal::service {
 
 std::string printableBytes(std::string_view s, std::size_t max) {
-  std::string out;
-  for (std::size_t i = 0; i < s.size() && i < max; ++i) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    if (c >= 0x20 && c < 0x7f) {
-      out += static_cast<char>(c);
-    } else {
-      char buf[5];
-      std::snprintf(buf, sizeof buf, "\\x%02x", c);
-      out += buf;
-    }
-  }
+  std::string out = terminalSafe(s.substr(0, max));
   if (s.size() > max) out += "...";
   return out;
 }

@@ -1,5 +1,7 @@
 #include <imucal/service/service.hpp>
 
+#include <imucal/service/text.hpp>
+
 #include <algorithm>
 #include <cassert>
 #include <chrono>
@@ -78,44 +80,6 @@ bool elapsed(std::int64_t t, std::int64_t since, std::int64_t period) {
   return d >= period;
 }
 
-/// The length of the valid UTF-8 sequence at s[i] (no overlong form, no surrogate, at most
-/// U+10FFFF) and its code point, or 0.
-std::size_t utf8At(std::string_view s, std::size_t i, char32_t& cp) {
-  const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
-  const unsigned char c = b(i);
-  if (c < 0x80) {
-    cp = c;
-    return 1;
-  }
-  std::size_t n = 0;
-  unsigned char lo = 0x80, hi = 0xBF;
-  if (c >= 0xC2 && c <= 0xDF) {
-    n = 2;
-    cp = c & 0x1FU;
-  } else if (c >= 0xE0 && c <= 0xEF) {
-    n = 3;
-    cp = c & 0x0FU;
-    if (c == 0xE0) lo = 0xA0;
-    if (c == 0xED) hi = 0x9F;  // no surrogates
-  } else if (c >= 0xF0 && c <= 0xF4) {
-    n = 4;
-    cp = c & 0x07U;
-    if (c == 0xF0) lo = 0x90;
-    if (c == 0xF4) hi = 0x8F;  // at most U+10FFFF
-  } else {
-    return 0;
-  }
-  if (i + n > s.size()) return 0;
-  for (std::size_t k = 1; k < n; ++k) {
-    const unsigned char x = b(i + k);
-    if (x < (k == 1 ? lo : 0x80) || x > (k == 1 ? hi : 0xBF)) return 0;
-    cp = (cp << 6U) | (x & 0x3FU);
-  }
-  return n;
-}
-
-bool isControl(char32_t cp) { return cp < 0x20 || (cp >= 0x7F && cp <= 0x9F); }
-
 }  // namespace
 
 std::optional<std::string> checkSensorId(std::string_view id) {
@@ -123,49 +87,18 @@ std::optional<std::string> checkSensorId(std::string_view id) {
       ": a sensor id has 1.." + std::to_string(kMaxSensorIdBytes) + " bytes of UTF-8 without control characters";
   if (id.empty()) return "sensor id is empty" + rule;
   if (id.size() > kMaxSensorIdBytes) {
-    return "sensor id '" + escapeId(id.substr(0, kMaxSensorIdBytes)) + "...' has " + std::to_string(id.size()) +
+    return "sensor id '" + terminalSafe(id.substr(0, kMaxSensorIdBytes)) + "...' has " + std::to_string(id.size()) +
            " bytes" + rule;
   }
   for (std::size_t i = 0; i < id.size();) {
-    char32_t cp = 0;
-    const std::size_t n = utf8At(id, i, cp);
-    if (n == 0) return "sensor id '" + escapeId(id) + "' is not valid UTF-8 (byte " + std::to_string(i + 1) + ")" + rule;
-    if (isControl(cp)) {
-      return "sensor id '" + escapeId(id) + "' has a control character (byte " + std::to_string(i + 1) + ")" + rule;
+    const std::ptrdiff_t n = utf8SequenceLength(id.substr(i));
+    if (n <= 0) return "sensor id '" + terminalSafe(id) + "' is not valid UTF-8 (byte " + std::to_string(i + 1) + ")" + rule;
+    if (isControlSequence(id.substr(i), n)) {
+      return "sensor id '" + terminalSafe(id) + "' has a control character (byte " + std::to_string(i + 1) + ")" + rule;
     }
-    i += n;
+    i += static_cast<std::size_t>(n);
   }
   return std::nullopt;
-}
-
-std::string escapeId(std::string_view text) {
-  static constexpr char kHex[] = "0123456789abcdef";
-  std::string out;
-  out.reserve(text.size());
-  for (std::size_t i = 0; i < text.size();) {
-    char32_t cp = 0;
-    const std::size_t n = utf8At(text, i, cp);
-    if (n != 0 && !isControl(cp) && cp != '\\') {
-      out.append(text.substr(i, n));
-      i += n;
-      continue;
-    }
-    if (n == 1 && cp == '\\') {
-      out += "\\\\";
-      ++i;
-      continue;
-    }
-    // A control character or a byte that is not part of a valid sequence: each byte as \xHH.
-    const std::size_t m = n == 0 ? 1 : n;
-    for (std::size_t k = 0; k < m; ++k) {
-      const auto c = static_cast<unsigned char>(text[i + k]);
-      out += "\\x";
-      out += kHex[c >> 4U];
-      out += kHex[c & 0x0FU];
-    }
-    i += m;
-  }
-  return out;
 }
 
 namespace {
@@ -266,7 +199,7 @@ Service::Imu* Service::sensorFor(std::string_view id, std::uint8_t channels) {
     if (order_.size() >= options_.max_sensors) {
       if (drops_.over_cap == 0 || reported_over_cap_ < kReportedIds) {
         ++reported_over_cap_;
-        notice("sensor id '" + escapeId(id) + "' refused: " + std::to_string(options_.max_sensors) +
+        notice("sensor id '" + terminalSafe(id) + "' refused: " + std::to_string(options_.max_sensors) +
                " sensors are live (--max-sensors); its samples are dropped and counted" +
                (reported_over_cap_ == kReportedIds ? " (further refused ids are counted, not told)" : ""));
       }
@@ -552,7 +485,7 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
   }
   for (std::size_t i = 0; i < made.size(); ++i) {
     for (std::size_t j = 0; j < i; ++j) {
-      if (made[j]->id == made[i]->id) return "sensor id '" + escapeId(made[i]->id) + "' twice";
+      if (made[j]->id == made[i]->id) return "sensor id '" + terminalSafe(made[i]->id) + "' twice";
     }
   }
   for (auto& s : made) {

@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include <imucal/service/service.hpp>
+#include <imucal/service/text.hpp>
 #include <imucal/service/state_file.hpp>
 
 namespace imucal::service {
@@ -79,13 +80,13 @@ TEST(SensorId, OneToSixtyThreeBytesOfUtf8WithoutControlCharacters) {
   };
   for (const auto& [id, why] : bad) {
     const auto got = checkSensorId(id);
-    ASSERT_TRUE(got.has_value()) << escapeId(id);
+    ASSERT_TRUE(got.has_value()) << terminalSafe(id);
     EXPECT_NE(got->find(why), std::string::npos) << *got;
     EXPECT_NE(got->find("1..63 bytes"), std::string::npos) << *got;  // the rule is said
-    for (char c : *got) EXPECT_TRUE(static_cast<unsigned char>(c) >= 0x20 && c != 0x7f) << escapeId(*got);
+    for (char c : *got) EXPECT_TRUE(static_cast<unsigned char>(c) >= 0x20 && c != 0x7f) << terminalSafe(*got);
   }
-  EXPECT_EQ(escapeId("a\x1b[2J\xff\\z\xc3\xa9"), "a\\x1b[2J\\xff\\\\z\xc3\xa9");
-  EXPECT_EQ(escapeId(std::string("\0\xc2\x85", 3)), "\\x00\\xc2\\x85");
+  EXPECT_EQ(terminalSafe("a\x1b[2J\xff\\z\xc3\xa9"), "a\\x1b[2J\\xff\\z\xc3\xa9");
+  EXPECT_EQ(terminalSafe(std::string("\0\xc2\x85", 3)), "\\x00\\xc2\\x85");
 }
 
 TEST(ServiceGate, BadIdsAreDroppedCountedAndToldOnceEachWithoutReachingTheTerminal) {
@@ -106,7 +107,7 @@ TEST(ServiceGate, BadIdsAreDroppedCountedAndToldOnceEachWithoutReachingTheTermin
   EXPECT_EQ(svc.dropped(), 400U);
   ASSERT_EQ(told.size(), bad.size());  // once per id, not per sample
   for (const std::string& line : told) {
-    for (char c : line) EXPECT_TRUE(static_cast<unsigned char>(c) >= 0x20 && c != 0x7f) << escapeId(line);
+    for (char c : line) EXPECT_TRUE(static_cast<unsigned char>(c) >= 0x20 && c != 0x7f) << terminalSafe(line);
   }
   EXPECT_NE(told[1].find("'ba\\xff'"), std::string::npos) << told[1];
   EXPECT_NE(told[2].find("'a\\x1b[2Jb'"), std::string::npos) << told[2];

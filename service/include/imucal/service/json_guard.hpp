@@ -34,8 +34,8 @@ inline constexpr std::size_t kMaxSmallJsonBytes = std::size_t{4} << 20;    ///< 
 [[nodiscard]] std::optional<std::string> jsonTextProblem(std::string_view text, std::size_t max_bytes,
                                                          int max_depth = kMaxJsonDepth);
 
-/// Bytes as they may be shown on a terminal or in a message: printable ASCII as it is, any other
-/// byte as \xNN; at most max bytes of s, then "...".
+/// At most max bytes of s as they may be shown in a message (text.hpp's terminalSafe), then "..."
+/// when s is longer.
 [[nodiscard]] std::string printableBytes(std::string_view s, std::size_t max = 64);
 
 /// The message of a JSON library exception without its "[json.exception.parse_error.101] " tag,

@@ -50,12 +50,9 @@ inline constexpr std::size_t kMaxSensorIdBytes = 63;
 
 /// Why `id` cannot be a sensor id (the service's, the state file's and --sensor-id's rule:
 /// 1..63 bytes of valid UTF-8 (no overlong form, no surrogate) without control characters
-/// (C0, DEL, C1)), or nothing. The reason quotes the id escaped (escapeId).
+/// (C0, DEL, C1)), or nothing. The reason quotes the id escaped (text.hpp's terminalSafe).
 [[nodiscard]] std::optional<std::string> checkSensorId(std::string_view id);
 
-/// `text` safe for a terminal: printable ASCII as it is, a backslash as \\, every other byte
-/// as \xHH (control bytes, and the bytes of non-ASCII characters).
-[[nodiscard]] std::string escapeId(std::string_view text);
 
 /// What the sink is told. The views and pointers are valid during the call only.
 struct ParamsUpdate {
@@ -122,7 +119,7 @@ struct ServiceOptions {
   std::size_t save_uncalibrated_max = 128;
 
   /// Told what the user should know (a refused id, the sensor cap reached): at most a few lines
-  /// per run, the ids escaped (escapeId). Empty: nothing is told.
+  /// per run, the ids escaped (terminalSafe). Empty: nothing is told.
   std::function<void(const std::string&)> on_notice;
   /// The service's clock for idle expiry [ns, monotonic]; empty: std::chrono::steady_clock.
   std::function<std::int64_t()> clock_ns;
