@@ -34,6 +34,8 @@
 #include <imucal/service/span_clock.hpp>
 #include <imucal/service/state_file.hpp>
 
+#include "scenario_steps.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -41,20 +43,6 @@ namespace imucal::service {
 namespace {
 
 namespace fs = std::filesystem;
-
-/// The default service scenario (tumble 60 s, still 20 s, tumble with a disturbance 60 s, still
-/// 30 s, then the drifting hard iron), seeded.
-std::vector<sim::ScenarioStep> scenario(std::uint64_t seed, double seconds) {
-  sim::ScenarioOptions so = sim::defaultServiceScenario();
-  so.base.seed = seed;
-  so.duration_s = seconds;
-  auto gen = sim::ScenarioGenerator::create(so);
-  EXPECT_TRUE(gen.ok());
-  sim::ScenarioGenerator g = std::move(gen).value();
-  std::vector<sim::ScenarioStep> out;
-  while (!g.done()) out.push_back(g.next());
-  return out;
-}
 
 struct Truth {
   sim::SensorTruth accel, mag;

@@ -19,20 +19,10 @@
 #include <imucal/service/text.hpp>
 #include <imucal/service/state_file.hpp>
 
+#include "scenario_steps.hpp"
+
 namespace imucal::service {
 namespace {
-
-std::vector<sim::ScenarioStep> scenario(std::uint64_t seed, double seconds) {
-  sim::ScenarioOptions so = sim::defaultServiceScenario();
-  so.base.seed = seed;
-  so.duration_s = seconds;
-  auto gen = sim::ScenarioGenerator::create(so);
-  EXPECT_TRUE(gen.ok());
-  sim::ScenarioGenerator g = std::move(gen).value();
-  std::vector<sim::ScenarioStep> out;
-  while (!g.done()) out.push_back(g.next());
-  return out;
-}
 
 /// A plausible 9-DOF sample at t [ns] (the values do not matter here, only that the gate keeps them).
 Sample plain(std::int64_t t_ns) {
