@@ -82,25 +82,6 @@ bool elapsed(std::int64_t t, std::int64_t since, std::int64_t period) {
 
 }  // namespace
 
-std::optional<std::string> checkSensorId(std::string_view id) {
-  const std::string rule =
-      ": a sensor id has 1.." + std::to_string(kMaxSensorIdBytes) + " bytes of UTF-8 without control characters";
-  if (id.empty()) return "sensor id is empty" + rule;
-  if (id.size() > kMaxSensorIdBytes) {
-    return "sensor id '" + terminalSafe(id.substr(0, kMaxSensorIdBytes)) + "...' has " + std::to_string(id.size()) +
-           " bytes" + rule;
-  }
-  for (std::size_t i = 0; i < id.size();) {
-    const std::ptrdiff_t n = utf8SequenceLength(id.substr(i));
-    if (n <= 0) return "sensor id '" + terminalSafe(id) + "' is not valid UTF-8 (byte " + std::to_string(i + 1) + ")" + rule;
-    if (isControlSequence(id.substr(i), n)) {
-      return "sensor id '" + terminalSafe(id) + "' has a control character (byte " + std::to_string(i + 1) + ")" + rule;
-    }
-    i += static_cast<std::size_t>(n);
-  }
-  return std::nullopt;
-}
-
 namespace {
 
 /// corrected mag [µT] = A·(m − b)·scale: the field asked for, or the ellipsoid's own size in µT.

@@ -1,5 +1,5 @@
 #include <imucal/service/state_file.hpp>
-#include <imucal/service/service.hpp>  // checkSensorId
+#include <imucal/service/text.hpp>  // checkSensorId
 
 #include <imucal/service/json_guard.hpp>
 #include <imucal/version.hpp>

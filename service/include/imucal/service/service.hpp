@@ -19,6 +19,7 @@
 #include <imucal/estimator/online_pipeline.hpp>
 #include <imucal/estimator/types.hpp>
 #include <imucal/service/state_file.hpp>
+#include <imucal/service/text.hpp>
 
 #include <array>
 #include <cstdint>
@@ -44,15 +45,6 @@ struct FullScale {
   double mag_uT = 4900.0;
   friend bool operator==(const FullScale&, const FullScale&) = default;
 };
-
-/// sensor_id: 1..63 bytes (the IDL's string<63>).
-inline constexpr std::size_t kMaxSensorIdBytes = 63;
-
-/// Why `id` cannot be a sensor id (the service's, the state file's and --sensor-id's rule:
-/// 1..63 bytes of valid UTF-8 (no overlong form, no surrogate) without control characters
-/// (C0, DEL, C1)), or nothing. The reason quotes the id escaped (text.hpp's terminalSafe).
-[[nodiscard]] std::optional<std::string> checkSensorId(std::string_view id);
-
 
 /// What the sink is told. The views and pointers are valid during the call only.
 struct ParamsUpdate {

@@ -11,6 +11,7 @@
 // a stray continuation byte, a truncated or overlong sequence, a surrogate, a code point beyond
 // U+10FFFF).
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -32,5 +33,13 @@ std::size_t appendTerminalSafe(std::string& out, std::string_view s, bool keep_l
 
 /// `text` escaped by the rule above.
 [[nodiscard]] std::string terminalSafe(std::string_view text, bool keep_line_breaks = false);
+
+/// sensor_id: 1..63 bytes (the IDL's string<63>).
+inline constexpr std::size_t kMaxSensorIdBytes = 63;
+
+/// Why `id` cannot be a sensor id (the service's, the state file's and --sensor-id's rule:
+/// 1..63 bytes of valid UTF-8 (no overlong form, no surrogate) without control characters
+/// (C0, DEL, C1)), or nothing. The reason quotes the id escaped (terminalSafe).
+[[nodiscard]] std::optional<std::string> checkSensorId(std::string_view id);
 
 }  // namespace imucal::service

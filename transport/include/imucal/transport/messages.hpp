@@ -5,7 +5,7 @@
 #include <imucal/estimator/calibration.hpp>
 #include <imucal/estimator/online_ellipsoid.hpp>
 #include <imucal/estimator/types.hpp>
-#include <imucal/service/service.hpp>  // checkSensorId
+#include <imucal/service/text.hpp>  // checkSensorId
 
 #include <cstdint>
 #include <string>
