@@ -151,8 +151,8 @@ RunLoopResult runSourceLoop(Service& service, hw::SampleSource& source, const Ru
     const Sample& s = *r.value();
     const std::optional<std::int64_t> last_t = prev_t;  // the stamp before this sample's
     if (s.has(Channel::time)) {
-      if (prev_t && s.t_ns - *prev_t > res.largest_gap_ns) {
-        res.largest_gap_ns = s.t_ns - *prev_t;
+      if (prev_t && saturatingSub(s.t_ns, *prev_t) > res.largest_gap_ns) {
+        res.largest_gap_ns = saturatingSub(s.t_ns, *prev_t);
         res.gap_after_ns = *prev_t;
       }
       prev_t = s.t_ns;
@@ -168,14 +168,14 @@ RunLoopResult runSourceLoop(Service& service, hw::SampleSource& source, const Ru
         t0 = s.t_ns;
         pace0 = now;
       }
-      const std::int64_t dt = s.t_ns - *t0;
+      const std::int64_t dt = saturatingSub(s.t_ns, *t0);
       if (o.speed > 0.0) {
         const auto due = pace0 + seconds(static_cast<double>(dt) * 1e-9 / o.speed);
         if (const auto wait = due - Clock::now(); wait > std::chrono::seconds(10) && o.on_notice) {
           // Paced, a pause in the stamps is a pause of the run: said, so it is not taken for a hang.
           o.on_notice(source.describe() + ": waiting " + std::to_string(std::chrono::duration<double>(wait).count()) +
                       " s for the sample stamped t = " + std::to_string(static_cast<double>(s.t_ns) * 1e-9) + " s (" +
-                      std::to_string(static_cast<double>(s.t_ns - last_t.value_or(*t0)) * 1e-9) +
+                      std::to_string(static_cast<double>(saturatingSub(s.t_ns, last_t.value_or(*t0))) * 1e-9) +
                       " s after the one before): a pause in the recording or a corrupt stamp; --speed max does not wait");
         }
         for (auto t = Clock::now(); t < due && !stop.stopped() && res.ok; t = Clock::now()) {

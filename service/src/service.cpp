@@ -117,8 +117,9 @@ std::optional<std::string> ServiceOptions::validate() const {
   if (auto why = online.validate()) return why;
   const auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
   if (!positive(change_fraction)) return "change_fraction must be a finite number above 0";
-  if (!positive(status_period_s) || !positive(gyro_decide_period_s)) {
-    return "status_period_s and gyro_decide_period_s must be finite and above 0 [s]";
+  if (!positive(status_period_s) || !positive(gyro_decide_period_s) || status_period_s > 1e6 ||
+      gyro_decide_period_s > 1e6) {
+    return "status_period_s and gyro_decide_period_s must be above 0 and at most 1e6 s [s]";
   }
   if (!positive(gyro_gate.bias_std_max_dps) || !positive(gyro_gate.scale_std_max)) {
     return "the gyro gate's bias and scale std thresholds must be finite and above 0";

@@ -1049,6 +1049,20 @@ TEST(SpanClock, SampleTimeWhileSamplesComeHostTimeWhileTheSourceIsQuiet) {
   EXPECT_EQ(c.spanNs(t0 + milliseconds(3701)), 2'500'000'000);
 }
 
+TEST(SpanClock, StampsAtTheInt64LimitsSaturateInsteadOfWrapping) {
+  // Issue 17: stamps near ±9.2e18 ns (a corrupt file, a hostile peer) overflowed the span's and
+  // the run loop's differences (undefined behaviour; in practice a wrapped, negative span that
+  // --duration never reached).
+  const auto t0 = SpanClock::Clock::now();
+  SpanClock c(t0);
+  c.sample(t0, std::numeric_limits<std::int64_t>::min() + 1);
+  c.sample(t0, std::numeric_limits<std::int64_t>::max());
+  EXPECT_EQ(c.spanNs(t0), std::numeric_limits<std::int64_t>::max());
+  EXPECT_EQ(c.spanNs(t0 + std::chrono::seconds(1)), std::numeric_limits<std::int64_t>::max());
+  EXPECT_EQ(imucal::service::saturatingSub(std::numeric_limits<std::int64_t>::min(), 1), std::numeric_limits<std::int64_t>::min());
+  EXPECT_EQ(imucal::service::saturatingSub(5, 7), -2);
+}
+
 TEST(SpanClock, WithoutStampsTheSpanIsHostTimeFromTheFirstSample) {
   const SpanClock::Clock::time_point t0{};
   SpanClock c(t0);

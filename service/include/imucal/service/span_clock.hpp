@@ -5,9 +5,24 @@
 // still ends the command at --duration.
 #include <chrono>
 #include <cstdint>
+#include <limits>
 #include <optional>
 
 namespace imucal::service {
+
+/// a − b, saturated at the int64 limits (stamps from a file or a peer can be anywhere) [ns].
+[[nodiscard]] inline std::int64_t saturatingSub(std::int64_t a, std::int64_t b) {
+  std::int64_t d = 0;
+  if (__builtin_sub_overflow(a, b, &d)) return a > b ? std::numeric_limits<std::int64_t>::max() : std::numeric_limits<std::int64_t>::min();
+  return d;
+}
+
+/// a + b, saturated at the int64 limits [ns].
+[[nodiscard]] inline std::int64_t saturatingAdd(std::int64_t a, std::int64_t b) {
+  std::int64_t d = 0;
+  if (__builtin_add_overflow(a, b, &d)) return b > 0 ? std::numeric_limits<std::int64_t>::max() : std::numeric_limits<std::int64_t>::min();
+  return d;
+}
 
 class SpanClock {
  public:
@@ -23,15 +38,15 @@ class SpanClock {
       timed_ = t_ns.has_value();
       t0_ns_ = t_ns.value_or(0);
     } else if (t_ns && timed_) {
-      span_ns_ = *t_ns - t0_ns_;
+      span_ns_ = saturatingSub(*t_ns, t0_ns_);
     } else {
-      span_ns_ += std::chrono::duration_cast<std::chrono::nanoseconds>(now - last_host_).count();
+      span_ns_ = saturatingAdd(span_ns_, std::chrono::duration_cast<std::chrono::nanoseconds>(now - last_host_).count());
     }
     last_host_ = now;
   }
   /// The span at host time `now` [ns]: the last sample's, plus the host time since it.
   [[nodiscard]] std::int64_t spanNs(Clock::time_point now) const {
-    return span_ns_ + std::chrono::duration_cast<std::chrono::nanoseconds>(now - last_host_).count();
+    return saturatingAdd(span_ns_, std::chrono::duration_cast<std::chrono::nanoseconds>(now - last_host_).count());
   }
 
  private:
