@@ -80,10 +80,6 @@ bool elapsed(std::int64_t t, std::int64_t since, std::int64_t period) {
   return d >= period;
 }
 
-}  // namespace
-
-namespace {
-
 /// corrected mag [µT] = A·(m − b)·scale: the field asked for, or the ellipsoid's own size in µT.
 double magScale(const Calibration& c, double field_uT) {
   return (field_uT > 0.0 ? field_uT : c.ellipsoid().sensorRadius()) / c.radius;
