@@ -627,7 +627,9 @@ std::optional<std::string> saveStateFile(const std::string& path, const ServiceS
       if (!renamed) ::unlink(name.c_str());
     }
   } guard{tmp, fd};
-  const auto failed = [&](const char* what) { return tmp + ": " + what + " failed: " + std::strerror(errno); };
+  const auto failed = [&](const char* what) {
+    return path + ": not saved (the file is left as it was): " + what + " of " + tmp + " failed: " + std::strerror(errno);
+  };
   if (::fchmod(fd, 0644) != 0) return failed("chmod");  // mkstemp makes 0600; as a plain open did
   const std::string& body = text.value();
   std::size_t off = 0;

@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cerrno>
 #include <csignal>
 #include <cctype>
+#include <cstring>
 #include <filesystem>
 #include <sstream>
 #include <string>
@@ -13,6 +15,8 @@
 #include <vector>
 
 #include <imucal/service/state_file.hpp>
+
+#include <sys/resource.h>
 #include "cli_harness.hpp"
 
 namespace {
@@ -258,6 +262,41 @@ TEST_F(Run, ASecondRunOnTheSameStateFileIsRefusedNamingTheHoldersPid) {
   // Once the holder has gone, the file is free again (the lock goes with the process).
   const Finished third = run({"--speed", "max", "--duration", "5", "--state", st});
   EXPECT_EQ(third.exit_code, 0) << third.err;
+}
+
+// Issue 17 (the disk-full result kept): saves that cannot be written (here a file-size limit,
+// RLIMIT_FSIZE with SIGXFSZ ignored, so write() fails with EFBIG as it fails with ENOSPC on a
+// full disk) are reported, the run serves every sample meanwhile, a failed final save is exit 1,
+// and the state saved before is left byte for byte, with no temporary file behind.
+TEST_F(Run, SavesThatCannotBeWrittenAreReportedTheRunServesOnAndTheOldStateStays) {
+  const fs::path st = file("state.json");
+  ASSERT_EQ(run({"--speed", "max", "--duration", "5", "--state", st}).exit_code, 0);
+  const std::string saved = readFile(st);
+  ASSERT_GT(saved.size(), 8U * 1024U);
+  rlimit old{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+  rlimit small = old;
+  small.rlim_cur = 4 * 1024;  // [bytes]: below any state, above the lock file and stderr
+  struct sigaction ignore {};
+  struct sigaction old_xfsz {};
+  ignore.sa_handler = SIG_IGN;
+  ASSERT_EQ(::sigaction(SIGXFSZ, &ignore, &old_xfsz), 0);
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  Child c = start({"--speed", "max", "--duration", "60", "--state", st});  // inherits both
+  ::setrlimit(RLIMIT_FSIZE, &old);
+  ::sigaction(SIGXFSZ, &old_xfsz, nullptr);
+  const Finished f = waitChild(c);
+  EXPECT_EQ(f.exit_code, 1) << f.err;
+  EXPECT_NE(f.err.find("imucal run: " + st.string() + ": not saved (the file is left as it was): write of " +
+                       st.string() + ".tmp."),
+            std::string::npos) << f.err;
+  EXPECT_NE(f.err.find(std::string(" failed: ") + std::strerror(EFBIG)), std::string::npos) << f.err;
+  EXPECT_NE(f.err.find("still serving, next try in 1 s"), std::string::npos) << f.err;
+  EXPECT_NE(f.err.find("imu0: 3250 samples"), std::string::npos) << f.err;  // 5 s resumed + 60 s at 50 Hz
+  EXPECT_EQ(readFile(st), saved);
+  for (const auto& e : fs::directory_iterator(st.parent_path())) {
+    EXPECT_EQ(e.path().filename().string().rfind("state.json.tmp", 0), std::string::npos) << e.path();
+  }
 }
 
 TEST_F(Run, AJumpInTheStampsIsReportedAndATimeGoingBackStopsTheReplayAtItsLine) {
