@@ -124,7 +124,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::string id = "imu0";
   std::int64_t t = 0;
   std::size_t samples = 0;
-  constexpr std::size_t kMaxSamples = 20000;  // keeps an input below ~0.1 s
+  constexpr std::size_t kMaxSamples = 20000;  // an input: ~0.1 s built with g++ -O2, ~1 s under the sanitizers
   std::uint32_t phase = 0;
   while (!in.empty() && samples < kMaxSamples) {
     const std::uint8_t kind = in.u8();
