@@ -111,9 +111,12 @@ TEST(DdsLoop, EverySampleOfASlowStreamAndOfABurstIsCorrectedOnceInOrder) {
     ASSERT_EQ(v.size(), n) << id;
     for (std::size_t k = 0; k < n; ++k) ASSERT_EQ(v[k], data[k].t_ns) << id << " sample " << k;
   }
-  // Every corrected sample was flushed: at least one flush, and no more than one per sample.
+  // Every corrected sample was flushed: at least one flush, and at most two per batch (a lone
+  // sample's corrected vector is flushed before the estimators run, and the batch's params and
+  // status after them), so at most two per sample however the samples fell into batches (CI
+  // once saw 3112 flushes for 3030 samples: lone samples on a slow machine).
   EXPECT_GE(sink.flushes(), 1U);
-  EXPECT_LE(sink.flushes(), written);
+  EXPECT_LE(sink.flushes(), 2 * written);
 }
 
 }  // namespace
