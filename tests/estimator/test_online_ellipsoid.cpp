@@ -34,6 +34,17 @@
 namespace imucal {
 namespace {
 
+/// A smooth full-sphere tumble of the simulator at its defaults (50 Hz), seeded.
+sim::TumbleData smoothTumble(std::size_t samples, std::uint64_t seed) {
+  sim::TumbleOptions o;
+  o.samples = samples;
+  o.seed = seed;
+  o.path = sim::Path::smooth;
+  auto data = sim::simulateTumble(o);
+  EXPECT_TRUE(data.ok()) << data.error();
+  return std::move(data).value();
+}
+
 constexpr double kZ999 = 3.2905;  // two-sided 99.9 % normal quantile
 constexpr double kRatioChi2Factor = 1.46;  // sqrt(χ²_{0.999}(24)/24), 8 seeds × 3 axes
 
@@ -606,13 +617,8 @@ TEST(OnlineEllipsoidPartialCoverage, AThinBandNeverCollapsesAndIsNotCalibrated) 
 // --- bad input ----------------------------------------------------------------------------------
 
 TEST(OnlineEllipsoidInput, NonFiniteSamplesAndNonIncreasingTimesAreRejectedAndLeaveTheState) {
-  sim::TumbleOptions o;
-  o.samples = 1200;
-  o.seed = 43;
-  o.path = sim::Path::smooth;
-  auto data = sim::simulateTumble(o);
-  ASSERT_TRUE(data.ok());
-  const auto& s = data.value().samples;
+  const sim::TumbleData tumble = smoothTumble(1200, 43);
+  const auto& s = tumble.samples;
   OnlineEllipsoid clean;
   OnlineEllipsoid dirty;
   const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -711,13 +717,8 @@ TEST(OnlineEllipsoidInput, HugeFiniteSamplesIntoACalibratedSensorAreRejectedAndL
   // Issue 17: one raw value of 1e80 (1e160 into a long-calibrated sensor) overflowed the power
   // sums to infinity, and the saved state could not be loaded again. Such a sample is now
   // rejected as non-finite before anything changes.
-  sim::TumbleOptions o;
-  o.samples = 3000;
-  o.seed = 5;
-  o.path = sim::Path::smooth;
-  auto data = sim::simulateTumble(o);
-  ASSERT_TRUE(data.ok());
-  const auto& s = data.value().samples;
+  const sim::TumbleData tumble = smoothTumble(3000, 5);
+  const auto& s = tumble.samples;
   OnlineEllipsoid est;
   for (const Sample& x : s) (void)est.update(x.accel_g, x.t_ns);
   ASSERT_EQ(est.estimate().state, OnlineState::calibrated) << est.estimate().reason;
@@ -737,13 +738,8 @@ TEST(OnlineEllipsoidInput, HugeFiniteSamplesIntoACalibratedSensorAreRejectedAndL
 
 TEST(OnlineEllipsoidInput, HugeFiniteSamplesAtTheStartLeaveEveryStatisticFinite) {
   // Into the start window (held, then rejected there) and into a converging estimator.
-  sim::TumbleOptions o;
-  o.samples = 3000;
-  o.seed = 6;
-  o.path = sim::Path::smooth;
-  auto data = sim::simulateTumble(o);
-  ASSERT_TRUE(data.ok());
-  const auto& s = data.value().samples;
+  const sim::TumbleData tumble = smoothTumble(3000, 6);
+  const auto& s = tumble.samples;
   for (const std::size_t at : {std::size_t{0}, std::size_t{4}, std::size_t{60}, std::size_t{200}}) {
     OnlineEllipsoid est;
     for (std::size_t k = 0; k < s.size(); ++k) {
@@ -793,13 +789,7 @@ double moveInStd(const FinalFit& f, const FinalFit& clean) {
 /// with `spoil` applied; the final calibration's move in units of the clean run's std.
 template <class Spoil>
 double outlierMove(std::uint64_t seed, int sensor, Spoil spoil, FinalFit* out = nullptr) {
-  sim::TumbleOptions o;
-  o.samples = 3000;
-  o.seed = seed;
-  o.path = sim::Path::smooth;
-  auto data = sim::simulateTumble(o);
-  EXPECT_TRUE(data.ok());
-  const sim::TumbleData& d = data.value();
+  const sim::TumbleData d = smoothTumble(3000, seed);
   const double radius = sensor == 0 ? d.accel.v_world.norm() : d.mag.v_world.norm();
   std::vector<Vec3> m;
   std::vector<std::int64_t> t;
@@ -884,13 +874,8 @@ TEST(OnlineEllipsoidRobustStart, AScaledBurstAtTheStartIsLeftByARestartAndNotKep
 }
 
 TEST(OnlineEllipsoidRobustStart, AStateSavedInTheStartWindowContinuesExactly) {
-  sim::TumbleOptions o;
-  o.samples = 600;
-  o.seed = 8;
-  o.path = sim::Path::smooth;
-  auto data = sim::simulateTumble(o);
-  ASSERT_TRUE(data.ok());
-  const auto& s = data.value().samples;
+  const sim::TumbleData tumble = smoothTumble(600, 8);
+  const auto& s = tumble.samples;
   OnlineEllipsoid whole;
   OnlineEllipsoid first;
   for (std::size_t k = 0; k < 30; ++k) {
