@@ -188,6 +188,15 @@ const char* name(UpdateStatus s) {
   return "unknown";
 }
 
+const char* name(RestartCause c) {
+  switch (c) {
+    case RestartCause::gate_run: return "gate_run";
+    case RestartCause::change: return "change";
+    case RestartCause::diverged: return "diverged";
+  }
+  return "unknown";
+}
+
 const char* name(OnlineState s) {
   switch (s) {
     case OnlineState::collecting: return "collecting";
@@ -357,7 +366,7 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
       // Not a passing disturbance: the sensor itself changed (re-magnetised, remounted), or the
       // start was wrong. Start again from nothing rather than defend a calibration that no
       // longer holds.
-      restart("the field changed: " + std::to_string(gated_in_a_row_) +
+      restart(RestartCause::gate_run, t_ns, "the field changed: " + std::to_string(gated_in_a_row_) +
               " samples in a row failed the gate; calibrating again");
     }
     return UpdateStatus::rejected_gate;
@@ -378,7 +387,7 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
                     "(the sensor changed?); calibrating again",
                     opt_.change_level, change_cusum_);
       ++counters_.restarts;
-      restart(why);
+      restart(RestartCause::change, t_ns, why);
       return UpdateStatus::rejected_change;
     }
   }
@@ -528,11 +537,12 @@ bool OnlineEllipsoid::solve() {
   return ok;
 }
 
-void OnlineEllipsoid::restart(const std::string& why) {
+void OnlineEllipsoid::restart(RestartCause cause, std::int64_t t_ns, const std::string& why) {
   const OnlineCounters counters = counters_;
   *this = OnlineEllipsoid(opt_);
   counters_ = counters;
   estimate_.reason = why;
+  last_restart_ = RestartEvent{t_ns, cause, why};
 }
 
 Vec10 OnlineEllipsoid::algebraicOf(const Vec9& th) const {
@@ -1068,6 +1078,7 @@ OnlineEllipsoidState OnlineEllipsoid::saveState() const {
   s.drift_var = drift_var_;
   s.estimate = estimate_;
   s.counters = counters_;
+  s.last_restart = last_restart_;
   return s;
 }
 
@@ -1166,6 +1177,7 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
                                           estimate_.cal.sensorRadius()
                                     : 0.0;
   counters_ = s.counters;
+  last_restart_ = s.last_restart;
   return std::nullopt;
 }
 

@@ -221,6 +221,22 @@ enum class OnlineState : std::uint8_t {
 };
 [[nodiscard]] const char* name(OnlineState s);
 
+/// Why an OnlineEllipsoid started again from nothing.
+enum class RestartCause : std::uint8_t {
+  gate_run,  ///< reset_after_gated samples in a row failed the gate (re-magnetised, remounted)
+  change,    ///< the change detector (CUSUM of r²/σ̂²) fired: new data disagree with the calibration
+  diverged,  ///< the estimate could not be kept (a solve that stays non-finite or indefinite)
+};
+/// A short stable name ("gate_run", "change", "diverged") for status, traces and JSON.
+[[nodiscard]] const char* name(RestartCause c);
+
+/// One restart: when (the stamp of the sample that caused it), why, and in words.
+struct RestartEvent {
+  std::int64_t t_ns = 0;                      ///< stamp of the sample that caused it [ns]
+  RestartCause cause = RestartCause::gate_run;
+  std::string reason;                         ///< in words, with the figures that decided it
+};
+
 struct OnlineCounters {
   std::uint64_t applied = 0;
   std::uint64_t rejected_nonfinite = 0;
@@ -281,6 +297,7 @@ struct OnlineEllipsoidState {
   double drift_var = 0.0;  ///< drift variance in the reported covariance [sensor unit²]
   OnlineEstimate estimate;
   OnlineCounters counters;
+  std::optional<RestartEvent> last_restart;  ///< the latest restart, if any
 };
 
 class OnlineEllipsoid {
@@ -302,6 +319,9 @@ class OnlineEllipsoid {
   bool solve();
 
   [[nodiscard]] const OnlineCounters& counters() const { return counters_; }
+  /// The latest restart, if there was one (counters().restarts counts them all). A caller that
+  /// reports events compares counters().restarts with the count it saw last.
+  [[nodiscard]] const std::optional<RestartEvent>& lastRestart() const { return last_restart_; }
   /// Changes whenever the estimate or its covariance changed (a solve, or the drift variance
   /// growing while no sample is accepted): hand the calibration on when it differs.
   [[nodiscard]] std::uint64_t revision() const { return counters_.solves + counters_.drift_refreshes; }
@@ -336,7 +356,7 @@ class OnlineEllipsoid {
   bool solveOnce();
   static bool coldNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v);
   bool refineNullVector(const std::array<Mat10, 3>& psi, double& s2, Vec10& v) const;
-  void restart(const std::string& why);
+  void restart(RestartCause cause, std::int64_t t_ns, const std::string& why);
   void ageDrift(double dt_s);
   [[nodiscard]] double driftVariance() const;
   void applyDrift(double v);
@@ -397,6 +417,7 @@ class OnlineEllipsoid {
   double drift_scale_sq_ = 0.0;      ///< (wander·sensor radius)² of the last solve [sensor unit²]
   OnlineEstimate estimate_;
   OnlineCounters counters_;
+  std::optional<RestartEvent> last_restart_;
 };
 
 }  // namespace imucal
