@@ -99,10 +99,15 @@ void OnlinePipeline::startGyro() {
   if (run_.mag) mag_handed_ = run_.mag->revision();
 }
 
-bool OnlinePipeline::moved(Sensor k) {
+bool OnlinePipeline::moved(Sensor k, PipelineChanges* ch) {
   const OnlineEllipsoid& e = k == Sensor::accel ? *run_.accel : *run_.mag;
   const auto i = static_cast<std::size_t>(k);
-  const bool m = e.revision() != seen_revision_[i] || e.counters().restarts != seen_restarts_[i];
+  const bool restarted = e.counters().restarts != seen_restarts_[i];
+  const bool m = e.revision() != seen_revision_[i] || restarted;
+  if (ch != nullptr) {
+    ch->ellipsoid[i] = m;
+    ch->restart[i] = restarted;
+  }
   seen_revision_[i] = e.revision();
   seen_restarts_[i] = e.counters().restarts;
   return m;
@@ -135,8 +140,8 @@ PipelineChanges OnlinePipeline::update(const Sample& s) {
     }
     (void)run_.gyro->update(s);
   }
-  if (run_.accel) ch.ellipsoid[static_cast<std::size_t>(Sensor::accel)] = moved(Sensor::accel);
-  if (run_.mag) ch.ellipsoid[static_cast<std::size_t>(Sensor::mag)] = moved(Sensor::mag);
+  if (run_.accel) (void)moved(Sensor::accel, &ch);
+  if (run_.mag) (void)moved(Sensor::mag, &ch);
   ++samples_;
   return ch;
 }

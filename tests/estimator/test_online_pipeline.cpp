@@ -200,6 +200,45 @@ TEST(OnlinePipeline, UpdateReportsEachSolveAndRestartAndTheGyroStartOnce) {
   EXPECT_GT(handovers, 0U);
 }
 
+TEST(OnlinePipeline, SaysWhichEllipsoidRestartedOnTheSampleItRestartedOn) {
+  // Issue 18: a hard-iron step (0.41 of the field, in one sample) after 120 s of tumbling restarts
+  // the mag estimator; update() says so on that sample and only then, and never for the accel.
+  sim::ScenarioOptions so;
+  so.base.seed = 43;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(120.0), sim::Segment::tumble(30.0)};
+  so.hard_iron_drift = sim::HardIronDrift{120.0, 0.02, Vec3(15.0, -10.0, 8.0)};
+  auto gen = sim::ScenarioGenerator::create(so);
+  ASSERT_TRUE(gen.ok()) << gen.error();
+  sim::ScenarioGenerator g = std::move(gen).value();
+  OnlineSettings settings;
+  settings.accel_radius = g.accel().radius();
+  settings.mag_radius = g.mag().radius();
+  OnlinePipeline pipe(settings, 1 | 2 | 4 | 8);
+  std::size_t restarts_seen = 0;
+  std::int64_t first_t = -1;
+  while (!g.done()) {
+    const Sample s = g.next().sample;
+    const std::uint64_t before = pipe.run().mag ? pipe.run().mag->counters().restarts : 0;
+    const PipelineChanges ch = pipe.update(s);
+    const bool moved = pipe.run().mag->counters().restarts != before;
+    ASSERT_EQ(ch.restarted(Sensor::mag), moved) << "t = " << s.t_ns;
+    EXPECT_FALSE(ch.restarted(Sensor::accel));
+    EXPECT_FALSE(ch.restarted(Sensor::gyro));
+    if (moved) {
+      EXPECT_TRUE(ch.changed(Sensor::mag));
+      ASSERT_TRUE(pipe.run().mag->lastRestart().has_value());
+      EXPECT_EQ(pipe.run().mag->lastRestart()->t_ns, s.t_ns);
+      if (first_t < 0) first_t = s.t_ns;
+      ++restarts_seen;
+    }
+  }
+  EXPECT_GE(restarts_seen, 1U);
+  EXPECT_EQ(restarts_seen, pipe.run().mag->counters().restarts);
+  EXPECT_GE(first_t, 120'000'000'000);
+  EXPECT_EQ(pipe.run().accel->counters().restarts, 0U);
+}
+
 TEST(OnlinePipeline, HugeValuesInEveryChannelLeaveEveryEstimatorAsItWasAndAreCounted) {
   // Issue 17: 1e160 in a raw sample (1e80 before calibration) overflowed the ellipsoids' power
   // sums and made the state unloadable. Fed to the pipeline directly (no range check before it),

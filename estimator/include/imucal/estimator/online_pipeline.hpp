@@ -49,9 +49,13 @@ struct PipelineChanges {
   /// By Sensor (accel, mag; gyro unused): the ellipsoid solved anew, restarted, or its drift
   /// model grew the covariance at rest (OnlineEllipsoid::revision() or counters().restarts moved).
   std::array<bool, 3> ellipsoid{};
+  /// By Sensor (accel, mag): the ellipsoid restarted on this sample (counters().restarts moved;
+  /// its lastRestart() says when and why). A restart also sets `ellipsoid`.
+  std::array<bool, 3> restart{};
   bool gyro_started = false;   ///< the gyro filter was created by this sample
   bool gyro_handover = false;  ///< a new accel or mag calibration was handed to the gyro filter
   [[nodiscard]] bool changed(Sensor s) const { return ellipsoid[static_cast<std::size_t>(s)]; }
+  [[nodiscard]] bool restarted(Sensor s) const { return restart[static_cast<std::size_t>(s)]; }
 };
 
 /// The estimators of the channels given at construction (a bit mask of Channel values) and of
@@ -80,8 +84,9 @@ class OnlinePipeline {
   void startGyro();
   /// Creates the estimators of the channels in `channels` that have none yet.
   void addChannels(std::uint8_t channels);
-  /// Marks the ellipsoid's revision and restarts as seen; true when they moved.
-  bool moved(Sensor k);
+  /// Marks the ellipsoid's revision and restarts as seen; true when they moved (in ch, when given:
+  /// which of them).
+  bool moved(Sensor k, PipelineChanges* ch = nullptr);
   OnlineSettings settings_;
   std::uint8_t channels_ = 0;
   bool want_gyro_ = false;
