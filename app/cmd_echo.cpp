@@ -128,11 +128,19 @@ std::string line(const tp::StatusMessage& m, bool json) {
                 {"quality", qualityJson(m.quality)},
                 {"estimate", calibrationJson(m.estimate, m.kind)},
                 {"accepted_version", m.accepted_version},
-                {"writer", m.writer}});
+                {"writer", m.writer},
+                {"restarts", m.restarts},
+                {"restart", m.restarts == 0 ? Json(nullptr)
+                                            : Json{{"stamp_ns", m.restart_stamp_ns},
+                                                   {"cause", m.restart_cause},
+                                                   {"reason", m.restart_reason}}}});
   }
   return "status " + terminalSafe(m.sensor_id) + " " + name(m.kind) + " " + name(m.state) +
          (m.kind == Sensor::gyro ? " samples=" + num(m.quality.samples) : qualityText(m.quality, m.kind)) +
-         " accepted=v" + std::to_string(m.accepted_version) + " (" + terminalSafe(m.reason) + ")";
+         " accepted=v" + std::to_string(m.accepted_version) + " (" + terminalSafe(m.reason) + ")" +
+         (m.restarts == 0 ? std::string()
+                          : " restarts=" + std::to_string(m.restarts) + " last=" + terminalSafe(m.restart_cause) +
+                                "@" + std::to_string(m.restart_stamp_ns) + "ns (" + terminalSafe(m.restart_reason) + ")");
 }
 
 std::string line(const tp::CorrectedMessage& m, bool json) {

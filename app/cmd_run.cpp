@@ -96,17 +96,34 @@ std::string sensorLine(const service::SensorSummary& m) {
     os << " | accel " << shortState(m.state[0]) << " cov " << 100 * m.accel_coverage << "%";
     os.precision(3);
     os << " res " << m.accel_residual << " g v" << m.version[0];
+    if (m.restarts[0] > 0) os << " restarts " << m.restarts[0];
   }
   if (m.present[2]) {
     os.precision(0);
     os << " | mag " << shortState(m.state[2]) << " cov " << 100 * m.mag_coverage << "%";
     os.precision(2);
     os << " res " << m.mag_residual << " uT v" << m.version[2];
+    if (m.restarts[2] > 0) os << " restarts " << m.restarts[2];
   }
   if (m.present[1]) os << " | gyro " << shortState(m.state[1]) << " v" << m.version[1];
   if (m.nonfinite > 0) os << " | " << m.nonfinite << " with NaN/inf rejected";
   if (m.out_of_range > 0) os << " | " << m.out_of_range << " with values out of range left out";
   return os.str();
+}
+
+/// The exit summary's lines on the latest restart of each estimator that restarted.
+std::string restartLines(const service::SensorSummary& m) {
+  std::string out;
+  for (Sensor k : {Sensor::accel, Sensor::mag}) {
+    const auto& r = m.last_restart[index(k)];
+    if (!r) continue;
+    char t[48];
+    std::snprintf(t, sizeof t, "%.3f", static_cast<double>(r->t_ns) * 1e-9);
+    out += "  " + terminalSafe(m.id) + " " + name(k) + ": " + std::to_string(m.restarts[index(k)]) +
+           (m.restarts[index(k)] == 1 ? " restart" : " restarts") + ", the latest at t = " + t + " s (" +
+           name(r->cause) + "): " + terminalSafe(r->reason) + "\n";
+  }
+  return out;
 }
 
 /// The live status on a terminal: one line per sensor (an aggregate beyond 8 sensors), redrawn.
@@ -291,7 +308,7 @@ int runRun(const RunArgs& a) {
     };
   }
   const service::RunLoopResult res = src ? service::runSourceLoop(svc, *src, lo, stop) : transport::runDdsLoop(svc, *raw_reader, lo, stop);
-  for (const auto& m : svc.summary()) std::cerr << sensorLine(m) << '\n';
+  for (const auto& m : svc.summary()) std::cerr << sensorLine(m) << '\n' << restartLines(m);
   std::cerr << "imucal run: " << counted(res.samples, "sample") << " from "
             << (src ? src->describe() : "imucal/raw (" + std::to_string(svc.sensors()) + " sensors)");
   if (src) std::cerr << "; " << service::describeDrops(src->status());

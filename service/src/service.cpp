@@ -6,6 +6,7 @@
 #include <cassert>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 namespace imucal::service {
@@ -78,6 +79,14 @@ bool elapsed(std::int64_t t, std::int64_t since, std::int64_t period) {
   std::int64_t d = 0;
   if (__builtin_sub_overflow(t, since, &d)) return t > since;
   return d >= period;
+}
+
+/// The estimator's latest restart with its stamp in the source's time (the pipeline's time less
+/// the offset the service adds after a clock jump), if any.
+std::optional<RestartEvent> restartInSourceTime(const OnlineEllipsoid& e, std::int64_t offset_ns) {
+  std::optional<RestartEvent> r = e.lastRestart();
+  if (r && !__builtin_sub_overflow(r->t_ns, offset_ns, &r->t_ns)) return r;
+  return e.lastRestart();
 }
 
 /// corrected mag [µT] = A·(m − b)·scale: the field asked for, or the ellipsoid's own size in µT.
@@ -267,6 +276,12 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
   // A solve, a restart, or the drift model's covariance growth at rest (which can end `calibrated`).
   if (changed.changed(Sensor::accel)) decideEllipsoid(s, Sensor::accel, raw.t_ns);
   if (changed.changed(Sensor::mag)) decideEllipsoid(s, Sensor::mag, raw.t_ns);
+  if (changed.restarted(Sensor::accel) || changed.restarted(Sensor::mag)) {
+    // Told now, not at the next period: a notice per restart and a status report with it.
+    if (changed.restarted(Sensor::accel)) noticeRestart(s, Sensor::accel);
+    if (changed.restarted(Sensor::mag)) noticeRestart(s, Sensor::mag);
+    s.last_status_ns = kNever;
+  }
   if (run.gyro && (s.last_gyro_ns == kNever || raw.t_ns < s.last_gyro_ns ||
                    elapsed(raw.t_ns, s.last_gyro_ns, static_cast<std::int64_t>(options_.gyro_decide_period_s * 1e9)))) {
     s.last_gyro_ns = raw.t_ns;
@@ -301,6 +316,22 @@ void Service::decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns) {
   ++changes_;
   if (k == Sensor::mag) s.mag_scale = magScale(a.est.cal, options_.mag_field_uT);
   sink_.onParams(ParamsUpdate{s.id, k, &a});
+}
+
+void Service::noticeRestart(const Imu& s, Sensor k) {
+  const OnlineEllipsoid* e = ellipsoidOf(s.pipe.run(), k);
+  if (e == nullptr || !e->lastRestart() || reported_restarts_ >= kReportedRestarts) return;
+  ++reported_restarts_;
+  const RestartEvent& r = *e->lastRestart();
+  char t[40];
+  std::snprintf(t, sizeof t, "%.3f", static_cast<double>(r.t_ns - s.offset_ns) * 1e-9);
+  const Accepted& a = s.acc[index(k)];
+  notice("sensor '" + terminalSafe(s.id) + "' " + name(k) + ": the estimator restarted at t = " + t + " s (" +
+         name(r.cause) + "): " + terminalSafe(r.reason) +
+         (a.valid ? "; the accepted calibration (version " + std::to_string(a.version) +
+                        ") stays in use, marked not current, until a new one passes"
+                  : "") +
+         (reported_restarts_ == kReportedRestarts ? " (further restarts are counted, not told)" : ""));
 }
 
 void Service::decideGyro(Imu& s, std::int64_t t_ns) {
@@ -347,10 +378,14 @@ void Service::emitStatus(Imu& s, std::int64_t t_ns) {
     CalibrationEstimate est;
     OnlineState state = OnlineState::collecting;
     std::string reason;
+    std::uint64_t restarts = 0;
+    std::optional<RestartEvent> last;
     if (const OnlineEllipsoid* e = ellipsoidOf(run, k)) {
       est = fromEllipsoid(*e);
       state = e->estimate().state;
       reason = e->estimate().reason;
+      restarts = e->counters().restarts;
+      last = restartInSourceTime(*e, s.offset_ns);
     } else if (k == Sensor::gyro) {
       if (!run.gyro) {
         reason = run.mag ? "waiting for the accelerometer and magnetometer calibrations"
@@ -363,7 +398,8 @@ void Service::emitStatus(Imu& s, std::int64_t t_ns) {
       }
     }
     est.stamp_ns = t_ns;
-    sink_.onStatus(StatusUpdate{s.id, k, state, reason, &est, s.acc[index(k)].version});
+    sink_.onStatus(StatusUpdate{s.id, k, state, reason, &est, s.acc[index(k)].version, restarts,
+                                last ? &*last : nullptr});
   }
 }
 
@@ -494,6 +530,12 @@ std::vector<SensorSummary> Service::summary() const {
     for (Sensor k : kSensors) {
       m.present[index(k)] = s->has(k);
       m.version[index(k)] = s->acc[index(k)].version;
+    }
+    for (Sensor k : {Sensor::accel, Sensor::mag}) {
+      if (const OnlineEllipsoid* e = ellipsoidOf(run, k)) {
+        m.restarts[index(k)] = e->counters().restarts;
+        m.last_restart[index(k)] = restartInSourceTime(*e, s->offset_ns);
+      }
     }
     if (run.accel) {
       m.state[0] = run.accel->estimate().state;

@@ -79,6 +79,27 @@ json triples(const std::vector<Vec3>& vs) {
   return a;
 }
 
+// --- the latest restart of an ellipsoid (issue 18), "last_restart": null or
+//     {"t_ns": stamp, "cause": "gate_run" | "change" | "diverged", "reason": text}
+
+/// A restart reason is at most this long [bytes].
+constexpr std::size_t kMaxRestartReasonBytes = 1024;
+
+/// Why `reason` cannot be a restart reason (longer than kMaxRestartReasonBytes, not valid UTF-8 or
+/// with a control character: text.hpp's rule, terminalSafe() would change it), or nothing.
+std::optional<std::string> restartReasonProblem(const std::string& reason) {
+  if (reason.size() > kMaxRestartReasonBytes) {
+    return "longer than " + std::to_string(kMaxRestartReasonBytes) + " bytes (" + std::to_string(reason.size()) + ")";
+  }
+  if (terminalSafe(reason) != reason) return "not valid UTF-8 text without control characters: " + printableBytes(reason, 80);
+  return std::nullopt;
+}
+
+json restartJson(const std::optional<RestartEvent>& r) {
+  if (!r) return nullptr;
+  return {{"t_ns", r->t_ns}, {"cause", name(r->cause)}, {"reason", r->reason}};
+}
+
 json ellipsoidJson(const OnlineEllipsoidState& s) {
   const json ring = triples(s.ring);
   const OnlineEstimate& e = s.estimate;
@@ -116,7 +137,8 @@ json ellipsoidJson(const OnlineEllipsoidState& s) {
             {"coverage", e.coverage},
             {"samples", e.samples},
             {"reason", e.reason}}},
-          {"counters", countersJson(s.counters)}};
+          {"counters", countersJson(s.counters)},
+          {"last_restart", restartJson(s.last_restart)}};
 }
 
 json gyroJson(const GyroFilterState& s) {
@@ -216,6 +238,7 @@ class Node {
     return {*it, sub(key)};
   }
   [[nodiscard]] bool has(const char* key) const { return j_.is_object() && j_.contains(key); }
+  [[nodiscard]] bool isNull() const { return j_.is_null(); }
   [[nodiscard]] Node at(std::size_t i) const {
     if (!j_.is_array()) fail("not an array");
     if (i >= j_.size()) fail("too short");
@@ -405,6 +428,25 @@ OnlineEllipsoidState readEllipsoid(const Node& n) {
   s.estimate.samples = e.at("samples").nonneg();
   s.estimate.reason = e.at("reason").str();
   s.counters = readCounters(n.at("counters"));
+  // The latest restart: absent in files written before issue 18, null when there was none.
+  if (n.has("last_restart") && !n.at("last_restart").isNull()) {
+    const Node r = n.at("last_restart");
+    RestartEvent ev;
+    ev.t_ns = r.at("t_ns").i64();
+    const std::string cause = r.at("cause").str();
+    bool known = false;
+    for (RestartCause c : {RestartCause::gate_run, RestartCause::change, RestartCause::diverged}) {
+      if (cause == name(c)) {
+        ev.cause = c;
+        known = true;
+      }
+    }
+    if (!known) r.at("cause").fail("unknown cause '" + printableBytes(cause) + "' (gate_run, change or diverged)");
+    ev.reason = r.at("reason").str();
+    if (auto why = restartReasonProblem(ev.reason)) r.at("reason").fail(*why);
+    if (s.counters.restarts == 0) r.fail("a restart, but counters.restarts is 0");
+    s.last_restart = std::move(ev);
+  }
   return s;
 }
 
@@ -507,6 +549,13 @@ Result<std::string, std::string> encodeState(const ServiceState& state) {
       (void)json(s.id).dump();
     } catch (const json::exception&) {
       return Unexpected{where + ".id: not valid UTF-8"};
+    }
+    for (const auto& [kind, e] : {std::pair{"accel", &s.accel}, std::pair{"mag", &s.mag}}) {
+      if (*e && (*e)->last_restart) {
+        if (auto why = restartReasonProblem((*e)->last_restart->reason)) {
+          return Unexpected{where + ".estimator." + kind + ".last_restart.reason: " + *why};
+        }
+      }
     }
     json acc = json::object();
     for (Sensor k : kSensors) acc[name(k)] = acceptedJson(s.accepted[index(k)]);

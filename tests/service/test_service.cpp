@@ -22,6 +22,7 @@
 #include <iterator>
 #include <limits>
 #include <map>
+#include <optional>
 #include <random>
 #include <string>
 #include <thread>
@@ -1022,6 +1023,198 @@ TEST(StateFile, EncodingIsARoundTrip) {
   auto d = decodeState(a, "x");
   ASSERT_TRUE(d.ok()) << d.error();
   EXPECT_EQ(encodeState(d.value()).value(), a);
+}
+
+// --- restarts are events (issue 18, item 2) ----------------------------------------------------
+
+/// 120 s of smooth tumbling at 50 Hz, then the hard iron steps by `step_uT` (in one sample) and
+/// the tumble goes on for `after_s` s: the mag estimator must restart.
+std::vector<sim::ScenarioStep> hardIronStep(std::uint64_t seed, const Vec3& step_uT, double after_s) {
+  sim::ScenarioOptions so;
+  so.base.seed = seed;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(120.0), sim::Segment::tumble(after_s)};
+  so.hard_iron_drift = sim::HardIronDrift{120.0, 0.02, step_uT};
+  auto gen = sim::ScenarioGenerator::create(so);
+  EXPECT_TRUE(gen.ok()) << gen.error();
+  sim::ScenarioGenerator g = std::move(gen).value();
+  std::vector<sim::ScenarioStep> out;
+  while (!g.done()) out.push_back(g.next());
+  return out;
+}
+
+/// Keeps every mag status and params update.
+class RestartSink final : public ServiceSink {
+ public:
+  struct Status {
+    std::int64_t stamp_ns = 0;
+    OnlineState state = OnlineState::collecting;
+    std::uint64_t restarts = 0;
+    std::optional<RestartEvent> last;
+  };
+  void onParams(const ParamsUpdate& p) override {
+    if (p.kind == Sensor::mag) params.push_back(*p.accepted);
+  }
+  void onStatus(const StatusUpdate& s) override {
+    if (s.kind != Sensor::mag) return;
+    Status x{s.estimate->stamp_ns, s.state, s.restarts, std::nullopt};
+    if (s.last_restart != nullptr) x.last = *s.last_restart;
+    status.push_back(std::move(x));
+  }
+  void onCorrected(std::string_view, const CorrectedSample&) override {}
+  std::vector<Accepted> params;
+  std::vector<Status> status;
+};
+
+TEST(ServiceRestarts, AHardIronStepIsReportedAtOnceWithItsReasonAndTheOldCalibrationStaysPublishedUntilANewOnePasses) {
+  const Vec3 step(15.0, -10.0, 8.0);  // [µT]: 0.41 of the 47.6 µT field
+  const auto steps = hardIronStep(41, step, 150.0);
+  RestartSink sink;
+  std::vector<std::string> notices;
+  ServiceOptions o;
+  o.on_notice = [&notices](const std::string& n) { notices.push_back(n); };
+  Service svc(o, sink);
+  std::optional<Accepted> before;  // the accepted mag just before the step
+  std::optional<std::int64_t> restart_t;
+  std::int64_t reaccepted_t = -1;
+  std::size_t held = 0;  // samples after the restart on which the old calibration was checked
+  for (const auto& st : steps) {
+    const bool after_step = st.sample.t_ns >= 120'000'000'000;
+    if (after_step && !before) before = *svc.accepted("imu0", Sensor::mag);
+    svc.update("imu0", st.sample);
+    const OnlineEllipsoid& mag = *svc.pipeline("imu0")->run().mag;
+    if (!restart_t && mag.counters().restarts > 0) restart_t = mag.lastRestart()->t_ns;
+    const Accepted& a = *svc.accepted("imu0", Sensor::mag);
+    if (restart_t && reaccepted_t < 0) {
+      if (a.current) {
+        reaccepted_t = st.sample.t_ns;
+      } else {
+        // Until a new one passes: the old calibration, in use and published, marked not current.
+        ++held;
+        ASSERT_TRUE(a.valid);
+        ASSERT_EQ(a.est.cal.b, before->est.cal.b) << "t = " << st.sample.t_ns;
+        ASSERT_EQ(a.est.cal.A, before->est.cal.A);
+        ASSERT_EQ(a.version, before->version + 1) << "one new version: not current";
+      }
+    }
+  }
+  ASSERT_TRUE(before && before->valid && before->current) << "mag not accepted before the step";
+  EXPECT_LT((before->est.cal.b - steps.front().mag_bias_uT).cwiseAbs().maxCoeff(), 1.0);
+  ASSERT_TRUE(restart_t.has_value()) << "the step did not restart the mag estimator";
+  EXPECT_GE(*restart_t, 120'000'000'000);
+  EXPECT_LT(*restart_t, 135'000'000'000);
+  const OnlineEllipsoid& mag = *svc.pipeline("imu0")->run().mag;
+  const RestartEvent& first = [&]() -> const RestartEvent& {
+    for (const auto& x : sink.status) {
+      if (x.restarts > 0) return *x.last;
+    }
+    return *mag.lastRestart();
+  }();
+  // Status: the first one that counts a restart is sent on the restart's own sample.
+  const auto st = std::find_if(sink.status.begin(), sink.status.end(), [](const auto& x) { return x.restarts > 0; });
+  ASSERT_NE(st, sink.status.end());
+  EXPECT_EQ(st->restarts, 1U);
+  ASSERT_TRUE(st->last.has_value());
+  EXPECT_EQ(st->stamp_ns, *restart_t) << "reported at the next period, not at once";
+  EXPECT_EQ(st->last->t_ns, *restart_t);
+  EXPECT_FALSE(first.reason.empty());
+  EXPECT_TRUE(first.cause == RestartCause::gate_run || first.cause == RestartCause::change) << name(first.cause);
+  EXPECT_NE(st->state, OnlineState::calibrated);
+  // Counted in the summary, as the estimator counts them.
+  const SensorSummary sum = svc.summary().at(0);
+  EXPECT_EQ(sum.restarts[index(Sensor::mag)], mag.counters().restarts);
+  EXPECT_EQ(sum.restarts[index(Sensor::accel)], 0U);
+  ASSERT_TRUE(sum.last_restart[index(Sensor::mag)].has_value());
+  EXPECT_EQ(sum.last_restart[index(Sensor::mag)]->t_ns, mag.lastRestart()->t_ns);
+  // A notice names the sensor, the kind, the time, the cause and the reason.
+  char t[32];
+  std::snprintf(t, sizeof t, "%.3f", static_cast<double>(*restart_t) * 1e-9);
+  const std::string expect = std::string("sensor 'imu0' mag: the estimator restarted at t = ") + t + " s (" +
+                             name(first.cause) + "): " + first.reason;
+  ASSERT_FALSE(notices.empty());
+  EXPECT_EQ(notices.front().rfind(expect, 0), 0U) << notices.front() << "\nexpected: " << expect;
+  EXPECT_NE(notices.front().find("stays in use"), std::string::npos) << notices.front();
+  // The old calibration stayed published until the new one passed, which fits the new hard iron.
+  EXPECT_GT(held, 0U);
+  ASSERT_GT(reaccepted_t, 0) << "mag not accepted again in the 150 s after the step";
+  const Accepted& now = *svc.accepted("imu0", Sensor::mag);
+  const Vec3 b_true = steps.back().mag_bias_uT;
+  EXPECT_LT((b_true - (steps.front().mag_bias_uT + step)).norm(), 1e-9);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LT(std::abs(now.est.cal.b(i) - b_true(i)), 5.0 * now.est.cal.b_std(i) + 0.05) << "axis " << i;
+  }
+  // Versions only move forward, one at a time; each published one is the service's then.
+  ASSERT_GE(sink.params.size(), 3U);
+  for (std::size_t i = 1; i < sink.params.size(); ++i) {
+    EXPECT_EQ(sink.params[i].version, sink.params[i - 1].version + 1) << i;
+  }
+  const auto not_current = std::find_if(sink.params.begin(), sink.params.end(), [](const Accepted& a) { return !a.current; });
+  ASSERT_NE(not_current, sink.params.end());
+  EXPECT_EQ(not_current->est.cal.b, before->est.cal.b) << "the not-current version is the old calibration";
+}
+
+TEST(ServiceRestarts, TheStateFileKeepsTheLatestRestartSoARestartedServiceStillReportsIt) {
+  const auto steps = hardIronStep(42, Vec3(15.0, -10.0, 8.0), 20.0);
+  NullSink null;
+  Service svc(ServiceOptions{}, null);
+  for (const auto& st : steps) svc.update("imu0", st.sample);
+  const OnlineEllipsoid& mag = *svc.pipeline("imu0")->run().mag;
+  ASSERT_GT(mag.counters().restarts, 0U);
+  const RestartEvent want = *mag.lastRestart();
+  const std::string text = encodeState(svc.saveState()).value();
+  auto loaded = decodeState(text, "s.json");
+  ASSERT_TRUE(loaded.ok()) << loaded.error();
+  ASSERT_TRUE(loaded.value().sensors.at(0).mag->last_restart.has_value());
+  EXPECT_FALSE(loaded.value().sensors.at(0).accel->last_restart.has_value());
+  RestartSink sink;
+  Service again(ServiceOptions{}, sink);
+  ASSERT_FALSE(again.restore(loaded.value()).has_value());
+  const auto sum = again.summary().at(0);
+  ASSERT_TRUE(sum.last_restart[index(Sensor::mag)].has_value());
+  const RestartEvent& got = *sum.last_restart[index(Sensor::mag)];
+  EXPECT_EQ(got.t_ns, want.t_ns);
+  EXPECT_EQ(got.cause, want.cause);
+  EXPECT_EQ(got.reason, want.reason);
+  EXPECT_EQ(sum.restarts[index(Sensor::mag)], mag.counters().restarts);
+  // Its first status after the restore reports it too.
+  Sample next = steps.back().sample;
+  next.t_ns += 20'000'000;
+  again.update("imu0", next);
+  ASSERT_FALSE(sink.status.empty());
+  ASSERT_TRUE(sink.status.front().last.has_value());
+  EXPECT_EQ(sink.status.front().last->reason, want.reason);
+  EXPECT_EQ(sink.status.front().restarts, mag.counters().restarts);
+
+  // What is read is checked, with the file and the field named.
+  const nlohmann::json doc = nlohmann::json::parse(text);
+  const auto refused = [&](const std::string& ptr, const nlohmann::json& v) {
+    nlohmann::json d = doc;
+    d[nlohmann::json::json_pointer(ptr)] = v;
+    auto r = decodeState(withContentChecksum(d).dump(), "s.json");
+    return r.ok() ? std::string("loaded") : r.error();
+  };
+  const std::string at = "s.json: sensors[0].estimator.mag.last_restart.";
+  EXPECT_NE(refused("/sensors/0/estimator/mag/last_restart/reason", "clear \x1b[2J the screen").find(at + "reason: not valid UTF-8"),
+            std::string::npos);
+  EXPECT_NE(refused("/sensors/0/estimator/mag/last_restart/reason", std::string(2000, 'x')).find(at + "reason: longer than 1024 bytes"),
+            std::string::npos);
+  EXPECT_NE(refused("/sensors/0/estimator/mag/last_restart/cause", "magic").find(at + "cause: unknown cause 'magic'"),
+            std::string::npos);
+  EXPECT_NE(refused("/sensors/0/estimator/mag/last_restart/t_ns", 1.5).find(at + "t_ns: not an integer"), std::string::npos);
+  EXPECT_NE(refused("/sensors/0/estimator/mag/counters/restarts", 0).find("s.json: sensors[0].estimator.mag.last_restart: a restart, but counters.restarts is 0"),
+            std::string::npos);
+  // A file written before restarts were events (no last_restart) loads, without one.
+  nlohmann::json old = doc;
+  old["sensors"][0]["estimator"]["mag"].erase("last_restart");
+  auto o = decodeState(withContentChecksum(old).dump(), "s.json");
+  ASSERT_TRUE(o.ok()) << o.error();
+  EXPECT_FALSE(o.value().sensors.at(0).mag->last_restart.has_value());
+  // The writer refuses what the reader would (a saved file always loads).
+  ServiceState bad = svc.saveState();
+  bad.sensors.at(0).mag->last_restart->reason = "a\nb";
+  auto e = encodeState(bad);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().find("sensors[0] \"imu0\".estimator.mag.last_restart.reason: not valid UTF-8"), std::string::npos) << e.error();
 }
 
 }  // namespace

@@ -68,6 +68,38 @@ std::vector<Sample> simulated(std::size_t n) {
   return v;
 }
 
+TEST(DdsSink, AStatusCarriesTheEstimatorsRestartCountAndItsLatestRestart) {
+  // Issue 18: the service's StatusUpdate (restarts, last_restart) reaches imucal/status.
+  tp::Participant p(136);
+  tp::StatusReader r(p);
+  tp::DdsSink sink(p, false);
+  imucal::CalibrationEstimate est;
+  est.stamp_ns = 61'000'000'000;
+  const imucal::RestartEvent ev{60'980'000'000, imucal::RestartCause::gate_run,
+                                "the field changed: 500 samples in a row failed the gate; calibrating again"};
+  sink.onStatus(svc::StatusUpdate{"imu0", imucal::Sensor::mag, imucal::OnlineState::collecting, ev.reason, &est, 4, 2, &ev});
+  sink.onStatus(svc::StatusUpdate{"imu0", imucal::Sensor::accel, imucal::OnlineState::calibrated, "ok", &est, 1, 0, nullptr});
+  sink.flush();
+  std::vector<tp::StatusMessage> got;
+  const auto end = std::chrono::steady_clock::now() + 5s;
+  while (got.size() < 2 && std::chrono::steady_clock::now() < end) r.takeWait(got, 100ms);
+  ASSERT_EQ(got.size(), 2U);
+  for (const tp::StatusMessage& m : got) {
+    if (m.kind == imucal::Sensor::mag) {
+      EXPECT_EQ(m.restarts, 2U);
+      EXPECT_EQ(m.restart_stamp_ns, ev.t_ns);
+      EXPECT_EQ(m.restart_cause, "gate_run");
+      EXPECT_EQ(m.restart_reason, ev.reason);
+      EXPECT_EQ(m.accepted_version, 4U);
+    } else {
+      EXPECT_EQ(m.restarts, 0U);
+      EXPECT_EQ(m.restart_stamp_ns, 0);
+      EXPECT_EQ(m.restart_cause, "");
+      EXPECT_EQ(m.restart_reason, "");
+    }
+  }
+}
+
 TEST(DdsLoop, EverySampleOfASlowStreamAndOfABurstIsCorrectedOnceInOrder) {
   tp::Participant p(135);
   tp::RawReader reader(p, {.reliable = std::nullopt, .depth = 0});  // KEEP_ALL: nothing dropped

@@ -217,20 +217,28 @@ TEST(TransportRoundTrip, ParamsStatusCorrectedEveryFieldExact) {
   {
     StatusReader r(p);
     StatusWriter w(p);
-    StatusMessage m{"imu7", Sensor::gyro, 99, OnlineState::converging,
+    StatusMessage m{"imu7", Sensor::mag, 99, OnlineState::converging,
                     "bias std 0.3 > 0.02 (units: deg/s); coverage 40 %", {0.4, 0.01, 77.0},
-                    randCal(rng), 3, "imucal 0.2.0 (git 1a2b3c4)"};
+                    randCal(rng), 3, "imucal 0.2.0 (git 1a2b3c4)",
+                    // The restart fields (issue 18): count, stamp, cause, reason.
+                    2, -5'000'000'007, "change",
+                    "new data disagree with the calibration: the CUSUM of r²/σ̂² − 3 reached 101"};
     w.write(m);
     StatusMessage long_reason = m;
     long_reason.sensor_id = "imu8";
     long_reason.reason = std::string(400, 'r');
     long_reason.writer = std::string(100, 'w');
+    long_reason.restart_cause = std::string(40, 'c');
+    // 200 two-byte characters: cut at 254 bytes, never inside a character.
+    for (int i = 0; i < 200; ++i) long_reason.restart_reason += "é";
     w.write(long_reason);
     auto got = takeN(r, 2);
     ASSERT_EQ(got.size(), 2U);
     EXPECT_EQ(got[0], m);
     EXPECT_EQ(got[1].reason, std::string(kMaxReasonLength, 'r'));
     EXPECT_EQ(got[1].writer, std::string(kMaxWriterLength, 'w'));
+    EXPECT_EQ(got[1].restart_cause, std::string(kMaxCauseLength, 'c'));
+    EXPECT_EQ(got[1].restart_reason, long_reason.restart_reason.substr(0, 254));
   }
   {
     CorrectedReader r(p, {.reliable = true, .depth = std::nullopt});

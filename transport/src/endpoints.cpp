@@ -27,6 +27,16 @@ template <std::size_t N>
 void getString(const char (&src)[N], std::string& dst) {
   dst.assign(src, strnlen(src, N));
 }
+/// src cut to the N − 1 bytes of dst, at a UTF-8 sequence boundary (no half character).
+template <std::size_t N>
+void putString(const std::string& src, char (&dst)[N]) {
+  std::size_t n = std::min(src.size(), N - 1);
+  if (n < src.size()) {
+    while (n > 0 && (static_cast<unsigned char>(src[n]) & 0xC0) == 0x80) --n;  // src[n] continues a sequence
+  }
+  std::memcpy(dst, src.data(), n);
+  dst[n] = '\0';
+}
 void putVec(const Vec3& v, double (&dst)[3]) {
   dst[0] = v.x();
   dst[1] = v.y();
@@ -188,6 +198,10 @@ struct Traits<StatusMessage> {
     const std::size_t w = std::min(m.writer.size(), kMaxWriterLength);
     std::memcpy(d.writer, m.writer.data(), w);
     d.writer[w] = '\0';
+    d.restarts = m.restarts;
+    d.restart_stamp_ns = m.restart_stamp_ns;
+    putString(m.restart_cause, d.restart_cause);
+    putString(m.restart_reason, d.restart_reason);
   }
   static void fromIdl(const Idl& d, StatusMessage& m) {
     getString(d.sensor_id, m.sensor_id);
@@ -199,6 +213,10 @@ struct Traits<StatusMessage> {
     transport::fromIdl(d.estimate, m.estimate);
     m.accepted_version = d.accepted_version;
     getString(d.writer, m.writer);
+    m.restarts = d.restarts;
+    m.restart_stamp_ns = d.restart_stamp_ns;
+    getString(d.restart_cause, m.restart_cause);
+    getString(d.restart_reason, m.restart_reason);
   }
 };
 

@@ -41,6 +41,16 @@ void DdsSink::onStatus(const service::StatusUpdate& s) {
   sm_.estimate = s.estimate->cal;
   sm_.quality = s.estimate->quality;
   sm_.accepted_version = static_cast<std::uint32_t>(s.version);
+  sm_.restarts = static_cast<std::uint32_t>(std::min<std::uint64_t>(s.restarts, UINT32_MAX));
+  if (s.last_restart != nullptr) {
+    sm_.restart_stamp_ns = s.last_restart->t_ns;
+    sm_.restart_cause.assign(name(s.last_restart->cause));
+    sm_.restart_reason.assign(s.last_restart->reason);  // cut to the IDL's bound by the writer
+  } else {
+    sm_.restart_stamp_ns = 0;
+    sm_.restart_cause.clear();
+    sm_.restart_reason.clear();
+  }
   survive([&] { status_.write(sm_); });
 }
 

@@ -13,8 +13,12 @@
 //   calibration (version + 1) when one of its parameters moved by more than change_fraction of
 //   its own std (accel/mag: b and the 6 entries of T = A/radius; gyro: bias and scale), or when
 //   the accepted calibration was not current. When the estimator leaves `calibrated` (e.g. the
-//   board was re-magnetised), the accepted calibration stays in use but is marked not current
-//   (version + 1); a new acceptance makes it current again.
+//   board was re-magnetised and the estimator restarted), the accepted calibration stays in use
+//   and published but is marked not current (version + 1); a new acceptance makes it current
+//   again. Versions only move forward.
+// Restarts: every restart of an ellipsoid is told at once (a status report of that sensor, with
+//   the restart count and the latest restart's time, cause and reason, and a notice), and counted
+//   in the summary.
 #include <imucal/estimator/calibration.hpp>
 #include <imucal/estimator/online_pipeline.hpp>
 #include <imucal/estimator/types.hpp>
@@ -60,6 +64,11 @@ struct StatusUpdate {
   std::string_view reason;
   const CalibrationEstimate* estimate = nullptr;  ///< the current (unaccepted) estimate
   std::uint64_t version = 0;                      ///< of the accepted calibration (0: none)
+  /// Restarts of this kind's estimator so far (accel, mag: OnlineEllipsoid counters().restarts,
+  /// kept across a restored state; 0 for gyro), and the latest of them (nullptr: none). Its
+  /// t_ns is the source's sample time [ns]. A restart is reported at once, not at the next period.
+  std::uint64_t restarts = 0;
+  const RestartEvent* last_restart = nullptr;
 };
 
 class ServiceSink {
@@ -110,8 +119,10 @@ struct ServiceOptions {
   /// many ids that never calibrate come and go.
   std::size_t save_uncalibrated_max = 128;
 
-  /// Told what the user should know (a refused id, the sensor cap reached): at most a few lines
-  /// per run, the ids escaped (terminalSafe). Empty: nothing is told.
+  /// Told what the user should know (a refused id, the sensor cap reached, an estimator that
+  /// restarted: its sensor id, kind, sample time, cause and reason): at most a few lines per run
+  /// (kReportedIds ids, kReportedRestarts restarts), the ids escaped (terminalSafe). Empty:
+  /// nothing is told.
   std::function<void(const std::string&)> on_notice;
   /// The service's clock for idle expiry [ns, monotonic]; empty: std::chrono::steady_clock.
   std::function<std::int64_t()> clock_ns;
@@ -132,6 +143,10 @@ struct SensorSummary {
   double accel_residual = 0, mag_residual = 0;  ///< σ̂ [g], [µT]
   std::uint64_t nonfinite = 0;  ///< samples with a NaN or infinity, rejected by the estimators
   std::uint64_t out_of_range = 0;  ///< samples with a channel beyond the full scale, left out before them
+  /// By Sensor (accel, mag): restarts of the estimator so far and the latest (sample time of the
+  /// source [ns], cause, reason).
+  std::array<std::uint64_t, 3> restarts{};
+  std::array<std::optional<RestartEvent>, 3> last_restart;
 };
 
 /// What the service dropped before any sensor's estimators (counts of samples).
@@ -191,6 +206,9 @@ class Service {
   std::size_t expireIdle();
   /// How many bad ids and refused ids are told through on_notice at most.
   static constexpr std::size_t kReportedIds = 8;
+  /// How many estimator restarts are told through on_notice at most (all are counted in status
+  /// and the summary).
+  static constexpr std::size_t kReportedRestarts = 16;
   [[nodiscard]] const ServiceOptions& options() const { return options_; }
 
  private:
@@ -202,6 +220,8 @@ class Service {
   void decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns);
   void decideGyro(Imu& s, std::int64_t t_ns);
   void emitStatus(Imu& s, std::int64_t t_ns);
+  /// Tells (on_notice) that the estimator of kind k restarted on this sample.
+  void noticeRestart(const Imu& s, Sensor k);
   /// Publishes raw corrected with the accepted calibrations (imucal::correct); returns the
   /// Channel bits it left out (non-finite).
   std::uint8_t correct(const Imu& s, const Sample& raw);
@@ -215,6 +235,7 @@ class Service {
   ServiceDrops drops_;
   std::vector<std::string> reported_bad_;  ///< bad ids told (at most kReportedIds)
   std::size_t reported_over_cap_ = 0;      ///< refused ids told
+  std::size_t reported_restarts_ = 0;      ///< restarts told
   std::int64_t last_sweep_ns_ = 0;         ///< last expireIdle() from update()
 };
 

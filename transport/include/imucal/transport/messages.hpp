@@ -20,6 +20,8 @@ inline constexpr std::size_t kMaxSensorIdLength = service::kMaxSensorIdBytes;
 inline std::string sensorIdProblem(const std::string& id) { return service::checkSensorId(id).value_or(""); }
 /// Status::reason is truncated to this many bytes.
 inline constexpr std::size_t kMaxReasonLength = 255;
+/// Status::restart_cause is truncated to this many bytes (the IDL's string<15>).
+inline constexpr std::size_t kMaxCauseLength = 15;
 /// Status::writer is truncated to this many bytes (the IDL's string<63>).
 inline constexpr std::size_t kMaxWriterLength = 63;
 
@@ -63,6 +65,10 @@ struct StatusMessage {
   Calibration estimate;  ///< the current, not necessarily accepted, estimate
   std::uint32_t accepted_version = 0;  ///< version of the accepted params (0: none yet)
   std::string writer;  ///< the imucal that publishes it (kVersionText); cut to kMaxWriterLength
+  std::uint32_t restarts = 0;         ///< restarts of this key's estimator so far (accel, mag)
+  std::int64_t restart_stamp_ns = 0;  ///< sample time of the latest restart [ns] (0: none)
+  std::string restart_cause;   ///< name(RestartCause) of the latest restart ("": none); cut to kMaxCauseLength
+  std::string restart_reason;  ///< its reason in words ("": none); cut to kMaxReasonLength
   friend bool operator==(const StatusMessage&, const StatusMessage&) = default;
 };
 
