@@ -157,17 +157,19 @@ int runCalibrate(const CalibrateArgs& a) {
   for (const SensorReport& s : report.sensors) {
     for (const MethodResult& m : s.methods) {
       if (!m.fit) {
-        std::cerr << "imucal calibrate: " << name(s.sensor) << " " << name(m.method)
-                  << " failed: " << m.error << '\n';
+        std::cerr << "imucal calibrate: " << name(s.sensor) << " " << name(m.method) << " "
+                  << name(m.status) << ": " << m.error << '\n';
       }
     }
   }
+  // The job succeeded when the method --out saves (mle with --method all) succeeded on every
+  // sensor: another method refusing or failing is reported above, not a failure of the job.
+  const bool saved_ok = report.savedSucceeded(settings.methods);
   if (!a.out.empty()) {
-    // Write only a complete, successful set: one failed method is reason enough to doubt the
-    // others on the same data, and a good file must never be replaced by a doubtful one.
-    if (!report.allSucceeded()) {
-      std::cerr << "imucal calibrate: not writing " << a.out
-                << ": a calibration failed (the existing file, if any, is left as it was)\n";
+    // Write only a successful set: a good file must never be replaced by a doubtful one.
+    if (!saved_ok) {
+      std::cerr << "imucal calibrate: not writing " << a.out << ": the " << name(CalibrationReport::savedMethod(settings.methods))
+                << " calibration it saves did not succeed (the existing file, if any, is left as it was)\n";
       return kExitFailed;
     }
     auto w = writeFileAtomically(a.out, dumpJson(paramsJson(report, train.value().drops), 2) + "\n");
@@ -181,7 +183,7 @@ int runCalibrate(const CalibrateArgs& a) {
                 << name(report.gyro->verdict.state) << ", " << report.gyro->verdict.reason << '\n';
     }
   }
-  return report.allSucceeded() ? kExitOk : kExitFailed;
+  return saved_ok ? kExitOk : kExitFailed;
 }
 
 }  // namespace
@@ -207,7 +209,7 @@ Command addCalibrateCommand(CLI::App& root) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--out", a->out,
                   "Write the calibration (imucal.params/1 JSON; mle when --method all); an "
-                  "existing file is replaced only by a complete, successful one");
+                  "existing file is replaced only when that method succeeded on every sensor");
   cmd->add_flag("--json", a->json, "Print the results as JSON instead of the table");
   cmd->add_option("--trace", a->trace,
                   "online: write the estimates and their standard deviations every --trace-every "

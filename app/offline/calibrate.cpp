@@ -9,6 +9,45 @@
 
 namespace imucal::app {
 
+const char* name(MethodStatus s) {
+  switch (s) {
+    case MethodStatus::ok: return "ok";
+    case MethodStatus::refused: return "refused";
+    case MethodStatus::failed: return "failed";
+  }
+  return "failed";
+}
+
+MethodStatus statusOf(FitError::Code c) {
+  switch (c) {
+    case FitError::Code::too_few_samples:
+    case FitError::Code::planar:
+    case FitError::Code::clustered:
+    case FitError::Code::not_an_ellipsoid: return MethodStatus::refused;
+    case FitError::Code::non_finite:
+    case FitError::Code::no_convergence:
+    case FitError::Code::invalid_options: return MethodStatus::failed;
+  }
+  return MethodStatus::failed;
+}
+
+EllipsoidMethod CalibrationReport::savedMethod(const std::vector<EllipsoidMethod>& methods) {
+  if (methods.empty() || std::find(methods.begin(), methods.end(), EllipsoidMethod::mle) != methods.end()) {
+    return EllipsoidMethod::mle;
+  }
+  return methods.front();
+}
+
+bool CalibrationReport::savedSucceeded(const std::vector<EllipsoidMethod>& methods) const {
+  const EllipsoidMethod saved = savedMethod(methods);
+  for (const SensorReport& s : sensors) {
+    bool ok = false;
+    for (const MethodResult& m : s.methods) ok = ok || (m.method == saved && m.fit);
+    if (!ok) return false;
+  }
+  return true;
+}
+
 bool CalibrationReport::allSucceeded() const {
   for (const SensorReport& s : sensors) {
     for (const MethodResult& m : s.methods) {
@@ -46,6 +85,7 @@ CalibrationReport runCalibration(std::span<const Sample> train,
                                  const SensorTruthFile* truth, const CalibrateSettings& settings) {
   CalibrationReport report;
   std::optional<OnlineRun> online;
+  std::optional<OnlineHistory> accel_history, mag_history;
   if (std::find(settings.methods.begin(), settings.methods.end(), EllipsoidMethod::online) !=
       settings.methods.end()) {
     OnlineSettings os;
@@ -53,9 +93,31 @@ CalibrationReport runCalibration(std::span<const Sample> train,
     os.mag_radius = settings.field_uT.value_or(1.0);
     os.rate_hz = settings.rate_hz;
     os.forgetting_time_s = settings.forgetting_time_s;
-    online = runOnline(train, os,
-                       settings.trace != nullptr ? onlineTrace(*settings.trace, settings.trace_every)
-                                                 : OnlineObserver{});
+    const OnlineObserver trace =
+        settings.trace != nullptr ? onlineTrace(*settings.trace, settings.trace_every) : OnlineObserver{};
+    // Every restart, and the last accepted estimate before it (the result when the estimator
+    // restarted after its acceptance and was not accepted again).
+    const auto watch = [](std::optional<OnlineHistory>& h, const OnlineEllipsoid& e, std::int64_t t_ns) {
+      if (!h) h.emplace();
+      if (e.counters().restarts != h->seen_restarts) {
+        h->seen_restarts = e.counters().restarts;
+        if (e.lastRestart()) h->restarts.push_back(*e.lastRestart());
+      }
+      if (e.revision() != h->seen_revision) {
+        h->seen_revision = e.revision();
+        if (e.estimate().state == OnlineState::calibrated) {
+          if (auto f = e.fit()) {
+            h->accepted = f.value();
+            h->accepted_t_ns = t_ns;
+          }
+        }
+      }
+    };
+    online = runOnline(train, os, [&](std::size_t i, const Sample& s, const OnlineRun& run) {
+      if (run.accel) watch(accel_history, *run.accel, s.t_ns);
+      if (run.mag) watch(mag_history, *run.mag, s.t_ns);
+      if (trace) trace(i, s, run);
+    });
     if (online->gyro) {
       const GyroEstimate e = online->gyro->estimate();
       report.gyro = GyroReport{e, online->gyro->counters(), gyroVerdict(e, GyroGate{})};
@@ -91,6 +153,7 @@ CalibrationReport runCalibration(std::span<const Sample> train,
       opt.naive_percentile = settings.naive_percentile;
       Result<EllipsoidFit, FitError> fit =
           Unexpected{FitError{FitError::Code::too_few_samples, "no samples of this sensor"}};
+      bool online_refused = false;
       if (method == EllipsoidMethod::online) {
         const auto& est = sensor == Sensor::accel ? online->accel : online->mag;
         if (est) {
@@ -98,10 +161,25 @@ CalibrationReport runCalibration(std::span<const Sample> train,
           // uncertainty gates is reported as a failure with the estimator's reason, so --out
           // never writes it over a good file.
           const OnlineEstimate& e = est->estimate();
+          sr.online = sensor == Sensor::accel ? accel_history : mag_history;
+          const OnlineHistory* h = sr.online ? &*sr.online : nullptr;
           if (e.state == OnlineState::calibrated) {
             fit = est->fit();
             if (fit) fit.value().residual_rms = residualRms(m, fit.value().cal);
+          } else if (h != nullptr && h->accepted && !h->restarts.empty() &&
+                     h->restarts.back().t_ns >= h->accepted_t_ns) {
+            // Restarted after an acceptance and not accepted since: the last accepted calibration
+            // stays the result (as the service keeps it published), said so.
+            fit = *h->accepted;
+            fit.value().residual_rms = residualRms(m, fit.value().cal);
+            const RestartEvent& r = h->restarts.back();
+            char buf[160];
+            std::snprintf(buf, sizeof buf, "accepted at t = %.3f s; the estimator restarted at t = %.3f s (%s)",
+                          static_cast<double>(h->accepted_t_ns) * 1e-9, static_cast<double>(r.t_ns) * 1e-9,
+                          name(r.cause));
+            mr.note = std::string(buf) + " and has not been accepted since (now " + name(e.state) + ")";
           } else {
+            online_refused = true;
             fit = Unexpected{FitError{FitError::Code::no_convergence,
                                       std::string("online: not calibrated (") + name(e.state) +
                                           "): " + e.reason}};
@@ -111,6 +189,7 @@ CalibrationReport runCalibration(std::span<const Sample> train,
         fit = fitEllipsoid(m, method, opt);
       }
       if (!fit) {
+        mr.status = online_refused ? MethodStatus::refused : statusOf(fit.error().code);
         mr.error = fit.error().message;
       } else {
         mr.fit = fit.value();
@@ -175,12 +254,14 @@ void printTable(std::ostream& out, const CalibrationReport& report) {
     printRow(out, "raw", s.raw_train, s.raw_valid, std::nullopt, std::nullopt);
     for (const MethodResult& m : s.methods) {
       if (!m.fit) {
-        out << "  " << name(m.method) << ": failed: " << m.error << '\n';
+        out << "  " << name(m.method) << ": " << name(m.status) << ": " << m.error << '\n';
         continue;
       }
       printRow(out, name(m.method), m.train, m.valid, m.bias_error, m.matrix_error);
+      if (!m.note.empty()) out << "    (" << name(m.method) << ": " << m.note << ")\n";
     }
   }
+  printRestarts(out, report);
   if (report.gyro) {
     const GyroEstimate& g = report.gyro->estimate;
     char buf[256];
@@ -193,6 +274,20 @@ void printTable(std::ostream& out, const CalibrationReport& report) {
                   g.scale(0), g.scale(1), g.scale(2), g.scale_std(0), g.scale_std(1), g.scale_std(2));
     out << buf;
     out << "  " << name(report.gyro->verdict.state) << ": " << report.gyro->verdict.reason << '\n';
+  }
+}
+
+void printRestarts(std::ostream& out, const CalibrationReport& report) {
+  for (const SensorReport& s : report.sensors) {
+    if (!s.online || s.online->restarts.empty()) continue;
+    const auto& rs = s.online->restarts;
+    out << name(s.sensor) << " online: " << rs.size() << (rs.size() == 1 ? " restart" : " restarts") << '\n';
+    for (std::size_t i = 0; i < rs.size() && i < kListedRestarts; ++i) {
+      char t[40];
+      std::snprintf(t, sizeof t, "%.3f", static_cast<double>(rs[i].t_ns) * 1e-9);
+      out << "  t = " << t << " s (" << name(rs[i].cause) << "): " << rs[i].reason << '\n';
+    }
+    if (rs.size() > kListedRestarts) out << "  ... and " << rs.size() - kListedRestarts << " more\n";
   }
 }
 
@@ -220,8 +315,10 @@ Json reportJson(const CalibrationReport& report) {
     if (s.raw_valid) e["raw"]["valid"] = statsJson(*s.raw_valid);
     for (const MethodResult& m : s.methods) {
       Json r;
+      r["status"] = name(m.status);
+      r["reason"] = m.error;  // why it was refused or failed; "" when ok
       if (!m.fit) {
-        r["error"] = m.error;
+        r["error"] = m.error;  // the same text (kept for readers of imucal 0.2's reports)
       } else {
         r["A"] = toJson(m.fit->cal.A);
         r["b"] = toJson(m.fit->cal.b);
@@ -233,6 +330,14 @@ Json reportJson(const CalibrationReport& report) {
         if (m.valid) r["valid"] = statsJson(*m.valid);
         if (m.bias_error) r["bias_error"] = *m.bias_error;
         if (m.matrix_error) r["matrix_error"] = *m.matrix_error;
+      }
+      if (!m.note.empty()) r["note"] = m.note;
+      if (m.method == EllipsoidMethod::online && s.online) {
+        Json events = Json::array();
+        for (const RestartEvent& x : s.online->restarts) {
+          events.push_back({{"t", static_cast<double>(x.t_ns) * 1e-9}, {"cause", name(x.cause)}, {"reason", x.reason}});
+        }
+        r["restarts"] = events;  // every restart of the estimator: t [s], cause, reason
       }
       e["methods"][name(m.method)] = r;
     }

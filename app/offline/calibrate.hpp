@@ -35,14 +35,40 @@ struct CalibrateSettings {
   std::size_t trace_every = 50;    ///< online: samples between trace rows
 };
 
+/// The outcome of one method on one sensor (docs: README, "calibrate --method all").
+///   ok:      a calibration.
+///   refused: the method ran and declined to give one, by its own criterion on these data: the
+///            online estimator did not reach `calibrated` (its coverage or uncertainty gates), or a
+///            batch fit found too few samples, samples in a plane, too small a coverage of the
+///            ellipsoid (parameters not determined) or data that an ellipsoid does not describe.
+///   failed:  an error: a non-finite input, invalid options, an iteration that did not converge.
+enum class MethodStatus : std::uint8_t { ok, refused, failed };
+[[nodiscard]] const char* name(MethodStatus s);
+/// How a batch fit's error counts (refused or failed, as above).
+[[nodiscard]] MethodStatus statusOf(FitError::Code c);
+
 struct MethodResult {
   EllipsoidMethod method = EllipsoidMethod::mle;
-  std::optional<EllipsoidFit> fit;  ///< absent when the fit failed
-  std::string error;                ///< why it failed
+  MethodStatus status = MethodStatus::ok;
+  std::optional<EllipsoidFit> fit;  ///< present exactly when status is ok
+  std::string error;                ///< why it was refused or failed
   NormStats train;                  ///< corrected norms on the training data [radius unit]
   std::optional<NormStats> valid;   ///< and on the validation data
   std::optional<double> bias_error;    ///< |b − b_true| [sensor unit]
   std::optional<double> matrix_error;  ///< rotation-free ‖S − I‖_F
+  /// online: said with the result, e.g. that it is the last accepted calibration because the
+  /// estimator restarted after it ("accepted at t = …; the estimator restarted at t = … (cause)
+  /// and has not been accepted since"); empty otherwise.
+  std::string note;
+};
+
+/// online: what an ellipsoid estimator went through over the log (runCalibration's observer).
+struct OnlineHistory {
+  std::vector<RestartEvent> restarts;  ///< every restart, in order (t_ns: the sample's stamp)
+  std::optional<EllipsoidFit> accepted;  ///< the last estimate that was `calibrated` at a solve
+  std::int64_t accepted_t_ns = 0;        ///< the stamp of the sample of that solve [ns]
+  std::uint64_t seen_revision = 0;       ///< OnlineEllipsoid::revision() at the last sample
+  std::uint64_t seen_restarts = 0;       ///< counters().restarts at the last sample
 };
 
 struct SensorReport {
@@ -52,6 +78,7 @@ struct SensorReport {
   NormStats raw_train;              ///< raw norms [sensor unit]
   std::optional<NormStats> raw_valid;
   std::vector<MethodResult> methods;
+  std::optional<OnlineHistory> online;  ///< when online ran on this sensor
 };
 
 struct GyroReport {
@@ -64,8 +91,13 @@ struct CalibrationReport {
   std::vector<SensorReport> sensors;
   std::optional<GyroReport> gyro;  ///< online, when the samples carry a gyro
   [[nodiscard]] bool allSucceeded() const;
+  /// The method whose fit --out saves: mle when it was run (--method all), else the first one run.
+  [[nodiscard]] static EllipsoidMethod savedMethod(const std::vector<EllipsoidMethod>& methods);
+  /// The saved method succeeded on every sensor: the job succeeded (exit 0, --out is written),
+  /// whatever the other methods did.
+  [[nodiscard]] bool savedSucceeded(const std::vector<EllipsoidMethod>& methods) const;
   /// The fit to save for a sensor: mle when it was run and succeeded, else the first success
-  /// (--out writes only when every fit succeeded).
+  /// (--out writes only when savedSucceeded()).
   [[nodiscard]] const EllipsoidFit* chosen(Sensor s) const;
 };
 
@@ -76,6 +108,11 @@ struct CalibrationReport {
                                                std::optional<std::span<const Sample>> valid,
                                                const SensorTruthFile* truth,
                                                const CalibrateSettings& settings);
+
+/// The restarts of the online estimators, in words: per sensor the count, the first
+/// kListedRestarts with time, cause and reason, then how many more (empty without restarts).
+inline constexpr std::size_t kListedRestarts = 5;
+void printRestarts(std::ostream& out, const CalibrationReport& report);
 
 /// The lab's table: per sensor and method, norm mean and std on training and validation data,
 /// and with truth the parameter errors.

@@ -371,13 +371,30 @@ std::optional<Figure> labIterationsFigure(const std::string& prefix, const Senso
   return f;
 }
 
-/// The trace rows of one sensor.
-std::vector<const TraceRow*> rowsOf(const std::vector<TraceRow>& rows, const std::string& sensor) {
+/// The trace rows of one sensor: its estimates (restarts: false) or its restart rows (true).
+std::vector<const TraceRow*> rowsOf(const std::vector<TraceRow>& rows, const std::string& sensor,
+                                    bool restarts = false) {
   std::vector<const TraceRow*> r;
   for (const TraceRow& x : rows) {
-    if (x.sensor == sensor) r.push_back(&x);
+    if (x.sensor == sensor && x.isRestart() == restarts) r.push_back(&x);
   }
   return r;
+}
+
+/// Each restart as a dotted vertical line across a panel, labelled with its cause at the top; and
+/// one key entry for them all.
+void markRestarts(Panel& p, const std::vector<const TraceRow*>& restarts, bool label) {
+  if (restarts.empty()) return;
+  for (const TraceRow* r : restarts) {
+    p.set.push_back("set arrow from " + num(r->t_s, 12) + ", graph 0 to " + num(r->t_s, 12) +
+                    ", graph 1 nohead dt 3 lw 1.5 lc rgb '#d62728' front");
+    if (label) {
+      p.set.push_back("set label " + gpQuote(r->cause) + " at " + num(r->t_s, 12) +
+                      ", graph 0.98 rotate by 90 right offset -0.6,0 font ',8' tc rgb '#d62728' front");
+    }
+  }
+  p.functions.push_back({"1/0", "lines dt 3 lw 1.5 lc rgb '#d62728'",
+                         "restart (" + std::to_string(restarts.size()) + "; cause at the top)"});
 }
 
 double stateLevel(const std::string& s) {
@@ -393,8 +410,8 @@ struct OnlineSummary {
 
 /// Online estimate of an ellipsoid sensor: bias ± 2σ over time, and coverage and state.
 Figure onlineFigure(const std::string& prefix, const std::string& sensor, const std::string& u,
-                    const std::vector<const TraceRow*>& rows, const std::optional<Vec3>& truth,
-                    const std::string& tlabel, OnlineSummary& summary) {
+                    const std::vector<const TraceRow*>& rows, const std::vector<const TraceRow*>& restarts,
+                    const std::optional<Vec3>& truth, const std::string& tlabel, OnlineSummary& summary) {
   Figure f;
   f.name = prefix + "online_" + sensor;
   f.title = sensor + ": online estimate over time with its ±2σ band and the coverage";
@@ -490,10 +507,15 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
   pc.set.push_back("set key bottom right");
   pc.curves.push_back({tab, "1:8", "lines lw 2 lc rgb '#000000'", "coverage"});
   pc.curves.push_back({tab, "1:9", "steps lw 1.5 lc rgb '#ff7f0e' axes x1y2", "state (right axis)"});
+  markRestarts(pb, restarts, true);
+  markRestarts(pc, restarts, false);
   f.panels = {pb, pc};
   f.caption = "The online estimator's bias estimate as it runs through the log, with a band of "
               "two of its own standard deviations; below, the fraction of the sphere of corrected "
-              "directions seen so far, and when the estimate was accepted (calibrated).";
+              "directions seen so far, and when the estimate was accepted (calibrated)." +
+              (restarts.empty() ? std::string()
+                                : " Dotted red lines: the estimator restarted there (" +
+                                      std::to_string(restarts.size()) + "; the cause at the top).");
   return f;
 }
 
@@ -618,7 +640,7 @@ HtmlTable onlineTable(const std::vector<TraceRow>& rows, const std::map<std::str
   for (const char* s : {"accel", "mag", "gyro"}) {
     const TraceRow* last = nullptr;
     for (const TraceRow& r : rows) {
-      if (r.sensor == s) last = &r;
+      if (r.sensor == s && !r.isRestart()) last = &r;
     }
     if (last == nullptr) continue;
     std::vector<std::string> row{s, last->state, num(last->samples), std::isfinite(last->coverage) ? num(100.0 * last->coverage, 3) + " %" : "-"};
@@ -651,7 +673,8 @@ void addOnline(Section& sec, const std::string& prefix, const std::vector<TraceR
     if (tr != truth.end()) tv = tr->second;
     OnlineSummary sum;
     const auto u = units.find(s);
-    figs.push_back(onlineFigure(prefix, s, u == units.end() ? "" : u->second, r, tv, tlabel, sum));
+    figs.push_back(onlineFigure(prefix, s, u == units.end() ? "" : u->second, r, rowsOf(rows, s, true), tv,
+                                tlabel, sum));
     summaries[s] = sum;
   }
   const auto g = rowsOf(rows, "gyro");

@@ -102,6 +102,13 @@ Result<std::vector<TraceRow>, std::string> readTrace(std::istream& in, const std
     if (r.sensor != "accel" && r.sensor != "mag" && r.sensor != "gyro") {
       return Unexpected{at + "unknown sensor '" + r.sensor + "' (accel, mag or gyro)"};
     }
+    if (r.isRestart()) {
+      r.cause = text("cause");
+      r.reason = text("reason");
+      if (r.sensor == "gyro" || r.cause.empty()) {
+        return Unexpected{at + "a restart row needs an accel or mag sensor and a cause"};
+      }
+    }
     auto t = num("t");
     if (!t) return Unexpected{t.error()};
     if (!std::isfinite(t.value())) return Unexpected{at + "no time"};

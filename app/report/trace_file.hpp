@@ -1,6 +1,7 @@
 #pragma once
 // The online trace CSV that `imucal calibrate --method online --trace FILE` writes (app/online.cpp):
-// one row per sensor every K samples with the estimate and its standard deviations.
+// one row per sensor every K samples with the estimate and its standard deviations, and a row
+// (state "restart", with its cause and reason) at every restart of an ellipsoid estimator.
 #include <imucal/estimator/result.hpp>
 
 #include <array>
@@ -23,6 +24,10 @@ struct TraceRow {
   std::array<double, 9> A{};      ///< row-major (accel, mag); NaN for gyro
   std::array<double, 3> s{};      ///< gyro scale; NaN otherwise
   std::array<double, 3> s_std{};
+  /// A row with state "restart" (accel, mag): the estimator restarted at t_s; why.
+  std::string cause;   ///< gate_run, change or diverged
+  std::string reason;  ///< in words (commas written as ';')
+  [[nodiscard]] bool isRestart() const { return state == "restart"; }
 };
 
 /// Whether a header line is that of a trace (it names the sensor and state columns).

@@ -39,3 +39,8 @@ add_dependencies(app_run_dds_tests raw_params_writer)
 target_compile_definitions(app_run_dds_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
 # The truth reader in process (app/offline/json_io: hostile documents).
 imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp LIBS imucal_offline)
+# Issue 18: restarts of the online estimators offline (trace, summary, report) and the outcomes of
+# calibrate --method all.
+imucal_add_test(app_restart_tests SOURCES test_cli_restarts.cpp
+  LIBS imucal::simulation imucal::hardware nlohmann_json::nlohmann_json)
+add_dependencies(app_restart_tests imucal)

@@ -584,7 +584,7 @@ TEST_F(CliBadInput, OnlineEstimateOfPureNoiseIsNotAcceptedAndKeepsTheParamsFile)
   writeFile(file("noise.csv"), csv.str());
   const RunResult r = calibrateOntoGoodParams(file("noise.csv"), {"--method", "online"});
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("accel online failed: online: not calibrated"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("accel online refused: online: not calibrated"), std::string::npos) << r.err;
 }
 
 TEST_F(CliBadInput, EmptyFileFailsNamingTheFileAndKeepsTheParamsFile) {

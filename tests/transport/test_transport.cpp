@@ -230,6 +230,7 @@ TEST(TransportRoundTrip, ParamsStatusCorrectedEveryFieldExact) {
     long_reason.writer = std::string(100, 'w');
     long_reason.restart_cause = std::string(40, 'c');
     // 200 two-byte characters: cut at 254 bytes, never inside a character.
+    long_reason.restart_reason.clear();
     for (int i = 0; i < 200; ++i) long_reason.restart_reason += "é";
     w.write(long_reason);
     auto got = takeN(r, 2);
