@@ -118,6 +118,25 @@ TEST_F(CliRestarts, AcceptedAgainAfterTheRestartTheResultIsTheNewCalibrationWith
   EXPECT_LT((b - b1).norm(), 1.5);
 }
 
+TEST_F(CliRestarts, RunTellsEachRestartAndCountsItInTheExitSummary) {
+  // The service over the same step (imucal run --source replay): a notice when it happens, the
+  // count and the latest restart in the exit summary, and both kept in the state file.
+  (void)writeStep(file("step.csv"), 8.0, 44);
+  const auto r = run({"run", "--domain", "151", "--source", "replay:" + file("step.csv").string(), "--speed", "max",
+                      "--sensor-id", "imu0", "--state", file("state.json").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("imucal run: sensor 'imu0' mag: the estimator restarted at t = 12"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("stays in use, marked not current, until a new one passes"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(" uT v"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(" restarts 1"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("  imu0 mag: 1 restart, the latest at t = 12"), std::string::npos) << r.err;
+  const Json st = Json::parse(readFile(file("state.json")));
+  const Json& last = st.at("sensors").at(0).at("estimator").at("mag").at("last_restart");
+  ASSERT_TRUE(last.is_object()) << last.dump();
+  EXPECT_GE(last.at("t_ns").get<std::int64_t>(), 120'000'000'000);
+  EXPECT_TRUE(st.at("sensors").at(0).at("estimator").at("accel").at("last_restart").is_null());
+}
+
 // --- calibrate --method all: a refusal is an outcome, not a failure of the job ------------------
 
 TEST_F(CliRestarts, MethodAllExitsZeroAndWritesOutWhenOnlyOnlineRefusesATooShortLog) {
