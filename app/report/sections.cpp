@@ -381,8 +381,8 @@ std::vector<const TraceRow*> rowsOf(const std::vector<TraceRow>& rows, const std
   return r;
 }
 
-/// Each restart as a dotted vertical line across a panel, labelled with its cause at the top; and
-/// one key entry for them all.
+/// Each restart as a dotted vertical line across a panel; with label, its cause at the top and one
+/// key entry for them all.
 void markRestarts(Panel& p, const std::vector<const TraceRow*>& restarts, bool label) {
   if (restarts.empty()) return;
   for (const TraceRow* r : restarts) {
@@ -393,6 +393,7 @@ void markRestarts(Panel& p, const std::vector<const TraceRow*>& restarts, bool l
                       ", graph 0.98 rotate by 90 right offset -0.6,0 font ',8' tc rgb '#d62728' front");
     }
   }
+  if (!label) return;
   p.functions.push_back({"1/0", "lines dt 3 lw 1.5 lc rgb '#d62728'",
                          "restart (" + std::to_string(restarts.size()) + "; cause at the top)"});
 }
