@@ -4,6 +4,7 @@ add_library(imucal_estimator
   src/ellipsoid.cpp
   src/ellipsoid_mle.cpp
   src/gyro_filter.cpp
+  src/gyro_temperature.cpp
   src/gyro_characterisation.cpp
   src/static_segments.cpp
   src/lab_pass.cpp

@@ -50,6 +50,17 @@ Calibration calibrationOf(const GyroEstimate& g) {
   return c;
 }
 
+Calibration calibrationOf(const GyroEstimate& g, const GyroTemperature* t) {
+  Calibration c = calibrationOf(g);
+  if (t == nullptr || !t->estimate().referenced) return c;
+  const GyroTemperatureEstimate e = t->estimate();
+  c.gyro_bias_dps += t->offset();
+  c.gyro_temp_ref_c = e.ref_c;
+  c.gyro_temp_slope_dps_per_c = e.slope_dps_per_c;
+  c.gyro_temp_slope_std_dps_per_c = e.slope_std_dps_per_c;
+  return c;
+}
+
 Quality qualityOf(const OnlineEstimate& e) { return {e.coverage, e.noise_sigma, e.samples}; }
 
 bool CorrectedSample::allAccepted() const {
@@ -87,8 +98,11 @@ CorrectedSample correct(const Sample& raw, const Correction& k) {
   }
   if (c.has(Channel::gyro)) {
     c.accepted[index(Sensor::gyro)] = gyro != nullptr;
-    const Vec3 dps =
-        gyro != nullptr ? Vec3((raw.gyro_dps - gyro->gyro_bias_dps).cwiseQuotient(gyro->gyro_scale)) : raw.gyro_dps;
+    // The bias at the sample's temperature when it has one (gyroBiasAt), else the bias at T0.
+    const bool temp = raw.has(Channel::temp) && std::isfinite(raw.temp_c);
+    const Vec3 dps = gyro != nullptr ? Vec3((raw.gyro_dps - (temp ? gyroBiasAt(*gyro, raw.temp_c) : gyro->gyro_bias_dps))
+                                                .cwiseQuotient(gyro->gyro_scale))
+                                     : raw.gyro_dps;
     c.gyro_rad_s = kDegToRad * dps;
   }
   if (c.has(Channel::mag)) {

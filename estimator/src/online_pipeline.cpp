@@ -52,6 +52,7 @@ std::optional<std::string> OnlineSettings::validate() const {
     return "forgetting_time_s must be 0 (none) or a finite positive time (" + std::to_string(forgetting_time_s) + ")";
   }
   if (!nonneg(mag_bias_walk) || !nonneg(mag_bias_wander)) return "mag_bias_walk and mag_bias_wander must be finite and >= 0";
+  if (auto why = gyro_temperature_options.validate()) return "gyro temperature model: " + *why;
   if (auto why = accelOptions().validate()) return "accel ellipsoid: " + *why;
   if (auto why = magOptions().validate()) return "mag ellipsoid: " + *why;
   return std::nullopt;
@@ -133,7 +134,21 @@ PipelineChanges OnlinePipeline::update(const Sample& s) {
       run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
       ch.gyro_handover = true;
     }
-    (void)run_.gyro->update(s);
+    if (s.has(Channel::temp) && std::isfinite(s.temp_c)) {
+      last_temp_c_ = s.temp_c;
+      have_temp_ = true;
+      if (settings_.gyro_temperature && !run_.gyro_temp) {
+        run_.gyro_temp.emplace(GyroTemperature::create(settings_.gyro_temperature_options).value());
+      }
+    }
+    if (run_.gyro_temp && have_temp_ && s.has(Channel::gyro)) {
+      Sample pre = s;  // the filter sees what the temperature model leaves
+      pre.gyro_dps -= run_.gyro_temp->correction(last_temp_c_);
+      (void)run_.gyro->update(pre);
+      temperaturePairs(s);
+    } else {
+      (void)run_.gyro->update(s);
+    }
   }
   if (run_.accel) ch.ellipsoid[static_cast<std::size_t>(Sensor::accel)] = moved(Sensor::accel);
   if (run_.mag) ch.ellipsoid[static_cast<std::size_t>(Sensor::mag)] = moved(Sensor::mag);
@@ -141,9 +156,86 @@ PipelineChanges OnlinePipeline::update(const Sample& s) {
   return ch;
 }
 
+void OnlinePipeline::baseline(const Sample& s) {
+  TemperaturePairs& p = pairs_;
+  const GyroEstimate e = run_.gyro->estimate();
+  if (!e.initialised) return;
+  p.moving = true;
+  p.t_base = s.t_ns;
+  p.b_base = e.bias_dps;
+  p.P_base = run_.gyro->covariance().block<3, 3>(3, 3);
+  p.moving_temp_sum = 0.0;
+  p.moving_n = 0;
+}
+
+void OnlinePipeline::filterPair(const Sample& s) {
+  GyroTemperature& m = *run_.gyro_temp;
+  TemperaturePairs& p = pairs_;
+  if (p.moving_n == 0) return;
+  const GyroEstimate e = run_.gyro->estimate();
+  const double walk = run_.gyro->options().bias_walk_dps_per_sqrt_s;
+  const double dt_s = static_cast<double>(s.t_ns - p.t_base) * 1e-9;
+  const auto info = newInformation(p.b_base, p.P_base, e.bias_dps, run_.gyro->covariance().block<3, 3>(3, 3),
+                                   walk * walk * dt_s, m.options().filter_pair_max_std_dps);
+  if (!info) {
+    ++m.counters().filter_uninformative;
+    return;
+  }
+  const double temp = p.moving_temp_sum / static_cast<double>(p.moving_n);
+  ++m.counters().filter_pairs;
+  // The filter's bias is of the pre-corrected rate; the raw bias adds c(T) (constant over the stretch).
+  (void)m.update(temp, info->z_dps + m.correction(temp), info->R, s.t_ns, last_temp_c_);
+}
+
+void OnlinePipeline::temperaturePairs(const Sample& s) {
+  GyroTemperature& m = *run_.gyro_temp;
+  const GyroTemperatureOptions& o = m.options();
+  TemperaturePairs& p = pairs_;
+  if (!s.gyro_dps.allFinite() || !s.has(Channel::temp) || !std::isfinite(s.temp_c)) return;
+  const auto ns = [](double t_s) { return static_cast<std::int64_t>(t_s * 1e9); };
+  if (run_.gyro->stillness().isStill()) {
+    if (p.moving && s.t_ns - p.t_base >= ns(o.moving_min_s)) filterPair(s);
+    p.moving = false;
+    if (p.n == 0) {
+      p.ref = s.gyro_dps;
+      p.s1.setZero();
+      p.s2.setZero();
+      p.temp_sum = 0.0;
+      p.t_first = s.t_ns;
+    }
+    const Vec3 d = s.gyro_dps - p.ref;
+    p.s1 += d;
+    p.s2 += d.cwiseProduct(d);
+    p.temp_sum += s.temp_c;
+    ++p.n;
+    if (p.n >= 2 && s.t_ns - p.t_first >= ns(o.still_chunk_s)) {
+      const double n = static_cast<double>(p.n);
+      const Vec3 mean = p.s1 / n;
+      const Vec3 var = ((p.s2 / n - mean.cwiseProduct(mean)) * (n / (n - 1.0))).cwiseMax(0.0);
+      const Vec3 r = (var / n).cwiseMax(o.still_floor_dps * o.still_floor_dps);
+      ++m.counters().still_pairs;
+      (void)m.update(p.temp_sum / n, p.ref + mean, r.asDiagonal(), s.t_ns, s.temp_c);
+      p.n = 0;
+    }
+    return;
+  }
+  p.n = 0;  // a chunk cut short by motion gives nothing
+  if (!p.moving) {
+    baseline(s);
+    return;
+  }
+  p.moving_temp_sum += s.temp_c;
+  ++p.moving_n;
+  if (s.t_ns - p.t_base >= ns(o.moving_interval_s)) {
+    filterPair(s);
+    baseline(s);
+  }
+}
+
 void OnlinePipeline::restore(OnlineRun run, std::int64_t samples) {
   run_ = std::move(run);
   samples_ = samples;
+  pairs_ = {};
   if (run_.accel) {
     accel_handed_ = run_.accel->revision();
     (void)moved(Sensor::accel);

@@ -170,6 +170,25 @@ ScenarioOptions defaultServiceScenario() {
   return o;
 }
 
+ScenarioOptions temperatureRampScenario(double ramp_s) {
+  ScenarioOptions o;
+  o.base.rate_hz = 50.0;
+  o.base.path = Path::smooth;
+  o.segments = {Segment::tumble(60.0), Segment::still(30.0)};
+  o.repeat = true;
+  o.duration_s = 120.0 + ramp_s + 120.0;
+  o.gyro.bias_tempco_dps_per_c = Vec3::Constant(0.02);
+  o.gyro.temp_ref_c = 20.0;
+  Temperature t;
+  t.start_c = 20.0;
+  t.end_c = 40.0;
+  t.ramp_start_s = 120.0;
+  t.ramp_duration_s = ramp_s;
+  t.noise_c = 0.02;
+  o.temperature = t;
+  return o;
+}
+
 struct ScenarioGenerator::Impl {
   explicit Impl(const ScenarioOptions& o)
       : opt(o),

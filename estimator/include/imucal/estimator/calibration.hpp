@@ -5,10 +5,13 @@
 ///
 /// Models (sensor units: accel g, gyro deg/s, mag µT):
 ///   accel, mag: corrected = A·(m − b), |corrected| ≈ radius (A symmetric);
-///   gyro:       true rate = (reading − bias) / scale, per axis.
+///   gyro:       true rate = (reading − bias(T)) / scale, per axis, with the bias over the die
+///               temperature T bias(T) = bias + slope·(T − T_ref) (gyro_temperature.hpp; a sample
+///               without a temperature is corrected with bias alone).
 /// Both are the identity at their defaults (A = I, b = 0; bias 0, scale 1).
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/gyro_filter.hpp>
+#include <imucal/estimator/gyro_temperature.hpp>
 #include <imucal/estimator/online_ellipsoid.hpp>
 #include <imucal/estimator/types.hpp>
 
@@ -35,6 +38,11 @@ struct Calibration {
   Vec3 gyro_scale = Vec3::Ones();  ///< [1]
   Vec3 gyro_bias_std_dps = Vec3::Zero();
   Vec3 gyro_scale_std = Vec3::Zero();
+  /// The gyro bias over temperature: bias(T) = gyro_bias_dps + slope·(T − ref); slope 0 (and ref
+  /// 0) without a temperature model. gyro_bias_std_dps is the std at the temperature of the estimate.
+  double gyro_temp_ref_c = 0.0;                    ///< T0 [°C]
+  Vec3 gyro_temp_slope_dps_per_c = Vec3::Zero();   ///< b1 [deg/s/°C]
+  Vec3 gyro_temp_slope_std_dps_per_c = Vec3::Zero();
 
   /// A, b and radius as the batch fits give them.
   [[nodiscard]] EllipsoidCalibration ellipsoid() const { return {A, b, radius}; }
@@ -64,6 +72,14 @@ struct CalibrationEstimate {
 [[nodiscard]] Calibration calibrationOf(const OnlineEstimate& estimate);
 /// Gyro bias, scale and their standard deviations.
 [[nodiscard]] Calibration calibrationOf(const GyroEstimate& estimate);
+/// The same with the temperature model whose pre-correction the filter's input had: bias
+/// b_filter + o at T0, slope b1 and its std (gyro_temperature.hpp). A model without a
+/// measurement yet (not referenced) adds nothing.
+[[nodiscard]] Calibration calibrationOf(const GyroEstimate& estimate, const GyroTemperature* temperature);
+/// The gyro bias of a calibration at a temperature [deg/s] (bias + slope·(T − ref)).
+[[nodiscard]] inline Vec3 gyroBiasAt(const Calibration& c, double temp_c) {
+  return c.gyro_bias_dps + c.gyro_temp_slope_dps_per_c * (temp_c - c.gyro_temp_ref_c);
+}
 /// coverage, residual = σ̂, effective samples.
 [[nodiscard]] Quality qualityOf(const OnlineEstimate& estimate);
 

@@ -6,6 +6,7 @@
 /// to it. update() says what changed, so that a caller (the service, a trace) never re-derives
 /// it from the estimators' counters.
 #include <imucal/estimator/gyro_filter.hpp>
+#include <imucal/estimator/gyro_temperature.hpp>
 #include <imucal/estimator/online_ellipsoid.hpp>
 
 #include <array>
@@ -27,6 +28,10 @@ struct OnlineSettings {
   /// the accelerometer keeps the estimator's defaults.
   double mag_bias_walk = OnlineEllipsoidOptions{}.bias_walk;      ///< [field/√s]
   double mag_bias_wander = OnlineEllipsoidOptions{}.bias_wander;  ///< [field]
+  /// The gyro bias over temperature (gyro_temperature.hpp): learnt once the gyro filter runs and
+  /// the samples carry a temperature; off, the filter's random-walk bias alone follows it.
+  bool gyro_temperature = true;
+  GyroTemperatureOptions gyro_temperature_options;
 
   /// Why these settings cannot run (a radius, rate or noise that is not a finite positive
   /// number, a negative forgetting time or drift, or ellipsoid options they make invalid), or
@@ -41,6 +46,8 @@ struct OnlineRun {
   std::optional<OnlineEllipsoid> accel;
   std::optional<OnlineEllipsoid> mag;
   std::optional<GyroFilter> gyro;
+  /// The gyro bias over temperature; the gyro filter's input is pre-corrected by it.
+  std::optional<GyroTemperature> gyro_temp;
   std::int64_t gyro_start_sample = -1;  ///< index of the sample the gyro filter started with
 };
 
@@ -54,6 +61,20 @@ struct PipelineChanges {
   [[nodiscard]] bool changed(Sensor s) const { return ellipsoid[static_cast<std::size_t>(s)]; }
 };
 
+/// The gyro temperature model (OnlineSettings::gyro_temperature) gets its pairs (T, bias, R):
+///  - still: every still_chunk_s of a still period (the gyro filter's stillness detector) the
+///    chunk's mean raw rate at its mean temperature, R = diag(max(s²/n, floor²)) (s the chunk's
+///    sample std); a chunk cut short by motion gives nothing;
+///  - moving: over a stretch without stillness (from its first moving sample, at most
+///    moving_interval_s, at least moving_min_s) what the filter's bias estimate learnt, made
+///    independent of its estimate at the stretch's start by newInformation() (the filter remembers
+///    its bias for thousands of seconds, so successive estimates are not independent pairs; a
+///    stretch starts after the still data, so the still chunks are not counted twice), in raw
+///    terms at the stretch's mean temperature.
+/// The gyro samples reach the filter minus the model's pre-correction c(T) (the last temperature
+/// seen for a sample without one). Per sample: a copy of the sample, c(T) and a few sums; the
+/// model's update only per chunk or stretch.
+///
 /// The estimators of the channels given at construction (a bit mask of Channel values) and of
 /// every channel that appears later: a magnetometer that is not ready at boot gets its ellipsoid
 /// with its first sample (and the gyro filter then waits for it too, if it has not started yet;
@@ -78,6 +99,10 @@ class OnlinePipeline {
 
  private:
   void startGyro();
+  /// The temperature model's pairs after the gyro filter took sample s (raw).
+  void temperaturePairs(const Sample& s);
+  void filterPair(const Sample& s);
+  void baseline(const Sample& s);
   /// Creates the estimators of the channels in `channels` that have none yet.
   void addChannels(std::uint8_t channels);
   /// Marks the ellipsoid's revision and restarts as seen; true when they moved.
@@ -90,6 +115,20 @@ class OnlinePipeline {
   std::uint64_t mag_handed_ = 0;
   std::array<std::uint64_t, 3> seen_revision_{};  ///< by Sensor: revision() at the last update
   std::array<std::uint64_t, 3> seen_restarts_{};
+  double last_temp_c_ = 0.0;  ///< of the last sample with a finite temperature [°C]
+  bool have_temp_ = false;
+  struct TemperaturePairs {
+    std::int64_t n = 0;         // still chunk: samples, first stamp, sums of (g − ref)
+    std::int64_t t_first = 0;
+    Vec3 ref = Vec3::Zero(), s1 = Vec3::Zero(), s2 = Vec3::Zero();
+    double temp_sum = 0.0;
+    bool moving = false;        // moving stretch: the filter's bias and P_bb at its start
+    std::int64_t t_base = 0;
+    Vec3 b_base = Vec3::Zero();
+    Mat3 P_base = Mat3::Zero();
+    double moving_temp_sum = 0.0;
+    std::int64_t moving_n = 0;
+  } pairs_;
   OnlineRun run_;
 };
 

@@ -183,6 +183,14 @@ struct ScenarioOptions {
 /// disturbance, a drifting hard iron, gyro bias, scale and bias random walk, at 50 Hz, repeating.
 [[nodiscard]] ScenarioOptions defaultServiceScenario();
 
+/// The gyro-temperature case (docs/gyro.md, "Gyro bias over temperature"), at 50 Hz: a 60 s
+/// tumble then still 30 s, repeating; the temperature ramps from 20 °C to 40 °C over ramp_s
+/// starting at 120 s (after the first two tumbles calibrate accel and mag) and then holds, noise
+/// 0.02 °C; the gyro bias has the slope c_T = 0.02 deg/s per °C on every axis (T_ref = 20 °C) and
+/// no random walk, so that the true bias is β_0 + c_T·(T − 20 °C) exactly; the stream ends 120 s
+/// after the ramp. Otherwise the default service scenario's sensors (no disturbance, no drift).
+[[nodiscard]] ScenarioOptions temperatureRampScenario(double ramp_s = 1800.0);
+
 /// One sample of a scenario and its truth.
 struct ScenarioStep {
   Sample sample;
