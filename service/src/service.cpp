@@ -21,9 +21,10 @@ CalibrationEstimate fromEllipsoid(const OnlineEllipsoid& e) {
   return {calibrationOf(e.estimate()), qualityOf(e.estimate()), 0};
 }
 
-CalibrationEstimate fromGyro(const GyroFilter& g) {
+/// The gyro estimate with the temperature model its input was pre-corrected by (gyro_temperature.hpp).
+CalibrationEstimate fromGyro(const GyroFilter& g, const std::optional<GyroTemperature>& t) {
   CalibrationEstimate k;
-  k.cal = calibrationOf(g.estimate());
+  k.cal = calibrationOf(g.estimate(), t ? &*t : nullptr);
   k.quality.samples = static_cast<double>(g.counters().predictions);
   return k;
 }
@@ -39,6 +40,7 @@ double largestMove(Sensor k, const Calibration& cand, const Calibration& acc) {
     for (int i = 0; i < 3; ++i) {
       move(cand.gyro_bias_dps(i), acc.gyro_bias_dps(i), cand.gyro_bias_std_dps(i));
       move(cand.gyro_scale(i), acc.gyro_scale(i), cand.gyro_scale_std(i));
+      move(cand.gyro_temp_slope_dps_per_c(i), acc.gyro_temp_slope_dps_per_c(i), cand.gyro_temp_slope_std_dps_per_c(i));
     }
     return worst;
   }
@@ -310,7 +312,7 @@ void Service::decideGyro(Imu& s, std::int64_t t_ns) {
   const bool good = gyroVerdict(e, options_.gyro_gate).state == OnlineState::calibrated;
   bool changed = false;
   if (good) {
-    CalibrationEstimate cand = fromGyro(g);
+    CalibrationEstimate cand = fromGyro(g, s.pipe.run().gyro_temp);
     cand.stamp_ns = t_ns;
     if (!a.valid || !a.current || largestMove(Sensor::gyro, cand.cal, a.est.cal) > options_.change_fraction) {
       a.valid = true;
@@ -356,7 +358,7 @@ void Service::emitStatus(Imu& s, std::int64_t t_ns) {
         reason = run.mag ? "waiting for the accelerometer and magnetometer calibrations"
                          : "waiting for the accelerometer calibration";
       } else {
-        est = fromGyro(*run.gyro);
+        est = fromGyro(*run.gyro, run.gyro_temp);
         GyroVerdict v = gyroVerdict(run.gyro->estimate(), options_.gyro_gate);
         state = v.state;
         reason = std::move(v.reason);
@@ -405,6 +407,7 @@ ServiceState Service::saveState() const {
     if (run.accel) ss.accel = run.accel->saveState();
     if (run.mag) ss.mag = run.mag->saveState();
     if (run.gyro) ss.gyro = run.gyro->saveState();
+    if (run.gyro_temp) ss.gyro_temp = run.gyro_temp->saveState();
     ss.gyro_start_sample = run.gyro_start_sample;
     st.sensors.push_back(std::move(ss));
   }
@@ -452,6 +455,12 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
       if (!g) return where + "gyro filter: " + g.error();
       run.gyro.emplace(std::move(g).value());
       if (ss.gyro->have_time) last_t = std::max(last_t, ss.gyro->last_t_ns);
+    }
+    if (ss.gyro_temp) {
+      if (!ss.gyro) return where + "a gyro temperature model without a gyro filter";
+      auto t = GyroTemperature::restore(*ss.gyro_temp);
+      if (!t) return where + "gyro temperature model: " + t.error();
+      run.gyro_temp.emplace(std::move(t).value());
     }
     run.gyro_start_sample = ss.gyro_start_sample;
     s->pipe.restore(std::move(run), ss.samples);

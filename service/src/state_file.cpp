@@ -51,6 +51,9 @@ json estimateJson(const CalibrationEstimate& e) {
           {"gyro_bias_std_dps", vec3(c.gyro_bias_std_dps)},
           {"gyro_scale", vec3(c.gyro_scale)},
           {"gyro_scale_std", vec3(c.gyro_scale_std)},
+          {"gyro_temp_ref_c", c.gyro_temp_ref_c},
+          {"gyro_temp_slope_dps_per_c", vec3(c.gyro_temp_slope_dps_per_c)},
+          {"gyro_temp_slope_std_dps_per_c", vec3(c.gyro_temp_slope_std_dps_per_c)},
           {"coverage", e.quality.coverage},
           {"residual", e.quality.residual},
           {"samples", e.quality.samples},
@@ -151,6 +154,32 @@ json gyroJson(const GyroFilterState& s) {
             c.accel_rejected_norm, c.accel_rejected_gate, c.mag_applied, c.mag_rejected_norm,
             c.mag_rejected_gate, c.still_bias_applied, c.zero_rate_applied, c.zero_rate_rejected_gate,
             c.rejected_numerical, c.attitude_resets, c.rejected_range})}};
+}
+
+json gyroTempJson(const GyroTemperatureState& s) {
+  const GyroTemperatureOptions& o = s.options;
+  const GyroTemperatureCounters& c = s.counters;
+  return {{"options",
+           {{"initial_bias_std_dps", o.initial_bias_std_dps},
+            {"initial_slope_std_dps_per_c", o.initial_slope_std_dps_per_c},
+            {"bias_walk_dps_per_sqrt_s", o.bias_walk_dps_per_sqrt_s},
+            {"gate_chi2", o.gate_chi2},
+            {"still_chunk_s", o.still_chunk_s},
+            {"still_floor_dps", o.still_floor_dps},
+            {"moving_interval_s", o.moving_interval_s},
+            {"moving_min_s", o.moving_min_s},
+            {"filter_pair_max_std_dps", o.filter_pair_max_std_dps}}},
+          {"referenced", s.referenced},
+          {"ref_c", s.ref_c},
+          {"x", mat(s.x)},
+          {"P", mat(s.P)},
+          {"offset_dps", vec3(s.offset_dps)},
+          {"have_time", s.have_time},
+          {"last_t_ns", s.last_t_ns},
+          {"temp_range_c", json::array({s.temp_min_c, s.temp_max_c})},
+          {"counters",
+           json::array({c.applied, c.rejected_nonfinite, c.rejected_gate, c.rejected_numerical, c.still_pairs,
+                        c.filter_pairs, c.filter_uninformative})}};
 }
 
 json settingsJson(const OnlineSettings& s) {
@@ -305,6 +334,12 @@ CalibrationEstimate readEstimate(const Node& n, Sensor kind, bool valid) {
   c.gyro_bias_std_dps = n.at("gyro_bias_std_dps").vec3();
   c.gyro_scale = n.at("gyro_scale").vec3();
   c.gyro_scale_std = n.at("gyro_scale_std").vec3();
+  if (n.has("gyro_temp_ref_c")) {  // optional: files written before issue 18 have no temperature model
+    c.gyro_temp_ref_c = n.at("gyro_temp_ref_c").num();
+    c.gyro_temp_slope_dps_per_c = n.at("gyro_temp_slope_dps_per_c").vec3();
+    c.gyro_temp_slope_std_dps_per_c = n.at("gyro_temp_slope_std_dps_per_c").vec3();
+    if (c.gyro_temp_slope_std_dps_per_c.minCoeff() < 0) n.fail("a standard deviation is negative");
+  }
   if (c.b_std.minCoeff() < 0 || c.A_std.minCoeff() < 0 || c.gyro_bias_std_dps.minCoeff() < 0 ||
       c.gyro_scale_std.minCoeff() < 0) {
     n.fail("a standard deviation is negative");
@@ -462,6 +497,45 @@ GyroFilterState readGyro(const Node& n) {
   return s;
 }
 
+GyroTemperatureState readGyroTemp(const Node& n) {
+  GyroTemperatureState s;
+  const Node o = n.at("options");
+  s.options.initial_bias_std_dps = o.at("initial_bias_std_dps").num();
+  s.options.initial_slope_std_dps_per_c = o.at("initial_slope_std_dps_per_c").num();
+  s.options.bias_walk_dps_per_sqrt_s = o.at("bias_walk_dps_per_sqrt_s").nonneg();
+  s.options.gate_chi2 = o.at("gate_chi2").num();
+  s.options.still_chunk_s = o.at("still_chunk_s").num();
+  s.options.still_floor_dps = o.at("still_floor_dps").num();
+  s.options.moving_interval_s = o.at("moving_interval_s").num();
+  s.options.moving_min_s = o.at("moving_min_s").nonneg();
+  s.options.filter_pair_max_std_dps = o.at("filter_pair_max_std_dps").num();
+  if (auto why = s.options.validate()) o.fail(*why);
+  s.referenced = n.at("referenced").boolean();
+  s.ref_c = n.at("ref_c").num();
+  n.at("x").mat(s.x);
+  n.at("P").mat(s.P);
+  s.offset_dps = n.at("offset_dps").vec3();
+  s.have_time = n.at("have_time").boolean();
+  s.last_t_ns = n.at("last_t_ns").i64();
+  const Node r = n.at("temp_range_c");
+  r.expectSize(2);
+  s.temp_min_c = r.at(std::size_t{0}).num();
+  s.temp_max_c = r.at(1).num();
+  if (s.temp_min_c > s.temp_max_c) r.fail("minimum above maximum");
+  const Node c = n.at("counters");
+  c.expectSize(7);
+  std::int64_t* f[7] = {&s.counters.applied,      &s.counters.rejected_nonfinite, &s.counters.rejected_gate,
+                        &s.counters.rejected_numerical, &s.counters.still_pairs, &s.counters.filter_pairs,
+                        &s.counters.filter_uninformative};
+  for (std::size_t i = 0; i < 7; ++i) {
+    *f[i] = c.at(i).i64();
+    if (*f[i] < 0) c.at(i).fail("negative");
+  }
+  // What restore() would refuse is refused here, with the field's place.
+  if (auto t = GyroTemperature::restore(s); !t) n.fail(t.error());
+  return s;
+}
+
 OnlineSettings readSettings(const Node& n) {
   OnlineSettings s;
   s.accel_radius = n.at("accel_radius").num();
@@ -490,6 +564,10 @@ SensorState readSensor(const Node& n) {
   if (est.has("accel")) s.accel = readEllipsoid(est.at("accel"));
   if (est.has("mag")) s.mag = readEllipsoid(est.at("mag"));
   if (est.has("gyro")) s.gyro = readGyro(est.at("gyro"));
+  if (est.has("gyro_temp")) {  // optional: files written before issue 18 have none
+    if (!s.gyro) est.at("gyro_temp").fail("a gyro temperature model without a gyro filter");
+    s.gyro_temp = readGyroTemp(est.at("gyro_temp"));
+  }
   s.gyro_start_sample = est.at("gyro_start_sample").i64();
   return s;
 }
@@ -514,6 +592,7 @@ Result<std::string, std::string> encodeState(const ServiceState& state) {
     if (s.accel) est["accel"] = ellipsoidJson(*s.accel);
     if (s.mag) est["mag"] = ellipsoidJson(*s.mag);
     if (s.gyro) est["gyro"] = gyroJson(*s.gyro);
+    if (s.gyro_temp) est["gyro_temp"] = gyroTempJson(*s.gyro_temp);
     est["gyro_start_sample"] = s.gyro_start_sample;
     json one = {{"id", s.id}, {"channels", s.channels}, {"samples", s.samples}, {"accepted", acc}, {"estimator", est}};
     std::string path = where;

@@ -61,6 +61,7 @@ struct SensorState {
   std::array<Accepted, 3> accepted;  ///< by Sensor (index())
   std::optional<OnlineEllipsoidState> accel, mag;
   std::optional<GyroFilterState> gyro;
+  std::optional<GyroTemperatureState> gyro_temp;  ///< absent in files before issue 18
   std::int64_t gyro_start_sample = -1;
 };
 
