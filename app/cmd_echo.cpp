@@ -41,7 +41,10 @@ Json calibrationJson(const Calibration& c, Sensor kind) {
     return {{"gyro_bias_dps", toJson(c.gyro_bias_dps)},
             {"gyro_scale", toJson(c.gyro_scale)},
             {"gyro_bias_std_dps", toJson(c.gyro_bias_std_dps)},
-            {"gyro_scale_std", toJson(c.gyro_scale_std)}};
+            {"gyro_scale_std", toJson(c.gyro_scale_std)},
+            {"gyro_temp_ref_c", c.gyro_temp_ref_c},
+            {"gyro_temp_slope_dps_per_c", toJson(c.gyro_temp_slope_dps_per_c)},
+            {"gyro_temp_slope_std_dps_per_c", toJson(c.gyro_temp_slope_std_dps_per_c)}};
   }
   return {{"A", toJsonRow(c.A)},       {"b", toJson(c.b)},         {"radius", c.radius},
           {"A_std", toJsonRow(c.A_std)}, {"b_std", toJson(c.b_std)}};
@@ -109,6 +112,9 @@ std::string line(const tp::ParamsMessage& m, bool json) {
   if (m.kind == Sensor::gyro) {
     t += " bias_dps=" + vecText(m.cal.gyro_bias_dps) + " scale=" + vecText(m.cal.gyro_scale) +
          " samples=" + num(m.quality.samples);
+    if (m.cal.gyro_temp_slope_std_dps_per_c.maxCoeff() > 0.0) {  // a temperature model
+      t += " temp_ref_c=" + num(m.cal.gyro_temp_ref_c) + " temp_slope_dps_per_c=" + vecText(m.cal.gyro_temp_slope_dps_per_c);
+    }
   } else {
     const std::string u = unitSuffix(m.kind);
     t += " b" + u + "=" + vecText(m.cal.b) + " b_std" + u + "=" + vecText(m.cal.b_std) + " radius=" +

@@ -1,5 +1,7 @@
 #include "calibrate.hpp"
 
+#include <imucal/estimator/calibration.hpp>
+
 #include <imucal/version.hpp>
 #include "online_trace.hpp"
 
@@ -57,8 +59,16 @@ CalibrationReport runCalibration(std::span<const Sample> train,
                        settings.trace != nullptr ? onlineTrace(*settings.trace, settings.trace_every)
                                                  : OnlineObserver{});
     if (online->gyro) {
-      const GyroEstimate e = online->gyro->estimate();
-      report.gyro = GyroReport{e, online->gyro->counters(), gyroVerdict(e, GyroGate{})};
+      GyroEstimate e = online->gyro->estimate();
+      const GyroVerdict verdict = gyroVerdict(e, GyroGate{});
+      std::optional<GyroTemperatureEstimate> temp;
+      GyroTemperatureCounters tc;
+      if (online->gyro_temp && online->gyro_temp->estimate().referenced) {
+        e.bias_dps = calibrationOf(e, &*online->gyro_temp).gyro_bias_dps;  // raw bias at T0
+        temp = online->gyro_temp->estimate();
+        tc = online->gyro_temp->counters();
+      }
+      report.gyro = GyroReport{e, temp, tc, online->gyro->counters(), verdict};
     }
   }
   for (Sensor sensor : settings.sensors) {
@@ -192,13 +202,22 @@ void printTable(std::ostream& out, const CalibrationReport& report) {
     std::snprintf(buf, sizeof buf, "  scale [1]     %10.5f %10.5f %10.5f   std %8.5f %8.5f %8.5f\n",
                   g.scale(0), g.scale(1), g.scale(2), g.scale_std(0), g.scale_std(1), g.scale_std(2));
     out << buf;
+    if (const auto& t = report.gyro->temperature) {
+      std::snprintf(buf, sizeof buf,
+                    "  temperature: bias(T) = bias + slope (T - %.2f C), T seen %.2f..%.2f C\n"
+                    "  slope [deg/s/C] %10.5f %10.5f %10.5f   std %8.5f %8.5f %8.5f\n",
+                    t->ref_c, t->temp_min_c, t->temp_max_c, t->slope_dps_per_c(0), t->slope_dps_per_c(1),
+                    t->slope_dps_per_c(2), t->slope_std_dps_per_c(0), t->slope_std_dps_per_c(1),
+                    t->slope_std_dps_per_c(2));
+      out << buf;
+    }
     out << "  " << name(report.gyro->verdict.state) << ": " << report.gyro->verdict.reason << '\n';
   }
 }
 
 namespace {
 Json gyroJson(const GyroReport& g) {
-  return {{"bias", toJson(g.estimate.bias_dps)},
+  Json j = {{"bias", toJson(g.estimate.bias_dps)},
           {"bias_std", toJson(g.estimate.bias_std_dps)},
           {"scale", toJson(g.estimate.scale)},
           {"scale_std", toJson(g.estimate.scale_std)},
@@ -206,6 +225,22 @@ Json gyroJson(const GyroReport& g) {
           {"predictions", g.counters.predictions},
           {"state", name(g.verdict.state)},
           {"reason", g.verdict.reason}};
+  if (const auto& t = g.temperature) {
+    // bias is the raw gyro's at ref_c; the model string says how the temperature enters.
+    j["model"] = "true rate = (reading - (bias + temperature.slope (T - temperature.ref_c))) / scale, per axis, deg/s";
+    j["temperature"] = {{"ref_c", t->ref_c},
+                        {"slope", toJson(t->slope_dps_per_c)},
+                        {"slope_std", toJson(t->slope_std_dps_per_c)},
+                        {"slope_unit", "deg/s per degC"},
+                        {"range_c", Json::array({t->temp_min_c, t->temp_max_c})},
+                        {"pairs",
+                         {{"still", g.temperature_counters.still_pairs},
+                          {"filter", g.temperature_counters.filter_pairs},
+                          {"applied", g.temperature_counters.applied},
+                          {"rejected", g.temperature_counters.rejected_gate + g.temperature_counters.rejected_nonfinite +
+                                           g.temperature_counters.rejected_numerical}}}};
+  }
+  return j;
 }
 }  // namespace
 

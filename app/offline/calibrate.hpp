@@ -55,7 +55,11 @@ struct SensorReport {
 };
 
 struct GyroReport {
+  /// The filter's estimate, its bias that of the raw gyro at the temperature model's T0 (with a
+  /// model: the filter's bias plus the model's offset, calibrationOf(estimate, model)).
   GyroEstimate estimate;
+  std::optional<GyroTemperatureEstimate> temperature;  ///< the model, once it has a measurement
+  GyroTemperatureCounters temperature_counters;
   GyroFilterCounters counters;
   GyroVerdict verdict;  ///< the service's accept gate: only a calibrated gyro goes to a params file
 };

@@ -62,6 +62,9 @@ Calibration randCal(std::mt19937_64& rng) {
   c.gyro_scale = randVec(rng);
   c.gyro_bias_std_dps = randVec(rng);
   c.gyro_scale_std = randVec(rng);
+  c.gyro_temp_ref_c = 23.625;
+  c.gyro_temp_slope_dps_per_c = randVec(rng);
+  c.gyro_temp_slope_std_dps_per_c = randVec(rng);
   return c;
 }
 

@@ -83,6 +83,9 @@ void toIdl(const Calibration& c, imucal_msg_Calibration& d) {
   putVec(c.gyro_scale, d.gyro_scale);
   putVec(c.gyro_bias_std_dps, d.gyro_bias_std_dps);
   putVec(c.gyro_scale_std, d.gyro_scale_std);
+  d.gyro_temp_ref_c = c.gyro_temp_ref_c;
+  putVec(c.gyro_temp_slope_dps_per_c, d.gyro_temp_slope_dps_per_c);
+  putVec(c.gyro_temp_slope_std_dps_per_c, d.gyro_temp_slope_std_dps_per_c);
 }
 void fromIdl(const imucal_msg_Calibration& d, Calibration& c) {
   getMat(d.A, c.A);
@@ -94,6 +97,9 @@ void fromIdl(const imucal_msg_Calibration& d, Calibration& c) {
   getVec(d.gyro_scale, c.gyro_scale);
   getVec(d.gyro_bias_std_dps, c.gyro_bias_std_dps);
   getVec(d.gyro_scale_std, c.gyro_scale_std);
+  c.gyro_temp_ref_c = d.gyro_temp_ref_c;
+  getVec(d.gyro_temp_slope_dps_per_c, c.gyro_temp_slope_dps_per_c);
+  getVec(d.gyro_temp_slope_std_dps_per_c, c.gyro_temp_slope_std_dps_per_c);
 }
 void toIdl(const Quality& q, imucal_msg_Quality& d) {
   d.coverage = q.coverage;
