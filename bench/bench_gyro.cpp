@@ -6,6 +6,8 @@
 //   BM_StillnessDetector   ns per sample of the stillness detector alone
 //   BM_OnlinePipeline      ns per 9-DOF sample of the whole online pipeline (estimator/src/online_pipeline.cpp:
 //                          accel + mag OnlineEllipsoid + gyro filter + stillness), issue 3 Speed
+//   BM_OnlinePipelineTemperature  the same with a die temperature in every sample: the gyro
+//                          temperature model's pre-correction and pairs too (issue 18)
 // (The 24 h stability run is bench/study_stability.cpp.)
 //
 // Data are simulated once outside the timed loop (seeded); the timestamps are shifted on every
@@ -156,7 +158,9 @@ void BM_StillnessDetector(benchmark::State& state) {
 /// OnlineEllipsoid (updates and their periodic solves), the gyro filter with its stillness
 /// detector. The pipeline is first run once over the 10-minute tumble (untimed) so that both
 /// ellipsoids are calibrated and the gyro filter runs; then samples are timed.
-void BM_OnlinePipeline(benchmark::State& state) {
+/// temperature: every sample gets a die temperature (a 10 °C ramp over each pass of the log), so
+/// that the gyro temperature model runs (pre-correction and pair making, issue 18).
+void onlinePipeline(benchmark::State& state, bool temperature) {
   const Data& d = tumble();
   if (!d.ok) {
     state.SkipWithError("simulation failed");
@@ -178,6 +182,10 @@ void BM_OnlinePipeline(benchmark::State& state) {
   for (auto _ : state) {
     Sample s = d.samples[k];
     s.t_ns += offset;
+    if (temperature) {
+      s.temp_c = 25.0 + 10.0 * static_cast<double>(k) / static_cast<double>(d.samples.size());
+      s.set(imucal::Channel::temp);
+    }
     pipe.update(s);
     if (++k == d.samples.size()) {
       k = 0;
@@ -188,7 +196,14 @@ void BM_OnlinePipeline(benchmark::State& state) {
   state.counters["accel_solves"] = static_cast<double>(pipe.run().accel->counters().solves);
   state.counters["gyro_accel_applied"] =
       static_cast<double>(pipe.run().gyro->counters().accel_applied);
+  if (pipe.run().gyro_temp) {
+    state.counters["temp_pairs"] = static_cast<double>(pipe.run().gyro_temp->counters().filter_pairs +
+                                                       pipe.run().gyro_temp->counters().still_pairs);
+  }
 }
+
+void BM_OnlinePipeline(benchmark::State& state) { onlinePipeline(state, false); }
+void BM_OnlinePipelineTemperature(benchmark::State& state) { onlinePipeline(state, true); }
 
 }  // namespace
 
@@ -196,3 +211,4 @@ BENCHMARK(BM_GyroFilterTumble);
 BENCHMARK(BM_GyroFilterStill);
 BENCHMARK(BM_StillnessDetector);
 BENCHMARK(BM_OnlinePipeline);
+BENCHMARK(BM_OnlinePipelineTemperature);

@@ -168,9 +168,10 @@ struct RampRun {
 
 /// temperatureRampScenario(ramp_s) through the pipeline; the published gyro calibration at the
 /// end against the true bias over 20–40 °C.
-RampRun rampRun(double ramp_s, bool model, std::uint64_t seed) {
+RampRun rampRun(double ramp_s, bool model, std::uint64_t seed, bool still = true) {
   sim::ScenarioOptions so = sim::temperatureRampScenario(ramp_s);
   so.base.seed = seed;
+  if (!still) so.segments = {sim::Segment::tumble(90.0)};
   auto gen = sim::ScenarioGenerator::create(so);
   EXPECT_TRUE(gen.ok());
   sim::ScenarioGenerator g = std::move(gen).value();
@@ -248,6 +249,23 @@ TEST(GyroTemperature, DISABLED_RampAcceptanceFull) {
   std::printf("worst with the model %.4f deg/s; smallest worst without %.4f deg/s\n", worst_with, best_without);
   EXPECT_LE(worst_with, 0.01);
   EXPECT_GE(best_without, 0.2);
+}
+
+// The moving filter's pairs alone: the ramp case tumbling all the time (no still period). A
+// measurement for docs/gyro.md; run with --gtest_also_run_disabled_tests.
+TEST(GyroTemperature, DISABLED_RampMovingOnly) {
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    const RampRun with = rampRun(1800.0, true, seed, false);
+    const RampRun without = rampRun(1800.0, false, seed, false);
+    ASSERT_TRUE(with.gyro && without.gyro);
+    std::printf("seed %llu: with %s, without %s deg/s; slope %s ± %s; pairs filter %lld (uninformative %lld) "
+                "gated %lld\n",
+                static_cast<unsigned long long>(seed), text(with.worst_error_dps).c_str(),
+                text(without.worst_error_dps).c_str(), text(with.model.slope_dps_per_c).c_str(),
+                text(with.model.slope_std_dps_per_c).c_str(), static_cast<long long>(with.counters.filter_pairs),
+                static_cast<long long>(with.counters.filter_uninformative),
+                static_cast<long long>(with.counters.rejected_gate));
+  }
 }
 
 }  // namespace
