@@ -54,3 +54,9 @@ endif()
 imucal_add_bench(bench_service SOURCES bench_service.cpp
                  LIBS imucal::service imucal::simulation imucal::hardware)
 imucal_use_tcmalloc(bench_service)  # the allocator imucal runs with
+
+# Gyro bias while moving (issue 18, item 4): the online pipeline on 60 s smooth tumbles against
+# the bound of an ideal filter with the true calibrations (docs/online_gyro.md).
+add_executable(study_online_gyro study_online_gyro.cpp)
+target_link_libraries(study_online_gyro PRIVATE imucal::estimator imucal::simulation CLI11::CLI11)
+imucal_configure_target(study_online_gyro)
