@@ -109,6 +109,7 @@ int main(int argc, char** argv) {
   double seconds = 60.0;
   double gyro_noise_dps = imucal::OnlineSettings{}.gyro_noise_dps;
   bool verbose = false;
+  double replay_s = imucal::OnlineSettings{}.gyro_replay_s;
   bool field_units = false;
   bool hemisphere = false;
   bool diagnose = false;
@@ -118,6 +119,10 @@ int main(int argc, char** argv) {
   app.add_option("--gyro-noise-dps", gyro_noise_dps,
                  "OnlineSettings::gyro_noise_dps handed to the pipeline [deg/s per sample]")
       ->check(CLI::PositiveNumber);
+  app.add_option("--replay-s", replay_s,
+                 "OnlineSettings::gyro_replay_s: samples held for the gyro filter's start (0: none, "
+                 "the pipeline before issue 18) [s]")
+      ->check(CLI::NonNegativeNumber);
   app.add_flag("--verbose", verbose, "one line per seed");
   app.add_flag("--field-units", field_units,
                "mag radius 1 (field units), as calibrate runs without --field");
@@ -159,6 +164,7 @@ int main(int argc, char** argv) {
     settings.mag_radius = field_units ? 1.0 : d.mag.radius();
     settings.rate_hz = kRateHz;
     settings.gyro_noise_dps = gyro_noise_dps;
+    settings.gyro_replay_s = replay_s;
     const auto channels = static_cast<std::uint8_t>(
         static_cast<std::uint8_t>(imucal::Channel::time) | static_cast<std::uint8_t>(imucal::Channel::accel) |
         static_cast<std::uint8_t>(imucal::Channel::gyro) | static_cast<std::uint8_t>(imucal::Channel::mag));
@@ -166,8 +172,10 @@ int main(int argc, char** argv) {
     for (const imucal::Sample& s : d.samples) (void)pipe.update(s);
     const imucal::OnlineRun& run = pipe.run();
     Vec3 pe = Vec3::Constant(NAN);
+    std::string verdict = "no gyro filter";
     if (run.gyro) {
       const imucal::GyroEstimate e = run.gyro->estimate();
+      verdict = imucal::gyroVerdict(e, imucal::GyroGate{}).reason;
       pe = e.bias_dps - bias;
       pipe_t.add(pe, run.gyro->covariance().block<3, 3>(3, 3));
       if (imucal::gyroVerdict(e, imucal::GyroGate{}).state == imucal::OnlineState::calibrated) ++pipe_t.accepted;
@@ -216,12 +224,14 @@ int main(int argc, char** argv) {
                   static_cast<unsigned long long>(seed),
                   run.gyro ? static_cast<double>(run.gyro_start_sample) / kRateHz : NAN, pe[0], pe[1],
                   pe[2], ie[0], ie[1], ie[2]);
+      std::printf("           %s\n", verdict.c_str());
     }
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf("study_online_gyro: %d seeds from %llu, %.0f s smooth tumbles at 50 Hz, gyro noise %.4f deg/s "
-              "(filter told %.4f), %.1f s wall\n",
-              seeds, static_cast<unsigned long long>(first_seed), seconds, true_noise_dps, gyro_noise_dps, wall);
+              "(filter told %.4f), replay %.0f s, %.1f s wall\n",
+              seeds, static_cast<unsigned long long>(first_seed), seconds, true_noise_dps, gyro_noise_dps,
+              replay_s, wall);
   print("pipeline", pipe_t, seeds);
   if (pipe_t.n > 0) {
     std::printf("%-34s accepted by GyroGate %d/%d, gyro start after %.1f s on average\n", "", pipe_t.accepted,

@@ -51,6 +51,9 @@ std::optional<std::string> OnlineSettings::validate() const {
   if (!nonneg(forgetting_time_s)) {
     return "forgetting_time_s must be 0 (none) or a finite positive time (" + std::to_string(forgetting_time_s) + ")";
   }
+  if (!nonneg(gyro_replay_s)) {
+    return "gyro_replay_s must be 0 (none) or a finite positive time (" + std::to_string(gyro_replay_s) + ")";
+  }
   if (!nonneg(mag_bias_walk) || !nonneg(mag_bias_wander)) return "mag_bias_walk and mag_bias_wander must be finite and >= 0";
   if (auto why = accelOptions().validate()) return "accel ellipsoid: " + *why;
   if (auto why = magOptions().validate()) return "mag ellipsoid: " + *why;
@@ -99,6 +102,45 @@ void OnlinePipeline::startGyro() {
   if (run_.mag) mag_handed_ = run_.mag->revision();
 }
 
+void OnlinePipeline::hold(const Sample& s) {
+  if (held_.capacity() == 0) {
+    const double n = std::ceil(settings_.gyro_replay_s * settings_.rate_hz);
+    const auto cap = static_cast<std::size_t>(std::min(n, static_cast<double>(OnlineSettings::kMaxHeldSamples)));
+    if (cap == 0) return;
+    held_.reserve(cap);
+  }
+  HeldSample h;
+  h.t_ns = s.t_ns;
+  h.accel = {static_cast<float>(s.accel_g.x()), static_cast<float>(s.accel_g.y()), static_cast<float>(s.accel_g.z())};
+  h.gyro = {static_cast<float>(s.gyro_dps.x()), static_cast<float>(s.gyro_dps.y()), static_cast<float>(s.gyro_dps.z())};
+  h.mag = {static_cast<float>(s.mag_uT.x()), static_cast<float>(s.mag_uT.y()), static_cast<float>(s.mag_uT.z())};
+  h.temp_c = static_cast<float>(s.temp_c);
+  h.present = s.present;
+  if (held_.size() < held_.capacity()) {
+    held_.push_back(h);  // within the reserved capacity: no allocation
+  } else {
+    held_[held_head_] = h;
+    held_head_ = (held_head_ + 1) % held_.size();
+  }
+}
+
+void OnlinePipeline::replayHeld() {
+  const std::size_t n = held_.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const HeldSample& h = held_[(held_head_ + k) % n];
+    Sample s;
+    s.t_ns = h.t_ns;
+    s.accel_g = Vec3(h.accel[0], h.accel[1], h.accel[2]);
+    s.gyro_dps = Vec3(h.gyro[0], h.gyro[1], h.gyro[2]);
+    s.mag_uT = Vec3(h.mag[0], h.mag[1], h.mag[2]);
+    s.temp_c = h.temp_c;
+    s.present = h.present;
+    (void)run_.gyro->update(s);
+  }
+  std::vector<HeldSample>().swap(held_);  // freed: the filter runs live from now on
+  held_head_ = 0;
+}
+
 bool OnlinePipeline::moved(Sensor k) {
   const OnlineEllipsoid& e = k == Sensor::accel ? *run_.accel : *run_.mag;
   const auto i = static_cast<std::size_t>(k);
@@ -117,6 +159,7 @@ PipelineChanges OnlinePipeline::update(const Sample& s) {
   if (want_gyro_ && !run_.gyro) {
     startGyro();
     ch.gyro_started = run_.gyro.has_value();
+    if (!run_.gyro) hold(s);
   }
   if (run_.gyro) {
     // Keep the filter's calibrations current: hand them over after each new solve, and when the
@@ -133,6 +176,7 @@ PipelineChanges OnlinePipeline::update(const Sample& s) {
       run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
       ch.gyro_handover = true;
     }
+    if (ch.gyro_started) replayHeld();
     (void)run_.gyro->update(s);
   }
   if (run_.accel) ch.ellipsoid[static_cast<std::size_t>(Sensor::accel)] = moved(Sensor::accel);

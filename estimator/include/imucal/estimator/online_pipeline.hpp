@@ -2,9 +2,11 @@
 /// The online estimators of one IMU, run sample by sample: the accelerometer and magnetometer
 /// ellipsoids (recursive ALS, online_ellipsoid.hpp) and the gyro filter (attitude, bias, scale,
 /// frame misalignments, gyro_filter.hpp). The gyro filter starts once the accelerometer (and the
-/// magnetometer, when there is one) is calibrated, and every new ellipsoid solve is handed over
-/// to it. update() says what changed, so that a caller (the service, a trace) never re-derives
-/// it from the estimators' counters.
+/// magnetometer, when there is one) is calibrated, and is first given the samples held since the
+/// start (a bounded buffer, OnlineSettings::gyro_replay_s: the ~20 s before the calibrations
+/// arrive hold a third of a minute's information on the bias, docs/online_gyro.md); every new
+/// ellipsoid solve is handed over to it. update() says what changed, so that a caller (the
+/// service, a trace) never re-derives it from the estimators' counters.
 #include <imucal/estimator/gyro_filter.hpp>
 #include <imucal/estimator/online_ellipsoid.hpp>
 
@@ -14,6 +16,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <vector>
 
 namespace imucal {
 
@@ -23,6 +26,12 @@ struct OnlineSettings {
   double rate_hz = 50.0;      ///< for logs without a time column; sizes the stillness window [Hz]
   double forgetting_time_s = 0.0;  ///< OnlineEllipsoidOptions::forgetting_time_s [s] (0: none)
   double gyro_noise_dps = 0.1;     ///< white gyro noise σ per sample given to the gyro filter [deg/s]
+  /// The samples of the last this many seconds (at rate_hz, at most kMaxHeldSamples) are held
+  /// until the gyro filter starts, which then runs over them first (0: none) [s]. The buffer is
+  /// allocated once, with the first sample, and freed when the filter starts (48 bytes a sample:
+  /// 144 kB at 50 Hz).
+  double gyro_replay_s = 60.0;
+  static constexpr std::size_t kMaxHeldSamples = 8192;
   /// The magnetometer's hard-iron drift model (OnlineEllipsoidOptions::bias_walk, bias_wander);
   /// the accelerometer keeps the estimator's defaults.
   double mag_bias_walk = OnlineEllipsoidOptions{}.bias_walk;      ///< [field/√s]
@@ -41,7 +50,9 @@ struct OnlineRun {
   std::optional<OnlineEllipsoid> accel;
   std::optional<OnlineEllipsoid> mag;
   std::optional<GyroFilter> gyro;
-  std::int64_t gyro_start_sample = -1;  ///< index of the sample the gyro filter started with
+  /// Index of the sample with which the gyro filter was created (it was first given the samples
+  /// held before it, OnlineSettings::gyro_replay_s).
+  std::int64_t gyro_start_sample = -1;
 };
 
 /// What one OnlinePipeline::update() changed.
@@ -78,6 +89,10 @@ class OnlinePipeline {
 
  private:
   void startGyro();
+  /// Keeps s for the gyro filter's start (a ring of gyro_replay_s seconds; allocated once).
+  void hold(const Sample& s);
+  /// Runs the gyro filter over the held samples, oldest first, and frees the buffer.
+  void replayHeld();
   /// Creates the estimators of the channels in `channels` that have none yet.
   void addChannels(std::uint8_t channels);
   /// Marks the ellipsoid's revision and restarts as seen; true when they moved.
@@ -90,6 +105,16 @@ class OnlinePipeline {
   std::uint64_t mag_handed_ = 0;
   std::array<std::uint64_t, 3> seen_revision_{};  ///< by Sensor: revision() at the last update
   std::array<std::uint64_t, 3> seen_restarts_{};
+  /// A sample held for the gyro filter's start, in single precision (rounding 6e−8 relative,
+  /// far below any sensor's noise).
+  struct HeldSample {
+    std::int64_t t_ns = 0;
+    std::array<float, 3> accel{}, gyro{}, mag{};
+    float temp_c = 0.0F;
+    std::uint8_t present = 0;
+  };
+  std::vector<HeldSample> held_;  ///< ring buffer, oldest at held_head_ once full
+  std::size_t held_head_ = 0;
   OnlineRun run_;
 };
 
