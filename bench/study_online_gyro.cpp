@@ -67,6 +67,7 @@ struct Tally {
   double sq[3] = {0, 0, 0};    // Σ error² per axis
   double var[3] = {0, 0, 0};   // Σ reported variance per axis
   double nees = 0.0;
+  double std_max = 0.0;        // largest reported std of any axis [deg/s]
   int n = 0;
   int accepted = 0;
   double start_sum_s = 0.0;
@@ -75,6 +76,7 @@ struct Tally {
       err[i].push_back(std::abs(e[i]));
       sq[i] += e[i] * e[i];
       var[i] += P(i, i);
+      std_max = std::max(std_max, std::sqrt(P(i, i)));
     }
     nees += e.dot(P.llt().solve(e));
     ++n;
@@ -94,9 +96,9 @@ void print(const char* what, const Tally& t, int seeds) {
   }
   const double dof = 3.0 * t.n;
   std::printf("  median |err| %.4f %.4f %.4f  worst %.4f %.4f %.4f  RMS %.4f %.4f %.4f  "
-              "rep.std %.4f %.4f %.4f  NEES %.1f (%.0f dof, 95%% %.1f..%.1f)\n",
+              "rep.std %.4f %.4f %.4f (max %.4f)  NEES %.1f (%.0f dof, 95%% %.1f..%.1f)\n",
               median(t.err[0]), median(t.err[1]), median(t.err[2]), t.worst(0), t.worst(1),
-              t.worst(2), t.rms(0), t.rms(1), t.rms(2), t.repStd(0), t.repStd(1), t.repStd(2),
+              t.worst(2), t.rms(0), t.rms(1), t.rms(2), t.repStd(0), t.repStd(1), t.repStd(2), t.std_max,
               t.nees, dof, chi2Quantile(dof, -kZ975), chi2Quantile(dof, kZ975));
 }
 

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <imucal/simulation/scenario.hpp>
+#include <imucal/simulation/tumble.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -264,6 +265,102 @@ TEST(OnlinePipeline, HugeValuesInEveryChannelLeaveEveryEstimatorAsItWasAndAreCou
   EXPECT_TRUE(pipe.run().gyro->covarianceIsPositiveDefinite());
 }
 
+/// Issue 18 item 4's tumble (bench/study_online_gyro.cpp): 60 s smooth at 50 Hz, accel and mag
+/// noise 5 %, gyro bias U(±1) deg/s, scale 1 ± 3 %, white noise 0.01 deg/s/√Hz.
+sim::TumbleData issue18Tumble(std::uint64_t seed) {
+  sim::TumbleOptions o;
+  o.samples = 3000;
+  o.seed = seed;
+  o.path = sim::Path::smooth;
+  o.rate_hz = 50.0;
+  o.noise_fraction = 0.05;
+  o.gyro_bias_max_dps = 1.0;
+  o.gyro_scale_error_max = 0.03;
+  o.gyro_noise_dps = 0.01 * std::sqrt(50.0);
+  auto d = sim::simulateTumble(o);
+  EXPECT_TRUE(d.ok()) << d.error();
+  return std::move(d).value();
+}
+
+OnlinePipeline pipelineFor(const sim::TumbleData& d, double replay_s) {
+  OnlineSettings settings;  // gyro_noise_dps left at its default, as calibrate runs it
+  settings.accel_radius = d.accel.radius();
+  settings.mag_radius = d.mag.radius();
+  settings.rate_hz = 50.0;
+  settings.gyro_replay_s = replay_s;
+  return OnlinePipeline(settings, 1 | 2 | 4 | 8);
+}
+
+TEST(OnlinePipeline, GyroBiasWhileMovingHasAnAcceptedEstimateOnEveryHeldOutSeedWithinTheIssue18Bounds) {
+  // Issue 18 item 4 on 24 seeds not used to develop the change. The study
+  // (bench/study_online_gyro.cpp, five blocks of 60 seeds) reports a bias std of 0.020–0.022
+  // deg/s RMS per axis (at most 0.037 on any seed), errors of the same RMS, NEES in band.
+  // Asserted: on every seed the estimate passes the GyroGate (bias std <= 0.05 deg/s) and each
+  // |error| <= min(0.1 deg/s, 4·its reported std); per axis over the seeds the median |error|
+  // <= 0.03 deg/s (the issue's figures) and the RMS reported std <= 0.025 deg/s (the studies' 0.021
+  // plus ~2.5 standard errors of a 24-seed RMS; an honest std this size keeps the issue's worst
+  // of 0.1 deg/s beyond 4σ); Σ eᵀP_bb⁻¹e over the seeds in its two-sided 99 % χ² band. Before
+  // the pipeline replayed the samples held since the start (the filter began when accel and mag
+  // were calibrated, 19.4 s in on average here), seed 7019 missed the gate (std 0.053) and the
+  // RMS std was 0.030–0.032 deg/s.
+  constexpr int kSeeds = 24;
+  std::vector<double> err[3];
+  Vec3 var_sum = Vec3::Zero();
+  double nees = 0.0;
+  for (int k = 0; k < kSeeds; ++k) {
+    const std::uint64_t seed = 7001 + static_cast<std::uint64_t>(k);
+    const sim::TumbleData d = issue18Tumble(seed);
+    OnlinePipeline pipe = pipelineFor(d, OnlineSettings{}.gyro_replay_s);
+    for (const Sample& s : d.samples) (void)pipe.update(s);
+    ASSERT_TRUE(pipe.run().gyro.has_value()) << "seed " << seed;
+    const GyroEstimate e = pipe.run().gyro->estimate();
+    const GyroVerdict v = gyroVerdict(e, GyroGate{});
+    EXPECT_EQ(v.state, OnlineState::calibrated) << "seed " << seed << ": " << v.reason;
+    const Vec3 error = e.bias_dps - d.gyro->bias_dps;
+    const Mat3 P = pipe.run().gyro->covariance().block<3, 3>(3, 3);
+    for (int i = 0; i < 3; ++i) {
+      err[i].push_back(std::abs(error[i]));
+      EXPECT_LE(std::abs(error[i]), std::min(0.1, 4.0 * e.bias_std_dps[i]))
+          << "seed " << seed << " axis " << i << " std " << e.bias_std_dps[i];
+    }
+    var_sum += P.diagonal();
+    nees += error.dot(P.llt().solve(error));
+  }
+  for (int i = 0; i < 3; ++i) {
+    const double m = median(err[i]);
+    const double rms_std = std::sqrt(var_sum[i] / kSeeds);
+    std::printf("[ pipeline ] issue 18 tumbles, axis %d: median |bias error| %.4f deg/s, worst %.4f, "
+                "RMS std %.4f\n", i, m, *std::max_element(err[i].begin(), err[i].end()), rms_std);
+    EXPECT_LE(m, 0.03) << "axis " << i;
+    EXPECT_LE(rms_std, 0.025) << "axis " << i;
+  }
+  constexpr double kZ995 = 2.575829;
+  const double dof = 3.0 * kSeeds;
+  const double lo = chi2Quantile(dof, -kZ995), hi = chi2Quantile(dof, kZ995);
+  std::printf("[ pipeline ] issue 18 tumbles: bias NEES %.1f for %.0f dof, 99 %% band %.1f..%.1f\n", nees, dof, lo, hi);
+  EXPECT_GE(nees, lo);
+  EXPECT_LE(nees, hi);
+}
+
+TEST(OnlinePipeline, GyroFilterRunsOverTheHeldSamplesOldestFirstAndTheBufferIsBounded) {
+  // The filter is given the last min(start, gyro_replay_s·rate) samples before its start, in
+  // time order (a sample out of order would be rejected_dt), then every later one.
+  const sim::TumbleData d = issue18Tumble(7101);
+  for (const double replay_s : {0.0, 3.0, 60.0}) {
+    OnlinePipeline pipe = pipelineFor(d, replay_s);
+    for (const Sample& s : d.samples) (void)pipe.update(s);
+    ASSERT_TRUE(pipe.run().gyro.has_value());
+    const std::int64_t start = pipe.run().gyro_start_sample;
+    const auto n = static_cast<std::int64_t>(d.samples.size());
+    ASSERT_GT(start, 150);  // the ellipsoids take longer than 3 s
+    const std::int64_t held = std::min<std::int64_t>(start, std::llround(replay_s * 50.0));
+    const GyroFilterCounters& c = pipe.run().gyro->counters();
+    EXPECT_EQ(c.samples, held + (n - start)) << "replay " << replay_s;
+    EXPECT_EQ(c.rejected_dt, 0) << "replay " << replay_s;
+    EXPECT_EQ(c.predictions, held + (n - start) - 1) << "replay " << replay_s;  // the first sets the clock
+  }
+}
+
 TEST(OnlineSettings, ValidateNamesTheSettingThatCannotRun) {
   EXPECT_FALSE(OnlineSettings{}.validate().has_value());
   const auto why = [](void (*change)(OnlineSettings&)) {
@@ -277,6 +374,7 @@ TEST(OnlineSettings, ValidateNamesTheSettingThatCannotRun) {
   EXPECT_NE(why([](OnlineSettings& s) { s.gyro_noise_dps = 0.0; }).find("gyro_noise_dps"), std::string::npos);
   EXPECT_NE(why([](OnlineSettings& s) { s.forgetting_time_s = -1.0; }).find("forgetting_time_s"), std::string::npos);
   EXPECT_NE(why([](OnlineSettings& s) { s.mag_bias_walk = -1e-3; }).find("mag_bias_walk"), std::string::npos);
+  EXPECT_NE(why([](OnlineSettings& s) { s.gyro_replay_s = -1.0; }).find("gyro_replay_s"), std::string::npos);
 }
 
 }  // namespace
