@@ -138,7 +138,7 @@ int main(int argc, char** argv) {
   constexpr double kRateHz = 50.0;
   const double true_noise_dps = 0.01 * std::sqrt(kRateHz);  // 0.01 deg/s/√Hz
   const auto t0 = std::chrono::steady_clock::now();
-  Tally pipe_t, ideal_t, late_t, final_t;
+  Tally pipe_t, ideal_t, late_t, final_t, known_scale_t;
   for (int k = 0; k < seeds; ++k) {
     const std::uint64_t seed = first_seed + static_cast<std::uint64_t>(k);
     sim::TumbleOptions o;
@@ -220,6 +220,18 @@ int main(int argc, char** argv) {
       fin.value().setMagCalibration(em.cal, 0.0, em.covariance);
       for (const imucal::Sample& s : d.samples) (void)fin.value().update(s);
       final_t.add(fin.value().estimate().bias_dps - bias, fin.value().covariance().block<3, 3>(3, 3));
+      // The bound with the gyro scale known: gyro/s = ω + b/s + n/s, the filter's scale pinned at 1.
+      imucal::GyroFilterOptions ko = go;
+      ko.initial_scale_std = 1e-9;
+      ko.scale_walk_per_sqrt_s = 0.0;
+      auto known = imucal::GyroFilter::create(ko, ca, cm);
+      const Vec3 s_true = d.gyro->scale;
+      for (imucal::Sample s : d.samples) {
+        s.gyro_dps = s.gyro_dps.cwiseQuotient(s_true);
+        (void)known.value().update(s);
+      }
+      known_scale_t.add(known.value().estimate().bias_dps - bias.cwiseQuotient(s_true),
+                        known.value().covariance().block<3, 3>(3, 3));
     }
     if (verbose) {
       std::printf("seed %4llu  start %5.1f s  pipeline err %+.4f %+.4f %+.4f  ideal err %+.4f %+.4f %+.4f\n",
@@ -243,6 +255,7 @@ int main(int argc, char** argv) {
   if (diagnose) {
     print("ideal filter from the pipeline start", late_t, seeds);
     print("final online cal from sample 0", final_t, seeds);
+    print("bound with the gyro scale known", known_scale_t, seeds);
   }
   if (pipe_t.n > 0) {
     std::printf("ratio RMS error / bound (rep.std of the ideal filter): %.2f %.2f %.2f\n",
