@@ -139,6 +139,7 @@ int main(int argc, char** argv) {
   const double true_noise_dps = 0.01 * std::sqrt(kRateHz);  // 0.01 deg/s/√Hz
   const auto t0 = std::chrono::steady_clock::now();
   Tally pipe_t, ideal_t, late_t, final_t, known_scale_t;
+  double start_update_us_max = 0.0;  // the longest update() that started the gyro filter [µs]
   for (int k = 0; k < seeds; ++k) {
     const std::uint64_t seed = first_seed + static_cast<std::uint64_t>(k);
     sim::TumbleOptions o;
@@ -171,7 +172,14 @@ int main(int argc, char** argv) {
         static_cast<std::uint8_t>(imucal::Channel::time) | static_cast<std::uint8_t>(imucal::Channel::accel) |
         static_cast<std::uint8_t>(imucal::Channel::gyro) | static_cast<std::uint8_t>(imucal::Channel::mag));
     imucal::OnlinePipeline pipe(settings, channels);
-    for (const imucal::Sample& s : d.samples) (void)pipe.update(s);
+    for (const imucal::Sample& s : d.samples) {
+      const auto u0 = std::chrono::steady_clock::now();
+      const imucal::PipelineChanges ch = pipe.update(s);
+      if (ch.gyro_started) {  // this update also ran the filter over the held samples
+        const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - u0).count();
+        start_update_us_max = std::max(start_update_us_max, us);
+      }
+    }
     const imucal::OnlineRun& run = pipe.run();
     Vec3 pe = Vec3::Constant(NAN);
     std::string verdict = "no gyro filter";
@@ -248,8 +256,9 @@ int main(int argc, char** argv) {
               replay_s, wall);
   print("pipeline", pipe_t, seeds);
   if (pipe_t.n > 0) {
-    std::printf("%-34s accepted by GyroGate %d/%d, gyro start after %.1f s on average\n", "", pipe_t.accepted,
-                pipe_t.n, pipe_t.start_sum_s / pipe_t.n);
+    std::printf("%-34s accepted by GyroGate %d/%d, gyro start after %.1f s on average, the update that "
+                "started it (and replayed the held samples) took at most %.0f us\n", "", pipe_t.accepted,
+                pipe_t.n, pipe_t.start_sum_s / pipe_t.n, start_update_us_max);
   }
   print("bound (ideal filter, true cal)", ideal_t, seeds);
   if (diagnose) {

@@ -188,6 +188,8 @@ PipelineChanges OnlinePipeline::update(const Sample& s) {
 void OnlinePipeline::restore(OnlineRun run, std::int64_t samples) {
   run_ = std::move(run);
   samples_ = samples;
+  std::vector<HeldSample>().swap(held_);  // samples held before belong to another run
+  held_head_ = 0;
   if (run_.accel) {
     accel_handed_ = run_.accel->revision();
     (void)moved(Sensor::accel);

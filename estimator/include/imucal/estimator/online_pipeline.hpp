@@ -28,8 +28,8 @@ struct OnlineSettings {
   double gyro_noise_dps = 0.1;     ///< white gyro noise σ per sample given to the gyro filter [deg/s]
   /// The samples of the last this many seconds (at rate_hz, at most kMaxHeldSamples) are held
   /// until the gyro filter starts, which then runs over them first (0: none) [s]. The buffer is
-  /// allocated once, with the first sample, and freed when the filter starts (48 bytes a sample:
-  /// 144 kB at 50 Hz).
+  /// allocated once, with the first sample, and freed when the filter starts (56 bytes a sample:
+  /// 168 kB at 50 Hz).
   double gyro_replay_s = 60.0;
   static constexpr std::size_t kMaxHeldSamples = 8192;
   /// The magnetometer's hard-iron drift model (OnlineEllipsoidOptions::bias_walk, bias_wander);
@@ -106,7 +106,9 @@ class OnlinePipeline {
   std::array<std::uint64_t, 3> seen_revision_{};  ///< by Sensor: revision() at the last update
   std::array<std::uint64_t, 3> seen_restarts_{};
   /// A sample held for the gyro filter's start, in single precision (rounding 6e−8 relative,
-  /// far below any sensor's noise).
+  /// far below any sensor's noise; a value beyond ±3.4e38 becomes infinite and the filter
+  /// rejects the sample whole as non-finite, where it would have rejected the gyro as out of
+  /// range, or only that accel or mag vector by its norm).
   struct HeldSample {
     std::int64_t t_ns = 0;
     std::array<float, 3> accel{}, gyro{}, mag{};
