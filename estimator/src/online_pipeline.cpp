@@ -103,6 +103,12 @@ void OnlinePipeline::startGyro() {
 }
 
 void OnlinePipeline::hold(const Sample& s) {
+  // A sample the filter rejects whole (a NaN or infinity in any channel, a rate beyond its range)
+  // leaves it as it was and is only counted: it is not held (the filter counts what it is given).
+  if (nonFiniteChannels(s) != 0 ||
+      (s.has(Channel::gyro) && !(s.gyro_dps.cwiseAbs().maxCoeff() <= GyroFilterOptions{}.max_rate_dps))) {
+    return;
+  }
   if (held_.capacity() == 0) {
     const double n = std::ceil(settings_.gyro_replay_s * settings_.rate_hz);
     const auto cap = static_cast<std::size_t>(std::min(n, static_cast<double>(OnlineSettings::kMaxHeldSamples)));
@@ -116,6 +122,11 @@ void OnlinePipeline::hold(const Sample& s) {
   h.mag = {static_cast<float>(s.mag_uT.x()), static_cast<float>(s.mag_uT.y()), static_cast<float>(s.mag_uT.z())};
   h.temp_c = static_cast<float>(s.temp_c);
   h.present = s.present;
+  // An accel or mag vector beyond the float range would turn infinite and make the filter reject
+  // the whole sample; it fails the filter's norm check anyway, so it is held as absent.
+  constexpr double kFloatMax = 3.4e38;
+  if (s.accel_g.cwiseAbs().maxCoeff() > kFloatMax) h.present &= static_cast<std::uint8_t>(~static_cast<std::uint8_t>(Channel::accel));
+  if (s.mag_uT.cwiseAbs().maxCoeff() > kFloatMax) h.present &= static_cast<std::uint8_t>(~static_cast<std::uint8_t>(Channel::mag));
   if (held_.size() < held_.capacity()) {
     held_.push_back(h);  // within the reserved capacity: no allocation
   } else {

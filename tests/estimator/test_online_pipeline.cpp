@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <optional>
 #include <string>
 #include <utility>
@@ -359,6 +360,34 @@ TEST(OnlinePipeline, GyroFilterRunsOverTheHeldSamplesOldestFirstAndTheBufferIsBo
     EXPECT_EQ(c.rejected_dt, 0) << "replay " << replay_s;
     EXPECT_EQ(c.predictions, held + (n - start) - 1) << "replay " << replay_s;  // the first sets the clock
   }
+}
+
+TEST(OnlinePipeline, NonFiniteSamplesBeforeTheGyroStartAreNotHeldAndChangeNothing) {
+  // Every estimator rejects a sample with a NaN whole or by channel and stays as it was; the held
+  // buffer leaves such samples out, so the filter counts only those it saw live, and its estimate
+  // is the clean run's exactly.
+  const sim::TumbleData d = issue18Tumble(7102);
+  OnlinePipeline clean = pipelineFor(d, 60.0);
+  OnlinePipeline dirty = pipelineFor(d, 60.0);
+  std::int64_t spoilt_live = 0;
+  for (std::size_t i = 0; i < d.samples.size(); ++i) {
+    (void)clean.update(d.samples[i]);
+    if (i % 53 == 7) {
+      Sample x = d.samples[i];
+      x.t_ns += 1;  // between two good samples
+      x.accel_g(2) = std::nan("");
+      x.gyro_dps(1) = std::nan("");
+      x.mag_uT(0) = std::numeric_limits<double>::infinity();
+      if (dirty.run().gyro) ++spoilt_live;
+      (void)dirty.update(x);
+    }
+    (void)dirty.update(d.samples[i]);
+  }
+  ASSERT_TRUE(clean.run().gyro && dirty.run().gyro);
+  EXPECT_GT(dirty.run().gyro_start_sample, 0);
+  EXPECT_EQ(dirty.run().gyro->counters().rejected_nonfinite, spoilt_live);
+  EXPECT_EQ(dirty.run().gyro->estimate().bias_dps, clean.run().gyro->estimate().bias_dps);
+  EXPECT_EQ(dirty.run().gyro->covariance(), clean.run().gyro->covariance());
 }
 
 TEST(OnlineSettings, ValidateNamesTheSettingThatCannotRun) {

@@ -106,9 +106,9 @@ class OnlinePipeline {
   std::array<std::uint64_t, 3> seen_revision_{};  ///< by Sensor: revision() at the last update
   std::array<std::uint64_t, 3> seen_restarts_{};
   /// A sample held for the gyro filter's start, in single precision (rounding 6e−8 relative,
-  /// far below any sensor's noise; a value beyond ±3.4e38 becomes infinite and the filter
-  /// rejects the sample whole as non-finite, where it would have rejected the gyro as out of
-  /// range, or only that accel or mag vector by its norm).
+  /// far below any sensor's noise). Not held: what the filter would reject whole (non-finite,
+  /// a rate beyond its range); an accel or mag vector beyond the float range is held as absent
+  /// (the filter's norm check would reject it).
   struct HeldSample {
     std::int64_t t_ns = 0;
     std::array<float, 3> accel{}, gyro{}, mag{};
