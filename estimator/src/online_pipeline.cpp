@@ -51,6 +51,9 @@ std::optional<std::string> OnlineSettings::validate() const {
   if (!nonneg(forgetting_time_s)) {
     return "forgetting_time_s must be 0 (none) or a finite positive time (" + std::to_string(forgetting_time_s) + ")";
   }
+  if (!nonneg(gyro_replay_s)) {
+    return "gyro_replay_s must be 0 (none) or a finite positive time (" + std::to_string(gyro_replay_s) + ")";
+  }
   if (!nonneg(mag_bias_walk) || !nonneg(mag_bias_wander)) return "mag_bias_walk and mag_bias_wander must be finite and >= 0";
   if (auto why = gyro_temperature_options.validate()) return "gyro temperature model: " + *why;
   if (auto why = accelOptions().validate()) return "accel ellipsoid: " + *why;
@@ -100,6 +103,59 @@ void OnlinePipeline::startGyro() {
   if (run_.mag) mag_handed_ = run_.mag->revision();
 }
 
+void OnlinePipeline::hold(const Sample& s) {
+  // A sample the filter rejects whole (a NaN or infinity in any channel, a rate beyond its range)
+  // leaves it as it was and is only counted: it is not held (the filter counts what it is given).
+  if (nonFiniteChannels(s) != 0 ||
+      (s.has(Channel::gyro) && !(s.gyro_dps.cwiseAbs().maxCoeff() <= GyroFilterOptions{}.max_rate_dps))) {
+    return;
+  }
+  if (held_cap_ == 0) {
+    const double n = std::ceil(settings_.gyro_replay_s * settings_.rate_hz);
+    held_cap_ = static_cast<std::size_t>(std::min(n, static_cast<double>(OnlineSettings::kMaxHeldSamples)));
+    if (held_cap_ == 0) return;
+    // Grown geometrically up to held_cap_ (a dozen allocations at most, none once full): a
+    // service with many sensors that send a few samples each holds only what they sent.
+    held_.reserve(std::min<std::size_t>(held_cap_, 256));
+  }
+  HeldSample h;
+  h.t_ns = s.t_ns;
+  h.accel = {static_cast<float>(s.accel_g.x()), static_cast<float>(s.accel_g.y()), static_cast<float>(s.accel_g.z())};
+  h.gyro = {static_cast<float>(s.gyro_dps.x()), static_cast<float>(s.gyro_dps.y()), static_cast<float>(s.gyro_dps.z())};
+  h.mag = {static_cast<float>(s.mag_uT.x()), static_cast<float>(s.mag_uT.y()), static_cast<float>(s.mag_uT.z())};
+  h.temp_c = static_cast<float>(s.temp_c);
+  h.present = s.present;
+  // An accel or mag vector beyond the float range would turn infinite and make the filter reject
+  // the whole sample; it fails the filter's norm check anyway, so it is held as absent.
+  constexpr double kFloatMax = 3.4e38;
+  if (s.accel_g.cwiseAbs().maxCoeff() > kFloatMax) h.present &= static_cast<std::uint8_t>(~static_cast<std::uint8_t>(Channel::accel));
+  if (s.mag_uT.cwiseAbs().maxCoeff() > kFloatMax) h.present &= static_cast<std::uint8_t>(~static_cast<std::uint8_t>(Channel::mag));
+  if (held_.size() < held_cap_) {
+    held_.push_back(h);
+  } else {
+    held_[held_head_] = h;
+    held_head_ = (held_head_ + 1) % held_.size();
+  }
+}
+
+void OnlinePipeline::replayHeld() {
+  const std::size_t n = held_.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const HeldSample& h = held_[(held_head_ + k) % n];
+    Sample s;
+    s.t_ns = h.t_ns;
+    s.accel_g = Vec3(h.accel[0], h.accel[1], h.accel[2]);
+    s.gyro_dps = Vec3(h.gyro[0], h.gyro[1], h.gyro[2]);
+    s.mag_uT = Vec3(h.mag[0], h.mag[1], h.mag[2]);
+    s.temp_c = h.temp_c;
+    s.present = h.present;
+    (void)run_.gyro->update(s);
+  }
+  std::vector<HeldSample>().swap(held_);  // freed: the filter runs live from now on
+  held_head_ = 0;
+  held_cap_ = 0;
+}
+
 bool OnlinePipeline::moved(Sensor k, PipelineChanges* ch) {
   const OnlineEllipsoid& e = k == Sensor::accel ? *run_.accel : *run_.mag;
   const auto i = static_cast<std::size_t>(k);
@@ -123,6 +179,7 @@ PipelineChanges OnlinePipeline::update(const Sample& s) {
   if (want_gyro_ && !run_.gyro) {
     startGyro();
     ch.gyro_started = run_.gyro.has_value();
+    if (!run_.gyro) hold(s);
   }
   if (run_.gyro) {
     // Keep the filter's calibrations current: hand them over after each new solve, and when the
@@ -139,6 +196,7 @@ PipelineChanges OnlinePipeline::update(const Sample& s) {
       run_.gyro->setMagCalibration(run_.mag->estimate().cal, 0.0, run_.mag->estimate().covariance);
       ch.gyro_handover = true;
     }
+    if (ch.gyro_started) replayHeld();
     if (s.has(Channel::temp) && std::isfinite(s.temp_c)) {
       last_temp_c_ = s.temp_c;
       have_temp_ = true;
@@ -241,6 +299,9 @@ void OnlinePipeline::restore(OnlineRun run, std::int64_t samples) {
   run_ = std::move(run);
   samples_ = samples;
   pairs_ = {};
+  std::vector<HeldSample>().swap(held_);  // samples held before belong to another run
+  held_head_ = 0;
+  held_cap_ = 0;
   if (run_.accel) {
     accel_handed_ = run_.accel->revision();
     (void)moved(Sensor::accel);

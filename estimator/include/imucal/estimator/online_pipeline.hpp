@@ -2,9 +2,11 @@
 /// The online estimators of one IMU, run sample by sample: the accelerometer and magnetometer
 /// ellipsoids (recursive ALS, online_ellipsoid.hpp) and the gyro filter (attitude, bias, scale,
 /// frame misalignments, gyro_filter.hpp). The gyro filter starts once the accelerometer (and the
-/// magnetometer, when there is one) is calibrated, and every new ellipsoid solve is handed over
-/// to it. update() says what changed, so that a caller (the service, a trace) never re-derives
-/// it from the estimators' counters.
+/// magnetometer, when there is one) is calibrated, and is first given the samples held since the
+/// start (a bounded buffer, OnlineSettings::gyro_replay_s: the ~20 s before the calibrations
+/// arrive hold a third of a minute's information on the bias, docs/online_gyro.md); every new
+/// ellipsoid solve is handed over to it. update() says what changed, so that a caller (the
+/// service, a trace) never re-derives it from the estimators' counters.
 #include <imucal/estimator/gyro_filter.hpp>
 #include <imucal/estimator/gyro_temperature.hpp>
 #include <imucal/estimator/online_ellipsoid.hpp>
@@ -15,6 +17,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <vector>
 
 namespace imucal {
 
@@ -24,6 +27,12 @@ struct OnlineSettings {
   double rate_hz = 50.0;      ///< for logs without a time column; sizes the stillness window [Hz]
   double forgetting_time_s = 0.0;  ///< OnlineEllipsoidOptions::forgetting_time_s [s] (0: none)
   double gyro_noise_dps = 0.1;     ///< white gyro noise σ per sample given to the gyro filter [deg/s]
+  /// The samples of the last this many seconds (at rate_hz, at most kMaxHeldSamples) are held
+  /// until the gyro filter starts, which then runs over them first (0: none) [s]. The buffer
+  /// grows with the samples up to that size (56 bytes a sample: 168 kB at 50 Hz) and is freed when
+  /// the filter starts.
+  double gyro_replay_s = 60.0;
+  static constexpr std::size_t kMaxHeldSamples = 8192;
   /// The magnetometer's hard-iron drift model (OnlineEllipsoidOptions::bias_walk, bias_wander);
   /// the accelerometer keeps the estimator's defaults.
   double mag_bias_walk = OnlineEllipsoidOptions{}.bias_walk;      ///< [field/√s]
@@ -48,7 +57,9 @@ struct OnlineRun {
   std::optional<GyroFilter> gyro;
   /// The gyro bias over temperature; the gyro filter's input is pre-corrected by it.
   std::optional<GyroTemperature> gyro_temp;
-  std::int64_t gyro_start_sample = -1;  ///< index of the sample the gyro filter started with
+  /// Index of the sample with which the gyro filter was created (it was first given the samples
+  /// held before it, OnlineSettings::gyro_replay_s).
+  std::int64_t gyro_start_sample = -1;
 };
 
 /// What one OnlinePipeline::update() changed.
@@ -107,6 +118,10 @@ class OnlinePipeline {
   void temperaturePairs(const Sample& s);
   void filterPair(const Sample& s);
   void baseline(const Sample& s);
+  /// Keeps s for the gyro filter's start (a ring of gyro_replay_s seconds, grown to that size).
+  void hold(const Sample& s);
+  /// Runs the gyro filter over the held samples, oldest first, and frees the buffer.
+  void replayHeld();
   /// Creates the estimators of the channels in `channels` that have none yet.
   void addChannels(std::uint8_t channels);
   /// Marks the ellipsoid's revision and restarts as seen; true when they moved (in ch, when given:
@@ -134,6 +149,19 @@ class OnlinePipeline {
     double moving_temp_sum = 0.0;
     std::int64_t moving_n = 0;
   } pairs_;
+  /// A sample held for the gyro filter's start, in single precision (rounding 6e−8 relative,
+  /// far below any sensor's noise). Not held: what the filter would reject whole (non-finite,
+  /// a rate beyond its range); an accel or mag vector beyond the float range is held as absent
+  /// (the filter's norm check would reject it).
+  struct HeldSample {
+    std::int64_t t_ns = 0;
+    std::array<float, 3> accel{}, gyro{}, mag{};
+    float temp_c = 0.0F;
+    std::uint8_t present = 0;
+  };
+  std::vector<HeldSample> held_;  ///< ring buffer, oldest at held_head_ once full
+  std::size_t held_head_ = 0;
+  std::size_t held_cap_ = 0;      ///< the ring's size once full (0: not sized yet)
   OnlineRun run_;
 };
 
