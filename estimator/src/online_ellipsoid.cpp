@@ -4,6 +4,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
+#include <bit>
 #include <cassert>
 #include <cmath>
 #include <cstdio>
@@ -165,6 +166,13 @@ std::optional<std::string> OnlineEllipsoidOptions::validate() const {
     return "change level must be 0 (off) or a mean r²/σ̂² above 1";
   }
   if (!(change_threshold > 0.0) || !std::isfinite(change_threshold)) return "change threshold must be positive";
+  if (change_confirm_cells < 1 || change_confirm_cells > 54) {
+    return "change_confirm_cells must be 1..54 direction cells, got " + std::to_string(change_confirm_cells);
+  }
+  if (change_confirm < 0 || change_confirm > kMaxChangeConfirm) {
+    return "change_confirm must be 0..." + std::to_string(kMaxChangeConfirm) + " samples, got " +
+           std::to_string(change_confirm);
+  }
   if (!(bias_walk >= 0.0) || !std::isfinite(bias_walk)) return "bias walk must be >= 0 (0 = none)";
   if (!(bias_wander > 0.0) || !std::isfinite(bias_wander)) return "bias wander must be positive";
   if (prior) {
@@ -379,16 +387,20 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     // r² = (|z| − 1)²·|z|²/|T·z|², without a second square root.
     const double d = zn - 1.0;
     const double e = d * d * zn * zn / ((T_ * z).squaredNorm() * s2_sensor_);
-    change_cusum_ = std::max(0.0, change_cusum_ + e - opt_.change_level);
-    if (change_cusum_ > opt_.change_threshold) {
-      char why[200];
-      std::snprintf(why, sizeof why,
-                    "new data disagree with the calibration: the CUSUM of r²/σ̂² − %.3g reached %.3g "
-                    "(the sensor changed?); calibrating again",
-                    opt_.change_level, change_cusum_);
-      ++counters_.restarts;
-      restart(RestartCause::change, t_ns, why);
-      return UpdateStatus::rejected_change;
+    if (change_suspect_t_ns_) {
+      if (confirmChange(e, cellOf(z), t_ns)) return UpdateStatus::rejected_change;
+    } else {
+      change_cusum_ = std::max(0.0, change_cusum_ + e - opt_.change_level);
+      if (change_cusum_ > opt_.change_threshold) {
+        // The CUSUM fired: a change, or a stretch of correlated residuals (real data). Confirm it
+        // on the samples that follow (header comment, A changed sensor).
+        change_suspect_t_ns_ = t_ns;
+        change_peak_ = change_cusum_;
+        change_count_ = 0;
+        change_cells_ = 0;
+        change_cusum_ = 0.0;
+        if (confirmChange(e, cellOf(z), t_ns)) return UpdateStatus::rejected_change;
+      }
     }
   }
 
@@ -535,6 +547,43 @@ bool OnlineEllipsoid::solve() {
     estimate_.state = OnlineState::converging;  // the reason says why the solve failed
   }
   return ok;
+}
+
+bool OnlineEllipsoid::confirmChange(double e, int cell, std::int64_t t_ns) {
+  // The window starts with the sample the CUSUM fired on; it is judged when full (at once
+  // without confirmation): a changed sensor disagrees with the calibration on most samples, so
+  // the median r²/σ̂² is far above change_level (≈ |Δ|²/(4σ̂²) for a bias step Δ); a stretch of
+  // residuals that only the CUSUM summed (the misfit of one region of directions on a real
+  // sensor, a burst of hand motion) leaves the median near the noise's 0.45.
+  change_window_[static_cast<std::size_t>(change_count_++)] = e;
+  change_cells_ |= std::uint64_t{1} << cell;
+  const int cells = std::popcount(change_cells_);
+  const bool full = change_count_ >= OnlineEllipsoidOptions::kMaxChangeConfirm;
+  if (opt_.change_confirm > 0 && !full &&
+      (change_count_ < opt_.change_confirm || cells < opt_.change_confirm_cells)) {
+    return false;
+  }
+  const auto first = change_window_.begin();
+  const auto mid = first + change_count_ / 2;
+  std::nth_element(first, mid, first + change_count_);
+  const double med = *mid;
+  const std::int64_t fired_ns = *change_suspect_t_ns_;
+  const int count = change_count_;
+  change_suspect_t_ns_.reset();
+  change_count_ = 0;
+  change_cells_ = 0;
+  // Dismissed: the calibration holds, or the data stayed in too few directions to tell.
+  if (!(med > opt_.change_level) || (opt_.change_confirm > 0 && cells < opt_.change_confirm_cells)) return false;
+  char why[320];
+  std::snprintf(why, sizeof why,
+                "new data disagree with the calibration: the CUSUM of r²/σ̂² − %.3g reached %.3g at "
+                "%.3f s and the median r²/σ̂² of the %d samples from there was %.3g > %.3g, over %d "
+                "direction cells (the sensor changed?); calibrating again",
+                opt_.change_level, change_peak_, static_cast<double>(fired_ns) * 1e-9, count, med,
+                opt_.change_level, cells);
+  ++counters_.restarts;
+  restart(RestartCause::change, t_ns, why);
+  return true;
 }
 
 void OnlineEllipsoid::restart(RestartCause cause, std::int64_t t_ns, const std::string& why) {
@@ -1079,6 +1128,10 @@ OnlineEllipsoidState OnlineEllipsoid::saveState() const {
   s.estimate = estimate_;
   s.counters = counters_;
   s.last_restart = last_restart_;
+  s.change_suspect_t_ns = change_suspect_t_ns_;
+  s.change_peak = change_peak_;
+  s.change_window.assign(change_window_.begin(), change_window_.begin() + change_count_);
+  s.change_cells = change_cells_;
   return s;
 }
 
@@ -1137,6 +1190,16 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
   unpackEllipsoid(s.theta, T, b);
   if (s.have_estimate && Eigen::LLT<Mat3>(T).info() != Eigen::Success) return "T is not positive definite";
   if (s.have_estimate && !(s.initialised)) return "an estimate without data";
+  if (s.change_window.size() >= static_cast<std::size_t>(OnlineEllipsoidOptions::kMaxChangeConfirm) ||
+      (!s.change_suspect_t_ns && !s.change_window.empty())) {
+    return "change confirmation window of " + std::to_string(s.change_window.size()) +
+           " samples, more than change_confirm or without a change being confirmed";
+  }
+  for (double e : s.change_window) {
+    if (!finite(e) || e < 0.0) return "a change confirmation value is not finite and >= 0";
+  }
+  if (!finite(s.change_peak) || s.change_peak < 0.0) return "change peak not finite and >= 0";
+  if ((s.change_cells >> kCells) != 0) return "change confirmation cells beyond the 54 direction cells";
 
   initialised_ = s.initialised;
   start_ = s.start;
@@ -1178,6 +1241,12 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
                                     : 0.0;
   counters_ = s.counters;
   last_restart_ = s.last_restart;
+  change_suspect_t_ns_ = s.change_suspect_t_ns;
+  change_peak_ = s.change_peak;
+  change_window_.fill(0.0);
+  std::copy(s.change_window.begin(), s.change_window.end(), change_window_.begin());
+  change_count_ = static_cast<int>(s.change_window.size());
+  change_cells_ = s.change_cells;
   return std::nullopt;
 }
 

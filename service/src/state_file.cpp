@@ -82,7 +82,7 @@ json triples(const std::vector<Vec3>& vs) {
 json ellipsoidJson(const OnlineEllipsoidState& s) {
   const json ring = triples(s.ring);
   const OnlineEstimate& e = s.estimate;
-  return {{"initialised", s.initialised},
+  json j = {{"initialised", s.initialised},
           {"start", triples(s.start)},
           {"origin", vec3(s.origin)},
           {"scale", s.scale},
@@ -117,6 +117,12 @@ json ellipsoidJson(const OnlineEllipsoidState& s) {
             {"samples", e.samples},
             {"reason", e.reason}}},
           {"counters", countersJson(s.counters)}};
+  if (s.change_suspect_t_ns) {
+    // A change being confirmed (OnlineEllipsoidOptions::change_confirm); absent otherwise.
+    j["change_check"] = {{"t_ns", *s.change_suspect_t_ns}, {"peak", s.change_peak},
+                         {"window", s.change_window}, {"cells", s.change_cells}};
+  }
+  return j;
 }
 
 json gyroJson(const GyroFilterState& s) {
@@ -392,6 +398,16 @@ OnlineEllipsoidState readEllipsoid(const Node& n) {
     s.drift_e = d.at("e").nonneg();
     s.drift_g = d.at("g").nonneg();
     s.drift_var = d.at("var").nonneg();
+  }
+  if (n.has("change_check")) {
+    // A change being confirmed when the state was saved (OnlineEllipsoidOptions::change_confirm).
+    const Node c = n.at("change_check");
+    s.change_suspect_t_ns = c.at("t_ns").i64();
+    s.change_peak = c.at("peak").nonneg();
+    const Node w = c.at("window");
+    s.change_window.resize(w.size());
+    for (std::size_t i = 0; i < s.change_window.size(); ++i) s.change_window[i] = w.at(i).nonneg();
+    s.change_cells = c.at("cells").u64();
   }
   const Node e = n.at("estimate");
   const std::int64_t st = e.at("state").i64();

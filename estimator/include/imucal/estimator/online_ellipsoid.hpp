@@ -186,6 +186,16 @@ struct OnlineEllipsoidOptions {
   /// 0 disables the detector.
   double change_level = 3.0;
   double change_threshold = 100.0;
+  /// When the CUSUM fires, the change must be confirmed before the estimator restarts: over the
+  /// next `change_confirm` samples that pass the gate the median of r²/σ̂² must exceed
+  /// change_level (header comment, A changed sensor). Meanwhile the calibration stays as it is.
+  /// 0 restarts at once (no confirmation) [samples, at most kMaxChangeConfirm].
+  int change_confirm = 100;
+  /// ... and they must come from at least this many of the 54 direction cells (a misfit of one
+  /// region of directions is not a changed sensor); a window that reaches kMaxChangeConfirm
+  /// samples with fewer dismisses the alarm [cells, 1..54].
+  int change_confirm_cells = 6;
+  static constexpr int kMaxChangeConfirm = 512;
   /// Drift of the bias (hard iron, or an accelerometer's thermal offset) as a Gauss–Markov
   /// process: a random walk of density `bias_walk` per axis at short times, bounded by the
   /// stationary std `bias_wander` (correlation time τ_c = 2·wander²/walk²). Both in units of
@@ -298,6 +308,12 @@ struct OnlineEllipsoidState {
   OnlineEstimate estimate;
   OnlineCounters counters;
   std::optional<RestartEvent> last_restart;  ///< the latest restart, if any
+  /// A change being confirmed: the stamp of the sample the CUSUM fired on (none: no check
+  /// running), the CUSUM it reached, r²/σ̂² of the samples since and their direction cells (bits).
+  std::optional<std::int64_t> change_suspect_t_ns;
+  double change_peak = 0.0;
+  std::vector<double> change_window;
+  std::uint64_t change_cells = 0;
 };
 
 class OnlineEllipsoid {
@@ -418,6 +434,15 @@ class OnlineEllipsoid {
   OnlineEstimate estimate_;
   OnlineCounters counters_;
   std::optional<RestartEvent> last_restart_;
+  // Change confirmation (OnlineEllipsoidOptions::change_confirm): as in OnlineEllipsoidState.
+  std::optional<std::int64_t> change_suspect_t_ns_;
+  double change_peak_ = 0.0;
+  std::array<double, OnlineEllipsoidOptions::kMaxChangeConfirm> change_window_{};
+  int change_count_ = 0;
+  std::uint64_t change_cells_ = 0;
+  /// Feeds r²/σ̂² of a sample that passed the gate to the change confirmation; true when it
+  /// confirmed the change and the estimator restarted.
+  bool confirmChange(double e, int cell, std::int64_t t_ns);
 };
 
 }  // namespace imucal
