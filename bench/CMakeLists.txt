@@ -54,3 +54,9 @@ endif()
 imucal_add_bench(bench_service SOURCES bench_service.cpp
                  LIBS imucal::service imucal::simulation imucal::hardware)
 imucal_use_tcmalloc(bench_service)  # the allocator imucal runs with
+
+# The online ellipsoids on the real recordings (issue 18): held-out norm std against the batch MLE
+# per file and half, and restarts on a whole log (scripts/real-data-online, docs/real-data.md).
+add_executable(study_real_data study_real_data.cpp)
+target_link_libraries(study_real_data PRIVATE imucal::estimator imucal::hardware CLI11::CLI11)
+imucal_configure_target(study_real_data)
