@@ -33,6 +33,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -140,6 +142,8 @@ struct Outcome {
   NormStats raw;
   std::optional<NormStats> mle;
   std::string mle_error;
+  double mle_bias_std = 0;  ///< the MLE's largest bias std over its radius [1]
+  double mle_coverage = 0;  ///< fraction of the 54 direction cells the MLE-corrected training half fills [1]
   bool accepted = false;
   std::optional<NormStats> online;
   std::string reason;
@@ -149,6 +153,25 @@ std::string fmt(double v, int digits = 4) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.*f", digits, v);
   return buf;
+}
+
+/// The fraction of the 54 cells of a cube map (6 faces × 3×3, as OnlineEllipsoid's coverage)
+/// that hold at least 3 of the corrected directions A·(m − b) [1].
+double coverage(std::span<const Vec3> m, const EllipsoidCalibration& cal) {
+  std::array<int, 54> cells{};
+  for (const Vec3& x : m) {
+    const Vec3 u = cal.correct(x);
+    int axis = 0;
+    u.cwiseAbs().maxCoeff(&axis);
+    const double a = std::abs(u(axis));
+    if (!(a > 0.0)) continue;
+    const auto bin = [a](double v) { return std::min(2, std::max(0, static_cast<int>((v / a + 1.0) * 1.5))); };
+    const int face = 2 * axis + (u(axis) < 0 ? 1 : 0);
+    ++cells[static_cast<std::size_t>(face * 9 + bin(u((axis + 1) % 3)) * 3 + bin(u((axis + 2) % 3)))];
+  }
+  int seen = 0;
+  for (int c : cells) seen += c >= 3 ? 1 : 0;
+  return seen / 54.0;
 }
 
 /// The estimator's figures behind its outcome.
@@ -180,6 +203,8 @@ Outcome evaluate(std::span<const Sample> train, std::span<const Sample> valid, S
   auto mle = fitEllipsoid(m, EllipsoidMethod::mle);
   if (mle) {
     o.mle = normStats(mv, mle.value().cal);
+    o.mle_bias_std = mle.value().bias_std.maxCoeff() / mle.value().cal.sensorRadius();
+    o.mle_coverage = coverage(m, mle.value().cal);
   } else {
     o.mle_error = mle.error().message;
   }
@@ -208,6 +233,9 @@ Outcome evaluate(std::span<const Sample> train, std::span<const Sample> valid, S
 bool mleValidates(const Outcome& o) {
   return o.mle && o.mle->std / o.mle->mean < o.raw.std / o.raw.mean;
 }
+/// The MLE is determinate: its bias std is below the online gate's 0.02·radius and its corrected
+/// training directions fill at least half the direction cells (the online gate's coverage).
+bool mleDeterminate(const Outcome& o) { return o.mle && o.mle_bias_std < 0.02 && o.mle_coverage >= 0.5; }
 
 int studyHalves(const fs::path& root, bool verbose) {
   std::cout << "| file | sensor | samples (train / valid) | raw held-out std | MLE held-out std | online | "
@@ -232,13 +260,13 @@ int studyHalves(const fs::path& root, bool verbose) {
       for (const Sample& x : train) any = any || x.has(channelOf(s));
       if (!any) continue;
       const Outcome o = evaluate(train, valid, s, s == Sensor::accel ? run.accel : run.mag, verbose);
-      const bool required = mleValidates(o);
+      const bool required = mleValidates(o) && mleDeterminate(o);
       const double ratio = o.online && o.mle ? o.online->std / o.mle->std : NAN;
       const bool ok = !required || (o.accepted && ratio <= 1.05);
       if (!ok) ++missed;
       std::cout << "| " << r.name << " | " << name(s) << " | " << o.n_train << " / " << o.n_valid << " | "
                 << fmt(o.raw.std) << " " << unit(s) << " | "
-                << (o.mle ? fmt(o.mle->std) + (required ? "" : " (not better than raw)") : "failed: " + o.mle_error)
+                << (o.mle ? fmt(o.mle->std) + (!mleDeterminate(o) ? " (coverage " + fmt(o.mle_coverage, 2) + ", bias std " + fmt(o.mle_bias_std, 4) + " R: not determinate)" : !mleValidates(o) ? " (not better than raw)" : "") : "failed: " + o.mle_error)
                 << " | " << (o.accepted ? "accepted, " + fmt(o.online->std) : std::string("refused")) << " | "
                 << (std::isfinite(ratio) ? fmt(ratio, 3) : std::string("-")) << (ok ? "" : " **missed**") << " | "
                 << o.reason << " |\n";

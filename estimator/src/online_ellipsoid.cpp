@@ -1067,6 +1067,26 @@ Result<EllipsoidFit, FitError> OnlineEllipsoid::fit() const {
   return f;
 }
 
+namespace {
+
+/// Which of the six faces (±x, ±y, ±z of the corrected direction) the coverage lacks: "−x never
+/// reached" for a face none of whose 9 cells is seen, "+z seen in 2 of 9 cells" for a face
+/// seen in at most 3; empty when every face has more.
+std::string missingDirections(const std::array<double, 54>& cells, double min_weight) {
+  static const char* const kFace[6] = {"+x", "−x", "+y", "−y", "+z", "−z"};
+  std::string out;
+  for (int f = 0; f < 6; ++f) {
+    int seen = 0;
+    for (int k = 0; k < 9; ++k) seen += cells[static_cast<std::size_t>(f * 9 + k)] >= min_weight ? 1 : 0;
+    if (seen > 3) continue;
+    if (!out.empty()) out += ", ";
+    out += std::string(kFace[f]) + (seen == 0 ? " never reached" : " seen in " + std::to_string(seen) + " of 9 cells");
+  }
+  return out;
+}
+
+}  // namespace
+
 void OnlineEllipsoid::refreshState() {
   int seen = 0;
   for (double c : cells_) seen += c >= opt_.coverage_min_weight ? 1 : 0;
@@ -1079,17 +1099,30 @@ void OnlineEllipsoid::refreshState() {
   // Bias threshold in sensor units: a fraction of the fitted radius in sensor units.
   const double radius_sensor = estimate_.cal.sensorRadius();
   const double limit = opt_.calibrated_bias_std * radius_sensor;
+  // What the data lack, in the words of the reason: the faces of the direction cube not reached.
+  const auto missing = [this] {
+    const std::string m = missingDirections(cells_, opt_.coverage_min_weight);
+    return m.empty() ? std::string() : "; " + m;
+  };
+  char buf[160];
   if (undetermined_) {
     estimate_.state = OnlineState::converging;
-    estimate_.reason = "the motion does not determine every parameter: rotate about more axes";
+    estimate_.reason = "the motion does not determine every parameter (coverage " +
+                       std::to_string(static_cast<int>(100 * estimate_.coverage)) + " %" + missing() +
+                       "): rotate about more axes";
   } else if (estimate_.bias_std.maxCoeff() > limit) {
     estimate_.state = OnlineState::converging;
+    // The std falls as 1/√N at the information per sample so far: the samples that would reach it.
+    const double ratio = estimate_.bias_std.maxCoeff() / limit;
+    std::snprintf(buf, sizeof buf, " after %.0f samples; about %.0f needed at this motion", weight_sum_,
+                  weight_sum_ * ratio * ratio);
     estimate_.reason = "bias not yet determined (std " + std::to_string(estimate_.bias_std.maxCoeff()) +
-                       " > " + std::to_string(limit) + ")";
+                       " > " + std::to_string(limit) + buf + ")";
   } else if (estimate_.coverage < opt_.calibrated_coverage) {
     estimate_.state = OnlineState::converging;
     estimate_.reason = "low coverage (" + std::to_string(static_cast<int>(100 * estimate_.coverage)) +
-                       " % of directions): keep rotating";
+                       " % of directions, " + std::to_string(static_cast<int>(100 * opt_.calibrated_coverage)) +
+                       " % needed" + missing() + "): keep rotating";
   } else {
     estimate_.state = OnlineState::calibrated;
     estimate_.reason = "bias and coverage meet the thresholds";
