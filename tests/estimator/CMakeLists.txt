@@ -8,3 +8,7 @@ imucal_add_test(estimator_online_tests SOURCES test_online_ellipsoid.cpp LIBS im
 imucal_add_test(estimator_online_pipeline_tests SOURCES test_online_pipeline.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_test(estimator_gyro_characterisation_tests SOURCES test_gyro_characterisation.cpp test_static_segments.cpp LIBS imucal::estimator imucal::simulation)
 imucal_add_test(estimator_so3_tests SOURCES test_so3.cpp LIBS imucal::estimator)
+# The online ellipsoids on real recordings (../shared/data/real; skipped where absent) and the
+# words of a refusal (issue 18).
+imucal_add_test(estimator_online_real_tests SOURCES test_online_ellipsoid_real.cpp
+  LIBS imucal::estimator imucal::hardware)
