@@ -293,6 +293,7 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
     bool ever = false;
   };
   std::array<Track, 3> track{};
+  std::vector<std::pair<Sensor, double>> restarts;  ///< sensor and time [s]
   double t_total = 0;
   double t_prev = -1;
   const double t0 = samples->empty() ? 0.0 : samples->front().t_ns * 1e-9;
@@ -311,6 +312,7 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
         const RestartEvent& ev = *est->lastRestart();
         std::printf("%s restart %llu at %.2f s (%s): %s\n", name(k), static_cast<unsigned long long>(tr.restarts),
                     ev.t_ns * 1e-9 - t0, name(ev.cause), ev.reason.c_str());
+        restarts.push_back({k, static_cast<double>(ev.t_ns) * 1e-9 - t0});
       }
       const bool cal = est->estimate().state == OnlineState::calibrated;
       tr.ever = tr.ever || cal;
@@ -329,6 +331,36 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
     std::printf("  %s: calibrated %.1f %% of the time, an accepted calibration available %.1f %%; final: %s (%s)\n",
                 name(k), 100.0 * tr.t_calibrated / t_total, 100.0 * tr.t_available / t_total,
                 name(est->estimate().state), describe(*est).c_str());
+  }
+  // Was the sensor changed at each restart? The batch MLE of the `window_s` before and after it:
+  // a bias step well beyond both bias stds says yes.
+  constexpr double window_s = 120.0;
+  for (const auto& [k, t] : restarts) {
+    std::vector<Vec3> before;
+    std::vector<Vec3> after;
+    for (std::size_t i = 0; i < samples->size(); ++i) {
+      // As runOnline stamps them: a sample without a time stamp is at i / rate.
+      const Sample& s = (*samples)[i];
+      const double ts = s.has(Channel::time) ? s.t_ns * 1e-9 - t0 : static_cast<double>(i) / os.rate_hz;
+      if (!s.has(channelOf(k))) continue;
+      if (ts > t - window_s && ts <= t) before.push_back(s.vec(k));
+      if (ts > t && ts <= t + window_s) after.push_back(s.vec(k));
+    }
+    auto fb = fitEllipsoid(before, EllipsoidMethod::mle);
+    auto fa = fitEllipsoid(after, EllipsoidMethod::mle);
+    if (!fb || !fa) {
+      std::printf("  %s at %.1f s: MLE of the %.0f s before/after: %s\n", name(k), t, window_s,
+                  !fb ? fb.error().message.c_str() : fa.error().message.c_str());
+      continue;
+    }
+    const Vec3 db = fa.value().cal.b - fb.value().cal.b;
+    const Vec3 sd = (fa.value().bias_std.cwiseAbs2() + fb.value().bias_std.cwiseAbs2()).cwiseSqrt();
+    std::printf("  %s at %.1f s: MLE bias over the %.0f s before (%zu samples) and after (%zu): change "
+                "(%.3g, %.3g, %.3g) %s = (%.1f, %.1f, %.1f) std; held-out std of the before-fit on the after "
+                "data %.4f against the after-fit's own %.4f\n",
+                name(k), t, window_s, before.size(), after.size(), db(0), db(1), db(2), unit(k), db(0) / sd(0),
+                db(1) / sd(1), db(2) / sd(2), normStats(after, fb.value().cal).std,
+                normStats(after, fa.value().cal).std);
   }
   return 0;
 }
