@@ -98,6 +98,17 @@
 ///    (defaults 3 and 100: a clean stream needs several consecutive residuals beyond 4–5 σ̂ to
 ///    reach 100; a bias step of Δ raises E[e] by about |Δ|²/(3σ̂²) and fires within a second for
 ///    |Δ| = 10·σ̂). Gated samples do not feed it, so a passing disturbance only meets the gate.
+///    An alarm is confirmed before the estimator restarts (`change_confirm`, `change_confirm_cells`):
+///    on real hand-held data the residuals are correlated (a region of directions where the real
+///    sensor is 3–4 σ̂ off the ellipsoid, readings held twice by a slower sensor) and the CUSUM
+///    sums 100 from one to five direction cells while the calibration still holds. So the next
+///    100 samples that pass the gate, from at least 6 of the 54 direction cells, are collected;
+///    the alarm stands when their median r²/σ̂² exceeds change_level (a changed sensor disagrees
+///    on most samples: the median is about |Δ|²/(4σ̂²); clean data give 0.45), else it is dismissed
+///    and the CUSUM starts again. A window that reaches kMaxChangeConfirm samples in fewer cells
+///    is dismissed. The calibration stays as it is meanwhile; the confirmation delays a restart
+///    by the window (0.86 → 3.7 s for the 0.5·|F| step of the tests). docs/online.md, Restarts
+///    on real data.
 ///  - Drift: exponential forgetting with time constant `forgetting_time_s` of accepted time
 ///    (infinite by default), so a slowly drifting hard iron is tracked. The reported bias
 ///    covariance includes the drift since the data that determine the estimate: the bias is
