@@ -180,9 +180,10 @@ std::string describe(const OnlineEllipsoid& e) {
   const OnlineCounters& c = e.counters();
   char buf[400];
   std::snprintf(buf, sizeof buf,
-                "coverage %.2f, %.0f samples, σ̂ %.3g, restarts %llu, gated %llu, still %llu",
+                "coverage %.2f, %.0f samples, σ̂ %.3g, restarts %llu, gated %llu, still %llu, failed solves %llu",
                 est.coverage, est.samples, est.noise_sigma, static_cast<unsigned long long>(c.restarts),
-                static_cast<unsigned long long>(c.rejected_gate), static_cast<unsigned long long>(c.rejected_still));
+                static_cast<unsigned long long>(c.rejected_gate), static_cast<unsigned long long>(c.rejected_still),
+                static_cast<unsigned long long>(c.failed_solves));
   return buf;
 }
 
