@@ -24,6 +24,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -703,6 +704,10 @@ void expectSameState(const OnlineEllipsoidState& a, const OnlineEllipsoidState& 
   EXPECT_EQ(a.counters.failed_solves, b.counters.failed_solves);
   EXPECT_EQ(a.counters.restarts, b.counters.restarts);
   EXPECT_EQ(a.counters.drift_refreshes, b.counters.drift_refreshes);
+  EXPECT_EQ(a.change_suspect_t_ns, b.change_suspect_t_ns);
+  EXPECT_EQ(a.change_peak, b.change_peak);
+  EXPECT_EQ(a.change_window, b.change_window);
+  EXPECT_EQ(a.change_cells, b.change_cells);
 }
 
 bool stateFinite(const OnlineEllipsoidState& s) {
@@ -711,6 +716,47 @@ bool stateFinite(const OnlineEllipsoidState& s) {
   for (double m : s.moments) ok = ok && std::isfinite(m);
   for (const Vec3& v : s.ring) ok = ok && v.allFinite();
   return ok;
+}
+
+TEST(OnlineEllipsoidDrift, AStateSavedWhileAChangeIsBeingConfirmedContinuesExactly) {
+  // Issue 18: a CUSUM alarm is confirmed on the next change_confirm samples before the estimator
+  // restarts; that pending check is part of the saved state. The hard-iron step of the test
+  // above: saved on the first sample of the check and restored into a fresh estimator, the copy
+  // must confirm the change on the same sample and end bit-identical to the original.
+  sim::ScenarioOptions so;
+  so.base.seed = 31;
+  so.base.rate_hz = 50.0;
+  so.segments = {sim::Segment::tumble(120.0)};
+  const double field = makeScenario(so).mag().radius();
+  sim::HardIronDrift step_change;
+  step_change.t0_s = 90.0;
+  step_change.duration_s = 0.02;
+  step_change.delta_uT = 0.5 * field * Vec3(0.0, 0.6, 0.8);
+  so.hard_iron_drift = step_change;
+  sim::ScenarioGenerator gen = makeScenario(so);
+  OnlineEllipsoidOptions opt;
+  opt.radius = field;
+  OnlineEllipsoid est(opt);
+  std::optional<OnlineEllipsoid> copy;
+  while (!gen.done()) {
+    const sim::ScenarioStep s = gen.next();
+    (void)est.update(s.sample.mag_uT, s.sample.t_ns);
+    if (copy) {
+      (void)copy->update(s.sample.mag_uT, s.sample.t_ns);
+    } else if (est.saveState().change_suspect_t_ns) {
+      const OnlineEllipsoidState saved = est.saveState();
+      EXPECT_EQ(est.counters().restarts, 0U) << "restarted before the check";
+      EXPECT_FALSE(saved.change_window.empty());
+      copy.emplace(opt);
+      ASSERT_EQ(copy->restoreState(saved), std::nullopt);
+    }
+  }
+  ASSERT_TRUE(copy.has_value()) << "the change detector never fired";
+  EXPECT_EQ(est.counters().restarts, 1U);
+  expectSameState(est.saveState(), copy->saveState());
+  ASSERT_TRUE(est.lastRestart().has_value());
+  EXPECT_EQ(est.lastRestart()->cause, RestartCause::change);
+  EXPECT_NE(est.lastRestart()->reason.find("median"), std::string::npos) << est.lastRestart()->reason;
 }
 
 TEST(OnlineEllipsoidInput, HugeFiniteSamplesIntoACalibratedSensorAreRejectedAndLeaveTheStateBitIdentical) {
