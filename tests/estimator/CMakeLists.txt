@@ -10,3 +10,7 @@ imucal_add_test(estimator_gyro_characterisation_tests SOURCES test_gyro_characte
 imucal_add_test(estimator_so3_tests SOURCES test_so3.cpp LIBS imucal::estimator)
 # The gyro bias over temperature (model, decorrelation, the ramp through the pipeline).
 imucal_add_test(estimator_gyro_temperature_tests SOURCES test_gyro_temperature.cpp LIBS imucal::estimator imucal::simulation)
+# The online ellipsoids on real recordings (../shared/data/real; skipped where absent) and the
+# words of a refusal (issue 18).
+imucal_add_test(estimator_online_real_tests SOURCES test_online_ellipsoid_real.cpp
+  LIBS imucal::estimator imucal::hardware)
