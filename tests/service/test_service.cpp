@@ -1074,16 +1074,22 @@ TEST(ServiceRestarts, AHardIronStepIsReportedAtOnceWithItsReasonAndTheOldCalibra
   ServiceOptions o;
   o.on_notice = [&notices](const std::string& n) { notices.push_back(n); };
   Service svc(o, sink);
-  std::optional<Accepted> before;  // the accepted mag just before the step
+  std::optional<Accepted> before;  // the accepted mag just before the restart
   std::optional<std::int64_t> restart_t;
   std::int64_t reaccepted_t = -1;
   std::size_t held = 0;  // samples after the restart on which the old calibration was checked
   for (const auto& st : steps) {
-    const bool after_step = st.sample.t_ns >= 120'000'000'000;
-    if (after_step && !before) before = *svc.accepted("imu0", Sensor::mag);
+    // The accepted mag just before the restart: a change alarm is confirmed on the samples that
+    // follow it (OnlineEllipsoidOptions::change_confirm), so a solve between the step and the
+    // restart may still be accepted.
+    std::optional<Accepted> last;
+    if (const Accepted* a = svc.accepted("imu0", Sensor::mag)) last = *a;
     svc.update("imu0", st.sample);
     const OnlineEllipsoid& mag = *svc.pipeline("imu0")->run().mag;
-    if (!restart_t && mag.counters().restarts > 0) restart_t = mag.lastRestart()->t_ns;
+    if (!restart_t && mag.counters().restarts > 0) {
+      restart_t = mag.lastRestart()->t_ns;
+      before = last;
+    }
     const Accepted& a = *svc.accepted("imu0", Sensor::mag);
     if (restart_t && reaccepted_t < 0) {
       if (a.current) {
