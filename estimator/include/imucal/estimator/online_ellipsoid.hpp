@@ -106,9 +106,11 @@
 ///    the alarm stands when their median r²/σ̂² exceeds change_level (a changed sensor disagrees
 ///    on most samples: the median is about |Δ|²/(4σ̂²); clean data give 0.45), else it is dismissed
 ///    and the CUSUM starts again. A window that reaches kMaxChangeConfirm samples in fewer cells
-///    is dismissed. The calibration stays as it is meanwhile; the confirmation delays a restart
-///    by the window (0.86 → 3.7 s for the 0.5·|F| step of the tests). docs/online.md, Restarts
-///    on real data.
+///    is dismissed. Solves go on meanwhile, so a calibration accepted during the window may
+///    already hold a few samples of a changed sensor (holding the solves instead was tried: on the
+///    whole jsantiago log the magnetometer then restarted 6 times instead of 3, the confirmations
+///    judged against a staler σ̂). The confirmation delays a restart by the window (0.86 → 3.7 s
+///    for the 0.5·|F| step of the tests). docs/online.md, Restarts on real data.
 ///  - Drift: exponential forgetting with time constant `forgetting_time_s` of accepted time
 ///    (infinite by default), so a slowly drifting hard iron is tracked. The reported bias
 ///    covariance includes the drift since the data that determine the estimate: the bias is
