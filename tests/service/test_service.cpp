@@ -1159,6 +1159,40 @@ TEST(ServiceRestarts, AHardIronStepIsReportedAtOnceWithItsReasonAndTheOldCalibra
   EXPECT_EQ(not_current->est.cal.b, before->est.cal.b) << "the not-current version is the old calibration";
 }
 
+TEST(ServiceRestarts, AStateFileSavedWhileAChangeIsBeingConfirmedContinuesExactlyAsTheUninterruptedService) {
+  // The change confirmation (OnlineEllipsoidOptions::change_confirm) pending at the save is in the
+  // file ("change_check"): the restored service confirms the same restart at the same sample.
+  const auto steps = hardIronStep(43, Vec3(15.0, -10.0, 8.0), 20.0);
+  NullSink null;
+  Service svc(ServiceOptions{}, null);
+  std::size_t at = 0;
+  for (; at < steps.size(); ++at) {
+    svc.update("imu0", steps[at].sample);
+    if (steps[at].sample.t_ns < 120'000'000'000) continue;  // the step is at 120 s
+    if (svc.pipeline("imu0")->run().mag->saveState().change_suspect_t_ns) break;
+  }
+  ASSERT_LT(at, steps.size()) << "no change check was pending after the step";
+  const std::string text = encodeState(svc.saveState()).value();
+  ASSERT_NE(text.find("\"change_check\""), std::string::npos);
+  auto loaded = decodeState(text, "s.json");
+  ASSERT_TRUE(loaded.ok()) << loaded.error();
+  Service again(ServiceOptions{}, null);
+  ASSERT_FALSE(again.restore(loaded.value()).has_value());
+  for (std::size_t i = at + 1; i < steps.size(); ++i) {
+    svc.update("imu0", steps[i].sample);
+    again.update("imu0", steps[i].sample);
+  }
+  const OnlineEllipsoid& a = *svc.pipeline("imu0")->run().mag;
+  const OnlineEllipsoid& b = *again.pipeline("imu0")->run().mag;
+  ASSERT_GT(a.counters().restarts, 0U) << "the step did not restart the mag estimator";
+  EXPECT_EQ(b.counters().restarts, a.counters().restarts);
+  ASSERT_TRUE(b.lastRestart().has_value());
+  EXPECT_EQ(b.lastRestart()->t_ns, a.lastRestart()->t_ns);
+  EXPECT_EQ(b.lastRestart()->reason, a.lastRestart()->reason);
+  EXPECT_EQ(b.estimate().cal.b, a.estimate().cal.b);
+  EXPECT_EQ(b.counters().applied, a.counters().applied);
+}
+
 TEST(ServiceRestarts, TheStateFileKeepsTheLatestRestartSoARestartedServiceStillReportsIt) {
   const auto steps = hardIronStep(42, Vec3(15.0, -10.0, 8.0), 20.0);
   NullSink null;
