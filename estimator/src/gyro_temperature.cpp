@@ -113,7 +113,12 @@ GyroTemperatureStatus GyroTemperature::update(double temp_c, const Vec3& z, cons
   if (!std::isfinite(nis)) return reject(GyroTemperatureStatus::rejected_numerical);
   if (nis > options_.gate_chi2) return reject(GyroTemperatureStatus::rejected_gate);
   const Eigen::Matrix<double, 6, 3> K = llt.solve(PHt.transpose()).transpose();  // P·Hᵀ·S⁻¹ (S symmetric)
-  Mat6 Pn = P - K * S * K.transpose();
+  // Joseph form: (I − K·H)·P·(I − K·H)ᵀ + K·R·Kᵀ stays symmetric positive semi-definite whatever
+  // the rounding in K (P − K·S·Kᵀ can lose definiteness when a chunk is far more precise than P).
+  Eigen::Matrix<double, 3, 6> H;
+  H << Mat3::Identity(), d * Mat3::Identity();
+  const Mat6 IKH = Mat6::Identity() - K * H;
+  Mat6 Pn = IKH * P * IKH.transpose() + K * R * K.transpose();
   Pn = 0.5 * (Pn + Pn.transpose());
   const Vec6 xn = x_ + K * y;
   if (!Pn.allFinite() || !xn.allFinite() || !(Pn.diagonal().minCoeff() > 0.0)) {
