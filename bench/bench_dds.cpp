@@ -119,7 +119,7 @@ int relay(std::uint32_t domain, bool pipeline, bool batching, bool listener) {
   std::signal(SIGINT, onTerm);
   tp::Participant p(domain);
   tp::setWriteBatching(batching);  // after the participant: Cyclone applies it to existing domains
-  tp::RawReader in(p, {.reliable = std::nullopt, .depth = 4096});
+  tp::RawReader in(p, {.reliable = std::nullopt, .depth = 4096, .topic = {}});
   tp::CorrectedWriter out(p);
   std::unordered_map<std::string, SensorState> sensors;
   imucal::OnlineSettings settings;
@@ -572,8 +572,8 @@ int measure(const Args& a, const char* self) {
   {
     tp::Participant p(a.domain);
     tp::setWriteBatching(a.batch);
-    tp::RawWriter w(p, {.reliable = std::nullopt, .depth = 4096});
-    tp::CorrectedReader r(p, {.reliable = std::nullopt, .depth = 4096});
+    tp::RawWriter w(p, {.reliable = std::nullopt, .depth = 4096, .topic = {}});
+    tp::CorrectedReader r(p, {.reliable = std::nullopt, .depth = 4096, .topic = {}});
     if (!w.waitForReaders(1, 10s) || !r.waitForWriters(1, 10s)) {
       std::fprintf(stderr, "bench_dds: the middle process did not match within 10 s\n");
       rc = 1;

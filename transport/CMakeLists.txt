@@ -3,7 +3,7 @@
 # to DDS (DdsSink, runDdsLoop): the one place where the service meets DDS.
 find_package(CycloneDDS REQUIRED)
 
-idlc_generate(TARGET imucal_idl FILES ${PROJECT_SOURCE_DIR}/idl/imucal.idl)
+idlc_generate(TARGET imucal_idl FILES ${PROJECT_SOURCE_DIR}/idl/imucal.idl ${PROJECT_SOURCE_DIR}/idl/ros2.idl)
 
 # The loopback configuration is compiled in, so an installed binary has it too.
 set(IMUCAL_LOOPBACK_XML ${PROJECT_SOURCE_DIR}/config/cyclonedds-loopback.xml)
@@ -15,6 +15,7 @@ add_library(imucal_transport
   src/error.cpp
   src/participant.cpp
   src/endpoints.cpp
+  src/ros_endpoints.cpp
   src/service_bridge.cpp
 )
 add_library(imucal::transport ALIAS imucal_transport)

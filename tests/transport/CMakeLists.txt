@@ -36,3 +36,9 @@ imucal_add_test(transport_run_input_tests
   LIBS imucal::transport)
 target_compile_definitions(transport_run_input_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
 add_dependencies(transport_run_input_tests imucal raw_writer_helper)
+
+# The ROS 2 endpoints (transport/ros.hpp) in one process; the idlc structs of idl/ros2.idl check
+# the wire itself.
+imucal_add_test(transport_ros_tests
+  SOURCES test_ros.cpp
+  LIBS imucal::transport imucal_idl CycloneDDS::ddsc)

@@ -84,8 +84,8 @@ int main(int argc, char** argv) {
   }
   try {
     transport::Participant p(domain);
-    transport::RawWriter w(p, transport::EndpointOptions{true, 0});  // reliable, keep all
-    transport::CorrectedReader corrected(p, transport::EndpointOptions{true, 0});
+    transport::RawWriter w(p, transport::EndpointOptions{true, 0, {}});  // reliable, keep all
+    transport::CorrectedReader corrected(p, transport::EndpointOptions{true, 0, {}});
     if (!w.waitForReaders(1, 60s)) {
       std::cerr << "raw_writer_helper: no reader of imucal/raw within 60 s\n";
       return 1;

@@ -102,8 +102,8 @@ TEST(DdsSink, AStatusCarriesTheEstimatorsRestartCountAndItsLatestRestart) {
 
 TEST(DdsLoop, EverySampleOfASlowStreamAndOfABurstIsCorrectedOnceInOrder) {
   tp::Participant p(135);
-  tp::RawReader reader(p, {.reliable = std::nullopt, .depth = 0});  // KEEP_ALL: nothing dropped
-  tp::RawWriter writer(p, {.reliable = std::nullopt, .depth = 0});
+  tp::RawReader reader(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});  // KEEP_ALL: nothing dropped
+  tp::RawWriter writer(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
   RecordingSink sink;
   svc::ServiceOptions so;
   so.online.rate_hz = 100.0;

@@ -146,7 +146,7 @@ TEST(TransportErrors, BadSensorIdIsRefusedByTheWriter) {
   EXPECT_THROW(w.write(m), Error);
   m.sensor_id = std::string(kMaxSensorIdLength, 'x');
   EXPECT_NO_THROW(w.write(m));
-  EXPECT_THROW(RawWriter(p, {.reliable = std::nullopt, .depth = -1}), Error);
+  EXPECT_THROW(RawWriter(p, {.reliable = std::nullopt, .depth = -1, .topic = {}}), Error);
 }
 
 TEST(TransportRaii, DeletingTheParticipantDeletesItsChildren) {
@@ -245,8 +245,8 @@ TEST(TransportRoundTrip, ParamsStatusCorrectedEveryFieldExact) {
     EXPECT_EQ(got[1].restart_reason, long_reason.restart_reason.substr(0, 254));
   }
   {
-    CorrectedReader r(p, {.reliable = true, .depth = std::nullopt});
-    CorrectedWriter w(p, {.reliable = true, .depth = std::nullopt});
+    CorrectedReader r(p, {.reliable = true, .depth = std::nullopt, .topic = {}});
+    CorrectedWriter w(p, {.reliable = true, .depth = std::nullopt, .topic = {}});
     CorrectedMessage m;
     m.sensor_id = "imu7";
     m.sample.t_ns = 123;
@@ -319,11 +319,11 @@ TEST(TransportQos, CorrectedBestEffortReaderMatchesBothWritersReliableReaderOnly
   Participant p(kDomainBase + 9);
   CorrectedWriter best_effort(p);
   CorrectedReader any(p);
-  CorrectedReader reliable(p, {.reliable = true, .depth = std::nullopt});
+  CorrectedReader reliable(p, {.reliable = true, .depth = std::nullopt, .topic = {}});
   EXPECT_TRUE(any.waitForWriters(1, 2s));
   std::this_thread::sleep_for(100ms);
   EXPECT_EQ(reliable.matchedWriters(), 0U);  // RELIABLE reader, BEST_EFFORT writer: incompatible
-  CorrectedWriter rel(p, {.reliable = true, .depth = std::nullopt});
+  CorrectedWriter rel(p, {.reliable = true, .depth = std::nullopt, .topic = {}});
   EXPECT_TRUE(reliable.waitForWriters(1, 2s));
   EXPECT_TRUE(any.waitForWriters(2, 2s));
   EXPECT_EQ(best_effort.matchedReaders(), 1U);
@@ -341,8 +341,8 @@ TEST(TransportReader, TakeWaitTimesOutEmpty) {
 
 TEST(TransportReader, TakeRespectsMaxAndAppends) {
   Participant p(kDomainBase + 11);
-  RawReader r(p, {.reliable = std::nullopt, .depth = 0});
-  RawWriter w(p, {.reliable = std::nullopt, .depth = 0});
+  RawReader r(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
+  RawWriter w(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
   for (int i = 0; i < 600; ++i) w.write(RawMessage{"s", Sample{.t_ns = i}});
   std::vector<RawMessage> out;
   EXPECT_EQ(r.take(out, 10), 10U);
@@ -355,8 +355,8 @@ TEST(TransportReader, TakeRespectsMaxAndAppends) {
 TEST(TransportReader, FirstWaitSeesWhatArrivedBeforeIt) {
   // The waitset is made on the first wait(): samples already in the reader must wake it at once.
   Participant p(kFirstWaitDomain);
-  RawReader r(p, {.reliable = std::nullopt, .depth = 0});
-  RawWriter w(p, {.reliable = std::nullopt, .depth = 0});
+  RawReader r(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
+  RawWriter w(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
   for (int i = 0; i < 3; ++i) w.write(RawMessage{"s", Sample{.t_ns = i}});  // local: delivered on write
   const auto t0 = std::chrono::steady_clock::now();
   EXPECT_TRUE(r.wait(5s));
@@ -370,8 +370,8 @@ TEST(TransportReader, FirstWaitSeesWhatArrivedBeforeIt) {
 
 TEST(TransportReader, DataAvailableListenerTakesOnTheReceiveThreadAndCanBeRemoved) {
   Participant p(kDomainBase + 12);
-  RawReader r(p, {.reliable = std::nullopt, .depth = 0});
-  RawWriter w(p, {.reliable = std::nullopt, .depth = 0});
+  RawReader r(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
+  RawWriter w(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
   std::mutex m;
   std::condition_variable cv;
   std::vector<RawMessage> got;

@@ -18,7 +18,7 @@ DdsSink::DdsSink(Participant& participant, bool reliable_corrected)
     : params_(participant),
       status_(participant),
       corrected_(participant,
-                 EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt}) {
+                 EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt, {}}) {
   sm_.writer.assign(kVersionText, std::min(std::strlen(kVersionText), kMaxWriterLength));  // the same on every status
 }
 

@@ -22,6 +22,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <string>
 #include <vector>
 
 namespace imucal::transport {
@@ -32,6 +33,8 @@ struct EndpointOptions {
   std::optional<bool> reliable;
   /// Overrides the KEEP_LAST depth (per key); 0 = KEEP_ALL.
   std::optional<int> depth;
+  /// Overrides the topic name (the ROS 2 topics have one per sensor: ros.hpp); "" = the type's.
+  std::string topic;
 };
 
 template <class Msg>

@@ -4,3 +4,4 @@
 #include <imucal/transport/error.hpp>
 #include <imucal/transport/messages.hpp>
 #include <imucal/transport/participant.hpp>
+#include <imucal/transport/ros.hpp>
