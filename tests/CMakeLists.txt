@@ -30,6 +30,7 @@ add_subdirectory(service)
 if(IMUCAL_WITH_DDS)  # the imucal command line and the DDS tests
   add_subdirectory(transport)
   add_subdirectory(app)
+  add_subdirectory(ros2)
   add_subdirectory(install)
 endif()
 add_subdirectory(fuzz)

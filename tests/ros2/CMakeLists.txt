@@ -1,0 +1,30 @@
+# ROS 2 interoperability (issue 19, docs/ros2.md), tested without ROS: peers built from the
+# reference transcription of the ROS message types, ../shared/ros2/ros2_msgs.idl, run as their
+# own processes next to `imucal` (they cannot share one with imucal::transport: both define the
+# C types of sensor_msgs::msg::dds_::Imu_). Without that file the peers are not built and the
+# tests that need them skip (IMUCAL_ROS2_REFERENCE=0).
+# Every peer creates its domain with the project's loopback configuration (IMUCAL_LOOPBACK_XML_FILE).
+# Domains: 170..179 the published topics (`run --ros`), 180..189 the ros2: source.
+find_package(CycloneDDS REQUIRED)
+set(IMUCAL_ROS2_REFERENCE_IDL "${PROJECT_SOURCE_DIR}/../shared/ros2/ros2_msgs.idl" CACHE FILEPATH
+    "Reference IDL of the ROS 2 IMU message types (tests skip where it is absent)")
+set(IMUCAL_ROS2_PEERS)
+if(EXISTS "${IMUCAL_ROS2_REFERENCE_IDL}")
+  set(IMUCAL_ROS2_REFERENCE 1)
+  idlc_generate(TARGET ros2_reference_idl FILES "${IMUCAL_ROS2_REFERENCE_IDL}")
+  # imucal_add_ros2_peer(<name> <sources...>): a peer process on the reference types only.
+  function(imucal_add_ros2_peer name)
+    add_executable(${name} ${ARGN})
+    target_link_libraries(${name} PRIVATE ros2_reference_idl CycloneDDS::ddsc)
+    target_compile_definitions(${name} PRIVATE
+      IMUCAL_LOOPBACK_XML_FILE="${PROJECT_SOURCE_DIR}/config/cyclonedds-loopback.xml")
+    set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  endfunction()
+else()
+  set(IMUCAL_ROS2_REFERENCE 0)
+  message(STATUS "imucal: ${IMUCAL_ROS2_REFERENCE_IDL} not found; the ROS 2 interoperability tests will skip")
+endif()
+
+# --- the published topics (imucal run --ros) ---
+
+# --- the ros2: source ---
