@@ -10,6 +10,7 @@ add_library(imucal_service
   src/text.cpp
   src/run_loop.cpp
   src/sources.cpp
+  src/imu_mag_pairer.cpp
 )
 add_library(imucal::service ALIAS imucal_service)
 target_include_directories(imucal_service PUBLIC
