@@ -20,6 +20,8 @@
 #include "stop_signals.hpp"
 #include <imucal/service/sources.hpp>
 #include <imucal/service/span_clock.hpp>
+#include <imucal/transport/participant.hpp>
+#include <imucal/transport/ros_source.hpp>
 
 namespace imucal::app {
 
@@ -41,7 +43,24 @@ struct RecordArgs {
   double duration_s = 0.0;
   std::size_t samples = 0;
   bool quiet = false;
+  int domain = 0;  ///< DDS domain of a ros2: source
 };
+
+/// The source: ros2:... (a ROS 2 driver over DDS, transport/ros_source.hpp) or one of
+/// service::openSource's.
+Result<std::unique_ptr<hw::SampleSource>, service::OpenSourceError> openRecordSource(const RecordArgs& a) {
+  if (a.source.rfind("ros2:", 0) != 0) return service::openSource(a.source);
+  transport::RosSourceOptions ros;
+  if (auto why = transport::parseRosSourceSpec(std::string_view(a.source).substr(5), ros)) {
+    return Unexpected{service::OpenSourceError{true, *why}};
+  }
+  ros.domain = static_cast<std::uint32_t>(a.domain);
+  ros.sensor_id = "record";  // the file has no sensor id: any frame_id will do (it must not change)
+  ros.on_notice = [](const std::string& what) { std::cerr << "imucal record: " << what << '\n'; };
+  auto opened = transport::RosSource::open(std::move(ros));
+  if (!opened) return Unexpected{service::OpenSourceError{false, opened.error().describe()}};
+  return std::unique_ptr<hw::SampleSource>(std::move(opened).value());
+}
 
 int fail(const std::string& msg, int code = kExitFailed) {
   std::cerr << "imucal record: " << msg << '\n';
@@ -50,7 +69,7 @@ int fail(const std::string& msg, int code = kExitFailed) {
 
 
 int runRecord(const RecordArgs& a) {
-  auto opened = service::openSource(a.source);
+  auto opened = openRecordSource(a);
   if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
   std::unique_ptr<hw::SampleSource> src = std::move(opened).value();
   if (const int sig = stopSignalSeen().load()) return exitStoppedAtStartup("record", sig, "nothing written");
@@ -158,7 +177,9 @@ Command addRecordCommand(CLI::App& root) {
   auto a = std::make_shared<RecordArgs>();
   CLI::App* cmd = root.add_subcommand(
       "record", "Record the samples of a source (device, replay or simulator) to a sample CSV");
-  cmd->footer(service::sourceSpecHelp() +
+  cmd->footer(service::sourceSpecHelp() + transport::rosSourceHelp() +
+              "      A ros2: recording holds the samples that carry a mag sample only (a sample file\n"
+              "      has every column on every line): with a 200 Hz IMU and a 50 Hz mag, 50 a second.\n"
               "\nThe file gets a header and one line a sample in engineering units (t in s,\n"
               "accel g, gyro deg/s, mag uT, temp C); it is flushed every 0.5 s. Ctrl-C stops\n"
               "the recording cleanly. The samples go to FILE.partial while recording, which\n"
@@ -172,6 +193,8 @@ Command addRecordCommand(CLI::App& root) {
                   "sources without time, and while the source sends nothing")
       ->check(finiteRange(0.0, 1e9));
   cmd->add_option("--samples", a->samples, "Stop after this many samples (0: no limit)");
+  cmd->add_option("--domain", a->domain, "DDS domain id of a ros2: source (ROS_DOMAIN_ID; 0..230, default 0)")
+      ->check(CLI::Range(0U, transport::kMaxDomainId));
   cmd->add_flag("--quiet", a->quiet, "Do not report state changes of the source");
   return Command{cmd, [a] { return runRecord(*a); }, /*watches_stop=*/true};
 }

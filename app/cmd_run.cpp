@@ -17,6 +17,7 @@
 #include "json_io.hpp"
 #include "stop_signals.hpp"
 #include "terminal_text.hpp"
+#include <imucal/transport/ros_source.hpp>
 #include <imucal/transport/service_bridge.hpp>
 #include <imucal/service/run_loop.hpp>
 #include <imucal/service/service.hpp>
@@ -36,6 +37,7 @@ extern "C" void onRunSignal(int /*sig*/) {
 struct RunArgs {
   std::string source = "sim";
   std::string sensor_id = "imu0";
+  bool sensor_id_given = false;  ///< --sensor-id was on the command line (ros2: else the frame_id)
   std::string state;
   bool reset = false;
   int domain = 0;
@@ -200,12 +202,22 @@ int runRun(const RunArgs& a) {
 
   // The source's specification, parsed once; sim and replay are paced here, by --speed.
   const bool dds_source = a.source == "dds";
+  // ros2:IMU[,MAG]: a ROS 2 driver over DDS (transport/ros_source.hpp), not in service::openSource.
+  const bool ros_source = a.source.rfind("ros2:", 0) == 0;
+  transport::RosSourceOptions ros;
   service::SourceSpec spec;
-  if (!dds_source) {
+  if (ros_source) {
+    if (auto why = transport::parseRosSourceSpec(std::string_view(a.source).substr(5), ros)) return fail(*why, kExitUsage);
+    ros.domain = static_cast<std::uint32_t>(a.domain);
+    if (a.sensor_id_given) ros.sensor_id = a.sensor_id;
+    ros.on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
+  } else if (!dds_source) {
     auto parsed = service::parseSourceSpec(a.source);
     if (!parsed) {
       std::string why = parsed.error();
-      if (why.rfind("unknown source", 0) == 0) why += "; run also takes dds (every sensor_id on imucal/raw)";
+      if (why.rfind("unknown source", 0) == 0) {
+        why += "; run also takes dds (every sensor_id on imucal/raw) and ros2:IMU_TOPIC[,MAG_TOPIC] (a ROS 2 driver)";
+      }
       return fail(why, kExitUsage);
     }
     spec = std::move(parsed).value();
@@ -240,7 +252,11 @@ int runRun(const RunArgs& a) {
 
   if (const int sig = stopSignalSeen().load()) return stoppedAtStartup(sig);
   std::unique_ptr<hw::SampleSource> src;
-  if (!dds_source) {
+  if (ros_source) {
+    auto opened = transport::RosSource::open(ros);
+    if (!opened) return fail(opened.error().describe());
+    src = std::move(opened).value();
+  } else if (!dds_source) {
     auto opened = service::openSource(spec);
     if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
     src = std::move(opened).value();
@@ -290,7 +306,7 @@ int runRun(const RunArgs& a) {
   if (const int sig = stopSignalSeen().load()) return stoppedAtStartup(sig);
 
   service::RunLoopOptions lo;
-  lo.speed = speed;
+  lo.speed = ros_source ? 0.0 : speed;  // a live ROS stream is never paced
   lo.duration_s = a.duration_s;
   lo.sensor_id = a.sensor_id;
   lo.state_path = a.state;
@@ -342,7 +358,7 @@ Command addRunCommand(CLI::App& root) {
   auto a = std::make_shared<RunArgs>();
   CLI::App* cmd = root.add_subcommand(
       "run", "The calibration service: calibrate a live stream sample by sample, publish the result");
-  cmd->footer(service::sourceSpecHelp() +
+  cmd->footer(service::sourceSpecHelp() + transport::rosSourceHelp() +
               "  dds   raw samples of every sensor_id on imucal/raw (DDS)\n"
               "\nThe default source is the simulator's service scenario (tumble, stillness, a\n"
               "magnetic disturbance, a drifting hard iron, gyro bias and scale). sim and replay\n"
@@ -361,8 +377,8 @@ Command addRunCommand(CLI::App& root) {
               "the sensors with an accepted calibration and at most 128 others (of 10 samples\n"
               "or more).");
   cmd->add_option("--source", a->source, "Where samples come from (default sim)");
-  cmd->add_option("--sensor-id", a->sensor_id, "sensor_id of a single-sensor source (1..63 bytes, default imu0)")
-      ->check([](const std::string& id) { return service::checkSensorId(id).value_or(""); }, "1..63 bytes");
+  CLI::Option* sensor_id = cmd->add_option("--sensor-id", a->sensor_id, "sensor_id of a single-sensor source (1..63 bytes, default imu0; ros2: the frame_id)");
+  sensor_id->check([](const std::string& id) { return service::checkSensorId(id).value_or(""); }, "1..63 bytes");
   cmd->add_option("--state", a->state, "State file to resume from and save to (JSON)");
   cmd->add_flag("--reset", a->reset, "Start from scratch, ignoring (and then overwriting) --state");
   cmd->add_option("--domain", a->domain, "DDS domain id (0..230, default 0)")
@@ -391,7 +407,12 @@ Command addRunCommand(CLI::App& root) {
                   "default: 300 s for a sensor without an accepted calibration, never for one with)")
       ->check(finiteRange(0.0, 1e9));
   cmd->add_flag("--reliable-corrected", a->reliable_corrected, "Publish imucal/corrected RELIABLE (default BEST_EFFORT)");
-  return Command{cmd, [a] { return runRun(*a); }, /*watches_stop=*/true};
+  return Command{cmd,
+                 [a, sensor_id] {
+                   a->sensor_id_given = sensor_id->count() > 0;
+                   return runRun(*a);
+                 },
+                 /*watches_stop=*/true};
 }
 
 }  // namespace imucal::app

@@ -185,7 +185,8 @@ RunLoopResult runSourceLoop(Service& service, hw::SampleSource& source, const Ru
         if (stop.stopped() || !res.ok) break;
       }
     }
-    service.update(o.sensor_id, s, channels);
+    const std::string_view named = source.sensorId();  // a ROS message's frame_id
+    service.update(named.empty() ? std::string_view(o.sensor_id) : named, s, channels);
     ++res.samples;
     if ((res.samples & 63U) == 0 || o.speed > 0.0) {
       service.flush();

@@ -423,6 +423,12 @@ std::string describeDrops(const hw::SourceStatus& st) {
   add(st.fragments, "fragments");
   add(st.disconnects, "disconnects");
   add(st.errors, "bus errors");
+  add(st.nonfinite, "with NaN/inf");
+  add(st.no_stamp, "stamped 0");
+  add(st.implausible, "beyond any sensor's range (units?)");
+  add(st.bad_frame, "with an unusable or changed frame_id");
+  add(st.out_of_order, "out of order");
+  add(st.unpaired, "mag unpaired");
   return s.empty() ? "dropped nothing" : "dropped/seen " + s;
 }
 

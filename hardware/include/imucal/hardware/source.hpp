@@ -27,6 +27,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 
 namespace imucal::hw {
 
@@ -91,6 +92,12 @@ struct SourceStatus {
   std::size_t connects = 0;      ///< successful opens (1 + reconnections)
   std::size_t disconnects = 0;   ///< times the device vanished
   std::size_t errors = 0;        ///< transient I/O or bus errors survived
+  std::size_t nonfinite = 0;     ///< records with NaN or inf (ros2: source)
+  std::size_t no_stamp = 0;      ///< records stamped 0 (ros2: a driver that does not fill the header)
+  std::size_t implausible = 0;   ///< records beyond any sensor's range: wrong units (ros2: source)
+  std::size_t bad_frame = 0;     ///< records whose frame_id is no sensor id, or not the stream's first
+  std::size_t out_of_order = 0;  ///< records stamped no later than the one before them in their stream
+  std::size_t unpaired = 0;      ///< magnetometer records paired with no IMU sample (ros2: late, surplus)
   std::string last_malformed;    ///< why the most recent malformed record was rejected
 };
 
@@ -119,6 +126,11 @@ class SampleSource {
 
   /// What the source reads, e.g. "serial:/dev/ttyUSB0" or "replay:log.csv".
   [[nodiscard]] virtual std::string describe() const = 0;
+
+  /// The sensor id the source's samples belong to when the source knows it (a ROS message's
+  /// frame_id), else "" (the caller's --sensor-id). Valid until the next call of next(); from the
+  /// thread that calls next().
+  [[nodiscard]] virtual std::string_view sensorId() const { return {}; }
 };
 
 /// The host's monotonic clock [ns] (the time base of samples without a device time).

@@ -21,7 +21,7 @@ namespace imucal::service {
 struct RunLoopOptions {
   double speed = 0.0;            ///< 1 = real time by the samples' time stamps; 0 = as fast as possible
   double duration_s = 0.0;       ///< stop after this span of sample time (0: until the source ends)
-  std::string sensor_id = "imu0";
+  std::string sensor_id = "imu0";  ///< of every sample, unless the source names it (SampleSource::sensorId())
   std::string state_path;        ///< "" = no state file
   double save_interval_s = 1.0;  ///< at most one state save per this host time, for accepted changes [s]
   double checkpoint_s = 30.0;    ///< also save the estimator state this often (host time; 0: never) [s]
