@@ -28,3 +28,17 @@ endif()
 # --- the published topics (imucal run --ros) ---
 
 # --- the ros2: source ---
+# A ROS 2 driver on the reference types (ros_ref_talker) into `imucal run/record --source ros2:`.
+if(IMUCAL_ROS2_REFERENCE)
+  imucal_add_ros2_peer(ros_ref_talker ros_ref_talker.cpp)
+endif()
+find_package(nlohmann_json 3.10 REQUIRED)
+imucal_add_test(ros2_source_tests
+  SOURCES test_ros_in.cpp
+  LIBS imucal::simulation imucal::estimator nlohmann_json::nlohmann_json)
+target_compile_definitions(ros2_source_tests PRIVATE
+  IMUCAL_ROS2_REFERENCE=${IMUCAL_ROS2_REFERENCE} IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
+add_dependencies(ros2_source_tests imucal)
+if(IMUCAL_ROS2_REFERENCE)
+  add_dependencies(ros2_source_tests ros_ref_talker)
+endif()
