@@ -42,3 +42,8 @@ add_dependencies(transport_run_input_tests imucal raw_writer_helper)
 imucal_add_test(transport_ros_tests
   SOURCES test_ros.cpp
   LIBS imucal::transport imucal_idl CycloneDDS::ddsc)
+
+# The ros2: source (transport/ros_source.hpp) in one process: conversion, pairing, bad input.
+imucal_add_test(transport_ros_source_tests
+  SOURCES test_ros_source.cpp
+  LIBS imucal::transport)
