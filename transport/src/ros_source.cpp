@@ -28,6 +28,9 @@ constexpr double kTeslaToMicro = 1e6;                     ///< [µT per T]
 constexpr std::size_t kNormWindow = 32;                   ///< messages of the mean |accel|
 constexpr double kAccelInG_lo = 0.5, kAccelInG_hi = 2.5;  ///< a mean |accel| in g, read as m/s² [m/s²]
 constexpr auto kWaitSlice = std::chrono::milliseconds(20);  ///< the longest wait before stop() is seen
+/// Nothing taken for this long [host time]: the IMU samples still waiting for the mag stream are
+/// released as they are (the end of a stream holds back no samples).
+constexpr auto kFlushQuiet = std::chrono::milliseconds(500);
 
 /// The causes of dropped input, each reported once.
 enum class Cause : std::uint8_t {
@@ -114,7 +117,8 @@ std::string rosSourceHelp() {
          "      for the mag stream at most window s of sample time. Dropped, counted and warned\n"
          "      about once: stamp 0, NaN/inf, gyro > 35 rad/s, accel > 16 g or a mean |accel|\n"
          "      near 1 m/s2 (g?), mag > 0.01 T (uT or gauss?), a frame_id that changes or is no\n"
-         "      sensor id, stamps going back, mag samples no IMU sample takes.\n";
+         "      sensor id, stamps going back, mag samples no IMU sample takes. A live source:\n"
+         "      --speed does not pace it.\n";
 }
 
 struct RosSource::Impl {
@@ -137,6 +141,7 @@ struct RosSource::Impl {
   mutable std::mutex mutex;
   hw::SourceStatus shared;               ///< status(): st as of the last sync
   std::chrono::steady_clock::time_point last_sample = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point last_taken = std::chrono::steady_clock::now();
 
   Impl(RosSourceOptions opts, service::ImuMagPairerOptions po) : o(std::move(opts)), pairer(po) {}
 
@@ -314,6 +319,7 @@ struct RosSource::Impl {
     const auto max = static_cast<std::size_t>(o.depth);
     std::size_t n = imu->take(imu_in, max);
     if (mag) n += mag->take(mag_in, max);
+    if (n > 0) last_taken = std::chrono::steady_clock::now();
     return n;
   }
 };
@@ -376,7 +382,12 @@ Result<std::optional<Sample>, hw::SourceError> RosSource::next(std::chrono::mill
       im.sync();
       return std::optional<Sample>{};
     }
-    if (std::optional<Sample> s = im.pairer.pop()) {
+    std::optional<Sample> s = im.pairer.pop();
+    if (!s && im.pairer.waitingImu() > 0 && im.imu_pos == im.imu_in.size() && im.mag_pos == im.mag_in.size() &&
+        Clock::now() - im.last_taken >= kFlushQuiet) {
+      s = im.pairer.popAny();  // the streams went quiet: what waits goes as it is
+    }
+    if (s) {
       ++im.st.samples;
       if (im.st.state != hw::SourceState::streaming) {
         im.st.state = hw::SourceState::streaming;

@@ -13,6 +13,8 @@
 ///            magnetic_field T × 1e6 → µT; a channel whose covariance[0] is −1 ("not
 ///            provided", sensor_msgs/Imu) is absent from the sample.
 ///   stamps   header.stamp, ns since the Unix epoch (ROS time): the samples' Channel::time.
+///   pairing  ImuMagPairer with hold = window; after 0.5 s of host time without a message the
+///            IMU samples still waiting are released as they are.
 ///   id       RosSourceOptions::sensor_id (--sensor-id) if given, else the frame_id of the first
 ///            usable Imu message (sensorId()). Every stream keeps the frame_id of its first
 ///            accepted message: later messages with another frame_id (a second sensor on the
