@@ -21,12 +21,12 @@ namespace imucal::transport {
 
 namespace {
 
-constexpr double kGyroMaxRadS = 35.0;                     ///< ~2005 deg/s: beyond a 2000 deg/s gyro [rad/s]
-constexpr double kAccelMaxMs2 = 16.0 * kStandardGravity;  ///< 16 g [m/s²]
-constexpr double kMagMaxT = 0.01;                         ///< 10 mT, 200× the Earth's field [T]
-constexpr double kTeslaToMicro = 1e6;                     ///< [µT per T]
-constexpr std::size_t kNormWindow = 32;                   ///< messages of the mean |accel|
-constexpr double kAccelInG_lo = 0.5, kAccelInG_hi = 2.5;  ///< a mean |accel| in g, read as m/s² [m/s²]
+constexpr double kGyroMaxRadS = 35.0;                       ///< ~2005 deg/s: beyond a 2000 deg/s gyro [rad/s]
+constexpr double kAccelMaxMs2 = 16.0 * kStandardGravity;    ///< 16 g [m/s²]
+constexpr double kMagMaxT = 0.01;                           ///< 10 mT, 200× the Earth's field [T]
+constexpr double kTeslaToMicro = 1e6;                       ///< [µT per T]
+constexpr std::size_t kNormWindow = 32;                     ///< messages of the mean |accel|
+constexpr double kAccelInG_lo = 0.5, kAccelInG_hi = 2.5;    ///< a mean |accel| in g, read as m/s² [m/s²]
 constexpr auto kWaitSlice = std::chrono::milliseconds(20);  ///< the longest wait before stop() is seen
 /// Nothing taken for this long [host time]: the IMU samples still waiting for the mag stream are
 /// released as they are (the end of a stream holds back no samples).
@@ -101,8 +101,8 @@ std::optional<std::string> parseRosSourceSpec(std::string_view text, RosSourceOp
         return "ros2: unknown option '" + key + "' (window=S, depth=N)";
       }
     } catch (const std::exception&) {
-      return "ros2: " + key + "='" + value + "': " +
-             (key == "window" ? "a hold window in s, 0 < window <= 10" : "a reader depth, 1..100000");
+      return "ros2: " + key + "='" + value +
+             "': " + (key == "window" ? "a hold window in s, 0 < window <= 10" : "a reader depth, 1..100000");
     }
   }
   return std::nullopt;
@@ -128,7 +128,7 @@ struct RosSource::Impl {
   std::optional<RosImuReader> imu;
   std::optional<RosMagReader> mag;
   service::ImuMagPairer pairer;
-  std::string imu_dds, mag_dds;  ///< the DDS topic names
+  std::string imu_dds, mag_dds;       ///< the DDS topic names
   std::vector<RosImuMessage> imu_in;  ///< taken, not yet given to the pairer
   std::vector<RosMagMessage> mag_in;
   std::size_t imu_pos = 0, mag_pos = 0;
@@ -137,20 +137,22 @@ struct RosSource::Impl {
   std::array<double, kNormWindow> norms{};          ///< the latest |accel| [m/s²]
   std::size_t norm_n = 0, norm_next = 0;
   std::bitset<static_cast<std::size_t>(Cause::count)> warned;
-  hw::SourceStatus st;                   ///< this thread's copy
+  hw::SourceStatus st;  ///< this thread's copy
   mutable std::mutex mutex;
-  hw::SourceStatus shared;               ///< status(): st as of the last sync
+  hw::SourceStatus shared;  ///< status(): st as of the last sync
   std::chrono::steady_clock::time_point last_sample = std::chrono::steady_clock::now();
   std::chrono::steady_clock::time_point last_taken = std::chrono::steady_clock::now();
 
   Impl(RosSourceOptions opts, service::ImuMagPairerOptions po) : o(std::move(opts)), pairer(po) {}
 
-  void warn(Cause c, const std::string& what) {
+  /// Tells what(), once per cause (the text is only made then: no allocation per bad message).
+  template <class Text>
+  void warn(Cause c, Text what) {
     const auto bit = static_cast<std::size_t>(c);
     if (warned.test(bit)) return;
     warned.set(bit);
-    st.detail = what;
-    if (o.on_notice) o.on_notice(describe() + ": " + what);
+    st.detail = what();
+    if (o.on_notice) o.on_notice(describe() + ": " + st.detail);
   }
   [[nodiscard]] std::string describe() const {
     return "ros2:" + o.imu_topic + (o.mag_topic.empty() ? "" : "," + o.mag_topic);
@@ -168,8 +170,10 @@ struct RosSource::Impl {
       if (imu_stream && o.sensor_id.empty()) {
         if (auto why = service::checkSensorId(frame)) {
           ++st.bad_frame;
-          warn(Cause::bad_frame_id, topic + ": the frame_id is not usable as a sensor id (" + *why +
-                                        "): its messages are dropped; give --sensor-id");
+          warn(Cause::bad_frame_id, [&] {
+            return std::string(topic + ": the frame_id is not usable as a sensor id (" + *why +
+                               "): its messages are dropped; give --sensor-id");
+          });
           return false;
         }
         id = frame;
@@ -179,10 +183,11 @@ struct RosSource::Impl {
     }
     if (frame == *locked) return true;
     ++st.bad_frame;
-    warn(imu_stream ? Cause::imu_frame_changed : Cause::mag_frame_changed,
-         topic + ": frame_id '" + service::terminalSafe(frame) + "' after '" + service::terminalSafe(*locked) +
+    warn(imu_stream ? Cause::imu_frame_changed : Cause::mag_frame_changed, [&] {
+      return topic + ": frame_id '" + service::terminalSafe(frame) + "' after '" + service::terminalSafe(*locked) +
              "' (a second sensor on the topic?): only '" + service::terminalSafe(*locked) +
-             "' is used, the others are dropped");
+             "' is used, the others are dropped";
+    });
     return false;
   }
 
@@ -190,7 +195,9 @@ struct RosSource::Impl {
   void feed(const RosImuMessage& m) {
     if (m.stamp.sec == 0 && m.stamp.nanosec == 0) {
       ++st.no_stamp;
-      warn(Cause::imu_no_stamp, o.imu_topic + ": header.stamp is 0 (the driver does not fill the header): dropped");
+      warn(Cause::imu_no_stamp, [&] {
+        return std::string(o.imu_topic + ": header.stamp is 0 (the driver does not fill the header): dropped");
+      });
       return;
     }
     const bool has_accel = m.linear_acceleration_covariance[0] != -1.0;
@@ -198,28 +205,35 @@ struct RosSource::Impl {
     if (!has_accel && !has_gyro) {
       ++st.malformed;
       st.last_malformed = "an Imu message with neither linear_acceleration nor angular_velocity (covariance[0] = -1)";
-      warn(Cause::imu_empty, o.imu_topic + ": " + st.last_malformed + ": dropped");
+      warn(Cause::imu_empty, [&] { return std::string(o.imu_topic + ": " + st.last_malformed + ": dropped"); });
       return;
     }
     if ((has_accel && !finite(m.linear_acceleration)) || (has_gyro && !finite(m.angular_velocity))) {
       ++st.nonfinite;
-      warn(Cause::imu_nonfinite, o.imu_topic + ": NaN or inf in linear_acceleration or angular_velocity "
-                                               "(a driver's placeholder for a failed reading?): dropped");
+      warn(Cause::imu_nonfinite, [&] {
+        return std::string(o.imu_topic +
+                           ": NaN or inf in linear_acceleration or angular_velocity "
+                           "(a driver's placeholder for a failed reading?): dropped");
+      });
       return;
     }
     if (has_gyro && m.angular_velocity.cwiseAbs().maxCoeff() > kGyroMaxRadS) {
       ++st.implausible;
-      warn(Cause::gyro_units, o.imu_topic + ": angular_velocity " + fmt(m.angular_velocity.cwiseAbs().maxCoeff()) +
-                                  " rad/s is beyond 35 rad/s (2000 deg/s): the driver publishes deg/s, not rad/s? "
-                                  "Dropped");
+      warn(Cause::gyro_units, [&] {
+        return std::string(o.imu_topic + ": angular_velocity " + fmt(m.angular_velocity.cwiseAbs().maxCoeff()) +
+                           " rad/s is beyond 35 rad/s (2000 deg/s): the driver publishes deg/s, not rad/s? "
+                           "Dropped");
+      });
       return;
     }
     if (has_accel) {
       const double a_max = m.linear_acceleration.cwiseAbs().maxCoeff();
       if (a_max > kAccelMaxMs2) {
         ++st.implausible;
-        warn(Cause::accel_range, o.imu_topic + ": linear_acceleration " + fmt(a_max) +
-                                     " m/s2 is beyond 16 g (157 m/s2): not in m/s2 (mg or raw counts?): dropped");
+        warn(Cause::accel_range, [&] {
+          return std::string(o.imu_topic + ": linear_acceleration " + fmt(a_max) +
+                             " m/s2 is beyond 16 g (157 m/s2): not in m/s2 (mg or raw counts?): dropped");
+        });
         return;
       }
       norms[norm_next] = m.linear_acceleration.norm();
@@ -230,9 +244,11 @@ struct RosSource::Impl {
       const double mean = sum / static_cast<double>(norm_n);
       if (mean >= kAccelInG_lo && mean <= kAccelInG_hi) {
         ++st.implausible;
-        warn(Cause::accel_in_g, o.imu_topic + ": linear_acceleration averages " + fmt(mean, "%.3g") +
-                                    " m/s2 in magnitude (about 1: the driver publishes g, not m/s2?): dropped "
-                                    "while the mean of the last 32 stays within 0.5..2.5 m/s2");
+        warn(Cause::accel_in_g, [&] {
+          return std::string(o.imu_topic + ": linear_acceleration averages " + fmt(mean, "%.3g") +
+                             " m/s2 in magnitude (about 1: the driver publishes g, not m/s2?): dropped "
+                             "while the mean of the last 32 stays within 0.5..2.5 m/s2");
+        });
         return;
       }
     }
@@ -248,19 +264,25 @@ struct RosSource::Impl {
   void feed(const RosMagMessage& m) {
     if (m.stamp.sec == 0 && m.stamp.nanosec == 0) {
       ++st.no_stamp;
-      warn(Cause::mag_no_stamp, o.mag_topic + ": header.stamp is 0 (the driver does not fill the header): dropped");
+      warn(Cause::mag_no_stamp, [&] {
+        return std::string(o.mag_topic + ": header.stamp is 0 (the driver does not fill the header): dropped");
+      });
       return;
     }
     if (!finite(m.magnetic_field)) {
       ++st.nonfinite;
-      warn(Cause::mag_nonfinite, o.mag_topic + ": NaN or inf in magnetic_field (a failed or overflowed reading?): dropped");
+      warn(Cause::mag_nonfinite, [&] {
+        return std::string(o.mag_topic + ": NaN or inf in magnetic_field (a failed or overflowed reading?): dropped");
+      });
       return;
     }
     if (const double b = m.magnetic_field.cwiseAbs().maxCoeff(); b > kMagMaxT) {
       ++st.implausible;
-      warn(Cause::mag_units, o.mag_topic + ": magnetic_field " + fmt(b) +
-                                 " T is beyond 0.01 T (the Earth's field is about 5e-5 T; 1e4x too large: the driver "
-                                 "publishes uT or gauss, not tesla): dropped");
+      warn(Cause::mag_units, [&] {
+        return std::string(o.mag_topic + ": magnetic_field " + fmt(b) +
+                           " T is beyond 0.01 T (the Earth's field is about 5e-5 T; 1e4x too large: the driver "
+                           "publishes uT or gauss, not tesla): dropped");
+      });
       return;
     }
     if (!frameOk(m.frame_id, false)) return;
@@ -273,25 +295,38 @@ struct RosSource::Impl {
     st.out_of_order = c.imu_stale + c.mag_stale;
     st.unpaired = c.mag_late + c.mag_surplus + c.mag_unpaired + c.imu_overflow;
     if (c.imu_stale > 0) {
-      warn(Cause::imu_stale, o.imu_topic + ": a header.stamp not after the one before: dropped (messages out of "
-                                           "order, repeated, or two publishers on the topic?)");
+      warn(Cause::imu_stale, [&] {
+        return std::string(o.imu_topic +
+                           ": a header.stamp not after the one before: dropped (messages out of "
+                           "order, repeated, or two publishers on the topic?)");
+      });
     }
     if (c.mag_stale > 0) {
-      warn(Cause::mag_stale, o.mag_topic + ": a header.stamp not after the one before: dropped (messages out of "
-                                           "order, repeated, or two publishers on the topic?)");
+      warn(Cause::mag_stale, [&] {
+        return std::string(o.mag_topic +
+                           ": a header.stamp not after the one before: dropped (messages out of "
+                           "order, repeated, or two publishers on the topic?)");
+      });
     }
     if (c.mag_late > 0) {
-      warn(Cause::mag_late, o.mag_topic + ": a magnetometer sample stamped more than window=" + fmt(o.window_s) +
-                                " s before the IMU samples then arriving: dropped (the two clocks differ, or the "
-                                "mag arrives late: raise window=)");
+      warn(Cause::mag_late, [&] {
+        return std::string(o.mag_topic + ": a magnetometer sample stamped more than window=" + fmt(o.window_s) +
+                           " s before the IMU samples then arriving: dropped (the two clocks differ, or the "
+                           "mag arrives late: raise window=)");
+      });
     }
     if (c.mag_surplus > 0) {
-      warn(Cause::mag_surplus, o.mag_topic + ": more magnetometer than IMU samples: each IMU sample takes only the "
-                                             "nearest mag sample, the others are dropped");
+      warn(Cause::mag_surplus, [&] {
+        return std::string(o.mag_topic +
+                           ": more magnetometer than IMU samples: each IMU sample takes only the "
+                           "nearest mag sample, the others are dropped");
+      });
     }
     if (c.mag_unpaired > 0) {
-      warn(Cause::mag_unpaired, o.mag_topic + ": magnetometer samples with no IMU sample within window=" +
-                                    fmt(o.window_s) + " s: dropped (is the IMU topic publishing?)");
+      warn(Cause::mag_unpaired, [&] {
+        return std::string(o.mag_topic + ": magnetometer samples with no IMU sample within window=" + fmt(o.window_s) +
+                           " s: dropped (is the IMU topic publishing?)");
+      });
     }
   }
 
@@ -432,8 +467,9 @@ hw::SourceStatus RosSource::status() const {
 }
 
 std::uint8_t RosSource::channels() const {
-  auto c = static_cast<std::uint8_t>(static_cast<std::uint8_t>(Channel::time) | static_cast<std::uint8_t>(Channel::accel) |
-                                     static_cast<std::uint8_t>(Channel::gyro));
+  auto c =
+      static_cast<std::uint8_t>(static_cast<std::uint8_t>(Channel::time) | static_cast<std::uint8_t>(Channel::accel) |
+                                static_cast<std::uint8_t>(Channel::gyro));
   if (impl_->mag) c |= static_cast<std::uint8_t>(Channel::mag);
   return c;
 }
