@@ -17,6 +17,7 @@
 #include "json_io.hpp"
 #include "stop_signals.hpp"
 #include "terminal_text.hpp"
+#include <imucal/transport/ros_bridge.hpp>
 #include <imucal/transport/service_bridge.hpp>
 #include <imucal/service/run_loop.hpp>
 #include <imucal/service/service.hpp>
@@ -49,6 +50,9 @@ struct RunArgs {
   std::string full_scale;      ///< "accel=16,gyro=2000,mag=4900" (any of them) [g, deg/s, uT]
   std::size_t max_sensors = 1024;
   double sensor_idle_s = -1.0;  ///< < 0: the defaults (300 s without a calibration, never with one)
+  bool ros = false;             ///< also publish the ROS 2 topics (transport/ros_bridge.hpp)
+  std::optional<std::string> ros_namespace;  ///< --ros-namespace (default /imucal/{sensor_id})
+  std::optional<std::string> frame_id;       ///< --frame-id (default {sensor_id})
 };
 
 /// Parses --full-scale "accel=16,gyro=2000,mag=4900" (any of the three, in any order) into fs;
@@ -198,6 +202,19 @@ int runRun(const RunArgs& a) {
 
   if (auto why = so.validate()) return fail(*why, kExitUsage);
 
+  // --ros: the ROS 2 topics next to imucal/* (docs/ros2.md).
+  transport::RosSinkOptions ro;
+  if (!a.ros && (a.ros_namespace || a.frame_id)) {
+    return fail(std::string(a.ros_namespace ? "--ros-namespace" : "--frame-id") + " needs --ros", kExitUsage);
+  }
+  if (a.ros_namespace) ro.ros_namespace = *a.ros_namespace;
+  if (a.frame_id) ro.frame_id = *a.frame_id;
+  if (auto why = transport::RosSinkOptions{ro.ros_namespace, "{sensor_id}", {}, {}}.validate()) {
+    return fail("--ros-namespace: " + *why, kExitUsage);
+  }
+  if (ro.frame_id.empty()) return fail("--frame-id: the frame id is empty", kExitUsage);
+  ro.on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
+
   // The source's specification, parsed once; sim and replay are paced here, by --speed.
   const bool dds_source = a.source == "dds";
   service::SourceSpec spec;
@@ -250,6 +267,7 @@ int runRun(const RunArgs& a) {
   // CYCLONEDDS_URI says otherwise), the three writers and, for --source dds, the raw reader.
   std::optional<transport::Participant> participant;
   std::optional<transport::DdsSink> dds_sink;
+  std::optional<transport::RosSink> ros_sink;  // forwards to dds_sink
   std::optional<transport::RawReader> raw_reader;
   try {
     participant.emplace(static_cast<std::uint32_t>(a.domain));
@@ -257,12 +275,14 @@ int runRun(const RunArgs& a) {
     // a burst of corrected samples leaves in few datagrams (docs/dds.md).
     transport::setWriteBatching(true);
     dds_sink.emplace(*participant, a.reliable_corrected);
+    if (a.ros) ros_sink.emplace(*participant, *dds_sink, ro);
     if (dds_source) raw_reader.emplace(*participant);
   } catch (const std::exception& e) {
     return fail(std::string("DDS (domain ") + std::to_string(a.domain) + "): " + e.what());
   }
   if (const int sig = stopSignalSeen().load()) return stoppedAtStartup(sig);
-  service::Service svc(so, *dds_sink);
+  service::Service svc(so, ros_sink ? static_cast<service::ServiceSink&>(*ros_sink) : *dds_sink);
+  if (ros_sink) ros_sink->attach(svc);  // its gyro noise: the stillness detector's
   if (resumed) {
     if (auto why = svc.restore(*resumed)) {
       return fail("cannot resume from " + a.state + ": " + *why +
@@ -320,6 +340,13 @@ int runRun(const RunArgs& a) {
     if (d.expired != 0) std::cerr << "; " << counted(d.expired, "idle sensor") << " forgotten";
   }
   if (dds_sink->errors() != 0) std::cerr << "; " << dds_sink->errors() << " DDS write errors (first: " << dds_sink->firstError() << ")";
+  if (ros_sink) {
+    const transport::RosSinkCounters& rc = ros_sink->counters();
+    std::cerr << "; ROS: " << counted(rc.imu, "Imu") << ", " << counted(rc.mag, "MagneticField") << ", "
+              << counted(rc.calibrations, "Calibration") << " written";
+    if (rc.bad_stamp != 0) std::cerr << ", " << rc.bad_stamp << " with a stamp beyond ROS time (2038) not published";
+    if (rc.errors != 0) std::cerr << ", " << rc.errors << " DDS write errors (first: " << ros_sink->firstError() << ")";
+  }
   if (!a.state.empty() && res.ok) std::cerr << "; state saved to " << a.state << " (" << counted(res.saves, "save") << ")";
   if (res.failed_saves != 0) std::cerr << "; " << counted(res.failed_saves, "failed state save");
   if (res.stopped) std::cerr << " (stopped by a signal)";
@@ -359,7 +386,20 @@ Command addRunCommand(CLI::App& root) {
               "that are not 1..63 bytes of UTF-8 without control characters and new ids beyond\n"
               "--max-sensors are dropped; all are counted in the summary. The state file keeps\n"
               "the sensors with an accepted calibration and at most 128 others (of 10 samples\n"
-              "or more).");
+              "or more).\n"
+              "\nWith --ros, per sensor S and NS = --ros-namespace with {sensor_id} = S (ROS 2 over\n"
+              "the same DDS domain; docs/ros2.md):\n"
+              "  rt/NS/imu/data_raw   sensor_msgs/Imu: linear_acceleration [m/s^2] (specific force,\n"
+              "                       +9.81 up when level), angular_velocity [rad/s], covariances\n"
+              "                       [(m/s^2)^2, (rad/s)^2], orientation_covariance[0] = -1;\n"
+              "                       once accel and gyro (those S has) are accepted\n"
+              "  rt/NS/imu/mag        sensor_msgs/MagneticField [T], covariance [T^2]; once mag is\n"
+              "                       accepted\n"
+              "  rt/NS/calibration/{accel,gyro,mag}  imucal_msgs/Calibration (SI), latched\n"
+              "The first two BEST_EFFORT, KEEP_LAST 5 (ROS's sensor-data QoS), the calibrations\n"
+              "RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1. header.stamp: the sample's stamp when it is\n"
+              "Unix time (after 2000), else the system clock at S's first sample plus the sample\n"
+              "time since; header.frame_id: --frame-id (default S).");
   cmd->add_option("--source", a->source, "Where samples come from (default sim)");
   cmd->add_option("--sensor-id", a->sensor_id, "sensor_id of a single-sensor source (1..63 bytes, default imu0)")
       ->check([](const std::string& id) { return service::checkSensorId(id).value_or(""); }, "1..63 bytes");
@@ -391,6 +431,16 @@ Command addRunCommand(CLI::App& root) {
                   "default: 300 s for a sensor without an accepted calibration, never for one with)")
       ->check(finiteRange(0.0, 1e9));
   cmd->add_flag("--reliable-corrected", a->reliable_corrected, "Publish imucal/corrected RELIABLE (default BEST_EFFORT)");
+  cmd->add_flag("--ros", a->ros,
+                "Also publish ROS 2 topics per sensor in NS (--ros-namespace): NS/imu/data_raw (sensor_msgs/Imu: "
+                "specific force [m/s^2], rate [rad/s], covariances, no orientation), NS/imu/mag (sensor_msgs/"
+                "MagneticField [T]) once the calibrations in use are accepted, and NS/calibration/{accel,gyro,mag} "
+                "(imucal_msgs/Calibration, SI, latched) at every accepted change");
+  cmd->add_option("--ros-namespace", a->ros_namespace,
+                  "ROS namespace of a sensor's topics with --ros; {sensor_id} is replaced by the sensor id (characters "
+                  "a ROS name cannot hold become _) (default /imucal/{sensor_id})");
+  cmd->add_option("--frame-id", a->frame_id,
+                  "header.frame_id of the ROS messages with --ros; {sensor_id} is replaced (default the sensor id)");
   return Command{cmd, [a] { return runRun(*a); }, /*watches_stop=*/true};
 }
 

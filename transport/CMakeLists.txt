@@ -16,6 +16,7 @@ add_library(imucal_transport
   src/participant.cpp
   src/endpoints.cpp
   src/ros_endpoints.cpp
+  src/ros_bridge.cpp
   src/service_bridge.cpp
 )
 add_library(imucal::transport ALIAS imucal_transport)

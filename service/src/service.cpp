@@ -215,6 +215,7 @@ std::size_t Service::expireIdle() {
   std::erase_if(order_, [&](Imu* s) {
     if (!idle(*s)) return false;
     if (last_ == s) last_ = nullptr;
+    sink_.onForgotten(s->id);
     sensors_.erase(sensors_.find(s->id));  // deletes *s
     ++gone;
     return true;
@@ -317,7 +318,7 @@ void Service::decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns) {
   ++a.version;
   ++changes_;
   if (k == Sensor::mag) s.mag_scale = magScale(a.est.cal, options_.mag_field_uT);
-  sink_.onParams(ParamsUpdate{s.id, k, &a});
+  sink_.onParams(ParamsUpdate{s.id, k, &a, k == Sensor::mag ? s.mag_scale : 1.0});
 }
 
 void Service::noticeRestart(const Imu& s, Sensor k) {
@@ -358,7 +359,7 @@ void Service::decideGyro(Imu& s, std::int64_t t_ns) {
   if (!changed) return;
   ++a.version;
   ++changes_;
-  sink_.onParams(ParamsUpdate{s.id, Sensor::gyro, &a});
+  sink_.onParams(ParamsUpdate{s.id, Sensor::gyro, &a, 1.0});
 }
 
 std::uint8_t Service::correct(const Imu& s, const Sample& raw) {
@@ -522,7 +523,9 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
 void Service::publishAccepted() {
   for (Imu* s : order_) {
     for (Sensor k : kSensors) {
-      if (s->acc[index(k)].valid) sink_.onParams(ParamsUpdate{s->id, k, &s->acc[index(k)]});
+      if (s->acc[index(k)].valid) {
+        sink_.onParams(ParamsUpdate{s->id, k, &s->acc[index(k)], k == Sensor::mag ? s->mag_scale : 1.0});
+      }
     }
   }
 }

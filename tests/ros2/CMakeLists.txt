@@ -26,5 +26,30 @@ else()
 endif()
 
 # --- the published topics (imucal run --ros) ---
+# ros_ref_listener: a ROS 2 subscriber of Imu and MagneticField on the reference types (JSON lines).
+if(IMUCAL_ROS2_REFERENCE)
+  imucal_add_ros2_peer(ros_ref_listener ros_ref_listener.cpp)
+endif()
+find_package(nlohmann_json 3.10 REQUIRED)
+# `imucal run --ros` against the listener (domains 170, 171); skips without the reference IDL.
+imucal_add_test(ros2_out_tests
+  SOURCES test_ros_out.cpp
+  LIBS imucal::transport nlohmann_json::nlohmann_json)
+target_compile_definitions(ros2_out_tests PRIVATE IMUCAL_ROS2_REFERENCE=${IMUCAL_ROS2_REFERENCE}
+  IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
+add_dependencies(ros2_out_tests imucal)
+if(IMUCAL_ROS2_REFERENCE)
+  add_dependencies(ros2_out_tests ros_ref_listener)
+endif()
+# RosSink in one process (domains 172, 173): what is published when, covariances, bounded state.
+imucal_add_test(ros2_sink_tests
+  SOURCES test_ros_sink.cpp
+  LIBS imucal::transport imucal::service)
+# Calibration.msg against idl/ros2.idl field by field, and the bytes a RosCalibrationWriter sends
+# against a CDR encoding driven by the .msg (domain 174).
+imucal_add_test(ros2_msg_fields_tests
+  SOURCES test_ros_msg_fields.cpp
+  LIBS imucal::transport imucal_idl CycloneDDS::ddsc)
+target_compile_definitions(ros2_msg_fields_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # --- the ros2: source ---

@@ -55,6 +55,8 @@ struct ParamsUpdate {
   std::string_view sensor_id;
   Sensor kind = Sensor::accel;
   const Accepted* accepted = nullptr;
+  /// mag: the corrected field [µT] is A·(m − b)·mag_scale (ServiceOptions::mag_field_uT); 1 otherwise.
+  double mag_scale = 1.0;
 };
 
 struct StatusUpdate {
@@ -82,6 +84,9 @@ class ServiceSink {
   virtual void onCorrected(std::string_view sensor_id, const CorrectedSample& c) = 0;
   /// Sends what the sink holds back (DDS write batching); the loops call it after each batch.
   virtual void flush() {}
+  /// The service forgot this sensor (idle expiry, expireIdle()): a sink that keeps something per
+  /// sensor lets it go, so a peer that cycles sensor ids cannot grow it without bound.
+  virtual void onForgotten(std::string_view /*sensor_id*/) {}
 };
 
 /// Prints nothing, keeps nothing (tests, a service without transport).
