@@ -9,10 +9,29 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cstdlib>
+#include <new>
 #include <random>
 #include <string>
 #include <vector>
+
+// Counts every C++ allocation of this test program: the per-sample path of RosSink makes none
+// once a sensor's writers exist (Cyclone's own buffers are its business, in C).
+namespace {
+std::atomic<std::size_t> g_allocations{0};
+}  // namespace
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+// g++ 12 cannot tell that these replace the operator new above, which allocates with malloc.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t /*n*/) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
 
 namespace imucal {
 namespace {
@@ -39,7 +58,7 @@ RosSinkOptions fakeClock(std::int64_t* now) {
   return o;
 }
 
-EndpointOptions topic(const std::string& t) { return EndpointOptions{std::nullopt, 0, t}; }
+EndpointOptions topic(const std::string& t) { return EndpointOptions{std::nullopt, 64, t}; }  // KEEP_LAST 64
 
 /// An accepted accel/mag calibration with standard deviations (mag: the same shape in µT).
 service::Accepted accepted(std::uint64_t version, std::int64_t stamp_ns, double unit) {
@@ -154,6 +173,33 @@ TEST(RosSink, PublishesTheImuOnlyWhenAccelAndGyroAreAccepted) {
   EXPECT_EQ(sink.counters().imu, 1U);
 }
 
+TEST(RosSink, AllocatesNothingPerSampleOnceTheWritersExist) {
+  service::NullSink inner;
+  std::int64_t now = kFakeNow;
+  RosSink sink(participant(), inner, fakeClock(&now));
+  transport::RosImuReader imu(participant(), topic("rt/imucal/alloc/imu/data_raw"));
+  const service::Accepted a = accepted(1, 0, 1.0);
+  const service::Accepted m = accepted(1, 0, 48.0);
+  const service::Accepted g = acceptedGyro(1);
+  sink.onParams(service::ParamsUpdate{"alloc", Sensor::accel, &a, 1.0});
+  sink.onParams(service::ParamsUpdate{"alloc", Sensor::mag, &m, 1.0});
+  sink.onParams(service::ParamsUpdate{"alloc", Sensor::gyro, &g, 1.0});
+  sink.onCorrected("alloc", sample(0, kAll, {true, true, true}));  // makes the writers
+  sink.flush();
+  std::vector<RosImuMessage> got;
+  got.reserve(16);
+  ASSERT_EQ(imu.take(got), 1U);
+  got.clear();
+  const std::size_t before = g_allocations.load();
+  for (int i = 1; i <= 1000; ++i) {
+    sink.onCorrected("alloc", sample(std::int64_t{i} * 20'000'000, kAll, {true, true, true}));
+    sink.flush();
+  }
+  EXPECT_EQ(g_allocations.load() - before, 0U);
+  EXPECT_EQ(sink.counters().imu, 1001U);
+  EXPECT_EQ(sink.counters().mag, 1001U);
+}
+
 TEST(RosSink, AnAccelOnlySensorSendsItsRateAsNotProvided) {
   service::NullSink inner;
   std::int64_t now = kFakeNow;
@@ -188,7 +234,7 @@ TEST(RosSink, CovariancesEqualTheNumericalPropagationOfTheCalibrationsUncertaint
     SCOPED_TRACE(trial);
     const Vec3 d_a(n(rng), n(rng), n(rng));          // m − b of the accel [g]
     const Vec3 d_m = 48.0 * Vec3(n(rng), n(rng), n(rng));  // of the mag [µT]
-    CorrectedSample c = sample(trial * 20'000'000, kAll, {true, true, true});
+    CorrectedSample c = sample(std::int64_t{trial} * 20'000'000, kAll, {true, true, true});
     c.accel_g = a.est.cal.A * d_a;
     c.mag_uT = m.est.cal.A * d_m * mag_scale;
     c.gyro_rad_s = Vec3(n(rng), n(rng), n(rng));
@@ -274,6 +320,21 @@ TEST(RosSink, AnAlteredSensorIdIsToldOnceAndPublishedUnderItsRosName) {
   std::vector<RosImuMessage> got;
   ASSERT_EQ(imu.take(got), 2U);
   EXPECT_EQ(got[0].frame_id, "9dof-a_link");
+}
+
+TEST(RosSink, TwoSensorsInOneNamespaceAreTold) {
+  service::NullSink inner;
+  std::int64_t now = kFakeNow;
+  RosSinkOptions o = fakeClock(&now);
+  o.ros_namespace = "/imu";  // no {sensor_id}: fine for one sensor
+  std::vector<std::string> notices;
+  o.on_notice = [&](const std::string& s) { notices.push_back(s); };
+  RosSink sink(participant(), inner, o);
+  sink.onCorrected("left", sample(0, kAccelOnly, {false, false, false}));
+  EXPECT_TRUE(notices.empty());
+  sink.onCorrected("right", sample(0, kAccelOnly, {false, false, false}));
+  ASSERT_EQ(notices.size(), 1U);
+  EXPECT_NE(notices[0].find("shares the ROS namespace /imu with 'left'"), std::string::npos) << notices[0];
 }
 
 TEST(RosSink, OptionsNameWhatIsWrong) {

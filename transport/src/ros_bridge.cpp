@@ -167,6 +167,19 @@ RosSink::Stream& RosSink::streamFor(std::string_view sensor_id) {
                        " (a ROS name holds only letters, digits and '_', and no token starts with a digit)") +
         (reported_ids_ == kReportedIds ? " (further altered ids are not told)" : ""));
   }
+  if (options_.on_notice && reported_ids_ < kReportedIds) {
+    // Two sensors in one namespace mix their messages on the same topics (a pattern without
+    // {sensor_id} and several sensors, or ids that differ only in characters ROS names lack).
+    for (const auto& [other, st] : streams_) {
+      if (st->ns != s->ns) continue;
+      ++reported_ids_;
+      options_.on_notice("sensor id '" + service::terminalSafe(sensor_id) + "' shares the ROS namespace " + s->ns +
+                         " with '" + service::terminalSafe(other) +
+                         "': their messages mix on the same topics (put {sensor_id} in --ros-namespace)" +
+                         (reported_ids_ == kReportedIds ? " (further are not told)" : ""));
+      break;
+    }
+  }
   const std::string frame = expandFrameId(options_.frame_id, sensor_id);
   s->imu_msg.frame_id = frame;
   s->imu_msg.orientation_covariance = rosNotProvided();
