@@ -291,6 +291,10 @@ TEST_F(RosOut, ImuAndMagEqualCorrectedInSiWithStampsFrameAndCovariances) {
     }
   };
   for (const json& s : imu) check(s, true);
+  // Specific force in m/s²: |a| ≈ 9.81 on average (E|a|² = g² + 3σ² with σ = 0.49 m/s²).
+  double norm_sum = 0.0;
+  for (const json& s : imu) norm_sum += vec(s["linear_acceleration"]).norm();
+  EXPECT_NEAR(norm_sum / static_cast<double>(imu.size()), kStandardGravity, 0.3);
   const std::size_t imu_matched = matched;
   matched = 0;
   for (const json& s : mag) check(s, false);
