@@ -344,6 +344,7 @@ int runRun(const RunArgs& a) {
     const transport::RosSinkCounters& rc = ros_sink->counters();
     std::cerr << "; ROS: " << counted(rc.imu, "Imu") << ", " << counted(rc.mag, "MagneticField") << ", "
               << counted(rc.calibrations, "Calibration") << " written";
+    if (rc.unread != 0) std::cerr << " (" << rc.unread << " not made: no subscriber)";
     if (rc.bad_stamp != 0) std::cerr << ", " << rc.bad_stamp << " with a stamp beyond ROS time (2038) not published";
     if (rc.errors != 0) std::cerr << ", " << rc.errors << " DDS write errors (first: " << ros_sink->firstError() << ")";
   }

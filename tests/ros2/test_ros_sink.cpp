@@ -178,6 +178,7 @@ TEST(RosSink, AllocatesNothingPerSampleOnceTheWritersExist) {
   std::int64_t now = kFakeNow;
   RosSink sink(participant(), inner, fakeClock(&now));
   transport::RosImuReader imu(participant(), topic("rt/imucal/alloc/imu/data_raw"));
+  transport::RosMagReader mag(participant(), topic("rt/imucal/alloc/imu/mag"));
   const service::Accepted a = accepted(1, 0, 1.0);
   const service::Accepted m = accepted(1, 0, 48.0);
   const service::Accepted g = acceptedGyro(1);
@@ -198,6 +199,24 @@ TEST(RosSink, AllocatesNothingPerSampleOnceTheWritersExist) {
   EXPECT_EQ(g_allocations.load() - before, 0U);
   EXPECT_EQ(sink.counters().imu, 1001U);
   EXPECT_EQ(sink.counters().mag, 1001U);
+}
+
+TEST(RosSink, ATopicWithoutSubscriberIsNotWritten) {
+  service::NullSink inner;
+  std::int64_t now = kFakeNow;
+  RosSink sink(participant(), inner, fakeClock(&now));
+  transport::RosImuReader imu(participant(), topic("rt/imucal/half/imu/data_raw"));  // no mag reader
+  const service::Accepted a = accepted(1, 0, 1.0);
+  const service::Accepted m = accepted(1, 0, 48.0);
+  const service::Accepted g = acceptedGyro(1);
+  sink.onParams(service::ParamsUpdate{"half", Sensor::accel, &a, 1.0});
+  sink.onParams(service::ParamsUpdate{"half", Sensor::mag, &m, 1.0});
+  sink.onParams(service::ParamsUpdate{"half", Sensor::gyro, &g, 1.0});
+  for (int i = 0; i < 10; ++i) sink.onCorrected("half", sample(std::int64_t{i} * 20'000'000, kAll, {true, true, true}));
+  EXPECT_EQ(sink.counters().imu, 10U);
+  EXPECT_EQ(sink.counters().mag, 0U);
+  EXPECT_EQ(sink.counters().unread, 10U);
+  EXPECT_EQ(sink.counters().calibrations, 3U) << "the latched calibrations are written for late joiners";
 }
 
 TEST(RosSink, AnAccelOnlySensorSendsItsRateAsNotProvided) {

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <limits>
 
 namespace imucal::transport {
 
@@ -98,6 +99,12 @@ struct EllipsoidTerms {
   }
 };
 
+/// Whether a sensor-data writer has readers, as last looked up (steady clock [ns]).
+struct RosSink::Matched {
+  bool readers = false;
+  std::int64_t next_check_ns = std::numeric_limits<std::int64_t>::min();
+};
+
 struct RosSink::Stream {
   std::string ns;         ///< the sensor's ROS namespace
   bool ok = true;         ///< ns is a ROS name (else nothing is published)
@@ -114,6 +121,7 @@ struct RosSink::Stream {
   Vec3 gyro_scale = Vec3::Ones();
   Vec3 gyro_scale_var = Vec3::Zero();  ///< [1]
   Vec3 gyro_noise_var = Vec3::Zero();  ///< [(deg/s)²]
+  Matched imu_matched, mag_matched;
   bool have_ref = false;  ///< the stamp reference is set (its first sample with a relative stamp)
   std::int64_t t0_ns = 0, sys0_ns = 0;
   bool dirty = false;
@@ -277,6 +285,37 @@ void RosSink::onStatus(const service::StatusUpdate& st) {
   if (it != streams_.end()) refreshGyroNoise(*it->second, st.sensor_id);
 }
 
+namespace {
+
+/// How often a sensor-data writer's matched readers are looked up [ns]: a sample of a topic
+/// without a reader is neither converted nor written (BEST_EFFORT, VOLATILE: nobody would get
+/// it), and a new subscriber is served within this time of its discovery.
+constexpr std::int64_t kMatchRecheckNs = 100'000'000;
+
+std::int64_t steadyNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
+template <class W>
+bool RosSink::hasReaders(std::optional<W>& w, Stream& s, std::string_view leaf, Matched& m) {
+  survive([&] {
+    if (!w) w.emplace(participant_, EndpointOptions{std::nullopt, std::nullopt, rosTopic(inNamespace(s.ns, leaf))});
+    const std::int64_t now = steadyNs();
+    if (now >= m.next_check_ns) {
+      m.readers = w->matchedReaders() > 0;
+      m.next_check_ns = now + kMatchRecheckNs;
+    }
+  });
+  if (!w || !m.readers) {
+    ++counters_.unread;
+    return false;
+  }
+  return true;
+}
+
 void RosSink::onCorrected(std::string_view sensor_id, const CorrectedSample& c) {
   inner_.onCorrected(sensor_id, c);
   Stream& s = streamFor(sensor_id);
@@ -302,7 +341,7 @@ void RosSink::onCorrected(std::string_view sensor_id, const CorrectedSample& c) 
     ++counters_.bad_stamp;
     return;
   }
-  if (imu) {
+  if (imu && hasReaders(s.imu, s, "imu/data_raw", s.imu_matched)) {
     RosImuMessage& m = s.imu_msg;
     m.stamp = *stamp;
     if (has_a) {
@@ -323,18 +362,16 @@ void RosSink::onCorrected(std::string_view sensor_id, const CorrectedSample& c) 
       m.angular_velocity_covariance = rosNotProvided();
     }
     survive([&] {
-      if (!s.imu) s.imu.emplace(participant_, EndpointOptions{std::nullopt, std::nullopt, rosTopic(inNamespace(s.ns, "imu/data_raw"))});
       s.imu->write(m);
       ++counters_.imu;
     });
   }
-  if (mag) {
+  if (mag && hasReaders(s.mag, s, "imu/mag", s.mag_matched)) {
     RosMagMessage& m = s.mag_msg;
     m.stamp = *stamp;
     m.magnetic_field = 1e-6 * c.mag_uT;
     putCovariance(s.magnet.covariance(c.mag_uT), m.magnetic_field_covariance);
     survive([&] {
-      if (!s.mag) s.mag.emplace(participant_, EndpointOptions{std::nullopt, std::nullopt, rosTopic(inNamespace(s.ns, "imu/mag"))});
       s.mag->write(m);
       ++counters_.mag;
     });

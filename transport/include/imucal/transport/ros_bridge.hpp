@@ -38,7 +38,9 @@
 ///
 /// Bounded: per sensor one entry (writers made lazily at its first message), dropped when the
 /// service forgets the sensor (onForgotten), so there are at most ServiceOptions::max_sensors.
-/// No allocation per sample once a sensor's writers exist (messages reused). A DDS write error
+/// No allocation per sample once a sensor's writers exist (messages reused). A sensor-data sample
+/// is made and written only while its writer has a subscriber (looked up every 100 ms): no cost
+/// for the topics nobody reads. A DDS write error
 /// is counted and the first kept in words; the service goes on (like DdsSink).
 #include <imucal/transport/error.hpp>
 #include <imucal/transport/ros.hpp>
@@ -79,6 +81,9 @@ struct RosSinkOptions {
 struct RosSinkCounters {
   std::uint64_t imu = 0, mag = 0, calibrations = 0;  ///< messages written
   std::uint64_t bad_stamp = 0;  ///< samples whose ROS time is beyond int32 seconds (not published)
+  /// Imu and MagneticField messages not made for want of a subscriber (their writer had no
+  /// matched reader at its last look-up, at most 100 ms before).
+  std::uint64_t unread = 0;
   std::uint64_t errors = 0;     ///< DDS write errors survived
 };
 
@@ -107,6 +112,7 @@ class RosSink final : public service::ServiceSink {
 
  private:
   struct Stream;
+  struct Matched;
   struct Hash {
     using is_transparent = void;
     std::size_t operator()(std::string_view s) const noexcept { return std::hash<std::string_view>{}(s); }
@@ -120,6 +126,10 @@ class RosSink final : public service::ServiceSink {
   [[nodiscard]] std::optional<RosTime> rosStamp(const Stream& s, std::int64_t t_ns) const;
   [[nodiscard]] std::int64_t systemNow() const;
   void refreshGyroNoise(Stream& s, std::string_view sensor_id);
+  /// Makes the writer w of NS/leaf if it is not there; whether it has readers (looked up at most
+  /// every 100 ms; counts `unread` when not).
+  template <class W>
+  bool hasReaders(std::optional<W>& w, Stream& s, std::string_view leaf, Matched& m);
   void markDirty(Stream& s);
   void flushStream(Stream& s);
   template <class F>
