@@ -340,6 +340,22 @@ const SourceKind* kindNamed(const std::string& name) {
 
 }  // namespace
 
+Result<std::map<std::string, std::string>, std::string> parseSourceOptions(std::string_view options) {
+  std::map<std::string, std::string> params;
+  while (!options.empty()) {
+    const std::size_t amp = options.find('&');
+    const std::string_view kv = options.substr(0, amp);
+    options = amp == std::string_view::npos ? std::string_view{} : options.substr(amp + 1);
+    if (kv.empty()) continue;
+    const std::size_t eq = kv.find('=');
+    std::string key(kv.substr(0, eq));
+    if (key.empty()) return Unexpected{std::string("empty option name")};
+    if (params.count(key) != 0) return Unexpected{"option '" + key + "' given twice"};
+    params[std::move(key)] = eq == std::string_view::npos ? std::string() : std::string(kv.substr(eq + 1));
+  }
+  return params;
+}
+
 Result<SourceSpec, std::string> parseSourceSpec(std::string_view text) {
   SourceSpec spec;
   std::string_view rest = text;
@@ -361,18 +377,9 @@ Result<SourceSpec, std::string> parseSourceSpec(std::string_view text) {
   const std::size_t q = rest.rfind('?');
   spec.target = std::string(rest.substr(0, q));
   if (q != std::string_view::npos) {
-    std::string_view opts = rest.substr(q + 1);
-    while (!opts.empty()) {
-      const std::size_t amp = opts.find('&');
-      const std::string_view kv = opts.substr(0, amp);
-      opts = amp == std::string_view::npos ? std::string_view{} : opts.substr(amp + 1);
-      if (kv.empty()) continue;
-      const std::size_t eq = kv.find('=');
-      const std::string key(kv.substr(0, eq));
-      if (key.empty()) return Unexpected{"empty option name in '" + std::string(text) + "'"};
-      if (spec.params.count(key) != 0) return Unexpected{"option '" + key + "' given twice"};
-      spec.params[key] = eq == std::string_view::npos ? std::string() : std::string(kv.substr(eq + 1));
-    }
+    auto params = parseSourceOptions(rest.substr(q + 1));
+    if (!params) return Unexpected{params.error() + " in '" + std::string(text) + "'"};
+    spec.params = std::move(params).value();
   }
   if (!kind->has_target && !spec.target.empty()) {
     return Unexpected{spec.kind + " takes no target (" + spec.kind + " or " + spec.kind + "?key=value&...)"};

@@ -16,22 +16,7 @@
 #include <string>
 #include <vector>
 
-// Counts every C++ allocation of this test program: the per-sample path of RosSink makes none
-// once a sensor's writers exist (Cyclone's own buffers are its business, in C).
-namespace {
-std::atomic<std::size_t> g_allocations{0};
-}  // namespace
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-// g++ 12 cannot tell that these replace the operator new above, which allocates with malloc.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t /*n*/) noexcept { std::free(p); }
-#pragma GCC diagnostic pop
+#include "allocation_counter.hpp"  // one file of this binary
 
 namespace imucal {
 namespace {
@@ -191,12 +176,12 @@ TEST(RosSink, AllocatesNothingPerSampleOnceTheWritersExist) {
   got.reserve(16);
   ASSERT_EQ(imu.take(got), 1U);
   got.clear();
-  const std::size_t before = g_allocations.load();
+  const std::size_t before = imucal::test::allocations();
   for (int i = 1; i <= 1000; ++i) {
     sink.onCorrected("alloc", sample(std::int64_t{i} * 20'000'000, kAll, {true, true, true}));
     sink.flush();
   }
-  EXPECT_EQ(g_allocations.load() - before, 0U);
+  EXPECT_EQ(imucal::test::allocations() - before, 0U);
   EXPECT_EQ(sink.counters().imu, 1001U);
   EXPECT_EQ(sink.counters().mag, 1001U);
 }

@@ -15,22 +15,7 @@
 #include "eigen_near.hpp"
 #include "statistics_helpers.hpp"
 
-// Counts every allocation of this test program, so that the streaming test can show that
-// next() never allocates (constant memory however long the stream).
-namespace {
-std::atomic<std::size_t> g_allocations{0};
-}  // namespace
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-// g++ 12 cannot tell that these replace the operator new above, which allocates with malloc.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t /*n*/) noexcept { std::free(p); }
-#pragma GCC diagnostic pop
+#include "allocation_counter.hpp"  // one file of this binary
 
 namespace imucal::sim {
 namespace {
@@ -707,7 +692,7 @@ TEST(ScenarioStream, OneHourAt100HzRunsInConstantMemoryWithoutAllocating) {
   o.duration_s = 3600.0;
   ScenarioGenerator g = make(o);
   const std::size_t bytes_before = g.memoryBytes();
-  const std::size_t allocations_before = g_allocations.load();
+  const std::size_t allocations_before = imucal::test::allocations();
   std::size_t n = 0;
   std::size_t not_finite = 0;
   double max_norm_err = 0;
@@ -725,7 +710,7 @@ TEST(ScenarioStream, OneHourAt100HzRunsInConstantMemoryWithoutAllocating) {
     last_t = s.t_ns;
     ++n;
   }
-  const std::size_t allocations = g_allocations.load() - allocations_before;
+  const std::size_t allocations = imucal::test::allocations() - allocations_before;
   EXPECT_EQ(n, 360000U);
   EXPECT_EQ(allocations, 0U) << "next() must not allocate";
   EXPECT_EQ(g.memoryBytes(), bytes_before);

@@ -4,6 +4,7 @@
 #include <imucal/estimator/units.hpp>
 #include <imucal/hardware/waker.hpp>
 #include <imucal/service/imu_mag_pairer.hpp>
+#include <imucal/service/sources.hpp>
 #include <imucal/service/text.hpp>
 #include <imucal/transport/participant.hpp>
 #include <imucal/transport/ros.hpp>
@@ -75,26 +76,15 @@ std::optional<std::string> parseRosSourceSpec(std::string_view text, RosSourceOp
     if (o.mag_topic == o.imu_topic) return "ros2: the IMU and magnetometer topics are the same (" + o.imu_topic + ")";
   }
   if (q == std::string_view::npos) return std::nullopt;
-  std::string_view opts = text.substr(q + 1);
-  bool seen_window = false, seen_depth = false;
-  while (!opts.empty()) {
-    const std::size_t amp = opts.find('&');
-    const std::string_view kv = opts.substr(0, amp);
-    opts = amp == std::string_view::npos ? std::string_view{} : opts.substr(amp + 1);
-    if (kv.empty()) continue;
-    const std::size_t eq = kv.find('=');
-    const std::string key(kv.substr(0, eq));
-    const std::string value = eq == std::string_view::npos ? std::string() : std::string(kv.substr(eq + 1));
+  auto params = service::parseSourceOptions(text.substr(q + 1));
+  if (!params) return "ros2: " + params.error();
+  for (const auto& [key, value] : params.value()) {
     try {
       std::size_t used = 0;
       if (key == "window") {
-        if (seen_window) return "ros2: option 'window' given twice";
-        seen_window = true;
         o.window_s = std::stod(value, &used);
         if (used != value.size() || !(o.window_s > 0.0 && o.window_s <= 10.0)) throw std::invalid_argument("");
       } else if (key == "depth") {
-        if (seen_depth) return "ros2: option 'depth' given twice";
-        seen_depth = true;
         o.depth = std::stoi(value, &used);
         if (used != value.size() || o.depth < 1 || o.depth > 100000) throw std::invalid_argument("");
       } else {

@@ -25,6 +25,10 @@ struct SourceSpec {
   std::map<std::string, std::string> params;  ///< key=value options
 };
 
+/// Splits the options after a `?` ("key=value&key=value"; an empty pair is skipped, a key
+/// without '=' has the value ""); the error names an empty key or a key given twice.
+[[nodiscard]] Result<std::map<std::string, std::string>, std::string> parseSourceOptions(std::string_view options);
+
 /// Splits a specification; an error message for an unknown kind or malformed options.
 [[nodiscard]] Result<SourceSpec, std::string> parseSourceSpec(std::string_view text);
 
