@@ -21,7 +21,10 @@
 // instead and prints every restart (time, cause, reason) and, per sensor, the fraction of the
 // log after --settle-s seconds during which the estimator's state is calibrated, and the fraction
 // during which a calibration accepted earlier is available (the latest accepted one stays in use
-// across a restart until a new one passes).
+// across a restart until a new one passes). Then, whether the first 45, 60, 75 and 90 s determine
+// each sensor: the batch MLE of those seconds (bias std, coverage, the "determinate" rule of the
+// halves) and the online state at that time, both biases against a reference, the MLE of the log
+// up to the sensor's first restart (the error the bias std claims to bound).
 //
 // Exit codes: 0 every acceptance met; 1 a file where the MLE validates but online misses (refused
 // or ratio above 1.05); 2 bad arguments or the data folder missing.
@@ -294,6 +297,15 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
     bool ever = false;
   };
   std::array<Track, 3> track{};
+  // At each checkpoint: the online estimator's state and reason, per sensor.
+  const std::array<double, 4> checkpoints{45.0, 60.0, 75.0, 90.0};
+  struct AtCheckpoint {
+    std::string text;  ///< state, reason, figures
+    Vec3 b = Vec3::Zero();
+    bool have = false;  ///< an estimate exists
+  };
+  std::array<std::array<AtCheckpoint, 4>, 3> at_checkpoint{};
+  std::size_t next_checkpoint = 0;
   std::vector<std::pair<Sensor, double>> restarts;  ///< sensor and time [s]
   double t_total = 0;
   double t_prev = -1;
@@ -304,6 +316,20 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
     const double dt = t_prev >= 0 ? t - t_prev : 0.0;
     t_prev = t;
     if (t > settle_s) t_total += dt;
+    if (next_checkpoint < checkpoints.size() && t >= checkpoints[next_checkpoint]) {
+      for (Sensor k : {Sensor::accel, Sensor::mag}) {
+        const auto& est = k == Sensor::accel ? run.accel : run.mag;
+        if (!est) continue;
+        const OnlineEstimate& e = est->estimate();
+        char buf[160];
+        std::snprintf(buf, sizeof buf, " [bias std %.4g, %.4g, %.4g %s = %.4f R]", e.bias_std(0), e.bias_std(1),
+                      e.bias_std(2), unit(k), e.cal.sensorRadius() > 0.0 ? e.bias_std.maxCoeff() / e.cal.sensorRadius() : 0.0);
+        at_checkpoint[static_cast<std::size_t>(k)][next_checkpoint] = {
+            std::string(name(e.state)) + ": " + e.reason + " (" + describe(*est) + ")" + buf, e.cal.b,
+            e.state != OnlineState::collecting};
+      }
+      ++next_checkpoint;
+    }
     for (Sensor k : {Sensor::accel, Sensor::mag}) {
       const auto& est = k == Sensor::accel ? run.accel : run.mag;
       if (!est) continue;
@@ -332,6 +358,59 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
     std::printf("  %s: calibrated %.1f %% of the time, an accepted calibration available %.1f %%; final: %s (%s)\n",
                 name(k), 100.0 * tr.t_calibrated / t_total, 100.0 * tr.t_available / t_total,
                 name(est->estimate().state), describe(*est).c_str());
+  }
+  // Do the first seconds determine the calibration? The batch MLE on the first checkpoints[i]
+  // seconds, judged by the rule of studyHalves (mleDeterminate), next to the online state then;
+  // both biases against a reference, the MLE of the log before the sensor's first restart (all
+  // of it without one): the error the bias std claims to bound.
+  const auto firstSeconds = [&](Sensor k, double from_s, double to_s) {
+    std::vector<Vec3> m;
+    for (std::size_t i = 0; i < samples->size(); ++i) {
+      const Sample& s = (*samples)[i];
+      const double ts = s.has(Channel::time) ? static_cast<double>(s.t_ns) * 1e-9 - t0 : static_cast<double>(i) / os.rate_hz;
+      if (ts > from_s && ts <= to_s && s.has(channelOf(k))) m.push_back(s.vec(k));
+    }
+    return m;
+  };
+  for (Sensor k : {Sensor::accel, Sensor::mag}) {
+    if (!(k == Sensor::accel ? run.accel : run.mag)) continue;
+    double ref_end = t_prev;
+    for (const auto& [kr, t] : restarts) {
+      if (kr == k) {
+        ref_end = t;
+        break;
+      }
+    }
+    const auto ref = fitEllipsoid(firstSeconds(k, -1.0, ref_end), EllipsoidMethod::mle);
+    if (!ref) {
+      std::printf("  %s: no reference (MLE of the first %.1f s: %s)\n", name(k), ref_end, ref.error().message.c_str());
+      continue;
+    }
+    const Vec3 b_ref = ref.value().cal.b;
+    const double radius = ref.value().cal.sensorRadius();
+    std::printf("  %s reference: MLE of the first %.1f s, b (%.4g, %.4g, %.4g) %s, std %.2g %s\n", name(k), ref_end,
+                b_ref(0), b_ref(1), b_ref(2), unit(k), ref.value().bias_std.maxCoeff(), unit(k));
+    for (std::size_t c = 0; c < checkpoints.size(); ++c) {
+      const std::vector<Vec3> m = firstSeconds(k, -1.0, checkpoints[c]);
+      auto f = fitEllipsoid(m, EllipsoidMethod::mle);
+      if (!f) {
+        std::printf("  %s, first %.0f s (%zu samples): MLE failed: %s\n", name(k), checkpoints[c], m.size(),
+                    f.error().message.c_str());
+      } else {
+        const double bias_std = f.value().bias_std.maxCoeff() / f.value().cal.sensorRadius();
+        const double cov = coverage(m, f.value().cal);
+        const Vec3 err = f.value().cal.b - b_ref;
+        std::printf("  %s, first %.0f s (%zu samples): MLE bias std %.4f R, coverage %.2f, σ %.3g %s: %s; "
+                    "its bias error against the reference %.4f R (largest axis: %.1f of its std)\n",
+                    name(k), checkpoints[c], m.size(), bias_std, cov, f.value().noise_sigma, unit(k),
+                    bias_std < 0.02 && cov >= 0.5 ? "determinate" : "not determinate",
+                    err.cwiseAbs().maxCoeff() / radius, err.cwiseQuotient(f.value().bias_std).cwiseAbs().maxCoeff());
+      }
+      const AtCheckpoint& a = at_checkpoint[static_cast<std::size_t>(k)][c];
+      std::printf("    online then: %s", a.text.c_str());
+      if (a.have) std::printf("; bias error against the reference %.4f R", (a.b - b_ref).cwiseAbs().maxCoeff() / radius);
+      std::printf("\n");
+    }
   }
   // Was the sensor changed at each restart? The batch MLE of the `window_s` before and after it:
   // a bias step well beyond both bias stds says yes.
