@@ -388,7 +388,7 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
     const double d = zn - 1.0;
     const double e = d * d * zn * zn / ((T_ * z).squaredNorm() * s2_sensor_);
     if (change_suspect_t_ns_) {
-      if (confirmChange(e, cellOf(z), t_ns)) return UpdateStatus::rejected_change;
+      if (confirmChange(e, cellOf(z), t_ns, changeTerms(z, zn))) return UpdateStatus::rejected_change;
     } else {
       change_cusum_ = std::max(0.0, change_cusum_ + e - opt_.change_level);
       if (change_cusum_ > opt_.change_threshold) {
@@ -398,8 +398,9 @@ UpdateStatus OnlineEllipsoid::update(const Vec3& m, std::int64_t t_ns) {
         change_peak_ = change_cusum_;
         change_count_ = 0;
         change_cells_ = 0;
+        change_fit_.fill(0.0);
         change_cusum_ = 0.0;
-        if (confirmChange(e, cellOf(z), t_ns)) return UpdateStatus::rejected_change;
+        if (confirmChange(e, cellOf(z), t_ns, changeTerms(z, zn))) return UpdateStatus::rejected_change;
       }
     }
   }
@@ -549,7 +550,37 @@ bool OnlineEllipsoid::solve() {
   return ok;
 }
 
-bool OnlineEllipsoid::confirmChange(double e, int cell, std::int64_t t_ns) {
+Vec4 OnlineEllipsoid::changeTerms(const Vec3& z, double zn) const {
+  // r = (|z| − 1)/|T·ẑ| [sensor unit] and ∂r/∂b = −T·ẑ/|T·ẑ| (T symmetric): the unit normal of
+  // the ellipsoid at the sample, in sensor space. Returned as (ρ, n̂) with ρ = r/σ̂.
+  const Vec3 tz = T_ * z;
+  const double tzn = tz.norm();
+  Vec4 out;
+  out(0) = (zn - 1.0) * zn / (tzn * std::sqrt(s2_sensor_));
+  out.tail<3>() = tz / tzn;
+  return out;
+}
+
+double OnlineEllipsoid::changeNoiseRatio() const {
+  // The window's own noise level against σ̂: the residuals ρ = r/σ̂ fitted by a bias step δ
+  // (ρ ≈ −n̂ᵀ·δ/σ̂, least squares over the window's samples), σ̂_w²/σ̂² = what the step leaves
+  // unexplained per degree of freedom. A moved bias is explained by δ (ratio ≈ 1); a noisier
+  // stream is not (ratio ≈ the variance ratio). Too few samples in the sums (a check restored
+  // from a state that did not carry them): 1, the test against σ̂ alone.
+  const double n = change_fit_[0];
+  if (!(n >= kMinChangeFit)) return 1.0;
+  Mat3 H;
+  H << change_fit_[1], change_fit_[2], change_fit_[3], change_fit_[2], change_fit_[4], change_fit_[5],
+      change_fit_[3], change_fit_[5], change_fit_[6];
+  const Vec3 g(change_fit_[7], change_fit_[8], change_fit_[9]);
+  // A small ridge: the window's normals may span a narrow cone (6 of 54 cells).
+  H.diagonal().array() += 1e-9 * H.trace() + 1e-300;
+  const Vec3 delta = H.ldlt().solve(g);
+  const double unexplained = std::max(0.0, change_fit_[10] - delta.dot(g));
+  return std::max(1.0, unexplained / (n - 3.0));
+}
+
+bool OnlineEllipsoid::confirmChange(double e, int cell, std::int64_t t_ns, const Vec4& terms) {
   // The window starts with the sample the CUSUM fired on; it is judged when full (at once
   // without confirmation): a changed sensor disagrees with the calibration on most samples, so
   // the median r²/σ̂² is far above change_level (≈ |Δ|²/(4σ̂²) for a bias step Δ); a stretch of
@@ -557,6 +588,21 @@ bool OnlineEllipsoid::confirmChange(double e, int cell, std::int64_t t_ns) {
   // sensor, a burst of hand motion) leaves the median near the noise's 0.45.
   change_window_[static_cast<std::size_t>(change_count_++)] = e;
   change_cells_ |= std::uint64_t{1} << cell;
+  if (terms.allFinite()) {
+    const double rho = terms(0);
+    const Vec3 nn = terms.tail<3>();
+    change_fit_[0] += 1.0;
+    change_fit_[1] += nn(0) * nn(0);
+    change_fit_[2] += nn(0) * nn(1);
+    change_fit_[3] += nn(0) * nn(2);
+    change_fit_[4] += nn(1) * nn(1);
+    change_fit_[5] += nn(1) * nn(2);
+    change_fit_[6] += nn(2) * nn(2);
+    change_fit_[7] += nn(0) * rho;
+    change_fit_[8] += nn(1) * rho;
+    change_fit_[9] += nn(2) * rho;
+    change_fit_[10] += rho * rho;
+  }
   const int cells = std::popcount(change_cells_);
   const bool full = change_count_ >= OnlineEllipsoidOptions::kMaxChangeConfirm;
   if (opt_.change_confirm > 0 && !full &&
@@ -566,21 +612,26 @@ bool OnlineEllipsoid::confirmChange(double e, int cell, std::int64_t t_ns) {
   const auto first = change_window_.begin();
   const auto mid = first + change_count_ / 2;
   std::nth_element(first, mid, first + change_count_);
-  const double med = *mid;
+  // Judged against the larger of σ̂ and the window's own noise level (changeNoiseRatio): a
+  // stream that only got noisier (a harder-shaking hand) is not a changed sensor.
+  const double noise_ratio = changeNoiseRatio();
+  const double med = *mid / noise_ratio;
   const std::int64_t fired_ns = *change_suspect_t_ns_;
   const int count = change_count_;
   change_suspect_t_ns_.reset();
   change_count_ = 0;
   change_cells_ = 0;
+  change_fit_.fill(0.0);
   // Dismissed: the calibration holds, or the data stayed in too few directions to tell.
   if (!(med > opt_.change_level) || (opt_.change_confirm > 0 && cells < opt_.change_confirm_cells)) return false;
-  char why[320];
+  char why[400];
   std::snprintf(why, sizeof why,
                 "new data disagree with the calibration: the CUSUM of r²/σ̂² − %.3g reached %.3g at "
-                "%.3f s and the median r²/σ̂² of the %d samples from there was %.3g > %.3g, over %d "
-                "direction cells (the sensor changed?); calibrating again",
+                "%.3f s and the median r²/σ̂² of the %d samples from there was %.3g > %.3g (σ̂ of the "
+                "window, after fitting a bias step, %.3g × the calibration's), over %d direction cells "
+                "(the sensor changed?); calibrating again",
                 opt_.change_level, change_peak_, static_cast<double>(fired_ns) * 1e-9, count, med,
-                opt_.change_level, cells);
+                opt_.change_level, std::sqrt(noise_ratio), cells);
   ++counters_.restarts;
   restart(RestartCause::change, t_ns, why);
   return true;
@@ -1165,6 +1216,7 @@ OnlineEllipsoidState OnlineEllipsoid::saveState() const {
   s.change_peak = change_peak_;
   s.change_window.assign(change_window_.begin(), change_window_.begin() + change_count_);
   s.change_cells = change_cells_;
+  s.change_fit = change_fit_;
   return s;
 }
 
@@ -1233,6 +1285,13 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
   }
   if (!finite(s.change_peak) || s.change_peak < 0.0) return "change peak not finite and >= 0";
   if ((s.change_cells >> kCells) != 0) return "change confirmation cells beyond the 54 direction cells";
+  for (double v : s.change_fit) {
+    if (!finite(v)) return "a change confirmation sum is not finite";
+  }
+  if (s.change_fit[0] < 0.0 || s.change_fit[0] > static_cast<double>(s.change_window.size()) ||
+      s.change_fit[10] < 0.0) {
+    return "change confirmation sums: count not in 0..window size, or a negative sum of squares";
+  }
 
   initialised_ = s.initialised;
   start_ = s.start;
@@ -1280,6 +1339,7 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
   std::copy(s.change_window.begin(), s.change_window.end(), change_window_.begin());
   change_count_ = static_cast<int>(s.change_window.size());
   change_cells_ = s.change_cells;
+  change_fit_ = s.change_fit;
   return std::nullopt;
 }
 

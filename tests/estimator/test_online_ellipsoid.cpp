@@ -505,6 +505,61 @@ TEST(OnlineEllipsoidDrift, AStepInTheHardIronBringsTheStateBackToConvergingAndIs
   }
 }
 
+/// Restarts over `seeds` 150 s magnetometer tumbles whose white noise grows `factor` times at
+/// 90 s while the hard iron stays; also checks that the final estimate is calibrated and near the bias.
+std::uint64_t restartsWhenTheNoiseGrows(double factor, int seeds) {
+  std::uint64_t restarts = 0;
+  for (int k = 0; k < seeds; ++k) {
+    sim::ScenarioOptions so;
+    so.base.seed = 31 + static_cast<std::uint64_t>(k);
+    so.base.rate_hz = 50.0;
+    so.segments = {sim::Segment::tumble(150.0)};
+    sim::ScenarioGenerator gen = makeScenario(so);
+    const double sigma = gen.mag().noise_sigma;
+    std::mt19937_64 rng(900 + static_cast<std::uint64_t>(k));
+    std::normal_distribution<double> extra(0.0, sigma * std::sqrt(factor * factor - 1.0));
+    OnlineEllipsoidOptions opt;
+    opt.radius = gen.mag().radius();
+    OnlineEllipsoid est(opt);
+    Vec3 bias = Vec3::Zero();
+    bool calibrated_before = false;
+    while (!gen.done()) {
+      const sim::ScenarioStep s = gen.next();
+      bias = s.mag_bias_uT;
+      Vec3 m = s.sample.mag_uT;
+      if (gen.index() == 4500) calibrated_before = est.estimate().state == OnlineState::calibrated;
+      if (gen.index() > 4500) m += Vec3(extra(rng), extra(rng), extra(rng));
+      (void)est.update(m, s.sample.t_ns);
+    }
+    EXPECT_TRUE(calibrated_before) << "seed " << so.base.seed << ": not calibrated before the noise grew";
+    restarts += est.counters().restarts;
+    if (est.lastRestart()) ADD_FAILURE() << "seed " << so.base.seed << ": " << est.lastRestart()->reason;
+    // The calibration kept still holds the bias. Not within its std: with two noise levels in one
+    // window the ALS (one σ for all samples) is off by up to 2.3 % of the field here (seeds 31–33,
+    // factors 2.5 and 4), where a restart on the noisy data alone would be no better.
+    EXPECT_TRUE(est.solve()) << est.estimate().reason;
+    const OnlineEstimate& e = est.estimate();
+    EXPECT_EQ(e.state, OnlineState::calibrated) << e.reason;
+    EXPECT_LT((e.cal.b - bias).norm(), 0.03 * opt.radius)
+        << "seed " << so.base.seed << ": b " << e.cal.b.transpose() << " µT against " << bias.transpose() << " µT";
+  }
+  return restarts;
+}
+
+TEST(OnlineEllipsoidDrift, NoiseThatGrowsTwoAndAHalfTimesWithTheSameBiasIsNotAChange) {
+  // Issue 18 (the jsantiago accel false alarm at 707.6 s: the hand shook harder, σ̂ 0.10 → 0.25 g,
+  // the bias hardly moved). Every residual grows by the factor, so r²/σ̂² against the calmer σ̂
+  // averages 6.25 and the CUSUM fires; the confirmation must judge the window against its own
+  // noise level (after fitting it a bias step, which explains nothing here) and dismiss it. A
+  // moved bias is what the step explains (the hard-iron step test above still restarts).
+  EXPECT_EQ(restartsWhenTheNoiseGrows(2.5, 3), 0U);
+}
+
+TEST(OnlineEllipsoidDrift, NoiseThatGrowsFourTimesWithTheSameBiasIsNotAChange) {
+  // As above, further from the calibration's σ̂ (r²/σ̂² averages 16).
+  EXPECT_EQ(restartsWhenTheNoiseGrows(4.0, 3), 0U);
+}
+
 /// The magnetometer through `seconds` of tumbling while its hard iron walks as a Gauss–Markov
 /// process of stationary σ = 3 % of |F| and τ = 300 s (the simulator's HardIronWalk); returns
 /// the NEES mean over the seeds of the final estimate against the hard iron at the end.
@@ -708,6 +763,7 @@ void expectSameState(const OnlineEllipsoidState& a, const OnlineEllipsoidState& 
   EXPECT_EQ(a.change_peak, b.change_peak);
   EXPECT_EQ(a.change_window, b.change_window);
   EXPECT_EQ(a.change_cells, b.change_cells);
+  EXPECT_EQ(a.change_fit, b.change_fit);
 }
 
 bool stateFinite(const OnlineEllipsoidState& s) {

@@ -105,7 +105,14 @@
 ///    100 samples that pass the gate, from at least 6 of the 54 direction cells, are collected;
 ///    the alarm stands when their median r²/σ̂² exceeds change_level (a changed sensor disagrees
 ///    on most samples: the median is about |Δ|²/(4σ̂²); clean data give 0.45), else it is dismissed
-///    and the CUSUM starts again. A window that reaches kMaxChangeConfirm samples in fewer cells
+///    and the CUSUM starts again. The median is judged against the larger of σ̂² and the window's
+///    own noise level: the window's signed residuals ρ = r/σ̂ are fitted by a bias step δ
+///    (ρ ≈ −n̂ᵀ·δ/σ̂, n̂ the ellipsoid's unit normal; least squares from 11 running sums), and what
+///    the step leaves unexplained, per degree of freedom, is σ̂_w²/σ̂². A moved bias is explained
+///    by the step (σ̂_w ≈ σ̂, the test as before); a stream that only got noisier (a harder-shaking
+///    hand: jsantiago's accelerometer at 705 s, σ̂ 0.10 → 0.25 g) is not, and its median over σ̂_w²
+///    is the clean 0.45. A change of the radius alone (a field of another strength, same hard
+///    iron) is not a step either and is not confirmed: the directions stay right. A window that reaches kMaxChangeConfirm samples in fewer cells
 ///    is dismissed. Solves go on meanwhile, so a calibration accepted during the window may
 ///    already hold a few samples of a changed sensor (holding the solves instead was tried: on the
 ///    whole jsantiago log the magnetometer then restarted 6 times instead of 3, the confirmations
@@ -327,6 +334,10 @@ struct OnlineEllipsoidState {
   double change_peak = 0.0;
   std::vector<double> change_window;
   std::uint64_t change_cells = 0;
+  /// The window's sums for its own noise level (OnlineEllipsoid::changeNoiseRatio): count,
+  /// Σ n̂n̂ᵀ (xx, xy, xz, yy, yz, zz), Σ n̂·ρ, Σ ρ² (ρ = r/σ̂, n̂ the ellipsoid's normal). A state
+  /// without them (zeros) while a check is pending judges that window against σ̂ alone.
+  std::array<double, 11> change_fit{};
 };
 
 class OnlineEllipsoid {
@@ -453,9 +464,18 @@ class OnlineEllipsoid {
   std::array<double, OnlineEllipsoidOptions::kMaxChangeConfirm> change_window_{};
   int change_count_ = 0;
   std::uint64_t change_cells_ = 0;
-  /// Feeds r²/σ̂² of a sample that passed the gate to the change confirmation; true when it
-  /// confirmed the change and the estimator restarted.
-  bool confirmChange(double e, int cell, std::int64_t t_ns);
+  std::array<double, 11> change_fit_{};  ///< as OnlineEllipsoidState::change_fit
+  /// Fewer samples in change_fit_ than this: the window is judged against σ̂ alone.
+  static constexpr double kMinChangeFit = 20.0;
+  /// (ρ, n̂) of a calibrated sample z = T·(m − b), |z| = zn: ρ = r/σ̂ its signed residual, n̂ the
+  /// unit normal of the ellipsoid there (−∂r/∂b).
+  [[nodiscard]] Vec4 changeTerms(const Vec3& z, double zn) const;
+  /// σ̂_w²/σ̂² of the confirmation window after fitting it a bias step, at least 1 (header
+  /// comment, A changed sensor).
+  [[nodiscard]] double changeNoiseRatio() const;
+  /// Feeds r²/σ̂² of a sample that passed the gate (and its (ρ, n̂), changeTerms) to the change
+  /// confirmation; true when it confirmed the change and the estimator restarted.
+  bool confirmChange(double e, int cell, std::int64_t t_ns, const Vec4& terms);
 };
 
 }  // namespace imucal
