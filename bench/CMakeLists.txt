@@ -64,4 +64,5 @@ imucal_configure_target(study_online_gyro)
 # per file and half, and restarts on a whole log (scripts/real-data-online, docs/real-data.md).
 add_executable(study_real_data study_real_data.cpp)
 target_link_libraries(study_real_data PRIVATE imucal::estimator imucal::hardware CLI11::CLI11)
+target_include_directories(study_real_data PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 imucal_configure_target(study_real_data)

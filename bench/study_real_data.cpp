@@ -36,13 +36,14 @@
 
 #include <CLI/CLI.hpp>
 
+#include "jayala_reader.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <optional>
 #include <sstream>
@@ -90,43 +91,8 @@ std::vector<Recording> recordings() {
   };
 }
 
-/// jayala's six one-integer-per-line files (accelx.txt … magz.txt, rows matching), in counts:
-/// accel 16384 LSB/g (a component on the int16 rails is saturated: the sample is dropped), mag
-/// 0.15 µT/LSB (the data README). Stamped at the firmware's 50 Hz.
-std::optional<std::vector<Sample>> readJayala(const fs::path& dir, std::string& error) {
-  const char* names[6] = {"accelx.txt", "accely.txt", "accelz.txt", "magx.txt", "magy.txt", "magz.txt"};
-  std::vector<std::vector<double>> cols(6);
-  for (int k = 0; k < 6; ++k) {
-    std::ifstream in(dir / names[k]);
-    if (!in) {
-      error = (dir / names[k]).string() + ": cannot open";
-      return std::nullopt;
-    }
-    double v = 0;
-    while (in >> v) cols[static_cast<std::size_t>(k)].push_back(v);
-  }
-  std::size_t n = cols[0].size();
-  for (const auto& col : cols) n = std::min(n, col.size());
-  std::vector<Sample> out;
-  out.reserve(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    bool saturated = false;
-    for (int k = 0; k < 3; ++k) saturated = saturated || std::abs(cols[static_cast<std::size_t>(k)][i]) >= 32767;
-    if (saturated) continue;
-    Sample s;
-    s.accel_g = Vec3(cols[0][i], cols[1][i], cols[2][i]) / 16384.0;
-    s.mag_uT = Vec3(cols[3][i], cols[4][i], cols[5][i]) * 0.15;
-    s.t_ns = static_cast<std::int64_t>(i) * 20'000'000;
-    s.set(Channel::accel);
-    s.set(Channel::mag);
-    s.set(Channel::time);
-    out.push_back(s);
-  }
-  return out;
-}
-
 std::optional<std::vector<Sample>> readRecording(const fs::path& root, const Recording& r, std::string& error) {
-  if (r.jayala) return readJayala(root / r.name, error);
+  if (r.jayala) return test::readJayala(root / r.name, error);
   hw::CsvOptions o;
   o.columns = r.columns;
   o.skip_bad = r.skip_bad;

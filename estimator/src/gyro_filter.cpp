@@ -11,6 +11,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "matrix_checks.hpp"
+
 namespace imucal {
 
 namespace {
@@ -20,14 +22,7 @@ constexpr int kTheta = 0, kBias = 3, kScale = 6, kAlphaA = 9, kAlphaM = 12, kDip
 constexpr int kCalA = 0, kCalM = 9;  // columns of the accel / mag calibration errors in P_xc
 using CrossCov = GyroCrossCovariance;
 
-/// Symmetric (to 1e−12 relative) and its Cholesky factorisation succeeds.
-template <class M>
-bool symmetricPositiveDefinite(const M& m) {
-  if (!m.allFinite()) return false;
-  const double scale = m.cwiseAbs().maxCoeff();
-  if ((m - m.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale) return false;
-  return Eigen::LLT<M>(m).info() == Eigen::Success;
-}
+using detail::symmetricPositiveDefinite;  // symmetric to 1e−12 relative, Cholesky succeeds
 
 std::string fmt(const char* what, double v) {
   std::ostringstream os;

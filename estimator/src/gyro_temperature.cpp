@@ -5,17 +5,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "matrix_checks.hpp"
+
 namespace imucal {
-
-namespace {
-
-bool symmetricPd(const Mat6& P) {
-  if (!P.allFinite()) return false;
-  if ((P - P.transpose()).cwiseAbs().maxCoeff() > 1e-12 * std::max(1.0, P.cwiseAbs().maxCoeff())) return false;
-  return Eigen::LLT<Mat6>(P).info() == Eigen::Success;
-}
-
-}  // namespace
 
 const char* name(GyroTemperatureStatus s) {
   switch (s) {
@@ -179,7 +171,7 @@ Result<GyroTemperature, std::string> GyroTemperature::restore(const GyroTemperat
       !std::isfinite(s.temp_max_c)) {
     return Unexpected{std::string("gyro temperature model: a value is not finite")};
   }
-  if (!symmetricPd(s.P)) return Unexpected{std::string("gyro temperature model: P is not symmetric positive definite")};
+  if (!detail::symmetricPositiveDefinite(s.P, 1.0)) return Unexpected{std::string("gyro temperature model: P is not symmetric positive definite")};
   if (s.temp_min_c > s.temp_max_c) return Unexpected{std::string("gyro temperature model: temp_min_c > temp_max_c")};
   GyroTemperature t = std::move(g).value();
   t.referenced_ = s.referenced;

@@ -19,44 +19,17 @@
 
 #include <cmath>
 #include <cstdint>
-#include <fstream>
+#include <optional>
 #include <random>
 #include <span>
 #include <string>
 #include <vector>
 
+#include "jayala_reader.hpp"
 #include "real_data.hpp"
 
 namespace imucal {
 namespace {
-
-/// jayala's six one-column files joined row by row (README: accel 16384 LSB/g, a component on the
-/// int16 rails is saturated; mag 0.15 µT/LSB), stamped at the firmware's 50 Hz.
-std::vector<Sample> readJayala(const std::filesystem::path& dir) {
-  const char* names[6] = {"accelx.txt", "accely.txt", "accelz.txt", "magx.txt", "magy.txt", "magz.txt"};
-  std::vector<std::vector<double>> cols(6);
-  for (int k = 0; k < 6; ++k) {
-    std::ifstream in(dir / names[k]);
-    EXPECT_TRUE(in) << (dir / names[k]);
-    double v = 0;
-    while (in >> v) cols[static_cast<std::size_t>(k)].push_back(v);
-  }
-  std::vector<Sample> out;
-  for (std::size_t i = 0; i < cols[0].size(); ++i) {
-    bool saturated = false;
-    for (int k = 0; k < 3; ++k) saturated = saturated || std::abs(cols[static_cast<std::size_t>(k)].at(i)) >= 32767;
-    if (saturated) continue;
-    Sample s;
-    s.accel_g = Vec3(cols[0].at(i), cols[1].at(i), cols[2].at(i)) / 16384.0;
-    s.mag_uT = Vec3(cols[3].at(i), cols[4].at(i), cols[5].at(i)) * 0.15;
-    s.t_ns = static_cast<std::int64_t>(i) * 20'000'000;
-    s.set(Channel::accel);
-    s.set(Channel::mag);
-    s.set(Channel::time);
-    out.push_back(s);
-  }
-  return out;
-}
 
 /// Halves the log, runs the online estimators on the first half and checks the acceptance of
 /// `sensor` against the MLE of the same half on the second.
@@ -89,7 +62,10 @@ void expectAcceptedNearMle(std::span<const Sample> log, Sensor sensor, const std
 
 TEST(OnlineEllipsoidRealData, JayalaAccelAndMagAreAcceptedWithinFivePercentOfTheMle) {
   IMUCAL_REAL_DATA_OR_SKIP(dir, "mpu9250-jayala-2020");
-  const std::vector<Sample> log = readJayala(dir);
+  std::string error;
+  const std::optional<std::vector<Sample>> read = test::readJayala(dir, error);
+  ASSERT_TRUE(read.has_value()) << error;
+  const std::vector<Sample>& log = *read;
   ASSERT_EQ(log.size(), 36920U);  // README: 36 920 rows, none saturated
   expectAcceptedNearMle(log, Sensor::accel, "jayala accel");
   expectAcceptedNearMle(log, Sensor::mag, "jayala mag");
