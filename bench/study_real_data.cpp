@@ -190,7 +190,7 @@ Outcome evaluate(std::span<const Sample> train, std::span<const Sample> valid, S
       o.reason += "; training residual RMS " + fmt(rms, 4) + " = " + fmt(rms / e.noise_sigma, 2) + " σ̂";
     }
     if (verbose && est->lastRestart()) {
-      o.reason += "; last restart at " + fmt(est->lastRestart()->t_ns * 1e-9, 1) + " s (" +
+      o.reason += "; last restart at " + fmt(static_cast<double>(est->lastRestart()->t_ns) * 1e-9, 1) + " s (" +
                   name(est->lastRestart()->cause) + "): " + est->lastRestart()->reason;
     }
   } else {
@@ -275,10 +275,10 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
   std::vector<std::pair<Sensor, double>> restarts;  ///< sensor and time [s]
   double t_total = 0;
   double t_prev = -1;
-  const double t0 = samples->empty() ? 0.0 : samples->front().t_ns * 1e-9;
+  const double t0 = samples->empty() ? 0.0 : static_cast<double>(samples->front().t_ns) * 1e-9;
   OnlineSettings os;
   const OnlineObserver obs = [&](std::size_t, const Sample& s, const OnlineRun& run) {
-    const double t = s.t_ns * 1e-9 - t0;
+    const double t = static_cast<double>(s.t_ns) * 1e-9 - t0;
     const double dt = t_prev >= 0 ? t - t_prev : 0.0;
     t_prev = t;
     if (t > settle_s) t_total += dt;
@@ -304,7 +304,7 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
         tr.restarts = est->counters().restarts;
         const RestartEvent& ev = *est->lastRestart();
         std::printf("%s restart %llu at %.2f s (%s): %s\n", name(k), static_cast<unsigned long long>(tr.restarts),
-                    ev.t_ns * 1e-9 - t0, name(ev.cause), ev.reason.c_str());
+                    static_cast<double>(ev.t_ns) * 1e-9 - t0, name(ev.cause), ev.reason.c_str());
         restarts.push_back({k, static_cast<double>(ev.t_ns) * 1e-9 - t0});
       }
       const bool cal = est->estimate().state == OnlineState::calibrated;
@@ -387,7 +387,7 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
     for (std::size_t i = 0; i < samples->size(); ++i) {
       // As runOnline stamps them: a sample without a time stamp is at i / rate.
       const Sample& s = (*samples)[i];
-      const double ts = s.has(Channel::time) ? s.t_ns * 1e-9 - t0 : static_cast<double>(i) / os.rate_hz;
+      const double ts = s.has(Channel::time) ? static_cast<double>(s.t_ns) * 1e-9 - t0 : static_cast<double>(i) / os.rate_hz;
       if (!s.has(channelOf(k))) continue;
       if (ts > t - window_s && ts <= t) before.push_back(s.vec(k));
       if (ts > t && ts <= t + window_s) after.push_back(s.vec(k));
