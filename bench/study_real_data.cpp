@@ -21,7 +21,10 @@
 // instead and prints every restart (time, cause, reason) and, per sensor, the fraction of the
 // log after --settle-s seconds during which the estimator's state is calibrated, and the fraction
 // during which a calibration accepted earlier is available (the latest accepted one stays in use
-// across a restart until a new one passes).
+// across a restart until a new one passes). Then, whether the first 45, 60, 75 and 90 s determine
+// each sensor: the batch MLE of those seconds (bias std, coverage, the "determinate" rule of the
+// halves) and the online state at that time, both biases against a reference, the MLE of the log
+// up to the sensor's first restart (the error the bias std claims to bound).
 //
 // Exit codes: 0 every acceptance met; 1 a file where the MLE validates but online misses (refused
 // or ratio above 1.05); 2 bad arguments or the data folder missing.
@@ -33,13 +36,14 @@
 
 #include <CLI/CLI.hpp>
 
+#include "jayala_reader.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <optional>
 #include <sstream>
@@ -87,43 +91,8 @@ std::vector<Recording> recordings() {
   };
 }
 
-/// jayala's six one-integer-per-line files (accelx.txt … magz.txt, rows matching), in counts:
-/// accel 16384 LSB/g (a component on the int16 rails is saturated: the sample is dropped), mag
-/// 0.15 µT/LSB (the data README). Stamped at the firmware's 50 Hz.
-std::optional<std::vector<Sample>> readJayala(const fs::path& dir, std::string& error) {
-  const char* names[6] = {"accelx.txt", "accely.txt", "accelz.txt", "magx.txt", "magy.txt", "magz.txt"};
-  std::vector<std::vector<double>> cols(6);
-  for (int k = 0; k < 6; ++k) {
-    std::ifstream in(dir / names[k]);
-    if (!in) {
-      error = (dir / names[k]).string() + ": cannot open";
-      return std::nullopt;
-    }
-    double v = 0;
-    while (in >> v) cols[static_cast<std::size_t>(k)].push_back(v);
-  }
-  std::size_t n = cols[0].size();
-  for (const auto& col : cols) n = std::min(n, col.size());
-  std::vector<Sample> out;
-  out.reserve(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    bool saturated = false;
-    for (int k = 0; k < 3; ++k) saturated = saturated || std::abs(cols[static_cast<std::size_t>(k)][i]) >= 32767;
-    if (saturated) continue;
-    Sample s;
-    s.accel_g = Vec3(cols[0][i], cols[1][i], cols[2][i]) / 16384.0;
-    s.mag_uT = Vec3(cols[3][i], cols[4][i], cols[5][i]) * 0.15;
-    s.t_ns = static_cast<std::int64_t>(i) * 20'000'000;
-    s.set(Channel::accel);
-    s.set(Channel::mag);
-    s.set(Channel::time);
-    out.push_back(s);
-  }
-  return out;
-}
-
 std::optional<std::vector<Sample>> readRecording(const fs::path& root, const Recording& r, std::string& error) {
-  if (r.jayala) return readJayala(root / r.name, error);
+  if (r.jayala) return test::readJayala(root / r.name, error);
   hw::CsvOptions o;
   o.columns = r.columns;
   o.skip_bad = r.skip_bad;
@@ -221,7 +190,7 @@ Outcome evaluate(std::span<const Sample> train, std::span<const Sample> valid, S
       o.reason += "; training residual RMS " + fmt(rms, 4) + " = " + fmt(rms / e.noise_sigma, 2) + " σ̂";
     }
     if (verbose && est->lastRestart()) {
-      o.reason += "; last restart at " + fmt(est->lastRestart()->t_ns * 1e-9, 1) + " s (" +
+      o.reason += "; last restart at " + fmt(static_cast<double>(est->lastRestart()->t_ns) * 1e-9, 1) + " s (" +
                   name(est->lastRestart()->cause) + "): " + est->lastRestart()->reason;
     }
   } else {
@@ -294,16 +263,39 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
     bool ever = false;
   };
   std::array<Track, 3> track{};
+  // At each checkpoint: the online estimator's state and reason, per sensor.
+  const std::array<double, 4> checkpoints{45.0, 60.0, 75.0, 90.0};
+  struct AtCheckpoint {
+    std::string text;  ///< state, reason, figures
+    Vec3 b = Vec3::Zero();
+    bool have = false;  ///< an estimate exists
+  };
+  std::array<std::array<AtCheckpoint, 4>, 3> at_checkpoint{};
+  std::size_t next_checkpoint = 0;
   std::vector<std::pair<Sensor, double>> restarts;  ///< sensor and time [s]
   double t_total = 0;
   double t_prev = -1;
-  const double t0 = samples->empty() ? 0.0 : samples->front().t_ns * 1e-9;
+  const double t0 = samples->empty() ? 0.0 : static_cast<double>(samples->front().t_ns) * 1e-9;
   OnlineSettings os;
   const OnlineObserver obs = [&](std::size_t, const Sample& s, const OnlineRun& run) {
-    const double t = s.t_ns * 1e-9 - t0;
+    const double t = static_cast<double>(s.t_ns) * 1e-9 - t0;
     const double dt = t_prev >= 0 ? t - t_prev : 0.0;
     t_prev = t;
     if (t > settle_s) t_total += dt;
+    if (next_checkpoint < checkpoints.size() && t >= checkpoints[next_checkpoint]) {
+      for (Sensor k : {Sensor::accel, Sensor::mag}) {
+        const auto& est = k == Sensor::accel ? run.accel : run.mag;
+        if (!est) continue;
+        const OnlineEstimate& e = est->estimate();
+        char buf[160];
+        std::snprintf(buf, sizeof buf, " [bias std %.4g, %.4g, %.4g %s = %.4f R]", e.bias_std(0), e.bias_std(1),
+                      e.bias_std(2), unit(k), e.cal.sensorRadius() > 0.0 ? e.bias_std.maxCoeff() / e.cal.sensorRadius() : 0.0);
+        at_checkpoint[static_cast<std::size_t>(k)][next_checkpoint] = {
+            std::string(name(e.state)) + ": " + e.reason + " (" + describe(*est) + ")" + buf, e.cal.b,
+            e.state != OnlineState::collecting};
+      }
+      ++next_checkpoint;
+    }
     for (Sensor k : {Sensor::accel, Sensor::mag}) {
       const auto& est = k == Sensor::accel ? run.accel : run.mag;
       if (!est) continue;
@@ -312,7 +304,7 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
         tr.restarts = est->counters().restarts;
         const RestartEvent& ev = *est->lastRestart();
         std::printf("%s restart %llu at %.2f s (%s): %s\n", name(k), static_cast<unsigned long long>(tr.restarts),
-                    ev.t_ns * 1e-9 - t0, name(ev.cause), ev.reason.c_str());
+                    static_cast<double>(ev.t_ns) * 1e-9 - t0, name(ev.cause), ev.reason.c_str());
         restarts.push_back({k, static_cast<double>(ev.t_ns) * 1e-9 - t0});
       }
       const bool cal = est->estimate().state == OnlineState::calibrated;
@@ -333,6 +325,59 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
                 name(k), 100.0 * tr.t_calibrated / t_total, 100.0 * tr.t_available / t_total,
                 name(est->estimate().state), describe(*est).c_str());
   }
+  // Do the first seconds determine the calibration? The batch MLE on the first checkpoints[i]
+  // seconds, judged by the rule of studyHalves (mleDeterminate), next to the online state then;
+  // both biases against a reference, the MLE of the log before the sensor's first restart (all
+  // of it without one): the error the bias std claims to bound.
+  const auto firstSeconds = [&](Sensor k, double from_s, double to_s) {
+    std::vector<Vec3> m;
+    for (std::size_t i = 0; i < samples->size(); ++i) {
+      const Sample& s = (*samples)[i];
+      const double ts = s.has(Channel::time) ? static_cast<double>(s.t_ns) * 1e-9 - t0 : static_cast<double>(i) / os.rate_hz;
+      if (ts > from_s && ts <= to_s && s.has(channelOf(k))) m.push_back(s.vec(k));
+    }
+    return m;
+  };
+  for (Sensor k : {Sensor::accel, Sensor::mag}) {
+    if (!(k == Sensor::accel ? run.accel : run.mag)) continue;
+    double ref_end = t_prev;
+    for (const auto& [kr, t] : restarts) {
+      if (kr == k) {
+        ref_end = t;
+        break;
+      }
+    }
+    const auto ref = fitEllipsoid(firstSeconds(k, -1.0, ref_end), EllipsoidMethod::mle);
+    if (!ref) {
+      std::printf("  %s: no reference (MLE of the first %.1f s: %s)\n", name(k), ref_end, ref.error().message.c_str());
+      continue;
+    }
+    const Vec3 b_ref = ref.value().cal.b;
+    const double radius = ref.value().cal.sensorRadius();
+    std::printf("  %s reference: MLE of the first %.1f s, b (%.4g, %.4g, %.4g) %s, std %.2g %s\n", name(k), ref_end,
+                b_ref(0), b_ref(1), b_ref(2), unit(k), ref.value().bias_std.maxCoeff(), unit(k));
+    for (std::size_t c = 0; c < checkpoints.size(); ++c) {
+      const std::vector<Vec3> m = firstSeconds(k, -1.0, checkpoints[c]);
+      auto f = fitEllipsoid(m, EllipsoidMethod::mle);
+      if (!f) {
+        std::printf("  %s, first %.0f s (%zu samples): MLE failed: %s\n", name(k), checkpoints[c], m.size(),
+                    f.error().message.c_str());
+      } else {
+        const double bias_std = f.value().bias_std.maxCoeff() / f.value().cal.sensorRadius();
+        const double cov = coverage(m, f.value().cal);
+        const Vec3 err = f.value().cal.b - b_ref;
+        std::printf("  %s, first %.0f s (%zu samples): MLE bias std %.4f R, coverage %.2f, σ %.3g %s: %s; "
+                    "its bias error against the reference %.4f R (largest axis: %.1f of its std)\n",
+                    name(k), checkpoints[c], m.size(), bias_std, cov, f.value().noise_sigma, unit(k),
+                    bias_std < 0.02 && cov >= 0.5 ? "determinate" : "not determinate",
+                    err.cwiseAbs().maxCoeff() / radius, err.cwiseQuotient(f.value().bias_std).cwiseAbs().maxCoeff());
+      }
+      const AtCheckpoint& a = at_checkpoint[static_cast<std::size_t>(k)][c];
+      std::printf("    online then: %s", a.text.c_str());
+      if (a.have) std::printf("; bias error against the reference %.4f R", (a.b - b_ref).cwiseAbs().maxCoeff() / radius);
+      std::printf("\n");
+    }
+  }
   // Was the sensor changed at each restart? The batch MLE of the `window_s` before and after it:
   // a bias step well beyond both bias stds says yes.
   constexpr double window_s = 120.0;
@@ -342,7 +387,7 @@ int studyFull(const fs::path& file, const Recording& r, double settle_s) {
     for (std::size_t i = 0; i < samples->size(); ++i) {
       // As runOnline stamps them: a sample without a time stamp is at i / rate.
       const Sample& s = (*samples)[i];
-      const double ts = s.has(Channel::time) ? s.t_ns * 1e-9 - t0 : static_cast<double>(i) / os.rate_hz;
+      const double ts = s.has(Channel::time) ? static_cast<double>(s.t_ns) * 1e-9 - t0 : static_cast<double>(i) / os.rate_hz;
       if (!s.has(channelOf(k))) continue;
       if (ts > t - window_s && ts <= t) before.push_back(s.vec(k));
       if (ts > t && ts <= t + window_s) after.push_back(s.vec(k));
