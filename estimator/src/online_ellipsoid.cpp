@@ -1280,8 +1280,8 @@ std::optional<std::string> OnlineEllipsoid::restoreState(const OnlineEllipsoidSt
     return "change confirmation window of " + std::to_string(s.change_window.size()) +
            " samples, more than change_confirm or without a change being confirmed";
   }
-  for (double e : s.change_window) {
-    if (!finite(e) || e < 0.0) return "a change confirmation value is not finite and >= 0";
+  for (double r2 : s.change_window) {
+    if (!finite(r2) || r2 < 0.0) return "a change confirmation value is not finite and >= 0";
   }
   if (!finite(s.change_peak) || s.change_peak < 0.0) return "change peak not finite and >= 0";
   if ((s.change_cells >> kCells) != 0) return "change confirmation cells beyond the 54 direction cells";

@@ -145,7 +145,7 @@ json ellipsoidJson(const OnlineEllipsoidState& s) {
   if (s.change_suspect_t_ns) {
     // A change being confirmed (OnlineEllipsoidOptions::change_confirm); absent otherwise.
     j["change_check"] = {{"t_ns", *s.change_suspect_t_ns}, {"peak", s.change_peak},
-                         {"window", s.change_window}, {"cells", s.change_cells}};
+                         {"window", s.change_window}, {"cells", s.change_cells}, {"fit", s.change_fit}};
   }
   return j;
 }
@@ -466,6 +466,16 @@ OnlineEllipsoidState readEllipsoid(const Node& n) {
     s.change_window.resize(w.size());
     for (std::size_t i = 0; i < s.change_window.size(); ++i) s.change_window[i] = w.at(i).nonneg();
     s.change_cells = c.at("cells").u64();
+    // The window's sums for its own noise level (since session 12; absent before: zeros, so the
+    // window is judged against σ̂ alone): count, Σ n̂n̂ᵀ (xx xy xz yy yz zz), Σ n̂ρ, Σ ρ².
+    if (c.has("fit")) {
+      const Node f = c.at("fit");
+      if (f.size() != s.change_fit.size()) f.fail("expected " + std::to_string(s.change_fit.size()) + " numbers");
+      for (std::size_t i = 0; i < s.change_fit.size(); ++i) {
+        const bool square = i == 0 || i == 1 || i == 4 || i == 6 || i == 10;  // count, xx, yy, zz, Σρ²
+        s.change_fit[i] = square ? f.at(i).nonneg() : f.at(i).num();
+      }
+    }
   }
   const Node e = n.at("estimate");
   const std::int64_t st = e.at("state").i64();

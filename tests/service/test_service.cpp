@@ -1169,7 +1169,8 @@ TEST(ServiceRestarts, AStateFileSavedWhileAChangeIsBeingConfirmedContinuesExactl
   for (; at < steps.size(); ++at) {
     svc.update("imu0", steps[at].sample);
     if (steps[at].sample.t_ns < 120'000'000'000) continue;  // the step is at 120 s
-    if (svc.pipeline("imu0")->run().mag->saveState().change_suspect_t_ns) break;
+    const OnlineEllipsoidState m = svc.pipeline("imu0")->run().mag->saveState();
+    if (m.change_suspect_t_ns && m.change_window.size() >= 20) break;  // the window's noise sums hold data
   }
   ASSERT_LT(at, steps.size()) << "no change check was pending after the step";
   const std::string text = encodeState(svc.saveState()).value();
@@ -1178,6 +1179,9 @@ TEST(ServiceRestarts, AStateFileSavedWhileAChangeIsBeingConfirmedContinuesExactl
   ASSERT_TRUE(loaded.ok()) << loaded.error();
   Service again(ServiceOptions{}, null);
   ASSERT_FALSE(again.restore(loaded.value()).has_value());
+  const auto fit = svc.pipeline("imu0")->run().mag->saveState().change_fit;
+  EXPECT_GT(fit[0], 0.0);
+  EXPECT_EQ(again.pipeline("imu0")->run().mag->saveState().change_fit, fit) << "the window's noise sums (\"fit\")";
   for (std::size_t i = at + 1; i < steps.size(); ++i) {
     svc.update("imu0", steps[i].sample);
     again.update("imu0", steps[i].sample);
