@@ -14,6 +14,7 @@
 #include "commands.hpp"
 #include "json_io.hpp"
 #include "progress.hpp"
+#include "wording.hpp"
 #include "html.hpp"
 #include "plot.hpp"
 #include "input.hpp"
@@ -190,7 +191,7 @@ int runReport(const ReportArgs& a) {
     fs::rename(p, out / p.filename(), ec);
     if (ec) return fail("cannot move " + p.string() + " into " + a.out + ": " + ec.message());
   }
-  std::cerr << "wrote " << (out / "index.html").string() << " (" << total << " figures, PNG and SVG, with their data and scripts)\n";
+  std::cerr << "wrote " << (out / "index.html").string() << " (" << counted(total, "figure") << ", PNG and SVG, with their data and scripts)\n";
   return kExitOk;
 }
 

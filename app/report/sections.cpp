@@ -17,6 +17,7 @@
 #include "gyro_timing.hpp"
 #include "json_io.hpp"
 #include "trace_file.hpp"
+#include "wording.hpp"
 
 namespace imucal::app::report {
 
@@ -44,7 +45,7 @@ std::size_t strideFor(std::size_t n, std::size_t max) {
 }
 
 std::string strideNote(std::size_t stride) {
-  return stride == 1 ? std::string() : " (every " + std::to_string(stride) + "th sample plotted)";
+  return stride == 1 ? std::string() : " (every " + ordinal(stride) + " sample plotted)";
 }
 
 /// Time axis of a log: the file's stamps from the first one, else index / rate.

@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include "terminal_text.hpp"
+#include "wording.hpp"
 
 #include <sstream>
+#include <utility>
 #include <string>
 
 namespace {
@@ -48,3 +50,16 @@ TEST(TerminalSafe, TheStreamBufferJoinsASequenceSplitAcrossWritesAndEscapesTheRe
 }
 
 }  // namespace
+
+// app/offline/wording.hpp: the counts and ordinals of messages and figure notes.
+TEST(Wording, CountsAndOrdinalsInEnglish) {
+  using imucal::app::counted;
+  using imucal::app::ordinal;
+  EXPECT_EQ(counted(1, "figure"), "1 figure");
+  EXPECT_EQ(counted(0, "figure"), "0 figures");
+  EXPECT_EQ(counted(2, "figure"), "2 figures");
+  const std::pair<std::size_t, const char*> cases[] = {{1, "1st"},   {2, "2nd"},     {3, "3rd"},    {4, "4th"},
+                                                       {11, "11th"}, {12, "12th"},   {13, "13th"},  {21, "21st"},
+                                                       {22, "22nd"}, {103, "103rd"}, {111, "111th"}, {112, "112th"}};
+  for (const auto& [n, text] : cases) EXPECT_EQ(ordinal(n), text) << n;
+}
