@@ -16,6 +16,8 @@
 
 #include "ros2.h"
 
+#include "dds_take.hpp"
+
 namespace {
 
 using namespace imucal;
@@ -24,13 +26,7 @@ using namespace std::chrono_literals;
 
 constexpr std::uint32_t kDomainBase = 162;
 
-template <class Msg>
-std::vector<Msg> takeN(Reader<Msg>& r, std::size_t n, std::chrono::milliseconds timeout = 5s) {
-  std::vector<Msg> out;
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (out.size() < n && std::chrono::steady_clock::now() < end) r.takeWait(out, 100ms);
-  return out;
-}
+using imucal::test::takeN;
 
 TEST(RosNames, TopicsAndNamespaces) {
   EXPECT_EQ(rosTopic("/imu/data_raw"), "rt/imu/data_raw");

@@ -22,6 +22,8 @@
 
 #include "eigen_near.hpp"
 
+#include "dds_take.hpp"
+
 namespace {
 
 using namespace imucal;
@@ -33,14 +35,7 @@ constexpr std::uint32_t kDomainBase = 100;
 constexpr std::uint32_t kConfigDomain = 160;  // TunedConfigAsksForABufferTheKernelGrants only
 constexpr std::uint32_t kFirstWaitDomain = 161;  // FirstWaitSeesWhatArrivedBeforeIt only
 
-/// Takes until `n` messages arrived or `timeout` passed.
-template <class Msg>
-std::vector<Msg> takeN(Reader<Msg>& r, std::size_t n, std::chrono::milliseconds timeout = 5s) {
-  std::vector<Msg> out;
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (out.size() < n && std::chrono::steady_clock::now() < end) r.takeWait(out, 100ms);
-  return out;
-}
+using imucal::test::takeN;
 
 Vec3 randVec(std::mt19937_64& rng) {
   std::normal_distribution<double> n(0.0, 10.0);
