@@ -110,11 +110,19 @@ function(imucal_install_service_files)
           DESTINATION ${IMUCAL_DATA_INSTALL_DIR}/examples)
 endfunction()
 
+# share/imucal/wmm/: NOAA's World Magnetic Model coefficients (public domain, data/wmm/README.md),
+# which `imucal field` and --location read.
+function(imucal_install_wmm)
+  install(FILES ${PROJECT_SOURCE_DIR}/data/wmm/WMM2025.COF ${PROJECT_SOURCE_DIR}/data/wmm/README.md
+          DESTINATION ${IMUCAL_DATA_INSTALL_DIR}/wmm)
+endfunction()
+
 function(imucal_install_package)
   imucal_install_cmake_package()
   imucal_install_pkgconfig()
   if(IMUCAL_WITH_DDS)
     imucal_install_idl(imucal_idl)
     imucal_install_service_files()
+    imucal_install_wmm()
   endif()
 endfunction()

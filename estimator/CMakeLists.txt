@@ -14,6 +14,7 @@ add_library(imucal_estimator
   src/naive.cpp
   src/statistics.cpp
   src/stillness.cpp
+  src/wmm.cpp
 )
 add_library(imucal::estimator ALIAS imucal_estimator)
 target_include_directories(imucal_estimator PUBLIC

@@ -14,3 +14,8 @@ imucal_add_test(estimator_gyro_temperature_tests SOURCES test_gyro_temperature.c
 # words of a refusal (issue 18).
 imucal_add_test(estimator_online_real_tests SOURCES test_online_ellipsoid_real.cpp
   LIBS imucal::estimator imucal::hardware)
+# The World Magnetic Model (issue 20): NOAA's test values and coefficient file from
+# ../shared/data/wmm (skipped where absent), the shipped copy data/wmm/WMM2025.COF.
+imucal_add_test(estimator_wmm_tests SOURCES test_wmm.cpp LIBS imucal::estimator)
+target_compile_definitions(estimator_wmm_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  IMUCAL_WMM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared/data/wmm")
