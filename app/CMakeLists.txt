@@ -43,10 +43,17 @@ add_executable(imucal
   simulate_publish.cpp
   cmd_report.cpp
   cmd_run.cpp
+  cmd_field.cpp
+  field_option.cpp
 )
 target_link_libraries(imucal PRIVATE imucal_offline imucal_report imucal::service imucal::transport
   CLI11::CLI11)
 imucal_configure_target(imucal)
+# The World Magnetic Model's coefficients (data/wmm/, installed by imucal_install_wmm): the
+# installed copy beside the executable first, then the configured prefix's, then the source tree's.
+set_property(SOURCE field_option.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+  IMUCAL_WMM_SOURCE_FILE="${PROJECT_SOURCE_DIR}/data/wmm/WMM2025.COF"
+  IMUCAL_WMM_INSTALLED_FILE="${CMAKE_INSTALL_FULL_DATADIR}/imucal/wmm/WMM2025.COF")
 imucal_use_tcmalloc(imucal)
 
 imucal_install_program(imucal)

@@ -9,6 +9,7 @@
 
 #include "calibrate.hpp"
 #include "commands.hpp"
+#include "field_option.hpp"
 #include "input.hpp"
 
 namespace imucal::app {
@@ -21,7 +22,7 @@ struct CalibrateArgs {
   std::string method = "all";
   int iterations = 20;
   double percentile = 1.0;
-  std::optional<double> field_uT;
+  FieldOptions field;  // --field, --field-ned, --location, --date (field_option.hpp)
   std::string validate;
   std::string truth;
   std::string out;
@@ -46,8 +47,7 @@ CalibrateSettings settingsFrom(const std::string& sensor, const std::string& met
   return s;
 }
 
-void addMethodOptions(CLI::App* cmd, std::string& method, int& iterations, double& percentile,
-                      std::optional<double>& field_uT) {
+void addMethodOptions(CLI::App* cmd, std::string& method, int& iterations, double& percentile) {
   std::string help;
   std::vector<std::string> names;
   for (const EllipsoidMethodInfo& info : kEllipsoidMethods) {
@@ -63,11 +63,25 @@ void addMethodOptions(CLI::App* cmd, std::string& method, int& iterations, doubl
                   "Naive method: robust extremes are the p-th and (100-p)-th percentiles [%]")
       ->check(finiteRange(0.0, 49.9))
       ->capture_default_str();
-  cmd->add_option("--field", field_uT,
-                  "Magnitude of the local magnetic field [uT]: the corrected magnetometer vectors "
-                  "then have this length (default: 1, in field units)")
-      ->check(finitePositive());
 }
+
+/// The magnetometer's radius [µT] from --field/--field-ned/--location, or nullopt (1, field
+/// units); false after printing a usage error. Shared by calibrate and demo, so both default alike.
+bool resolveRadius(const char* command, const FieldOptions& field, std::optional<double>& radius_uT) {
+  auto f = resolveField(field, std::cerr);
+  if (!f) {
+    std::cerr << "imucal " << command << ": " << f.error() << '\n';
+    return false;
+  }
+  if (f.value()) {
+    radius_uT = f.value()->magnitude_uT;
+    std::cerr << "imucal " << command << ": magnetometer radius: " << f.value()->note << '\n';
+  }
+  return true;
+}
+constexpr const char* kFieldWhat = "the corrected magnetometer vectors then have this length";
+constexpr const char* kFieldDefault =
+    "default: 1, in field units, the lab's scaling; the same in calibrate and demo";
 
 int runCalibrate(const CalibrateArgs& a) {
   if (std::string why = outputClash({{"FILE", a.file}, {"--validate", a.validate}, {"--truth", a.truth}},
@@ -81,6 +95,8 @@ int runCalibrate(const CalibrateArgs& a) {
                  "(or all)\n";
     return kExitUsage;
   }
+  std::optional<double> field_uT;
+  if (!resolveRadius("calibrate", a.field, field_uT)) return kExitUsage;
   auto train = loadSamples(a.file, a.input);
   if (!train) {
     std::cerr << "imucal calibrate: " << train.error() << '\n';
@@ -104,7 +120,7 @@ int runCalibrate(const CalibrateArgs& a) {
     }
     truth = t.value();
   }
-  CalibrateSettings settings = settingsFrom(a.sensor, a.method, a.iterations, a.percentile, a.field_uT);
+  CalibrateSettings settings = settingsFrom(a.sensor, a.method, a.iterations, a.percentile, field_uT);
   settings.rate_hz = a.rate_hz;
   settings.forgetting_time_s = a.forgetting_s;
   settings.trace_every = a.trace_every;
@@ -199,7 +215,7 @@ Command addCalibrateCommand(CLI::App& root) {
   cmd->add_option("--sensor", a->sensor, "accel, mag, or all (those the file has)")
       ->check(CLI::IsMember({"accel", "mag", "all"}))
       ->capture_default_str();
-  addMethodOptions(cmd, a->method, a->iterations, a->percentile, a->field_uT);
+  addMethodOptions(cmd, a->method, a->iterations, a->percentile);
   cmd->add_option("--validate", a->validate,
                   "Validation file: apply the training calibration to it and report its norms")
       ->check(CLI::ExistingFile);
@@ -227,6 +243,7 @@ Command addCalibrateCommand(CLI::App& root) {
       ->check(finiteRange(0.0, 1e9))
       ->capture_default_str();
   addInputOptions(*cmd, a->input);
+  addFieldOptions(*cmd, a->field, kFieldWhat, kFieldDefault);
   return {cmd, [a] { return runCalibrate(*a); }};
 }
 
@@ -239,7 +256,7 @@ struct DemoArgs {
   std::string method = "all";
   int iterations = 20;
   double percentile = 1.0;
-  std::optional<double> field_uT;
+  FieldOptions field;  // --field, --field-ned, --location, --date (field_option.hpp)
 };
 
 int runDemo(const DemoArgs& a) {
@@ -256,9 +273,11 @@ int runDemo(const DemoArgs& a) {
   const auto train = all.first(a.samples);
   const auto valid = all.subspan(a.samples);
   SensorTruthFile truth{data.value().accel, data.value().mag};
-  const double field = data.value().mag.v_world.norm();
-  CalibrateSettings s = settingsFrom("all", a.method, a.iterations, a.percentile,
-                                     a.field_uT.value_or(field));
+  // The simulated field is 47.6 uT, but like calibrate the corrected magnetometer is in field
+  // units (1) unless --field/--field-ned/--location say otherwise (issue 20).
+  std::optional<double> field_uT;
+  if (!resolveRadius("demo", a.field, field_uT)) return kExitUsage;
+  CalibrateSettings s = settingsFrom("all", a.method, a.iterations, a.percentile, field_uT);
   std::cout << "imucal demo: simulated tumble (the lab's model: distortion D = I + 0.2 diag(U-0.5) "
                "+ 0.04 (U-0.5), bias U(-0.5,0.5)|v|, noise 5 % of |v|, 16-bit counts), "
             << a.samples << " training and " << a.samples << " validation samples, seed "
@@ -286,7 +305,8 @@ Command addDemoCommand(CLI::App& root) {
   cmd->add_option("--coverage", a->coverage, "full, or hemisphere (never upside down)")
       ->check(CLI::IsMember({"full", "hemisphere"}))
       ->capture_default_str();
-  addMethodOptions(cmd, a->method, a->iterations, a->percentile, a->field_uT);
+  addMethodOptions(cmd, a->method, a->iterations, a->percentile);
+  addFieldOptions(*cmd, a->field, kFieldWhat, kFieldDefault);
   return {cmd, [a] { return runDemo(*a); }};
 }
 

@@ -12,6 +12,7 @@
 #include <set>
 
 #include "commands.hpp"
+#include "field_option.hpp"
 #include "json_io.hpp"
 #include "progress.hpp"
 #include "wording.hpp"
@@ -226,8 +227,10 @@ Command addReportCommand(CLI::App& root) {
   cmd->add_option("--iterations", a->o.lab_iterations, "Iterations of the lab method")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
-  cmd->add_option("--field", a->o.field_uT, "Magnitude of the local magnetic field [uT] (radius of the corrected magnetometer)")
-      ->check(finitePositive());
+  cmd->add_option("--field", a->o.field_uT,
+                  "Magnitude of the local magnetic field with its unit (47.8uT, 47835nT, 0.478G; a bare "
+                  "number is uT): the radius of the corrected magnetometer (default 1, field units)")
+      ->transform(fieldValueTransform("--field"));
   cmd->add_option("--rate", a->o.rate_hz, "Sample rate of a log without a time column [Hz] (default 50)")
       ->check(finiteRange(1e-6, 1e7));
   cmd->add_option("--forgetting", a->o.forgetting_s, "online: forgetting time constant [s]; 0 = none")

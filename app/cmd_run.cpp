@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "commands.hpp"
+#include "field_option.hpp"
 #include "json_io.hpp"
 #include "stop_signals.hpp"
 #include "terminal_text.hpp"
@@ -44,7 +45,7 @@ struct RunArgs {
   int domain = 0;
   double duration_s = 0.0;
   std::string speed = "1";
-  double field_uT = 0.0;
+  FieldOptions field;  // --field, --field-ned, --location, --date (field_option.hpp)
   double forgetting_s = 0.0;
   double save_interval_s = 1.0;
   double checkpoint_s = 30.0;
@@ -187,9 +188,12 @@ int runRun(const RunArgs& a) {
 
   service::ServiceOptions so;
   so.online.forgetting_time_s = a.forgetting_s;
-  if (a.field_uT > 0.0) {
-    so.online.mag_radius = a.field_uT;
-    so.mag_field_uT = a.field_uT;
+  auto field = resolveField(a.field, std::cerr);
+  if (!field) return fail(field.error(), kExitUsage);
+  if (field.value()) {
+    so.online.mag_radius = field.value()->magnitude_uT;
+    so.mag_field_uT = field.value()->magnitude_uT;
+    std::cerr << "imucal run: magnetometer radius: " << field.value()->note << '\n';
   }
 
   if (!a.full_scale.empty()) {
@@ -427,8 +431,8 @@ Command addRunCommand(CLI::App& root) {
   cmd->add_option("--duration", a->duration_s, "Stop after this span of sample time [s] from the first sample; host time for dds and while a source sends nothing (0: no limit)")
       ->check(finiteRange(0.0, 1e9));
   cmd->add_option("--speed", a->speed, "Pace sim and replay: 1 = real time, 10, or max (default 1)");
-  cmd->add_option("--field", a->field_uT, "Local field magnitude [uT]: the corrected mag's radius")
-      ->check(finiteRange(0.0, 1e4));
+  addFieldOptions(*cmd, a->field, "the corrected magnetometer's radius",
+                  "default: the fitted ellipsoid's own size in uT");
   cmd->add_option("--forgetting", a->forgetting_s,
                   "Forgetting time constant of the ellipsoids [s of accepted data] (0: none)")
       ->check(finiteRange(0.0, 1e9));

@@ -3,11 +3,13 @@
 #include <imucal/estimator/static_segments.hpp>  // --static (issue 6, item 6)
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
 
 #include "commands.hpp"
+#include "field_option.hpp"
 #include "input.hpp"
 #include "json_io.hpp"
 
@@ -20,7 +22,9 @@ struct TwoPointArgs {
   std::string down;
   std::string sensor = "accel";
   std::string axis = "x";
-  std::optional<double> reference;
+  std::string reference;   // --reference: g for accel, a field value with its unit for mag
+  FieldOptions field;      // --field-ned, --location, --date (field_option.hpp)
+  std::string component;   // --component: which of the field's components the axis points along
   bool json = false;
   bool static_only = false;  // --static (issue 6, item 6)
   InputOptions input;
@@ -78,15 +82,69 @@ Result<std::vector<double>, std::string> axisValues(const std::string& path, con
   return v;
 }
 
+/// The reference along the axis: 1 g (or --reference) for the accelerometer; for the
+/// magnetometer --reference with its unit, or the --component of --field-ned or --location [µT].
+Result<double, std::string> twoPointReference(const TwoPointArgs& a, Sensor sensor) {
+  if (sensor == Sensor::accel) {
+    if (a.field.given() || !a.component.empty()) {
+      return Unexpected{std::string("--field-ned, --location and --component are for --sensor mag")};
+    }
+    if (a.reference.empty()) return 1.0;
+    double g = 0.0;
+    std::size_t used = 0;
+    try {
+      g = std::stod(a.reference, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != a.reference.size() || !std::isfinite(g) || g == 0.0) {
+      return Unexpected{"--reference '" + a.reference + "': the accelerometer's reference is a number in g (e.g. 1)"};
+    }
+    return g;
+  }
+  if (!a.reference.empty()) {
+    if (!a.component.empty()) return Unexpected{std::string("--component goes with --field-ned or --location, not --reference")};
+    auto r = parseFieldValue(a.reference, "--reference", /*allow_negative=*/true);
+    if (!r) return Unexpected{r.error()};
+    return r.value();
+  }
+  if (!a.field.given()) {
+    return Unexpected{std::string(
+        "for the magnetometer give the field's component along the axis: --reference VALUE with its unit "
+        "(47.8uT, 41690.9nT, 0.417G), or --field-ned N,E,D or --location LAT,LON[,H] with --component")};
+  }
+  auto f = resolveField(a.field, std::cerr);
+  if (!f) return Unexpected{f.error()};
+  const Vec3 ned = *f.value()->ned_uT;
+  const double values[] = {ned.x(), ned.y(), ned.z(), std::hypot(ned.x(), ned.y()), ned.norm()};
+  const char* const names[] = {"north", "east", "down", "horizontal", "total"};
+  const std::string from = f.value()->model ? f.value()->model->describe() : "--field-ned";
+  if (a.component.empty()) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "north %.3f, east %.3f, down %.3f, horizontal %.3f, total %.3f uT", values[0],
+                  values[1], values[2], values[3], values[4]);
+    return Unexpected{"say which component of the field the axis pointed along in the UP capture with --component "
+                      "north|east|down|horizontal|total (" + from + ": " + buf + ")"};
+  }
+  for (int k = 0; k < 5; ++k) {
+    if (a.component == names[k]) {
+      std::fprintf(stderr, "imucal two-point: reference: the %s component %.4f uT (%s)\n", names[k], values[k],
+                   from.c_str());
+      return values[k];
+    }
+  }
+  return Unexpected{"--component '" + a.component + "' is not north, east, down, horizontal or total"};
+}
+
 int runTwoPoint(const TwoPointArgs& a) {
   const Sensor sensor = a.sensor == "mag" ? Sensor::mag : Sensor::accel;
   const int axis = a.axis[0] - 'x';
-  if (sensor == Sensor::mag && !a.reference) {
-    std::cerr << "imucal two-point: for the magnetometer give --reference, the component of the "
-                 "local field along the axis [uT] (e.g. the vertical or the horizontal component)\n";
+  auto reference_or = twoPointReference(a, sensor);
+  if (!reference_or) {
+    std::cerr << "imucal two-point: " << reference_or.error() << '\n';
     return kExitUsage;
   }
-  const double reference = a.reference.value_or(1.0);
+  const double reference = reference_or.value();
   auto up = axisValues(a.up, a.input, sensor, axis, a.static_only);
   if (!up) {
     std::cerr << "imucal two-point: " << up.error() << '\n';
@@ -160,13 +218,21 @@ Command addTwoPointCommand(CLI::App& root) {
       ->check(CLI::IsMember({"x", "y", "z"}))
       ->capture_default_str();
   cmd->add_option("--reference", a->reference,
-                  "Reference component along the axis: 1 g for the accelerometer (default), the "
-                  "local field component in uT for the magnetometer (required)");
+                  "Reference component along the axis: for the accelerometer in g (default 1); for the "
+                  "magnetometer the local field's component with its unit, 41.69uT, 41690.9nT or 0.4169G "
+                  "(a bare number is uT; one that looks like nT or gauss is refused), or use --field-ned or "
+                  "--location with --component");
+  cmd->add_option("--component", a->component,
+                  "mag with --field-ned or --location: the component of the field the axis pointed along in "
+                  "the UP capture: north (X), east (Y), down (Z), horizontal (H, the axis level and pointing "
+                  "at magnetic north) or total (F, the axis along the field); DOWN points against it")
+      ->check(CLI::IsMember({"north", "east", "down", "horizontal", "total"}));
   cmd->add_flag("--json", a->json, "Print the result as JSON");
   cmd->add_flag("--static", a->static_only,
                 "Use only the static part of each capture (drops the handling at the start and "
                 "end; the static-segment detector of 'imucal gyro scale', docs/gyro.md)");
   addInputOptions(*cmd, a->input);
+  addFieldOptions(*cmd, a->field, "", "", /*with_field=*/false);
   return {cmd, [a] { return runTwoPoint(*a); }};
 }
 

@@ -34,6 +34,7 @@ Command addGyroCommand(CLI::App& root);  // cmd_gyro.cpp (issue 6)
 Command addEchoCommand(CLI::App& root);  // cmd_echo.cpp (issue 4)
 Command addReportCommand(CLI::App& root);  // cmd_report.cpp (issue 7)
 Command addRunCommand(CLI::App& root);     // cmd_run.cpp (issue 4)
+Command addFieldCommand(CLI::App& root);   // cmd_field.cpp (issue 20): the World Magnetic Model
 
 }  // namespace imucal::app
 

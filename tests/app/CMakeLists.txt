@@ -44,3 +44,13 @@ imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp test_params_json.cpp 
 imucal_add_test(app_restart_tests SOURCES test_cli_restarts.cpp
   LIBS imucal::simulation imucal::hardware nlohmann_json::nlohmann_json)
 add_dependencies(app_restart_tests imucal)
+# Issue 20: the Earth's field. `imucal field` against NOAA's WMM2025 test values (../shared/data/wmm,
+# skipped where absent) and the field options of calibrate, demo, two-point and run; the parsers of
+# app/field_option.cpp in process.
+imucal_add_test(app_field_tests SOURCES test_cli_field.cpp LIBS nlohmann_json::nlohmann_json)
+add_dependencies(app_field_tests imucal)
+target_compile_definitions(app_field_tests PRIVATE IMUCAL_WMM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared/data/wmm")
+find_package(CLI11 REQUIRED)
+imucal_add_test(app_field_option_tests SOURCES test_field_option.cpp ${PROJECT_SOURCE_DIR}/app/field_option.cpp
+  LIBS imucal::estimator CLI11::CLI11)
+target_include_directories(app_field_option_tests PRIVATE ${PROJECT_SOURCE_DIR}/app)

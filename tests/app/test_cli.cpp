@@ -17,6 +17,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -804,12 +805,28 @@ TEST_F(CliDemo, MleAccelTrainStdIsWithin15PercentOfTheNoise) {
   EXPECT_GT(table.at("accel").at("raw").train_std, 4.0 * kAccelSigma_g);
 }
 
-TEST_F(CliDemo, MagRowsAreInMicroteslaOfTheSimulatedField) {
+TEST_F(CliDemo, MagRowsAreInFieldUnitsByDefaultAsInCalibrate) {
+  // Issue 20: demo used the simulated 47.64 uT while calibrate (and demo's own --help) said 1.
   const RunResult r = run({"demo"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto table = parseTable(r.out);
   ASSERT_TRUE(table.count("mag") && table.at("mag").count("mle")) << r.out;
-  // demo passes the simulated field's magnitude as --field: corrected norms ≈ 47.64 µT, std ≈ σ.
+  EXPECT_NE(r.out.find("mag: norm of the raw vectors in uT, of the corrected vectors in field units"),
+            std::string::npos) << r.out;
+  const Row& mle = table.at("mag").at("mle");
+  const double n = 1000.0;
+  EXPECT_NEAR(mle.train_mean, 1.0, kNoiseFraction * kNoiseFraction + 4.0 * kNoiseFraction / std::sqrt(n));
+  EXPECT_NEAR(mle.train_std, kNoiseFraction, 0.15 * kNoiseFraction);
+}
+
+TEST_F(CliDemo, MagRowsAreInMicroteslaOfTheFieldGiven) {
+  // --field with the simulated field's magnitude: corrected norms ≈ 47.64 µT, std ≈ σ.
+  char field[32];
+  std::snprintf(field, sizeof field, "%.4fuT", kFieldNorm_uT);
+  const RunResult r = run({"demo", "--field", field});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto table = parseTable(r.out);
+  ASSERT_TRUE(table.count("mag") && table.at("mag").count("mle")) << r.out;
   const Row& mle = table.at("mag").at("mle");
   const double n = 1000.0;  // demo's default training samples
   EXPECT_NEAR(mle.train_mean, kFieldNorm_uT,
