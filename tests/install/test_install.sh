@@ -145,9 +145,13 @@ install_and_consume() {
            include/imucal/version.hpp include/imucal/estimator/online_ellipsoid.hpp \
            share/imucal/idl/imucal.idl share/imucal/idl/imucal.h share/imucal/idl/imucal.c \
            share/imucal/examples/cyclonedds-loopback.xml share/imucal/examples/imucal.env.example \
-           lib/systemd/system/imucal@.service share/man/man1/imucal.1 share/man/man1/imucal-run.1; do
+           lib/systemd/system/imucal@.service share/man/man1/imucal.1 share/man/man1/imucal-run.1 \
+           share/imucal/wmm/WMM2025.COF share/imucal/wmm/README.md; do
     [ -e "$prefix/$f" ] || fail "not installed: $f"
   done
+  # The installed imucal reads the installed World Magnetic Model, not the source tree's copy.
+  "$prefix/bin/imucal" field --location 0,0 --date 2025 --json | grep -q "\"coefficients\": \"$prefix/share/imucal/wmm/WMM2025.COF\"" ||
+    fail "imucal field does not read $prefix/share/imucal/wmm/WMM2025.COF"
   for t in ${targets//,/ }; do
     [ -e "$prefix/$libdir/libimucal_$t.a" ] || fail "not installed: $libdir/libimucal_$t.a"
   done
