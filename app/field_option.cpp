@@ -54,9 +54,10 @@ Result<ValueWithUnit, std::string> splitUnit(std::string_view text, std::string_
   if (!number.empty() && number.front() == '+') number.remove_prefix(1);
   ValueWithUnit v;
   const auto [end, ec] = std::from_chars(number.data(), number.data() + number.size(), v.value);
-  if (ec != std::errc{} || !std::isfinite(v.value)) {
+  if (ec != std::errc{}) {
     return Unexpected{quoted + ": not a number with a unit (e.g. 47.8uT, 47835nT, 0.478G)"};
   }
+  if (!std::isfinite(v.value)) return Unexpected{quoted + ": not a finite number"};
   const std::string_view unit = trim(std::string_view(end, static_cast<std::size_t>(number.data() + number.size() - end)));
   if (unit.empty()) {
     v.to_uT = 0.0;

@@ -51,7 +51,8 @@ TEST(FieldValue, RefusesBareValuesThatLookLikeAnotherUnit) {
   EXPECT_EQ(error("47.8 T"), "--field '47.8 T': unknown unit 'T': use uT (or µT), nT or G (gauss), e.g. 47.8uT, 47835nT, 0.478G");
   EXPECT_EQ(error("uT"), "--field 'uT': not a number with a unit (e.g. 47.8uT, 47835nT, 0.478G)");
   EXPECT_EQ(error(""), "--field '': not a number with a unit (e.g. 47.8uT, 47835nT, 0.478G)");
-  EXPECT_EQ(error("nanuT"), "--field 'nanuT': not a number with a unit (e.g. 47.8uT, 47835nT, 0.478G)");
+  EXPECT_EQ(error("nanuT"), "--field 'nanuT': not a finite number");
+  EXPECT_EQ(error("inf"), "--field 'inf': not a finite number");
   auto neg = parseFieldValue("-5.39uT", "--reference", true);
   ASSERT_TRUE(neg.ok());
   EXPECT_DOUBLE_EQ(neg.value(), -5.39);
