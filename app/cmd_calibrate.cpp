@@ -10,6 +10,7 @@
 #include "calibrate.hpp"
 #include "commands.hpp"
 #include "input.hpp"
+#include "online_trace.hpp"
 
 namespace imucal::app {
 
@@ -143,7 +144,10 @@ int runCalibrate(const CalibrateArgs& a) {
       runCalibration(train.value().samples, vspan, truth ? &*truth : nullptr, settings);
 
   if (!a.trace.empty()) {
-    if (auto w = writeFileAtomically(a.trace, trace.str()); !w) {
+    const std::vector<FileText> files{{a.trace, trace.str()},
+                                      csvMetaFile(a.trace, "imucal calibrate --method online --trace", traceColumns(),
+                                                  kTraceNotes)};
+    if (auto w = writeFilesAtomically(files); !w) {
       std::cerr << "imucal calibrate: " << w.error() << '\n';
       return kExitFailed;
     }

@@ -588,14 +588,18 @@ int simulateGyroCase(const std::string& scenario, const sim::GyroCaseOptions& o,
                                                   static_cast<std::uint8_t>(Channel::gyro) |
                                                   static_cast<std::uint8_t>(Channel::temp));
   std::ostringstream csv;
-  csv << "# imucal simulate --case " << scenario << " --seed " << o.seed << " --rate "
-      << o.rate_hz << ": t s, gyro deg/s, temp degC; reading = rate/K + bias + noise\n";
   auto w = hw::writeSampleCsv(csv, c.value().samples, channels, hw::Units::engineering);
   if (!w) {
     std::cerr << "imucal simulate: " << w.error().describe() << '\n';
     return kExitFailed;
   }
   std::vector<FileText> files{{out, csv.str()}};
+  std::ostringstream cmd;
+  cmd << "imucal simulate --case " << scenario << " --seed " << o.seed << " --rate " << o.rate_hz
+      << (scenario == "rotation" ? " --angle " : " --duration ")
+      << (scenario == "rotation" ? o.angle_deg : o.duration_s);
+  files.push_back(csvMetaFile(out, cmd.str(), sampleCsvColumns(channels, false),
+                              "reading = rate/K + bias + noise"));
   if (!truth.empty()) {
     const sim::GyroCase& g = c.value();
     Vec3 mean = Vec3::Zero();

@@ -1,12 +1,14 @@
 // imucal record --source SPEC --out FILE.csv [--duration S] [--samples N]
 //
 // Writes the samples of a source to a sample CSV as they arrive (in FILE.csv.partial, renamed to
-// FILE.csv when the recording ends as asked): a comment line naming the source and the units,
-// the header, one line a sample. The file is flushed at least every
+// FILE.csv when the recording ends as asked): the header, one line a sample; the source and the
+// units are in FILE.csv.meta.json, written just before the rename. The file is flushed at least every
 // kFlushInterval of host time (and at the end), so a crash of the program loses at most that
 // much; memory does not grow with the length of the recording (the sources stream, the writer
 // holds one line).
 #include <imucal/hardware/sample_csv.hpp>
+
+#include "json_io.hpp"
 
 #include <atomic>
 #include <cerrno>
@@ -86,9 +88,6 @@ int runRecord(const RecordArgs& a) {
   }
   std::ofstream out(partial, std::ios::binary | std::ios::trunc);
   if (!out) return fail(partial + ": cannot create: " + std::strerror(errno));
-  out << "# imucal record --source " << a.source
-      << "; units: t s (" << ((src->channels() & static_cast<std::uint8_t>(Channel::time)) != 0 ? "time stamps of the source" : "none")
-      << "), accel g, gyro deg/s, mag uT, temp C\n";
   const std::uint8_t channels = src->channels();
   auto w = hw::SampleCsvWriter::create(out, channels);
   if (!w) return fail(a.out + ": " + w.error().message);
@@ -156,6 +155,16 @@ int runRecord(const RecordArgs& a) {
   out.flush();
   if (!out && rc == kExitOk) rc = fail(partial + ": write failed");
   out.close();
+  if (rc == kExitOk) {
+    // The sidecar first (what the CSV's first line said before: imucal.csv-meta/1), so that
+    // OUT never appears without it; a sidecar that cannot be written keeps OUT as it was.
+    const bool timed = (channels & static_cast<std::uint8_t>(Channel::time)) != 0;
+    const FileText meta = csvMetaFile(a.out, "imucal record --source " + a.source, sampleCsvColumns(channels, false),
+                                      timed ? "t: the time stamps of the source" : "no time stamps");
+    if (auto wm = writeFileAtomically(meta.path, meta.text); !wm) {
+      rc = fail(wm.error() + " (the samples are in " + partial + ")");
+    }
+  }
   if (rc == kExitOk) {
     fs::rename(partial, a.out, ec);
     if (ec) rc = fail(a.out + ": cannot replace: " + ec.message() + " (the samples are in " + partial + ")");

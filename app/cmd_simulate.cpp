@@ -86,15 +86,18 @@ int simulateEllipse(const SimulateArgs& a) {
     samples.push_back(s);
   }
   std::ostringstream csv;
-  csv << "# imucal simulate --case ellipse2d: a 2D sensor in mx,my (mz unused, 0); "
-         "(x-x0)^2/a^2 + (y-y0)^2/b^2 = R^2 with R = "
-      << data.value().truth.radius << "\n";
-  auto w = hw::writeSampleCsv(csv, samples,
-                              static_cast<std::uint8_t>(static_cast<std::uint8_t>(Channel::time) |
-                                                        static_cast<std::uint8_t>(Channel::mag)),
-                              hw::Units::engineering);
+  const auto channels = static_cast<std::uint8_t>(static_cast<std::uint8_t>(Channel::time) |
+                                                  static_cast<std::uint8_t>(Channel::mag));
+  auto w = hw::writeSampleCsv(csv, samples, channels, hw::Units::engineering);
   if (!w) return fail(w.error().describe());
+  std::ostringstream notes;
+  notes << "a 2D sensor in mx,my (mz unused, 0); (x-x0)^2/a^2 + (y-y0)^2/b^2 = R^2 with R = "
+        << data.value().truth.radius;
   std::vector<FileText> files{{a.out, csv.str()}};
+  files.push_back(csvMetaFile(a.out,
+                              "imucal simulate --case ellipse2d --seed " + std::to_string(a.seed) +
+                                  " --samples " + std::to_string(a.samples),
+                              sampleCsvColumns(channels, false), notes.str()));
   if (!a.truth.empty()) {
     const sim::Ellipse2dTruth& t = data.value().truth;
     Json j{{"format", "imucal.truth/1"},
@@ -162,14 +165,17 @@ int runSimulate(const SimulateArgs& a) {
                           static_cast<std::uint8_t>(Channel::mag);
   if (data.value().gyro) channels |= static_cast<std::uint8_t>(Channel::gyro);
   std::ostringstream csv;
-  csv << "# imucal simulate --case " << a.scenario << " --seed " << a.seed << " --samples "
-      << a.samples << " --path " << a.path << "; units: "
-      << (a.units == "raw" ? "raw counts (accel 16384 LSB/g, gyro 16.4 LSB/(deg/s), mag 0.15 uT/LSB)"
-                           : "t s, accel g, gyro deg/s, mag uT")
-      << "\n";
   auto w = hw::writeSampleCsv(csv, data.value().samples, channels, scale);
   if (!w) return fail(w.error().describe());
   std::vector<FileText> files{{a.out, csv.str()}};
+  files.push_back(csvMetaFile(
+      a.out,
+      "imucal simulate --case " + a.scenario + " --seed " + std::to_string(a.seed) + " --samples " +
+          std::to_string(a.samples) + " --path " + a.path + " --units " + a.units,
+      sampleCsvColumns(channels, a.units == "raw"),
+      a.units == "raw" ? "raw counts: accel 16384 LSB/g, gyro 16.4 LSB/(deg/s), mag 0.15 uT/LSB; read back "
+                         "with --units raw --gyro-range 2000"
+                       : "engineering units"));
   if (!a.truth.empty()) files.push_back({a.truth, dumpJson(truthJson(data.value(), o), 2) + "\n"});
   if (auto ok = writeFilesAtomically(files); !ok) return fail(ok.error());
   std::cerr << "wrote " << counted(data.value().samples.size(), "sample") << " to " << a.out

@@ -209,6 +209,38 @@ Result<bool, std::string> writeFilesAtomically(const std::vector<FileText>& file
   return true;
 }
 
+std::vector<CsvColumn> sampleCsvColumns(std::uint8_t channels, bool raw) {
+  const auto has = [channels](Channel c) { return (channels & static_cast<std::uint8_t>(c)) != 0; };
+  std::vector<CsvColumn> cols;
+  const auto add3 = [&](const char* prefix, const char* unit) {
+    for (const char* axis : {"x", "y", "z"}) cols.push_back({std::string(prefix) + axis, raw ? "counts" : unit});
+  };
+  if (has(Channel::time)) cols.push_back({"t", "s"});
+  if (has(Channel::accel)) add3("a", "g");
+  if (has(Channel::gyro)) add3("g", "deg/s");
+  if (has(Channel::mag)) add3("m", "uT");
+  if (has(Channel::temp)) cols.push_back({"temp", raw ? "counts" : "C"});
+  return cols;
+}
+
+std::filesystem::path csvMetaPath(const std::filesystem::path& csv) {
+  std::filesystem::path p = csv;
+  p += ".meta.json";
+  return p;
+}
+
+FileText csvMetaFile(const std::filesystem::path& csv, const std::string& written_by,
+                     const std::vector<CsvColumn>& columns, const std::string& notes) {
+  Json cols = Json::array();
+  for (const CsvColumn& c : columns) cols.push_back({{"name", c.name}, {"unit", c.unit}});
+  Json j{{"format", "imucal.csv-meta/1"},
+         {"file", csv.filename().string()},
+         {"written_by", written_by},
+         {"columns", cols},
+         {"notes", notes}};
+  return {csvMetaPath(csv), dumpJson(j, 2) + "\n"};
+}
+
 std::string outputClash(const std::vector<NamedPath>& inputs, const std::vector<NamedPath>& outputs) {
   for (std::size_t i = 0; i < outputs.size(); ++i) {
     const NamedPath& o = outputs[i];

@@ -7,6 +7,7 @@
 #include <imucal/simulation/tumble.hpp>
 
 #include <filesystem>
+#include <cstdint>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -60,6 +61,26 @@ struct FileText {
   std::string text;
 };
 [[nodiscard]] Result<bool, std::string> writeFilesAtomically(const std::vector<FileText>& files);
+
+/// A column of a CSV file imucal writes: its name (as in the header line) and its unit ("" for
+/// text columns, "1" for dimensionless numbers).
+struct CsvColumn {
+  std::string name;
+  std::string unit;
+};
+/// The columns of a sample CSV that hw::SampleCsvWriter writes for these channels, with their
+/// units: t s, accel g, gyro deg/s, mag uT, temp C, or raw counts (raw = true; t stays in s).
+[[nodiscard]] std::vector<CsvColumn> sampleCsvColumns(std::uint8_t channels, bool raw);
+
+/// Every CSV imucal writes is one header line of column names and then data rows only, so that
+/// pandas.read_csv, numpy.genfromtxt(names=True), csv.DictReader and MATLAB's readtable load it
+/// as it is. What the file is (the command that wrote it, the units, notes) is in its sidecar
+/// FILE.meta.json (imucal.csv-meta/1), written with it by writeFilesAtomically (docs/report.md,
+/// "CSV files for other tools").
+[[nodiscard]] std::filesystem::path csvMetaPath(const std::filesystem::path& csv);
+/// The sidecar of csv: {format, file (its name), written_by, columns [{name, unit}], notes}.
+[[nodiscard]] FileText csvMetaFile(const std::filesystem::path& csv, const std::string& written_by,
+                                   const std::vector<CsvColumn>& columns, const std::string& notes);
 
 /// A command's file option: its name for messages ("--out", "FILE") and its value ("" = unset).
 struct NamedPath {

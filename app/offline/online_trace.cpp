@@ -4,18 +4,19 @@
 #include <cstdint>
 #include <ostream>
 #include <string>
+#include <vector>
 
 namespace imucal::app {
 
 namespace {
 
 void traceHeader(std::ostream& out) {
-  out << "# imucal online trace: per sensor every K samples; accel in g, mag in uT, gyro in "
-         "deg/s; *_std are 1-sigma standard deviations\n"
-         "t,sensor,state,samples,coverage,noise_sigma,bx,by,bz,bx_std,by_std,bz_std,"
-         "A00,A01,A02,A10,A11,A12,A20,A21,A22,sx,sy,sz,sx_std,sy_std,sz_std,cause,reason\n"
-         "# a row with state 'restart' is an estimator restart at that sample: its cause (gate_run, "
-         "change, diverged) and reason (commas as ';')\n";
+  bool first = true;
+  for (const CsvColumn& c : traceColumns()) {
+    out << (first ? "" : ",") << c.name;
+    first = false;
+  }
+  out << '\n';
 }
 
 /// The restart row of an ellipsoid sensor: t, sensor, "restart", samples applied, the cause and
@@ -56,6 +57,23 @@ void traceGyro(std::ostream& out, double t_s, const GyroFilter& g) {
 }
 
 }  // namespace
+
+std::vector<CsvColumn> traceColumns() {
+  const std::string u = "sensor unit (accel g, mag uT or field units, gyro deg/s)";
+  std::vector<CsvColumn> c{{"t", "s"}, {"sensor", ""}, {"state", ""}, {"samples", "count"}, {"coverage", "1"},
+                           {"noise_sigma", u}};
+  for (const char* n : {"bx", "by", "bz", "bx_std", "by_std", "bz_std"}) c.push_back({n, u});
+  for (const char* n : {"A00", "A01", "A02", "A10", "A11", "A12", "A20", "A21", "A22"}) c.push_back({n, "1"});
+  for (const char* n : {"sx", "sy", "sz", "sx_std", "sy_std", "sz_std"}) c.push_back({n, "1"});
+  c.push_back({"cause", ""});
+  c.push_back({"reason", ""});
+  return c;
+}
+
+const char* const kTraceNotes =
+    "imucal online trace: per sensor every K samples; *_std are 1-sigma standard deviations. A row "
+    "with state 'restart' is an estimator restart at that sample: its cause (gate_run, change, "
+    "diverged) and reason (commas as ';')";
 
 OnlineObserver onlineTrace(std::ostream& out, std::size_t every) {
   traceHeader(out);

@@ -44,3 +44,8 @@ imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp test_params_json.cpp 
 imucal_add_test(app_restart_tests SOURCES test_cli_restarts.cpp
   LIBS imucal::simulation imucal::hardware nlohmann_json::nlohmann_json)
 add_dependencies(app_restart_tests imucal)
+# Issue 20 item 9: the CSV files imucal writes load in other tools (tests/app/check_csv.py runs
+# csv.DictReader, numpy, pandas and Octave where installed).
+imucal_add_test(app_csv_tests SOURCES test_cli_csv.cpp LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(app_csv_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(app_csv_tests imucal)
