@@ -6,12 +6,15 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <cstdio>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -43,10 +46,8 @@ void Table::addRow(const std::vector<double>& row) {
   for (std::size_t i = 0; i < row.size(); ++i) cols_[i].push_back(row[i]);
 }
 
-std::string Table::csv(const std::string& comment) const {
+std::string Table::csv() const {
   std::string out;
-  std::istringstream lines(comment);
-  for (std::string line; std::getline(lines, line);) out += "# " + line + "\n";
   for (std::size_t i = 0; i < names_.size(); ++i) {
     if (i > 0) out += ',';
     out += names_[i];
@@ -64,6 +65,64 @@ std::string Table::csv(const std::string& comment) const {
     out += '\n';
   }
   return out;
+}
+
+// --- look of a figure ------------------------------------------------------------------------
+
+std::size_t thinningStride(std::size_t n, std::size_t max) { return max == 0 || n <= max ? 1 : (n + max - 1) / max; }
+
+std::string faintColour(const std::string& rgb, double transparency) {
+  const int a = static_cast<int>(std::lround(std::clamp(transparency, 0.0, 1.0) * 255.0));
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "%02X", a);
+  const std::string hex = !rgb.empty() && rgb.front() == '#' ? rgb.substr(1) : rgb;
+  return std::string("lc rgb '#") + buf + hex + "'";
+}
+
+Band runningBand(const std::vector<double>& t, const std::vector<double>& y, std::size_t windows, double lo_q,
+                 double hi_q) {
+  Band b;
+  const std::size_t n = std::min(t.size(), y.size());
+  if (n == 0 || windows == 0) return b;
+  windows = std::min(windows, n);
+  std::vector<double> w;
+  const auto quantile = [&w](double q) {
+    // The q-quantile by linear interpolation between order statistics (w is sorted).
+    const double pos = q * static_cast<double>(w.size() - 1);
+    const auto i = static_cast<std::size_t>(pos);
+    const double f = pos - static_cast<double>(i);
+    return i + 1 < w.size() ? w[i] + f * (w[i + 1] - w[i]) : w[i];
+  };
+  for (std::size_t k = 0; k < windows; ++k) {
+    const std::size_t a = k * n / windows;
+    const std::size_t e = (k + 1) * n / windows;
+    w.clear();
+    double ts = 0.0;
+    for (std::size_t i = a; i < e; ++i) {
+      ts += t[i];
+      if (std::isfinite(y[i])) w.push_back(y[i]);
+    }
+    b.t.push_back(ts / static_cast<double>(e - a));
+    if (w.empty()) {
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      b.lo.push_back(nan);
+      b.median.push_back(nan);
+      b.hi.push_back(nan);
+      continue;
+    }
+    std::sort(w.begin(), w.end());
+    b.lo.push_back(quantile(lo_q));
+    b.median.push_back(quantile(0.5));
+    b.hi.push_back(quantile(hi_q));
+  }
+  return b;
+}
+
+void alignPanels(Figure& fig, double left, double right) {
+  for (Panel& p : fig.panels) {
+    p.set.insert(p.set.begin(), "set lmargin at screen " + std::to_string(left) + "; set rmargin at screen " +
+                                    std::to_string(right));
+  }
 }
 
 // --- Figure ----------------------------------------------------------------------------------
@@ -93,20 +152,14 @@ std::string gpQuote(const std::string& s) {
 
 namespace {
 
-std::size_t commentLines(const std::string& comment) {
-  if (comment.empty()) return 0;
-  std::size_t n = 0;
-  std::istringstream lines(comment);
-  for (std::string line; std::getline(lines, line);) ++n;
-  return n;
-}
-
 std::string panelBody(const Figure& fig, const Panel& p, bool single) {
   std::ostringstream s;
   s << "unset label; unset arrow; unset object; unset logscale; unset parametric\n"
-       "set autoscale; set size noratio; set grid; set key default; set key top right\n"
-       "set format x '%g'; set format y '%g'\n"
-       "unset y2tics; set ytics mirror; set style fill empty; unset mxtics; unset mytics\n";
+       "set autoscale; set size noratio; set grid; set key default; "
+    << kKeyBelow << "\n"
+    << "set format x '%g'; set format y '%g'\n"
+       "unset y2tics; set ytics mirror; set style fill empty; unset mxtics; unset mytics\n"
+       "unset lmargin; unset rmargin\n";
   const std::string& title = single && p.title.empty() ? fig.title : p.title;
   s << "set title " << gpQuote(title) << "\n";
   s << "set xlabel " << gpQuote(p.xlabel) << "\nset ylabel " << gpQuote(p.ylabel) << "\n";
@@ -120,8 +173,7 @@ std::string panelBody(const Figure& fig, const Panel& p, bool single) {
   for (const Curve& c : p.curves) {
     if (!first) s << ", \\\n     ";
     first = false;
-    s << gpQuote(fig.tableFile(c.table)) << " skip "
-      << commentLines(fig.table_comments.at(c.table)) + 1 << " using " << c.using_ << " with "
+    s << gpQuote(fig.tableFile(c.table)) << " skip 1 using " << c.using_ << " with "
       << c.style << ' ' << (c.title.empty() ? std::string("notitle") : "title " + gpQuote(c.title));
   }
   for (const FunctionCurve& f : p.functions) {
@@ -152,7 +204,16 @@ std::string gnuplotScript(const Figure& fig, const std::string& png_terminal) {
   std::ostringstream s;
   s << "# imucal report figure '" << fig.name << "': " << fig.title << "\n"
     << "# Run `gnuplot " << fig.name << ".gp` in this folder to redraw " << fig.name << ".png and "
-    << fig.name << ".svg from the CSV data beside it.\n"
+    << fig.name << ".svg from the CSV data beside it.\n";
+  // What each table is: the CSV itself holds only its header line and the rows.
+  for (std::size_t k = 0; k < fig.tables.size(); ++k) {
+    const std::string& comment = fig.table_comments.at(k);
+    if (comment.empty()) continue;
+    s << "# " << fig.tableFile(k) << ":\n";
+    std::istringstream lines(comment);
+    for (std::string line; std::getline(lines, line);) s << "#   " << line << "\n";
+  }
+  s
     << "set datafile separator ','\n"
     << "set encoding utf8\n";
   const std::string body = figureBody(fig);
@@ -282,7 +343,7 @@ Result<bool, std::string> renderFigure(const Figure& fig, const fs::path& dir,
                                        const Gnuplot& gnuplot, std::string& warnings) {
   auto write = [&](const std::string& file, const std::string& text) { return writeTextFile(dir / file, text); };
   for (std::size_t k = 0; k < fig.tables.size(); ++k) {
-    auto w = write(fig.tableFile(k), fig.tables[k].csv(fig.table_comments[k]));
+    auto w = write(fig.tableFile(k), fig.tables[k].csv());
     if (!w) return w;
   }
   const std::string script = fig.name + ".gp";

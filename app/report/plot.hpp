@@ -29,8 +29,9 @@ class Table {
   [[nodiscard]] std::size_t col(const std::string& name) const;
   /// One row; its size must equal the number of columns.
   void addRow(const std::vector<double>& row);
-  /// CSV text: optional `# comment` lines, a header line, one line per row.
-  [[nodiscard]] std::string csv(const std::string& comment) const;
+  /// CSV text: a header line of the column names, one line per row, and nothing else (no `#`
+  /// line: pandas, numpy.genfromtxt(names=True), csv.DictReader and readtable load it as it is).
+  [[nodiscard]] std::string csv() const;
 
  private:
   std::vector<std::string> names_;
@@ -77,13 +78,50 @@ struct Figure {
   /// The data; table k is written as NAME.csv when there is one, else NAME_PART.csv.
   std::vector<Table> tables;
   std::vector<std::string> table_parts;  ///< the PART of each table's file name
-  std::vector<std::string> table_comments;  ///< a `#` comment per table (what, units)
+  std::vector<std::string> table_comments;  ///< per table: what it is, its units (written as `#` lines of NAME.gp)
 
   /// Adds a table and returns its index.
   std::size_t addTable(Table t, std::string part, std::string comment);
   /// The file name of table k.
   [[nodiscard]] std::string tableFile(std::size_t k) const;
 };
+
+// --- helpers for the look of a figure (issue 20, item 8) -------------------------------------
+// Every panel starts with its key (legend) below the plot area (kKeyBelow), so that it never sits
+// on the data; a panel that wants it elsewhere pushes kKeyOutsideRight (or "unset key") into
+// Panel::set. A scatter of a long log draws at most kMaxScatterPoints points (thinningStride),
+// faint (faintColour), over a running median and 5-95 % band (runningBand) that summarise all
+// the samples.
+
+/// The key below the plot area, in rows (each panel's default).
+inline constexpr const char* kKeyBelow = "set key below horizontal center";
+/// The key right of the plot area, one entry a line (for many entries or narrow panels).
+inline constexpr const char* kKeyOutsideRight = "set key outside right top vertical";
+/// The most points a scatter of one series draws; longer series are thinned.
+inline constexpr std::size_t kMaxScatterPoints = 4000;
+
+/// Every k-th index so that at most max of n rows remain (1: all of them; max = 0: no limit).
+[[nodiscard]] std::size_t thinningStride(std::size_t n, std::size_t max);
+
+/// A gnuplot colour spec `lc rgb '#AARRGGBB'` of rgb ("#RRGGBB") with the given transparency (0
+/// opaque .. 1 invisible): for points drawn under a summary line.
+[[nodiscard]] std::string faintColour(const std::string& rgb, double transparency);
+
+/// Quantiles of y in consecutive windows of about n / windows samples: per window the mean of t,
+/// and the lo, 0.5 and hi quantiles of the finite y (NaN when a window has none).
+struct Band {
+  std::vector<double> t;
+  std::vector<double> lo;
+  std::vector<double> median;
+  std::vector<double> hi;
+};
+[[nodiscard]] Band runningBand(const std::vector<double>& t, const std::vector<double>& y, std::size_t windows,
+                               double lo_q = 0.05, double hi_q = 0.95);
+
+/// Fixes the left and right margins of every panel of a multiplot (screen fractions), so that the
+/// x axes of panels stacked in one column line up whatever their keys and tick labels; with
+/// kKeyOutsideRight the key sits in the right margin. For a one-column layout.
+void alignPanels(Figure& fig, double left = 0.09, double right = 0.80);
 
 /// The gnuplot to run and the terminals it has.
 struct Gnuplot {

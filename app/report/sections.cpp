@@ -1,5 +1,7 @@
 #include "sections.hpp"
 
+#include "online_trace.hpp"
+
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/gyro_characterisation.hpp>
 #include <imucal/estimator/static_segments.hpp>
@@ -48,23 +50,35 @@ std::string strideNote(std::size_t stride) {
   return stride == 1 ? std::string() : " (every " + ordinal(stride) + " sample plotted)";
 }
 
-/// Time axis of a log: the file's stamps from the first one, else index / rate.
+/// Time axis of a log: the file's stamps from the first one; without a time column the sample
+/// index, or with --rate the index / rate in s (said as assumed in the label).
 struct TimeAxis {
   std::vector<double> t_s;
   std::string label;
+  /// x of a trace row = its t [s] times this: the online pipeline stamps a log without a time
+  /// column at index / rate (rate_hz, 50 Hz by default), so without --rate x is the index again.
+  double trace_scale = 1.0;
 };
 
-TimeAxis timeAxis(std::span<const Sample> samples, double rate_hz) {
+TimeAxis timeAxis(std::span<const Sample> samples, std::optional<double> rate_hz, double pipeline_rate_hz) {
   TimeAxis a;
   a.t_s.resize(samples.size());
   const bool timed = !samples.empty() && samples.front().has(Channel::time);
   for (std::size_t i = 0; i < samples.size(); ++i) {
     a.t_s[i] = timed ? static_cast<double>(samples[i].t_ns - samples.front().t_ns) * 1e-9
-                     : static_cast<double>(i) / rate_hz;
+               : rate_hz ? static_cast<double>(i) / *rate_hz
+                         : static_cast<double>(i);
   }
-  char buf[96];
-  std::snprintf(buf, sizeof buf, "t [s] (sample index / %g Hz)", rate_hz);
-  a.label = timed ? std::string("t [s] (from the file's time column)") : std::string(buf);
+  if (timed) {
+    a.label = "t [s] (from the file's time column)";
+  } else if (rate_hz) {
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "t [s] = sample index / %g Hz (rate assumed from --rate: no time column)", *rate_hz);
+    a.label = buf;
+  } else {
+    a.label = "sample index (no time column; --rate HZ for seconds)";
+    a.trace_scale = pipeline_rate_hz;
+  }
   return a;
 }
 
@@ -73,7 +87,7 @@ TimeAxis timeAxis(std::span<const Sample> samples, double rate_hz) {
 HtmlTable labTable(const SensorReport& s) {
   HtmlTable t;
   t.caption = std::string(name(s.sensor)) + ": norm mean and std (N-1) of the raw vectors [" +
-              unit(s.sensor) + "] and of the corrected vectors [" + s.radius_unit + "]";
+              unit(s.sensor) + "] and of the corrected vectors [" + (s.radius_unit == "field units" ? std::string("field units, |B| = 1") : s.radius_unit) + "]";
   t.header = {"method", "train mean", "train std", "valid mean", "valid std"};
   const bool truth = !s.methods.empty() && s.methods.front().bias_error.has_value();
   if (truth) {
@@ -111,9 +125,16 @@ struct SensorData {
   std::vector<Vec3> m;
   std::vector<double> t_s;
   std::string unit;
-  std::string radius_unit;
+  std::string radius_unit;   ///< in column names: "g", "uT" or "field_units"
+  std::string radius_label;  ///< in axis labels: "g", "uT" or "field units (|B| = 1)"
   double radius = 1.0;
 };
+
+/// A log longer than this is drawn as faint points over a running median and 5-95 % band (a line
+/// through every noisy sample of a long log is a solid blob); a shorter one as lines.
+constexpr std::size_t kLongLog = 1000;
+/// Windows of the running median of a long log.
+constexpr std::size_t kBandWindows = 200;
 
 Figure normFigure(const std::string& prefix, const SensorData& d, const SensorReport& rep,
                   const std::string& tlabel, std::size_t max_points) {
@@ -122,53 +143,92 @@ Figure normFigure(const std::string& prefix, const SensorData& d, const SensorRe
   f.title = std::string(name(d.sensor)) + ": norm before and after calibration over time";
   f.height = 800;
   f.rows = 2;
-  const std::size_t stride = strideFor(d.m.size(), max_points);
-  Table t;
+  const bool long_log = d.m.size() > kLongLog;
+  const std::size_t stride =
+      thinningStride(d.m.size(), long_log ? std::min(max_points == 0 ? kMaxScatterPoints : max_points, kMaxScatterPoints)
+                                          : max_points);
   std::vector<const MethodResult*> ok;
   for (const MethodResult& m : rep.methods) {
     if (m.fit) ok.push_back(&m);
   }
-  std::vector<std::vector<double>> cols(ok.size());
+  // Every sample's norms (the band is computed from all of them), then every stride-th plotted.
+  std::vector<std::vector<double>> all(ok.size() + 1);
+  for (const Vec3& v : d.m) {
+    all[0].push_back(v.norm());
+    for (std::size_t k = 0; k < ok.size(); ++k) all[k + 1].push_back(ok[k]->fit->cal.correct(v).norm());
+  }
+  std::vector<std::string> names{std::string("raw_norm_") + d.unit};
+  for (const MethodResult* m : ok) names.push_back(std::string(name(m->method)) + "_norm_" + d.radius_unit);
+  Table t;
   std::vector<double> tc;
-  std::vector<double> rc;
-  for (std::size_t i = 0; i < d.m.size(); i += stride) {
-    tc.push_back(d.t_s[i]);
-    rc.push_back(d.m[i].norm());
-    for (std::size_t k = 0; k < ok.size(); ++k) cols[k].push_back(ok[k]->fit->cal.correct(d.m[i]).norm());
-  }
+  for (std::size_t i = 0; i < d.m.size(); i += stride) tc.push_back(d.t_s[i]);
   t.addColumn("t_s", tc);
-  t.addColumn(std::string("raw_norm_") + d.unit, rc);
-  for (std::size_t k = 0; k < ok.size(); ++k) {
-    t.addColumn(std::string(name(ok[k]->method)) + "_norm_" + d.radius_unit, cols[k]);
+  for (std::size_t k = 0; k < all.size(); ++k) {
+    std::vector<double> c;
+    for (std::size_t i = 0; i < d.m.size(); i += stride) c.push_back(all[k][i]);
+    t.addColumn(names[k], c);
   }
-  const std::size_t tab = f.addTable(std::move(t), "",
-                                     std::string(name(d.sensor)) + ": |m| of the raw samples [" +
-                                         d.unit + "] and |A (m - b)| of each calibration [" +
-                                         d.radius_unit + "], t [s]" + strideNote(stride));
+  const std::string what = std::string(name(d.sensor)) + ": |m| of the raw samples [" + d.unit +
+                           "] and |A (m - b)| of each calibration [" + d.radius_label + "], t [s]";
+  const std::size_t tab = f.addTable(std::move(t), "points", what + strideNote(stride));
+  std::size_t band_tab = 0;
+  if (long_log) {
+    Table b;
+    bool first = true;
+    for (std::size_t k = 0; k < all.size(); ++k) {
+      const Band band = runningBand(d.t_s, all[k], kBandWindows);
+      if (first) b.addColumn("t_s", band.t);
+      first = false;
+      b.addColumn(names[k] + "_p05", band.lo);
+      b.addColumn(names[k] + "_median", band.median);
+      b.addColumn(names[k] + "_p95", band.hi);
+    }
+    band_tab = f.addTable(std::move(b), "band",
+                          what + ": per window of " + std::to_string(d.m.size() / kBandWindows) +
+                              " samples, the mean t and the 5 %, 50 % and 95 % quantiles of each norm");
+  }
+  const std::string points = long_log ? "points pt 7 ps 0.25 " : "lines lw 1 ";
+  const double fade = long_log ? 0.75 : 0.0;
   Panel raw;
-  raw.title = "before: |m| of the raw samples" + strideNote(stride);
+  raw.title = "before: |m| of the raw samples" + strideNote(stride) +
+              (long_log ? "; line: running median, band: 5-95 %" : "");
   raw.xlabel = tlabel;
   raw.ylabel = "|m| [" + d.unit + "]";
-  raw.curves.push_back({tab, "1:2", "lines lw 1 lc rgb '#555555'", "raw"});
+  if (long_log) {
+    raw.curves.push_back({band_tab, "1:2:4", "filledcurves fs transparent solid 0.25 noborder lc rgb '#555555'", "5-95 %"});
+  }
+  raw.curves.push_back({tab, "1:2", points + faintColour("#555555", fade), long_log ? "" : "raw"});
+  if (long_log) raw.curves.push_back({band_tab, "1:3", "lines lw 2 lc rgb '#000000'", "raw (median)"});
   Panel after;
-  after.title = "after: |A (m - b)| of each method (radius " + num(d.radius) + " " + d.radius_unit + ")";
+  after.title = "after: |A (m - b)| of each method (radius " + num(d.radius) + " " + d.radius_label + ")" +
+                (long_log ? "; lines: running medians" : "");
   after.xlabel = tlabel;
-  after.ylabel = "|corrected| [" + d.radius_unit + "]";
+  after.ylabel = "|corrected| [" + d.radius_label + "]";
   for (std::size_t k = 0; k < ok.size(); ++k) {
     const std::string mname = name(ok[k]->method);
-    after.curves.push_back({tab, "1:" + std::to_string(k + 3),
-                            "lines lw 1 " + lc(methodColour(mname)),
-                            mname + " (std " + num(ok[k]->train.std, 4) + ")"});
+    const std::string title = mname + " (std " + num(ok[k]->train.std, 4) + ")";
+    after.curves.push_back({tab, "1:" + std::to_string(k + 3), points + faintColour(methodColour(mname), fade),
+                            long_log ? "" : title});
+  }
+  if (long_log) {
+    for (std::size_t k = 0; k < ok.size(); ++k) {
+      const std::string mname = name(ok[k]->method);
+      after.curves.push_back({band_tab, "1:" + std::to_string(3 + 3 * (k + 1)), "lines lw 2 " + lc(methodColour(mname)),
+                              mname + " (std " + num(ok[k]->train.std, 4) + ")"});
+    }
   }
   after.functions.push_back({num(d.radius, 12), "lines dt 2 lw 1.5 lc rgb '#000000'", "radius"});
   f.panels = {raw, after};
   f.caption = "Top: the length of every raw " + std::string(name(d.sensor)) +
               " sample over time. Bottom: the length after each method's calibration; a good "
-              "calibration keeps it at the radius (dashed) whatever the orientation.";
+              "calibration keeps it at the radius (dashed) whatever the orientation." +
+              (long_log ? " A long log: the samples are faint points (at most " + std::to_string(kMaxScatterPoints) +
+                              "), the lines are running medians over " + std::to_string(kBandWindows) +
+                              " windows of all samples, the grey band holds 90 % of the raw norms."
+                        : std::string());
   return f;
 }
 
-/// Histogram counts with the normal of the same mean and std, as expected counts per bin.
 void histColumns(std::span<const double> x, const Histogram& h, std::vector<double>& count,
                  std::vector<double>& normal) {
   const NormStats s = scalarStats(x);
@@ -236,7 +296,7 @@ Figure histFigure(const std::string& prefix, const SensorData& d, const SensorRe
   }
   Panel p1;
   p1.title = "after: |A (m - b)| per method (the central 99.8 %)";
-  p1.xlabel = "|corrected| [" + d.radius_unit + "]";
+  p1.xlabel = "|corrected| [" + d.radius_label + "]";
   p1.ylabel = "samples per bin";
   if (!ok.empty() && hi > lo) {
     Table tc;
@@ -417,8 +477,6 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
   Figure f;
   f.name = prefix + "online_" + sensor;
   f.title = sensor + ": online estimate over time with its ±2σ band and the coverage";
-  f.height = 800;
-  f.rows = 2;
   Table t;
   std::vector<double> tt;
   std::array<std::vector<double>, 3> b;
@@ -426,8 +484,10 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
   std::vector<double> cov;
   std::vector<double> state;
   std::vector<double> n;
-  double lo = std::numeric_limits<double>::infinity();
-  double hi = -lo;
+  std::array<double, 3> lo_axis;
+  lo_axis.fill(std::numeric_limits<double>::infinity());
+  std::array<double, 3> hi_axis;
+  hi_axis.fill(-std::numeric_limits<double>::infinity());
   std::array<std::size_t, 3> inside{};
   for (const TraceRow* r : rows) {
     tt.push_back(r->t_s);
@@ -441,21 +501,21 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
     n.push_back(r->samples);
     if (r->state == "calibrated") {
       for (std::size_t i = 0; i < 3; ++i) {
-        lo = std::min(lo, r->b[i] - 2.0 * r->b_std[i]);
-        hi = std::max(hi, r->b[i] + 2.0 * r->b_std[i]);
+        lo_axis[i] = std::min(lo_axis[i], r->b[i] - 2.0 * r->b_std[i]);
+        hi_axis[i] = std::max(hi_axis[i], r->b[i] + 2.0 * r->b_std[i]);
         if (truth && std::abs(r->b[i] - (*truth)(static_cast<int>(i))) <= 2.0 * r->b_std[i]) ++inside[i];
       }
       if (truth) ++summary.judged;
     }
   }
-  if (!std::isfinite(lo) && !rows.empty()) {
+  if (!std::isfinite(lo_axis[0]) && !rows.empty()) {
     // Never calibrated: the range of the second half of the converging estimate.
     const double t_mid = 0.5 * (rows.front()->t_s + rows.back()->t_s);
     for (const TraceRow* r : rows) {
       if (r->state == "collecting" || r->t_s < t_mid) continue;
       for (std::size_t i = 0; i < 3; ++i) {
-        lo = std::min(lo, r->b[i] - 2.0 * r->b_std[i]);
-        hi = std::max(hi, r->b[i] + 2.0 * r->b_std[i]);
+        lo_axis[i] = std::min(lo_axis[i], r->b[i] - 2.0 * r->b_std[i]);
+        hi_axis[i] = std::max(hi_axis[i], r->b[i] + 2.0 * r->b_std[i]);
       }
     }
   }
@@ -473,31 +533,35 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
                                          "] and its 1-sigma std (empty while collecting), sphere "
                                          "coverage [%], state (0 collecting, 1 converging, 2 "
                                          "calibrated), samples applied");
-  Panel pb;
-  pb.title = "bias b with ±2σ band" + std::string(truth ? " (dashed: truth)" : "");
-  pb.xlabel = tlabel;
-  pb.ylabel = "b [" + u + "]";
-  pb.set.push_back("set key outside right");
-  if (std::isfinite(lo) && hi > lo) {
-    double l = lo;
-    double h = hi;
-    if (truth) {
-      l = std::min(l, truth->minCoeff());
-      h = std::max(h, truth->maxCoeff());
-    }
-    const double pad = 0.15 * (h - l);
-    pb.set.push_back("set yrange [" + num(l - pad, 10) + ":" + num(h + pad, 10) + "]");
-  }
+  // One panel per axis (three overlapping bands would merge into one grey block), each scaled to
+  // its own axis's calibrated estimate and truth, then the coverage.
+  f.rows = 4;
+  f.height = 1150;
   for (int i = 0; i < 3; ++i) {
-    const std::size_t bc = 2 + static_cast<std::size_t>(i);
-    const std::size_t sc = 5 + static_cast<std::size_t>(i);
-    pb.curves.push_back({tab, "1:(" + col(bc) + "-2*" + col(sc) + "):(" + col(bc) + "+2*" + col(sc) + ")",
-                         "filledcurves fs transparent solid 0.2 noborder " + lc(kAxisColour[i]),
-                         std::string("b") + kAxis[i] + " ±2σ"});
-    pb.curves.push_back({tab, "1:" + std::to_string(bc), "lines lw 1.5 " + lc(kAxisColour[i]), std::string("b") + kAxis[i]});
-    if (truth) {
-      pb.functions.push_back({num((*truth)(i), 12), "lines dt 2 lw 1 " + lc(kAxisColour[i]), ""});
+    const auto ui = static_cast<std::size_t>(i);
+    Panel pb;
+    pb.title = std::string("b") + kAxis[i] + " with its ±2σ band" + (truth ? " (dashed: truth)" : "");
+    pb.xlabel = tlabel;
+    pb.ylabel = std::string("b") + kAxis[i] + " [" + u + "]";
+    pb.set.push_back(kKeyOutsideRight);
+    if (std::isfinite(lo_axis[ui]) && hi_axis[ui] > lo_axis[ui]) {
+      double l = lo_axis[ui];
+      double h = hi_axis[ui];
+      if (truth) {
+        l = std::min(l, (*truth)(i));
+        h = std::max(h, (*truth)(i));
+      }
+      const double pad = 0.15 * (h - l);
+      pb.set.push_back("set yrange [" + num(l - pad, 10) + ":" + num(h + pad, 10) + "]");
     }
+    const std::size_t bc = 2 + ui;
+    const std::size_t sc = 5 + ui;
+    pb.curves.push_back({tab, "1:(" + col(bc) + "-2*" + col(sc) + "):(" + col(bc) + "+2*" + col(sc) + ")",
+                         "filledcurves fs transparent solid 0.25 noborder " + lc(kAxisColour[i]), "±2σ"});
+    pb.curves.push_back({tab, "1:" + std::to_string(bc), "lines lw 1.5 " + lc(kAxisColour[i]), std::string("b") + kAxis[i]});
+    if (truth) pb.functions.push_back({num((*truth)(i), 12), "lines dt 2 lw 1.5 " + lc(kAxisColour[i]), "truth"});
+    markRestarts(pb, restarts, i == 0);
+    f.panels.push_back(pb);
   }
   Panel pc;
   pc.title = "coverage of the sphere of directions, and the estimator's state";
@@ -505,13 +569,12 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
   pc.ylabel = "coverage [%]";
   pc.set.push_back("set yrange [0:105]");
   pc.set.push_back("set y2range [-0.2:2.2]");
-  pc.set.push_back("set y2tics ('collecting' 0, 'converging' 1, 'calibrated' 2)");
-  pc.set.push_back("set key bottom right");
+  pc.set.push_back("set y2tics ('collecting' 0, 'converging' 1, 'calibrated' 2)");  // key below: y2 labels on the right
   pc.curves.push_back({tab, "1:8", "lines lw 2 lc rgb '#000000'", "coverage"});
   pc.curves.push_back({tab, "1:9", "steps lw 1.5 lc rgb '#ff7f0e' axes x1y2", "state (right axis)"});
-  markRestarts(pb, restarts, true);
   markRestarts(pc, restarts, false);
-  f.panels = {pb, pc};
+  f.panels.push_back(pc);
+  alignPanels(f);
   f.caption = "The online estimator's bias estimate as it runs through the log, with a band of "
               "two of its own standard deviations; below, the fraction of the sphere of corrected "
               "directions seen so far, and when the estimate was accepted (calibrated)." +
@@ -526,8 +589,6 @@ Figure onlineGyroFigure(const std::string& prefix, const std::vector<const Trace
   Figure f;
   f.name = prefix + "online_gyro";
   f.title = "gyro: online bias and scale over time with their ±2σ bands";
-  f.height = 800;
-  f.rows = 2;
   Table t;
   std::vector<double> tt;
   std::array<std::vector<double>, 12> c;
@@ -552,27 +613,61 @@ Figure onlineGyroFigure(const std::string& prefix, const std::vector<const Trace
   const std::size_t tab = f.addTable(std::move(t), "",
                                      "online gyro filter over time: t [s], bias [deg/s], its std, "
                                      "scale factor [1] (true rate = (reading - bias) / scale), its std");
-  Panel pb;
-  pb.title = "gyro bias with ±2σ band";
-  pb.xlabel = tlabel;
-  pb.ylabel = "bias [deg/s]";
-  pb.set.push_back("set key outside right");
-  Panel ps;
-  ps.title = "gyro scale factor with ±2σ band";
-  ps.xlabel = tlabel;
-  ps.ylabel = "scale [1]";
-  ps.set.push_back("set key outside right");
-  for (int i = 0; i < 3; ++i) {
-    const std::size_t bc = 2 + static_cast<std::size_t>(i);
-    const std::size_t sc = 8 + static_cast<std::size_t>(i);
-    pb.curves.push_back({tab, "1:(" + col(bc) + "-2*" + col(bc + 3) + "):(" + col(bc) + "+2*" + col(bc + 3) + ")",
-                         "filledcurves fs transparent solid 0.2 noborder " + lc(kAxisColour[i]), ""});
-    pb.curves.push_back({tab, "1:" + std::to_string(bc), "lines lw 1.5 " + lc(kAxisColour[i]), std::string("b") + kAxis[i]});
-    ps.curves.push_back({tab, "1:(" + col(sc) + "-2*" + col(sc + 3) + "):(" + col(sc) + "+2*" + col(sc + 3) + ")",
-                         "filledcurves fs transparent solid 0.2 noborder " + lc(kAxisColour[i]), ""});
-    ps.curves.push_back({tab, "1:" + std::to_string(sc), "lines lw 1.5 " + lc(kAxisColour[i]), std::string("s") + kAxis[i]});
+  // One panel per axis and quantity (bias left, scale right), each scaled to the estimate once the
+  // filter settled: the first 10 % of its run (the start-up transient, where σ is large) would
+  // otherwise set the scale and hide the drift.
+  double t_first = kNaN;
+  for (const TraceRow* r : rows) {
+    if (r->state == "estimating") {
+      t_first = r->t_s;
+      break;
+    }
   }
-  f.panels = {pb, ps};
+  const double t_settled = std::isfinite(t_first) && !rows.empty()
+                               ? t_first + 0.1 * (rows.back()->t_s - t_first)
+                               : -std::numeric_limits<double>::infinity();
+  const auto settledRange = [&](std::size_t value, std::size_t sd) -> std::string {
+    double l = std::numeric_limits<double>::infinity();
+    double h = -l;
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      if (rows[k]->state != "estimating" || rows[k]->t_s < t_settled) continue;
+      const double v = c[value][k];
+      const double w = std::isfinite(c[sd][k]) ? 2.0 * c[sd][k] : 0.0;
+      if (!std::isfinite(v)) continue;
+      l = std::min(l, v - w);
+      h = std::max(h, v + w);
+    }
+    if (!std::isfinite(l) || !(h > l)) return {};
+    const double pad = 0.15 * (h - l);
+    return "set yrange [" + num(l - pad, 10) + ":" + num(h + pad, 10) + "]";
+  };
+  f.rows = 3;
+  f.cols = 2;
+  f.width = 1200;
+  f.height = 1000;
+  for (int i = 0; i < 3; ++i) {
+    const auto ui = static_cast<std::size_t>(i);
+    const std::size_t bc = 2 + ui;
+    const std::size_t sc = 8 + ui;
+    Panel pb;
+    pb.title = std::string("bias ") + kAxis[i] + " with ±2σ (scaled to the settled estimate)";
+    pb.xlabel = tlabel;
+    pb.ylabel = std::string("b") + kAxis[i] + " [deg/s]";
+    if (std::string r = settledRange(ui, 3 + ui); !r.empty()) pb.set.push_back(r);
+    pb.curves.push_back({tab, "1:(" + col(bc) + "-2*" + col(bc + 3) + "):(" + col(bc) + "+2*" + col(bc + 3) + ")",
+                         "filledcurves fs transparent solid 0.25 noborder " + lc(kAxisColour[i]), "±2σ"});
+    pb.curves.push_back({tab, "1:" + std::to_string(bc), "lines lw 1.5 " + lc(kAxisColour[i]), std::string("b") + kAxis[i]});
+    Panel ps;
+    ps.title = std::string("scale ") + kAxis[i] + " with ±2σ";
+    ps.xlabel = tlabel;
+    ps.ylabel = std::string("s") + kAxis[i] + " [1]";
+    if (std::string r = settledRange(6 + ui, 9 + ui); !r.empty()) ps.set.push_back(r);
+    ps.curves.push_back({tab, "1:(" + col(sc) + "-2*" + col(sc + 3) + "):(" + col(sc) + "+2*" + col(sc + 3) + ")",
+                         "filledcurves fs transparent solid 0.25 noborder " + lc(kAxisColour[i]), "±2σ"});
+    ps.curves.push_back({tab, "1:" + std::to_string(sc), "lines lw 1.5 " + lc(kAxisColour[i]), std::string("s") + kAxis[i]});
+    f.panels.push_back(pb);
+    f.panels.push_back(ps);
+  }
   f.caption = "The online gyro filter (attitude, bias, per-axis scale), started once the "
               "accelerometer (and magnetometer) calibrations were accepted.";
   return f;
@@ -738,6 +833,10 @@ Result<Section, std::string> samplesSection(const std::string& path, const hw::S
   sec.addFile(prefix + "trace.csv", trace.str(),
               "the online trace ('imucal calibrate --method online --trace'), every " +
                   std::to_string(cs.trace_every) + " samples");
+  sec.addFile(prefix + "trace.csv.meta.json",
+              csvMetaFile(prefix + "trace.csv", "imucal report (the online pipeline's trace)", traceColumns(), kTraceNotes)
+                  .text,
+              "trace.csv's columns and units (imucal.csv-meta/1)");
   sec.html().paragraph(path + ": " + std::to_string(log.samples.size()) + " samples; " +
                        log.drops.summary() + (valid ? "; validation: " + o.validate + ", " +
                                                           std::to_string(valid->samples.size()) + " samples"
@@ -756,7 +855,7 @@ Result<Section, std::string> samplesSection(const std::string& path, const hw::S
     sec.html().table(gt);
   }
 
-  const TimeAxis ta = timeAxis(log.samples, rate);
+  const TimeAxis ta = timeAxis(log.samples, o.rate_hz, rate);
   std::map<std::string, std::string> units{{"accel", "g"}, {"mag", "uT"}, {"gyro", "deg/s"}};
   std::map<std::string, Vec3> truth_b;
   for (const SensorReport& sr : rep.sensors) {
@@ -765,6 +864,7 @@ Result<Section, std::string> samplesSection(const std::string& path, const hw::S
     d.unit = unit(sr.sensor);
     d.radius = sr.radius;
     d.radius_unit = sr.radius_unit == "field units" ? "field_units" : sr.radius_unit;
+    d.radius_label = sr.radius_unit == "field units" ? "field units (|B| = 1)" : sr.radius_unit;
     for (std::size_t i = 0; i < log.samples.size(); ++i) {
       if (!log.samples[i].has(channelOf(sr.sensor))) continue;
       d.m.push_back(log.samples[i].vec(sr.sensor));
@@ -793,6 +893,9 @@ Result<Section, std::string> samplesSection(const std::string& path, const hw::S
   auto rows = readTrace(tin, "online trace");
   sec.html().heading(3, "Online estimators");
   if (rows) {
+    if (ta.trace_scale != 1.0) {
+      for (TraceRow& r : rows.value()) r.t_s *= ta.trace_scale;
+    }
     addOnline(sec, prefix, rows.value(), units, truth_b, ta.label);
   } else {
     sec.html().paragraph("no online trace: " + rows.error());
@@ -845,6 +948,12 @@ Result<GyroLog, std::string> gyroLog(const std::string& path, const hw::SampleLo
   return g;
 }
 
+/// The time axis of a gyro figure: seconds, and where they come from unless the file's stamps.
+std::string gyroTimeLabel(const GyroLog& g) {
+  if (g.rate_source.rfind("the file's time stamps", 0) == 0) return "t [s] (from the file's time column)";
+  return "t [s] = sample index / " + num(1.0 / g.dt_s, 6) + " Hz (" + g.rate_source + ")";
+}
+
 std::string axisCell(const std::array<bool, 3>& axes, std::size_t i, const std::optional<double>& v, int prec = 6) {
   return axes[i] && v ? num(*v, prec) : "-";
 }
@@ -856,7 +965,13 @@ Figure gyroRateFigure(const std::string& prefix, const GyroLog& g, const GyroDri
   f.title = "gyro: rate and bias (moving mean) over time";
   f.height = drift ? 800 : 500;
   f.rows = drift ? 2 : 1;
-  const std::size_t stride = strideFor(g.rate_dps.size(), max_points);
+  // A long log as faint points (at most kMaxScatterPoints), so that the moving mean below, not
+  // a solid blob of noise, carries the eye; a short one as lines.
+  const bool long_log = g.rate_dps.size() > kLongLog;
+  const std::size_t stride =
+      thinningStride(g.rate_dps.size(), long_log ? std::min(max_points == 0 ? kMaxScatterPoints : max_points,
+                                                            kMaxScatterPoints)
+                                                 : max_points);
   Table tr;
   std::vector<double> t;
   std::array<std::vector<double>, 3> r;
@@ -869,10 +984,14 @@ Figure gyroRateFigure(const std::string& prefix, const GyroLog& g, const GyroDri
   const std::size_t t0 = f.addTable(std::move(tr), "rate", "gyro rate as read: t [s], gx, gy, gz [deg/s]" + strideNote(stride));
   Panel p0;
   p0.title = "rate as read" + strideNote(stride);
-  p0.xlabel = "t [s]";
+  p0.xlabel = gyroTimeLabel(g);
   p0.ylabel = "rate [deg/s]";
   for (std::size_t i = 0; i < 3; ++i) {
-    if (g.axes[i]) p0.curves.push_back({t0, "1:" + std::to_string(i + 2), "lines lw 1 " + lc(kAxisColour[i]), std::string("g") + kAxis[i]});
+    if (g.axes[i]) {
+      p0.curves.push_back({t0, "1:" + std::to_string(i + 2),
+                           long_log ? "points pt 7 ps 0.25 " + faintColour(kAxisColour[i], 0.6) : "lines lw 1 " + lc(kAxisColour[i]),
+                           std::string("g") + kAxis[i]});
+    }
   }
   f.panels.push_back(p0);
   if (drift) {
@@ -886,7 +1005,7 @@ Figure gyroRateFigure(const std::string& prefix, const GyroLog& g, const GyroDri
     const std::size_t t1 = f.addTable(std::move(tb), "moving_mean", "gyro bias over time: centre of each moving-mean window t [s], mean rate per axis [deg/s]");
     Panel p1;
     p1.title = "bias: moving mean of the rate";
-    p1.xlabel = "t [s]";
+    p1.xlabel = gyroTimeLabel(g);
     p1.ylabel = "bias [deg/s]";
     for (std::size_t i = 0; i < 3; ++i) {
       if (g.axes[i]) p1.curves.push_back({t1, "1:" + std::to_string(i + 2), "linespoints pt 7 ps 0.4 lw 1.5 " + lc(kAxisColour[i]), std::string("bias ") + kAxis[i]});
@@ -912,7 +1031,7 @@ Figure gyroDriftFigure(const std::string& prefix, const GyroLog& g, const GyroDr
   }
   const std::size_t tab = f.addTable(std::move(t), "", "integral of (rate - reference bias) dt at the moving-mean times: t [s], angle per axis [deg]");
   Panel p;
-  p.xlabel = "t [s]";
+  p.xlabel = gyroTimeLabel(g);
   p.ylabel = "integrated angle [deg]";
   for (std::size_t i = 0; i < 3; ++i) {
     if (!g.axes[i]) continue;
@@ -926,10 +1045,15 @@ Figure gyroDriftFigure(const std::string& prefix, const GyroLog& g, const GyroDr
   return f;
 }
 
+/// The decades of cluster time a slope line of the Allan plot needs (see allanFigure): the -1/2
+/// line the whole log's, the +1/2 line those past the bias-instability minimum.
+constexpr double kSlopeDecades = 1.0;
+constexpr double kRiseDecades = 0.5;
+
 Figure allanFigure(const std::string& prefix, const GyroLog& g, const AllanDeviation& a, const NoiseCoefficients& c) {
   Figure f;
   f.name = prefix + "gyro_allan";
-  f.title = "gyro: overlapping Allan deviation (log-log) with the -1/2 and +1/2 slopes";
+  f.title = "gyro: overlapping Allan deviation (log-log)";
   f.height = 650;
   Table t;
   t.addColumn("tau_s", a.tau_s);
@@ -949,14 +1073,12 @@ Figure allanFigure(const std::string& prefix, const GyroLog& g, const AllanDevia
   p.ylabel = "Allan deviation [deg/s]";
   p.logx = true;
   p.logy = true;
-  p.set.push_back("set key bottom left");
   p.set.push_back("set grid mxtics mytics");
   p.set.push_back("set mxtics 10; set mytics 10");
   // Reference lines: through the angle random walk (mean of the axes that show one) or through
   // the first point; through the rate random walk or the last point.
   double arw_sum = 0.0;
   int arw_n = 0;
-  double rrw_sum = 0.0;
   int rrw_n = 0;
   double first = 0.0;
   double last = 0.0;
@@ -971,7 +1093,6 @@ Figure allanFigure(const std::string& prefix, const GyroLog& g, const AllanDevia
       ++arw_n;
     }
     if (c.rrw_deg_per_h_per_sqrt_h[i]) {
-      rrw_sum += *c.rrw_deg_per_h_per_sqrt_h[i];
       ++rrw_n;
     }
   }
@@ -980,24 +1101,54 @@ Figure allanFigure(const std::string& prefix, const GyroLog& g, const AllanDevia
     p.curves.push_back({tab, "1:" + std::to_string(2 + 3 * i) + ":" + std::to_string(3 + 3 * i) + ":" + std::to_string(4 + 3 * i),
                         "yerrorlines pt 7 ps 0.5 lw 1.5 " + lc(kAxisColour[i]), std::string("adev ") + kAxis[i]});
   }
+  std::string no_lines;
   if (axes > 0) {
     const double tau0 = a.tau_s.front();
     const double tau1 = a.tau_s.back();
-    if (arw_n > 0) {
+    const double decades = std::log10(tau1 / tau0);
+    // A slope line says "this region falls (rises) as 1/sqrt(tau)": meaningful only over enough
+    // cluster times. The -1/2 line (white noise, the shortest tau) needs the log's tau to span a
+    // decade; the +1/2 line (rate random walk, the longest tau) a fitted +1/2 region and half a
+    // decade of tau beyond the bias-instability minimum (or two decades of tau when there is no
+    // minimum): a line through the last points of a short log means nothing.
+    // The axes whose fitted +1/2 region is seen past their own minimum (the mean K of those).
+    double rise_sum = 0.0;
+    int rise_n = 0;
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (!g.axes[i] || !c.rrw_deg_per_h_per_sqrt_h[i]) continue;
+      const bool seen = c.bias_instability_tau_s[i] ? std::log10(tau1 / *c.bias_instability_tau_s[i]) >= kRiseDecades
+                                                    : decades >= 2.0 * kSlopeDecades;
+      if (seen) {
+        rise_sum += *c.rrw_deg_per_h_per_sqrt_h[i];
+        ++rise_n;
+      }
+    }
+    const bool arw_ok = decades >= kSlopeDecades;
+    const bool rrw_ok = rise_n > 0;
+    if (arw_ok && arw_n > 0) {
       const double n_dps = arw_sum / arw_n / kSqrtSecondsPerHour;  // deg/sqrt(h) -> deg/sqrt(s)
       p.functions.push_back({num(n_dps, 10) + "/sqrt(x)", "lines dt 2 lw 2 lc rgb '#000000'",
                              "slope -1/2: angle random walk N = " + num(arw_sum / arw_n, 4) + " deg/sqrt(h)"});
-    } else {
+    } else if (arw_ok) {
       p.functions.push_back({num(first / axes * std::sqrt(tau0), 10) + "/sqrt(x)", "lines dt 2 lw 2 lc rgb '#000000'",
                              "slope -1/2 (through the first point; no -1/2 region found)"});
     }
-    if (rrw_n > 0) {
-      const double k = rrw_sum / rrw_n / 216000.0;  // deg/h/sqrt(h) -> deg/s/sqrt(s)
+    if (rrw_ok) {
+      const double k = rise_sum / rise_n / 216000.0;  // deg/h/sqrt(h) -> deg/s/sqrt(s)
       p.functions.push_back({num(k, 10) + "*sqrt(x/3)", "lines dt 4 lw 2 lc rgb '#7f7f7f'",
-                             "slope +1/2: rate random walk K = " + num(rrw_sum / rrw_n, 4) + " deg/h/sqrt(h)"});
-    } else {
-      p.functions.push_back({num(last / axes / std::sqrt(tau1), 10) + "*sqrt(x)", "lines dt 4 lw 2 lc rgb '#7f7f7f'",
-                             "slope +1/2 (through the last point; no +1/2 region found)"});
+                             "slope +1/2: rate random walk K = " + num(rise_sum / rise_n, 4) + " deg/h/sqrt(h)" +
+                                 (rise_n < rrw_n ? " (" + std::to_string(rise_n) + " of the axes)" : "")});
+    }
+    const std::string span = "tau " + num(tau0, 3) + " - " + num(tau1, 3) + " s";
+    if (!arw_ok) no_lines += "no -1/2 line: the cluster times (" + span + ") span less than a decade";
+    if (!rrw_ok) {
+      if (!no_lines.empty()) no_lines += "; ";
+      no_lines += rrw_n == 0 ? "no +1/2 line: no rising +1/2 region (" + span + ")"
+                             : "no +1/2 line: the cluster times (" + span + ") reach less than half a decade past the minimum";
+    }
+    if (!no_lines.empty()) {
+      // Under the title, off the data (a double-quoted gnuplot string: \n is a line break).
+      p.set.push_back("set title \"" + f.title + "\\n" + no_lines + "\"");
     }
     p.set.push_back("set xrange [" + num(tau0 / 1.5, 8) + ":" + num(tau1 * 1.5, 8) + "]");
     double ymin = std::numeric_limits<double>::infinity();
@@ -1014,7 +1165,9 @@ Figure allanFigure(const std::string& prefix, const GyroLog& g, const AllanDevia
   f.panels = {p};
   f.caption = "Allan deviation per axis with its confidence interval. White rate noise (angle "
               "random walk) falls with slope -1/2, a rate random walk rises with slope +1/2; the "
-              "flat minimum between them is the bias instability (0.664 B).";
+              "flat minimum between them is the bias instability (0.664 B). A slope line is drawn "
+              "only where the cluster times span a decade for it." +
+              (no_lines.empty() ? std::string() : " Here: " + no_lines + ".");
   return f;
 }
 
@@ -1046,7 +1199,7 @@ Figure gyroScaleFigure(const std::string& prefix, const GyroLog& g, const GyroSc
   const std::size_t ti = f.addTable(std::move(tab), "", "t [s], rate per axis [deg/s], integral of (rate - static bias) dt per axis [deg]" + strideNote(stride));
   Panel p0;
   p0.title = "rate; grey: static segments; labels: K of each rotation";
-  p0.xlabel = "t [s]";
+  p0.xlabel = gyroTimeLabel(g);
   p0.ylabel = "rate [deg/s]";
   int obj = 1;
   for (const SignalSegment& s : r.segmentation.segments) {
@@ -1064,7 +1217,7 @@ Figure gyroScaleFigure(const std::string& prefix, const GyroLog& g, const GyroSc
   }
   Panel p1;
   p1.title = "integrated angle with the static bias removed";
-  p1.xlabel = "t [s]";
+  p1.xlabel = gyroTimeLabel(g);
   p1.ylabel = "angle [deg]";
   for (std::size_t i = 0; i < 3; ++i) {
     if (g.axes[i]) p1.curves.push_back({ti, "1:" + std::to_string(5 + i), "lines lw 2 " + lc(kAxisColour[i]), std::string("angle ") + kAxis[i]});

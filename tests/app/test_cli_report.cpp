@@ -11,6 +11,8 @@
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <sstream>
+#include <algorithm>
 #include <set>
 #include <string>
 #include <vector>
@@ -135,7 +137,7 @@ TEST_F(CliReport, SimulatedSessionGivesEveryFigureAsValidPngSvgAndAPageOfExistin
   for (const char* m : {">naive<", ">lab<", ">mle<", ">online<"}) EXPECT_NE(html.find(m), std::string::npos) << m;
   // The lab iterations' data: 20 iterations, the step shrinking.
   const std::string lab = readFile(rep / "lab_iterations_mag.csv");
-  EXPECT_EQ(std::count(lab.begin(), lab.end(), '\n'), 1 + 1 + 20);  // comment, header, 20 rows
+  EXPECT_EQ(std::count(lab.begin(), lab.end(), '\n'), 1 + 20);  // header, 20 rows (no # line)
 }
 
 TEST_F(CliReport, OnlineTraceOfCalibrateGivesTheOnlineFigures) {
@@ -233,6 +235,120 @@ TEST_F(CliReport, AFailedWriteNamesTheFileAndTheReason) {
   EXPECT_NE(r.err.find(std::string(".csv: ") + std::strerror(EFBIG)), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find("gnuplot"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(file("rep") / "index.html"));
+}
+
+// --- the look of the figures (issue 20, item 8) ---------------------------------------------
+
+/// The PNG half of a figure's script (the SVG half repeats it), cut into its `plot` commands.
+std::vector<std::string> plotCommands(const std::string& gp) {
+  const std::string png = gp.substr(0, gp.find(".svg'"));
+  std::vector<std::string> out;
+  for (std::size_t at = png.find("\nplot "); at != std::string::npos; at = png.find("\nplot ", at + 1)) {
+    const std::size_t end = png.find("\nset ", at + 1);
+    out.push_back(png.substr(at + 1, end == std::string::npos ? std::string::npos : end - at - 1));
+  }
+  return out;
+}
+
+std::size_t dataRows(const fs::path& csv) {
+  const std::string t = readFile(csv);
+  const auto lines = static_cast<std::size_t>(std::count(t.begin(), t.end(), '\n'));
+  return lines == 0 ? 0 : lines - 1;
+}
+
+TEST_F(CliReport, LongLogNormIsAtMost4000FaintPointsOverARunningMedian) {
+  const fs::path s = file("long.csv");
+  ASSERT_EQ(run({"simulate", "--case", "lab", "--samples", "20000", "--seed", "5", "--out", s.string()}).exit_code, 0);
+  const fs::path rep = file("rep");
+  const RunResult r = run({"report", s.string(), "--sensor", "accel", "--out", rep.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // 20000 samples: every 5th plotted as points (4000), and 200 windows of 100 samples summarised.
+  ASSERT_TRUE(fs::exists(rep / "norm_accel_points.csv"));
+  EXPECT_LE(dataRows(rep / "norm_accel_points.csv"), 4000U);
+  EXPECT_EQ(dataRows(rep / "norm_accel_band.csv"), 200U);
+  const std::string gp = readFile(rep / "norm_accel.gp");
+  EXPECT_NE(gp.find("'norm_accel_points.csv' skip 1 using 1:2 with points"), std::string::npos) << gp;
+  EXPECT_NE(gp.find("'norm_accel_band.csv' skip 1 using 1:3 with lines"), std::string::npos) << gp;
+  EXPECT_NE(gp.find("every 5th sample plotted"), std::string::npos);
+  // A short log is still drawn as lines of every sample, in one table.
+  const fs::path s2 = file("short.csv");
+  ASSERT_EQ(run({"simulate", "--case", "lab", "--samples", "600", "--seed", "5", "--out", s2.string()}).exit_code, 0);
+  const fs::path rep2 = file("rep2");
+  ASSERT_EQ(run({"report", s2.string(), "--sensor", "accel", "--out", rep2.string()}).exit_code, 0);
+  EXPECT_EQ(dataRows(rep2 / "norm_accel.csv"), 600U);
+  EXPECT_NE(readFile(rep2 / "norm_accel.gp").find("using 1:2 with lines"), std::string::npos);
+}
+
+TEST_F(CliReport, KeysSitOutsideThePlotAreaAndOnlineBandsHaveAPanelPerAxis) {
+  const fs::path s = file("session.csv");
+  ASSERT_EQ(run({"simulate", "--case", "lab", "--path", "smooth", "--samples", "1500", "--seed", "9",
+                 "--out", s.string()}).exit_code, 0);
+  const fs::path g = file("still.csv");
+  ASSERT_EQ(run({"simulate", "--case", "stationary", "--duration", "60", "--rate", "50", "--seed", "9",
+                 "--out", g.string()}).exit_code, 0);
+  const fs::path rep = file("rep");
+  const RunResult r = run({"report", s.string(), g.string(), "--out", rep.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::regex inside("set key (inside|(top|bottom|center) (left|right|center))");
+  std::size_t scripts = 0;
+  for (const auto& e : fs::directory_iterator(rep)) {
+    if (e.path().extension() != ".gp") continue;
+    ++scripts;
+    const std::string gp = readFile(e.path());
+    EXPECT_FALSE(std::regex_search(gp, inside)) << e.path().filename() << ": a key inside the plot area";
+    for (const std::string& p : plotCommands(gp)) EXPECT_FALSE(p.empty());
+  }
+  EXPECT_GE(scripts, 12U);
+  // The online bias: one panel per axis (one band each), then the coverage.
+  for (const char* fig : {"session-online_accel.gp", "session-online_mag.gp"}) {
+    const std::vector<std::string> plots = plotCommands(readFile(rep / fig));
+    ASSERT_EQ(plots.size(), 4U) << fig;
+    for (std::size_t i = 0; i < 3; ++i) {
+      const std::string& p = plots[i];
+      std::size_t bands = 0;
+      for (std::size_t at = p.find("filledcurves"); at != std::string::npos; at = p.find("filledcurves", at + 1)) ++bands;
+      EXPECT_EQ(bands, 1U) << fig << " panel " << i << ":\n" << p;
+    }
+  }
+  // The online gyro: bias and scale of each axis in a panel of its own.
+  EXPECT_EQ(plotCommands(readFile(rep / "session-online_gyro.gp")).size(), 6U);
+}
+
+TEST_F(CliReport, AnAllanPlotOfA10sLogDrawsNoRateRandomWalkLine) {
+  const fs::path g = file("ten.csv");
+  ASSERT_EQ(run({"simulate", "--case", "stationary", "--duration", "10", "--rate", "100", "--seed", "4",
+                 "--out", g.string()}).exit_code, 0);
+  const fs::path rep = file("rep");
+  const RunResult r = run({"report", g.string(), "--out", rep.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string gp = readFile(rep / "gyro_allan.gp");
+  EXPECT_EQ(gp.find("slope +1/2"), std::string::npos) << "a +1/2 line on a 10 s log:\n" << gp;
+  EXPECT_NE(gp.find("no +1/2 line"), std::string::npos) << "the figure does not say why there is no +1/2 line";
+  // The white noise is seen over the 2.5 decades of tau of 10 s at 100 Hz: its -1/2 line stays.
+  EXPECT_NE(gp.find("slope -1/2"), std::string::npos);
+}
+
+TEST_F(CliReport, FieldUnitsAndAFileWithoutTimeAreSaidInTheLabels) {
+  const fs::path s = file("lab.csv");
+  ASSERT_EQ(run({"simulate", "--case", "lab", "--samples", "800", "--seed", "6", "--out", s.string()}).exit_code, 0);
+  // The same samples without their time column (a free-running log).
+  std::ifstream in(s);
+  std::ostringstream untimed;
+  for (std::string line; std::getline(in, line);) untimed << line.substr(line.find(',') + 1) << '\n';
+  const fs::path u = file("untimed.csv");
+  writeFile(u, untimed.str());
+  const fs::path rep = file("rep");
+  ASSERT_EQ(run({"report", u.string(), "--sensor", "mag", "--out", rep.string()}).exit_code, 0);
+  const std::string gp = readFile(rep / "norm_mag.gp");
+  EXPECT_NE(gp.find("set xlabel 'sample index (no time column; --rate HZ for seconds)'"), std::string::npos) << gp;
+  EXPECT_EQ(gp.find("/ 50 Hz"), std::string::npos) << "an assumed rate nobody gave";
+  EXPECT_NE(gp.find("field units (|B| = 1)"), std::string::npos);
+  EXPECT_FALSE(std::regex_search(gp, std::regex("set (x|y)label '[^']*field_units"))) << gp;
+  EXPECT_NE(readFile(rep / "norm_mag.csv").find("mle_norm_field_units"), std::string::npos) << "column names keep their unit";
+  EXPECT_NE(readFile(rep / "online_mag.gp").find("set xlabel 'sample index"), std::string::npos);
+  const fs::path rep2 = file("rep2");
+  ASSERT_EQ(run({"report", u.string(), "--sensor", "mag", "--rate", "100", "--out", rep2.string()}).exit_code, 0);
+  EXPECT_NE(readFile(rep2 / "norm_mag.gp").find("sample index / 100 Hz (rate assumed from --rate"), std::string::npos);
 }
 
 }  // namespace
