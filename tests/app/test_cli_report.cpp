@@ -334,7 +334,9 @@ TEST_F(CliReport, FieldUnitsAndAFileWithoutTimeAreSaidInTheLabels) {
   // The same samples without their time column (a free-running log).
   std::ifstream in(s);
   std::ostringstream untimed;
-  for (std::string line; std::getline(in, line);) untimed << line.substr(line.find(',') + 1) << '\n';
+  for (std::string line; std::getline(in, line);) {
+    if (!line.empty() && line.front() != '#') untimed << line.substr(line.find(',') + 1) << '\n';
+  }
   const fs::path u = file("untimed.csv");
   writeFile(u, untimed.str());
   const fs::path rep = file("rep");
