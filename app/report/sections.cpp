@@ -194,6 +194,7 @@ Figure normFigure(const std::string& prefix, const SensorData& d, const SensorRe
               (long_log ? "; line: running median, band: 5-95 %" : "");
   raw.xlabel = tlabel;
   raw.ylabel = "|m| [" + d.unit + "]";
+  raw.set.push_back("set autoscale xfix");  // the time axis ends with the data
   if (long_log) {
     raw.curves.push_back({band_tab, "1:2:4", "filledcurves fs transparent solid 0.25 noborder lc rgb '#555555'", "5-95 %"});
   }
@@ -204,6 +205,7 @@ Figure normFigure(const std::string& prefix, const SensorData& d, const SensorRe
                 (long_log ? "; lines: running medians" : "");
   after.xlabel = tlabel;
   after.ylabel = "|corrected| [" + d.radius_label + "]";
+  after.set.push_back("set autoscale xfix");
   for (std::size_t k = 0; k < ok.size(); ++k) {
     const std::string mname = name(ok[k]->method);
     const std::string title = mname + " (std " + num(ok[k]->train.std, 4) + ")";
@@ -544,6 +546,7 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
     pb.xlabel = tlabel;
     pb.ylabel = std::string("b") + kAxis[i] + " [" + u + "]";
     pb.set.push_back(kKeyOutsideRight);
+    pb.set.push_back("set autoscale xfix");
     if (std::isfinite(lo_axis[ui]) && hi_axis[ui] > lo_axis[ui]) {
       double l = lo_axis[ui];
       double h = hi_axis[ui];
@@ -567,6 +570,7 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
   pc.title = "coverage of the sphere of directions, and the estimator's state";
   pc.xlabel = tlabel;
   pc.ylabel = "coverage [%]";
+  pc.set.push_back("set autoscale xfix");
   pc.set.push_back("set yrange [0:105]");
   pc.set.push_back("set y2range [-0.2:2.2]");
   pc.set.push_back("set y2tics ('collecting' 0, 'converging' 1, 'calibrated' 2)");  // key below: y2 labels on the right
@@ -574,7 +578,8 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
   pc.curves.push_back({tab, "1:9", "steps lw 1.5 lc rgb '#ff7f0e' axes x1y2", "state (right axis)"});
   markRestarts(pc, restarts, false);
   f.panels.push_back(pc);
-  alignPanels(f);
+  f.width = 1000;
+  alignPanels(f, 0.08, 0.74);  // room on the right for the key of the restarts
   f.caption = "The online estimator's bias estimate as it runs through the log, with a band of "
               "two of its own standard deviations; below, the fraction of the sphere of corrected "
               "directions seen so far, and when the estimate was accepted (calibrated)." +
@@ -986,11 +991,14 @@ Figure gyroRateFigure(const std::string& prefix, const GyroLog& g, const GyroDri
   p0.title = "rate as read" + strideNote(stride);
   p0.xlabel = gyroTimeLabel(g);
   p0.ylabel = "rate [deg/s]";
+  p0.set.push_back("set autoscale xfix");
   for (std::size_t i = 0; i < 3; ++i) {
     if (g.axes[i]) {
       p0.curves.push_back({t0, "1:" + std::to_string(i + 2),
                            long_log ? "points pt 7 ps 0.25 " + faintColour(kAxisColour[i], 0.6) : "lines lw 1 " + lc(kAxisColour[i]),
-                           std::string("g") + kAxis[i]});
+                           long_log ? "" : std::string("g") + kAxis[i]});
+      // The key of faint points: a point of full size and colour (no data).
+      if (long_log) p0.functions.push_back({"1/0", "points pt 7 ps 1 " + lc(kAxisColour[i]), std::string("g") + kAxis[i]});
     }
   }
   f.panels.push_back(p0);
@@ -1003,17 +1011,27 @@ Figure gyroRateFigure(const std::string& prefix, const GyroLog& g, const GyroDri
       tb.addColumn(std::string("bias_") + kAxis[i] + "_dps", v);
     }
     const std::size_t t1 = f.addTable(std::move(tb), "moving_mean", "gyro bias over time: centre of each moving-mean window t [s], mean rate per axis [deg/s]");
+    // The change of each axis's bias since the first window: the axes' biases differ by far
+    // more than they drift (-2.9 and +1.3 deg/s against 0.05), so on one absolute scale the
+    // drift is a flat line; the starting value of each is in the key.
     Panel p1;
-    p1.title = "bias: moving mean of the rate";
+    p1.title = "bias drift: moving mean of the rate minus its first window";
     p1.xlabel = gyroTimeLabel(g);
-    p1.ylabel = "bias [deg/s]";
+    p1.ylabel = "bias - first window [deg/s]";
+    p1.set.push_back("set autoscale xfix");
     for (std::size_t i = 0; i < 3; ++i) {
-      if (g.axes[i]) p1.curves.push_back({t1, "1:" + std::to_string(i + 2), "linespoints pt 7 ps 0.4 lw 1.5 " + lc(kAxisColour[i]), std::string("bias ") + kAxis[i]});
+      if (!g.axes[i] || drift->bias_dps[i].empty()) continue;
+      const double b0 = drift->bias_dps[i].front();
+      p1.curves.push_back({t1, "1:($" + std::to_string(i + 2) + "-(" + num(b0, 12) + "))",
+                           "linespoints pt 7 ps 0.4 lw 1.5 " + lc(kAxisColour[i]),
+                           std::string("bias ") + kAxis[i] + " (from " + num(b0, 5) + " deg/s)"});
     }
+    p1.functions.push_back({"0", "lines dt 2 lc rgb '#000000'", ""});
     f.panels.push_back(p1);
   }
-  f.caption = "The stationary gyro log as read (top) and its bias over time as the moving mean of "
-              "the rate (bottom): a bias that wanders is what the drift and the Allan deviation "
+  f.caption = "The stationary gyro log as read (top) and how its bias changed over time, the moving "
+              "mean of the rate minus its first window (bottom; the absolute values are in the CSV "
+              "and the key): a bias that wanders is what the drift and the Allan deviation "
               "quantify.";
   return f;
 }
