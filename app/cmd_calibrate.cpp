@@ -217,7 +217,7 @@ Command addCalibrateCommand(CLI::App& root) {
   cmd->add_flag("--json", a->json, "Print the results as JSON instead of the table");
   cmd->add_option("--trace", a->trace,
                   "online: write the estimates and their standard deviations every --trace-every "
-                  "samples (CSV), to plot the convergence");
+                  "samples (CSV; its columns and units in FILE.meta.json), to plot the convergence");
   cmd->add_option("--trace-every", a->trace_every, "online: samples between trace rows")
       ->check(CLI::Range(1, 100000000))
       ->capture_default_str();

@@ -196,7 +196,7 @@ Command addRecordCommand(CLI::App& root) {
               "they stay in FILE.partial and an existing FILE is left as it was. SIGINT/SIGTERM\n"
               "during start-up (before the first sample) exit 130/143 with nothing written.");
   cmd->add_option("--source", a->source, "Where the samples come from (see below)")->required();
-  cmd->add_option("--out", a->out, "Output sample file (CSV)")->required();
+  cmd->add_option("--out", a->out, "Output sample file (CSV: a header line and data rows; the source and units in OUT.meta.json)")->required();
   cmd->add_option("--duration", a->duration_s,
                   "Stop after this span of sample time [s] from the first sample; host time for "
                   "sources without time, and while the source sends nothing")

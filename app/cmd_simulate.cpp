@@ -203,7 +203,7 @@ Command addSimulateCommand(CLI::App& root) {
       ->check(CLI::Range(1, 100000000))
       ->capture_default_str();
   cmd->add_option("--seed", a->seed, "Random seed (same seed, same data)")->capture_default_str();
-  cmd->add_option("--out", a->out, "Output sample file (CSV with header); required without --publish");
+  cmd->add_option("--out", a->out, "Output sample file (CSV: a header line and data rows; the command and units in OUT.meta.json); required without --publish");
   cmd->add_option("--truth", a->truth, "Also write the truth (imucal.truth/1 JSON)");
   cmd->add_option("--units", a->units,
                   "eng (g, deg/s, uT) or raw (MPU-9250 counts: 16384 LSB/g, 16.4 LSB/(deg/s) at "

@@ -82,6 +82,12 @@ TimeAxis timeAxis(std::span<const Sample> samples, std::optional<double> rate_hz
   return a;
 }
 
+/// The name of the time column of a figure's table: "t_s", or "sample_index" when the axis is
+/// the sample index (a log without a time column and no --rate; see timeAxis).
+std::string timeColumn(const std::string& tlabel) {
+  return tlabel.rfind("sample index", 0) == 0 ? "sample_index" : "t_s";
+}
+
 // --- calibration tables ------------------------------------------------------------------------
 
 HtmlTable labTable(const SensorReport& s) {
@@ -162,14 +168,15 @@ Figure normFigure(const std::string& prefix, const SensorData& d, const SensorRe
   Table t;
   std::vector<double> tc;
   for (std::size_t i = 0; i < d.m.size(); i += stride) tc.push_back(d.t_s[i]);
-  t.addColumn("t_s", tc);
+  t.addColumn(timeColumn(tlabel), tc);
   for (std::size_t k = 0; k < all.size(); ++k) {
     std::vector<double> c;
     for (std::size_t i = 0; i < d.m.size(); i += stride) c.push_back(all[k][i]);
     t.addColumn(names[k], c);
   }
   const std::string what = std::string(name(d.sensor)) + ": |m| of the raw samples [" + d.unit +
-                           "] and |A (m - b)| of each calibration [" + d.radius_label + "], t [s]";
+                           "] and |A (m - b)| of each calibration [" + d.radius_label + "], " +
+                           (timeColumn(tlabel) == "t_s" ? "t [s]" : "sample index");
   const std::size_t tab = f.addTable(std::move(t), "points", what + strideNote(stride));
   std::size_t band_tab = 0;
   if (long_log) {
@@ -177,7 +184,7 @@ Figure normFigure(const std::string& prefix, const SensorData& d, const SensorRe
     bool first = true;
     for (std::size_t k = 0; k < all.size(); ++k) {
       const Band band = runningBand(d.t_s, all[k], kBandWindows);
-      if (first) b.addColumn("t_s", band.t);
+      if (first) b.addColumn(timeColumn(tlabel), band.t);
       first = false;
       b.addColumn(names[k] + "_p05", band.lo);
       b.addColumn(names[k] + "_median", band.median);
@@ -185,7 +192,7 @@ Figure normFigure(const std::string& prefix, const SensorData& d, const SensorRe
     }
     band_tab = f.addTable(std::move(b), "band",
                           what + ": per window of " + std::to_string(d.m.size() / kBandWindows) +
-                              " samples, the mean t and the 5 %, 50 % and 95 % quantiles of each norm");
+                              " samples, the mean time and the 5 %, 50 % and 95 % quantiles of each norm");
   }
   const std::string points = long_log ? "points pt 7 ps 0.25 " : "lines lw 1 ";
   const double fade = long_log ? 0.75 : 0.0;
@@ -524,14 +531,14 @@ Figure onlineFigure(const std::string& prefix, const std::string& sensor, const 
   if (truth && summary.judged > 0) {
     for (std::size_t i = 0; i < 3; ++i) summary.inside2[i] = static_cast<double>(inside[i]) / static_cast<double>(summary.judged);
   }
-  t.addColumn("t_s", tt);
+  t.addColumn(timeColumn(tlabel), tt);
   for (int i = 0; i < 3; ++i) t.addColumn(std::string("b") + kAxis[i] + "_" + u, b[static_cast<std::size_t>(i)]);
   for (int i = 0; i < 3; ++i) t.addColumn(std::string("b") + kAxis[i] + "_std_" + u, s[static_cast<std::size_t>(i)]);
   t.addColumn("coverage_percent", cov);
   t.addColumn("state", state);
   t.addColumn("samples_applied", n);
   const std::size_t tab = f.addTable(std::move(t), "",
-                                     sensor + " online estimate over time: t [s], bias b [" + u +
+                                     sensor + " online estimate over time: " + (timeColumn(tlabel) == "t_s" ? "t [s]" : "sample index") + ", bias b [" + u +
                                          "] and its 1-sigma std (empty while collecting), sphere "
                                          "coverage [%], state (0 collecting, 1 converging, 2 "
                                          "calibrated), samples applied");
@@ -606,7 +613,7 @@ Figure onlineGyroFigure(const std::string& prefix, const std::vector<const Trace
       c[9 + i].push_back(r->s_std[i]);
     }
   }
-  t.addColumn("t_s", tt);
+  t.addColumn(timeColumn(tlabel), tt);
   const char* names[4] = {"b%s_dps", "b%s_std_dps", "s%s", "s%s_std"};
   for (std::size_t g = 0; g < 4; ++g) {
     for (std::size_t i = 0; i < 3; ++i) {
@@ -616,7 +623,8 @@ Figure onlineGyroFigure(const std::string& prefix, const std::vector<const Trace
     }
   }
   const std::size_t tab = f.addTable(std::move(t), "",
-                                     "online gyro filter over time: t [s], bias [deg/s], its std, "
+                                     "online gyro filter over time: " + (timeColumn(tlabel) == "t_s" ? std::string("t [s]") : "sample index") +
+                                         ", bias [deg/s], its std, "
                                      "scale factor [1] (true rate = (reading - bias) / scale), its std");
   // One panel per axis and quantity (bias left, scale right), each scaled to the estimate once the
   // filter settled: the first 10 % of its run (the start-up transient, where σ is large) would
