@@ -83,8 +83,14 @@ TEST_F(Record, SimulatorRecordingReplaysToTheSameSamples) {
   }
   EXPECT_EQ(la.samples[1].t_ns - la.samples[0].t_ns, 10'000'000);
   const std::string text = readFile(a);
-  EXPECT_EQ(text.rfind("# imucal record --source sim", 0), 0U) << "a comment names the source and units";
-  EXPECT_NE(text.find("accel g, gyro deg/s, mag uT"), std::string::npos);
+  // No '#' line (other tools read the header as the first line); the sidecar names the source
+  // and the units (issue 20, item 9).
+  EXPECT_EQ(text.rfind("t,ax,ay,az,", 0), 0U) << text.substr(0, 200);
+  EXPECT_EQ(text.find('#'), std::string::npos);
+  const std::string meta = readFile(a.string() + ".meta.json");
+  EXPECT_NE(meta.find("\"imucal record --source sim?realtime=0&rate=100&seed=3\""), std::string::npos) << meta;
+  EXPECT_NE(meta.find("\"deg/s\""), std::string::npos) << meta;
+  EXPECT_NE(meta.find("\"uT\""), std::string::npos) << meta;
 }
 
 TEST_F(Record, AnHourAt100HzStreamsInConstantMemory) {
