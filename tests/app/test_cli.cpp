@@ -534,15 +534,18 @@ TEST_F(CliBadInput, SimulateWritesItsSamplesAndTruthBothOrNeither) {
   // A truth that cannot be written: the existing samples file stays as it was (before, it was
   // replaced by new samples whose truth then never got written).
   const std::string good = readFile(file("good.csv"));
+  const std::string good_meta = readFile(file("good.csv.meta.json"));  // its sidecar (issue 20)
   const RunResult r = run({"simulate", "--seed", "8", "--out", file("good.csv").string(), "--truth",
                            file("no/such/dir/t.json").string()});
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find("no/such/dir/t.json: cannot create"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("No such file or directory"), std::string::npos) << r.err;
   EXPECT_EQ(readFile(file("good.csv")), good);
-  std::size_t entries = 0;  // no temporary file left behind
+  EXPECT_FALSE(good_meta.empty());
+  EXPECT_EQ(readFile(file("good.csv.meta.json")), good_meta);
+  std::size_t entries = 0;  // no temporary file left behind: the samples and their sidecar only
   for (const auto& e : fs::directory_iterator(dir_)) entries += e.path().filename().string().rfind("good.csv", 0) == 0;
-  EXPECT_EQ(entries, 1u);
+  EXPECT_EQ(entries, 2u);
   // A folder as --out is named as such (the message said "cannot replace: Success").
   fs::create_directories(file("adir"));
   const RunResult d = run({"simulate", "--out", file("adir").string()});
