@@ -11,6 +11,7 @@
 #include "commands.hpp"
 #include "field_option.hpp"
 #include "input.hpp"
+#include "online_trace.hpp"
 
 namespace imucal::app {
 
@@ -159,7 +160,10 @@ int runCalibrate(const CalibrateArgs& a) {
       runCalibration(train.value().samples, vspan, truth ? &*truth : nullptr, settings);
 
   if (!a.trace.empty()) {
-    if (auto w = writeFileAtomically(a.trace, trace.str()); !w) {
+    const std::vector<FileText> files{{a.trace, trace.str()},
+                                      csvMetaFile(a.trace, "imucal calibrate --method online --trace", traceColumns(),
+                                                  kTraceNotes)};
+    if (auto w = writeFilesAtomically(files); !w) {
       std::cerr << "imucal calibrate: " << w.error() << '\n';
       return kExitFailed;
     }
@@ -229,7 +233,7 @@ Command addCalibrateCommand(CLI::App& root) {
   cmd->add_flag("--json", a->json, "Print the results as JSON instead of the table");
   cmd->add_option("--trace", a->trace,
                   "online: write the estimates and their standard deviations every --trace-every "
-                  "samples (CSV), to plot the convergence");
+                  "samples (CSV; its columns and units in FILE.meta.json), to plot the convergence");
   cmd->add_option("--trace-every", a->trace_every, "online: samples between trace rows")
       ->check(CLI::Range(1, 100000000))
       ->capture_default_str();

@@ -1,12 +1,14 @@
 // imucal record --source SPEC --out FILE.csv [--duration S] [--samples N]
 //
 // Writes the samples of a source to a sample CSV as they arrive (in FILE.csv.partial, renamed to
-// FILE.csv when the recording ends as asked): a comment line naming the source and the units,
-// the header, one line a sample. The file is flushed at least every
+// FILE.csv when the recording ends as asked): the header, one line a sample; the source and the
+// units are in FILE.csv.meta.json, written just before the rename. The file is flushed at least every
 // kFlushInterval of host time (and at the end), so a crash of the program loses at most that
 // much; memory does not grow with the length of the recording (the sources stream, the writer
 // holds one line).
 #include <imucal/hardware/sample_csv.hpp>
+
+#include "json_io.hpp"
 
 #include <atomic>
 #include <cerrno>
@@ -86,9 +88,6 @@ int runRecord(const RecordArgs& a) {
   }
   std::ofstream out(partial, std::ios::binary | std::ios::trunc);
   if (!out) return fail(partial + ": cannot create: " + std::strerror(errno));
-  out << "# imucal record --source " << a.source
-      << "; units: t s (" << ((src->channels() & static_cast<std::uint8_t>(Channel::time)) != 0 ? "time stamps of the source" : "none")
-      << "), accel g, gyro deg/s, mag uT, temp C\n";
   const std::uint8_t channels = src->channels();
   auto w = hw::SampleCsvWriter::create(out, channels);
   if (!w) return fail(a.out + ": " + w.error().message);
@@ -157,6 +156,16 @@ int runRecord(const RecordArgs& a) {
   if (!out && rc == kExitOk) rc = fail(partial + ": write failed");
   out.close();
   if (rc == kExitOk) {
+    // The sidecar first (what the CSV's first line said before: imucal.csv-meta/1), so that
+    // OUT never appears without it; a sidecar that cannot be written keeps OUT as it was.
+    const bool timed = (channels & static_cast<std::uint8_t>(Channel::time)) != 0;
+    const FileText meta = csvMetaFile(a.out, "imucal record --source " + a.source, sampleCsvColumns(channels, false),
+                                      timed ? "t: the time stamps of the source" : "no time stamps");
+    if (auto wm = writeFileAtomically(meta.path, meta.text); !wm) {
+      rc = fail(wm.error() + " (the samples are in " + partial + ")");
+    }
+  }
+  if (rc == kExitOk) {
     fs::rename(partial, a.out, ec);
     if (ec) rc = fail(a.out + ": cannot replace: " + ec.message() + " (the samples are in " + partial + ")");
   }
@@ -187,7 +196,7 @@ Command addRecordCommand(CLI::App& root) {
               "they stay in FILE.partial and an existing FILE is left as it was. SIGINT/SIGTERM\n"
               "during start-up (before the first sample) exit 130/143 with nothing written.");
   cmd->add_option("--source", a->source, "Where the samples come from (see below)")->required();
-  cmd->add_option("--out", a->out, "Output sample file (CSV)")->required();
+  cmd->add_option("--out", a->out, "Output sample file (CSV: a header line and data rows; the source and units in OUT.meta.json)")->required();
   cmd->add_option("--duration", a->duration_s,
                   "Stop after this span of sample time [s] from the first sample; host time for "
                   "sources without time, and while the source sends nothing")

@@ -54,3 +54,8 @@ find_package(CLI11 REQUIRED)
 imucal_add_test(app_field_option_tests SOURCES test_field_option.cpp ${PROJECT_SOURCE_DIR}/app/field_option.cpp
   LIBS imucal::estimator CLI11::CLI11)
 target_include_directories(app_field_option_tests PRIVATE ${PROJECT_SOURCE_DIR}/app)
+# Issue 20 item 9: the CSV files imucal writes load in other tools (tests/app/check_csv.py runs
+# csv.DictReader, numpy, pandas and Octave where installed).
+imucal_add_test(app_csv_tests SOURCES test_cli_csv.cpp LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(app_csv_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(app_csv_tests imucal)
