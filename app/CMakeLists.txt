@@ -8,6 +8,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 add_library(imucal_offline STATIC
   offline/calibrate.cpp
   offline/json_io.cpp
+  offline/params_file.cpp
   offline/gyro_timing.cpp
   offline/online_trace.cpp
   offline/sample_input.cpp

@@ -392,6 +392,7 @@ Json paramsJson(const CalibrationReport& report, const hw::DropCounts& drops) {
   for (const SensorReport& s : report.sensors) {
     if (const EllipsoidFit* fit = report.chosen(s.sensor)) {
       j[name(s.sensor)] = paramsEntry(*fit, drops);
+      j[name(s.sensor)]["radius_unit"] = s.radius_unit;  // "g", "uT" or "field units" (params_file.hpp)
     }
   }
   // Only what passed the gate, as the service publishes only what it accepted.

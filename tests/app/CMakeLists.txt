@@ -38,7 +38,7 @@ set_target_properties(raw_params_writer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CM
 add_dependencies(app_run_dds_tests raw_params_writer)
 target_compile_definitions(app_run_dds_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
 # The truth reader in process (app/offline/json_io: hostile documents).
-imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp test_params_json.cpp LIBS imucal_offline)
+imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp test_params_json.cpp test_params_file.cpp LIBS imucal_offline)
 # Issue 18: restarts of the online estimators offline (trace, summary, report) and the outcomes of
 # calibrate --method all.
 imucal_add_test(app_restart_tests SOURCES test_cli_restarts.cpp
