@@ -38,6 +38,7 @@ add_executable(imucal
   cmd_simulate.cpp
   cmd_fit2d.cpp
   cmd_two_point.cpp
+  cmd_apply.cpp
   cmd_gyro.cpp
   cmd_record.cpp
   cmd_echo.cpp

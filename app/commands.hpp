@@ -29,6 +29,7 @@ Command addCalibrateCommand(CLI::App& root);
 Command addDemoCommand(CLI::App& root);
 Command addFit2dCommand(CLI::App& root);
 Command addTwoPointCommand(CLI::App& root);
+Command addApplyCommand(CLI::App& root);  // cmd_apply.cpp (issue 20)
 Command addRecordCommand(CLI::App& root);
 Command addGyroCommand(CLI::App& root);  // cmd_gyro.cpp (issue 6)
 Command addEchoCommand(CLI::App& root);  // cmd_echo.cpp (issue 4)

@@ -87,7 +87,7 @@ int main(int argc, char** argv) {
   root.set_version_flag("--version", imucal::kVersionText);
   std::vector<Command> commands{addDemoCommand(root), addSimulateCommand(root),
                                 addCalibrateCommand(root), addFit2dCommand(root),
-                                addTwoPointCommand(root), addGyroCommand(root),
+                                addTwoPointCommand(root), addApplyCommand(root), addGyroCommand(root),
                                 addRecordCommand(root), addEchoCommand(root), addReportCommand(root),
                                 addRunCommand(root)};
   if (reportUnknownCommand(root, argc, argv)) return kExitUsage;

@@ -109,6 +109,22 @@ Result<SensorParams, std::string> sensorFrom(const Json& doc, Sensor s, const st
     if (!r) return Unexpected{r.error()};
     p.residual_rms = r.value();
   }
+  if (const auto rn = j.find("raw_norm"); rn != j.end()) {
+    const std::string rat = at + ".raw_norm";
+    if (!rn->is_object()) return Unexpected{rat + ": expected an object {\"n\", \"mean\", \"std\", \"min\", \"max\"}"};
+    NormStats st;
+    const auto n = rn->find("n");
+    if (n == rn->end() || !n->is_number_unsigned()) return Unexpected{rat + ".n: not a count (an integer >= 0)"};
+    st.n = n->get<std::size_t>();
+    double* fields[] = {&st.mean, &st.std, &st.min, &st.max};
+    const char* keys[] = {"mean", "std", "min", "max"};
+    for (int k = 0; k < 4; ++k) {
+      auto v = numberAt(*rn, keys[k], rat, false);
+      if (!v) return Unexpected{v.error()};
+      *fields[k] = v.value();
+    }
+    p.raw_norm = st;
+  }
   return p;
 }
 
@@ -222,6 +238,9 @@ Json paramsEntryJson(const SensorParams& p) {
   j["method"] = p.method;
   if (p.samples) j["samples"] = *p.samples;
   if (p.residual_rms) j["residual_rms"] = *p.residual_rms;
+  if (const auto& r = p.raw_norm) {
+    j["raw_norm"] = {{"n", r->n}, {"mean", r->mean}, {"std", r->std}, {"min", r->min}, {"max", r->max}};
+  }
   return j;
 }
 

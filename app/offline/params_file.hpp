@@ -7,6 +7,7 @@
 #include "json_io.hpp"
 
 #include <imucal/estimator/calibration.hpp>
+#include <imucal/estimator/statistics.hpp>
 
 #include <filesystem>
 #include <optional>
@@ -23,6 +24,9 @@ struct SensorParams {
   std::string radius_unit;    ///< of the corrected vectors: "g", "uT" or "field units"
   std::optional<std::size_t> samples;   ///< training samples, when the file says
   std::optional<double> residual_rms;   ///< [sensor unit], when the file says
+  /// |m| of the training readings [sensor unit] (n, mean, std, min, max), when the file says
+  /// (calibrate --out): apply compares it with the file it corrects to catch other units.
+  std::optional<NormStats> raw_norm;
 };
 
 /// The gyro entry: true rate = (reading - (bias + slope (T - ref_c))) / scale [deg/s].

@@ -44,3 +44,6 @@ imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp test_params_json.cpp 
 imucal_add_test(app_restart_tests SOURCES test_cli_restarts.cpp
   LIBS imucal::simulation imucal::hardware nlohmann_json::nlohmann_json)
 add_dependencies(app_restart_tests imucal)
+# Issue 20: imucal apply and two-point --out (real recordings skipped where absent).
+imucal_add_test(app_apply_tests SOURCES test_cli_apply.cpp LIBS imucal::hardware nlohmann_json::nlohmann_json)
+add_dependencies(app_apply_tests imucal)
