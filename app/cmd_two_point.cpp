@@ -1,8 +1,10 @@
 // imucal two-point UP DOWN --sensor accel|mag --axis x|y|z [--reference R]
+//        two-point --x UP,DOWN --y UP,DOWN --z UP,DOWN [--out P.json | --merge P.json]
 #include <imucal/estimator/naive.hpp>
 #include <imucal/estimator/static_segments.hpp>  // --static (issue 6, item 6)
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -10,6 +12,10 @@
 #include "commands.hpp"
 #include "input.hpp"
 #include "json_io.hpp"
+#include "params_file.hpp"
+
+#include <imucal/version.hpp>
+#include <imucal/service/json_guard.hpp>
 
 namespace imucal::app {
 
@@ -21,6 +27,10 @@ struct TwoPointArgs {
   std::string sensor = "accel";
   std::string axis = "x";
   std::optional<double> reference;
+  std::vector<std::string> pairs[3];  // --x, --y, --z UP,DOWN (issue 20)
+  bool axis_given = false;            // --axis was on the command line
+  std::string out;                    // --out P.json
+  std::string merge;                  // --merge P.json
   bool json = false;
   bool static_only = false;  // --static (issue 6, item 6)
   InputOptions input;
@@ -78,62 +88,282 @@ Result<std::vector<double>, std::string> axisValues(const std::string& path, con
   return v;
 }
 
+// --- issue 20, item 1: all three axes in one command, and a params file (--out, --merge) --------
+constexpr const char* kAxisNames[3] = {"x", "y", "z"};
+
+/// The column of an axis: ax..az, mx..mz.
+std::string axisColumn(Sensor sensor, int axis) {
+  return std::string(sensor == Sensor::accel ? "a" : "m") + kAxisNames[axis];
+}
+
+/// The input options for the captures of one axis with --x/--y/--z: a --columns of one column of
+/// the sensor (--columns ax) means one-column captures, each holding the axis it calibrates.
+InputOptions optionsForAxis(const InputOptions& in, Sensor sensor, int axis) {
+  InputOptions o = in;
+  if (!in.columns.empty() && in.columns.find(',') == std::string::npos) {
+    for (int k = 0; k < 3; ++k) {
+      if (in.columns == axisColumn(sensor, k)) o.columns = axisColumn(sensor, axis);
+    }
+  }
+  return o;
+}
+
+/// One axis's result as the params file records it (its "two_point" block).
+Json axisJson(const TwoPointAxis& t, double reference, const std::string& up, const std::string& down) {
+  return {{"reference", reference}, {"offset", t.offset},   {"offset_std", t.offset_std},
+          {"scale", t.scale},       {"scale_std", t.scale_std}, {"up_mean", t.up_mean},
+          {"down_mean", t.down_mean}, {"n_up", t.n_up},     {"n_down", t.n_down},
+          {"up", up},               {"down", down}};
+}
+
+/// The start of a params file: --merge FILE's document, or a new one.
+Result<Json, std::string> baseDocument(const std::string& merge) {
+  if (merge.empty()) {
+    Json j;
+    j["format"] = "imucal.params/1";
+    j["writer"] = kVersionText;
+    j["model"] = "corrected = A (m - b), |corrected| = radius; corrected / radius = Atilde m + Btilde";
+    j["units"] = {{"accel", "g"}, {"mag", "uT"}};
+    return j;
+  }
+  auto text = service::readBoundedFile(merge, service::kMaxSmallJsonBytes);
+  if (!text) return Unexpected{text.error() + " (--merge)"};
+  auto j = service::parseJson<Json>(text.value(), merge, service::kMaxSmallJsonBytes);
+  if (!j) return Unexpected{j.error()};
+  const auto format = j.value().is_object() ? j.value().find("format") : j.value().end();
+  if (format == j.value().end() || !format->is_string() || *format != "imucal.params/1") {
+    return Unexpected{merge + ": not an imucal.params/1 file (--merge adds to a params file)"};
+  }
+  if (j.value().contains("two_point") && !j.value()["two_point"].is_object()) {
+    return Unexpected{merge + ": two_point: expected an object"};
+  }
+  return std::move(j).value();
+}
+
+/// Adds the axes to doc's two_point block and, once the sensor has all three, its calibration
+/// A = diag(1/scale), b = offset (estimator/naive.hpp), radius the largest reference; checked by
+/// reading it back as apply will.
+Result<bool, std::string> addToParams(Json& doc, const std::string& where, Sensor sensor,
+                                      const std::vector<std::pair<int, Json>>& axes) {
+  Json& block = doc["two_point"][name(sensor)];
+  if (block.is_null()) block = Json::object();
+  if (!block.is_object()) return Unexpected{where + ": two_point." + name(sensor) + ": expected an object"};
+  for (const auto& [axis, j] : axes) {
+    if (block.contains(kAxisNames[axis])) {
+      std::cerr << "imucal two-point: " << where << ": replacing the " << name(sensor) << " " << kAxisNames[axis]
+                << " axis it had\n";
+    }
+    block[kAxisNames[axis]] = j;
+  }
+  std::string have;
+  for (int k = 0; k < 3; ++k) {
+    if (block.contains(kAxisNames[k])) have += std::string(have.empty() ? "" : ", ") + kAxisNames[k];
+  }
+  if (have != "x, y, z") {
+    std::cerr << "imucal two-point: " << where << ": " << name(sensor) << " has the axes " << have
+              << " of x, y, z: its calibration (A, b) is written once all three are there (add the others with "
+                 "--merge " << where << ")\n";
+    return false;
+  }
+  AxisCalibration axis_cal;
+  Vec3 offset_std = Vec3::Zero();
+  double radius = 0.0;
+  std::size_t samples = 0;
+  std::string references;
+  bool same_reference = true;
+  for (int k = 0; k < 3; ++k) {
+    const std::string at = where + ": two_point." + name(sensor) + "." + kAxisNames[k];
+    const Json& e = block[kAxisNames[k]];
+    for (const char* key : {"offset", "scale", "offset_std", "reference"}) {
+      if (!e.is_object() || !e.contains(key) || !e[key].is_number() || !std::isfinite(e[key].get<double>())) {
+        return Unexpected{at + "." + key + ": not a finite number"};
+      }
+    }
+    axis_cal.offset(k) = e["offset"].get<double>();
+    axis_cal.scale(k) = e["scale"].get<double>();
+    offset_std(k) = e["offset_std"].get<double>();
+    const double ref = std::fabs(e["reference"].get<double>());
+    same_reference = same_reference && (k == 0 || ref == radius);
+    radius = std::max(radius, ref);
+    references += std::string(k == 0 ? "" : ", ") + kAxisNames[k] + " " + std::to_string(ref);
+    for (const char* key : {"n_up", "n_down"}) {
+      if (e.contains(key) && e[key].is_number_unsigned()) samples += e[key].get<std::size_t>();
+    }
+  }
+  if (!same_reference) {
+    std::cerr << "imucal two-point: " << name(sensor) << ": the axes were made against different references ("
+              << references << " " << unit(sensor) << "): the corrected vectors are in " << unit(sensor)
+              << " whatever the reference, and the params' radius is the largest, " << radius << " " << unit(sensor)
+              << '\n';
+  }
+  if (doc.contains(name(sensor)) && doc[name(sensor)].is_object() &&
+      doc[name(sensor)].value("method", std::string()) != "two-point") {
+    std::cerr << "imucal two-point: " << where << ": replacing its " << doc[name(sensor)].value("method", std::string("?"))
+              << " " << name(sensor) << " calibration by the two-point one\n";
+  }
+  SensorParams p;
+  p.sensor = sensor;
+  const EllipsoidCalibration e = toEllipsoidCalibration(axis_cal, radius);
+  p.cal.A = e.A;
+  p.cal.b = e.b;
+  p.cal.radius = e.radius;
+  p.method = "two-point";
+  p.unit = unit(sensor);
+  // A magnetometer made against a reference of 1 is in field units (as calibrate without --field).
+  p.radius_unit = sensor == Sensor::mag && radius == 1.0 ? "field units" : unit(sensor);
+  p.samples = samples;
+  Json entry = paramsEntryJson(p);
+  entry["b_std"] = toJson(offset_std);
+  doc[name(sensor)] = entry;
+  if (auto back = parseParams(dumpJson(doc), where); !back) return Unexpected{back.error()};
+  return true;
+}
+// ---------------------------------------------------------------------------------------------
+
 int runTwoPoint(const TwoPointArgs& a) {
   const Sensor sensor = a.sensor == "mag" ? Sensor::mag : Sensor::accel;
-  const int axis = a.axis[0] - 'x';
+  // The axes to calibrate: the positional UP DOWN for --axis, or --x/--y/--z UP,DOWN.
+  std::vector<std::pair<int, std::pair<std::string, std::string>>> axes;
+  const bool positional = !a.up.empty() || !a.down.empty();
+  for (int k = 0; k < 3; ++k) {
+    if (!a.pairs[k].empty()) axes.push_back({k, {a.pairs[k][0], a.pairs[k][1]}});
+  }
+  if (positional && !axes.empty()) {
+    std::cerr << "imucal two-point: give either UP DOWN (with --axis) or --x/--y/--z UP,DOWN, not both\n";
+    return kExitUsage;
+  }
+  if (!positional && axes.empty()) {
+    std::cerr << "imucal two-point: give the captures: UP DOWN (with --axis) for one axis, or --x UP,DOWN "
+                 "--y UP,DOWN --z UP,DOWN\n";
+    return kExitUsage;
+  }
+  if (positional && (a.up.empty() || a.down.empty())) {
+    std::cerr << "imucal two-point: give both UP and DOWN captures\n";
+    return kExitUsage;
+  }
+  if (!axes.empty() && a.axis_given) {
+    std::cerr << "imucal two-point: --axis goes with UP DOWN; --x/--y/--z name their axis\n";
+    return kExitUsage;
+  }
+  if (positional) axes.push_back({a.axis[0] - 'x', {a.up, a.down}});
   if (sensor == Sensor::mag && !a.reference) {
     std::cerr << "imucal two-point: for the magnetometer give --reference, the component of the "
                  "local field along the axis [uT] (e.g. the vertical or the horizontal component)\n";
     return kExitUsage;
   }
+  const std::string params_out = !a.out.empty() ? a.out : a.merge;
+  {
+    std::vector<NamedPath> inputs;
+    for (const auto& [k, files] : axes) {
+      inputs.push_back({"UP", files.first});
+      inputs.push_back({"DOWN", files.second});
+    }
+    if (std::string why = outputClash(inputs, {{!a.out.empty() ? "--out" : "--merge", params_out}}); !why.empty()) {
+      std::cerr << "imucal two-point: " << why << '\n';
+      return kExitUsage;
+    }
+  }
   const double reference = a.reference.value_or(1.0);
-  auto up = axisValues(a.up, a.input, sensor, axis, a.static_only);
-  if (!up) {
-    std::cerr << "imucal two-point: " << up.error() << '\n';
-    return kExitFailed;
-  }
-  auto down = axisValues(a.down, a.input, sensor, axis, a.static_only);
-  if (!down) {
-    std::cerr << "imucal two-point: " << down.error() << '\n';
-    return kExitFailed;
-  }
-  // A capture reads 0 on the axes it lacks (a file may hold only the axis under calibration):
-  // exact zeros in both mean that axis is not in the files, not that its scale is 0.
-  auto allZero = [](const std::vector<double>& v) {
-    return std::all_of(v.begin(), v.end(), [](double x) { return x == 0.0; });
-  };
-  if (allZero(up.value()) && allZero(down.value())) {
-    std::cerr << "imucal two-point: every " << name(sensor) << " " << a.axis << " value of both captures is 0: "
-              << "the files have no " << (sensor == Sensor::accel ? "a" : "m") << a.axis
-              << " column (name it in the header or with --columns)\n";
-    return kExitFailed;
-  }
-  auto r = twoPointAxis(up.value(), down.value(), reference);
-  if (!r) {
-    std::cerr << "imucal " << r.error().message << '\n';  // it begins with "two-point: "
-    return kExitFailed;
-  }
-  const TwoPointAxis& t = r.value();
-  if (t.scale < 0.0) {
-    std::cerr << "imucal two-point: warning: the scale is negative: UP reads below DOWN, so the "
-                 "captures look swapped (or the axis points against the reference)\n";
-  }
   const std::string u = unit(sensor);
+  Json axes_json = Json::object();
+  Json single;
+  std::vector<std::pair<int, Json>> records;
+  for (const auto& [axis, files] : axes) {
+    const std::string axis_name = kAxisNames[axis];
+    const InputOptions in = positional ? a.input : optionsForAxis(a.input, sensor, axis);
+    auto up = axisValues(files.first, in, sensor, axis, a.static_only);
+    if (!up) {
+      std::cerr << "imucal two-point: " << up.error() << '\n';
+      return kExitFailed;
+    }
+    auto down = axisValues(files.second, in, sensor, axis, a.static_only);
+    if (!down) {
+      std::cerr << "imucal two-point: " << down.error() << '\n';
+      return kExitFailed;
+    }
+    // A capture reads 0 on the axes it lacks (a file may hold only the axis under calibration):
+    // exact zeros in both mean that axis is not in the files, not that its scale is 0.
+    auto allZero = [](const std::vector<double>& v) {
+      return std::all_of(v.begin(), v.end(), [](double x) { return x == 0.0; });
+    };
+    if (allZero(up.value()) && allZero(down.value())) {
+      std::cerr << "imucal two-point: every " << name(sensor) << " " << axis_name << " value of both captures is 0: "
+                << "the files have no " << axisColumn(sensor, axis)
+                << " column (name it in the header or with --columns)\n";
+      return kExitFailed;
+    }
+    auto r = twoPointAxis(up.value(), down.value(), reference);
+    if (!r) {
+      std::cerr << "imucal " << r.error().message << '\n';  // it begins with "two-point: "
+      return kExitFailed;
+    }
+    const TwoPointAxis& t = r.value();
+    if (t.scale < 0.0) {
+      std::cerr << "imucal two-point: warning: the " << axis_name << " scale is negative: UP reads below DOWN, so "
+                   "the captures look swapped (or the axis points against the reference)\n";
+    }
+    records.push_back({axis, axisJson(t, reference, files.first, files.second)});
+    if (a.json) {
+      Json j{{"sensor", name(sensor)},   {"axis", axis_name},
+             {"reference", reference},   {"offset", t.offset},
+             {"offset_std", t.offset_std}, {"scale", t.scale},
+             {"scale_std", t.scale_std}, {"up_mean", t.up_mean},
+             {"down_mean", t.down_mean}, {"n_up", t.n_up},
+             {"n_down", t.n_down},       {"units", {{"offset", u}, {"scale", u + " per reference unit"}}}};
+      if (positional) {
+        single = j;
+      } else {
+        j.erase("sensor");
+        j.erase("axis");
+        axes_json[axis_name] = j;
+      }
+    } else {
+      std::printf("%s %s two-point against reference %g:\n", name(sensor), axis_name.c_str(), reference);
+      std::printf("  up mean   %14.6f %s (n = %zu)\n  down mean %14.6f %s (n = %zu)\n", t.up_mean,
+                  u.c_str(), t.n_up, t.down_mean, u.c_str(), t.n_down);
+      std::printf("  offset    %14.6f +- %.6f %s\n  scale     %14.6f +- %.6f %s per reference unit\n",
+                  t.offset, t.offset_std, u.c_str(), t.scale, t.scale_std, u.c_str());
+      std::printf("  corrected = (reading - offset) / scale\n");
+    }
+  }
+  bool complete = false;
+  if (!params_out.empty()) {
+    auto doc = baseDocument(a.merge);
+    if (!doc) {
+      std::cerr << "imucal two-point: " << doc.error() << '\n';
+      return kExitFailed;
+    }
+    auto added = addToParams(doc.value(), params_out, sensor, records);
+    if (!added) {
+      std::cerr << "imucal two-point: " << added.error() << '\n';
+      return kExitFailed;
+    }
+    complete = added.value();
+    if (auto w = writeFileAtomically(params_out, dumpJson(doc.value(), 2) + "\n"); !w) {
+      std::cerr << "imucal two-point: " << w.error() << '\n';
+      return kExitFailed;
+    }
+    std::cerr << "wrote " << params_out
+              << (complete ? std::string(" (") + name(sensor) + ": A = diag(1/scale), b = offset, method two-point)"
+                           : std::string(" (") + name(sensor) + " axes only, no calibration yet)")
+              << '\n';
+  }
   if (a.json) {
-    Json j{{"sensor", name(sensor)},   {"axis", a.axis},
-           {"reference", reference},   {"offset", t.offset},
-           {"offset_std", t.offset_std}, {"scale", t.scale},
-           {"scale_std", t.scale_std}, {"up_mean", t.up_mean},
-           {"down_mean", t.down_mean}, {"n_up", t.n_up},
-           {"n_down", t.n_down},       {"units", {{"offset", u}, {"scale", u + " per reference unit"}}}};
-    std::cout << dumpJson(j, 2) << '\n';
-  } else {
-    std::printf("%s %s two-point against reference %g:\n", name(sensor), a.axis.c_str(), reference);
-    std::printf("  up mean   %14.6f %s (n = %zu)\n  down mean %14.6f %s (n = %zu)\n", t.up_mean,
-                u.c_str(), t.n_up, t.down_mean, u.c_str(), t.n_down);
-    std::printf("  offset    %14.6f +- %.6f %s\n  scale     %14.6f +- %.6f %s per reference unit\n",
-                t.offset, t.offset_std, u.c_str(), t.scale, t.scale_std, u.c_str());
-    std::printf("  corrected = (reading - offset) / scale\n");
+    if (positional && params_out.empty()) {
+      std::cout << dumpJson(single, 2) << '\n';
+    } else {
+      Json j{{"sensor", name(sensor)}, {"axes", positional ? Json::object() : axes_json}};
+      if (positional) {
+        single.erase("sensor");
+        j["axes"][single.value("axis", std::string("x"))] = single;
+        j["axes"].begin()->erase("axis");
+      }
+      if (!params_out.empty()) {
+        j["params"] = params_out;
+        j["complete"] = complete;
+      }
+      std::cout << dumpJson(j, 2) << '\n';
+    }
   }
   return kExitOk;
 }
@@ -146,23 +376,41 @@ Command addTwoPointCommand(CLI::App& root) {
       "two-point",
       "Naive per-axis calibration from two static captures, the axis pointing up (along the "
       "reference) and then down: offset = (up + down)/2, scale = (up - down)/(2 reference), "
-      "with standard errors");
-  cmd->add_option("UP", a->up, "Capture with the axis along the reference (CSV)")
-      ->required()
+      "with standard errors. One axis: UP DOWN --axis A; the whole sensor: --x UP,DOWN --y UP,DOWN "
+      "--z UP,DOWN (with --columns ax: one-column captures, each read as the axis it calibrates); "
+      "--out or --merge write a params file for 'imucal apply'");
+  cmd->add_option("UP", a->up, "Capture with the axis along the reference (CSV); one axis, with --axis")
       ->check(CLI::ExistingFile);
   cmd->add_option("DOWN", a->down, "Capture with the axis against the reference (CSV)")
-      ->required()
       ->check(CLI::ExistingFile);
+  for (int k = 0; k < 3; ++k) {
+    const std::string axis = kAxisNames[k];
+    cmd->add_option("--" + axis, a->pairs[k],
+                    "UP,DOWN: the two captures of the " + axis + " axis (instead of UP DOWN --axis " + axis +
+                        "); --x, --y and --z together calibrate the whole sensor")
+        ->delimiter(',')
+        ->expected(2)
+        ->check(CLI::ExistingFile);
+  }
   cmd->add_option("--sensor", a->sensor, "accel or mag")
       ->check(CLI::IsMember({"accel", "mag"}))
       ->capture_default_str();
-  cmd->add_option("--axis", a->axis, "x, y or z")
+  cmd->add_option("--axis", a->axis, "x, y or z: the axis of UP DOWN")
       ->check(CLI::IsMember({"x", "y", "z"}))
-      ->capture_default_str();
+      ->capture_default_str()
+      ->each([a](const std::string&) { a->axis_given = true; });
   cmd->add_option("--reference", a->reference,
                   "Reference component along the axis: 1 g for the accelerometer (default), the "
                   "local field component in uT for the magnetometer (required)");
   cmd->add_flag("--json", a->json, "Print the result as JSON");
+  cmd->add_option("--out", a->out,
+                  "Write a params file (imucal.params/1, for 'imucal apply'): once the sensor has all "
+                  "three axes its calibration A = diag(1/scale), b = offset, radius the reference "
+                  "(1 g), method two-point; every axis's result under two_point");
+  cmd->add_option("--merge", a->merge,
+                  "Add the axes to this params file (its other calibrations kept; an axis it has is "
+                  "replaced) and write it back, or to --out when given")
+      ->check(CLI::ExistingFile);
   cmd->add_flag("--static", a->static_only,
                 "Use only the static part of each capture (drops the handling at the start and "
                 "end; the static-segment detector of 'imucal gyro scale', docs/gyro.md)");

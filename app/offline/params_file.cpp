@@ -213,7 +213,12 @@ Result<ParamsFile, std::string> parseParams(const std::string& text, const std::
       if (!g) return Unexpected{g.error()};
       f.gyro = std::move(g).value();
     }
-    if (!f.accel && !f.mag && !f.gyro) return Unexpected{where + ": holds no calibration (no accel, mag or gyro)"};
+    if (!f.accel && !f.mag && !f.gyro) {
+      return Unexpected{where + ": holds no calibration (no accel, mag or gyro)" +
+                        std::string(j.contains("two_point") ? ": its two-point axes are not all there yet (add the "
+                                                              "others with two-point --merge)"
+                                                            : "")};
+    }
     return f;
   } catch (const std::exception& e) {  // a type the checks above missed: refused, never a crash
     return Unexpected{where + ": " + service::jsonErrorText(e)};
