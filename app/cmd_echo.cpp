@@ -32,10 +32,6 @@ struct EchoArgs {
   bool reliable = false;
 };
 
-Json toJsonRow(const Mat3& m) {  // row-major, 9 numbers (as in the IDL)
-  return Json::array({m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1), m(2, 2)});
-}
-
 Json calibrationJson(const Calibration& c, Sensor kind) {
   if (kind == Sensor::gyro) {
     return {{"gyro_bias_dps", toJson(c.gyro_bias_dps)},
@@ -46,8 +42,10 @@ Json calibrationJson(const Calibration& c, Sensor kind) {
             {"gyro_temp_slope_dps_per_c", toJson(c.gyro_temp_slope_dps_per_c)},
             {"gyro_temp_slope_std_dps_per_c", toJson(c.gyro_temp_slope_std_dps_per_c)}};
   }
-  return {{"A", toJsonRow(c.A)},       {"b", toJson(c.b)},         {"radius", c.radius},
-          {"A_std", toJsonRow(c.A_std)}, {"b_std", toJson(c.b_std)}};
+  // A and A_std as 3 rows of 3 numbers, as in the params and state files (docs/formats.md); the
+  // IDL's A[9] is row-major, the same order read row by row.
+  return {{"A", toJson(c.A)},       {"b", toJson(c.b)},         {"radius", c.radius},
+          {"A_std", toJson(c.A_std)}, {"b_std", toJson(c.b_std)}};
 }
 Json qualityJson(const Quality& q) {
   return {{"coverage", q.coverage}, {"residual", q.residual}, {"samples", q.samples}};

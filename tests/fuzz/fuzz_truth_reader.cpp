@@ -1,7 +1,7 @@
 // Fuzzes the truth-file reader (parseTruth: app/offline/json_io.cpp, with the JSON guard of
 // service/ and the vec3/mat3 readers it shares with the params entries). Whatever the bytes, no
-// crash, no exception, and a truth that is read holds finite numbers only. (imucal writes params
-// files but reads none: the truth file is the only small JSON file it reads.)
+// crash, no exception, and a truth that is read holds finite numbers only. (The params file has
+// its own target, fuzz_params_reader.cpp.)
 #include "json_io.hpp"
 
 #include <cmath>

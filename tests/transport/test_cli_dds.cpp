@@ -179,7 +179,11 @@ TEST_F(DdsCli, LateEchoParamsReceivesTheCurrentParamsOfEveryKey) {
     } else {
       EXPECT_EQ(vec(j["cal"]["b"]), want.cal.b);
       EXPECT_EQ(j["cal"]["radius"].get<double>(), want.cal.radius);
-      for (int i = 0; i < 9; ++i) EXPECT_EQ(j["cal"]["A"][i].get<double>(), want.cal.A(i / 3, i % 3));
+      // A as 3 rows of 3 numbers, the params file's shape (issue 20: it was a flat A[9]).
+      ASSERT_EQ(j["cal"]["A"].size(), 3U) << row;
+      for (int i = 0; i < 9; ++i) EXPECT_EQ(j["cal"]["A"][i / 3][i % 3].get<double>(), want.cal.A(i / 3, i % 3));
+      ASSERT_EQ(j["cal"]["A_std"].size(), 3U) << row;
+      for (int i = 0; i < 9; ++i) EXPECT_EQ(j["cal"]["A_std"][i / 3][i % 3].get<double>(), want.cal.A_std(i / 3, i % 3));
     }
   }
   EXPECT_EQ(keys.size(), static_cast<std::size_t>(3 * kSensors));
