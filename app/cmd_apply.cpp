@@ -258,9 +258,9 @@ Command addApplyCommand(CLI::App& root) {
                   "else field units; t in s)");
   cmd->add_flag("--json", a->json, "Print the norms as JSON instead of the table");
   cmd->add_flag("--force", a->force,
-                "Apply even when the corrected lengths say the params and the file are in "
+                "Apply even when the readings' lengths say the params and the file are in "
                 "different units (their lengths a factor 1.5 outside the params' ellipsoid, or a factor "
-                "2.5 from the training readings')");
+                "2.5 from the training readings' mean length)");
   addInputOptions(*cmd, a->input);
   return {cmd, [a] { return runApply(*a); }};
 }
