@@ -8,6 +8,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 add_library(imucal_offline STATIC
   offline/calibrate.cpp
   offline/json_io.cpp
+  offline/params_file.cpp
   offline/gyro_timing.cpp
   offline/online_trace.cpp
   offline/sample_input.cpp
@@ -37,6 +38,7 @@ add_executable(imucal
   cmd_simulate.cpp
   cmd_fit2d.cpp
   cmd_two_point.cpp
+  cmd_apply.cpp
   cmd_gyro.cpp
   cmd_record.cpp
   cmd_echo.cpp

@@ -38,7 +38,7 @@ set_target_properties(raw_params_writer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CM
 add_dependencies(app_run_dds_tests raw_params_writer)
 target_compile_definitions(app_run_dds_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
 # The truth reader in process (app/offline/json_io: hostile documents).
-imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp test_params_json.cpp LIBS imucal_offline)
+imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp test_params_json.cpp test_params_file.cpp LIBS imucal_offline)
 # Issue 18: restarts of the online estimators offline (trace, summary, report) and the outcomes of
 # calibrate --method all.
 imucal_add_test(app_restart_tests SOURCES test_cli_restarts.cpp
@@ -59,3 +59,6 @@ target_include_directories(app_field_option_tests PRIVATE ${PROJECT_SOURCE_DIR}/
 imucal_add_test(app_csv_tests SOURCES test_cli_csv.cpp LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(app_csv_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(app_csv_tests imucal)
+# Issue 20: imucal apply and two-point --out (real recordings skipped where absent).
+imucal_add_test(app_apply_tests SOURCES test_cli_apply.cpp LIBS imucal::hardware nlohmann_json::nlohmann_json)
+add_dependencies(app_apply_tests imucal)
