@@ -11,6 +11,7 @@ add_library(imucal_offline STATIC
   offline/gyro_timing.cpp
   offline/online_trace.cpp
   offline/sample_input.cpp
+  offline/plane2d.cpp
   offline/progress.cpp
   offline/terminal_text.cpp
 )

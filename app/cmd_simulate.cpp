@@ -1,4 +1,5 @@
 // imucal simulate --case lab|partial|ellipse2d|stationary|rotation ...
+#include <imucal/estimator/units.hpp>
 #include <imucal/hardware/sample_csv.hpp>
 #include <imucal/simulation/gyro_cases.hpp>
 #include <imucal/simulation/tumble.hpp>
@@ -30,6 +31,7 @@ struct SimulateArgs {
   double rate_hz = 50.0;
   double duration_s = 3600.0;  // gyro cases
   double angle_deg = 180.0;    // rotation case
+  double arc_deg = 360.0;      // ellipse2d: the arc covered
   bool publish = false;        // --publish: K sensors over DDS instead of a file
   bool duration_given = false;
   std::vector<std::string> given;  ///< the options on the command line (for the check below)
@@ -47,7 +49,7 @@ std::string unusedOptions(const SimulateArgs& a) {
   } else if (a.scenario == "rotation") {
     applies = {"--case", "--angle", "--rate", "--seed", "--out", "--truth"};
   } else if (a.scenario == "ellipse2d") {
-    applies = {"--case", "--samples", "--rate", "--noise", "--seed", "--out", "--truth"};
+    applies = {"--case", "--samples", "--rate", "--noise", "--seed", "--out", "--truth", "--arc"};
   } else {
     applies = {"--case", "--samples", "--rate", "--noise", "--seed", "--out", "--truth", "--units", "--path"};
   }
@@ -73,6 +75,7 @@ int simulateEllipse(const SimulateArgs& a) {
   o.samples = a.samples;
   o.seed = a.seed;
   o.noise_sigma = a.noise * o.radius;
+  o.arc_rad = a.arc_deg * kDegToRad;
   auto data = sim::simulateEllipse2d(o);
   if (!data) return fail(data.error());
   std::vector<Sample> samples;
@@ -100,7 +103,8 @@ int simulateEllipse(const SimulateArgs& a) {
     Json j{{"format", "imucal.truth/1"},
            {"ellipse2d",
             {{"x0", t.center(0)}, {"y0", t.center(1)}, {"a", t.semi_axes(0)}, {"b", t.semi_axes(1)},
-             {"rotation_rad", t.rotation_rad}, {"radius", t.radius}, {"noise_sigma", t.noise_sigma}}}};
+             {"rotation_rad", t.rotation_rad}, {"radius", t.radius}, {"noise_sigma", t.noise_sigma},
+             {"arc_start_deg", 0.0}, {"arc_deg", a.arc_deg}}}};
     files.push_back({a.truth, dumpJson(j, 2) + "\n"});
   }
   if (auto ok = writeFilesAtomically(files); !ok) return fail(ok.error());
@@ -186,7 +190,7 @@ Command addSimulateCommand(CLI::App& root) {
       "simulate",
       "Write simulated data with known truth: 'lab' is the lab's tumble (accel and mag seen "
       "through random attitudes with distortion, bias, 5 % noise, 16-bit counts), 'partial' the "
-      "same never turned upside down (a hemisphere), 'ellipse2d' the lab's 2D sensor; "
+      "same never turned upside down (a hemisphere), 'ellipse2d' the lab's 2D sensor (a part of it with --arc); "
       "'stationary' a still gyro log (bias random walk, angle random walk, temperature ramp) "
       "of --duration, 'rotation' a gyro log with +-angle rotations about x, y, z through "
       "--angle with a true scale factor per axis (docs/gyro.md)");
@@ -220,6 +224,11 @@ Command addSimulateCommand(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--angle", a->angle_deg, "rotation: angle of each rotation [deg]")
       ->check(finiteRange(1.0, 3600.0))
+      ->capture_default_str();
+  cmd->add_option("--arc", a->arc_deg,
+                  "ellipse2d: the arc of the ellipse the points cover [deg], from 0 deg "
+                  "counter-clockwise (the lab's 'only part of it'; 90 = a quarter turn)")
+      ->check(finiteRange(1.0, 360.0))
       ->capture_default_str();
   cmd->add_flag("--publish", a->publish,
                  "Publish --sensors simulated IMUs (the service scenario with seed + i, ids "

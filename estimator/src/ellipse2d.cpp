@@ -3,7 +3,9 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -128,27 +130,55 @@ Result<AxisAlignedEllipseFit, FitError> fitAxisAlignedEllipse(std::span<const Ve
                     std::to_string(qr.rank()) + " of 4)");
   }
   const Eigen::Vector4d k = qr.solve(rhs);
-  // Step 2: recover the centre and the scales (normalised coordinates, radius R/s).
+  // Step 2: recover the centre and the scales (normalised coordinates, radius R/s):
+  // (x0, y0, a·R/s, b·R/s) of k, or NaN where k is not an ellipse.
+  const auto step2 = [](const Eigen::Vector4d& kk) {
+    const double A = kk(0);
+    const Vec2 c(-0.5 * kk(1), -0.5 * kk(2) / A);
+    const double a2R2 = c.x() * c.x() + A * c.y() * c.y() - kk(3);  // a²·(R/s)²
+    const double aR = std::sqrt(a2R2);
+    return Eigen::Vector4d(c.x(), c.y(), aR, aR / std::sqrt(A));
+  };
   const double A = k(0);
   if (!(A > 0.0)) {
     return fail(FitError::Code::not_an_ellipsoid,
                 "axis-aligned ellipse fit: the fitted conic is not an ellipse (y^2 coefficient <= 0)");
   }
-  const Vec2 cq(-0.5 * k(1), -0.5 * k(2) / A);
-  const double a2R2 = cq.x() * cq.x() + A * cq.y() * cq.y() - k(3);  // a²·(R/s)²
-  if (!(a2R2 > 0.0)) {
+  const Eigen::Vector4d g = step2(k);
+  if (!std::isfinite(g(2)) || !(g(2) > 0.0)) {
     return fail(FitError::Code::not_an_ellipsoid,
                 "axis-aligned ellipse fit: the fitted ellipse is imaginary");
   }
   AxisAlignedEllipseFit f;
   f.radius = radius;
-  f.centre = n.mean + n.scale * cq;
-  f.a = std::sqrt(a2R2) * n.scale / radius;
-  f.b = f.a / std::sqrt(A);
+  f.centre = n.mean + n.scale * g.head<2>();
+  f.a = g(2) * n.scale / radius;
+  f.b = g(3) * n.scale / radius;
   f.samples = p.size();
   const double x0 = f.centre.x();
   const double y0 = f.centre.y();
   f.coefficients << A, -2.0 * x0, -2.0 * A * y0, x0 * x0 + A * y0 * y0 - f.a * f.a * radius * radius;
+  // Parameter standard deviations: cov(k) = σ̂²·(MᵀM)⁻¹, then J·cov·Jᵀ with J the Jacobian of
+  // step 2 (central differences) and the scaling back to original coordinates.
+  if (rows > 4) {
+    const double s2 = (M * k - rhs).squaredNorm() / static_cast<double>(rows - 4);
+    const Eigen::Matrix4d MtM = M.transpose() * M;
+    const Eigen::Matrix4d cov_k = s2 * MtM.ldlt().solve(Eigen::Matrix4d::Identity());
+    Eigen::Matrix4d J;
+    for (int i = 0; i < 4; ++i) {
+      const double h = 1e-6 * std::max(1.0, std::abs(k(i)));
+      Eigen::Vector4d kp = k;
+      Eigen::Vector4d km = k;
+      kp(i) += h;
+      km(i) -= h;
+      J.col(i) = (step2(kp) - step2(km)) / (2.0 * h);
+    }
+    const Eigen::Vector4d to_original(n.scale, n.scale, n.scale / radius, n.scale / radius);
+    const Eigen::Matrix4d cov = to_original.asDiagonal() * (J * cov_k * J.transpose()) * to_original.asDiagonal();
+    f.param_std = cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+    if (!f.param_std.allFinite()) f.param_std.setConstant(std::numeric_limits<double>::infinity());
+  }
+  f.arc_deg = arcCoveredDeg(p, f.calibration());
   f.residual_rms = residualRms(p, f.calibration());
   return f;
 }
@@ -242,7 +272,22 @@ Result<ConicEllipseFit, FitError> fitConicEllipse(std::span<const Vec2> p, doubl
   const Vec2 lin = -2.0 * Q * f.centre;
   f.conic << Q(0, 0), 2.0 * Q(0, 1), Q(1, 1), lin.x(), lin.y(), f.centre.dot(Q * f.centre) - 1.0;
   f.residual_rms = residualRms(p, f.calibration());
+  f.arc_deg = arcCoveredDeg(p, f.calibration());
   return f;
+}
+
+double arcCoveredDeg(std::span<const Vec2> p, const EllipseCalibration2d& cal) {
+  if (p.empty()) return 0.0;
+  std::vector<double> angle;
+  angle.reserve(p.size());
+  for (const Vec2& v : p) {
+    const Vec2 c = cal.correct(v);
+    angle.push_back(std::atan2(c.y(), c.x()));
+  }
+  std::sort(angle.begin(), angle.end());
+  double gap = 2.0 * std::numbers::pi - (angle.back() - angle.front());  // across ±180°
+  for (std::size_t i = 1; i < angle.size(); ++i) gap = std::max(gap, angle[i] - angle[i - 1]);
+  return (2.0 * std::numbers::pi - gap) * 180.0 / std::numbers::pi;
 }
 
 NormComparison2d compareNorms(std::span<const Vec2> p, const EllipseCalibration2d& cal) {

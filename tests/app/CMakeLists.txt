@@ -9,6 +9,9 @@ imucal_add_test(app_tests
 add_dependencies(app_tests imucal)
 imucal_add_test(app_gyro_tests SOURCES test_cli_gyro.cpp LIBS imucal::hardware nlohmann_json::nlohmann_json)
 add_dependencies(app_gyro_tests imucal)
+# Issue 20, item 4: the lab's Part 3 (fit2d on two columns, --truth/--json/--out, short arcs).
+imucal_add_test(app_2d_tests SOURCES test_cli_2d.cpp LIBS nlohmann_json::nlohmann_json)
+add_dependencies(app_2d_tests imucal)
 imucal_add_test(app_record_tests SOURCES test_cli_record.cpp LIBS imucal::hardware)
 add_dependencies(app_record_tests imucal)
 # The terminal-safe text of app/offline (no executable needed).

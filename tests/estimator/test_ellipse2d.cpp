@@ -242,6 +242,67 @@ TEST(ConicEllipseFit, RejectsANoisyQuarterArcWhoseBestConicIsAHyperbola) {
   EXPECT_EQ(fit.error().code, FitError::Code::not_an_ellipsoid);
 }
 
+// --- how much of the ellipse the points cover (issue 20, item 4) -----------------------------
+
+TEST(ArcCovered, IsTheArcOfTheParameterAngleOnTheTrueCalibration) {
+  // corrected = A·(p − c) puts a point of parameter φ at angle φ on the circle.
+  const EllipseTruth e{{3.0, -2.0}, 12.0, 8.0, 0.0};
+  EllipseCalibration2d cal;
+  cal.A = Vec2(1.0 / 12.0, 1.0 / 8.0).asDiagonal();
+  cal.centre = e.centre;
+  for (const double arc_deg : {30.0, 90.0, 200.0}) {
+    std::vector<Vec2> p;
+    for (int i = 0; i <= 100; ++i) {  // φ from −20° over arc_deg, across ±180° for 200°
+      const double u = (-20.0 + arc_deg * i / 100.0) * std::numbers::pi / 180.0;
+      p.push_back(e.centre + Vec2(e.s1 * std::cos(u), e.s2 * std::sin(u)));
+    }
+    EXPECT_NEAR(arcCoveredDeg(p, cal), arc_deg, 1e-9) << arc_deg;
+  }
+  // A full turn of 360 evenly spaced points: 360° less one step.
+  std::vector<Vec2> full = evenlySpaced(e, 360);
+  EXPECT_NEAR(arcCoveredDeg(full, cal), 359.0, 1e-9);
+}
+
+TEST(ArcCovered, AFullNoisyCircleIsDeterminedAndAQuarterArcIsNot) {
+  std::mt19937_64 rng(3);
+  const auto full = arc(40.0, 30.0, 2.0 * std::numbers::pi, 500, 0.4, rng);
+  const auto quarter = arc(40.0, 30.0, std::numbers::pi / 2, 500, 0.4, rng);
+  const auto f = fitAxisAlignedEllipse(full, 1.0);
+  const auto q = fitAxisAlignedEllipse(quarter, 1.0);
+  ASSERT_TRUE(f.ok() && q.ok());
+  EXPECT_GE(f->arc_deg, kMinDeterminingArcDeg);
+  EXPECT_GT(f->arc_deg, 350.0);
+  EXPECT_LT(q->arc_deg, kMinDeterminingArcDeg);
+  EXPECT_NEAR(q->arc_deg, 90.0, 15.0);
+  const auto fc = fitConicEllipse(full, 1.0);
+  ASSERT_TRUE(fc.ok());
+  EXPECT_GT(fc->arc_deg, 350.0);
+}
+
+TEST(AxisAlignedEllipseFit, ParameterStdFollowsTheNoiseAndGrowsOnAShortArc) {
+  // A full turn: a centre coordinate is informed by about half of the N points, sd ≈ σ·√(2/N).
+  std::mt19937_64 rng(8);
+  const double sigma = 0.4;
+  const std::size_t n = 2000;
+  const auto full = arc(40.0, 30.0, 2.0 * std::numbers::pi, n, sigma, rng);
+  const auto f = fitAxisAlignedEllipse(full, 1.0);
+  ASSERT_TRUE(f.ok());
+  const double sd = sigma * std::sqrt(2.0 / static_cast<double>(n));
+  EXPECT_GT(f->param_std(0), 0.5 * sd);
+  EXPECT_LT(f->param_std(0), 2.0 * sd);
+  EXPECT_GT(f->param_std(1), 0.5 * sd);
+  EXPECT_LT(f->param_std(1), 2.0 * sd);
+  // Noise-free points: no residual, no std.
+  const auto exact = fitAxisAlignedEllipse(evenlySpaced({{1.0, 2.0}, 40.0, 30.0, 0.0}, 50), 1.0);
+  ASSERT_TRUE(exact.ok());
+  EXPECT_LT(exact->param_std.maxCoeff(), 1e-9);
+  // A third of the turn with the same noise and points: the std of the y scale grows tenfold.
+  const auto third = arc(40.0, 30.0, 2.0 * std::numbers::pi / 3.0, n, sigma, rng);
+  const auto t = fitAxisAlignedEllipse(third, 1.0);
+  ASSERT_TRUE(t.ok());
+  EXPECT_GT(t->param_std(3), 10.0 * f->param_std(3));
+}
+
 TEST(CompareNorms, ReportsRawAndCorrectedNormStatistics) {
   // Arrange: raw norms 5 and 10; A = I/5 about the origin gives 1 and 2.
   const std::vector<Vec2> p{{3, 4}, {6, 8}};

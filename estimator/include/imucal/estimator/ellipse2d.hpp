@@ -60,6 +60,12 @@ struct AxisAlignedEllipseFit {
   Eigen::Vector4d coefficients = Eigen::Vector4d::Zero();  ///< (A, B, C, D) of the linear form, original coordinates
   std::size_t samples = 0;
   double residual_rms = 0.0;   ///< RMS of |corrected| − R over the fit points [radius unit]
+  /// Standard deviations of (x0, y0, a, b) [sensor unit, sensor unit, 1, 1]: the covariance
+  /// σ̂²·(MᵀM)⁻¹ of step 1 (σ̂² the mean squared residual of the linear form, N − 4 degrees of
+  /// freedom) carried through step 2 by its Jacobian. An approximation (the noise enters the
+  /// matrix too), but it grows as the points stop determining the ellipse.
+  Eigen::Vector4d param_std = Eigen::Vector4d::Zero();
+  double arc_deg = 0.0;        ///< arc of the fitted ellipse the points cover (arcCoveredDeg) [deg]
 
   [[nodiscard]] Vec2 semiAxes() const { return {a * radius, b * radius}; }
   /// A2 = diag(1/a, 1/b).
@@ -78,6 +84,7 @@ struct ConicEllipseFit {
   Eigen::Matrix<double, 6, 1> conic = Eigen::Matrix<double, 6, 1>::Zero();
   std::size_t samples = 0;
   double residual_rms = 0.0;      ///< RMS of |corrected| − R over the fit points [radius unit]
+  double arc_deg = 0.0;           ///< arc of the fitted ellipse the points cover (arcCoveredDeg) [deg]
 
   [[nodiscard]] EllipseCalibration2d calibration() const { return {A2, centre, radius}; }
 };
@@ -89,6 +96,19 @@ struct ConicEllipseFit {
 /// Fit (b). Needs at least 5 points.
 [[nodiscard]] Result<ConicEllipseFit, FitError> fitConicEllipse(std::span<const Vec2> p,
                                                                 double radius);
+
+/// The arc of the fitted ellipse that the points cover [deg], in (0, 360]: the angles of the
+/// corrected points A·(p − centre) about the origin (on the circle, where an angle is the
+/// ellipse's parameter), 360° minus the largest gap between neighbouring angles. A full turn
+/// gives nearly 360; a quarter arc about 90 when the fit is right, and less when a short arc has
+/// pulled the fit onto a larger ellipse (the usual failure).
+[[nodiscard]] double arcCoveredDeg(std::span<const Vec2> p, const EllipseCalibration2d& cal);
+
+/// Below this covered arc [deg] neither fit is determined by the points (a centre and two or
+/// three scales from less than half an ellipse: on a quarter arc with 5 % noise the two-step fit
+/// returned b = 4.8 for a true 0.8, with a smaller residual than the truth). The check a caller
+/// should print as a warning.
+inline constexpr double kMinDeterminingArcDeg = 180.0;
 
 /// Norm statistics of the raw points (|p|) and of the corrected points (|A·(p − centre)|).
 struct NormComparison2d {
