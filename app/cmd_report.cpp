@@ -212,8 +212,9 @@ Command addReportCommand(CLI::App& root) {
   cmd->add_option("--out", a->out, "Output folder (created if needed): index.html and the figures")->required();
   cmd->add_option("--kind", a->o.kind,
                   "auto (by the columns: a trace names sensor and state; a log with gyro but no "
-                  "accel/mag columns, or a 9-DOF log that never turns, is a gyro log), samples, trace or gyro")
-      ->check(CLI::IsMember({"auto", "samples", "trace", "gyro"}))
+                  "accel/mag columns, or a 9-DOF log that never turns, is a gyro log; a file of two "
+                  "axes, x,y, or one axis 0 throughout is 2d), samples, trace, gyro or 2d")
+      ->check(CLI::IsMember({"auto", "samples", "trace", "gyro", "2d"}))
       ->capture_default_str();
   cmd->add_option("--sensor", a->o.sensor, "samples: accel, mag, or all (those the file has)")
       ->check(CLI::IsMember({"accel", "mag", "all"}))
@@ -227,6 +228,9 @@ Command addReportCommand(CLI::App& root) {
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
   cmd->add_option("--field", a->o.field_uT, "Magnitude of the local magnetic field [uT] (radius of the corrected magnetometer)")
+      ->check(finitePositive());
+  cmd->add_option("--radius", a->o.radius,
+                  "2d: R, the length of the corrected 2D vectors in the points' unit (default 1)")
       ->check(finitePositive());
   cmd->add_option("--rate", a->o.rate_hz, "Sample rate of a log without a time column [Hz] (default 50)")
       ->check(finiteRange(1e-6, 1e7));

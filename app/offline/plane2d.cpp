@@ -4,6 +4,7 @@
 #include <imucal/service/json_guard.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <charconv>
 #include <cmath>
@@ -266,16 +267,30 @@ bool isPlaneLog(const std::string& path, const InputOptions& input) {
   if (count[0] != 3 && count[2] != 3) return false;
   auto csv = csvOptions(input);
   if (!csv) return false;
-  auto log = hw::readSampleCsv(path, csv.value());
-  if (!log || log.value().samples.size() < 5) return false;
-  for (const Sensor s : {Sensor::accel, Sensor::mag}) {
-    if ((log.value().channels & static_cast<std::uint8_t>(channelOf(s))) == 0) continue;
-    std::array<bool, 3> nonzero{false, false, false};
-    for (const Sample& x : log.value().samples) {
-      for (int j = 0; j < 3; ++j) nonzero[static_cast<std::size_t>(j)] = nonzero[static_cast<std::size_t>(j)] || x.vec(s)(j) != 0.0;
+  // Streamed, and stopped at the first sample with all three axes non-zero for every sensor (a
+  // tumble log is not read to its end).
+  auto reader = hw::SampleCsvReader::open(path, csv.value());
+  if (!reader) return false;
+  std::array<std::array<bool, 3>, 2> nonzero{};  // accel, mag
+  std::size_t n = 0;
+  for (;;) {
+    auto s = reader.value().next();
+    if (!s || !s.value()) break;
+    ++n;
+    bool all = true;
+    for (std::size_t k = 0; k < 2; ++k) {
+      const Sensor sensor = k == 0 ? Sensor::accel : Sensor::mag;
+      const bool has = (reader.value().channels() & static_cast<std::uint8_t>(channelOf(sensor))) != 0;
+      for (int j = 0; j < 3 && has; ++j) {
+        nonzero[k][static_cast<std::size_t>(j)] = nonzero[k][static_cast<std::size_t>(j)] || s.value()->vec(sensor)(j) != 0.0;
+      }
+      all = all && (!has || (nonzero[k][0] && nonzero[k][1] && nonzero[k][2]));
     }
-    const int n = static_cast<int>(nonzero[0]) + static_cast<int>(nonzero[1]) + static_cast<int>(nonzero[2]);
-    if (n == 2) return true;
+    if (all) return false;
+  }
+  if (n < 5) return false;
+  for (const auto& z : nonzero) {
+    if (static_cast<int>(z[0]) + static_cast<int>(z[1]) + static_cast<int>(z[2]) == 2) return true;
   }
   return false;
 }

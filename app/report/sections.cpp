@@ -1,4 +1,6 @@
 #include "sections.hpp"
+#include "sections_2d.hpp"
+#include "plane2d.hpp"
 
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/gyro_characterisation.hpp>
@@ -1189,6 +1191,7 @@ Result<Section, std::string> buildSection(const std::string& path, const std::st
   if (o.kind == "trace" || (o.kind == "auto" && isTraceHeader(firstDataLine(path)))) {
     return traceSection(path, prefix);
   }
+  if (o.kind == "2d" || (o.kind == "auto" && isPlaneLog(path, o.input))) return planeSection(path, prefix, o);
   auto csv = csvOptions(o.input);
   if (!csv) return Unexpected{csv.error()};
   const std::array<bool, 3> axes = gyroAxesOf(csv.value());

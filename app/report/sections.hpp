@@ -22,7 +22,7 @@
 namespace imucal::app::report {
 
 struct ReportOptions {
-  std::string kind = "auto";   ///< auto | samples | trace | gyro
+  std::string kind = "auto";   ///< auto | samples | trace | gyro | 2d
   std::string sensor = "all";  ///< accel | mag | all
   InputOptions input;
   std::string validate;        ///< samples: validation file
@@ -39,6 +39,7 @@ struct ReportOptions {
   std::vector<double> angles_deg;     ///< rotation log: the known angle(s) [deg]
   std::optional<double> min_static_s;
   std::size_t max_points = 20000;     ///< rows of a plotted time series (every k-th sample beyond)
+  std::optional<double> radius;       ///< 2d: R, the length of the corrected vectors (default 1)
 };
 
 /// A part of a section's page: HTML, or a figure (by index into Section::figures).

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <numbers>
 #include <sstream>
 #include <string>
@@ -244,6 +245,67 @@ TEST_F(Cli2d, SimulateArcKeepsThePointsOnTheirArcAndIsSeeded) {
   const RunResult bad = run({"simulate", "--case", "lab", "--arc", "90", "--out", file("l.csv").string()});
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("not used with --case lab: --arc"), std::string::npos) << bad.err;
+}
+
+// --- report ---------------------------------------------------------------------------------
+
+/// The columns of a report CSV by name (`#` lines skipped, the first other line the header).
+std::map<std::string, std::vector<double>> readColumns(const std::string& text) {
+  std::map<std::string, std::vector<double>> cols;
+  std::vector<std::string> names;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream f(line);
+    std::string cell;
+    std::vector<std::string> cells;
+    while (std::getline(f, cell, ',')) cells.push_back(cell);
+    if (names.empty()) {
+      names = cells;
+      continue;
+    }
+    for (std::size_t k = 0; k < names.size() && k < cells.size(); ++k) cols[names[k]].push_back(std::stod(cells[k]));
+  }
+  return cols;
+}
+
+double mean(const std::vector<double>& v) {
+  double s = 0.0;
+  for (double x : v) s += x;
+  return v.empty() ? NAN : s / static_cast<double>(v.size());
+}
+
+TEST_F(Cli2d, ReportOfA2dFileDrawsThePointsAndTheNormBeforeAndAfter) {
+  // It drew one empty panel and exited 0.
+  ASSERT_NO_FATAL_FAILURE(simulate(600, 2, "e.csv"));
+  writeTwoColumns("e.csv", "xy.csv", "txy.csv");
+  writeFile(file("xy_header.csv"), "x,y\n" + readFile(file("xy.csv")));
+  const RunResult r = run({"report", file("e.csv").string(), "--out", file("rep").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Json m = Json::parse(readFile(file("rep/report.json")));
+  std::vector<std::string> names;
+  for (const Json& f : m["figures"]) names.push_back(f["name"]);
+  EXPECT_EQ(names, (std::vector<std::string>{"points_2d", "norm_2d"}));
+  for (const char* png : {"rep/points_2d.png", "rep/norm_2d.png"}) EXPECT_GT(fs::file_size(file(png)), 1000U) << png;
+  // σ = 0.05 at R = 1: the corrected norms average 1 within a few σ/√N, the raw ones spread with the ellipse.
+  auto n = readColumns(readFile(file("rep/norm_2d.csv")));
+  ASSERT_EQ(n["two_step_norm"].size(), 600U);
+  EXPECT_NEAR(mean(n["two_step_norm"]), 1.0, 0.01);
+  EXPECT_NEAR(mean(n["conic_norm"]), 1.0, 0.01);
+  auto p = readColumns(readFile(file("rep/points_2d.csv")));
+  ASSERT_EQ(p["two_step_x"].size(), 600U);
+  double max_dev = 0.0;
+  for (std::size_t i = 0; i < 600; ++i) {
+    max_dev = std::max(max_dev, std::abs(std::hypot(p["two_step_x"][i], p["two_step_y"][i]) - n["two_step_norm"][i]));
+  }
+  EXPECT_LT(max_dev, 1e-6);  // the two figures plot the same correction
+  // An x,y file with --radius 2: the circle and the corrected norms at 2.
+  const RunResult r2 = run({"report", file("xy_header.csv").string(), "--radius", "2", "--out", file("rep2").string()});
+  ASSERT_EQ(r2.exit_code, 0) << r2.err;
+  auto n2 = readColumns(readFile(file("rep2/norm_2d.csv")));
+  EXPECT_NEAR(mean(n2["two_step_norm"]), 2.0, 0.02);
+  EXPECT_NE(readFile(file("rep2/points_2d.gp")).find("2*cos(t), 2*sin(t)"), std::string::npos);
 }
 
 }  // namespace
