@@ -138,6 +138,22 @@ void addCommon(CLI::App& cmd, GyroCommon& c) {
   addInputOptions(cmd, c.input);
 }
 
+/// The mean of a separate stationary capture (--bias-file), read with the log's reader options
+/// but its own rate (its time column, else --rate, else 50 Hz), after skip_s of warm-up.
+Result<GyroBias, std::string> biasFromFile(const GyroCommon& c, const std::string& file, double skip_s) {
+  GyroCommon bc = c;
+  bc.file = file;
+  bc.duration_s.reset();
+  auto bg = loadGyro(bc);
+  if (!bg) return Unexpected{bg.error()};
+  GyroBiasOptions bo;
+  bo.skip_s = skip_s;
+  bo.window_s = 0.0;
+  auto b = estimateGyroBias(bg.value().rate_dps, bg.value().dt_s, bo);
+  if (!b) return Unexpected{file + ": " + b.error()};
+  return b.value();
+}
+
 // --- bias -------------------------------------------------------------------------------------
 
 struct BiasArgs {
@@ -180,12 +196,34 @@ int runBias(const BiasArgs& a) {
 struct DriftArgs {
   GyroCommon c;
   GyroDriftOptions o;
+  std::string bias_file;
+  double bias_skip_s = 0.0;
+  std::vector<double> bias_dps;  ///< --bias x,y,z [deg/s]
 };
 
 int runDrift(const DriftArgs& a) {
+  GyroDriftOptions o = a.o;
+  std::string bias_source = "the mean of the first " + fmt(o.reference_s, "%.1f") + " s of the log";
+  Json bias_json{{"source", "reference"}, {"reference_s", o.reference_s}};
+  if (!a.bias_file.empty()) {
+    auto b = biasFromFile(a.c, a.bias_file, a.bias_skip_s);
+    if (!b) return fail("drift", "--bias-file: " + b.error());
+    o.bias_dps = b.value().bias_dps;
+    char buf[160];
+    std::snprintf(buf, sizeof buf, " (%zu samples, %.1f s after a %.1f s skip)", b.value().samples,
+                  b.value().duration_s, a.bias_skip_s);
+    bias_source = "the mean of " + a.bias_file + buf;
+    bias_json = {{"source", "file"}, {"file", a.bias_file}, {"samples", b.value().samples},
+                 {"duration_s", b.value().duration_s}, {"skip_s", a.bias_skip_s},
+                 {"stderr_dps", toJson(b.value().stderr_dps)}};
+  } else if (!a.bias_dps.empty()) {
+    o.bias_dps = Vec3(a.bias_dps[0], a.bias_dps[1], a.bias_dps[2]);
+    bias_source = "the --bias given";
+    bias_json = {{"source", "option"}};
+  }
   auto g = loadGyro(a.c);
   if (!g) return fail("drift", g.error());
-  auto d = analyseGyroDrift(g.value().rate_dps, g.value().dt_s, a.o);
+  auto d = analyseGyroDrift(g.value().rate_dps, g.value().dt_s, o);
   if (!d) return fail("drift", d.error());
   const GyroDrift& r = d.value();
   const auto& ax = g.value().axes;
@@ -199,7 +237,8 @@ int runDrift(const DriftArgs& a) {
     Json j{{"drift_deg_per_h", axisArray(r.drift_deg_per_h, ax)},
            {"final_angle_deg", axisArray(r.final_angle_deg, ax)},
            {"reference_bias_dps", axisArray(r.reference_bias_dps, ax)},
-           {"reference_s", a.o.reference_s},
+           {"reference_s", o.bias_dps ? Json(nullptr) : Json(a.o.reference_s)},
+           {"bias_subtracted", bias_json},
            {"bias_range_dps", axisArray(r.bias_range_dps, ax)},
            {"window_s", a.o.window_s},
            {"t_s", r.t_s},
@@ -212,14 +251,13 @@ int runDrift(const DriftArgs& a) {
     std::cout << dumpJson(j, 2) << '\n';
     return kExitOk;
   }
-  std::printf("gyro drift over %.1f s (%zu samples, %.4g Hz), bias of the first %.1f s "
-              "subtracted:\n",
-              r.duration_s, r.samples, 1.0 / g.value().dt_s, a.o.reference_s);
-  std::printf("  axis   ref bias [deg/s]   angle [deg]   drift [deg/h]   moving-mean range "
+  std::printf("gyro drift over %.1f s (%zu samples, %.4g Hz), bias subtracted: %s\n", r.duration_s,
+              r.samples, 1.0 / g.value().dt_s, bias_source.c_str());
+  std::printf("  axis   bias subtracted [deg/s]   angle [deg]   drift [deg/h]   moving-mean range "
               "[deg/s]\n");
   for (int j = 0; j < 3; ++j) {
     if (!ax[static_cast<std::size_t>(j)]) continue;
-    std::printf("  %s    %16.6f   %11.3f   %13.3f   %24.6f\n", kAxisName[j],
+    std::printf("  %s    %23.6f   %11.3f   %13.3f   %24.6f\n", kAxisName[j],
                 r.reference_bias_dps(j), r.final_angle_deg(j), r.drift_deg_per_h(j),
                 r.bias_range_dps(j));
   }
@@ -367,16 +405,8 @@ int runScale(const ScaleArgs& a) {
   if (a.angles_deg.size() == 1) o.angle_deg = a.angles_deg[0];
   else o.angle_sequence_deg = a.angles_deg;
   if (!a.bias_file.empty()) {
-    GyroCommon bc = a.c;
-    bc.file = a.bias_file;
-    bc.duration_s.reset();
-    auto bg = loadGyro(bc);
-    if (!bg) return fail("scale", bg.error());
-    GyroBiasOptions bo;
-    bo.skip_s = a.bias_skip_s;
-    bo.window_s = 0.0;
-    auto b = estimateGyroBias(bg.value().rate_dps, bg.value().dt_s, bo);
-    if (!b) return fail("scale", a.bias_file + ": " + b.error());
+    auto b = biasFromFile(a.c, a.bias_file, a.bias_skip_s);
+    if (!b) return fail("scale", "--bias-file: " + b.error());
     o.fallback_bias_dps = b.value().bias_dps;
   }
   auto s = gyroScaleFromRotations(g.value().rate_dps, g.value().t_s, o);
@@ -495,7 +525,8 @@ Command addGyroCommand(CLI::App& root) {
   CLI::App* cd = cmd->add_subcommand(
       "drift",
       "Bias over time of a long stationary log (moving mean [deg/s]) and the integrated angle "
-      "after subtracting the bias of the first 10 s, as drift [deg/h] per axis");
+      "after subtracting a bias, as drift [deg/h] per axis: the mean of a separate capture "
+      "(--bias-file, the lab's Part 5), a given --bias, or else the first --reference s of the log");
   addCommon(*cd, d->c);
   cd->add_option("--skip", d->o.skip_s, "Warm-up skipped at the start [s]")
       ->check(finiteRange(0.0, 1e9))
@@ -506,10 +537,26 @@ Command addGyroCommand(CLI::App& root) {
   cd->add_option("--step", d->o.step_s, "Spacing of the moving-mean points [s]; 0 = the window")
       ->check(finiteRange(0.0, 1e9))
       ->capture_default_str();
-  cd->add_option("--reference", d->o.reference_s,
-                 "The bias subtracted is the mean of the first REFERENCE seconds [s]")
+  CLI::Option* ref = cd->add_option("--reference", d->o.reference_s,
+                                     "Without --bias-file or --bias: the bias subtracted is the mean of the "
+                                     "first REFERENCE seconds of the log [s]")
       ->check(finiteRange(1e-9, 1e9))
       ->capture_default_str();
+  CLI::Option* bf = cd->add_option("--bias-file", d->bias_file,
+                                   "A separate stationary capture (e.g. the lab's 10 s before the hour) whose "
+                                   "mean is the bias subtracted (same reader options; its own time column or "
+                                   "--rate)")
+      ->check(CLI::ExistingFile);
+  cd->add_option("--bias-skip", d->bias_skip_s, "Warm-up skipped in the --bias-file [s]")
+      ->check(finiteRange(0.0, 1e9))
+      ->capture_default_str()
+      ->needs(bf);
+  CLI::Option* bv = cd->add_option("--bias", d->bias_dps, "The bias subtracted, x,y,z [deg/s] (e.g. from 'imucal gyro bias')")
+      ->delimiter(',')
+      ->expected(3)
+      ->check(finiteRange(-1e6, 1e6))
+      ->excludes(bf);
+  ref->excludes(bf)->excludes(bv);
 
   auto al = std::make_shared<AllanArgs>();
   CLI::App* ca = cmd->add_subcommand(

@@ -81,6 +81,7 @@ std::optional<std::string> GyroDriftOptions::validate() const {
   if (!(window_s > 0.0) || !std::isfinite(window_s)) return "window must be > 0 s";
   if (!(step_s >= 0.0) || !std::isfinite(step_s)) return "step must be >= 0 s";
   if (!(reference_s > 0.0) || !std::isfinite(reference_s)) return "reference must be > 0 s";
+  if (bias_dps && !bias_dps->allFinite()) return "the given bias must be finite";
   return std::nullopt;
 }
 
@@ -90,7 +91,7 @@ Result<GyroDrift, std::string> analyseGyroDrift(std::span<const Vec3> r, double 
   if (auto why = checkRates(r, dt_s)) return Unexpected{*why};
   const std::size_t first = samplesIn(o.skip_s, dt_s);
   const std::size_t n = r.size() > first ? r.size() - first : 0;
-  const std::size_t n_ref = std::max<std::size_t>(2, samplesIn(o.reference_s, dt_s));
+  const std::size_t n_ref = o.bias_dps ? 0 : std::max<std::size_t>(2, samplesIn(o.reference_s, dt_s));
   const std::size_t w = std::max<std::size_t>(1, samplesIn(o.window_s, dt_s));
   if (n < n_ref || n < w) {
     return Unexpected{"the log (" + std::to_string(static_cast<double>(n) * dt_s) +
@@ -101,8 +102,12 @@ Result<GyroDrift, std::string> analyseGyroDrift(std::span<const Vec3> r, double 
   const std::span<const Vec3> x = r.subspan(first, n);
   GyroDrift d;
   Vec3 ref = Vec3::Zero();
-  for (std::size_t k = 0; k < n_ref; ++k) ref += x[k];
-  ref /= static_cast<double>(n_ref);
+  if (o.bias_dps) {
+    ref = *o.bias_dps;
+  } else {
+    for (std::size_t k = 0; k < n_ref; ++k) ref += x[k];
+    ref /= static_cast<double>(n_ref);
+  }
   d.reference_bias_dps = ref;
   // Prefix sums of (x − ref): the moving mean and the angle from the same sums.
   std::vector<Vec3> s(n + 1, Vec3::Zero());

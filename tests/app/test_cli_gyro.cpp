@@ -95,6 +95,87 @@ TEST_F(CliGyro, DriftJsonReportsDegreesPerHourPerAxis) {
   EXPECT_EQ(j["drift_deg_per_h"].size(), 3U);
 }
 
+// Issue 20, item 5: the lab's Part 5 subtracts the bias of a separate 10 s capture, not the first
+// 10 s of the hour.
+TEST_F(CliGyro, DriftSubtractsTheGivenBiasOrTheMeanOfABiasFile) {
+  const fs::path log = file("still.csv");
+  const fs::path truth = file("truth.json");
+  ASSERT_EQ(run({"simulate", "--case", "stationary", "--duration", "600", "--rate", "100", "--seed", "7",
+                 "--out", log.string(), "--truth", truth.string()})
+                .exit_code,
+            0);
+  const Json t = Json::parse(readFile(truth));
+  const Json& mean = t["gyro"]["bias_mean_dps"];
+  const std::string b = std::to_string(mean[0].get<double>()) + "," + std::to_string(mean[1].get<double>()) + "," +
+                        std::to_string(mean[2].get<double>());
+  const Json j = runJson({"gyro", "drift", log.string(), "--bias", b, "--json"});
+  EXPECT_EQ(j["bias_subtracted"]["source"], "option");
+  EXPECT_TRUE(j["reference_s"].is_null());
+  // With the true mean bias subtracted only the white noise's mean is left: 3600 s/h times
+  // σ/√N (0.1 deg/s, N = 60 000) is 1.5 deg/h; 5 of those, plus the temperature term's mean
+  // (0.002 deg/s/degC times at most 1/6 degC: 0.6 deg/h) and the 6-digit --bias text.
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_NEAR(j["reference_bias_dps"][a].get<double>(), mean[a].get<double>(), 1e-6);
+    EXPECT_NEAR(j["drift_deg_per_h"][a].get<double>(), 0.0, 5.0 * 3600.0 * kSigma100Hz / std::sqrt(60000.0) + 0.6 + 0.004)
+        << a;
+  }
+  // A bias file of constant readings b: the same result as --bias b, and said in the output.
+  std::string capture = "t,gx,gy,gz\n";
+  for (int k = 0; k < 200; ++k) capture += std::to_string(k * 0.01) + "," + b + "\n";
+  writeFile(file("capture.csv"), capture);
+  const Json f = runJson({"gyro", "drift", log.string(), "--bias-file", file("capture.csv").string(), "--json"});
+  EXPECT_EQ(f["bias_subtracted"]["source"], "file");
+  EXPECT_EQ(f["bias_subtracted"]["samples"], 200);
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_NEAR(f["drift_deg_per_h"][a].get<double>(), j["drift_deg_per_h"][a].get<double>(), 1e-9) << a;
+  }
+  const RunResult text = run({"gyro", "drift", log.string(), "--bias-file", file("capture.csv").string()});
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_NE(text.out.find("bias subtracted: the mean of " + file("capture.csv").string() + " (200 samples"),
+            std::string::npos)
+      << text.out;
+  // One bias at a time.
+  EXPECT_EQ(run({"gyro", "drift", log.string(), "--bias", b, "--bias-file", file("capture.csv").string()}).exit_code, 2);
+  EXPECT_EQ(run({"gyro", "drift", log.string(), "--reference", "5", "--bias", b}).exit_code, 2);
+}
+
+TEST_F(CliGyro, RealHourDriftWithTheTenSecondCaptureMatchesAnIndependentComputation) {
+  // xzhou: GYRO_DATA.csv is the 10 s bias capture, GYRO_1HR.csv the hour (counts, 131 LSB/(deg/s),
+  // no time column: 50 Hz). drift = 3600 s/h * (mean of the hour - mean of the capture) [deg/h].
+  IMUCAL_REAL_DATA_OR_SKIP(hour, "mpu9250-xzhou-2020/GYRO_1HR.csv");
+  IMUCAL_REAL_DATA_OR_SKIP(capture, "mpu9250-xzhou-2020/GYRO_DATA.csv");
+  auto means = [](const fs::path& p, std::size_t expect) {
+    std::ifstream in(p);
+    std::string line;
+    std::array<double, 3> sum{0, 0, 0};
+    std::size_t n = 0;
+    while (std::getline(in, line)) {
+      int v[3];
+      if (std::sscanf(line.c_str(), "%d,%d,%d", &v[0], &v[1], &v[2]) == 3) {
+        for (int a = 0; a < 3; ++a) sum[static_cast<std::size_t>(a)] += v[a];
+        ++n;
+      }
+    }
+    EXPECT_EQ(n, expect) << p;
+    for (double& x : sum) x /= static_cast<double>(n) * 131.0;
+    return sum;
+  };
+  const auto mh = means(hour, 180001);
+  const auto mc = means(capture, 501);
+  const Json j = runJson({"gyro", "drift", hour.string(), "--device", "mpu9250", "--columns", "gx,gy,gz",
+                          "--bias-file", capture.string(), "--json"});
+  const Json first10 = runJson({"gyro", "drift", hour.string(), "--device", "mpu9250", "--columns", "gx,gy,gz", "--json"});
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_NEAR(j["reference_bias_dps"][a].get<double>(), mc[a], 1e-9) << a;
+    EXPECT_NEAR(j["drift_deg_per_h"][a].get<double>(), 3600.0 * (mh[a] - mc[a]), 1e-6) << a;
+  }
+  // The issue's numbers: x -145 (not -137) and z +192 (not +32) deg/h.
+  EXPECT_NEAR(j["drift_deg_per_h"][0].get<double>(), -145.2, 0.1);
+  EXPECT_NEAR(j["drift_deg_per_h"][2].get<double>(), 191.9, 0.1);
+  EXPECT_NEAR(first10["drift_deg_per_h"][0].get<double>(), -137.2, 0.1);
+  EXPECT_NEAR(first10["drift_deg_per_h"][2].get<double>(), 32.4, 0.1);
+}
+
 TEST_F(CliGyro, ScaleJsonFindsEveryRotationAndTheTrueScale) {
   const fs::path log = file("rot.csv");
   const fs::path truth = file("truth.json");

@@ -91,11 +91,14 @@ struct GyroDriftOptions {
   double window_s = 60.0;    ///< moving-mean window [s] (> 0)
   double step_s = 0.0;       ///< spacing of the moving-mean points [s]; 0: window_s
   double reference_s = 10.0; ///< the bias subtracted is the mean of the first reference_s [s]
+  /// The bias to subtract instead [deg/s]: the mean of a separate stationary capture, as the lab
+  /// prescribes (Part 5: a 10 s capture, then the hour). reference_s is then not used.
+  std::optional<Vec3> bias_dps;
   [[nodiscard]] std::optional<std::string> validate() const;
 };
 
 struct GyroDrift {
-  Vec3 reference_bias_dps = Vec3::Zero();  ///< mean of the first reference_s after the skip
+  Vec3 reference_bias_dps = Vec3::Zero();  ///< the bias subtracted: options.bias_dps, else the mean of the first reference_s after the skip [deg/s]
   std::vector<double> t_s;                 ///< centre of each moving-mean window [s from start]
   std::array<std::vector<double>, 3> bias_dps;   ///< moving mean at t_s [deg/s], per axis
   std::array<std::vector<double>, 3> angle_deg;  ///< ∫(ω − reference bias)dt at t_s [deg]
