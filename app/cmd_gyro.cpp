@@ -21,6 +21,9 @@ namespace imucal::app {
 namespace {
 
 constexpr const char* kAxisName[3] = {"x", "y", "z"};
+/// gyro scale warns when the median K is beyond this factor from 1 (a MEMS gyro's scale error is
+/// a few %; a hand's stops are a few degrees of 90 or 180).
+constexpr double kScaleFarFactor = 1.25;
 
 /// Options every gyro subcommand shares.
 struct GyroCommon {
@@ -39,6 +42,8 @@ struct GyroLog {
   std::array<bool, 3> axes{true, true, true};  ///< gyro axes present in the file
   std::string rate_source;       ///< how dt was found, for the report
   std::size_t saturated = 0;     ///< samples dropped at the range's rails (none in t_s)
+  std::size_t zero_rows = 0;     ///< all-zero rows dropped (unless --keep-zero-rows)
+  bool rate_from_stamps = false; ///< dt from the file's time column (else --rate, --duration or 50 Hz)
 };
 
 int fail(const std::string& sub, const std::string& msg) {
@@ -79,6 +84,7 @@ Result<GyroLog, std::string> loadGyro(const GyroCommon& c) {
     return Unexpected{c.file + ": no gyro columns (name them with --columns gx,gy,gz)"};
   }
   g.saturated = l.drops.saturated;
+  g.zero_rows = l.drops.zero;
   g.rate_dps.reserve(l.samples.size());
   for (const Sample& s : l.samples) g.rate_dps.push_back(s.gyro_dps);
   const std::size_t n = g.rate_dps.size();
@@ -98,6 +104,7 @@ Result<GyroLog, std::string> loadGyro(const GyroCommon& c) {
   g.dt_s = tm.dt_s;
   g.t_s = std::move(tm.t_s);
   g.rate_source = std::move(tm.rate_source);
+  g.rate_from_stamps = g.rate_source.find("time stamps") != std::string::npos;
   std::cerr << c.file << ": " << n << " gyro samples at " << 1.0 / g.dt_s << " Hz ("
             << g.rate_source << "), " << static_cast<double>(n) * g.dt_s << " s\n";
   return g;
@@ -410,8 +417,61 @@ int runScale(const ScaleArgs& a) {
     o.fallback_bias_dps = b.value().bias_dps;
   }
   auto s = gyroScaleFromRotations(g.value().rate_dps, g.value().t_s, o);
-  if (!s) return fail("scale", s.error());
+  if (!s) {
+    std::string msg = s.error();
+    if (msg.find("no static period") != std::string::npos) {
+      msg = "the log has no static period before or after a rotation, so no bias to subtract";
+      if (a.bias_file.empty()) msg += ": give a stationary capture's bias with --bias-file FILE";
+      if (g.value().zero_rows > 0 && !a.c.input.keep_zero_rows) {
+        msg += std::string(a.bias_file.empty() ? ";" : ":") + " " + std::to_string(g.value().zero_rows) +
+               " all-zero rows were dropped, which in a coarsely quantised still part are real readings "
+               "(--keep-zero-rows keeps them)";
+      }
+      msg += "; or a shorter --min-static (now " + fmt(o.segments.min_static_s, "%.3g") + " s)";
+    }
+    return fail("scale", msg);
+  }
   const GyroScale& r = s.value();
+  // K far from 1: a MEMS gyro's scale factor is within a few % of its nominal sensitivity, so a
+  // K of 0.105 (1714 deg integrated for 180) says the time axis or the sensitivity is wrong.
+  if (!r.rotations.empty()) {
+    std::vector<double> ks;
+    double integrated = 0.0;
+    double known = 0.0;
+    for (const GyroRotation& q : r.rotations) {
+      ks.push_back(q.scale);
+      integrated += std::abs(q.integrated_deg);
+      known += std::abs(q.angle_deg);
+    }
+    std::nth_element(ks.begin(), ks.begin() + static_cast<std::ptrdiff_t>(ks.size() / 2), ks.end());
+    const double k_med = ks[ks.size() / 2];
+    if (k_med < 1.0 / kScaleFarFactor || k_med > kScaleFarFactor) {
+      const double rate = 1.0 / g.value().dt_s;
+      char buf[700];
+      std::snprintf(buf, sizeof buf,
+                    "imucal gyro scale: warning: the rotations integrate to %.0f deg for %.0f deg of --angle "
+                    "(median K = %.4g), far from 1: a gyro's scale is within a few %% of nominal, so the time "
+                    "axis or the sensitivity is wrong, or --angle. ",
+                    integrated, known, k_med);
+      std::cerr << buf;
+      if (g.value().rate_from_stamps) {
+        std::snprintf(buf, sizeof buf,
+                      "The time column gives %.4g Hz: is it in the unit its name says (t in s, t_ms in ms)? "
+                      "--rate %.4g (which overrides it) would make K = 1",
+                      rate, rate / k_med);
+      } else {
+        std::snprintf(buf, sizeof buf, "The rate is %.4g Hz (%s): --rate %.4g would make K = 1", rate,
+                      g.value().rate_source.c_str(), rate / k_med);
+      }
+      std::cerr << buf;
+      // A power of two is a full-scale range mix-up of raw counts (250/500/1000/2000 deg/s).
+      const double l2 = std::log2(k_med);
+      if (std::abs(l2 - std::round(l2)) < 0.05 && std::abs(l2) >= 0.95) {
+        std::cerr << "; K near " << std::exp2(std::round(l2)) << " also fits a wrong --gyro-range of raw counts";
+      }
+      std::cerr << '\n';
+    }
+  }
   // What makes a K wrong without an error: samples dropped at the range's rails inside a rotation
   // (it then integrates too little), and rotations about one axis that disagree.
   if (g.value().saturated != 0) {

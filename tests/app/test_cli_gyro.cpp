@@ -296,6 +296,64 @@ TEST_F(CliGyro, RealSwingsThroughSaturationWarnThatTheirKIsDoubtful) {
   EXPECT_NE(r.err.find("the rotations about x disagree"), std::string::npos) << r.err;
 }
 
+// Issue 20, item 5: a wrong assumed rate gave K = 0.105 (1714 deg integrated for 180) without a
+// word; the rate that makes K = 1 is the assumed one divided by K.
+TEST_F(CliGyro, ScaleFarFromOneWarnsAndSuggestsTheRateThatFitsTheAngle) {
+  ASSERT_EQ(run({"simulate", "--case", "rotation", "--rate", "500", "--seed", "6", "--out", file("rot.csv").string()}).exit_code, 0);
+  // The same samples without their time column: read at the assumed 50 Hz.
+  std::ifstream in(file("rot.csv"));
+  std::string line;
+  std::string headerless;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == 't') continue;
+    const std::size_t c = line.find(',');
+    const std::size_t last = line.rfind(',');
+    headerless += line.substr(c + 1, last - c - 1) + "\n";  // gx,gy,gz (no t, no temp)
+  }
+  writeFile(file("rot_no_t.csv"), headerless);
+  const RunResult r = run({"gyro", "scale", file("rot_no_t.csv").string(), "--columns", "gx,gy,gz", "--angle", "180"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("far from 1"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("The rate is 50 Hz (assumed"), std::string::npos) << r.err;
+  const std::size_t would = r.err.find(" would make K = 1");
+  ASSERT_NE(would, std::string::npos) << r.err;
+  const std::size_t at = r.err.rfind("--rate ", would);
+  ASSERT_NE(at, std::string::npos) << r.err;
+  const double suggested = std::stod(r.err.substr(at + 7));
+  // The true scales are 0.985..1.02, so the rate that makes the median K = 1 is 500 Hz within 2 %.
+  EXPECT_NEAR(suggested, 500.0, 10.0) << r.err;
+  // With that rate: no warning, K at the truth.
+  const RunResult ok = run({"gyro", "scale", file("rot_no_t.csv").string(), "--columns", "gx,gy,gz", "--angle", "180",
+                            "--rate", "500"});
+  ASSERT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_EQ(ok.err.find("far from 1"), std::string::npos) << ok.err;
+  // The file with its time column (500 Hz from the stamps) does not warn either.
+  const RunResult timed = run({"gyro", "scale", file("rot.csv").string(), "--angle", "180"});
+  EXPECT_EQ(timed.err.find("warning"), std::string::npos) << timed.err;
+}
+
+TEST_F(CliGyro, ScaleWithoutAStaticPeriodNamesBiasFileAndKeepZeroRows) {
+  // Turning all the time (30 deg/s about z for 12 s at 50 Hz, 360 deg) after 5 all-zero rows.
+  std::string text;
+  for (int k = 0; k < 5; ++k) text += "0,0,0\n";
+  for (int k = 0; k < 600; ++k) text += std::to_string(0.01 * (k % 7 - 3)) + ",0.02," + std::to_string(30.0 + 0.01 * (k % 5)) + "\n";
+  writeFile(file("moving.csv"), text);
+  const RunResult r = run({"gyro", "scale", file("moving.csv").string(), "--columns", "gx,gy,gz", "--angle", "360"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("no static period"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--bias-file FILE"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("5 all-zero rows were dropped"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--keep-zero-rows"), std::string::npos) << r.err;
+  // With a bias capture it integrates: K = 360 / (30 deg/s * 12 s) within the 0.03 deg/s wiggle.
+  writeFile(file("still.csv"), "0,0,0.01\n0,0,0.02\n0,0,0.03\n");
+  const RunResult b = run({"gyro", "scale", file("moving.csv").string(), "--columns", "gx,gy,gz", "--angle", "360",
+                           "--bias-file", file("still.csv").string(), "--json"});
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  const Json j = Json::parse(b.out);
+  ASSERT_EQ(j["rotations"].size(), 1U) << j.dump();
+  EXPECT_NEAR(j["rotations"][0]["scale"].get<double>(), 1.0, 0.01);
+}
+
 TEST_F(CliGyro, ScaleOfALogWithoutRotationsFails) {
   const fs::path log = file("still.csv");
   ASSERT_EQ(run({"simulate", "--case", "stationary", "--duration", "20", "--out", log.string()}).exit_code, 0);
