@@ -27,6 +27,7 @@ add_library(imucal_report STATIC
   report/trace_file.cpp
   report/sections.cpp
   report/sections_2d.cpp
+  report/gyro_scale_figure.cpp
 )
 target_include_directories(imucal_report PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/report)
 target_link_libraries(imucal_report PUBLIC imucal_offline)

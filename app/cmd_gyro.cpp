@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <limits>
 #include <memory>
@@ -15,6 +16,7 @@
 #include "gyro_timing.hpp"
 #include "input.hpp"
 #include "json_io.hpp"
+#include "gyro_scale_figure.hpp"
 
 namespace imucal::app {
 
@@ -398,7 +400,24 @@ struct ScaleArgs {
   std::string bias_file;
   double bias_skip_s = 0.0;
   std::vector<double> angles_deg{180.0};
+  std::string plot_dir;  ///< --plot: the K-against-speed figure into this folder
 };
+
+/// --plot DIR: gyro_scale_speed.png/.svg/.csv/.gp (report/gyro_scale_figure.hpp).
+int plotScale(const std::string& dir, const GyroScale& r) {
+  auto gp = report::findGnuplot("gnuplot");
+  if (!gp) return fail("scale", "--plot: " + gp.error());
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec || !std::filesystem::is_directory(dir)) return fail("scale", "--plot: cannot create the folder " + dir);
+  std::string warnings;
+  auto w = report::renderFigure(report::scaleSpeedFigure("", r), dir, gp.value(), warnings);
+  if (!w) return fail("scale", "--plot: " + w.error());
+  if (!warnings.empty()) std::cerr << "imucal gyro scale: gnuplot said:\n" << warnings;
+  std::cerr << "wrote " << (std::filesystem::path(dir) / "gyro_scale_speed.png").string()
+            << " (K of each rotation against its peak rate; .svg, .csv and .gp beside it)\n";
+  return kExitOk;
+}
 
 std::string noRotation(const GyroScale& r) {
   return "no rotation through the known angle was found (" + std::to_string(r.ignored.size()) +
@@ -531,7 +550,8 @@ int runScale(const ScaleArgs& a) {
            {"rate_hz", 1.0 / g.value().dt_s},
            {"model", "true rate = scale * (reading - bias)"}};
     std::cout << dumpJson(j, 2) << '\n';
-    return r.rotations.empty() ? fail("scale", noRotation(r)) : kExitOk;
+    if (r.rotations.empty()) return fail("scale", noRotation(r));
+    return a.plot_dir.empty() ? kExitOk : plotScale(a.plot_dir, r);
   }
   std::printf("gyro scale factor by angle integration, known angle %s deg (true rate = K * "
               "(reading - bias)):\n",
@@ -557,7 +577,7 @@ int runScale(const ScaleArgs& a) {
   std::printf("  K per axis: %s %s %s\n", fmt(r.scale[0], "%.5f").c_str(),
               fmt(r.scale[1], "%.5f").c_str(), fmt(r.scale[2], "%.5f").c_str());
   if (r.rotations.empty()) return fail("scale", noRotation(r));
-  return kExitOk;
+  return a.plot_dir.empty() ? kExitOk : plotScale(a.plot_dir, r);
 }
 
 }  // namespace
@@ -666,6 +686,9 @@ Command addGyroCommand(CLI::App& root) {
                  "Shortest static period [s]; shorter pauses count as motion")
       ->check(finiteRange(0.0, 1e6))
       ->capture_default_str();
+  cs->add_option("--plot", sc->plot_dir,
+                 "Also draw K of each rotation against its peak rate [deg/s] into this folder "
+                 "(gyro_scale_speed.png, .svg, .csv, .gp; needs gnuplot; 'imucal report --angle' draws it too)");
   cs->add_option("--min-fraction", sc->o.min_fraction,
                  "A rotation integrates to at least this fraction of the angle; smaller motions "
                  "are reported as ignored")

@@ -1,6 +1,7 @@
 #include "sections.hpp"
 #include "sections_2d.hpp"
 #include "plane2d.hpp"
+#include "gyro_scale_figure.hpp"
 
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/gyro_characterisation.hpp>
@@ -1117,6 +1118,7 @@ Result<Section, std::string> gyroSection(const std::string& path, const hw::Samp
     for (std::size_t i = 0; i < 3; ++i) k.rows.push_back({kAxis[i], axisCell(g.axes, i, r.scale[i], 5)});
     sec.html().table(k);
     sec.addFigure(gyroScaleFigure(prefix, g, r, o.max_points));
+    if (!r.rotations.empty()) sec.addFigure(scaleSpeedFigure(prefix, r));
     return sec;
   }
   // Stationary: bias, drift, Allan deviation.

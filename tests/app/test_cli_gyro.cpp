@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -352,6 +353,43 @@ TEST_F(CliGyro, ScaleWithoutAStaticPeriodNamesBiasFileAndKeepZeroRows) {
   const Json j = Json::parse(b.out);
   ASSERT_EQ(j["rotations"].size(), 1U) << j.dump();
   EXPECT_NEAR(j["rotations"][0]["scale"].get<double>(), 1.0, 0.01);
+}
+
+TEST_F(CliGyro, ScalePlotDrawsKAgainstThePeakRateOfEachRotation) {
+  // The lab's Part 6: "see if your scale factors change with speed".
+  ASSERT_EQ(run({"simulate", "--case", "rotation", "--rate", "100", "--seed", "6", "--out", file("rot.csv").string()}).exit_code, 0);
+  const RunResult r = run({"gyro", "scale", file("rot.csv").string(), "--angle", "180", "--json", "--plot",
+                           file("plot").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Json j = Json::parse(r.out);
+  EXPECT_GT(fs::file_size(file("plot/gyro_scale_speed.png")), 1000U);
+  // The figure's data: one row per rotation with its axis, |peak rate| and K as the JSON has them.
+  std::istringstream csv(readFile(file("plot/gyro_scale_speed.csv")));
+  std::string line;
+  std::vector<std::array<double, 4>> rows;
+  bool header = false;
+  while (std::getline(csv, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (!header) {
+      header = true;
+      EXPECT_EQ(line.rfind("axis,peak_rate_dps,K,K_std", 0), 0U) << line;
+      continue;
+    }
+    std::array<double, 4> v{};
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf", &v[0], &v[1], &v[2], &v[3]), 4) << line;
+    rows.push_back(v);
+  }
+  ASSERT_EQ(rows.size(), j["rotations"].size());
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const Json& q = j["rotations"][i];
+    EXPECT_EQ(rows[i][0], q["axis"] == "x" ? 0.0 : q["axis"] == "y" ? 1.0 : 2.0);
+    EXPECT_NEAR(rows[i][1], std::abs(q["peak_rate_dps"].get<double>()), 1e-6 * std::abs(q["peak_rate_dps"].get<double>()));
+    EXPECT_NEAR(rows[i][2], q["scale"].get<double>(), 1e-6);
+  }
+  // report --angle draws it too.
+  const RunResult rep = run({"report", file("rot.csv").string(), "--angle", "180", "--out", file("rep").string()});
+  ASSERT_EQ(rep.exit_code, 0) << rep.err;
+  EXPECT_TRUE(fs::exists(file("rep/gyro_scale_speed.png")));
 }
 
 TEST_F(CliGyro, ScaleOfALogWithoutRotationsFails) {
