@@ -160,7 +160,7 @@ int runFit2d(const Fit2dArgs& a) {
           "  step 2:\n"
           "  x0 = %.6f%s   y0 = %.6f%s   a = %.6f   b = %.6f   (semi-axes %.6f, %.6f%s)\n"
           "    (from x0 = -B/2, y0 = -C/(2A), a = sqrt(x0^2 + A y0^2 - D)/R, b = a/sqrt(A))\n"
-          "  std   x0 %.6f%s   y0 %.6f%s   a %.6f   b %.6f   (least-squares covariance)\n"
+          "  std   x0 %.6f%s   y0 %.6f%s   a %.6f   b %.6f   (least-squares covariance, without the algebraic fit's O(sigma^2) bias)\n"
           "  the points cover %.0f deg of the fitted ellipse\n",
           k(0), k(1), k(2), k(3), f.centre(0), us.c_str(), f.centre(1), us.c_str(), f.a, f.b, f.semiAxes()(0),
           f.semiAxes()(1), us.c_str(), f.param_std(0), us.c_str(), f.param_std(1), us.c_str(), f.param_std(2),
