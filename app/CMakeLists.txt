@@ -12,6 +12,7 @@ add_library(imucal_offline STATIC
   offline/gyro_timing.cpp
   offline/online_trace.cpp
   offline/sample_input.cpp
+  offline/plane2d.cpp
   offline/progress.cpp
   offline/terminal_text.cpp
 )
@@ -26,6 +27,8 @@ add_library(imucal_report STATIC
   report/html.cpp
   report/trace_file.cpp
   report/sections.cpp
+  report/sections_2d.cpp
+  report/gyro_scale_figure.cpp
 )
 target_include_directories(imucal_report PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/report)
 target_link_libraries(imucal_report PUBLIC imucal_offline)

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <limits>
 #include <memory>
@@ -15,12 +16,16 @@
 #include "gyro_timing.hpp"
 #include "input.hpp"
 #include "json_io.hpp"
+#include "gyro_scale_figure.hpp"
 
 namespace imucal::app {
 
 namespace {
 
 constexpr const char* kAxisName[3] = {"x", "y", "z"};
+/// gyro scale warns when the median K is beyond this factor from 1 (a MEMS gyro's scale error is
+/// a few %; a hand's stops are a few degrees of 90 or 180).
+constexpr double kScaleFarFactor = 1.25;
 
 /// Options every gyro subcommand shares.
 struct GyroCommon {
@@ -39,6 +44,8 @@ struct GyroLog {
   std::array<bool, 3> axes{true, true, true};  ///< gyro axes present in the file
   std::string rate_source;       ///< how dt was found, for the report
   std::size_t saturated = 0;     ///< samples dropped at the range's rails (none in t_s)
+  std::size_t zero_rows = 0;     ///< all-zero rows dropped (unless --keep-zero-rows)
+  bool rate_from_stamps = false; ///< dt from the file's time column (else --rate, --duration or 50 Hz)
 };
 
 int fail(const std::string& sub, const std::string& msg) {
@@ -79,6 +86,7 @@ Result<GyroLog, std::string> loadGyro(const GyroCommon& c) {
     return Unexpected{c.file + ": no gyro columns (name them with --columns gx,gy,gz)"};
   }
   g.saturated = l.drops.saturated;
+  g.zero_rows = l.drops.zero;
   g.rate_dps.reserve(l.samples.size());
   for (const Sample& s : l.samples) g.rate_dps.push_back(s.gyro_dps);
   const std::size_t n = g.rate_dps.size();
@@ -98,6 +106,7 @@ Result<GyroLog, std::string> loadGyro(const GyroCommon& c) {
   g.dt_s = tm.dt_s;
   g.t_s = std::move(tm.t_s);
   g.rate_source = std::move(tm.rate_source);
+  g.rate_from_stamps = g.rate_source.find("time stamps") != std::string::npos;
   std::cerr << c.file << ": " << n << " gyro samples at " << 1.0 / g.dt_s << " Hz ("
             << g.rate_source << "), " << static_cast<double>(n) * g.dt_s << " s\n";
   return g;
@@ -136,6 +145,22 @@ void addCommon(CLI::App& cmd, GyroCommon& c) {
       ->check(finiteRange(1e-6, 1e9));
   cmd.add_flag("--json", c.json, "Print the result as JSON (keys carry their units)");
   addInputOptions(cmd, c.input);
+}
+
+/// The mean of a separate stationary capture (--bias-file), read with the log's reader options
+/// but its own rate (its time column, else --rate, else 50 Hz), after skip_s of warm-up.
+Result<GyroBias, std::string> biasFromFile(const GyroCommon& c, const std::string& file, double skip_s) {
+  GyroCommon bc = c;
+  bc.file = file;
+  bc.duration_s.reset();
+  auto bg = loadGyro(bc);
+  if (!bg) return Unexpected{bg.error()};
+  GyroBiasOptions bo;
+  bo.skip_s = skip_s;
+  bo.window_s = 0.0;
+  auto b = estimateGyroBias(bg.value().rate_dps, bg.value().dt_s, bo);
+  if (!b) return Unexpected{file + ": " + b.error()};
+  return b.value();
 }
 
 // --- bias -------------------------------------------------------------------------------------
@@ -180,12 +205,34 @@ int runBias(const BiasArgs& a) {
 struct DriftArgs {
   GyroCommon c;
   GyroDriftOptions o;
+  std::string bias_file;
+  double bias_skip_s = 0.0;
+  std::vector<double> bias_dps;  ///< --bias x,y,z [deg/s]
 };
 
 int runDrift(const DriftArgs& a) {
+  GyroDriftOptions o = a.o;
+  std::string bias_source = "the mean of the first " + fmt(o.reference_s, "%.1f") + " s of the log";
+  Json bias_json{{"source", "reference"}, {"reference_s", o.reference_s}};
+  if (!a.bias_file.empty()) {
+    auto b = biasFromFile(a.c, a.bias_file, a.bias_skip_s);
+    if (!b) return fail("drift", "--bias-file: " + b.error());
+    o.bias_dps = b.value().bias_dps;
+    char buf[160];
+    std::snprintf(buf, sizeof buf, " (%zu samples, %.1f s after a %.1f s skip)", b.value().samples,
+                  b.value().duration_s, a.bias_skip_s);
+    bias_source = "the mean of " + a.bias_file + buf;
+    bias_json = {{"source", "file"}, {"file", a.bias_file}, {"samples", b.value().samples},
+                 {"duration_s", b.value().duration_s}, {"skip_s", a.bias_skip_s},
+                 {"stderr_dps", toJson(b.value().stderr_dps)}};
+  } else if (!a.bias_dps.empty()) {
+    o.bias_dps = Vec3(a.bias_dps[0], a.bias_dps[1], a.bias_dps[2]);
+    bias_source = "the --bias given";
+    bias_json = {{"source", "option"}};
+  }
   auto g = loadGyro(a.c);
   if (!g) return fail("drift", g.error());
-  auto d = analyseGyroDrift(g.value().rate_dps, g.value().dt_s, a.o);
+  auto d = analyseGyroDrift(g.value().rate_dps, g.value().dt_s, o);
   if (!d) return fail("drift", d.error());
   const GyroDrift& r = d.value();
   const auto& ax = g.value().axes;
@@ -199,7 +246,8 @@ int runDrift(const DriftArgs& a) {
     Json j{{"drift_deg_per_h", axisArray(r.drift_deg_per_h, ax)},
            {"final_angle_deg", axisArray(r.final_angle_deg, ax)},
            {"reference_bias_dps", axisArray(r.reference_bias_dps, ax)},
-           {"reference_s", a.o.reference_s},
+           {"reference_s", o.bias_dps ? Json(nullptr) : Json(a.o.reference_s)},
+           {"bias_subtracted", bias_json},
            {"bias_range_dps", axisArray(r.bias_range_dps, ax)},
            {"window_s", a.o.window_s},
            {"t_s", r.t_s},
@@ -212,14 +260,13 @@ int runDrift(const DriftArgs& a) {
     std::cout << dumpJson(j, 2) << '\n';
     return kExitOk;
   }
-  std::printf("gyro drift over %.1f s (%zu samples, %.4g Hz), bias of the first %.1f s "
-              "subtracted:\n",
-              r.duration_s, r.samples, 1.0 / g.value().dt_s, a.o.reference_s);
-  std::printf("  axis   ref bias [deg/s]   angle [deg]   drift [deg/h]   moving-mean range "
+  std::printf("gyro drift over %.1f s (%zu samples, %.4g Hz), bias subtracted: %s\n", r.duration_s,
+              r.samples, 1.0 / g.value().dt_s, bias_source.c_str());
+  std::printf("  axis   bias subtracted [deg/s]   angle [deg]   drift [deg/h]   moving-mean range "
               "[deg/s]\n");
   for (int j = 0; j < 3; ++j) {
     if (!ax[static_cast<std::size_t>(j)]) continue;
-    std::printf("  %s    %16.6f   %11.3f   %13.3f   %24.6f\n", kAxisName[j],
+    std::printf("  %s    %23.6f   %11.3f   %13.3f   %24.6f\n", kAxisName[j],
                 r.reference_bias_dps(j), r.final_angle_deg(j), r.drift_deg_per_h(j),
                 r.bias_range_dps(j));
   }
@@ -353,7 +400,24 @@ struct ScaleArgs {
   std::string bias_file;
   double bias_skip_s = 0.0;
   std::vector<double> angles_deg{180.0};
+  std::string plot_dir;  ///< --plot: the K-against-speed figure into this folder
 };
+
+/// --plot DIR: gyro_scale_speed.png/.svg/.csv/.gp (report/gyro_scale_figure.hpp).
+int plotScale(const std::string& dir, const GyroScale& r) {
+  auto gp = report::findGnuplot("gnuplot");
+  if (!gp) return fail("scale", "--plot: " + gp.error());
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec || !std::filesystem::is_directory(dir)) return fail("scale", "--plot: cannot create the folder " + dir);
+  std::string warnings;
+  auto w = report::renderFigure(report::scaleSpeedFigure("", r), dir, gp.value(), warnings);
+  if (!w) return fail("scale", "--plot: " + w.error());
+  if (!warnings.empty()) std::cerr << "imucal gyro scale: gnuplot said:\n" << warnings;
+  std::cerr << "wrote " << (std::filesystem::path(dir) / "gyro_scale_speed.png").string()
+            << " (K of each rotation against its peak rate; .svg, .csv and .gp beside it)\n";
+  return kExitOk;
+}
 
 std::string noRotation(const GyroScale& r) {
   return "no rotation through the known angle was found (" + std::to_string(r.ignored.size()) +
@@ -367,21 +431,66 @@ int runScale(const ScaleArgs& a) {
   if (a.angles_deg.size() == 1) o.angle_deg = a.angles_deg[0];
   else o.angle_sequence_deg = a.angles_deg;
   if (!a.bias_file.empty()) {
-    GyroCommon bc = a.c;
-    bc.file = a.bias_file;
-    bc.duration_s.reset();
-    auto bg = loadGyro(bc);
-    if (!bg) return fail("scale", bg.error());
-    GyroBiasOptions bo;
-    bo.skip_s = a.bias_skip_s;
-    bo.window_s = 0.0;
-    auto b = estimateGyroBias(bg.value().rate_dps, bg.value().dt_s, bo);
-    if (!b) return fail("scale", a.bias_file + ": " + b.error());
+    auto b = biasFromFile(a.c, a.bias_file, a.bias_skip_s);
+    if (!b) return fail("scale", "--bias-file: " + b.error());
     o.fallback_bias_dps = b.value().bias_dps;
   }
   auto s = gyroScaleFromRotations(g.value().rate_dps, g.value().t_s, o);
-  if (!s) return fail("scale", s.error());
+  if (!s) {
+    std::string msg = s.error();
+    if (msg.find("no static period") != std::string::npos) {
+      msg = "the log has no static period before or after a rotation, so no bias to subtract";
+      if (a.bias_file.empty()) msg += ": give a stationary capture's bias with --bias-file FILE";
+      if (g.value().zero_rows > 0 && !a.c.input.keep_zero_rows) {
+        msg += std::string(a.bias_file.empty() ? ";" : ":") + " " + std::to_string(g.value().zero_rows) +
+               " all-zero rows were dropped, which in a coarsely quantised still part are real readings "
+               "(--keep-zero-rows keeps them)";
+      }
+      msg += "; or a shorter --min-static (now " + fmt(o.segments.min_static_s, "%.3g") + " s)";
+    }
+    return fail("scale", msg);
+  }
   const GyroScale& r = s.value();
+  // K far from 1: a MEMS gyro's scale factor is within a few % of its nominal sensitivity, so a
+  // K of 0.105 (1714 deg integrated for 180) says the time axis or the sensitivity is wrong.
+  if (!r.rotations.empty()) {
+    std::vector<double> ks;
+    double integrated = 0.0;
+    double known = 0.0;
+    for (const GyroRotation& q : r.rotations) {
+      ks.push_back(q.scale);
+      integrated += std::abs(q.integrated_deg);
+      known += std::abs(q.angle_deg);
+    }
+    std::nth_element(ks.begin(), ks.begin() + static_cast<std::ptrdiff_t>(ks.size() / 2), ks.end());
+    const double k_med = ks[ks.size() / 2];
+    if (k_med < 1.0 / kScaleFarFactor || k_med > kScaleFarFactor) {
+      const double rate = 1.0 / g.value().dt_s;
+      char buf[700];
+      std::snprintf(buf, sizeof buf,
+                    "imucal gyro scale: warning: the rotations integrate to %.0f deg for %.0f deg of --angle "
+                    "(median K = %.4g), far from 1: a gyro's scale is within a few %% of nominal, so the time "
+                    "axis or the sensitivity is wrong, or --angle. ",
+                    integrated, known, k_med);
+      std::cerr << buf;
+      if (g.value().rate_from_stamps) {
+        std::snprintf(buf, sizeof buf,
+                      "The time column gives %.4g Hz: is it in the unit its name says (t in s, t_ms in ms)? "
+                      "--rate %.4g (which overrides it) would make K = 1",
+                      rate, rate / k_med);
+      } else {
+        std::snprintf(buf, sizeof buf, "The rate is %.4g Hz (%s): --rate %.4g would make K = 1", rate,
+                      g.value().rate_source.c_str(), rate / k_med);
+      }
+      std::cerr << buf;
+      // A power of two is a full-scale range mix-up of raw counts (250/500/1000/2000 deg/s).
+      const double l2 = std::log2(k_med);
+      if (std::abs(l2 - std::round(l2)) < 0.05 && std::abs(l2) >= 0.95) {
+        std::cerr << "; K near " << std::exp2(std::round(l2)) << " also fits a wrong --gyro-range of raw counts";
+      }
+      std::cerr << '\n';
+    }
+  }
   // What makes a K wrong without an error: samples dropped at the range's rails inside a rotation
   // (it then integrates too little), and rotations about one axis that disagree.
   if (g.value().saturated != 0) {
@@ -441,7 +550,8 @@ int runScale(const ScaleArgs& a) {
            {"rate_hz", 1.0 / g.value().dt_s},
            {"model", "true rate = scale * (reading - bias)"}};
     std::cout << dumpJson(j, 2) << '\n';
-    return r.rotations.empty() ? fail("scale", noRotation(r)) : kExitOk;
+    if (r.rotations.empty()) return fail("scale", noRotation(r));
+    return a.plot_dir.empty() ? kExitOk : plotScale(a.plot_dir, r);
   }
   std::printf("gyro scale factor by angle integration, known angle %s deg (true rate = K * "
               "(reading - bias)):\n",
@@ -467,7 +577,7 @@ int runScale(const ScaleArgs& a) {
   std::printf("  K per axis: %s %s %s\n", fmt(r.scale[0], "%.5f").c_str(),
               fmt(r.scale[1], "%.5f").c_str(), fmt(r.scale[2], "%.5f").c_str());
   if (r.rotations.empty()) return fail("scale", noRotation(r));
-  return kExitOk;
+  return a.plot_dir.empty() ? kExitOk : plotScale(a.plot_dir, r);
 }
 
 }  // namespace
@@ -495,7 +605,8 @@ Command addGyroCommand(CLI::App& root) {
   CLI::App* cd = cmd->add_subcommand(
       "drift",
       "Bias over time of a long stationary log (moving mean [deg/s]) and the integrated angle "
-      "after subtracting the bias of the first 10 s, as drift [deg/h] per axis");
+      "after subtracting a bias, as drift [deg/h] per axis: the mean of a separate capture "
+      "(--bias-file, the lab's Part 5), a given --bias, or else the first --reference s of the log");
   addCommon(*cd, d->c);
   cd->add_option("--skip", d->o.skip_s, "Warm-up skipped at the start [s]")
       ->check(finiteRange(0.0, 1e9))
@@ -506,10 +617,26 @@ Command addGyroCommand(CLI::App& root) {
   cd->add_option("--step", d->o.step_s, "Spacing of the moving-mean points [s]; 0 = the window")
       ->check(finiteRange(0.0, 1e9))
       ->capture_default_str();
-  cd->add_option("--reference", d->o.reference_s,
-                 "The bias subtracted is the mean of the first REFERENCE seconds [s]")
+  CLI::Option* ref = cd->add_option("--reference", d->o.reference_s,
+                                     "Without --bias-file or --bias: the bias subtracted is the mean of the "
+                                     "first REFERENCE seconds of the log [s]")
       ->check(finiteRange(1e-9, 1e9))
       ->capture_default_str();
+  CLI::Option* bf = cd->add_option("--bias-file", d->bias_file,
+                                   "A separate stationary capture (e.g. the lab's 10 s before the hour) whose "
+                                   "mean is the bias subtracted (same reader options; its own time column or "
+                                   "--rate)")
+      ->check(CLI::ExistingFile);
+  cd->add_option("--bias-skip", d->bias_skip_s, "Warm-up skipped in the --bias-file [s]")
+      ->check(finiteRange(0.0, 1e9))
+      ->capture_default_str()
+      ->needs(bf);
+  CLI::Option* bv = cd->add_option("--bias", d->bias_dps, "The bias subtracted, x,y,z [deg/s] (e.g. from 'imucal gyro bias')")
+      ->delimiter(',')
+      ->expected(3)
+      ->check(finiteRange(-1e6, 1e6))
+      ->excludes(bf);
+  ref->excludes(bf)->excludes(bv);
 
   auto al = std::make_shared<AllanArgs>();
   CLI::App* ca = cmd->add_subcommand(
@@ -559,6 +686,9 @@ Command addGyroCommand(CLI::App& root) {
                  "Shortest static period [s]; shorter pauses count as motion")
       ->check(finiteRange(0.0, 1e6))
       ->capture_default_str();
+  cs->add_option("--plot", sc->plot_dir,
+                 "Also draw K of each rotation against its peak rate [deg/s] into this folder "
+                 "(gyro_scale_speed.png, .svg, .csv, .gp; needs gnuplot; 'imucal report --angle' draws it too)");
   cs->add_option("--min-fraction", sc->o.min_fraction,
                  "A rotation integrates to at least this fraction of the angle; smaller motions "
                  "are reported as ignored")

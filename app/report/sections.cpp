@@ -1,4 +1,7 @@
 #include "sections.hpp"
+#include "sections_2d.hpp"
+#include "plane2d.hpp"
+#include "gyro_scale_figure.hpp"
 
 #include "online_trace.hpp"
 
@@ -1294,6 +1297,7 @@ Result<Section, std::string> gyroSection(const std::string& path, const hw::Samp
     for (std::size_t i = 0; i < 3; ++i) k.rows.push_back({kAxis[i], axisCell(g.axes, i, r.scale[i], 5)});
     sec.html().table(k);
     sec.addFigure(gyroScaleFigure(prefix, g, r, o.max_points));
+    if (!r.rotations.empty()) sec.addFigure(scaleSpeedFigure(prefix, r));
     return sec;
   }
   // Stationary: bias, drift, Allan deviation.
@@ -1368,6 +1372,7 @@ Result<Section, std::string> buildSection(const std::string& path, const std::st
   if (o.kind == "trace" || (o.kind == "auto" && isTraceHeader(firstDataLine(path)))) {
     return traceSection(path, prefix);
   }
+  if (o.kind == "2d" || (o.kind == "auto" && isPlaneLog(path, o.input))) return planeSection(path, prefix, o);
   auto csv = csvOptions(o.input);
   if (!csv) return Unexpected{csv.error()};
   const std::array<bool, 3> axes = gyroAxesOf(csv.value());

@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -93,6 +94,87 @@ TEST_F(CliGyro, DriftJsonReportsDegreesPerHourPerAxis) {
   EXPECT_EQ(j["t_s"].size(), 10U);
   EXPECT_EQ(j["bias_dps"][0].size(), 10U);
   EXPECT_EQ(j["drift_deg_per_h"].size(), 3U);
+}
+
+// Issue 20, item 5: the lab's Part 5 subtracts the bias of a separate 10 s capture, not the first
+// 10 s of the hour.
+TEST_F(CliGyro, DriftSubtractsTheGivenBiasOrTheMeanOfABiasFile) {
+  const fs::path log = file("still.csv");
+  const fs::path truth = file("truth.json");
+  ASSERT_EQ(run({"simulate", "--case", "stationary", "--duration", "600", "--rate", "100", "--seed", "7",
+                 "--out", log.string(), "--truth", truth.string()})
+                .exit_code,
+            0);
+  const Json t = Json::parse(readFile(truth));
+  const Json& mean = t["gyro"]["bias_mean_dps"];
+  const std::string b = std::to_string(mean[0].get<double>()) + "," + std::to_string(mean[1].get<double>()) + "," +
+                        std::to_string(mean[2].get<double>());
+  const Json j = runJson({"gyro", "drift", log.string(), "--bias", b, "--json"});
+  EXPECT_EQ(j["bias_subtracted"]["source"], "option");
+  EXPECT_TRUE(j["reference_s"].is_null());
+  // With the true mean bias subtracted only the white noise's mean is left: 3600 s/h times
+  // σ/√N (0.1 deg/s, N = 60 000) is 1.5 deg/h; 5 of those, plus the temperature term's mean
+  // (0.002 deg/s/degC times at most 1/6 degC: 0.6 deg/h) and the 6-digit --bias text.
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_NEAR(j["reference_bias_dps"][a].get<double>(), mean[a].get<double>(), 1e-6);
+    EXPECT_NEAR(j["drift_deg_per_h"][a].get<double>(), 0.0, 5.0 * 3600.0 * kSigma100Hz / std::sqrt(60000.0) + 0.6 + 0.004)
+        << a;
+  }
+  // A bias file of constant readings b: the same result as --bias b, and said in the output.
+  std::string capture = "t,gx,gy,gz\n";
+  for (int k = 0; k < 200; ++k) capture += std::to_string(k * 0.01) + "," + b + "\n";
+  writeFile(file("capture.csv"), capture);
+  const Json f = runJson({"gyro", "drift", log.string(), "--bias-file", file("capture.csv").string(), "--json"});
+  EXPECT_EQ(f["bias_subtracted"]["source"], "file");
+  EXPECT_EQ(f["bias_subtracted"]["samples"], 200);
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_NEAR(f["drift_deg_per_h"][a].get<double>(), j["drift_deg_per_h"][a].get<double>(), 1e-9) << a;
+  }
+  const RunResult text = run({"gyro", "drift", log.string(), "--bias-file", file("capture.csv").string()});
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_NE(text.out.find("bias subtracted: the mean of " + file("capture.csv").string() + " (200 samples"),
+            std::string::npos)
+      << text.out;
+  // One bias at a time.
+  EXPECT_EQ(run({"gyro", "drift", log.string(), "--bias", b, "--bias-file", file("capture.csv").string()}).exit_code, 2);
+  EXPECT_EQ(run({"gyro", "drift", log.string(), "--reference", "5", "--bias", b}).exit_code, 2);
+}
+
+TEST_F(CliGyro, RealHourDriftWithTheTenSecondCaptureMatchesAnIndependentComputation) {
+  // xzhou: GYRO_DATA.csv is the 10 s bias capture, GYRO_1HR.csv the hour (counts, 131 LSB/(deg/s),
+  // no time column: 50 Hz). drift = 3600 s/h * (mean of the hour - mean of the capture) [deg/h].
+  IMUCAL_REAL_DATA_OR_SKIP(hour, "mpu9250-xzhou-2020/GYRO_1HR.csv");
+  IMUCAL_REAL_DATA_OR_SKIP(capture, "mpu9250-xzhou-2020/GYRO_DATA.csv");
+  auto means = [](const fs::path& p, std::size_t expect) {
+    std::ifstream in(p);
+    std::string line;
+    std::array<double, 3> sum{0, 0, 0};
+    std::size_t n = 0;
+    while (std::getline(in, line)) {
+      int v[3];
+      if (std::sscanf(line.c_str(), "%d,%d,%d", &v[0], &v[1], &v[2]) == 3) {
+        for (int a = 0; a < 3; ++a) sum[static_cast<std::size_t>(a)] += v[a];
+        ++n;
+      }
+    }
+    EXPECT_EQ(n, expect) << p;
+    for (double& x : sum) x /= static_cast<double>(n) * 131.0;
+    return sum;
+  };
+  const auto mh = means(hour, 180001);
+  const auto mc = means(capture, 501);
+  const Json j = runJson({"gyro", "drift", hour.string(), "--device", "mpu9250", "--columns", "gx,gy,gz",
+                          "--bias-file", capture.string(), "--json"});
+  const Json first10 = runJson({"gyro", "drift", hour.string(), "--device", "mpu9250", "--columns", "gx,gy,gz", "--json"});
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_NEAR(j["reference_bias_dps"][a].get<double>(), mc[a], 1e-9) << a;
+    EXPECT_NEAR(j["drift_deg_per_h"][a].get<double>(), 3600.0 * (mh[a] - mc[a]), 1e-6) << a;
+  }
+  // The issue's numbers: x -145 (not -137) and z +192 (not +32) deg/h.
+  EXPECT_NEAR(j["drift_deg_per_h"][0].get<double>(), -145.2, 0.1);
+  EXPECT_NEAR(j["drift_deg_per_h"][2].get<double>(), 191.9, 0.1);
+  EXPECT_NEAR(first10["drift_deg_per_h"][0].get<double>(), -137.2, 0.1);
+  EXPECT_NEAR(first10["drift_deg_per_h"][2].get<double>(), 32.4, 0.1);
 }
 
 TEST_F(CliGyro, ScaleJsonFindsEveryRotationAndTheTrueScale) {
@@ -213,6 +295,101 @@ TEST_F(CliGyro, RealSwingsThroughSaturationWarnThatTheirKIsDoubtful) {
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("6 saturated samples were dropped"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("the rotations about x disagree"), std::string::npos) << r.err;
+}
+
+// Issue 20, item 5: a wrong assumed rate gave K = 0.105 (1714 deg integrated for 180) without a
+// word; the rate that makes K = 1 is the assumed one divided by K.
+TEST_F(CliGyro, ScaleFarFromOneWarnsAndSuggestsTheRateThatFitsTheAngle) {
+  ASSERT_EQ(run({"simulate", "--case", "rotation", "--rate", "500", "--seed", "6", "--out", file("rot.csv").string()}).exit_code, 0);
+  // The same samples without their time column: read at the assumed 50 Hz.
+  std::ifstream in(file("rot.csv"));
+  std::string line;
+  std::string headerless;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == 't') continue;
+    const std::size_t c = line.find(',');
+    const std::size_t last = line.rfind(',');
+    headerless += line.substr(c + 1, last - c - 1) + "\n";  // gx,gy,gz (no t, no temp)
+  }
+  writeFile(file("rot_no_t.csv"), headerless);
+  const RunResult r = run({"gyro", "scale", file("rot_no_t.csv").string(), "--columns", "gx,gy,gz", "--angle", "180"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("far from 1"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("The rate is 50 Hz (assumed"), std::string::npos) << r.err;
+  const std::size_t would = r.err.find(" would make K = 1");
+  ASSERT_NE(would, std::string::npos) << r.err;
+  const std::size_t at = r.err.rfind("--rate ", would);
+  ASSERT_NE(at, std::string::npos) << r.err;
+  const double suggested = std::stod(r.err.substr(at + 7));
+  // The true scales are 0.985..1.02, so the rate that makes the median K = 1 is 500 Hz within 2 %.
+  EXPECT_NEAR(suggested, 500.0, 10.0) << r.err;
+  // With that rate: no warning, K at the truth.
+  const RunResult ok = run({"gyro", "scale", file("rot_no_t.csv").string(), "--columns", "gx,gy,gz", "--angle", "180",
+                            "--rate", "500"});
+  ASSERT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_EQ(ok.err.find("far from 1"), std::string::npos) << ok.err;
+  // The file with its time column (500 Hz from the stamps) does not warn either.
+  const RunResult timed = run({"gyro", "scale", file("rot.csv").string(), "--angle", "180"});
+  EXPECT_EQ(timed.err.find("warning"), std::string::npos) << timed.err;
+}
+
+TEST_F(CliGyro, ScaleWithoutAStaticPeriodNamesBiasFileAndKeepZeroRows) {
+  // Turning all the time (30 deg/s about z for 12 s at 50 Hz, 360 deg) after 5 all-zero rows.
+  std::string text;
+  for (int k = 0; k < 5; ++k) text += "0,0,0\n";
+  for (int k = 0; k < 600; ++k) text += std::to_string(0.01 * (k % 7 - 3)) + ",0.02," + std::to_string(30.0 + 0.01 * (k % 5)) + "\n";
+  writeFile(file("moving.csv"), text);
+  const RunResult r = run({"gyro", "scale", file("moving.csv").string(), "--columns", "gx,gy,gz", "--angle", "360"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("no static period"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--bias-file FILE"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("5 all-zero rows were dropped"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--keep-zero-rows"), std::string::npos) << r.err;
+  // With a bias capture it integrates: K = 360 / (30 deg/s * 12 s) within the 0.03 deg/s wiggle.
+  writeFile(file("still.csv"), "0,0,0.01\n0,0,0.02\n0,0,0.03\n");
+  const RunResult b = run({"gyro", "scale", file("moving.csv").string(), "--columns", "gx,gy,gz", "--angle", "360",
+                           "--bias-file", file("still.csv").string(), "--json"});
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  const Json j = Json::parse(b.out);
+  ASSERT_EQ(j["rotations"].size(), 1U) << j.dump();
+  EXPECT_NEAR(j["rotations"][0]["scale"].get<double>(), 1.0, 0.01);
+}
+
+TEST_F(CliGyro, ScalePlotDrawsKAgainstThePeakRateOfEachRotation) {
+  // The lab's Part 6: "see if your scale factors change with speed".
+  ASSERT_EQ(run({"simulate", "--case", "rotation", "--rate", "100", "--seed", "6", "--out", file("rot.csv").string()}).exit_code, 0);
+  const RunResult r = run({"gyro", "scale", file("rot.csv").string(), "--angle", "180", "--json", "--plot",
+                           file("plot").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Json j = Json::parse(r.out);
+  EXPECT_GT(fs::file_size(file("plot/gyro_scale_speed.png")), 1000U);
+  // The figure's data: one row per rotation with its axis, |peak rate| and K as the JSON has them.
+  std::istringstream csv(readFile(file("plot/gyro_scale_speed.csv")));
+  std::string line;
+  std::vector<std::array<double, 4>> rows;
+  bool header = false;
+  while (std::getline(csv, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (!header) {
+      header = true;
+      EXPECT_EQ(line.rfind("axis,peak_rate_dps,K,K_std", 0), 0U) << line;
+      continue;
+    }
+    std::array<double, 4> v{};
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf", &v[0], &v[1], &v[2], &v[3]), 4) << line;
+    rows.push_back(v);
+  }
+  ASSERT_EQ(rows.size(), j["rotations"].size());
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const Json& q = j["rotations"][i];
+    EXPECT_EQ(rows[i][0], q["axis"] == "x" ? 0.0 : q["axis"] == "y" ? 1.0 : 2.0);
+    EXPECT_NEAR(rows[i][1], std::abs(q["peak_rate_dps"].get<double>()), 1e-6 * std::abs(q["peak_rate_dps"].get<double>()));
+    EXPECT_NEAR(rows[i][2], q["scale"].get<double>(), 1e-6);
+  }
+  // report --angle draws it too.
+  const RunResult rep = run({"report", file("rot.csv").string(), "--angle", "180", "--out", file("rep").string()});
+  ASSERT_EQ(rep.exit_code, 0) << rep.err;
+  EXPECT_TRUE(fs::exists(file("rep/gyro_scale_speed.png")));
 }
 
 TEST_F(CliGyro, ScaleOfALogWithoutRotationsFails) {
