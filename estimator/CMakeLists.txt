@@ -11,6 +11,7 @@ add_library(imucal_estimator
   src/online_ellipsoid.cpp
   src/online_pipeline.cpp
   src/calibration.cpp
+  src/coverage.cpp
   src/naive.cpp
   src/statistics.cpp
   src/stillness.cpp

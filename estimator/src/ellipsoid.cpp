@@ -217,7 +217,8 @@ constexpr std::size_t kDeterminacySamples = 1000;
 /// be known to better than a tenth of the radius. Methods that cannot tell by themselves (the
 /// lab iteration shrinks towards a small sphere on a cap and reports a plausible fit) are held to
 /// the same standard.
-std::optional<FitError> checkDetermined(std::span<const Vec3> m, const MleSolution* own) {
+std::optional<FitError> checkDetermined(std::span<const Vec3> m, const MleSolution* own,
+                                        std::optional<MleSolution>* reference = nullptr) {
   std::optional<MleSolution> sub_fit;
   double std_scale = 1.0;
   if (own == nullptr) {
@@ -233,6 +234,7 @@ std::optional<FitError> checkDetermined(std::span<const Vec3> m, const MleSoluti
     }
     sub_fit = r.value();
     own = &*sub_fit;
+    if (reference != nullptr) *reference = sub_fit;
     std_scale = std::sqrt(static_cast<double>(sub.size()) / static_cast<double>(m.size()));
   }
   const double radius_sensor = EllipsoidCalibration{own->T, own->b, 1.0}.sensorRadius();
@@ -302,14 +304,39 @@ Result<EllipsoidFit, FitError> fitOnlineMethod(std::span<const Vec3> m,
   return fit;
 }
 
+/// The warning of a naive or lab fit (EllipsoidFit::warning): why the data do not determine it.
+std::string weakWarning(const std::optional<FitError>& undetermined, const DirectionCoverage& c) {
+  const bool low = c.fraction < kSufficientCoverage || c.never_reached;
+  if (!undetermined && !low) return {};
+  std::string w = undetermined ? undetermined->message : std::string();
+  const std::string advice = ": tumble the sensor through more orientations";
+  if (low && w.size() >= advice.size() && w.compare(w.size() - advice.size(), advice.size(), advice) == 0) {
+    w.resize(w.size() - advice.size());  // said once, at the end
+  }
+  if (low) {
+    if (!w.empty()) w += "; ";
+    w += "coverage " + std::to_string(std::lround(100 * c.fraction)) + " % of directions (" +
+         std::to_string(static_cast<int>(100 * kSufficientCoverage)) + " % and every face needed to determine the fit" +
+         (c.missing.empty() ? std::string() : "; " + c.missing) +
+         "): the fit extrapolates the missing directions; tumble the sensor through more orientations";
+  }
+  return w;
+}
+
 }  // namespace
 
 Result<EllipsoidFit, FitError> fitEllipsoid(std::span<const Vec3> m, EllipsoidMethod method,
                                             const EllipsoidFitOptions& options) {
   if (auto why = options.validate()) return fail(FitError::Code::invalid_options, *why);
   if (auto err = checkInput(m)) return Unexpected{*err};
+  const bool weak_ok = options.keep_weak && (method == EllipsoidMethod::naive || method == EllipsoidMethod::lab);
+  std::optional<MleSolution> reference;
+  std::optional<FitError> undetermined;
   if (method != EllipsoidMethod::mle) {
-    if (auto err = checkDetermined(m, nullptr)) return Unexpected{*err};
+    if (auto err = checkDetermined(m, nullptr, &reference)) {
+      if (!weak_ok) return Unexpected{*err};
+      undetermined = *err;
+    }
   }
   Result<EllipsoidFit, FitError> fit = fail(FitError::Code::invalid_options, "unknown method");
   switch (method) {
@@ -319,7 +346,13 @@ Result<EllipsoidFit, FitError> fitEllipsoid(std::span<const Vec3> m, EllipsoidMe
     case EllipsoidMethod::online: fit = fitOnlineMethod(m, options); break;
   }
   if (!fit) return fit;
-  if (auto err = checkCoverage(m, fit.value().cal, fit.value().residual_rms)) return Unexpected{*err};
+  if (auto err = checkCoverage(m, fit.value().cal, fit.value().residual_rms)) {
+    if (!weak_ok) return Unexpected{*err};
+    if (!undetermined) undetermined = *err;
+  }
+  EllipsoidFit& f = fit.value();
+  f.coverage = reference ? directionCoverage(m, reference->T, reference->b) : directionCoverage(m, f.cal.A, f.cal.b);
+  if (method == EllipsoidMethod::naive || method == EllipsoidMethod::lab) f.warning = weakWarning(undetermined, f.coverage);
   return fit;
 }
 

@@ -1,5 +1,7 @@
 #include <imucal/estimator/online_ellipsoid.hpp>
 
+#include <imucal/estimator/coverage.hpp>
+
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
@@ -71,19 +73,8 @@ Vec10 phi(const Vec3& x) {
   return f;
 }
 
-/// Cell of a direction in a 6-face × 3×3 cube map.
-int cellOf(const Vec3& u) {
-  const double ax = std::abs(u(0));
-  const double ay = std::abs(u(1));
-  const double az = std::abs(u(2));
-  const int axis = ax >= ay ? (ax >= az ? 0 : 2) : (ay >= az ? 1 : 2);
-  const double m = u(axis);
-  const int face = 2 * axis + (m < 0 ? 1 : 0);
-  const double s = u((axis + 1) % 3) / std::abs(m);  // in [−1, 1]
-  const double t = u((axis + 2) % 3) / std::abs(m);
-  const auto bin = [](double v) { return std::min(2, std::max(0, static_cast<int>((v + 1.0) * 1.5))); };
-  return face * 9 + bin(s) * 3 + bin(t);
-}
+/// Cell of a direction in a 6-face × 3×3 cube map (coverage.hpp, one definition for every method).
+int cellOf(const Vec3& u) { return directionCell(u); }
 
 /// 14 points on the unit sphere: the 6 axes and the 8 cube diagonals.
 std::array<Vec3, 14> priorDirections() {
@@ -1118,30 +1109,8 @@ Result<EllipsoidFit, FitError> OnlineEllipsoid::fit() const {
   return f;
 }
 
-namespace {
-
-/// Which of the six faces (±x, ±y, ±z of the corrected direction) the coverage lacks: "−x never
-/// reached" for a face none of whose 9 cells is seen, "+z seen in 2 of 9 cells" for a face
-/// seen in at most 3; empty when every face has more.
-std::string missingDirections(const std::array<double, 54>& cells, double min_weight) {
-  static const char* const kFace[6] = {"+x", "−x", "+y", "−y", "+z", "−z"};
-  std::string out;
-  for (int f = 0; f < 6; ++f) {
-    int seen = 0;
-    for (int k = 0; k < 9; ++k) seen += cells[static_cast<std::size_t>(f * 9 + k)] >= min_weight ? 1 : 0;
-    if (seen > 3) continue;
-    if (!out.empty()) out += ", ";
-    out += std::string(kFace[f]) + (seen == 0 ? " never reached" : " seen in " + std::to_string(seen) + " of 9 cells");
-  }
-  return out;
-}
-
-}  // namespace
-
 void OnlineEllipsoid::refreshState() {
-  int seen = 0;
-  for (double c : cells_) seen += c >= opt_.coverage_min_weight ? 1 : 0;
-  estimate_.coverage = std::min(static_cast<double>(seen) / kCells, direction_spread_);
+  estimate_.coverage = coverageFraction(cells_, opt_.coverage_min_weight, direction_spread_);
   estimate_.samples = weight_sum_;
   if (!have_estimate_) {
     estimate_.state = OnlineState::collecting;

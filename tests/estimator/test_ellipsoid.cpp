@@ -267,3 +267,107 @@ TEST(EllipsoidFit, LabHistoryRecordsEveryIteration) {
 
 }  // namespace
 }  // namespace imucal
+
+// --- coverage (coverage.hpp) and weak fits (issue 20) --------------------------------------------
+
+namespace imucal {
+namespace {
+
+std::vector<Vec3> correctedBy(const Case& c) {
+  std::vector<Vec3> u;
+  for (const Vec3& m : c.m) u.push_back(c.truth.idealA() * (m - c.truth.b));
+  return u;
+}
+
+TEST(DirectionCoverage, FullTumbleSeesEveryCellAndHemisphereNeverReachesMinusZ) {
+  const Case full = simulateAccel(31, 2000, sim::Coverage::full);
+  const DirectionCoverage f = directionCoverage(full.m, full.truth.idealA(), full.truth.b);
+  EXPECT_EQ(f.cells_seen, kDirectionCells);  // 37 samples a cell on average: every one holds 3
+  EXPECT_GT(f.fraction, 0.9);
+  EXPECT_TRUE(f.missing.empty()) << f.missing;
+  EXPECT_FALSE(f.never_reached);
+  // Never upside down: the +z face and the upper halves of the four side faces, 27 of 54 cells
+  // (the middle row of each side face straddles the equator); the second moment of a hemisphere
+  // is isotropic, so the cells decide.
+  const Case half = simulateAccel(32, 2000, sim::Coverage::hemisphere);
+  const DirectionCoverage h = directionCoverage(half.m, half.truth.idealA(), half.truth.b);
+  EXPECT_GT(h.fraction, 0.4);
+  EXPECT_LT(h.fraction, 0.7);
+  EXPECT_TRUE(h.never_reached);
+  EXPECT_NE(h.missing.find("−z never reached"), std::string::npos) << h.missing;
+  // The same cells as the identity correction of the corrected vectors (one definition).
+  const std::vector<Vec3> u = correctedBy(half);
+  EXPECT_EQ(directionCoverage(u, Mat3::Identity(), Vec3::Zero()).cells_seen, h.cells_seen);
+}
+
+TEST(DirectionCoverage, ACircleHasNoSpread) {
+  std::vector<Vec3> m;
+  for (int i = 0; i < 1000; ++i) {
+    const double a = 2.0 * M_PI * i / 1000.0;
+    m.emplace_back(std::cos(a), std::sin(a), 0.0);
+  }
+  const DirectionCoverage c = directionCoverage(m, Mat3::Identity(), Vec3::Zero());
+  EXPECT_LT(c.fraction, 0.01);
+  EXPECT_NE(c.missing.find("+z never reached"), std::string::npos) << c.missing;
+}
+
+TEST(EllipsoidFit, EveryBatchMethodReportsTheCoverageAndNaiveAndLabWarnOnAHemisphere) {
+  const Case c = simulateAccel(33, 1000, sim::Coverage::hemisphere);
+  for (auto method : {EllipsoidMethod::naive, EllipsoidMethod::lab, EllipsoidMethod::mle}) {
+    auto fit = fitEllipsoid(c.m, method);
+    ASSERT_TRUE(fit.ok()) << name(method) << ": " << fit.error().message;
+    EXPECT_GT(fit.value().coverage.fraction, 0.4) << name(method);
+    EXPECT_LT(fit.value().coverage.fraction, 0.7) << name(method);
+    EXPECT_NE(fit.value().coverage.missing.find("−z never reached"), std::string::npos) << name(method);
+    if (method == EllipsoidMethod::mle) {
+      EXPECT_TRUE(fit.value().warning.empty()) << fit.value().warning;  // determined: its bias std says so
+    } else {
+      EXPECT_NE(fit.value().warning.find("−z never reached"), std::string::npos) << name(method) << ": " << fit.value().warning;
+    }
+  }
+  const Case f = simulateAccel(34, 1000, sim::Coverage::full);
+  for (auto method : {EllipsoidMethod::naive, EllipsoidMethod::lab, EllipsoidMethod::mle}) {
+    auto fit = fitEllipsoid(f.m, method);
+    ASSERT_TRUE(fit.ok()) << name(method);
+    EXPECT_TRUE(fit.value().warning.empty()) << name(method) << ": " << fit.value().warning;
+    EXPECT_GT(fit.value().coverage.fraction, 0.9) << name(method);
+  }
+}
+
+TEST(EllipsoidFit, KeepWeakGivesTheLabsResultOnACapWithTheReason) {
+  // A cap within 35° of +z: the data do not determine the ellipsoid (the geometric fit does not
+  // converge). By default naive and lab
+  // refuse; with keep_weak they return their result and say why it is weak. mle still refuses.
+  std::mt19937_64 rng(35);
+  std::normal_distribution<double> nd(0.0, 0.01);
+  std::uniform_real_distribution<double> ud(0.0, 1.0);
+  std::vector<Vec3> m;
+  const double cmin = std::cos(35.0 * M_PI / 180.0);
+  while (m.size() < 1000) {
+    const double z = cmin + (1.0 - cmin) * ud(rng);
+    const double a = 2.0 * M_PI * ud(rng);
+    const double r = std::sqrt(1.0 - z * z);
+    m.emplace_back(0.1 + r * std::cos(a) + nd(rng), -0.05 + r * std::sin(a) + nd(rng), 0.02 + z + nd(rng));
+  }
+  EllipsoidFitOptions keep;
+  keep.keep_weak = true;
+  for (auto method : {EllipsoidMethod::naive, EllipsoidMethod::lab}) {
+    auto refused = fitEllipsoid(m, method);
+    ASSERT_FALSE(refused.ok()) << name(method);
+    EXPECT_EQ(refused.error().code, FitError::Code::clustered) << name(method);
+    auto weak = fitEllipsoid(m, method, keep);
+    ASSERT_TRUE(weak.ok()) << name(method) << ": " << weak.error().message;
+    // The refusal's reason leads the warning (its advice said once, at the end).
+    const std::string reason = refused.error().message.substr(0, refused.error().message.find(": tumble"));
+    EXPECT_EQ(weak.value().warning.rfind(reason, 0), 0U) << weak.value().warning;
+    EXPECT_NE(weak.value().warning.find("tumble the sensor through more orientations"), std::string::npos);
+    // The geometric fit fails here, so the coverage is by the method's own calibration (naive
+    // stretches the cap over the sphere): reported, but the warning does not rest on it.
+    EXPECT_GE(weak.value().coverage.fraction, 0.0);
+    EXPECT_LE(weak.value().coverage.fraction, 1.0);
+  }
+  EXPECT_FALSE(fitEllipsoid(m, EllipsoidMethod::mle, keep).ok());
+}
+
+}  // namespace
+}  // namespace imucal

@@ -20,6 +20,7 @@
 ///  - mle:   geometric maximum likelihood: an ellipsoid-specific algebraic start (Li & Griffiths
 ///           2004), then Levenberg–Marquardt on the first-order orthogonal distance over b (3) and
 ///           a symmetric positive-definite A (6), with the O(σ²) bias of the fitted size removed.
+#include <imucal/estimator/coverage.hpp>
 #include <imucal/estimator/fit_error.hpp>
 #include <imucal/estimator/result.hpp>
 #include <imucal/estimator/types.hpp>
@@ -78,6 +79,11 @@ struct EllipsoidFitOptions {
   bool correct_noise_bias = true;  ///< mle: remove the O(σ²) inflation of the fitted size
   double naive_percentile = 1.0;   ///< naive: robust extremes are the p-th and (100−p)-th percentiles [%]
   bool keep_history = false;   ///< lab: record Atilde, Btilde after every iteration
+  /// naive and lab: on data that do not determine the ellipsoid (the geometric fit's bias std
+  /// above a tenth of the radius, too small a part of the surface, or a residual above a quarter
+  /// of the radius) return the fit anyway, with EllipsoidFit::warning saying why, instead of
+  /// refusing (FitError clustered or not_an_ellipsoid): the lab's own function always returns one.
+  bool keep_weak = false;
 
   /// Empty when valid, else why not.
   [[nodiscard]] std::optional<std::string> validate() const;
@@ -93,6 +99,15 @@ struct EllipsoidFit {
   double noise_sigma = 0;
   /// mle and online: 1-σ standard deviation of each bias component [sensor unit].
   Vec3 bias_std = Vec3::Zero();
+  /// Coverage of the fit data (coverage.hpp): their directions corrected by the geometric fit
+  /// (the best-determined ellipsoid: the same for every method on the same data), by the
+  /// method's own calibration when the geometric fit fails.
+  DirectionCoverage coverage;
+  /// Empty, or why the data do not determine this fit (EllipsoidFitOptions::keep_weak; naive and
+  /// lab also when the coverage is below kSufficientCoverage or a face of directions is never
+  /// reached: their extremes and their least squares are biased by the missing directions; mle
+  /// judges by its own bias std and refuses instead).
+  std::string warning;
   /// lab with keep_history: (Atilde, Btilde) after each iteration.
   std::vector<std::pair<Mat3, Vec3>> history;
 };

@@ -157,6 +157,7 @@
 ///    `coverage_min_weight` samples and 3·λ_min of the second moment of the corrected directions
 ///    (computed from the statistics at each solve: 1 for a sphere or a hemisphere, near 0 for a
 ///    circle or a thin band).
+#include <imucal/estimator/coverage.hpp>
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/ellipsoid_mle.hpp>
 #include <imucal/estimator/types.hpp>
@@ -380,7 +381,7 @@ class OnlineEllipsoid {
  private:
   static constexpr int kMoments = 35;
   static constexpr int kWindow = OnlineEllipsoidOptions::kMaxStillWindow;
-  static constexpr int kCells = 54;
+  static constexpr int kCells = kDirectionCells;
 
   void accumulate(const Vec3& x_scaled, double weight, double decay);
   /// Accumulating x (scaled frame) after forgetting by decay keeps every power sum finite.
