@@ -51,6 +51,9 @@ DirectionCoverage directionCoverage(std::span<const Vec3> m, const Mat3& A, cons
     second += u * u.transpose();
     ++n;
   }
+  if (!(min_weight > 0.0)) {
+    min_weight = std::clamp(static_cast<double>(n) / (2.0 * kDirectionCells), 1.0, kCoverageMinWeight);
+  }
   DirectionCoverage c;
   if (n == 0) {
     c.missing = missingDirections(cells, min_weight);

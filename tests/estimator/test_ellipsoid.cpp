@@ -300,6 +300,15 @@ TEST(DirectionCoverage, FullTumbleSeesEveryCellAndHemisphereNeverReachesMinusZ) 
   EXPECT_EQ(directionCoverage(u, Mat3::Identity(), Vec3::Zero()).cells_seen, h.cells_seen);
 }
 
+TEST(DirectionCoverage, AShortFullTumbleIsNotTakenForAPartialOne) {
+  // 100 samples over 54 cells: 1.9 a cell on average, so a threshold of 3 would see 30 %.
+  const Case c = simulateAccel(36, 100, sim::Coverage::full);
+  const DirectionCoverage d = directionCoverage(c.m, c.truth.idealA(), c.truth.b);
+  EXPECT_GT(d.fraction, 0.7);
+  EXPECT_FALSE(d.never_reached) << d.missing;
+  EXPECT_LT(directionCoverage(c.m, c.truth.idealA(), c.truth.b, kCoverageMinWeight).fraction, 0.5);
+}
+
 TEST(DirectionCoverage, ACircleHasNoSpread) {
   std::vector<Vec3> m;
   for (int i = 0; i < 1000; ++i) {

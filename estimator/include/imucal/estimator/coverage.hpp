@@ -43,8 +43,11 @@ struct DirectionCoverage {
   bool never_reached = false;  ///< a face has no cell seen
 };
 
-/// The coverage of the directions cal.correct(m) (samples that correct to 0 or non-finite are left out).
+/// The coverage of the directions A·(m − b) (samples that correct to 0 or non-finite are left
+/// out). A cell is seen from min_weight samples; 0 (the default) takes kCoverageMinWeight, or
+/// N/108 (at least 1) for fewer than 324 samples N, so that a short full tumble (2 samples a
+/// cell on average at N = 100) is not taken for a partial one.
 [[nodiscard]] DirectionCoverage directionCoverage(std::span<const Vec3> m, const Mat3& A, const Vec3& b,
-                                                  double min_weight = kCoverageMinWeight);
+                                                  double min_weight = 0.0);
 
 }  // namespace imucal
