@@ -26,6 +26,7 @@ add_library(imucal_report STATIC
   report/html.cpp
   report/trace_file.cpp
   report/sections.cpp
+  report/sections_validation.cpp
 )
 target_include_directories(imucal_report PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/report)
 target_link_libraries(imucal_report PUBLIC imucal_offline)

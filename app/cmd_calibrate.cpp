@@ -1,6 +1,7 @@
 // imucal calibrate FILE ...  and  imucal demo
 #include <imucal/simulation/tumble.hpp>
 
+#include <cmath>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -10,6 +11,7 @@
 #include "calibrate.hpp"
 #include "commands.hpp"
 #include "input.hpp"
+#include "params_file.hpp"
 
 namespace imucal::app {
 
@@ -30,6 +32,10 @@ struct CalibrateArgs {
   double rate_hz = 50.0;
   double forgetting_s = 0.0;
   bool json = false;
+  bool force = false;
+  bool show_matrices = false;
+  std::optional<double> split;
+  std::vector<std::string> params;
   InputOptions input;
 };
 
@@ -76,6 +82,10 @@ int runCalibrate(const CalibrateArgs& a) {
     std::cerr << "imucal calibrate: " << why << '\n';
     return kExitUsage;
   }
+  if (std::string why = checkOutputWritable({{"--out", a.out}, {"--trace", a.trace}}); !why.empty()) {
+    std::cerr << "imucal calibrate: " << why << '\n';
+    return kExitUsage;
+  }
   if (!a.trace.empty() && a.method != "online" && a.method != "all") {
     std::cerr << "imucal calibrate: --trace traces the online estimators: use --method online "
                  "(or all)\n";
@@ -105,6 +115,14 @@ int runCalibrate(const CalibrateArgs& a) {
     truth = t.value();
   }
   CalibrateSettings settings = settingsFrom(a.sensor, a.method, a.iterations, a.percentile, a.field_uT);
+  for (const std::string& path : a.params) {
+    auto p = readParamsFile(path);
+    if (!p) {
+      std::cerr << "imucal calibrate: --params: " << p.error() << '\n';
+      return kExitFailed;
+    }
+    for (GivenCalibration& g : givenCalibrations(p.value(), path)) settings.given.push_back(std::move(g));
+  }
   settings.rate_hz = a.rate_hz;
   settings.forgetting_time_s = a.forgetting_s;
   settings.trace_every = a.trace_every;
@@ -137,10 +155,24 @@ int runCalibrate(const CalibrateArgs& a) {
                 << (s == Sensor::accel ? "ax,ay,az" : "mx,my,mz") << "): no validation of " << name(s) << '\n';
     }
   }
+  std::span<const Sample> tspan(train.value().samples);
   std::optional<std::span<const Sample>> vspan;
   if (valid) vspan = std::span<const Sample>(valid->samples);
-  const CalibrationReport report =
-      runCalibration(train.value().samples, vspan, truth ? &*truth : nullptr, settings);
+  if (a.split) {
+    // The first fraction trains, the rest validates (in the file's order: a later part of the
+    // same log, not samples interleaved with the training ones).
+    const auto k = static_cast<std::size_t>(std::llround(*a.split * static_cast<double>(tspan.size())));
+    if (k < 2 || tspan.size() - k < 2) {
+      std::cerr << "imucal calibrate: --split " << *a.split << " of " << tspan.size() << " samples of " << a.file
+                << " leaves " << k << " for training and " << tspan.size() - k << " for validation: both need 2 or more\n";
+      return kExitUsage;
+    }
+    vspan = tspan.subspan(k);
+    tspan = tspan.first(k);
+    std::cerr << "imucal calibrate: --split " << *a.split << ": samples 1.." << k << " train, " << k + 1 << ".."
+              << train.value().samples.size() << " validate\n";
+  }
+  const CalibrationReport report = runCalibration(tspan, vspan, truth ? &*truth : nullptr, settings);
 
   if (!a.trace.empty()) {
     if (auto w = writeFileAtomically(a.trace, trace.str()); !w) {
@@ -152,24 +184,36 @@ int runCalibrate(const CalibrateArgs& a) {
   if (a.json) {
     std::cout << dumpJson(reportJson(report), 2) << '\n';
   } else {
-    printTable(std::cout, report);
+    printTable(std::cout, report, a.show_matrices);
   }
   for (const SensorReport& s : report.sensors) {
     for (const MethodResult& m : s.methods) {
       if (!m.fit) {
         std::cerr << "imucal calibrate: " << name(s.sensor) << " " << name(m.method) << " "
                   << name(m.status) << ": " << m.error << '\n';
+      } else if (!m.warning.empty()) {
+        std::cerr << "imucal calibrate: warning: " << name(s.sensor) << " " << name(m.method)
+                  << " is weak: " << m.warning << '\n';
       }
     }
   }
   // The job succeeded when the method --out saves (mle with --method all) succeeded on every
   // sensor: another method refusing or failing is reported above, not a failure of the job.
   const bool saved_ok = report.savedSucceeded(settings.methods);
+  // A weak saved fit (naive or lab where the data do not determine it) is shown, but the job
+  // did not determine a calibration: exit 1, and no --out, unless --force accepts it.
+  const std::vector<std::string> weak = report.savedWarnings(settings.methods);
+  const bool saved_weak = !weak.empty() && !a.force;
   if (!a.out.empty()) {
     // Write only a successful set: a good file must never be replaced by a doubtful one.
     if (!saved_ok) {
       std::cerr << "imucal calibrate: not writing " << a.out << ": the " << name(CalibrationReport::savedMethod(settings.methods))
                 << " calibration it saves did not succeed (the existing file, if any, is left as it was)\n";
+      return kExitFailed;
+    }
+    if (saved_weak) {
+      std::cerr << "imucal calibrate: not writing " << a.out << ": the calibration it saves is weak (" << weak.front()
+                << "); pass --force to write it anyway\n";
       return kExitFailed;
     }
     auto w = writeFileAtomically(a.out, dumpJson(paramsJson(report, train.value().drops), 2) + "\n");
@@ -183,7 +227,11 @@ int runCalibrate(const CalibrateArgs& a) {
                 << name(report.gyro->verdict.state) << ", " << report.gyro->verdict.reason << '\n';
     }
   }
-  return saved_ok ? kExitOk : kExitFailed;
+  if (saved_ok && saved_weak) {
+    std::cerr << "imucal calibrate: the " << name(CalibrationReport::savedMethod(settings.methods))
+              << " calibration is weak (exit 1; --force accepts it)\n";
+  }
+  return saved_ok && !saved_weak ? kExitOk : kExitFailed;
 }
 
 }  // namespace
@@ -200,12 +248,27 @@ Command addCalibrateCommand(CLI::App& root) {
       ->check(CLI::IsMember({"accel", "mag", "all"}))
       ->capture_default_str();
   addMethodOptions(cmd, a->method, a->iterations, a->percentile, a->field_uT);
-  cmd->add_option("--validate", a->validate,
+  CLI::Option* validate = cmd->add_option("--validate", a->validate,
                   "Validation file: apply the training calibration to it and report its norms")
       ->check(CLI::ExistingFile);
+  cmd->add_option("--split", a->split,
+                  "Train on the first fraction F of FILE's samples (0 < F < 1) and validate on the rest, "
+                  "e.g. 0.5 for the lab's first and second half")
+      ->check(finiteRange(1e-9, 1.0 - 1e-9))
+      ->excludes(validate);
+  cmd->add_option("--params", a->params,
+                  "A calibration to compare (imucal.params/1: calibrate --out, two-point --out): a row "
+                  "'params' of the table on the training and validation data; repeatable")
+      ->check(CLI::ExistingFile);
+  cmd->add_flag("--force", a->force,
+                "Accept a weak naive or lab calibration (one the data do not determine: its warning "
+                "says why): exit 0, and --out writes it");
+  cmd->add_flag("--show-matrices", a->show_matrices,
+                "Print the lab's Atilde and Btilde (corrected / radius = Atilde m + Btilde) under each row");
   cmd->add_option("--truth", a->truth,
                   "Truth of a simulation (imucal.truth/1, from 'imucal simulate --truth'): report "
-                  "the bias error |b - b_true| and the rotation-free matrix error")
+                  "the bias error |b - b_true|, the rotation-free matrix error and the lab's Part 7 "
+                  "check Adist*Atilde - I (Adist = |v| D, so that the ideal is 0)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--out", a->out,
                   "Write the calibration (imucal.params/1 JSON; mle when --method all); an "

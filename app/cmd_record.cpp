@@ -17,6 +17,7 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "json_io.hpp"
 #include "stop_signals.hpp"
 #include <imucal/service/sources.hpp>
 #include <imucal/service/span_clock.hpp>
@@ -69,6 +70,7 @@ int fail(const std::string& msg, int code = kExitFailed) {
 
 
 int runRecord(const RecordArgs& a) {
+  if (std::string why = checkOutputWritable({{"--out", a.out}}); !why.empty()) return fail(why, kExitUsage);
   auto opened = openRecordSource(a);
   if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
   std::unique_ptr<hw::SampleSource> src = std::move(opened).value();

@@ -218,7 +218,14 @@ Command addReportCommand(CLI::App& root) {
   cmd->add_option("--sensor", a->o.sensor, "samples: accel, mag, or all (those the file has)")
       ->check(CLI::IsMember({"accel", "mag", "all"}))
       ->capture_default_str();
-  cmd->add_option("--validate", a->o.validate, "samples: validation file for the table")->check(CLI::ExistingFile);
+  CLI::Option* validate =
+      cmd->add_option("--validate", a->o.validate, "samples: validation file for the table and the validation figures")
+          ->check(CLI::ExistingFile);
+  cmd->add_option("--split", a->o.split, "samples: train on the first fraction F (0 < F < 1), validate on the rest")
+      ->check(finiteRange(1e-9, 1.0 - 1e-9))
+      ->excludes(validate);
+  cmd->add_option("--params", a->o.params, "samples: a given calibration (imucal.params/1) to draw and tabulate; repeatable")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--truth", a->o.truth,
                   "samples: truth of a simulation (imucal.truth/1): errors in the table, truth "
                   "in the online figures, and how often the ±2σ band holds it")

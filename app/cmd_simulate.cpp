@@ -127,7 +127,8 @@ int runSimulate(const SimulateArgs& a) {
     std::cerr << "imucal simulate: --out is required (or --publish)\n";
     return kExitUsage;
   }
-  if (std::string why = outputClash({}, {{"--out", a.out}, {"--truth", a.truth}}); !why.empty()) {
+  if (std::string why = outputClash({}, {{"--out", a.out}, {"--truth", a.truth}}); !why.empty() ||
+      !(why = checkOutputWritable({{"--out", a.out}, {"--truth", a.truth}})).empty()) {
     std::cerr << "imucal simulate: " << why << '\n';
     return kExitUsage;
   }

@@ -2,8 +2,13 @@
 
 #include <imucal/estimator/calibration.hpp>
 
+#include <Eigen/SVD>
+
 #include <imucal/version.hpp>
 #include "online_trace.hpp"
+#include "params_file.hpp"
+
+#include <filesystem>
 
 #include <algorithm>
 #include <cstdio>
@@ -50,6 +55,19 @@ bool CalibrationReport::savedSucceeded(const std::vector<EllipsoidMethod>& metho
   return true;
 }
 
+std::vector<std::string> CalibrationReport::savedWarnings(const std::vector<EllipsoidMethod>& methods) const {
+  const EllipsoidMethod saved = savedMethod(methods);
+  std::vector<std::string> out;
+  for (const SensorReport& s : sensors) {
+    for (const MethodResult& m : s.methods) {
+      if (m.method == saved && m.fit && !m.warning.empty()) {
+        out.push_back(std::string(name(s.sensor)) + " " + name(m.method) + ": " + m.warning);
+      }
+    }
+  }
+  return out;
+}
+
 bool CalibrationReport::allSucceeded() const {
   for (const SensorReport& s : sensors) {
     for (const MethodResult& m : s.methods) {
@@ -80,6 +98,34 @@ std::vector<Vec3> vectorsOf(std::span<const Sample> samples, Sensor s) {
     if (x.has(channelOf(s))) v.push_back(x.vec(s));
   }
   return v;
+}
+
+std::vector<GivenCalibration> givenCalibrations(const ParamsFile& params, const std::string& path) {
+  std::vector<GivenCalibration> out;
+  const std::string file = std::filesystem::path(path).filename().string();
+  for (Sensor s : {Sensor::accel, Sensor::mag}) {
+    if (const SensorParams* p = params.ellipsoid(s)) {
+      out.push_back({file + (p->method.empty() ? std::string() : " (" + p->method + ")"), s, p->cal.ellipsoid()});
+    }
+  }
+  return out;
+}
+
+Mat3 part7Check(const Mat3& atilde, const Mat3& D_true, double magnitude, bool aligned) {
+  const Mat3 adist = magnitude * D_true;
+  Mat3 at = atilde;
+  if (aligned) {
+    // Atilde·Adist = R·S (polar): R = U·Vᵀ from its SVD; Rᵀ·Atilde is the fit in the truth's frame.
+    const Eigen::JacobiSVD<Mat3> svd(atilde * adist, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Mat3 R = svd.matrixU() * svd.matrixV().transpose();
+    if (R.determinant() < 0.0) {  // a reflection: keep a proper rotation (flip the weakest axis)
+      Mat3 U = svd.matrixU();
+      U.col(2) = -U.col(2);
+      R = U * svd.matrixV().transpose();
+    }
+    at = R.transpose() * atilde;
+  }
+  return adist * at - Mat3::Identity();
 }
 
 CalibrationReport runCalibration(std::span<const Sample> train,
@@ -161,6 +207,7 @@ CalibrationReport runCalibration(std::span<const Sample> train,
       opt.radius = sr.radius;
       opt.lab_iterations = settings.lab_iterations;
       opt.naive_percentile = settings.naive_percentile;
+      opt.keep_weak = true;  // the lab's numbers on every file, with the warning where they are weak
       Result<EllipsoidFit, FitError> fit =
           Unexpected{FitError{FitError::Code::too_few_samples, "no samples of this sensor"}};
       bool online_refused = false;
@@ -198,11 +245,20 @@ CalibrationReport runCalibration(std::span<const Sample> train,
       } else {
         fit = fitEllipsoid(m, method, opt);
       }
+      if (method == EllipsoidMethod::online) {
+        const auto& est = sensor == Sensor::accel ? online->accel : online->mag;
+        if (est) mr.coverage = est->estimate().coverage;  // the estimator's own, refused or not
+      }
       if (!fit) {
         mr.status = online_refused ? MethodStatus::refused : statusOf(fit.error().code);
         mr.error = fit.error().message;
       } else {
         mr.fit = fit.value();
+        if (method != EllipsoidMethod::online) {
+          mr.coverage = mr.fit->coverage.fraction;
+          mr.coverage_missing = mr.fit->coverage.missing;
+          mr.warning = mr.fit->warning;
+        }
         mr.train = normStats(m, mr.fit->cal);
         if (validated) mr.valid = normStats(mv, mr.fit->cal);
         if (t != nullptr && t->has_value()) {
@@ -210,9 +266,29 @@ CalibrationReport runCalibration(std::span<const Sample> train,
           mr.bias_error = biasError(mr.fit->cal.b, truth_s.b);
           mr.matrix_error =
               rotationFreeMatrixError(mr.fit->cal.atilde(), truth_s.D, truth_s.v_world.norm());
+          mr.part7_check = part7Check(mr.fit->cal.atilde(), truth_s.D, truth_s.v_world.norm(), false);
+          mr.part7_aligned = part7Check(mr.fit->cal.atilde(), truth_s.D, truth_s.v_world.norm(), true);
         }
       }
       sr.methods.push_back(std::move(mr));
+    }
+    for (const GivenCalibration& g : settings.given) {
+      if (g.sensor != sensor || m.empty()) continue;
+      GivenResult gr;
+      gr.given = g;
+      if (g.cal.radius > 0.0) gr.scale = sr.radius / g.cal.radius;
+      const EllipsoidCalibration cal = gr.scaled();
+      gr.train = normStats(m, cal);
+      if (validated) gr.valid = normStats(mv, cal);
+      const DirectionCoverage c = directionCoverage(m, cal.A, cal.b);
+      gr.coverage = c.fraction;
+      gr.coverage_missing = c.missing;
+      if (t != nullptr && t->has_value()) {
+        const sim::SensorTruth& truth_s = **t;
+        gr.bias_error = biasError(cal.b, truth_s.b);
+        gr.matrix_error = rotationFreeMatrixError(cal.atilde(), truth_s.D, truth_s.v_world.norm());
+      }
+      sr.given.push_back(std::move(gr));
     }
     report.sensors.push_back(std::move(sr));
   }
@@ -222,8 +298,8 @@ CalibrationReport runCalibration(std::span<const Sample> train,
 namespace {
 
 void printRow(std::ostream& out, const char* label, const NormStats& train,
-              const std::optional<NormStats>& valid, const std::optional<double>& bias_error,
-              const std::optional<double>& matrix_error) {
+              const std::optional<NormStats>& valid, const std::optional<double>& coverage,
+              const std::optional<double>& bias_error, const std::optional<double>& matrix_error) {
   char buf[256];
   std::snprintf(buf, sizeof buf, "  %-8s %12.6f %12.6f", label, train.mean, train.std);
   out << buf;
@@ -231,6 +307,12 @@ void printRow(std::ostream& out, const char* label, const NormStats& train,
     std::snprintf(buf, sizeof buf, " %12.6f %12.6f", valid->mean, valid->std);
   } else {
     std::snprintf(buf, sizeof buf, " %12s %12s", "-", "-");
+  }
+  out << buf;
+  if (coverage) {
+    std::snprintf(buf, sizeof buf, " %9.0f", 100.0 * *coverage);
+  } else {
+    std::snprintf(buf, sizeof buf, " %9s", "-");
   }
   out << buf;
   if (bias_error) {
@@ -246,14 +328,14 @@ Json statsJson(const NormStats& s) {
 
 }  // namespace
 
-void printTable(std::ostream& out, const CalibrationReport& report) {
+void printTable(std::ostream& out, const CalibrationReport& report, bool show_matrices) {
   for (const SensorReport& s : report.sensors) {
     const bool has_truth = !s.methods.empty() && s.methods.front().bias_error.has_value();
     out << name(s.sensor) << ": norm of the raw vectors in " << unit(s.sensor)
         << ", of the corrected vectors in " << s.radius_unit << " (std with N-1)\n";
     char buf[256];
-    std::snprintf(buf, sizeof buf, "  %-8s %12s %12s %12s %12s", "method", "train mean",
-                  "train std", "valid mean", "valid std");
+    std::snprintf(buf, sizeof buf, "  %-8s %12s %12s %12s %12s %9s", "method", "train mean",
+                  "train std", "valid mean", "valid std", "cover [%]");
     out << buf;
     if (has_truth) {
       std::string bias_head = std::string("|db| [") + unit(s.sensor) + "]";
@@ -261,15 +343,48 @@ void printTable(std::ostream& out, const CalibrationReport& report) {
       out << buf;
     }
     out << '\n';
-    printRow(out, "raw", s.raw_train, s.raw_valid, std::nullopt, std::nullopt);
+    printRow(out, "raw", s.raw_train, s.raw_valid, std::nullopt, std::nullopt, std::nullopt);
     for (const MethodResult& m : s.methods) {
       if (!m.fit) {
         out << "  " << name(m.method) << ": " << name(m.status) << ": " << m.error << '\n';
         continue;
       }
-      printRow(out, name(m.method), m.train, m.valid, m.bias_error, m.matrix_error);
+      printRow(out, name(m.method), m.train, m.valid, m.coverage, m.bias_error, m.matrix_error);
       if (!m.note.empty()) out << "    (" << name(m.method) << ": " << m.note << ")\n";
+      if (!m.warning.empty()) out << "    (" << name(m.method) << ": warning, weak fit: " << m.warning << ")\n";
+      if (show_matrices) {
+        const Mat3 at = m.fit->cal.atilde();
+        const Vec3 bt = m.fit->cal.btilde();
+        for (int i = 0; i < 3; ++i) {
+          std::snprintf(buf, sizeof buf, "    %-14s %12.6g %12.6g %12.6g   %-8s %12.6g\n", i == 0 ? "Atilde" : "",
+                        at(i, 0), at(i, 1), at(i, 2), i == 0 ? "Btilde" : "", bt(i));
+          out << buf;
+        }
+      }
+      if (m.part7_check && m.part7_aligned) {
+        for (int i = 0; i < 3; ++i) {
+          const Mat3& c = *m.part7_check;
+          const Mat3& r = *m.part7_aligned;
+          std::snprintf(buf, sizeof buf, "    %-14s %10.5f %10.5f %10.5f   %-15s %10.5f %10.5f %10.5f\n",
+                        i == 0 ? "Adist*Atilde-I" : "", c(i, 0), c(i, 1), c(i, 2), i == 0 ? "R-aligned" : "",
+                        r(i, 0), r(i, 1), r(i, 2));
+          out << buf;
+        }
+      }
     }
+    for (const GivenResult& g : s.given) {
+      printRow(out, "params", g.train, g.valid, g.coverage, g.bias_error, g.matrix_error);
+      out << "    (params: " << g.given.label;
+      if (g.scale != 1.0) out << ", corrected norms scaled by " << g.scale << " to the radius " << s.radius << " " << s.radius_unit;
+      out << ")\n";
+    }
+  }
+  if (std::any_of(report.sensors.begin(), report.sensors.end(), [](const SensorReport& s) {
+        return std::any_of(s.methods.begin(), s.methods.end(), [](const MethodResult& m) { return m.part7_check.has_value(); });
+      })) {
+    out << "Adist*Atilde-I: the lab's Part 7 check, Adist = |v_true| D_true (the truth's distortion for a vector of "
+           "length 1, so the ideal is 0 in any unit); it holds the rotation a tumble cannot see. R-aligned: the "
+           "same with the fit turned by that rotation (Atilde Adist = R S, S symmetric), 0 up to the noise.\n";
   }
   printRestarts(out, report);
   if (report.gyro) {
@@ -365,7 +480,15 @@ Json reportJson(const CalibrationReport& report) {
         if (m.valid) r["valid"] = statsJson(*m.valid);
         if (m.bias_error) r["bias_error"] = *m.bias_error;
         if (m.matrix_error) r["matrix_error"] = *m.matrix_error;
+        // The lab's Part 7 check Adist·Atilde − I (Adist = |v_true|·D_true), and R-aligned.
+        if (m.part7_check) r["part7_check"] = toJson(*m.part7_check);
+        if (m.part7_aligned) r["part7_check_aligned"] = toJson(*m.part7_aligned);
       }
+      // The coverage of the training directions [0, 1], the faces it lacks, and the warning of a
+      // weak fit ("" when the data determine it).
+      if (m.coverage) r["coverage"] = *m.coverage;
+      if (m.fit && m.method != EllipsoidMethod::online) r["coverage_missing"] = m.coverage_missing;
+      if (m.fit) r["warning"] = m.warning;
       if (!m.note.empty()) r["note"] = m.note;
       if (m.method == EllipsoidMethod::online && s.online) {
         Json events = Json::array();
@@ -375,6 +498,20 @@ Json reportJson(const CalibrationReport& report) {
         r["restarts"] = events;  // every restart of the estimator: t [s], cause, reason
       }
       e["methods"][name(m.method)] = r;
+    }
+    if (!s.given.empty()) {
+      Json given = Json::array();
+      for (const GivenResult& g : s.given) {
+        Json r = {{"label", g.given.label}, {"A", toJson(g.given.cal.A)}, {"b", toJson(g.given.cal.b)},
+                  {"radius", g.given.cal.radius}, {"norm_scale", g.scale}, {"train", statsJson(g.train)}};
+        if (g.valid) r["valid"] = statsJson(*g.valid);
+        if (g.coverage) r["coverage"] = *g.coverage;
+        r["coverage_missing"] = g.coverage_missing;
+        if (g.bias_error) r["bias_error"] = *g.bias_error;
+        if (g.matrix_error) r["matrix_error"] = *g.matrix_error;
+        given.push_back(r);
+      }
+      e["given"] = given;  // calibrate --params: each given calibration on these data
     }
     j[name(s.sensor)] = e;
   }

@@ -23,6 +23,18 @@ namespace imucal::app {
   return all;
 }
 
+/// A calibration given to the job (calibrate --params P.json): compared as a row of the table on
+/// the same training and validation data as the methods, never refitted.
+struct GivenCalibration {
+  std::string label;          ///< where it comes from, e.g. "P.json (lab)"
+  Sensor sensor = Sensor::accel;
+  EllipsoidCalibration cal;   ///< corrected = A (m - b), |corrected| ~ cal.radius
+};
+
+struct ParamsFile;  // params_file.hpp
+/// The accel and mag calibrations of a params file as given rows, labelled "FILE (method)".
+[[nodiscard]] std::vector<GivenCalibration> givenCalibrations(const ParamsFile& params, const std::string& path);
+
 struct CalibrateSettings {
   std::vector<Sensor> sensors{Sensor::accel, Sensor::mag};
   std::vector<EllipsoidMethod> methods = allEllipsoidMethods();  ///< default: every method
@@ -33,6 +45,7 @@ struct CalibrateSettings {
   double forgetting_time_s = 0.0;  ///< online: forgetting time constant [s]; 0 = none
   std::ostream* trace = nullptr;   ///< online: where to write the trace CSV
   std::size_t trace_every = 50;    ///< online: samples between trace rows
+  std::vector<GivenCalibration> given;  ///< rows of given calibrations (--params)
 };
 
 /// The outcome of one method on one sensor (docs: README, "calibrate --method all").
@@ -56,6 +69,19 @@ struct MethodResult {
   std::optional<NormStats> valid;   ///< and on the validation data
   std::optional<double> bias_error;    ///< |b − b_true| [sensor unit]
   std::optional<double> matrix_error;  ///< rotation-free ‖S − I‖_F
+  /// Coverage of the training directions [0, 1] (coverage.hpp: naive, lab and mle from
+  /// EllipsoidFit::coverage, online its estimator's own), and the faces it lacks in words.
+  std::optional<double> coverage;
+  std::string coverage_missing;
+  /// naive and lab: why the data do not determine this fit (EllipsoidFit::warning); empty when
+  /// they do. A weak fit is reported (the lab's numbers on every file) but --out needs --force.
+  std::string warning;
+  /// With truth, the lab's Part 7 check Adist·Atilde − I, Adist = |v_true|·D_true (the sensor's
+  /// response to a unit vector: the lab's data scaled to ±1 of the vector's length), so that the
+  /// ideal is 0 whatever the unit; and the same with the fit turned by the rotation R the tumble
+  /// cannot see (Atilde·Adist = R·S, S symmetric: Adist·Rᵀ·Atilde − I), which is 0 up to noise.
+  std::optional<Mat3> part7_check;
+  std::optional<Mat3> part7_aligned;
   /// online: said with the result, e.g. that it is the last accepted calibration because the
   /// estimator restarted after it ("accepted at t = …; the estimator restarted at t = … (cause)
   /// and has not been accepted since"); empty otherwise.
@@ -71,6 +97,24 @@ struct OnlineHistory {
   std::uint64_t seen_restarts = 0;       ///< counters().restarts at the last sample
 };
 
+/// A given calibration on this job's data (CalibrateSettings::given). Its corrected norms are
+/// rescaled to the job's radius (× radius / cal.radius) when its radius differs, so the row
+/// compares with the methods' (a params file in field units against --field 47.8, say).
+struct GivenResult {
+  GivenCalibration given;
+  double scale = 1.0;       ///< radius / given.cal.radius applied to its corrected norms
+  NormStats train;
+  std::optional<NormStats> valid;
+  std::optional<double> coverage;  ///< of the training directions by this calibration [0, 1]
+  std::string coverage_missing;
+  std::optional<double> bias_error;
+  std::optional<double> matrix_error;
+  /// The calibration as used for the norms: A × scale, so |corrected| ~ the job's radius.
+  [[nodiscard]] EllipsoidCalibration scaled() const {
+    return {given.cal.A * scale, given.cal.b, given.cal.radius * scale};
+  }
+};
+
 struct SensorReport {
   Sensor sensor = Sensor::accel;
   double radius = 1.0;              ///< reference magnitude of the corrected vectors
@@ -78,6 +122,7 @@ struct SensorReport {
   NormStats raw_train;              ///< raw norms [sensor unit]
   std::optional<NormStats> raw_valid;
   std::vector<MethodResult> methods;
+  std::vector<GivenResult> given;       ///< the given calibrations of this sensor, in order
   std::optional<OnlineHistory> online;  ///< when online ran on this sensor
 };
 
@@ -100,6 +145,8 @@ struct CalibrationReport {
   /// The saved method succeeded on every sensor: the job succeeded (exit 0, --out is written),
   /// whatever the other methods did.
   [[nodiscard]] bool savedSucceeded(const std::vector<EllipsoidMethod>& methods) const;
+  /// "sensor method: warning" of every saved fit that is weak (has a warning); empty when none is.
+  [[nodiscard]] std::vector<std::string> savedWarnings(const std::vector<EllipsoidMethod>& methods) const;
   /// The fit to save for a sensor: mle when it was run and succeeded, else the first success
   /// (--out writes only when savedSucceeded()).
   [[nodiscard]] const EllipsoidFit* chosen(Sensor s) const;
@@ -120,7 +167,12 @@ void printRestarts(std::ostream& out, const CalibrationReport& report);
 
 /// The lab's table: per sensor and method, norm mean and std on training and validation data,
 /// and with truth the parameter errors.
-void printTable(std::ostream& out, const CalibrationReport& report);
+/// With show_matrices, Atilde and Btilde of every fit (the lab's form) under its row.
+void printTable(std::ostream& out, const CalibrationReport& report, bool show_matrices = false);
+
+/// The lab's Part 7 check (MethodResult::part7_check): Adist·Atilde − I with Adist = magnitude·D;
+/// aligned: with Atilde turned first by the rotation the tumble cannot see.
+[[nodiscard]] Mat3 part7Check(const Mat3& atilde, const Mat3& D_true, double magnitude, bool aligned);
 
 [[nodiscard]] Json reportJson(const CalibrationReport& report);
 

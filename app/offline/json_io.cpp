@@ -227,4 +227,22 @@ std::string outputClash(const std::vector<NamedPath>& inputs, const std::vector<
   return {};
 }
 
+std::string checkOutputWritable(const std::vector<NamedPath>& outputs) {
+  namespace fs = std::filesystem;
+  for (const NamedPath& o : outputs) {
+    if (o.path.empty() || o.path == "-") continue;  // unset, or standard output
+    const fs::path p(o.path);
+    std::error_code ec;
+    if (fs::is_directory(p, ec)) return o.option + ": " + o.path + " is a folder, not a file";
+    const fs::path folder = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+    const fs::file_status st = fs::status(folder, ec);
+    if (!fs::exists(st)) return o.option + ": folder " + folder.string() + " does not exist";
+    if (!fs::is_directory(st)) return o.option + ": " + folder.string() + " is not a folder";
+    if (::access(folder.c_str(), W_OK | X_OK) != 0) {
+      return o.option + ": folder " + folder.string() + " is not writable";
+    }
+  }
+  return {};
+}
+
 }  // namespace imucal::app

@@ -71,4 +71,9 @@ struct NamedPath {
 /// when they are all distinct; unset paths are skipped.
 [[nodiscard]] std::string outputClash(const std::vector<NamedPath>& inputs, const std::vector<NamedPath>& outputs);
 
+/// Why an output file cannot be written, checked before the work (without creating anything):
+/// its folder does not exist, is not a folder or is not writable, or the path is a folder.
+/// "--out: folder /nonexistent does not exist". Empty when every set path looks writable.
+[[nodiscard]] std::string checkOutputWritable(const std::vector<NamedPath>& outputs);
+
 }  // namespace imucal::app

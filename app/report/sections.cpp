@@ -16,6 +16,7 @@
 #include "calibrate.hpp"
 #include "gyro_timing.hpp"
 #include "json_io.hpp"
+#include "sections_validation.hpp"
 #include "trace_file.hpp"
 #include "wording.hpp"
 
@@ -726,9 +727,11 @@ Result<Section, std::string> samplesSection(const std::string& path, const hw::S
   std::ostringstream trace;
   cs.trace = &trace;
   cs.trace_every = std::max<std::size_t>(1, log.samples.size() / 800);
+  std::span<const Sample> tspan(log.samples);
   std::optional<std::span<const Sample>> vspan;
   if (valid) vspan = std::span<const Sample>(valid->samples);
-  const CalibrationReport rep = runCalibration(log.samples, vspan, truth ? &*truth : nullptr, cs);
+  if (auto e = validationSetup(o, tspan, vspan, cs); !e.empty()) return Unexpected{e};  // sections_validation.cpp
+  const CalibrationReport rep = runCalibration(tspan, vspan, truth ? &*truth : nullptr, cs);
 
   std::ostringstream table;
   printTable(table, rep);
@@ -765,7 +768,7 @@ Result<Section, std::string> samplesSection(const std::string& path, const hw::S
     d.unit = unit(sr.sensor);
     d.radius = sr.radius;
     d.radius_unit = sr.radius_unit == "field units" ? "field_units" : sr.radius_unit;
-    for (std::size_t i = 0; i < log.samples.size(); ++i) {
+    for (std::size_t i = 0; i < tspan.size(); ++i) {  // the training samples (all without --split)
       if (!log.samples[i].has(channelOf(sr.sensor))) continue;
       d.m.push_back(log.samples[i].vec(sr.sensor));
       d.t_s.push_back(ta.t_s[i]);
@@ -783,6 +786,7 @@ Result<Section, std::string> samplesSection(const std::string& path, const hw::S
     } else {
       sec.html().paragraph(note);
     }
+    addValidationFigures(sec, prefix, rep, sr, tspan, vspan, o.max_points);  // sections_validation.cpp
     if (const EllipsoidFit* fit = rep.chosen(sr.sensor)) {
       sec.addFigure(cloudFigure(prefix, d, *fit));
     } else {

@@ -26,6 +26,8 @@ struct ReportOptions {
   std::string sensor = "all";  ///< accel | mag | all
   InputOptions input;
   std::string validate;        ///< samples: validation file
+  std::optional<double> split;  ///< samples: the first fraction trains, the rest validates
+  std::vector<std::string> params;  ///< samples: given calibrations (imucal.params/1) to draw
   std::string truth;           ///< samples: truth of a simulation (imucal.truth/1)
   int lab_iterations = 20;
   std::optional<double> field_uT;

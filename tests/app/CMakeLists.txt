@@ -44,3 +44,6 @@ imucal_add_test(app_json_io_tests SOURCES test_json_io.cpp test_params_json.cpp 
 imucal_add_test(app_restart_tests SOURCES test_cli_restarts.cpp
   LIBS imucal::simulation imucal::hardware nlohmann_json::nlohmann_json)
 add_dependencies(app_restart_tests imucal)
+# Issue 20: calibrate's coverage and weak fits, --split, the Part 7 check, --out checked early.
+imucal_add_test(app_calibrate_tests SOURCES test_cli_calibrate.cpp LIBS nlohmann_json::nlohmann_json)
+add_dependencies(app_calibrate_tests imucal)

@@ -536,9 +536,9 @@ TEST_F(CliBadInput, SimulateWritesItsSamplesAndTruthBothOrNeither) {
   const std::string good = readFile(file("good.csv"));
   const RunResult r = run({"simulate", "--seed", "8", "--out", file("good.csv").string(), "--truth",
                            file("no/such/dir/t.json").string()});
-  EXPECT_EQ(r.exit_code, 1) << r.err;
-  EXPECT_NE(r.err.find("no/such/dir/t.json: cannot create"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("No such file or directory"), std::string::npos) << r.err;
+  // Checked before anything is simulated or written (issue 20): a usage error naming the folder.
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("--truth: folder " + file("no/such/dir").string() + " does not exist"), std::string::npos) << r.err;
   EXPECT_EQ(readFile(file("good.csv")), good);
   std::size_t entries = 0;  // no temporary file left behind
   for (const auto& e : fs::directory_iterator(dir_)) entries += e.path().filename().string().rfind("good.csv", 0) == 0;
@@ -546,7 +546,7 @@ TEST_F(CliBadInput, SimulateWritesItsSamplesAndTruthBothOrNeither) {
   // A folder as --out is named as such (the message said "cannot replace: Success").
   fs::create_directories(file("adir"));
   const RunResult d = run({"simulate", "--out", file("adir").string()});
-  EXPECT_EQ(d.exit_code, 1) << d.err;
+  EXPECT_EQ(d.exit_code, 2) << d.err;
   EXPECT_NE(d.err.find("is a folder"), std::string::npos) << d.err;
 }
 
@@ -685,8 +685,11 @@ TEST_F(CliBadInput, LabFitOfATwentyDegreeCapIsRejectedNotReturnedAsAGarbageFit) 
   // The lab iteration shrinks towards a small sphere on a cap and reports a plausible fit; the
   // geometric fit's verdict on whether the data determine an ellipsoid applies to every method.
   writeCap(file("cap.csv"), 500, 20.0, 0.05, 11);
+  // Issue 20: the lab's result is shown (so its numbers can be reproduced), with the warning
+  // that says why it is weak, and the job still exits non-zero (unless --force accepts it).
   const RunResult r = run({"calibrate", file("cap.csv").string(), "--method", "lab"});
   EXPECT_NE(r.exit_code, 0) << "a 20-degree cap was accepted by --method lab:\n" << r.out << r.err;
+  EXPECT_NE(r.out.find("(lab: warning, weak fit: "), std::string::npos) << r.out;
 }
 
 // ------------------------------------------------------------------------------------------------
