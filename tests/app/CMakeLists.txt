@@ -65,3 +65,6 @@ add_dependencies(app_csv_tests imucal)
 # Issue 20: imucal apply and two-point --out (real recordings skipped where absent).
 imucal_add_test(app_apply_tests SOURCES test_cli_apply.cpp LIBS imucal::hardware nlohmann_json::nlohmann_json)
 add_dependencies(app_apply_tests imucal)
+# Issue 20: calibrate's coverage and weak fits, --split, the Part 7 check, --out checked early.
+imucal_add_test(app_calibrate_tests SOURCES test_cli_calibrate.cpp LIBS nlohmann_json::nlohmann_json)
+add_dependencies(app_calibrate_tests imucal)
