@@ -85,6 +85,10 @@ int runApply(const ApplyArgs& a) {
     std::cerr << "imucal apply: " << why << '\n';
     return kExitUsage;
   }
+  if (std::string why = checkOutputWritable({{"--out", a.out}}); !why.empty()) {
+    std::cerr << "imucal apply: " << why << '\n';
+    return kExitUsage;
+  }
   auto params = readParamsFile(a.params);
   if (!params) {
     std::cerr << "imucal apply: " << params.error() << '\n';

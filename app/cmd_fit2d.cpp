@@ -90,6 +90,10 @@ int runFit2d(const Fit2dArgs& a) {
     std::cerr << "imucal fit2d: " << why << '\n';
     return kExitUsage;
   }
+  if (std::string why = checkOutputWritable({{"--out", a.out}}); !why.empty()) {
+    std::cerr << "imucal fit2d: " << why << '\n';
+    return kExitUsage;
+  }
   auto pts = loadPlanePoints(a.file, a.input, {a.sensor, a.plane});
   if (!pts) {
     std::cerr << "imucal fit2d: " << pts.error() << '\n';

@@ -319,6 +319,10 @@ int runTwoPoint(const TwoPointArgs& a) {
       std::cerr << "imucal two-point: " << why << '\n';
       return kExitUsage;
     }
+    if (std::string why = checkOutputWritable({{"--out", a.out}}); !why.empty()) {
+      std::cerr << "imucal two-point: " << why << '\n';
+      return kExitUsage;
+    }
   }
   const double reference = reference_or.value();
   const std::string u = unit(sensor);

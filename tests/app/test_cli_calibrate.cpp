@@ -214,6 +214,21 @@ TEST_F(CliCalibrate, OutInAMissingFolderFailsBeforeTheFit) {
   const auto rec = run({"record", "--source", "replay:" + file("s.csv").string(), "--out", "/nonexistent/r.csv"});
   EXPECT_EQ(rec.exit_code, 2);
   EXPECT_NE(rec.err.find("--out: folder /nonexistent does not exist"), std::string::npos) << rec.err;
+  // apply, fit2d and two-point: refused before the params, the points or the captures are read.
+  ASSERT_EQ(run({"calibrate", file("s.csv").string(), "--method", "mle", "--out", file("p.json").string()}).exit_code, 0);
+  const auto ap = run({"apply", file("p.json").string(), file("s.csv").string(), "--out", "/nonexistent/c.csv"});
+  EXPECT_EQ(ap.exit_code, 2);
+  EXPECT_NE(ap.err.find("--out: folder /nonexistent does not exist"), std::string::npos) << ap.err;
+  EXPECT_EQ(ap.out, "");
+  ASSERT_EQ(run({"simulate", "--case", "ellipse2d", "--samples", "300", "--out", file("e.csv").string()}).exit_code, 0);
+  const auto f2 = run({"fit2d", file("e.csv").string(), "--radius", "1", "--out", "/nonexistent/f.json"});
+  EXPECT_EQ(f2.exit_code, 2);
+  EXPECT_NE(f2.err.find("--out: folder /nonexistent does not exist"), std::string::npos) << f2.err;
+  EXPECT_EQ(f2.out, "");
+  const auto tp = run({"two-point", file("s.csv").string(), file("s.csv").string(), "--out", "/nonexistent/t.json"});
+  EXPECT_EQ(tp.exit_code, 2);
+  EXPECT_NE(tp.err.find("--out: folder /nonexistent does not exist"), std::string::npos) << tp.err;
+  EXPECT_EQ(tp.out, "");
 }
 
 // --- --params: a given calibration as a row -----------------------------------------------------
