@@ -32,5 +32,6 @@ if(IMUCAL_WITH_DDS)  # the imucal command line and the DDS tests
   add_subdirectory(app)
   add_subdirectory(ros2)
   add_subdirectory(install)
+  add_subdirectory(docs)  # docs/lab.md run on the real recordings (LabDoc)
 endif()
 add_subdirectory(fuzz)

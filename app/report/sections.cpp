@@ -242,6 +242,8 @@ Figure normFigure(const std::string& prefix, const SensorData& d, const SensorRe
   return f;
 }
 
+}  // namespace
+
 void histColumns(std::span<const double> x, const Histogram& h, std::vector<double>& count,
                  std::vector<double>& normal) {
   const NormStats s = scalarStats(x);
@@ -257,6 +259,8 @@ void histColumns(std::span<const double> x, const Histogram& h, std::vector<doub
     normal.push_back(static_cast<double>(x.size()) * w * pdf);
   }
 }
+
+namespace {
 
 Figure histFigure(const std::string& prefix, const SensorData& d, const SensorReport& rep) {
   Figure f;

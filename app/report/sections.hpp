@@ -11,9 +11,12 @@
 //    with its −1/2 and +1/2 slopes; with --angle (a rotation log) the scale factor per rotation.
 #include <cstddef>
 #include <optional>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
+
+#include <imucal/estimator/statistics.hpp>
 
 #include "sample_input.hpp"
 #include "html.hpp"
@@ -67,6 +70,11 @@ struct Section {
  private:
   HtmlBuilder current_;
 };
+
+/// The columns of a histogram figure: per bin of h, the count of x in it and the count a normal of
+/// x's mean and std would put there.
+void histColumns(std::span<const double> x, const imucal::Histogram& h, std::vector<double>& count,
+                 std::vector<double>& normal);
 
 /// The section of one input; prefix starts every file name it writes.
 [[nodiscard]] Result<Section, std::string> buildSection(const std::string& path,

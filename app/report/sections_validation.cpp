@@ -35,21 +35,6 @@ std::string columnSafe(std::string s) {
   return s;
 }
 
-/// Counts per bin and the normal of the same mean and std as expected counts per bin.
-void binned(std::span<const double> x, const Histogram& h, std::vector<double>& count, std::vector<double>& normal) {
-  const NormStats s = scalarStats(x);
-  const double w = h.binWidth();
-  for (std::size_t k = 0; k < h.counts.size(); ++k) {
-    const double c = h.lo + (static_cast<double>(k) + 0.5) * w;
-    count.push_back(static_cast<double>(h.counts[k]));
-    double pdf = 0.0;
-    if (s.std > 0.0) {
-      const double z = (c - s.mean) / s.std;
-      pdf = std::exp(-0.5 * z * z) / (s.std * std::sqrt(2.0 * std::numbers::pi));
-    }
-    normal.push_back(static_cast<double>(x.size()) * w * pdf);
-  }
-}
 
 }  // namespace
 
@@ -124,7 +109,7 @@ std::vector<Figure> correctedNormFigures(const std::string& prefix, const std::s
     Table tr;
     std::vector<double> centre, cr, nr;
     for (std::size_t k = 0; k < kBins; ++k) centre.push_back(hr.lo + (static_cast<double>(k) + 0.5) * hr.binWidth());
-    binned(raw, hr, cr, nr);
+    histColumns(raw, hr, cr, nr);
     tr.addColumn("norm_" + unit, centre);
     tr.addColumn("count", cr);
     tr.addColumn("normal", nr);
@@ -156,7 +141,7 @@ std::vector<Figure> correctedNormFigures(const std::string& prefix, const std::s
       tc.addColumn("norm_" + runit, cc);
       for (std::size_t j = 0; j < cals.size(); ++j) {
         std::vector<double> c, n;
-        binned(corrected[j], histogram(corrected[j], kBins, lo, hi), c, n);
+        histColumns(corrected[j], histogram(corrected[j], kBins, lo, hi), c, n);
         tc.addColumn(columnSafe(cals[j].label) + "_count", c);
         tc.addColumn(columnSafe(cals[j].label) + "_normal", n);
       }

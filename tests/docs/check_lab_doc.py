@@ -13,12 +13,15 @@ with the built imucal first on PATH and CYCLONEDDS_URI unset, and checks
     the block) must be a line of what the command printed (stdout and stderr together), except
     lines holding "…" (trimmed output) and blank lines. So the doc's numbers are the real ones.
 
+docs/lab.md is written from tests/docs/lab.md.in by update_lab_doc.py (same layout and PATH).
+
 Usage: check_lab_doc.py DOC IMUCAL_BIN_DIR REAL_DATA_DIR [--keep DIR]
 Exit 0: all passed; 1: a command failed (named with its doc line); 77: the recordings are absent
 (ctest SKIP_RETURN_CODE).
 """
 import os
 import re
+import shutil
 import shlex
 import subprocess
 import sys
@@ -56,7 +59,7 @@ def parse(doc_path):
             text = line[2:]
             while text.endswith("\\") and i + 1 < len(lines):
                 i += 1
-                text = text[:-1] + " " + lines[i].strip()
+                text = text[:-1].rstrip() + " " + lines[i].strip()
             current = None
             if text.startswith(RUN_PREFIXES):
                 expected = 0
@@ -155,9 +158,14 @@ def main():
                 print("    " + l)
     if proc.stderr.strip():
         print(proc.stderr.rstrip())
-    print(f"{len(commands)} commands of {doc} run in {took:.1f} s in {root}: "
+    print(f"{len(commands)} commands of {doc} run in {took:.1f} s: "
           f"{len(commands) - failures} as documented, {failures} not")
-    return 1 if failures else 0
+    if failures:
+        print(f"(the commands' outputs are kept in {root})")
+        return 1
+    if keep is None:
+        shutil.rmtree(root, ignore_errors=True)
+    return 0
 
 
 if __name__ == "__main__":
