@@ -800,7 +800,9 @@ TEST_F(ServiceFiles, AFailedSaveIsReportedAndRetriedWhileTheLoopGoesOnServing) {
       },
       1000,
       [&] {
-        if (countContaining(notices, "state save failed") < 2) return true;
+        // A save already writing when the folder moved fails at its rename instead (and leaves its
+        // temporary file in the moved folder): wait for two that found the folder gone.
+        if (countContaining(notices, "cannot create a temporary file beside it") < 2) return true;
         fs::remove(folder);
         fs::rename(away, folder);
         return false;
@@ -821,7 +823,8 @@ TEST_F(ServiceFiles, AFailedSaveIsReportedAndRetriedWhileTheLoopGoesOnServing) {
   auto loaded = loadStateFile(file);
   ASSERT_TRUE(loaded.ok() && loaded.value().has_value()) << (loaded.ok() ? "missing" : loaded.error());
   EXPECT_EQ(loaded.value()->sensors.at(0).samples, static_cast<std::int64_t>(steps.size()));
-  EXPECT_TRUE(entriesStartingWith(folder, "s.json.tmp").empty());
+  // No temporary file is left, but that of a save caught by the move (it never saw the folder again).
+  EXPECT_LE(entriesStartingWith(folder, "s.json.tmp").size(), countContaining(notices, "rename failed"));
 }
 
 TEST_F(ServiceFiles, TheLoopStopsAfterTooManyFailedSavesInARowAndAFailedFinalSaveIsAnError) {
