@@ -114,6 +114,20 @@ Result<Section, std::string> planeSection(const std::string& path, const std::st
     p.equal_axes = true;
     p.parametric = true;
     p.set.push_back("set key below horizontal");
+    // One span on both axes, holding the points, the fitted ellipse and the circle, so that the
+    // ellipse's shape shows as it is (gnuplot's own ranges round each axis to different steps).
+    Vec2 lo(-R, -R), hi(R, R);
+    for (const Vec2& q : pp.p) {
+      lo = lo.cwiseMin(q);
+      hi = hi.cwiseMax(q);
+    }
+    const Vec2 half_axes(f.a * R, f.b * R);
+    lo = lo.cwiseMin(f.centre - half_axes);
+    hi = hi.cwiseMax(f.centre + half_axes);
+    const double span = 1.1 * (hi - lo).maxCoeff();
+    const Vec2 mid = 0.5 * (lo + hi);
+    p.set.push_back("set xrange [" + num(mid(0) - span / 2, 12) + ":" + num(mid(0) + span / 2, 12) + "]");
+    p.set.push_back("set yrange [" + num(mid(1) - span / 2, 12) + ":" + num(mid(1) + span / 2, 12) + "]");
     p.curves.push_back({tp, "1:2", "points pt 7 ps 0.3 lc rgb '#80555555'", "raw"});
     p.functions.push_back({num(f.centre(0), 12) + " + " + num(f.a * R, 12) + "*cos(t), " + num(f.centre(1), 12) +
                                " + " + num(f.b * R, 12) + "*sin(t)",

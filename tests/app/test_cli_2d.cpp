@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -300,6 +301,23 @@ TEST_F(Cli2d, ReportOfA2dFileDrawsThePointsAndTheNormBeforeAndAfter) {
     max_dev = std::max(max_dev, std::abs(std::hypot(p["two_step_x"][i], p["two_step_y"][i]) - n["two_step_norm"][i]));
   }
   EXPECT_LT(max_dev, 1e-6);  // the two figures plot the same correction
+  // The raw panel spans the same length on both axes (so the ellipse shows its shape and the circle
+  // is round), and that span holds every raw point and the circle of radius R = 1.
+  {
+    const std::string gp = readFile(file("rep/points_2d.gp"));
+    double range[2][2] = {};
+    for (int k = 0; k < 2; ++k) {
+      const std::string key = std::string("set ") + (k == 0 ? "x" : "y") + "range [";
+      const std::size_t at = gp.find(key);
+      ASSERT_NE(at, std::string::npos) << key;
+      ASSERT_EQ(std::sscanf(gp.c_str() + at + key.size(), "%lf:%lf", &range[k][0], &range[k][1]), 2) << key;
+    }
+    EXPECT_NEAR(range[0][1] - range[0][0], range[1][1] - range[1][0], 1e-9);
+    const auto& xs = p["mx_uT"];
+    ASSERT_EQ(xs.size(), 600U);
+    for (double x : xs) EXPECT_TRUE(x > range[0][0] && x < range[0][1]) << x;
+    for (int k = 0; k < 2; ++k) EXPECT_TRUE(range[k][0] < -1.0 && range[k][1] > 1.0);
+  }
   // An x,y file with --radius 2: the circle and the corrected norms at 2.
   const RunResult r2 = run({"report", file("xy_header.csv").string(), "--radius", "2", "--out", file("rep2").string()});
   ASSERT_EQ(r2.exit_code, 0) << r2.err;
