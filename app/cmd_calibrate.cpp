@@ -284,7 +284,9 @@ Command addCalibrateCommand(CLI::App& root) {
                 "Accept a weak naive or lab calibration (one the data do not determine: its warning "
                 "says why): exit 0, and --out writes it");
   cmd->add_flag("--show-matrices", a->show_matrices,
-                "Print the lab's Atilde and Btilde (corrected / radius = Atilde m + Btilde) under each row");
+                "Print Atilde and Btilde (corrected / radius = Atilde m + Btilde, m in the file's unit) "
+                "under each row, and where the vector's length is known (--truth, or --field in uT) the "
+                "lab's Atilde, for data divided by that length first (Atilde times it)");
   cmd->add_option("--truth", a->truth,
                   "Truth of a simulation (imucal.truth/1, from 'imucal simulate --truth'): report "
                   "the bias error |b - b_true|, the rotation-free matrix error and the lab's Part 7 "

@@ -199,6 +199,11 @@ CalibrationReport runCalibration(std::span<const Sample> train,
     if (validated) sr.raw_valid = normStats(mv);
     const std::optional<sim::SensorTruth>* t = nullptr;
     if (truth != nullptr) t = sensor == Sensor::accel ? &truth->accel : &truth->mag;
+    if (t != nullptr && t->has_value()) {
+      sr.lab_scale = (**t).v_world.norm();
+    } else if (sr.radius_unit == unit(sensor)) {
+      sr.lab_scale = sr.radius;
+    }
 
     for (EllipsoidMethod method : settings.methods) {
       MethodResult mr;
@@ -360,6 +365,18 @@ void printTable(std::ostream& out, const CalibrationReport& report, bool show_ma
                         at(i, 0), at(i, 1), at(i, 2), i == 0 ? "Btilde" : "", bt(i));
           out << buf;
         }
+        if (s.lab_scale && std::abs(*s.lab_scale - 1.0) > 1e-12) {
+          // The lab fits data divided by the vector's length first: its Atilde is this one times it.
+          const Mat3 lab = at * *s.lab_scale;
+          for (int i = 0; i < 3; ++i) {
+            std::snprintf(buf, sizeof buf, "    %-14s %12.6g %12.6g %12.6g\n", i == 0 ? "Atilde (lab)" : "", lab(i, 0),
+                          lab(i, 1), lab(i, 2));
+            out << buf;
+          }
+          std::snprintf(buf, sizeof buf, "    (the lab's Atilde: data in units of |v| = %.6g %s, Btilde the same)\n",
+                        *s.lab_scale, unit(s.sensor));
+          out << buf;
+        }
       }
       if (m.part7_check && m.part7_aligned) {
         for (int i = 0; i < 3; ++i) {
@@ -461,6 +478,7 @@ Json reportJson(const CalibrationReport& report) {
     Json e;
     e["radius"] = s.radius;
     e["radius_unit"] = s.radius_unit;
+    if (s.lab_scale) e["lab_scale"] = *s.lab_scale;
     e["raw"] = {{"train", statsJson(s.raw_train)}};
     if (s.raw_valid) e["raw"]["valid"] = statsJson(*s.raw_valid);
     for (const MethodResult& m : s.methods) {
@@ -474,6 +492,7 @@ Json reportJson(const CalibrationReport& report) {
         r["b"] = toJson(m.fit->cal.b);
         r["Atilde"] = toJson(m.fit->cal.atilde());
         r["Btilde"] = toJson(m.fit->cal.btilde());
+        if (s.lab_scale) r["Atilde_lab"] = toJson(Mat3(m.fit->cal.atilde() * *s.lab_scale));
         r["residual_rms"] = m.fit->residual_rms;
         r["iterations"] = m.fit->iterations;
         r["train"] = statsJson(m.train);

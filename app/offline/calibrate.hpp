@@ -119,6 +119,10 @@ struct SensorReport {
   Sensor sensor = Sensor::accel;
   double radius = 1.0;              ///< reference magnitude of the corrected vectors
   std::string radius_unit;          ///< "g", "uT" or "field units"
+  /// The length of the measured vector in the file's unit when known (the truth's |v|, else the
+  /// field given in uT): the lab scales the data by it to ±1 before its fit, so its Atilde is
+  /// this one times it (`--show-matrices`, "Atilde_lab" in the JSON).
+  std::optional<double> lab_scale;
   NormStats raw_train;              ///< raw norms [sensor unit]
   std::optional<NormStats> raw_valid;
   std::vector<MethodResult> methods;

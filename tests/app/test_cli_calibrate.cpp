@@ -182,6 +182,21 @@ TEST_F(CliCalibrate, Part7CheckIsZeroUpToTheNoiseInTheLabsConvention) {
     }
     // The unaligned check holds the rotation a tumble cannot see, small for the lab's distortion.
     EXPECT_LT(std::abs(m.at("part7_check").at(0).at(0).get<double>()), 0.05) << sensor;
+    // The lab's Atilde (its data divided by |v| first) is Atilde·|v|, so that D·Atilde_lab − I is
+    // the check above; for the magnetometer its diagonal is near 1, not 1/48.
+    const double v = std::hypot(truth.at(sensor).at("v_world").at(0).get<double>(),
+                                truth.at(sensor).at("v_world").at(1).get<double>(),
+                                truth.at(sensor).at("v_world").at(2).get<double>());
+    EXPECT_NEAR(doc.at(sensor).at("lab_scale").get<double>(), v, 1e-9 * v) << sensor;
+    const Json& lab = m.at("Atilde_lab");
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(lab.at(i).at(i).get<double>(), 1.0, 0.25) << sensor << " (" << i << "," << i << ")";
+      for (int j = 0; j < 3; ++j) {
+        double c = i == j ? -1.0 : 0.0;
+        for (int k = 0; k < 3; ++k) c += D.at(i).at(k).get<double>() * lab.at(k).at(j).get<double>();
+        EXPECT_NEAR(c, m.at("part7_check").at(i).at(j).get<double>(), 1e-9) << sensor << " (" << i << "," << j << ")";
+      }
+    }
   }
   // The table: the check under each row, and Atilde/Btilde with --show-matrices.
   const auto t = run({"calibrate", file("s.csv").string(), "--truth", file("t.json").string(), "--method", "mle",
@@ -190,6 +205,7 @@ TEST_F(CliCalibrate, Part7CheckIsZeroUpToTheNoiseInTheLabsConvention) {
   EXPECT_NE(t.out.find("R-aligned"), std::string::npos) << t.out;
   EXPECT_NE(t.out.find("    Atilde"), std::string::npos) << t.out;
   EXPECT_NE(t.out.find("Btilde"), std::string::npos) << t.out;
+  EXPECT_NE(t.out.find("    Atilde (lab)"), std::string::npos) << t.out;
   const auto plain = run({"calibrate", file("s.csv").string(), "--method", "mle"});
   EXPECT_EQ(plain.out.find("Atilde"), std::string::npos) << plain.out;
 }
