@@ -282,7 +282,8 @@ Command addCalibrateCommand(CLI::App& root) {
       ->check(CLI::ExistingFile);
   cmd->add_flag("--force", a->force,
                 "Accept a weak naive or lab calibration (one the data do not determine: its warning "
-                "says why): exit 0, and --out writes it");
+                "says why): exit 0, and --out writes it; also lets --location extrapolate the field to a "
+                "--date outside the model's validity (2025.0 to 2030.0), with a warning");
   cmd->add_flag("--show-matrices", a->show_matrices,
                 "Print Atilde and Btilde (corrected / radius = Atilde m + Btilde, m in the file's unit) "
                 "under each row, and where the vector's length is known (--truth, or --field in uT) the "

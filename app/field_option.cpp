@@ -84,7 +84,8 @@ std::string bareHint(std::string_view option, const std::string& shown, double m
   if (magnitude < kBareGaussBelow_uT) {
     return std::string(option) + " " + shown + ": a bare number is uT, and " + fmt(magnitude) +
            " uT is far below the Earth's field (22..67 uT): if it is in gauss, write " + shown +
-           "G; if it really is uT, write " + shown + "uT (add the unit: uT, nT or G)";
+           "G; if it really is uT, write " + shown + "uT (add the unit: uT, nT or G); for field units "
+           "(|B| = 1), leave --field out";
   }
   return "";
 }
@@ -203,9 +204,10 @@ Result<GeodeticLocation, std::string> parseLocation(std::string_view text, std::
   if (std::abs(loc.latitude_deg) > 90.0) {
     return Unexpected{quoted + ": the latitude " + fmt(loc.latitude_deg) + " deg is not in -90..90"};
   }
-  if (std::abs(loc.longitude_deg) > 180.0) {
-    return Unexpected{quoted + ": the longitude " + fmt(loc.longitude_deg) + " deg is not in -180..180"};
+  if (loc.longitude_deg <= -180.0 - 1e-12 || loc.longitude_deg > 360.0) {
+    return Unexpected{quoted + ": the longitude " + fmt(loc.longitude_deg) + " deg is not in -180..360"};
   }
+  if (loc.longitude_deg > 180.0) loc.longitude_deg -= 360.0;  // 0..360 east, as NOAA's test values give it
   if (loc.height_km < -10.0 || loc.height_km > 1000.0) {
     return Unexpected{quoted + ": the height " + fmt(loc.height_km) +
                       " km is not in -10..1000 km (it is in km above the ellipsoid, not m)"};
@@ -225,7 +227,8 @@ Result<std::string, std::string> findWmmFile() {
   namespace fs = std::filesystem;
   std::vector<std::string> tried;
   if (const char* env = std::getenv("IMUCAL_WMM_FILE"); env != nullptr && *env != '\0') {
-    if (fs::is_regular_file(env)) return std::string(env);
+    std::error_code env_ec;  // a name too long or unreadable is "no such file", not an exception
+    if (fs::is_regular_file(env, env_ec)) return std::string(env);
     return Unexpected{std::string("IMUCAL_WMM_FILE=") + env + ": no such file"};
   }
   std::vector<fs::path> candidates;
@@ -269,6 +272,11 @@ Result<FieldAtLocation, std::string> fieldAtLocation(std::string_view location, 
   auto loc = parseLocation(location);
   if (!loc) return Unexpected{loc.error()};
   f.location = loc.value();
+  if (f.location.height_km > 20.0) {
+    warnings << "imucal: warning: --location height " << fmt(f.location.height_km)
+             << " km above the ellipsoid (an aircraft or a satellite): the height is in km; if you meant m, write "
+             << fmt(f.location.height_km / 1000.0) << "\n";
+  }
   if (date.empty()) {
     f.decimal_year = todayDecimalYear();
   } else {

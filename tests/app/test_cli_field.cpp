@@ -58,8 +58,8 @@ TEST_F(CliField, MatchesAllTwelveOfNoaasTestValuesAsJson) {
     for (std::string cell; std::getline(ss, cell, ',');) v.push_back(std::stod(cell));
     ASSERT_EQ(v.size(), 11U) << line;
     SCOPED_TRACE(line);
-    // NOAA writes longitude 240; imucal takes -180..180, the same meridian as -120.
-    const double lon = v[3] > 180.0 ? v[3] - 360.0 : v[3];
+    // NOAA writes longitude 240 (0..360 east), as the command takes it.
+    const double lon = v[3];
     char location[80];
     std::snprintf(location, sizeof location, "%.17g,%.17g,%.17g", v[2], lon, v[1]);
     char year[32];
@@ -137,8 +137,8 @@ TEST_F(CliField, BadLocationsAndDatesAreUsageErrorsWithTheReason) {
   const std::vector<Case> cases{
       {{"--location", "91,0"}, "the latitude 91 deg is not in -90..90"},
       {{"--location", "-90.5,0"}, "the latitude -90.5 deg is not in -90..90"},
-      {{"--location", "0,180.5"}, "the longitude 180.5 deg is not in -180..180"},
-      {{"--location", "0,-240"}, "the longitude -240 deg is not in -180..180"},
+      {{"--location", "0,360.5"}, "the longitude 360.5 deg is not in -180..360"},
+      {{"--location", "0,-240"}, "the longitude -240 deg is not in -180..360"},
       {{"--location", "north,0"}, "the latitude 'north' is not a number"},
       {{"--location", "10"}, "expected LAT,LON or LAT,LON,HEIGHT_KM"},
       {{"--location", "10,20,300000"}, "the height 300000 km is not in -10..1000 km"},
@@ -166,6 +166,15 @@ TEST_F(CliField, ImucalWmmFileOverridesTheCoefficientsAndItsErrorsNameTheLine) {
   EXPECT_EQ(missing.exit_code, 2);
   EXPECT_NE(missing.err.find("IMUCAL_WMM_FILE=" + file("none.COF").string() + ": no such file"), std::string::npos)
       << missing.err;
+  // A name too long for the file system is "no such file" too, not an uncaught exception (abort, 134).
+  const std::string long_name = file("x").string() + std::string(5000, 'y');
+  const Finished too_long = run({"field", "--location", "0,0"}, {"IMUCAL_WMM_FILE=" + long_name});
+  EXPECT_EQ(too_long.exit_code, 2) << too_long.err;
+  EXPECT_NE(too_long.err.find(": no such file"), std::string::npos) << too_long.err;
+  // A height that looks like metres is warned about (the field at 200 km is 9 % weaker).
+  const Finished high = run({"field", "--location", "36.99,-122.06,200", "--date", "2026"});
+  EXPECT_EQ(high.exit_code, 0) << high.err;
+  EXPECT_NE(high.err.find("if you meant m, write 0.2"), std::string::npos) << high.err;
   // A dipole alone: at the equator on meridian 0, X = −g₁⁰ (a_r/a)³ exactly.
   writeFile(file("dipole.COF"), "2025.0 DIPOLE 01/01/2025\n1 0 -30000 0 0 0\n1 1 0 0 0 0\n");
   const Finished d = run({"field", "--location", "0,0", "--date", "2025", "--json"}, {"IMUCAL_WMM_FILE=" + file("dipole.COF").string()});

@@ -42,7 +42,8 @@ TEST(FieldValue, RefusesBareValuesThatLookLikeAnotherUnit) {
             "in nT, write 47835nT (add the unit: uT, nT or G)");
   EXPECT_EQ(error("0.4784"),
             "--field 0.4784: a bare number is uT, and 0.4784 uT is far below the Earth's field (22..67 uT): if it "
-            "is in gauss, write 0.4784G; if it really is uT, write 0.4784uT (add the unit: uT, nT or G)");
+            "is in gauss, write 0.4784G; if it really is uT, write 0.4784uT (add the unit: uT, nT or G); for "
+            "field units (|B| = 1), leave --field out");
   EXPECT_NE(error("1000.5").find("write 1000.5nT"), std::string::npos);
   EXPECT_NE(error("4.99").find("write 4.99G"), std::string::npos);
   EXPECT_NE(error("-41690.9", true).find("write -41690.9nT"), std::string::npos);  // a component: |v| judged
@@ -90,7 +91,9 @@ TEST(Location, TakesLatLonAndAnOptionalHeightInKm) {
   EXPECT_DOUBLE_EQ(h.value().latitude_deg, -90.0);
   EXPECT_DOUBLE_EQ(h.value().height_km, 0.25);
   EXPECT_EQ(parseLocation("90.0001,0").error(), "--location '90.0001,0': the latitude 90.0001 deg is not in -90..90");
-  EXPECT_EQ(parseLocation("0,-180.01").error(), "--location '0,-180.01': the longitude -180.01 deg is not in -180..180");
+  EXPECT_EQ(parseLocation("0,-180.01").error(), "--location '0,-180.01': the longitude -180.01 deg is not in -180..360");
+  // 0..360 east (NOAA's test values) is the same meridian as -180..180.
+  EXPECT_DOUBLE_EQ(parseLocation("10,240").value().longitude_deg, -120.0);
   EXPECT_NE(parseLocation("0,0,1,2").error().find("expected LAT,LON or LAT,LON,HEIGHT_KM"), std::string::npos);
   EXPECT_NE(parseLocation("0,0,120m").error().find("the height '120m' is not a number"), std::string::npos);
   EXPECT_NE(parseLocation("0,0,2000").error().find("not m"), std::string::npos);
