@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "commands.hpp"
 #include "field_option.hpp"
@@ -112,11 +113,14 @@ InputOptions optionsForAxis(const InputOptions& in, Sensor sensor, int axis) {
 }
 
 /// One axis's result as the params file records it (its "two_point" block).
-Json axisJson(const TwoPointAxis& t, double reference, const std::string& up, const std::string& down) {
-  return {{"reference", reference}, {"offset", t.offset},   {"offset_std", t.offset_std},
+Json axisJson(const TwoPointAxis& t, double reference, std::optional<double> field, const std::string& up,
+              const std::string& down) {
+  Json j = {{"reference", reference}, {"offset", t.offset},   {"offset_std", t.offset_std},
           {"scale", t.scale},       {"scale_std", t.scale_std}, {"up_mean", t.up_mean},
           {"down_mean", t.down_mean}, {"n_up", t.n_up},     {"n_down", t.n_down},
           {"up", up},               {"down", down}};
+  if (field) j["field"] = *field;  // the whole vector's length (--field-ned, --location): the radius
+  return j;
 }
 
 /// The start of a params file: --merge FILE's document, or a new one.
@@ -144,7 +148,8 @@ Result<Json, std::string> baseDocument(const std::string& merge) {
 }
 
 /// Adds the axes to doc's two_point block and, once the sensor has all three, its calibration
-/// A = diag(1/scale), b = offset (estimator/naive.hpp), radius the largest reference; checked by
+/// A = diag(1/scale), b = offset (estimator/naive.hpp), radius the field's magnitude when the axes
+/// recorded it, else the largest reference; checked by
 /// reading it back as apply will.
 Result<bool, std::string> addToParams(Json& doc, const std::string& where, Sensor sensor,
                                       const std::vector<std::pair<int, Json>>& axes) {
@@ -174,6 +179,8 @@ Result<bool, std::string> addToParams(Json& doc, const std::string& where, Senso
   std::size_t samples = 0;
   std::string references;
   bool same_reference = true;
+  std::optional<double> field;  // the field's magnitude, when every axis recorded the same one
+  bool fields_agree = true;
   for (int k = 0; k < 3; ++k) {
     const std::string at = where + ": two_point." + name(sensor) + "." + kAxisNames[k];
     const Json& e = block[kAxisNames[k]];
@@ -184,16 +191,42 @@ Result<bool, std::string> addToParams(Json& doc, const std::string& where, Senso
     }
     axis_cal.offset(k) = e["offset"].get<double>();
     axis_cal.scale(k) = e["scale"].get<double>();
+    if (axis_cal.scale(k) <= 0.0) {
+      // A = diag(1/scale) would mirror the axis: the captures are swapped, or the axis pointed
+      // against the reference in UP.
+      return Unexpected{at + ".scale: " + std::to_string(axis_cal.scale(k)) +
+                        " is not positive (UP reads below DOWN: swapped captures?): not writing a calibration that "
+                        "mirrors the axis"};
+    }
     offset_std(k) = e["offset_std"].get<double>();
     const double ref = std::fabs(e["reference"].get<double>());
     same_reference = same_reference && (k == 0 || ref == radius);
     radius = std::max(radius, ref);
+    if (e.contains("field") && e["field"].is_number() && std::isfinite(e["field"].get<double>()) &&
+        e["field"].get<double>() > 0.0) {
+      const double f = e["field"].get<double>();
+      fields_agree = fields_agree && (k == 0 || (field && *field == f));
+      field = f;
+    } else {
+      fields_agree = false;
+    }
     references += std::string(k == 0 ? "" : ", ") + kAxisNames[k] + " " + std::to_string(ref);
     for (const char* key : {"n_up", "n_down"}) {
       if (e.contains(key) && e[key].is_number_unsigned()) samples += e[key].get<std::size_t>();
     }
   }
-  if (!same_reference) {
+  // The corrected vectors (m − offset)/scale have the length of the whole vector, not of the
+  // component each axis was captured against: the radius is the field's magnitude when known.
+  const bool field_known = field && fields_agree;
+  if (field_known) {
+    radius = *field;
+  } else if (sensor == Sensor::mag) {
+    std::cerr << "imucal two-point: mag: the params' radius is the reference, " << radius << " " << unit(sensor)
+              << ": right when each axis was captured along the whole field (--component total); for a "
+                 "component, give the field with --field-ned or --location and --component, which records "
+                 "its magnitude\n";
+  }
+  if (!same_reference && !field_known) {
     std::cerr << "imucal two-point: " << name(sensor) << ": the axes were made against different references ("
               << references << " " << unit(sensor) << "): the corrected vectors are in " << unit(sensor)
               << " whatever the reference, and the params' radius is the largest, " << radius << " " << unit(sensor)
@@ -225,7 +258,7 @@ Result<bool, std::string> addToParams(Json& doc, const std::string& where, Senso
 
 /// The reference along the axis: 1 g (or --reference) for the accelerometer; for the
 /// magnetometer --reference with its unit, or the --component of --field-ned or --location [µT].
-Result<double, std::string> twoPointReference(const TwoPointArgs& a, Sensor sensor) {
+Result<double, std::string> twoPointReference(const TwoPointArgs& a, Sensor sensor, std::optional<double>& magnitude) {
   if (sensor == Sensor::accel) {
     if (a.field.given() || !a.component.empty()) {
       return Unexpected{std::string("--field-ned, --location and --component are for --sensor mag")};
@@ -271,6 +304,7 @@ Result<double, std::string> twoPointReference(const TwoPointArgs& a, Sensor sens
     if (a.component == names[k]) {
       std::fprintf(stderr, "imucal two-point: reference: the %s component %.4f uT (%s)\n", names[k], values[k],
                    from.c_str());
+      magnitude = values[4];
       return values[k];
     }
   }
@@ -303,7 +337,8 @@ int runTwoPoint(const TwoPointArgs& a) {
     return kExitUsage;
   }
   if (positional) axes.push_back({a.axis[0] - 'x', {a.up, a.down}});
-  auto reference_or = twoPointReference(a, sensor);
+  std::optional<double> field_magnitude;  // with --field-ned or --location [uT]
+  auto reference_or = twoPointReference(a, sensor, field_magnitude);
   if (!reference_or) {
     std::cerr << "imucal two-point: " << reference_or.error() << '\n';
     return kExitUsage;
@@ -363,7 +398,7 @@ int runTwoPoint(const TwoPointArgs& a) {
       std::cerr << "imucal two-point: warning: the " << axis_name << " scale is negative: UP reads below DOWN, so "
                    "the captures look swapped (or the axis points against the reference)\n";
     }
-    records.push_back({axis, axisJson(t, reference, files.first, files.second)});
+    records.push_back({axis, axisJson(t, reference, field_magnitude, files.first, files.second)});
     if (a.json) {
       Json j{{"sensor", name(sensor)},   {"axis", axis_name},
              {"reference", reference},   {"offset", t.offset},
@@ -474,7 +509,8 @@ Command addTwoPointCommand(CLI::App& root) {
   cmd->add_option("--out", a->out,
                   "Write a params file (imucal.params/1, for 'imucal apply'): once the sensor has all "
                   "three axes its calibration A = diag(1/scale), b = offset, radius the reference "
-                  "(1 g), method two-point; every axis's result under two_point");
+                  "(1 g; mag: the field's magnitude with --field-ned or --location, else the reference), "
+                  "method two-point; every axis's result under two_point; a negative scale is refused");
   cmd->add_option("--merge", a->merge,
                   "Add the axes to this params file (its other calibrations kept; an axis it has is "
                   "replaced) and write it back, or to --out when given")

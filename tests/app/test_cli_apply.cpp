@@ -285,6 +285,53 @@ TEST_F(CliTwoPointOut, ThreeAxesInOneCommandWriteADiagonalCalibrationThatApplyUs
   EXPECT_GT(a["accel"]["before"]["std"].get<double>(), 0.02);
 }
 
+TEST_F(CliTwoPointOut, AMagnetometerMadeAgainstAComponentHasTheFieldsMagnitudeAsItsRadius) {
+  // Each axis captured along and against the field's down component: (m - offset)/scale has the
+  // length of the whole field, so the params' radius is |B| (it was the component, 15 % short).
+  const double ned[3] = {22.8257, 5.3939, 41.6909};  // uT, the lab's Santa Cruz field
+  const double field = std::sqrt(ned[0] * ned[0] + ned[1] * ned[1] + ned[2] * ned[2]);
+  const double offset[3] = {10.0, -5.0, 20.0}, scale[3] = {1.02, 0.97, 1.01};
+  std::mt19937_64 rng(8);
+  std::normal_distribution<double> n(0.0, 0.1);
+  for (int j = 0; j < 3; ++j) {
+    for (int sign : {1, -1}) {
+      std::ostringstream os;
+      os.precision(17);
+      os << "mx,my,mz\n";
+      for (int k = 0; k < 200; ++k) {
+        for (int i = 0; i < 3; ++i) os << (i ? "," : "") << scale[i] * (i == j ? sign * ned[2] : 0.0) + offset[i] + n(rng);
+        os << '\n';
+      }
+      writeFile(file(std::string(1, static_cast<char>('x' + j)) + (sign > 0 ? "_up.csv" : "_down.csv")), os.str());
+    }
+  }
+  std::vector<std::string> args{"two-point", "--sensor", "mag", "--field-ned", "22.8257,5.3939,41.6909uT",
+                                "--component", "down", "--out", file("p.json").string()};
+  for (const std::string& a : threeAxes(dir_)) args.push_back(a);
+  const auto r = run(args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Json p = readJson(file("p.json"));
+  EXPECT_NEAR(p["mag"]["radius"].get<double>(), field, 1e-9 * field);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(p["mag"]["b"][i].get<double>(), offset[i], 0.05) << i;
+  // With the component alone (--reference) the magnitude is unknown: the radius is the reference, said so.
+  std::vector<std::string> bare{"two-point", "--sensor", "mag", "--reference", "41.6909uT", "--out",
+                                file("q.json").string()};
+  for (const std::string& a : threeAxes(dir_)) bare.push_back(a);
+  const auto q = run(bare);
+  ASSERT_EQ(q.exit_code, 0) << q.err;
+  EXPECT_NEAR(readJson(file("q.json"))["mag"]["radius"].get<double>(), 41.6909, 1e-9);
+  EXPECT_NE(q.err.find("right when each axis was captured along the whole field"), std::string::npos) << q.err;
+  // Swapped captures of one axis give a negative scale: no params file that mirrors the axis.
+  std::vector<std::string> swapped{"two-point", "--sensor", "mag", "--reference", "41.6909uT", "--out",
+                                   file("s.json").string(), "--x", file("x_down.csv").string() + "," + file("x_up.csv").string(),
+                                   "--y", file("y_up.csv").string() + "," + file("y_down.csv").string(),
+                                   "--z", file("z_up.csv").string() + "," + file("z_down.csv").string()};
+  const auto w = run(swapped);
+  EXPECT_NE(w.exit_code, 0);
+  EXPECT_NE(w.err.find("is not positive (UP reads below DOWN: swapped captures?)"), std::string::npos) << w.err;
+  EXPECT_FALSE(fs::exists(file("s.json")));
+}
+
 TEST_F(CliTwoPointOut, MergeAddsAnAxisAtATimeAndKeepsTheFilesOtherCalibrations) {
   writeCaptures(dir_, AxisModel{});
   std::vector<std::string> all{"two-point", "--out", file("all.json").string()};
