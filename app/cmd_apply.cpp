@@ -22,19 +22,12 @@ namespace imucal::app {
 
 namespace {
 
-/// How far (a factor either way) the median length of the readings may lie outside the lengths
-/// the params' ellipsoid {m : |A (m - b)| = radius} has (between radius / s_max - |b| and
-/// radius / s_min + |b|, s the singular values of A) before apply says the units do not match.
-/// Every reading of the sensor the params were made for lies on that ellipsoid up to its noise,
-/// in a tumble or a static capture alike; raw counts against g are a factor 1000 (BNO055 mg) to
-/// 16384 (MPU-9250 at 2 g) away, AK8963 counts against uT a factor 6.7.
+/// How far (a factor either way) the median length of the corrected readings |A (m - b)| may be
+/// from the params' radius before apply says the params and the file are not in the same units.
+/// Every reading of the sensor the params were made for is corrected to about the radius, in a
+/// tumble or a static capture alike, whatever its bias; raw counts against g are a factor 1000
+/// (BNO055 mg) to 16384 (MPU-9250 at 2 g) away, AK8963 counts against uT a factor 6.7.
 constexpr double kUnitMismatchFactor = 1.5;
-
-/// How far (a factor either way) the mean length of the readings may be from that of the
-/// training readings (the params' raw_norm, from calibrate --out) before apply says the units do
-/// not match: the readings of one sensor lie within radius +- |b| of the origin, so two
-/// recordings of it differ by less than this unless its bias is above ~0.4 of the radius.
-constexpr double kTrainingNormFactor = 2.5;
 
 /// The median of |m|, or 0 for none.
 double medianNorm(const std::vector<Vec3>& m) {
@@ -149,21 +142,15 @@ int runApply(const ApplyArgs& a) {
       r.out_unit = sp.radius_unit;
       r.radius = sp.cal.radius;
       r.after = normStats(m, sp.cal.ellipsoid());  // as calibrate computes its "after" norms
-      // Two checks that the file is in the units of the params: its readings' lengths against those
-      // the params' ellipsoid has, and against the training readings' (when the file has them).
-      const Vec3 sv = Eigen::JacobiSVD<Mat3>(sp.cal.A).singularValues();  // > 0: readParamsFile
-      const double lo = std::max(0.0, sp.cal.radius / sv(0) - sp.cal.b.norm());
-      const double hi = sp.cal.radius / sv(2) + sp.cal.b.norm();
-      const double median = medianNorm(m);
+      // The file is in the units of the params when its readings are corrected to about the radius.
+      std::vector<Vec3> corrected;
+      corrected.reserve(m.size());
+      for (const Vec3& x : m) corrected.push_back(sp.cal.A * (x - sp.cal.b));
+      const double median = medianNorm(corrected);
       std::ostringstream why;
-      if (median < lo / kUnitMismatchFactor || median > hi * kUnitMismatchFactor) {
-        why << "the readings of " << a.file << " have a median length of " << median << " " << unit(s)
-            << " where the params' ellipsoid lies " << lo << " to " << hi << " " << unit(s) << " from the origin";
-      } else if (sp.raw_norm && sp.raw_norm->n > 0 &&
-                 !(r.before.mean < sp.raw_norm->mean * kTrainingNormFactor &&
-                   r.before.mean > sp.raw_norm->mean / kTrainingNormFactor)) {
-        why << "the readings of " << a.file << " have a mean length of " << r.before.mean << " " << unit(s)
-            << " where the training readings of the params had " << sp.raw_norm->mean << " " << unit(s);
+      if (!(median > sp.cal.radius / kUnitMismatchFactor && median < sp.cal.radius * kUnitMismatchFactor)) {
+        why << "the readings of " << a.file << " corrected by the params have a median length of " << median << " "
+            << sp.radius_unit << " where the params' radius is " << sp.cal.radius << " " << sp.radius_unit;
       }
       if (!why.str().empty()) {
         std::cerr << "imucal apply: " << name(s) << ": " << why.str()
@@ -263,8 +250,8 @@ Command addApplyCommand(CLI::App& root) {
   cmd->add_flag("--json", a->json, "Print the norms as JSON instead of the table");
   cmd->add_flag("--force", a->force,
                 "Apply even when the readings' lengths say the params and the file are in "
-                "different units (their lengths a factor 1.5 outside the params' ellipsoid, or a factor "
-                "2.5 from the training readings' mean length)");
+                "different units (the median length of the corrected readings a factor 1.5 from the "
+                "params' radius)");
   addInputOptions(*cmd, a->input);
   return {cmd, [a] { return runApply(*a); }};
 }

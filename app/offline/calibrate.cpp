@@ -549,7 +549,7 @@ Json paramsJson(const CalibrationReport& report, const hw::DropCounts& drops) {
     if (const EllipsoidFit* fit = report.chosen(s.sensor)) {
       j[name(s.sensor)] = paramsEntry(*fit, drops);
       j[name(s.sensor)]["radius_unit"] = s.radius_unit;  // "g", "uT" or "field units" (params_file.hpp)
-      j[name(s.sensor)]["raw_norm"] = statsJson(s.raw_train);  // of the training readings: apply's unit check
+      j[name(s.sensor)]["raw_norm"] = statsJson(s.raw_train);  // of the training readings (docs/formats.md)
     }
   }
   // Only what passed the gate, as the service publishes only what it accepted.

@@ -115,7 +115,7 @@ TEST_F(CliApply, AParamsFileInOtherUnitsThanTheSamplesIsRefused) {
   ASSERT_EQ(run({"calibrate", c, "--method", "lab", "--out", p}).exit_code, 0);  // counts read as uT
   const auto bad = run({"apply", p, c, "--device", "mpu9250"});
   EXPECT_EQ(bad.exit_code, 1) << bad.err;
-  EXPECT_NE(bad.err.find("mag: the readings of " + c + " have a me"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("mag: the readings of " + c + " corrected by the params have a median length of"), std::string::npos) << bad.err;
   EXPECT_NE(bad.err.find("the params and the file are not in the same units"), std::string::npos) << bad.err;
   EXPECT_NE(bad.err.find("--force applies them anyway"), std::string::npos) << bad.err;
   EXPECT_EQ(run({"apply", p, c, "--device", "mpu9250", "--force"}).exit_code, 0);
@@ -128,20 +128,21 @@ TEST_F(CliApply, AParamsFileInOtherUnitsThanTheSamplesIsRefused) {
   EXPECT_NE(reverse.err.find("the params and the file are not in the same units"), std::string::npos) << reverse.err;
   EXPECT_EQ(run({"apply", pu, c, "--device", "mpu9250"}).exit_code, 0);
 
-  // Each of the two checks alone: readings of ~50 uT are on an ellipsoid of radius 50 uT about 0,
-  // but a factor 7 from the training readings' mean length.
-  writeFile(file("t.json"), R"({"format": "imucal.params/1", "mag": {"A": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
-    "b": [0, 0, 0], "radius": 50, "raw_norm": {"n": 800, "mean": 357, "std": 100, "min": 10, "max": 600}}})");
-  const auto training = run({"apply", file("t.json").string(), s});
-  EXPECT_EQ(training.exit_code, 1) << training.err;
-  EXPECT_NE(training.err.find("have a mean length of"), std::string::npos) << training.err;
-  EXPECT_NE(training.err.find("uT where the training readings of the params had 357 uT"), std::string::npos) << training.err;
+  // A calibration whose radius the readings are not corrected to (here 7x the field).
   writeFile(file("e.json"), R"({"format": "imucal.params/1", "mag": {"A": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
     "b": [0, 0, 0], "radius": 357}})");
   const auto shell = run({"apply", file("e.json").string(), s});
   EXPECT_EQ(shell.exit_code, 1) << shell.err;
-  EXPECT_NE(shell.err.find("uT where the params' ellipsoid lies 357 to 357 uT from the origin"), std::string::npos)
-      << shell.err;
+  EXPECT_NE(shell.err.find("corrected by the params have a median length of"), std::string::npos) << shell.err;
+  EXPECT_NE(shell.err.find("uT where the params' radius is 357 uT"), std::string::npos) << shell.err;
+  // A static capture of a sensor with a large bias (|b| > radius) is its own units: applied. The
+  // mean length of its readings (about 10 uT here) is far from a tumble's (60 uT), which no longer
+  // matters.
+  writeFile(file("big_bias.json"), R"({"format": "imucal.params/1", "mag": {"A": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+    "b": [40, 5, -3], "radius": 47.8, "raw_norm": {"n": 800, "mean": 59.66, "std": 20, "min": 5, "max": 95}}})");
+  writeFile(file("static.csv"), "mx,my,mz\n" + std::string("-7.8,5,-3\n-7.7,5.1,-3\n-7.9,4.9,-3.1\n"));
+  const auto still = run({"apply", file("big_bias.json").string(), file("static.csv").string()});
+  EXPECT_EQ(still.exit_code, 0) << still.err;
 
   // A calibration whose stated unit is not imucal's.
   writeFile(file("q.json"), R"({"format": "imucal.params/1", "units": {"accel": "m/s^2"},
