@@ -27,6 +27,7 @@ struct Fit2dArgs {
   std::string truth;
   std::string out;
   bool json = false;
+  bool force = false;  // --force: --out writes a fit the arc does not determine
   InputOptions input;
 };
 
@@ -120,6 +121,7 @@ int runFit2d(const Fit2dArgs& a) {
          {"radius", radius},
          {"model", "corrected = A2 (p - centre), |corrected| = radius"}};
   int rc = kExitOk;
+  bool two_step_determined = false;  // the lab's fit, the one --out is for, covers enough arc
   std::vector<std::string> warnings;
   if (!a.json) std::printf("%s, %zu points, radius R = %g%s\n", what.c_str(), p.size(), radius, us.c_str());
 
@@ -138,6 +140,7 @@ int runFit2d(const Fit2dArgs& a) {
     const NormComparison2d n = compareNorms(p, f.calibration());
     const Eigen::Vector4d& k = f.coefficients;
     const bool determined = f.arc_deg >= kMinDeterminingArcDeg;
+    two_step_determined = determined;
     if (!determined) warnings.push_back(arcWarning("two-step least squares", f.arc_deg));
     j["two_step"] = {
         {"equation", "(x-x0)^2/a^2 + (y-y0)^2/b^2 = R^2"},
@@ -257,7 +260,13 @@ int runFit2d(const Fit2dArgs& a) {
   j["warnings"] = warnings;
   for (const std::string& w : warnings) std::cerr << "imucal fit2d: warning: " << w << '\n';
   if (a.json) std::cout << dumpJson(j, 2) << '\n';
-  if (!a.out.empty() && rc == kExitOk) {
+  if (!a.out.empty() && rc != kExitOk) {
+    std::cerr << "imucal fit2d: not writing " << a.out << ": the fit failed\n";
+  } else if (!a.out.empty() && !two_step_determined && !a.force) {
+    std::cerr << "imucal fit2d: not writing " << a.out << ": the points do not determine the ellipse (the "
+              << "warning above); --force writes it anyway\n";
+    return kExitFailed;
+  } else if (!a.out.empty()) {
     if (auto ok = writeFileAtomically(a.out, dumpJson(j, 2) + "\n"); !ok) {
       std::cerr << "imucal fit2d: " << ok.error() << '\n';
       return kExitFailed;
@@ -300,6 +309,9 @@ Command addFit2dCommand(CLI::App& root) {
                   "Write the 2D calibration as JSON (imucal.fit2d/1: x0, y0, a, b, A2 and centre "
                   "of the two-step fit; centre, semi-axes, rotation and A2 of the conic; R)");
   cmd->add_flag("--json", a->json, "Print the result as JSON (the --out file's content) instead of text");
+  cmd->add_flag("--force", a->force,
+                "--out: write a fit whose points cover too short an arc to determine it (exit 0; without "
+                "--force such a fit is not written, exit 1)");
   addInputOptions(*cmd, a->input);
   return {cmd, [a] { return runFit2d(*a); }};
 }

@@ -211,6 +211,19 @@ TEST_F(Cli2d, AQuarterArcWarnsNamingTheArcItCovers) {
   EXPECT_NE(r.err.find(want), std::string::npos) << want << "\n" << r.err;
   EXPECT_NE(r.err.find("turn the sensor through a full circle"), std::string::npos) << r.err;
   EXPECT_EQ(j["warnings"].size(), 2U) << j["warnings"];
+  // --out of such a fit: nothing written over a good file, exit 1, unless --force.
+  ASSERT_NO_FATAL_FAILURE(simulate(1000, 6, "full.csv", {"--noise", "0.01"}));
+  ASSERT_EQ(run({"fit2d", file("full.csv").string(), "--radius", "1", "--out", file("good.json").string()}).exit_code, 0);
+  const std::string good = readFile(file("good.json"));
+  const RunResult o = run({"fit2d", file("e.csv").string(), "--radius", "1", "--out", file("good.json").string()});
+  EXPECT_EQ(o.exit_code, 1) << o.err;
+  EXPECT_NE(o.err.find("not writing " + file("good.json").string() + ": the points do not determine the ellipse"),
+            std::string::npos) << o.err;
+  EXPECT_EQ(readFile(file("good.json")), good);
+  const RunResult forced =
+      run({"fit2d", file("e.csv").string(), "--radius", "1", "--out", file("good.json").string(), "--force"});
+  EXPECT_EQ(forced.exit_code, 0) << forced.err;
+  EXPECT_NE(readFile(file("good.json")), good);
 }
 
 // --- simulate --arc ------------------------------------------------------------------------
