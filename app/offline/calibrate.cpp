@@ -263,6 +263,7 @@ CalibrationReport runCalibration(std::span<const Sample> train,
           mr.coverage = mr.fit->coverage.fraction;
           mr.coverage_missing = mr.fit->coverage.missing;
           mr.warning = mr.fit->warning;
+          if (mr.note.empty()) mr.note = mr.fit->note;
         }
         mr.train = normStats(m, mr.fit->cal);
         if (validated) mr.valid = normStats(mv, mr.fit->cal);

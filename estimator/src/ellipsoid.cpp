@@ -353,6 +353,12 @@ Result<EllipsoidFit, FitError> fitEllipsoid(std::span<const Vec3> m, EllipsoidMe
   EllipsoidFit& f = fit.value();
   f.coverage = reference ? directionCoverage(m, reference->T, reference->b) : directionCoverage(m, f.cal.A, f.cal.b);
   if (method == EllipsoidMethod::naive || method == EllipsoidMethod::lab) f.warning = weakWarning(undetermined, f.coverage);
+  if (method == EllipsoidMethod::mle && (f.coverage.fraction < kSufficientCoverage || f.coverage.never_reached)) {
+    f.note = "coverage " + std::to_string(std::lround(100 * f.coverage.fraction)) + " % of directions" +
+             (f.coverage.missing.empty() ? std::string() : " (" + f.coverage.missing + ")") +
+             ": determined by its bias std, but the directions not seen rest on the ellipsoid model; check it on "
+             "validation data";
+  }
   return fit;
 }
 

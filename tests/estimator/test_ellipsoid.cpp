@@ -330,6 +330,8 @@ TEST(EllipsoidFit, EveryBatchMethodReportsTheCoverageAndNaiveAndLabWarnOnAHemisp
     EXPECT_NE(fit.value().coverage.missing.find("−z never reached"), std::string::npos) << name(method);
     if (method == EllipsoidMethod::mle) {
       EXPECT_TRUE(fit.value().warning.empty()) << fit.value().warning;  // determined: its bias std says so
+      // ... but the missing directions are said, as a note that does not make the fit weak.
+      EXPECT_NE(fit.value().note.find("−z never reached"), std::string::npos) << fit.value().note;
     } else {
       EXPECT_NE(fit.value().warning.find("−z never reached"), std::string::npos) << name(method) << ": " << fit.value().warning;
     }
@@ -339,6 +341,7 @@ TEST(EllipsoidFit, EveryBatchMethodReportsTheCoverageAndNaiveAndLabWarnOnAHemisp
     auto fit = fitEllipsoid(f.m, method);
     ASSERT_TRUE(fit.ok()) << name(method);
     EXPECT_TRUE(fit.value().warning.empty()) << name(method) << ": " << fit.value().warning;
+    EXPECT_TRUE(fit.value().note.empty()) << name(method) << ": " << fit.value().note;
     EXPECT_GT(fit.value().coverage.fraction, 0.9) << name(method);
   }
 }

@@ -108,6 +108,10 @@ struct EllipsoidFit {
   /// reached: their extremes and their least squares are biased by the missing directions; mle
   /// judges by its own bias std and refuses instead).
   std::string warning;
+  /// Empty, or a remark that does not make the fit weak: mle on a coverage below
+  /// kSufficientCoverage or with a face never reached (its bias std says the data determine it,
+  /// but the directions not seen rest on its model: worth a validation set).
+  std::string note;
   /// lab with keep_history: (Atilde, Btilde) after each iteration.
   std::vector<std::pair<Mat3, Vec3>> history;
 };
