@@ -60,11 +60,6 @@ struct Applied {
   NormStats after;
 };
 
-Vec3 correctedGyro(const Calibration& c, const Sample& s) {
-  const bool temp = s.has(Channel::temp) && std::isfinite(s.temp_c);
-  return (s.gyro_dps - (temp ? gyroBiasAt(c, s.temp_c) : c.gyro_bias_dps)).cwiseQuotient(c.gyro_scale);
-}
-
 Json statsJson(const NormStats& s) {
   return {{"n", s.n}, {"mean", s.mean}, {"std", s.std}, {"min", s.min}, {"max", s.max}};
 }
@@ -132,7 +127,7 @@ int runApply(const ApplyArgs& a) {
       std::vector<Vec3> c;
       c.reserve(m.size());
       for (const Sample& x : samples) {
-        if (x.has(Channel::gyro)) c.push_back(correctedGyro(p.gyro->cal, x));
+        if (x.has(Channel::gyro)) c.push_back(correctedGyroDps(p.gyro->cal, x));
       }
       r.out_unit = "deg/s";
       r.after = normStats(c);
@@ -173,7 +168,7 @@ int runApply(const ApplyArgs& a) {
     for (Sample& x : corrected) {
       if (p.accel && x.has(Channel::accel)) x.accel_g = p.accel->cal.ellipsoid().correct(x.accel_g);
       if (p.mag && x.has(Channel::mag)) x.mag_uT = p.mag->cal.ellipsoid().correct(x.mag_uT);
-      if (p.gyro && x.has(Channel::gyro)) x.gyro_dps = correctedGyro(p.gyro->cal, x);
+      if (p.gyro && x.has(Channel::gyro)) x.gyro_dps = correctedGyroDps(p.gyro->cal, x);
     }
     std::ostringstream csv;
     auto w = hw::writeSampleCsv(csv, corrected, channels, hw::Units::engineering);

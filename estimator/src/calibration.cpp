@@ -82,6 +82,11 @@ std::uint8_t nonFiniteChannels(const Sample& s) {
   return bad;
 }
 
+Vec3 correctedGyroDps(const Calibration& gyro, const Sample& raw) {
+  const bool temp = raw.has(Channel::temp) && std::isfinite(raw.temp_c);
+  return (raw.gyro_dps - (temp ? gyroBiasAt(gyro, raw.temp_c) : gyro.gyro_bias_dps)).cwiseQuotient(gyro.gyro_scale);
+}
+
 CorrectedSample correct(const Sample& raw, const Correction& k) {
   CorrectedSample c;
   c.t_ns = raw.t_ns;
@@ -98,11 +103,7 @@ CorrectedSample correct(const Sample& raw, const Correction& k) {
   }
   if (c.has(Channel::gyro)) {
     c.accepted[index(Sensor::gyro)] = gyro != nullptr;
-    // The bias at the sample's temperature when it has one (gyroBiasAt), else the bias at T0.
-    const bool temp = raw.has(Channel::temp) && std::isfinite(raw.temp_c);
-    const Vec3 dps = gyro != nullptr ? Vec3((raw.gyro_dps - (temp ? gyroBiasAt(*gyro, raw.temp_c) : gyro->gyro_bias_dps))
-                                                .cwiseQuotient(gyro->gyro_scale))
-                                     : raw.gyro_dps;
+    const Vec3 dps = gyro != nullptr ? correctedGyroDps(*gyro, raw) : raw.gyro_dps;
     c.gyro_rad_s = kDegToRad * dps;
   }
   if (c.has(Channel::mag)) {

@@ -112,6 +112,10 @@ struct Correction {
 /// The present channels of s that hold a NaN or an infinity, as Channel bits.
 [[nodiscard]] std::uint8_t nonFiniteChannels(const Sample& s);
 
+/// raw's gyro corrected by a gyro calibration [deg/s]: (ω − bias)/scale, the bias at the sample's
+/// temperature when it has one (gyroBiasAt), else the bias at T0.
+[[nodiscard]] Vec3 correctedGyroDps(const Calibration& gyro, const Sample& raw);
+
 /// The sample corrected with each calibration given. Non-finite channels are left out.
 [[nodiscard]] CorrectedSample correct(const Sample& raw, const Correction& correction);
 
