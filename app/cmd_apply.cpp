@@ -60,10 +60,6 @@ struct Applied {
   NormStats after;
 };
 
-Json statsJson(const NormStats& s) {
-  return {{"n", s.n}, {"mean", s.mean}, {"std", s.std}, {"min", s.min}, {"max", s.max}};
-}
-
 void printStats(const char* label, const NormStats& s) {
   std::printf("  %-8s %8zu %14.6f %14.6f %14.6f %14.6f\n", label, s.n, s.mean, s.std, s.min, s.max);
 }
@@ -201,8 +197,8 @@ int runApply(const ApplyArgs& a) {
       }
       e["unit"] = r.unit;              // of the readings (before)
       e["corrected_unit"] = r.out_unit;  // of the corrected vectors (after), as in --out
-      e["before"] = statsJson(r.before);
-      e["after"] = statsJson(r.after);
+      e["before"] = normStatsJson(r.before);
+      e["after"] = normStatsJson(r.after);
       j[name(r.sensor)] = e;
     }
     std::cout << dumpJson(j, 2) << '\n';

@@ -132,13 +132,9 @@ int runCalibrate(const CalibrateArgs& a) {
     truth = t.value();
   }
   CalibrateSettings settings = settingsFrom(a.sensor, a.method, a.iterations, a.percentile, field_uT);
-  for (const std::string& path : a.params) {
-    auto p = readParamsFile(path);
-    if (!p) {
-      std::cerr << "imucal calibrate: --params: " << p.error() << '\n';
-      return kExitFailed;
-    }
-    for (GivenCalibration& g : givenCalibrations(p.value(), path)) settings.given.push_back(std::move(g));
+  if (std::string why = addGivenCalibrations(a.params, settings); !why.empty()) {
+    std::cerr << "imucal calibrate: --params: " << why << '\n';
+    return kExitFailed;
   }
   settings.rate_hz = a.rate_hz;
   settings.forgetting_time_s = a.forgetting_s;
@@ -176,18 +172,12 @@ int runCalibrate(const CalibrateArgs& a) {
   std::optional<std::span<const Sample>> vspan;
   if (valid) vspan = std::span<const Sample>(valid->samples);
   if (a.split) {
-    // The first fraction trains, the rest validates (in the file's order: a later part of the
-    // same log, not samples interleaved with the training ones).
-    const auto k = static_cast<std::size_t>(std::llround(*a.split * static_cast<double>(tspan.size())));
-    if (k < 2 || tspan.size() - k < 2) {
-      std::cerr << "imucal calibrate: --split " << *a.split << " of " << tspan.size() << " samples of " << a.file
-                << " leaves " << k << " for training and " << tspan.size() - k << " for validation: both need 2 or more\n";
+    if (std::string why = splitTrainValid(*a.split, tspan, vspan); !why.empty()) {
+      std::cerr << "imucal calibrate: " << why << " (" << a.file << ")\n";
       return kExitUsage;
     }
-    vspan = tspan.subspan(k);
-    tspan = tspan.first(k);
-    std::cerr << "imucal calibrate: --split " << *a.split << ": samples 1.." << k << " train, " << k + 1 << ".."
-              << train.value().samples.size() << " validate\n";
+    std::cerr << "imucal calibrate: --split " << *a.split << ": samples 1.." << tspan.size() << " train, "
+              << tspan.size() + 1 << ".." << train.value().samples.size() << " validate\n";
   }
   const CalibrationReport report = runCalibration(tspan, vspan, truth ? &*truth : nullptr, settings);
 

@@ -16,7 +16,6 @@
 #include "json_io.hpp"
 #include "params_file.hpp"
 
-#include <imucal/version.hpp>
 #include <imucal/service/json_guard.hpp>
 
 namespace imucal::app {
@@ -125,14 +124,7 @@ Json axisJson(const TwoPointAxis& t, double reference, std::optional<double> fie
 
 /// The start of a params file: --merge FILE's document, or a new one.
 Result<Json, std::string> baseDocument(const std::string& merge) {
-  if (merge.empty()) {
-    Json j;
-    j["format"] = "imucal.params/1";
-    j["writer"] = kVersionText;
-    j["model"] = "corrected = A (m - b), |corrected| = radius; corrected / radius = Atilde m + Btilde";
-    j["units"] = {{"accel", "g"}, {"mag", "uT"}};
-    return j;
-  }
+  if (merge.empty()) return newParamsDocument();
   auto text = service::readBoundedFile(merge, service::kMaxSmallJsonBytes);
   if (!text) return Unexpected{text.error() + " (--merge)"};
   auto j = service::parseJson<Json>(text.value(), merge, service::kMaxSmallJsonBytes);

@@ -4,13 +4,14 @@
 
 #include <Eigen/SVD>
 
-#include <imucal/version.hpp>
 #include "online_trace.hpp"
 #include "params_file.hpp"
 
 #include <filesystem>
 
 #include <algorithm>
+#include <cmath>
+#include <sstream>
 #include <cstdio>
 #include <ostream>
 
@@ -109,6 +110,29 @@ std::vector<GivenCalibration> givenCalibrations(const ParamsFile& params, const 
     }
   }
   return out;
+}
+
+std::string addGivenCalibrations(const std::vector<std::string>& paths, CalibrateSettings& settings) {
+  for (const std::string& path : paths) {
+    auto p = readParamsFile(path);
+    if (!p) return p.error();
+    for (GivenCalibration& g : givenCalibrations(p.value(), path)) settings.given.push_back(std::move(g));
+  }
+  return {};
+}
+
+std::string splitTrainValid(double fraction, std::span<const Sample>& train,
+                            std::optional<std::span<const Sample>>& valid) {
+  const auto k = static_cast<std::size_t>(std::llround(fraction * static_cast<double>(train.size())));
+  if (k < 2 || train.size() - k < 2) {
+    std::ostringstream why;
+    why << "--split " << fraction << " of " << train.size() << " samples leaves " << k << " for training and "
+        << train.size() - k << " for validation: both need 2 or more";
+    return why.str();
+  }
+  valid = train.subspan(k);
+  train = train.first(k);
+  return {};
 }
 
 Mat3 part7Check(const Mat3& atilde, const Mat3& D_true, double magnitude, bool aligned) {
@@ -328,10 +352,6 @@ void printRow(std::ostream& out, const char* label, const NormStats& train,
   out << '\n';
 }
 
-Json statsJson(const NormStats& s) {
-  return {{"n", s.n}, {"mean", s.mean}, {"std", s.std}, {"min", s.min}, {"max", s.max}};
-}
-
 }  // namespace
 
 void printTable(std::ostream& out, const CalibrationReport& report, bool show_matrices) {
@@ -480,8 +500,8 @@ Json reportJson(const CalibrationReport& report) {
     e["radius"] = s.radius;
     e["radius_unit"] = s.radius_unit;
     if (s.lab_scale) e["lab_scale"] = *s.lab_scale;
-    e["raw"] = {{"train", statsJson(s.raw_train)}};
-    if (s.raw_valid) e["raw"]["valid"] = statsJson(*s.raw_valid);
+    e["raw"] = {{"train", normStatsJson(s.raw_train)}};
+    if (s.raw_valid) e["raw"]["valid"] = normStatsJson(*s.raw_valid);
     for (const MethodResult& m : s.methods) {
       Json r;
       r["status"] = name(m.status);
@@ -496,8 +516,8 @@ Json reportJson(const CalibrationReport& report) {
         if (s.lab_scale) r["Atilde_lab"] = toJson(Mat3(m.fit->cal.atilde() * *s.lab_scale));
         r["residual_rms"] = m.fit->residual_rms;
         r["iterations"] = m.fit->iterations;
-        r["train"] = statsJson(m.train);
-        if (m.valid) r["valid"] = statsJson(*m.valid);
+        r["train"] = normStatsJson(m.train);
+        if (m.valid) r["valid"] = normStatsJson(*m.valid);
         if (m.bias_error) r["bias_error"] = *m.bias_error;
         if (m.matrix_error) r["matrix_error"] = *m.matrix_error;
         // The lab's Part 7 check Adist·Atilde − I (Adist = |v_true|·D_true), and R-aligned.
@@ -523,8 +543,8 @@ Json reportJson(const CalibrationReport& report) {
       Json given = Json::array();
       for (const GivenResult& g : s.given) {
         Json r = {{"label", g.given.label}, {"A", toJson(g.given.cal.A)}, {"b", toJson(g.given.cal.b)},
-                  {"radius", g.given.cal.radius}, {"norm_scale", g.scale}, {"train", statsJson(g.train)}};
-        if (g.valid) r["valid"] = statsJson(*g.valid);
+                  {"radius", g.given.cal.radius}, {"norm_scale", g.scale}, {"train", normStatsJson(g.train)}};
+        if (g.valid) r["valid"] = normStatsJson(*g.valid);
         if (g.coverage) r["coverage"] = *g.coverage;
         r["coverage_missing"] = g.coverage_missing;
         if (g.bias_error) r["bias_error"] = *g.bias_error;
@@ -541,16 +561,12 @@ Json reportJson(const CalibrationReport& report) {
 
 
 Json paramsJson(const CalibrationReport& report, const hw::DropCounts& drops) {
-  Json j;
-  j["format"] = "imucal.params/1";
-  j["writer"] = kVersionText;
-  j["model"] = "corrected = A (m - b), |corrected| = radius; corrected / radius = Atilde m + Btilde";
-  j["units"] = {{"accel", "g"}, {"mag", "uT"}};
+  Json j = newParamsDocument();
   for (const SensorReport& s : report.sensors) {
     if (const EllipsoidFit* fit = report.chosen(s.sensor)) {
       j[name(s.sensor)] = paramsEntry(*fit, drops);
       j[name(s.sensor)]["radius_unit"] = s.radius_unit;  // "g", "uT" or "field units" (params_file.hpp)
-      j[name(s.sensor)]["raw_norm"] = statsJson(s.raw_train);  // of the training readings (docs/formats.md)
+      j[name(s.sensor)]["raw_norm"] = normStatsJson(s.raw_train);  // of the training readings (docs/formats.md)
     }
   }
   // Only what passed the gate, as the service publishes only what it accepted.

@@ -159,6 +159,16 @@ struct CalibrationReport {
 /// Vectors of one sensor, from the samples that carry it.
 [[nodiscard]] std::vector<Vec3> vectorsOf(std::span<const Sample> samples, Sensor s);
 
+/// --split F (0 < F < 1): the first round(F·N) samples of `train` train, the rest become `valid`
+/// (a later part of the same log, not interleaved samples). An error, with nothing changed, when
+/// either part would hold fewer than 2 samples. Shared by calibrate and report.
+[[nodiscard]] std::string splitTrainValid(double fraction, std::span<const Sample>& train,
+                                          std::optional<std::span<const Sample>>& valid);
+
+/// --params P.json...: the accel and mag calibrations of every file, appended to settings.given;
+/// the first file that cannot be read is the error. Shared by calibrate and report.
+[[nodiscard]] std::string addGivenCalibrations(const std::vector<std::string>& paths, CalibrateSettings& settings);
+
 [[nodiscard]] CalibrationReport runCalibration(std::span<const Sample> train,
                                                std::optional<std::span<const Sample>> valid,
                                                const SensorTruthFile* truth,

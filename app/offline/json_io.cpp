@@ -1,6 +1,7 @@
 #include "json_io.hpp"
 
 #include <imucal/service/json_guard.hpp>
+#include <imucal/version.hpp>
 
 #include <cerrno>
 #include <cmath>
@@ -42,6 +43,19 @@ Result<Mat3, std::string> mat3FromJson(const Json& j, const std::string& where) 
     m.row(i) = row.value().transpose();
   }
   return m;
+}
+
+Json normStatsJson(const NormStats& s) {
+  return {{"n", s.n}, {"mean", s.mean}, {"std", s.std}, {"min", s.min}, {"max", s.max}};
+}
+
+Json newParamsDocument() {
+  Json j;
+  j["format"] = "imucal.params/1";
+  j["writer"] = kVersionText;
+  j["model"] = "corrected = A (m - b), |corrected| = radius; corrected / radius = Atilde m + Btilde";
+  j["units"] = {{"accel", "g"}, {"mag", "uT"}};
+  return j;
 }
 
 Json paramsEntry(const EllipsoidFit& fit, const hw::DropCounts& drops) {

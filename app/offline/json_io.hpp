@@ -3,6 +3,7 @@
 // or bad one in place of a good one.
 #include <imucal/estimator/ellipsoid.hpp>
 #include <imucal/estimator/result.hpp>
+#include <imucal/estimator/statistics.hpp>
 #include <imucal/hardware/sample_csv.hpp>
 #include <imucal/simulation/tumble.hpp>
 
@@ -31,6 +32,13 @@ template <class BasicJson>
 [[nodiscard]] Json toJson(const Vec3& v);
 [[nodiscard]] Result<Mat3, std::string> mat3FromJson(const Json& j, const std::string& where);
 [[nodiscard]] Result<Vec3, std::string> vec3FromJson(const Json& j, const std::string& where);
+
+/// n, mean, std, min, max of a norm (every JSON output and the params files' raw_norm).
+[[nodiscard]] Json normStatsJson(const NormStats& s);
+
+/// The head of a new imucal.params/1 document (format, writer, model, units), to which the
+/// sensors' entries are added: calibrate --out and two-point --out (docs/formats.md).
+[[nodiscard]] Json newParamsDocument();
 
 /// One sensor's entry of an imucal.params/1 file.
 [[nodiscard]] Json paramsEntry(const EllipsoidFit& fit, const hw::DropCounts& drops);

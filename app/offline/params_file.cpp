@@ -243,9 +243,7 @@ Json paramsEntryJson(const SensorParams& p) {
   j["method"] = p.method;
   if (p.samples) j["samples"] = *p.samples;
   if (p.residual_rms) j["residual_rms"] = *p.residual_rms;
-  if (const auto& r = p.raw_norm) {
-    j["raw_norm"] = {{"n", r->n}, {"mean", r->mean}, {"std", r->std}, {"min", r->min}, {"max", r->max}};
-  }
+  if (p.raw_norm) j["raw_norm"] = normStatsJson(*p.raw_norm);
   return j;
 }
 

@@ -195,19 +195,9 @@ std::vector<Figure> givenFigures(const std::string& prefix, const CalibrationRep
 std::string validationSetup(const ReportOptions& o, std::span<const Sample>& train,
                             std::optional<std::span<const Sample>>& valid, CalibrateSettings& cs) {
   if (o.split) {
-    const auto k = static_cast<std::size_t>(std::llround(*o.split * static_cast<double>(train.size())));
-    if (k < 2 || train.size() - k < 2) {
-      return "--split " + num(*o.split) + " of " + std::to_string(train.size()) + " samples leaves " + std::to_string(k) +
-             " for training and " + std::to_string(train.size() - k) + " for validation: both need 2 or more";
-    }
-    valid = train.subspan(k);
-    train = train.first(k);
+    if (std::string why = splitTrainValid(*o.split, train, valid); !why.empty()) return why;
   }
-  for (const std::string& path : o.params) {
-    auto p = readParamsFile(path);
-    if (!p) return p.error();
-    for (GivenCalibration& g : givenCalibrations(p.value(), path)) cs.given.push_back(std::move(g));
-  }
+  if (std::string why = addGivenCalibrations(o.params, cs); !why.empty()) return why;
   return {};
 }
 

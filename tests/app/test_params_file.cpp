@@ -9,7 +9,10 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <optional>
+#include <span>
 #include <string>
+#include <vector>
 #include <unistd.h>
 
 namespace imucal::app {
@@ -161,6 +164,48 @@ TEST(ParamsFile, AFileLargerThanTheBoundOrMissingIsRefusedNamingIt) {
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.error().find((dir / "none.json").string() + ": cannot open: No such file or directory"), std::string::npos)
       << r.error();
+  fs::remove_all(dir);
+}
+
+TEST(SplitTrainValid, TheFirstFractionTrainsAndTheRestValidatesInTheFilesOrder) {
+  std::vector<Sample> samples(10);
+  for (std::size_t i = 0; i < samples.size(); ++i) samples[i].t_ns = static_cast<std::int64_t>(i);
+  std::span<const Sample> train(samples);
+  std::optional<std::span<const Sample>> valid;
+  ASSERT_EQ(splitTrainValid(0.7, train, valid), "");
+  ASSERT_EQ(train.size(), 7u);
+  ASSERT_TRUE(valid.has_value());
+  ASSERT_EQ(valid->size(), 3u);
+  EXPECT_EQ(train.back().t_ns, 6);
+  EXPECT_EQ(valid->front().t_ns, 7);
+}
+
+TEST(SplitTrainValid, APartOfFewerThanTwoSamplesIsAnErrorAndChangesNothing) {
+  std::vector<Sample> samples(10);
+  for (double f : {0.05, 0.95}) {
+    std::span<const Sample> train(samples);
+    std::optional<std::span<const Sample>> valid;
+    const std::string why = splitTrainValid(f, train, valid);
+    EXPECT_NE(why.find("both need 2 or more"), std::string::npos) << why;
+    EXPECT_EQ(train.size(), 10u);
+    EXPECT_FALSE(valid.has_value());
+  }
+}
+
+TEST(AddGivenCalibrations, EveryFilesAccelAndMagAreAddedAndAnUnreadableFileIsTheError) {
+  const fs::path dir = fs::temp_directory_path() / ("imucal_given_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const fs::path good = dir / "p.json";
+  std::ofstream(good) << kGood;
+  CalibrateSettings settings;
+  ASSERT_EQ(addGivenCalibrations({good.string(), good.string()}, settings), "");
+  ASSERT_EQ(settings.given.size(), 4u);  // accel and mag of each (the gyro is not a row)
+  EXPECT_EQ(settings.given[0].label, "p.json (lab)");
+  EXPECT_EQ(settings.given[1].label, "p.json (mle)");
+  EXPECT_DOUBLE_EQ(settings.given[1].cal.radius, 47.8);
+  const std::string why = addGivenCalibrations({(dir / "missing.json").string()}, settings);
+  EXPECT_NE(why.find("missing.json"), std::string::npos) << why;
+  EXPECT_EQ(settings.given.size(), 4u);
   fs::remove_all(dir);
 }
 
