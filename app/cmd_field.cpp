@@ -22,6 +22,11 @@ struct FieldArgs {
 };
 
 int runField(const FieldArgs& a) {
+  // A missing or broken coefficient file is this installation's fault, not the command line's (exit 1).
+  if (auto wmm = loadWmm(); !wmm) {
+    std::cerr << "imucal field: " << wmm.error() << '\n';
+    return kExitFailed;
+  }
   std::ostringstream warnings;
   auto r = fieldAtLocation(a.location, a.date, a.force, warnings);
   std::cerr << warnings.str();
@@ -92,8 +97,8 @@ Command addFieldCommand(CLI::App& root) {
                 "an error (the secular variation is extrapolated)");
   cmd->footer(
       "The coefficient file: $IMUCAL_WMM_FILE, else <prefix>/share/imucal/wmm/WMM2025.COF, else the "
-      "source tree's data/wmm/WMM2025.COF. Exit codes: 0 success, 2 a bad location or date, or a date "
-      "outside the model's validity without --force.");
+      "source tree's data/wmm/WMM2025.COF. Exit codes: 0 success, 1 the coefficient file missing or unreadable, 2 a bad location or "
+      "date, or a date outside the model's validity without --force.");
   return {cmd, [a] { return runField(*a); }};
 }
 

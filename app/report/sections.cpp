@@ -16,6 +16,7 @@
 #include <limits>
 #include <map>
 #include <numbers>
+#include <iostream>
 #include <sstream>
 
 #include "calibrate.hpp"
@@ -98,7 +99,7 @@ HtmlTable labTable(const SensorReport& s) {
   HtmlTable t;
   t.caption = std::string(name(s.sensor)) + ": norm mean and std (N-1) of the raw vectors [" +
               unit(s.sensor) + "] and of the corrected vectors [" + (s.radius_unit == "field units" ? std::string("field units, |B| = 1") : s.radius_unit) + "]";
-  t.header = {"method", "train mean", "train std", "valid mean", "valid std"};
+  t.header = {"method", "train mean", "train std", "valid mean", "valid std", "cover [%]"};
   const bool truth = !s.methods.empty() && s.methods.front().bias_error.has_value();
   if (truth) {
     t.header.push_back(std::string("|db| [") + unit(s.sensor) + "]");
@@ -106,9 +107,11 @@ HtmlTable labTable(const SensorReport& s) {
   }
   t.header.push_back("note");
   auto row = [&](const std::string& label, const NormStats* tr, const std::optional<NormStats>& va,
-                 std::optional<double> db, std::optional<double> dA, const std::string& note) {
+                 std::optional<double> coverage, std::optional<double> db, std::optional<double> dA,
+                 const std::string& note) {
     std::vector<std::string> r{label, tr ? num(tr->mean) : "-", tr ? num(tr->std) : "-",
-                               va ? num(va->mean) : "-", va ? num(va->std) : "-"};
+                               va ? num(va->mean) : "-", va ? num(va->std) : "-",
+                               coverage ? num(100.0 * *coverage, 3) : "-"};
     if (truth) {
       r.push_back(db ? num(*db) : "-");
       r.push_back(dA ? num(*dA) : "-");
@@ -116,14 +119,20 @@ HtmlTable labTable(const SensorReport& s) {
     r.push_back(note);
     t.rows.push_back(std::move(r));
   };
-  row("raw", &s.raw_train, s.raw_valid, std::nullopt, std::nullopt, "");
+  row("raw", &s.raw_train, s.raw_valid, std::nullopt, std::nullopt, std::nullopt, "");
   for (const MethodResult& m : s.methods) {
     if (!m.fit) {
-      row(name(m.method), nullptr, std::nullopt, std::nullopt, std::nullopt, "failed: " + m.error);
-    } else {
-      row(name(m.method), &m.train, m.valid, m.bias_error, m.matrix_error,
-          "residual rms " + num(m.fit->residual_rms, 4));
+      row(name(m.method), nullptr, std::nullopt, m.coverage, std::nullopt, std::nullopt, "failed: " + m.error);
+      continue;
     }
+    // The same words as calibrate's table: the weak-fit warning first, then any note.
+    std::string note = "residual rms " + num(m.fit->residual_rms, 4);
+    if (!m.warning.empty()) note = "WARNING, weak fit: " + m.warning + "; " + note;
+    if (!m.note.empty()) note += "; " + m.note;
+    row(name(m.method), &m.train, m.valid, m.coverage, m.bias_error, m.matrix_error, note);
+  }
+  for (const GivenResult& g : s.given) {
+    row("params", &g.train, g.valid, g.coverage, g.bias_error, g.matrix_error, g.given.label);
   }
   return t;
 }
@@ -847,6 +856,15 @@ Result<Section, std::string> samplesSection(const std::string& path, const hw::S
   if (valid) vspan = std::span<const Sample>(valid->samples);
   if (auto e = validationSetup(o, tspan, vspan, cs); !e.empty()) return Unexpected{e};  // sections_validation.cpp
   const CalibrationReport rep = runCalibration(tspan, vspan, truth ? &*truth : nullptr, cs);
+  // A weak fit is drawn (the lab's numbers on every file) but said on stderr as calibrate says it.
+  for (const SensorReport& s : rep.sensors) {
+    for (const MethodResult& m : s.methods) {
+      if (m.fit && !m.warning.empty()) {
+        std::cerr << "imucal report: warning: " << path << ": " << name(s.sensor) << " " << name(m.method)
+                  << " is a weak fit: " << m.warning << '\n';
+      }
+    }
+  }
 
   std::ostringstream table;
   printTable(table, rep);

@@ -22,22 +22,8 @@ using imucal::test::readFile;
 
 class CliCalibrate : public imucal::test::CliTest {
  protected:
-  /// The first `rows` data rows of a real recording (with its header line).
-  void head(const fs::path& in_path, const fs::path& out_path, int rows) {
-    std::ifstream in(in_path);
-    std::ofstream out(out_path);
-    std::string line;
-    for (int i = 0; i < rows + 1 && std::getline(in, line); ++i) out << line << '\n';
-  }
-  /// The data rows after the first `skip` (with the header line).
-  void tail(const fs::path& in_path, const fs::path& out_path, int skip) {
-    std::ifstream in(in_path);
-    std::ofstream out(out_path);
-    std::string line;
-    for (int i = 0; std::getline(in, line); ++i) {
-      if (i == 0 || i > skip) out << line << '\n';
-    }
-  }
+  void head(const fs::path& in, const fs::path& out, int rows) { imucal::test::copyHeadRows(in, out, rows); }
+  void tail(const fs::path& in, const fs::path& out, int skip) { imucal::test::copyTailRows(in, out, skip); }
 };
 
 // --- coverage and the warning of a weak fit ------------------------------------------------------

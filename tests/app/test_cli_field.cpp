@@ -160,16 +160,16 @@ TEST_F(CliField, BadLocationsAndDatesAreUsageErrorsWithTheReason) {
 TEST_F(CliField, ImucalWmmFileOverridesTheCoefficientsAndItsErrorsNameTheLine) {
   writeFile(file("bad.COF"), "    2025.0            WMM-2025     11/13/2024\n  1  0  -29351.8  0.0  12.0\n");
   const Finished bad = run({"field", "--location", "0,0", "--date", "2026"}, {"IMUCAL_WMM_FILE=" + file("bad.COF").string()});
-  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_EQ(bad.exit_code, 1);  // the installation's fault, not the command line's
   EXPECT_NE(bad.err.find(file("bad.COF").string() + ":2: expected 'n m g h g_dot h_dot'"), std::string::npos) << bad.err;
   const Finished missing = run({"field", "--location", "0,0"}, {"IMUCAL_WMM_FILE=" + file("none.COF").string()});
-  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_EQ(missing.exit_code, 1);
   EXPECT_NE(missing.err.find("IMUCAL_WMM_FILE=" + file("none.COF").string() + ": no such file"), std::string::npos)
       << missing.err;
   // A name too long for the file system is "no such file" too, not an uncaught exception (abort, 134).
   const std::string long_name = file("x").string() + std::string(5000, 'y');
   const Finished too_long = run({"field", "--location", "0,0"}, {"IMUCAL_WMM_FILE=" + long_name});
-  EXPECT_EQ(too_long.exit_code, 2) << too_long.err;
+  EXPECT_EQ(too_long.exit_code, 1) << too_long.err;
   EXPECT_NE(too_long.err.find(": no such file"), std::string::npos) << too_long.err;
   // A height that looks like metres is warned about (the field at 200 km is 9 % weaker).
   const Finished high = run({"field", "--location", "36.99,-122.06,200", "--date", "2026"});

@@ -21,6 +21,7 @@
 #include <sys/resource.h>
 
 #include "cli_harness.hpp"
+#include "real_data.hpp"
 
 namespace {
 
@@ -138,6 +139,28 @@ TEST_F(CliReport, SimulatedSessionGivesEveryFigureAsValidPngSvgAndAPageOfExistin
   // The lab iterations' data: 20 iterations, the step shrinking.
   const std::string lab = readFile(rep / "lab_iterations_mag.csv");
   EXPECT_EQ(std::count(lab.begin(), lab.end(), '\n'), 1 + 20);  // header, 20 rows (no # line)
+}
+
+TEST_F(CliReport, AWeakFitIsDrawnWithItsWarningAndTheTableHasTheCoverage) {
+  // ckexplorer acc_log's first half never reaches -x: lab is weak (calibrate warns, test_cli_calibrate);
+  // the report draws it, says so on stderr, and its HTML table has the coverage and the warning.
+  IMUCAL_REAL_DATA_OR_SKIP(path, "ext-ckexplorer-2023/acc_log.csv");
+  imucal::test::copyHeadRows(path, file("half.csv"), 8000);
+  const fs::path rep = file("rep");
+  const RunResult r = run({"report", file("half.csv").string(), "--sensor", "accel", "--out", rep.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: " + file("half.csv").string() + ": accel lab is a weak fit: coverage "),
+            std::string::npos) << r.err;
+  const std::string html = readFile(rep / "index.html");
+  EXPECT_NE(html.find("cover [%]"), std::string::npos);
+  EXPECT_NE(html.find("WARNING, weak fit: coverage "), std::string::npos);
+  // The coverage in the row is the one calibrate reports (as a percentage, 3 digits).
+  const RunResult c = run({"calibrate", file("half.csv").string(), "--sensor", "accel", "--method", "lab", "--json", "--force"});
+  ASSERT_EQ(c.exit_code, 0) << c.err;  // --force: a weak fit alone is exit 1 without it
+  const double cover = Json::parse(c.out).at("accel").at("methods").at("lab").at("coverage").get<double>();
+  char pct[32];
+  std::snprintf(pct, sizeof pct, "%.3g", 100.0 * cover);
+  EXPECT_NE(html.find(std::string("<td>") + pct + "</td>"), std::string::npos) << pct;
 }
 
 TEST_F(CliReport, OnlineTraceOfCalibrateGivesTheOnlineFigures) {

@@ -48,6 +48,24 @@ inline void writeFile(const std::filesystem::path& p, const std::string& text) {
   out << text;
 }
 
+/// The header line and the first `rows` data rows of a CSV file (a part of a real recording).
+inline void copyHeadRows(const std::filesystem::path& in_path, const std::filesystem::path& out_path, int rows) {
+  std::ifstream in(in_path);
+  std::ofstream out(out_path);
+  std::string line;
+  for (int i = 0; i < rows + 1 && std::getline(in, line); ++i) out << line << '\n';
+}
+
+/// The header line and the data rows after the first `skip` of a CSV file.
+inline void copyTailRows(const std::filesystem::path& in_path, const std::filesystem::path& out_path, int skip) {
+  std::ifstream in(in_path);
+  std::ofstream out(out_path);
+  std::string line;
+  for (int i = 0; std::getline(in, line); ++i) {
+    if (i == 0 || i > skip) out << line << '\n';
+  }
+}
+
 /// Where a child's standard streams go: the file each is opened on (stdout and stderr are created
 /// or truncated); an empty path leaves that stream inherited from the test.
 struct Redirect {
