@@ -68,3 +68,7 @@ add_dependencies(app_apply_tests imucal)
 # Issue 20: calibrate's coverage and weak fits, --split, the Part 7 check, --out checked early.
 imucal_add_test(app_calibrate_tests SOURCES test_cli_calibrate.cpp LIBS nlohmann_json::nlohmann_json)
 add_dependencies(app_calibrate_tests imucal)
+# Issue 21, item 4: the chain across two network namespaces joined by a veth pair (root only;
+# skipped otherwise), plain and with DDS Security (docs/deployment.md).
+imucal_add_test(app_multihost_tests SOURCES test_multihost.cpp LIBS imucal::simulation nlohmann_json::nlohmann_json)
+add_dependencies(app_multihost_tests imucal)
