@@ -13,7 +13,7 @@
 // What the test creates and removes: namespaces imucal-<pid>-a and imucal-<pid>-b, a veth pair
 // imc<pid>a / imc<pid>b created directly inside them (it never exists in the root namespace),
 // 169.254.213.1/30 and .2/30 on it (link-local, meaningful only inside the pair), IPv6 disabled on
-// it so that its counters count only DDS. Removed by the fixture in every case (RAII; the
+// it (where sysctl can) so that its counters count only DDS. Removed by the fixture in every case (RAII; the
 // processes still in a namespace are ended by PID first), and stale ones of a dead test process
 // by a sweep at start-up. Skipped (GTEST_SKIP, with the reason) when not root, without `ip`, or
 // when namespaces cannot be created. docs/deployment.md explains the configuration files.
@@ -199,8 +199,6 @@ class MultiHost : public imucal::test::CliTest {
     // The pair is made inside the namespaces: neither end ever exists in the root namespace.
     const std::vector<std::vector<std::string>> steps = {
         {"link", "add", a_.veth, "netns", a_.ns, "type", "veth", "peer", "name", b_.veth, "netns", b_.ns},
-        {"netns", "exec", a_.ns, "sysctl", "-q", "-w", "net.ipv6.conf." + a_.veth + ".disable_ipv6=1"},
-        {"netns", "exec", b_.ns, "sysctl", "-q", "-w", "net.ipv6.conf." + b_.veth + ".disable_ipv6=1"},
         {"-n", a_.ns, "addr", "add", a_.address + "/30", "dev", a_.veth},
         {"-n", b_.ns, "addr", "add", b_.address + "/30", "dev", b_.veth},
         {"-n", a_.ns, "link", "set", "lo", "up"},
@@ -215,6 +213,11 @@ class MultiHost : public imucal::test::CliTest {
         removeAll();
         GTEST_SKIP() << "cannot set up the namespaces (" << cmd << "): " << f.err;
       }
+    }
+    // IPv6 off on the pair (router solicitations and the like), so that its counters count DDS;
+    // best effort (no sysctl, or no IPv6): the checks below hold either way.
+    for (const Host* h : {&a_, &b_}) {
+      (void)runIp(ip_, {"netns", "exec", h->ns, "sysctl", "-q", "-w", "net.ipv6.conf." + h->veth + ".disable_ipv6=1"}, dir_);
     }
     writeFile(dir_ / "cyclone-a.xml", cycloneConfig(a_));
     writeFile(dir_ / "cyclone-b.xml", cycloneConfig(b_));
