@@ -11,6 +11,7 @@
 
 #include "commands.hpp"
 #include "dds_cli.hpp"
+#include "dds_options.hpp"
 #include "json_io.hpp"
 #include "stop_signals.hpp"
 #include "terminal_text.hpp"
@@ -30,6 +31,7 @@ struct EchoArgs {
   std::uint32_t domain = 0;
   double timeout_s = 0.0;   // 0 = no timeout
   bool reliable = false;
+  SecurityOptions security;  // --security DIR --role NAME
 };
 
 Json calibrationJson(const Calibration& c, Sensor kind) {
@@ -229,6 +231,7 @@ int echo(const EchoArgs& a, const char* topic) {
 }
 
 int runEcho(const EchoArgs& a) {
+  if (const int rc = applySecurityOptions(a.security, "echo")) return rc;
   if (a.topic == "raw") return echo<tp::RawMessage>(a, tp::kRawTopic);
   if (a.topic == "params") return echo<tp::ParamsMessage>(a, tp::kParamsTopic);
   if (a.topic == "status") return echo<tp::StatusMessage>(a, tp::kStatusTopic);
@@ -246,7 +249,8 @@ Command addEchoCommand(CLI::App& root) {
       "every sensor), status (progress, ~1 Hz per sensor and kind), corrected (corrected vectors, "
       "per sample; a '*' marks a calibration not yet accepted), raw (raw samples). Exits after "
       "--count messages, at --timeout (exit 1 when nothing, or fewer than --count, arrived), or "
-      "on Ctrl-C. Uses the loopback Cyclone DDS configuration unless CYCLONEDDS_URI is set.");
+      "on Ctrl-C. Uses the loopback Cyclone DDS configuration unless CYCLONEDDS_URI is set; "
+      "with --security, DDS Security (docs/security.md).");
   cmd->add_option("topic", a->topic, "params, status, corrected or raw")
       ->required()
       ->check(CLI::IsMember({"params", "status", "corrected", "raw"}));
@@ -264,6 +268,7 @@ Command addEchoCommand(CLI::App& root) {
   cmd->add_flag("--reliable", a->reliable,
                 "corrected: subscribe RELIABLE (matches only a service that publishes corrected "
                 "RELIABLE)");
+  addSecurityOptions(*cmd, a->security, "echo: app");
   return {cmd, [a] { return runEcho(*a); }, /*watches_stop=*/true};
 }
 

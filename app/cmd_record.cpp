@@ -19,6 +19,7 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "dds_options.hpp"
 #include "json_io.hpp"
 #include "stop_signals.hpp"
 #include <imucal/service/sources.hpp>
@@ -47,6 +48,7 @@ struct RecordArgs {
   std::size_t samples = 0;
   bool quiet = false;
   int domain = 0;  ///< DDS domain of a ros2: source
+  SecurityOptions security;  ///< --security DIR --role NAME of a ros2: source
 };
 
 /// The source: ros2:... (a ROS 2 driver over DDS, transport/ros_source.hpp) or one of
@@ -72,6 +74,7 @@ int fail(const std::string& msg, int code = kExitFailed) {
 
 
 int runRecord(const RecordArgs& a) {
+  if (const int rc = applySecurityOptions(a.security, "record")) return rc;
   if (std::string why = checkOutputWritable({{"--out", a.out}}); !why.empty()) return fail(why, kExitUsage);
   auto opened = openRecordSource(a);
   if (!opened) return fail(opened.error().message, opened.error().usage ? kExitUsage : kExitFailed);
@@ -207,6 +210,7 @@ Command addRecordCommand(CLI::App& root) {
   cmd->add_option("--domain", a->domain, "DDS domain id of a ros2: source (ROS_DOMAIN_ID; 0..230, default 0)")
       ->check(CLI::Range(0U, transport::kMaxDomainId));
   cmd->add_flag("--quiet", a->quiet, "Do not report state changes of the source");
+  addSecurityOptions(*cmd, a->security, "a ros2: source: app");
   return Command{cmd, [a] { return runRecord(*a); }, /*watches_stop=*/true};
 }
 

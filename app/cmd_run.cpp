@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "commands.hpp"
+#include "dds_options.hpp"
 #include "field_option.hpp"
 #include "json_io.hpp"
 #include "stop_signals.hpp"
@@ -56,6 +57,7 @@ struct RunArgs {
   bool ros = false;             ///< also publish the ROS 2 topics (transport/ros_bridge.hpp)
   std::optional<std::string> ros_namespace;  ///< --ros-namespace (default /imucal/{sensor_id})
   std::optional<std::string> frame_id;       ///< --frame-id (default {sensor_id})
+  SecurityOptions security;                  ///< --security DIR --role NAME (dds_options.hpp)
 };
 
 /// Parses --full-scale "accel=16,gyro=2000,mag=4900" (any of the three, in any order) into fs;
@@ -175,6 +177,7 @@ class LiveLine {
 };
 
 int runRun(const RunArgs& a) {
+  if (const int rc = applySecurityOptions(a.security, "run")) return rc;  // before any DDS participant
   double speed = 0.0;
   if (a.speed != "max") {
     try {
@@ -462,6 +465,7 @@ Command addRunCommand(CLI::App& root) {
                   "a ROS name cannot hold become _) (default /imucal/{sensor_id})");
   cmd->add_option("--frame-id", a->frame_id,
                   "header.frame_id of the ROS messages with --ros; {sensor_id} is replaced (default the sensor id)");
+  addSecurityOptions(*cmd, a->security, "run: service");
   return Command{cmd,
                  [a, sensor_id] {
                    a->sensor_id_given = sensor_id->count() > 0;

@@ -12,6 +12,7 @@
 
 #include "commands.hpp"
 #include "dds_cli.hpp"
+#include "dds_options.hpp"
 #include "json_io.hpp"
 #include "stop_signals.hpp"
 
@@ -36,6 +37,7 @@ struct SimulateArgs {
   bool duration_given = false;
   std::vector<std::string> given;  ///< the options on the command line (for the check below)
   PublishArgs pub;
+  SecurityOptions security;  // --publish: --security DIR --role NAME
 };
 
 /// Options that do nothing for what was asked: named, so the user does not believe them used
@@ -43,7 +45,8 @@ struct SimulateArgs {
 std::string unusedOptions(const SimulateArgs& a) {
   std::vector<std::string> applies;
   if (a.publish) {
-    applies = {"--sensors", "--rate", "--duration", "--seed", "--truth", "--domain", "--wait-for-reader", "--publish"};
+    applies = {"--sensors", "--rate", "--duration", "--seed", "--truth", "--domain", "--wait-for-reader", "--publish",
+               "--security", "--role"};
   } else if (a.scenario == "stationary") {
     applies = {"--case", "--duration", "--rate", "--seed", "--out", "--truth"};
   } else if (a.scenario == "rotation") {
@@ -126,6 +129,7 @@ int runSimulate(const SimulateArgs& a) {
     p.seed = a.seed;
     p.truth = a.truth;
     p.duration_s = a.duration_given ? a.duration_s : 0.0;
+    if (const int rc = applySecurityOptions(a.security, "simulate")) return rc;
     return simulatePublish(p);
   }
   // A simulation to a file does not watch for a stop: the signals' default action again.
@@ -249,6 +253,7 @@ Command addSimulateCommand(CLI::App& root) {
       ->capture_default_str();
   cmd->add_flag("--wait-for-reader", a->pub.wait_for_readers,
                 "--publish: start publishing once a reader of imucal/raw is matched");
+  addSecurityOptions(*cmd, a->security, "--publish: source");
   cmd->callback([a, cmd] {
     a->duration_given = cmd->count("--duration") > 0;
     for (const CLI::Option* o : cmd->get_options()) {

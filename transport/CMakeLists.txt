@@ -14,6 +14,7 @@ configure_file(src/loopback_config.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/
 add_library(imucal_transport
   src/error.cpp
   src/participant.cpp
+  src/security.cpp
   src/endpoints.cpp
   src/ros_endpoints.cpp
   src/ros_bridge.cpp

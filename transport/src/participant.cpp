@@ -1,4 +1,5 @@
 #include <imucal/transport/participant.hpp>
+#include <imucal/transport/security.hpp>
 
 #include <algorithm>
 #include <cstdlib>
@@ -52,8 +53,7 @@ std::string tunedLoopbackConfig() {
 
 std::string defaultConfig() {
   const char* uri = std::getenv("CYCLONEDDS_URI");
-  if (uri != nullptr && *uri != '\0') return uri;
-  return tunedLoopbackConfig();
+  return composeConfig(uri != nullptr ? std::optional<std::string>(uri) : std::nullopt, processSecurity());
 }
 
 /// One DDS domain of this process, created with its configuration; deleted (with every entity

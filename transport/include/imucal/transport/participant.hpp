@@ -4,10 +4,11 @@
 ///
 /// Configuration: every Participant creates (or joins, within this process) its domain with
 /// dds_create_domain(domain_id, config) before the participant exists. The default config is
-/// CYCLONEDDS_URI when set and non-empty (a real deployment's own Cyclone configuration), else
-/// the project's loopback config (config/cyclonedds-loopback.xml, embedded at build time: lo
-/// only, no multicast, peer 127.0.0.1). So nothing this project runs leaves loopback unless the
-/// user says so.
+/// CYCLONEDDS_URI when set and non-empty (a real deployment's own Cyclone configuration; the
+/// socket receive-buffer request is kept unless it sets its own), else the project's loopback
+/// config (config/cyclonedds-loopback.xml, embedded at build time: lo only, no multicast, peer
+/// 127.0.0.1); then the process's DDS Security section when it has one (security.hpp). So
+/// nothing this project runs leaves loopback unless the user says so.
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -68,7 +69,9 @@ inline constexpr std::uint64_t kReceiveBufferRequest = 4u << 20;
 /// loopbackConfig() with Internal/SocketReceiveBufferSize min = receiveBufferRequest() (the
 /// text unchanged when that is nullopt): what a process of this project runs with.
 [[nodiscard]] std::string tunedLoopbackConfig();
-/// CYCLONEDDS_URI when set and not empty, else tunedLoopbackConfig().
+/// composeConfig(CYCLONEDDS_URI, processSecurity()) (security.hpp): CYCLONEDDS_URI when set and
+/// not empty (after the receive-buffer request, which it may override), else
+/// tunedLoopbackConfig(); then the process's Security section, when it has one.
 [[nodiscard]] std::string defaultConfig();
 
 /// The highest domain id of Cyclone's default port mapping (7400 + 250 · id + ... < 65536).

@@ -5,3 +5,4 @@
 #include <imucal/transport/messages.hpp>
 #include <imucal/transport/participant.hpp>
 #include <imucal/transport/ros.hpp>
+#include <imucal/transport/security.hpp>
