@@ -47,3 +47,18 @@ imucal_add_test(transport_ros_tests
 imucal_add_test(transport_ros_source_tests
   SOURCES test_ros_source.cpp
   LIBS imucal::transport)
+
+# DDS Security (issue 21, docs/security.md): the composed configuration, and cross-process tests
+# of `imucal security init` folders on loopback (domains 152..156, 164). The helper creates one
+# writer with a role's identity (or none), or publishes forged params.
+add_executable(secure_endpoint_helper secure_endpoint_helper.cpp)
+target_link_libraries(secure_endpoint_helper PRIVATE imucal::transport)
+imucal_configure_target(secure_endpoint_helper)
+set_target_properties(secure_endpoint_helper PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+find_package(nlohmann_json 3.10 REQUIRED)
+imucal_add_test(transport_security_tests
+  SOURCES test_security.cpp
+  LIBS imucal::transport nlohmann_json::nlohmann_json)
+target_compile_definitions(transport_security_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests"
+  IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(transport_security_tests imucal secure_endpoint_helper)
