@@ -49,13 +49,14 @@ struct RoleGrant {
   const char* role;
   std::vector<const char*> publish;
   std::vector<const char*> subscribe;
+  bool any_partition = false;  ///< also in any partition (ddsperf's ping and pong use partitions)
 };
 const std::vector<RoleGrant>& roleGrants() {
   static const std::vector<RoleGrant> g{
       {"service", {"imucal/params", "imucal/status", "imucal/corrected*", "rt/*"}, {"*"}},
       {"source", {"imucal/raw"}, {"imucal/params", "imucal/status"}},
       {"app", {}, {"imucal/*", "rt/*"}},
-      {"bench", {"imucal/raw", "DDSPerf*"}, {"imucal/*", "DDSPerf*"}},
+      {"bench", {"imucal/raw", "DDSPerf*"}, {"imucal/*", "DDSPerf*"}, true},
   };
   return g;
 }
@@ -176,11 +177,14 @@ std::string permissionsXml(const RoleGrant& g, int lo, int hi, std::time_t from,
       "        <not_after>" + isoUtc(to) + "</not_after>\n"
       "      </validity>\n"
       "      <allow_rule>\n" + domainsXml(lo, hi, "        ");
-  const auto topics = [&x](const char* what, const std::vector<const char*>& list) {
+  // Without <partitions>, a rule covers the default partition only (DDS Security 9.4.1.3.2.3).
+  const auto topics = [&x, &g](const char* what, const std::vector<const char*>& list) {
     if (list.empty()) return;
     x += std::string("        <") + what + ">\n          <topics>\n";
     for (const char* t : list) x += std::string("            <topic>") + t + "</topic>\n";
-    x += std::string("          </topics>\n        </") + what + ">\n";
+    x += "          </topics>\n";
+    if (g.any_partition) x += "          <partitions><partition>*</partition></partitions>\n";
+    x += std::string("        </") + what + ">\n";
   };
   topics("publish", g.publish);
   topics("subscribe", g.subscribe);

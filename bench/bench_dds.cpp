@@ -4,12 +4,14 @@
 //   bench_dds [--sensors 1000] [--rate 100] [--seconds 10] [--latency-sensors 10]
 //             [--latency-seconds 5] [--domain 140] [--service "imucal run --source dds ..."]
 //             [--no-ddsperf] [--no-pipeline] [--batch] [--relay-listener] [--rounds 3] [--concurrent]
-//             [--phases paced,closed,throughput] [--taking waitset,listener]
+//             [--phases paced,closed,throughput] [--taking waitset,listener] [--security DIR]
 //
 // --no-pipeline: the relay only copies raw to corrected (the DDS path alone); --batch: write
 // batching (transport::setWriteBatching) with a flush per slice / per taken batch;
 // --relay-listener: the relay takes in the reader's data-available listener (Cyclone's receive
-// thread) instead of a waitset thread.
+// thread) instead of a waitset thread. --security DIR (a folder of `imucal security init`): DDS
+// Security, this process and ddsperf with the role bench, the relay with service (a --service
+// command takes its own --security and --role); docs/security.md.
 // This process writes imucal/raw and reads imucal/corrected. The process in the middle is, by
 // default, this program re-executed as a relay (`bench_dds --relay`): it takes imucal/raw, runs
 // OnlinePipeline (the estimators of `imucal calibrate --method online`, one per sensor_id)
@@ -451,6 +453,11 @@ struct Ddsperf {
   std::uint32_t domain;
   fs::path config;
   fs::path dir;
+  fs::path security = {};  ///< --security: the bench role's Security section, after config
+
+  [[nodiscard]] std::vector<std::string> env() const {
+    return {"CYCLONEDDS_URI=file://" + config.string() + (security.empty() ? "" : ",file://" + security.string())};
+  }
 
   /// ping/pong for `seconds`, triggered by a waitset or a listener (both ends: ddsperf shares the
   /// mode), like our two ways of taking; as fast as it goes (each ping right after the last
@@ -459,7 +466,7 @@ struct Ddsperf {
   /// medians over the seconds of its per-second percentiles (the first second, with discovery,
   /// left out).
   std::optional<Latency> pingPong(double seconds, int rate_hz, Taking mode, const std::string& tag) const {
-    const std::vector<std::string> env{"CYCLONEDDS_URI=file://" + config.string()};
+    const std::vector<std::string> env = this->env();
     const std::string dom = std::to_string(domain);
     const auto dur = static_cast<int>(std::ceil(seconds)) + 1;  // + the discovery second
     const fs::path ping_out = dir / ("ping_" + tag + ".txt");
@@ -497,7 +504,7 @@ struct Ddsperf {
 
   /// pub as fast as possible, sub (waitset) counts: samples/s.
   std::optional<double> pubSub(double seconds) const {
-    const std::vector<std::string> env{"CYCLONEDDS_URI=file://" + config.string()};
+    const std::vector<std::string> env = this->env();
     const std::string dom = std::to_string(domain);
     const auto dur = static_cast<int>(std::ceil(seconds));
     const pid_t sub = spawnArgs({"ddsperf", "-i", dom, "-D", std::to_string(dur + 2), "sub", "waitset"}, dir / "sub.txt", env);
@@ -541,6 +548,7 @@ struct Args {
   bool concurrent = false;      // ddsperf runs at the same time as ours, not after it
   std::set<std::string> phases{"paced", "closed", "throughput"};  // --phases
   std::set<std::string> taking{"waitset", "listener"};             // --taking
+  std::string security;  // --security DIR: roles bench (this process, ddsperf), service (the relay)
 };
 
 int measure(const Args& a, const char* self) {
@@ -557,6 +565,14 @@ int measure(const Args& a, const char* self) {
                                                                 a.batch ? "--batch" : "--relay",
                                                                 a.relay_listener ? "--relay-listener" : "--relay"}
                                      : splitWords(a.service);
+  if (a.service.empty() && !a.security.empty()) mid.insert(mid.end(), {"--security", a.security});
+  fs::path security_xml;
+  if (!a.security.empty()) {
+    security_xml = dir / "security.xml";
+    std::ofstream(security_xml) << tp::securityConfigFragment(tp::securityFiles(a.security, "bench"));
+    std::printf("DDS Security: %s, role bench here and for ddsperf%s\n", a.security.c_str(),
+                a.service.empty() ? ", service for the relay" : " (the service's own --security and --role)");
+  }
   const char* relay_kind = a.pipeline ? "bench_dds --relay (OnlinePipeline in the relay)"
                                       : "bench_dds --relay --no-pipeline (copies raw to corrected)";
   std::printf("middle process: %s%s\n", a.service.empty() ? relay_kind : a.service.c_str(),
@@ -567,7 +583,7 @@ int measure(const Args& a, const char* self) {
     return 1;
   }
   int rc = 0;
-  const Ddsperf ddsperf{a.domain + 1, config, dir};
+  const Ddsperf ddsperf{a.domain + 1, config, dir, security_xml};
   const int paced_hz = 100 * a.latency_sensors;
   {
     tp::Participant p(a.domain);
@@ -735,6 +751,7 @@ int main(int argc, char** argv) {
     else if (k == "--relay-listener") a.relay_listener = true;
     else if (k == "--rounds") a.rounds = std::max(1, std::stoi(val()));
     else if (k == "--concurrent") a.concurrent = true;
+    else if (k == "--security") a.security = val();
     else if (k == "--phases" || k == "--taking") {
       const std::set<std::string> known = k == "--phases" ? Args{}.phases : Args{}.taking;  // the defaults: all
       std::set<std::string>& chosen = k == "--phases" ? a.phases : a.taking;
@@ -751,9 +768,19 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "usage: bench_dds [--sensors N] [--rate HZ] [--seconds S] [--latency-sensors N] "
                            "[--latency-seconds S] [--domain D] [--service CMD] [--no-ddsperf] [--no-pipeline] [--batch] "
                            "[--relay-listener] [--rounds N] [--concurrent] [--phases paced,closed,throughput] "
-                           "[--taking waitset,listener]\n");
+                           "[--taking waitset,listener] [--security DIR]\n");
       return 2;
     }
+  }
+  if (!a.security.empty()) {  // DDS Security (docs/security.md): every participant of this process
+    const tp::SecurityFiles files = tp::securityFiles(a.security, is_relay ? "service" : "bench");
+    if (auto why = tp::securityProblem(files, std::chrono::duration_cast<std::chrono::seconds>(
+                                                  std::chrono::system_clock::now().time_since_epoch())
+                                                  .count())) {
+      std::fprintf(stderr, "bench_dds: --security %s: %s\n", a.security.c_str(), why->c_str());
+      return 2;
+    }
+    tp::setProcessSecurity(files);
   }
   try {
     if (is_relay) return relay(a.domain, a.pipeline, a.batch, a.relay_listener);
