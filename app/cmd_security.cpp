@@ -1,6 +1,8 @@
-// imucal security init DIR [--days N] [--domain-range MIN-MAX] [--force]: the files of DDS
+// imucal security init DIR [--days N] [--domain-range MIN-MAX] [--force] | add-role DIR NAME
+// [--like ROLE] [--days N] [--force]: the files of DDS
 // Security (docs/security.md) made with the openssl command line: two CAs, an identity per role,
-// the governance document and a permissions document per role, all signed (S/MIME).
+// the governance document and a permissions document per role, all signed (S/MIME); add-role one
+// more identity with the CAs of DIR.
 #include <imucal/transport/participant.hpp>
 #include <imucal/transport/security.hpp>
 
@@ -43,12 +45,20 @@ struct InitArgs {
   bool force = false;
 };
 
+struct AddRoleArgs {
+  std::string dir;
+  std::string name;
+  std::string like = "app";
+  int days = 365;
+  bool force = false;
+};
+
 /// What a role may publish and subscribe (topic expressions of DDS Security: '*' matches any
 /// characters, '/' included). imucal/corrected* also covers a later batched corrected topic.
 struct RoleGrant {
-  const char* role;
-  std::vector<const char*> publish;
-  std::vector<const char*> subscribe;
+  std::string role;
+  std::vector<std::string> publish;
+  std::vector<std::string> subscribe;
   bool any_partition = false;  ///< also in any partition (ddsperf's ping and pong use partitions)
 };
 const std::vector<RoleGrant>& roleGrants() {
@@ -165,7 +175,7 @@ std::string subjectOf(const std::string& role) { return "O=imucal,CN=" + role; }
 std::string permissionsXml(const RoleGrant& g, int lo, int hi, std::time_t from, std::time_t to) {
   std::string x =
       "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-      "<!-- imucal's DDS Security permissions of the role " + std::string(g.role) +
+      "<!-- imucal's DDS Security permissions of the role " + g.role +
       " (imucal security init; docs/security.md) -->\n"
       "<dds xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" "
       "xsi:noNamespaceSchemaLocation=\"http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_permissions.xsd\">\n"
@@ -178,10 +188,10 @@ std::string permissionsXml(const RoleGrant& g, int lo, int hi, std::time_t from,
       "      </validity>\n"
       "      <allow_rule>\n" + domainsXml(lo, hi, "        ");
   // Without <partitions>, a rule covers the default partition only (DDS Security 9.4.1.3.2.3).
-  const auto topics = [&x, &g](const char* what, const std::vector<const char*>& list) {
+  const auto topics = [&x, &g](const char* what, const std::vector<std::string>& list) {
     if (list.empty()) return;
     x += std::string("        <") + what + ">\n          <topics>\n";
-    for (const char* t : list) x += std::string("            <topic>") + t + "</topic>\n";
+    for (const std::string& t : list) x += "            <topic>" + t + "</topic>\n";
     x += "          </topics>\n";
     if (g.any_partition) x += "          <partitions><partition>*</partition></partitions>\n";
     x += std::string("        </") + what + ">\n";
@@ -232,18 +242,27 @@ struct RemoveOnExit {
   }
 };
 
-int runInit(const InitArgs& a) {
-  int lo = 0;
+/// What one run makes: the CAs and the governance (init), and the identities of grants.
+struct Plan {
+  fs::path dir;
+  int days = 365;
+  int lo = 0;  ///< the DDS domains covered
   int hi = 0;
-  if (auto why = parseDomainRange(a.domain_range, lo, hi)) return fail(*why, kExitUsage);
-  const fs::path dir = a.dir;
+  bool force = false;
+  bool make_cas = false;  ///< init: new CAs and governance; else the CAs of dir (add-role)
+  std::vector<RoleGrant> grants;
+};
+
+int make(const Plan& plan) {
+  const fs::path& dir = plan.dir;
+  const std::string shown = dir.string();
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec || !fs::is_directory(dir)) {
-    return fail("cannot create the folder " + a.dir + (ec ? ": " + ec.message() : ": not a folder"));
+    return fail("cannot create the folder " + shown + (ec ? ": " + ec.message() : ": not a folder"));
   }
   if (::access(dir.c_str(), W_OK | X_OK) != 0) {
-    return fail("the folder " + a.dir + " is not writable: " + std::strerror(errno));
+    return fail("the folder " + shown + " is not writable: " + std::strerror(errno));
   }
   const fs::path ca_dir = dir / "ca";
 
@@ -253,44 +272,54 @@ int runInit(const InitArgs& a) {
     fs::path final_path;
     bool key;
   };
-  std::vector<Out> outs{
-      {"identity_ca.pem", dir / "identity_ca.pem", false},
-      {"permissions_ca.pem", dir / "permissions_ca.pem", false},
-      {"identity_ca_key.pem", ca_dir / "identity_ca_key.pem", true},
-      {"permissions_ca_key.pem", ca_dir / "permissions_ca_key.pem", true},
-      {"governance.xml", dir / "governance.xml", false},
-      {"governance.p7s", dir / "governance.p7s", false},
-  };
-  for (const RoleGrant& g : roleGrants()) {
-    const std::string r = g.role;
+  std::vector<Out> outs;
+  if (plan.make_cas) {
+    outs = {{"identity_ca.pem", dir / "identity_ca.pem", false},
+            {"permissions_ca.pem", dir / "permissions_ca.pem", false},
+            {"identity_ca_key.pem", ca_dir / "identity_ca_key.pem", true},
+            {"permissions_ca_key.pem", ca_dir / "permissions_ca_key.pem", true},
+            {"governance.xml", dir / "governance.xml", false},
+            {"governance.p7s", dir / "governance.p7s", false}};
+  } else {
+    for (const fs::path& p : {dir / "identity_ca.pem", dir / "permissions_ca.pem", ca_dir / "identity_ca_key.pem",
+                              ca_dir / "permissions_ca_key.pem"}) {
+      if (!fs::exists(p, ec)) return fail(p.string() + ": no such file (the CAs of `imucal security init " + shown + "`)");
+    }
+  }
+  for (const RoleGrant& g : plan.grants) {
+    const std::string& r = g.role;
     outs.push_back({r + "_cert.pem", dir / (r + "_cert.pem"), false});
     outs.push_back({r + "_key.pem", dir / (r + "_key.pem"), true});
     outs.push_back({r + "_permissions.xml", dir / (r + "_permissions.xml"), false});
     outs.push_back({r + "_permissions.p7s", dir / (r + "_permissions.p7s"), false});
   }
-  if (!a.force) {
+  if (!plan.force) {
     std::string existing;
     for (const Out& o : outs) {
       if (fs::exists(o.final_path, ec)) existing += "\n  " + o.final_path.string();
     }
     if (!existing.empty()) {
-      return fail("refusing to overwrite the files of " + a.dir + " (--force replaces them; every identity of the "
-                  "old CAs then stops working):" + existing);
+      return fail("refusing to overwrite the files of " + shown + " (--force replaces them" +
+                  (plan.make_cas ? "; every identity of the old CAs then stops working" : "") + "):" + existing);
     }
   }
 
   // Everything is made in a private staging folder (mode 0700) in DIR, then moved in place.
   std::string tmpl = (dir / ".imucal-security-XXXXXX").string();
-  if (::mkdtemp(tmpl.data()) == nullptr) return fail("cannot create a folder in " + a.dir + ": " + std::strerror(errno));
+  if (::mkdtemp(tmpl.data()) == nullptr) return fail("cannot create a folder in " + shown + ": " + std::strerror(errno));
   const RemoveOnExit cleanup{tmpl};
   const fs::path st = tmpl;
   const fs::path err = st / "openssl.err";
   const auto in = [&st](const std::string& name) { return (st / name).string(); };
-  const std::string days = std::to_string(a.days);
+  const std::string ca_cert = plan.make_cas ? in("identity_ca.pem") : (dir / "identity_ca.pem").string();
+  const std::string ca_key = plan.make_cas ? in("identity_ca_key.pem") : (ca_dir / "identity_ca_key.pem").string();
+  const std::string pca_cert = plan.make_cas ? in("permissions_ca.pem") : (dir / "permissions_ca.pem").string();
+  const std::string pca_key = plan.make_cas ? in("permissions_ca_key.pem") : (ca_dir / "permissions_ca_key.pem").string();
+  const std::string days = std::to_string(plan.days);
   const auto now = static_cast<std::time_t>(std::chrono::duration_cast<std::chrono::seconds>(
                                                 std::chrono::system_clock::now().time_since_epoch())
                                                 .count());
-  const std::time_t until = now + static_cast<std::time_t>(a.days) * 86400;
+  const std::time_t until = now + static_cast<std::time_t>(plan.days) * 86400;
   const std::vector<std::string> ec_key{"-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"};
   std::random_device rd;
   std::mt19937_64 rng((static_cast<std::uint64_t>(rd()) << 32U) ^ rd());
@@ -301,26 +330,27 @@ int runInit(const InitArgs& a) {
     head.insert(head.end(), tail.begin(), tail.end());
     return head;
   };
-  for (const char* ca : {"identity", "permissions"}) {
-    const std::string c = ca;
-    if (std::string why = openssl(withKey({"req", "-x509", "-sha256"},
-                                          {"-keyout", in(c + "_ca_key.pem"), "-out", in(c + "_ca.pem"), "-days", days,
-                                           "-set_serial", randomSerial(rng), "-subj", "/O=imucal/CN=imucal " + c + " CA"}));
-        !why.empty()) {
-      return fail(why);
+  if (plan.make_cas) {
+    for (const char* ca : {"identity", "permissions"}) {
+      const std::string c = ca;
+      if (std::string why = openssl(withKey({"req", "-x509", "-sha256"},
+                                            {"-keyout", in(c + "_ca_key.pem"), "-out", in(c + "_ca.pem"), "-days", days,
+                                             "-set_serial", randomSerial(rng), "-subj", "/O=imucal/CN=imucal " + c + " CA"}));
+          !why.empty()) {
+        return fail(why);
+      }
     }
   }
-  for (const RoleGrant& g : roleGrants()) {
-    const std::string r = g.role;
+  for (const RoleGrant& g : plan.grants) {
+    const std::string& r = g.role;
     if (std::string why = openssl(withKey({"req", "-new", "-sha256"},
                                           {"-keyout", in(r + "_key.pem"), "-out", in(r + ".csr"), "-subj",
                                            "/O=imucal/CN=" + r}));
         !why.empty()) {
       return fail(why);
     }
-    if (std::string why = openssl({"x509", "-req", "-sha256", "-in", in(r + ".csr"), "-CA", in("identity_ca.pem"),
-                                   "-CAkey", in("identity_ca_key.pem"), "-set_serial", randomSerial(rng), "-days", days,
-                                   "-out", in(r + "_cert.pem")});
+    if (std::string why = openssl({"x509", "-req", "-sha256", "-in", in(r + ".csr"), "-CA", ca_cert, "-CAkey", ca_key,
+                                   "-set_serial", randomSerial(rng), "-days", days, "-out", in(r + "_cert.pem")});
         !why.empty()) {
       return fail(why);
     }
@@ -328,20 +358,24 @@ int runInit(const InitArgs& a) {
   const auto sign = [&](const std::string& xml_name, const std::string& text) {
     if (!writeText(st / xml_name, text)) return "cannot write " + in(xml_name);
     const std::string p7s = xml_name.substr(0, xml_name.size() - 4) + ".p7s";
-    return openssl({"smime", "-sign", "-text", "-in", in(xml_name), "-out", in(p7s), "-signer", in("permissions_ca.pem"),
-                    "-inkey", in("permissions_ca_key.pem")});
+    return openssl({"smime", "-sign", "-text", "-in", in(xml_name), "-out", in(p7s), "-signer", pca_cert, "-inkey",
+                    pca_key});
   };
-  if (std::string why = sign("governance.xml", governanceXml(lo, hi)); !why.empty()) return fail(why);
-  for (const RoleGrant& g : roleGrants()) {
-    if (std::string why = sign(std::string(g.role) + "_permissions.xml", permissionsXml(g, lo, hi, now, until));
+  if (plan.make_cas) {
+    if (std::string why = sign("governance.xml", governanceXml(plan.lo, plan.hi)); !why.empty()) return fail(why);
+  }
+  for (const RoleGrant& g : plan.grants) {
+    if (std::string why = sign(g.role + "_permissions.xml", permissionsXml(g, plan.lo, plan.hi, now, until));
         !why.empty()) {
       return fail(why);
     }
   }
 
   // In place: the keys readable by their owner only, the CA keys in DIR/ca (mode 0700).
-  fs::create_directories(ca_dir, ec);
-  if (ec || ::chmod(ca_dir.c_str(), 0700) != 0) return fail("cannot create " + ca_dir.string());
+  if (plan.make_cas) {
+    fs::create_directories(ca_dir, ec);
+    if (ec || ::chmod(ca_dir.c_str(), 0700) != 0) return fail("cannot create " + ca_dir.string());
+  }
   for (const Out& o : outs) {
     const fs::path from = st / o.name;
     if (::chmod(from.c_str(), o.key ? 0600 : 0644) != 0) return fail("cannot set the mode of " + from.string());
@@ -349,22 +383,62 @@ int runInit(const InitArgs& a) {
     if (ec) return fail("cannot move " + from.string() + " to " + o.final_path.string() + ": " + ec.message());
   }
 
-  std::cout << "imucal security: created in " << a.dir << " (valid " << isoUtc(now) << " .. " << isoUtc(until)
-            << " UTC, DDS domains " << lo << ".." << hi << "):\n"
-            << "  identity_ca.pem, permissions_ca.pem   the two CAs' certificates (every host needs both)\n"
-            << "  ca/identity_ca_key.pem, ca/permissions_ca_key.pem   their private keys (mode 0600): only to sign\n"
-            << "                                        new identities and documents; keep them off the hosts\n"
-            << "  governance.xml, governance.p7s        the domain's rules, and the signed copy Cyclone reads\n";
-  for (const RoleGrant& g : roleGrants()) {
+  std::cout << "imucal security: created in " << shown << " (valid " << isoUtc(now) << " .. " << isoUtc(until)
+            << " UTC, DDS domains " << plan.lo << ".." << plan.hi << "):\n";
+  if (plan.make_cas) {
+    std::cout << "  identity_ca.pem, permissions_ca.pem   the two CAs' certificates (every host needs both)\n"
+              << "  ca/identity_ca_key.pem, ca/permissions_ca_key.pem   their private keys (mode 0600): only to sign\n"
+              << "                                        new identities and documents; keep them off the hosts\n"
+              << "  governance.xml, governance.p7s        the domain's rules, and the signed copy Cyclone reads\n";
+  }
+  for (const RoleGrant& g : plan.grants) {
     std::string pub;
-    for (const char* t : g.publish) pub += std::string(pub.empty() ? "" : " ") + t;
+    for (const std::string& t : g.publish) pub += (pub.empty() ? "" : " ") + t;
     std::string sub;
-    for (const char* t : g.subscribe) sub += std::string(sub.empty() ? "" : " ") + t;
+    for (const std::string& t : g.subscribe) sub += (sub.empty() ? "" : " ") + t;
     std::cout << "  " << g.role << "_cert.pem, " << g.role << "_key.pem (0600), " << g.role << "_permissions.xml/.p7s: "
               << "publishes " << (pub.empty() ? "nothing" : pub) << "; subscribes " << sub << '\n';
   }
-  std::cout << "Use: imucal run|echo|record|simulate --publish ... --security " << a.dir << " --role ROLE\n";
+  std::cout << "Use: imucal run|echo|record|simulate --publish ... --security " << shown << " --role "
+            << (plan.make_cas ? std::string("ROLE") : plan.grants.front().role) << '\n';
   return kExitOk;
+}
+
+int runInit(const InitArgs& a) {
+  Plan plan;
+  if (auto why = parseDomainRange(a.domain_range, plan.lo, plan.hi)) return fail(*why, kExitUsage);
+  plan.dir = a.dir;
+  plan.days = a.days;
+  plan.force = a.force;
+  plan.make_cas = true;
+  plan.grants = roleGrants();
+  return make(plan);
+}
+
+int runAddRole(const AddRoleArgs& a) {
+  if (auto why = transport::roleNameProblem(a.name)) return fail(*why, kExitUsage);
+  const fs::path dir = a.dir;
+  // The domains of the governance init wrote.
+  std::ifstream gov(dir / "governance.xml");
+  std::ostringstream text;
+  text << gov.rdbuf();
+  const std::string g = text.str();
+  const std::size_t min_at = g.find("<min>");
+  const std::size_t max_at = g.find("<max>");
+  Plan plan;
+  if (!gov || min_at == std::string::npos || max_at == std::string::npos) {
+    return fail((dir / "governance.xml").string() + ": no domain range in it (a folder of `imucal security init`?)");
+  }
+  plan.lo = std::atoi(g.c_str() + min_at + 5);
+  plan.hi = std::atoi(g.c_str() + max_at + 5);
+  plan.dir = dir;
+  plan.days = a.days;
+  plan.force = a.force;
+  for (const RoleGrant& r : roleGrants()) {
+    if (r.role == a.like) plan.grants.push_back(r);
+  }
+  plan.grants.front().role = a.name;
+  return make(plan);
 }
 
 }  // namespace
@@ -392,8 +466,8 @@ Command addSecurityCommand(CLI::App& root) {
       "reads everything), source (simulate --publish, a sensor host: writes imucal/raw; reads\n"
       "params and status), app (echo, record: reads imucal/* and rt/*), bench (bench_dds and\n"
       "ddsperf: writes imucal/raw and DDSPerf*). A participant needs identity_ca.pem,\n"
-      "permissions_ca.pem, governance.p7s and its role's three files. docs/security.md adds a\n"
-      "host or an app and rotates certificates.");
+      "permissions_ca.pem, governance.p7s and its role's three files. `add-role DIR NAME --like\n"
+      "ROLE` adds an identity (a host or an app of its own); docs/security.md rotates certificates.");
   CLI::App* init = cmd->add_subcommand(
       "init", "Create two CAs, an identity per role (service, source, app, bench), the governance and the "
               "permissions documents, signed (S/MIME), with the openssl command line");
@@ -404,7 +478,24 @@ Command addSecurityCommand(CLI::App& root) {
   init->add_option("--domain-range", a->domain_range, "DDS domain ids the governance and the grants cover: MIN-MAX or N")
       ->capture_default_str();
   init->add_flag("--force", a->force, "Replace the files of an earlier init (every identity of the old CAs stops working)");
-  return {cmd, [a, init] { return init->parsed() ? runInit(*a) : kExitUsage; }};
+  auto r = std::make_shared<AddRoleArgs>();
+  CLI::App* add = cmd->add_subcommand(
+      "add-role", "Add an identity NAME to DIR with the grant of an existing role (--like): a key and a certificate "
+                  "signed by DIR's identity CA, a permissions document signed by its permissions CA (needs DIR/ca/)");
+  add->add_option("DIR", r->dir, "A folder made by `imucal security init`")->required();
+  add->add_option("NAME", r->name, "The new role's name: 1..32 of letters, digits, '_' and '-'")->required();
+  add->add_option("--like", r->like, "The role whose grant it gets")
+      ->check(CLI::IsMember({"service", "source", "app", "bench"}))
+      ->capture_default_str();
+  add->add_option("--days", r->days, "Validity of the certificate and the grant [days from now]")
+      ->check(CLI::Range(1, 36500))
+      ->capture_default_str();
+  add->add_flag("--force", r->force, "Replace NAME's files if it exists");
+  return {cmd, [a, init, r, add] {
+            if (init->parsed()) return runInit(*a);
+            if (add->parsed()) return runAddRole(*r);
+            return kExitUsage;
+          }};
 }
 
 }  // namespace imucal::app

@@ -13,10 +13,10 @@ set(CPACK_PACKAGE_CONTACT "imucal maintainers <maintainers@users.noreply.h-seed-
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)      # imucal_<version>_<arch>.deb
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)       # Depends: from the binaries (dpkg-shlibdeps)
-# What the headers and the CMake package need (the tool runs without them), and gnuplot for
-# `imucal report`.
+# What the headers and the CMake package need (the tool runs without them), gnuplot for
+# `imucal report` and openssl for `imucal security init`.
 if(IMUCAL_WITH_DDS)
-  set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "libeigen3-dev (>= 3.4), cyclonedds-dev, gnuplot-nox")
+  set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "libeigen3-dev (>= 3.4), cyclonedds-dev, gnuplot-nox, openssl")
 else()
   set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "libeigen3-dev (>= 3.4)")
 endif()

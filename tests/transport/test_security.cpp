@@ -191,14 +191,23 @@ class SecurityDds : public imucal::test::CliTest {
     fs::remove_all(f.root);
     f.a = f.root / "a";
     f.b = f.root / "b";
+    const auto imucal = [&f](const std::vector<std::string>& args) {
+      std::vector<std::string> argv{imucal::test::kImucal};
+      argv.insert(argv.end(), args.begin(), args.end());
+      Child c = imucal::test::spawnChild(argv, {"/dev/null", f.root.string() + ".out", f.root.string() + ".err"});
+      return waitChild(c);
+    };
     for (const fs::path& d : {f.a, f.b}) {
-      Child c = imucal::test::spawnChild({imucal::test::kImucal, "security", "init", d.string(), "--days", "2"},
-                                         {"/dev/null", f.root.string() + ".out", f.root.string() + ".err"});
-      const Finished r = waitChild(c);
+      const Finished r = imucal({"security", "init", d.string(), "--days", "2"});
       if (r.exit_code != 0) {
         f.skip = "imucal security init failed (openssl missing?): " + r.err;
         return;
       }
+    }
+    // Identities added later with the CAs of a: a second sensor host, a dashboard.
+    for (const auto& [name, like] : {std::pair{"host2", "source"}, std::pair{"dashboard", "app"}}) {
+      const Finished r = imucal({"security", "add-role", f.a.string(), name, "--like", like, "--days", "2"});
+      EXPECT_EQ(r.exit_code, 0) << r.err;
     }
     try {  // Cyclone's security plugins: a secured participant in this process
       tp::Participant p(164, tp::composeConfig(std::nullopt, tp::securityFiles(f.a, "app")));
@@ -304,9 +313,9 @@ TEST_F(SecurityDds, NoCertificateOrAnotherCasCertificateReceivesNoImucalTopic) {
   for (const std::string& t : topics) {
     control.push_back(&start(secured({"echo", t, "--domain", d, "--count", "1", "--timeout", "10"}, f.a, "app")));
   }
-  for (std::size_t i = 0; i < topics.size(); ++i) {
-    EXPECT_EQ(exitOf(*control[i]), 0) << topics[i] << ": " << readFile(control[i]->err);
-  }
+  // So does an app added with `security add-role` (a dashboard).
+  control.push_back(&start(secured({"echo", "params", "--domain", d, "--count", "1", "--timeout", "10"}, f.a, "dashboard")));
+  for (Child* c : control) EXPECT_EQ(exitOf(*c), 0) << readFile(c->err);
   // Meanwhile, with no certificate or with another CA's: nothing, on any topic.
   std::vector<Child*> outsiders;
   for (const std::string& t : topics) {
@@ -321,6 +330,7 @@ TEST_F(SecurityDds, NoCertificateOrAnotherCasCertificateReceivesNoImucalTopic) {
   }
 }
 
+// Also the identities `security add-role --like` made: they have the grant of their model.
 TEST_F(SecurityDds, OnlyTheServiceMayCreateAParamsWriterAndOnlyASourceARawWriter) {
   const Folders& f = folders();
   const std::string d = "153";
@@ -329,8 +339,9 @@ TEST_F(SecurityDds, OnlyTheServiceMayCreateAParamsWriterAndOnlyASourceARawWriter
     const char* mode;
     int exit_code;
   };
-  const std::vector<Case> cases{{"source", "params", 3}, {"app", "params", 3}, {"app", "raw", 3},
-                                {"service", "raw", 3},   {"source", "raw", 0}, {"service", "params", 0}};
+  const std::vector<Case> cases{{"source", "params", 3}, {"app", "params", 3},   {"app", "raw", 3},
+                                {"service", "raw", 3},   {"source", "raw", 0},     {"service", "params", 0},
+                                {"host2", "raw", 0},     {"host2", "params", 3},   {"dashboard", "raw", 3}};
   std::vector<Child*> runs;
   for (const Case& c : cases) runs.push_back(&helper({d, f.a.string(), c.role, c.mode}));
   for (std::size_t i = 0; i < cases.size(); ++i) {
