@@ -330,6 +330,46 @@ TEST_F(SecurityDds, NoCertificateOrAnotherCasCertificateReceivesNoImucalTopic) {
   }
 }
 
+TEST_F(SecurityDds, BadSecurityOptionsAreUsageErrorsThatNameTheFile) {
+  const Folders& f = folders();
+  struct Case {
+    std::vector<std::string> args;
+    std::string says;
+  };
+  const std::string a = f.a.string();
+  const std::vector<Case> cases{
+      {{"echo", "params", "--security", file("none").string(), "--role", "app"},
+       "--security " + file("none").string() + ": no such folder (make it with `imucal security init"},
+      {{"run", "--source", "dds", "--security", a, "--role", "host9"},
+       (f.a / "host9_cert.pem").string() + ": no such file (the role's certificate"},
+      {{"record", "--source", "ros2:/imu/data_raw", "--out", file("r.csv").string(), "--security", a, "--role", "x"},
+       (f.a / "x_cert.pem").string() + ": no such file"},
+      {{"simulate", "--publish", "--security", a}, "--security requires --role"},
+      {{"echo", "raw", "--role", "app"}, "--role requires --security"},
+      {{"echo", "raw", "--security", a, "--role", "a/b"}, "only letters, digits, '_' and '-'"},
+      {{"simulate", "--out", file("s.csv").string(), "--security", a, "--role", "source"},
+       "not used with --case lab: --security, --role"},
+      {{"security", "add-role", a, "new", "--like", "boss"}, "--like: boss not in {"},
+  };
+  for (const Case& c : cases) {
+    const Finished r = run(c.args);
+    EXPECT_EQ(r.exit_code, 2) << c.args.front() << ": " << r.err;
+    EXPECT_NE(r.err.find(c.says), std::string::npos) << r.err;
+  }
+  // An existing folder is not overwritten without --force; an existing role neither.
+  const Finished again = run({"security", "init", a});
+  EXPECT_EQ(again.exit_code, 1);
+  EXPECT_NE(again.err.find("refusing to overwrite the files of " + a), std::string::npos) << again.err;
+  const Finished role = run({"security", "add-role", a, "host2", "--like", "source"});
+  EXPECT_EQ(role.exit_code, 1);
+  EXPECT_NE(role.err.find((f.a / "host2_cert.pem").string()), std::string::npos) << role.err;
+  // The keys are their owner's only.
+  for (const fs::path& key : {f.a / "service_key.pem", f.a / "host2_key.pem", f.a / "ca" / "identity_ca_key.pem"}) {
+    EXPECT_EQ(fs::status(key).permissions() & (fs::perms::group_all | fs::perms::others_all), fs::perms::none)
+        << key;
+  }
+}
+
 // Also the identities `security add-role --like` made: they have the grant of their model.
 TEST_F(SecurityDds, OnlyTheServiceMayCreateAParamsWriterAndOnlyASourceARawWriter) {
   const Folders& f = folders();
