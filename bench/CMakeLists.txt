@@ -54,6 +54,9 @@ endif()
 imucal_add_bench(bench_service SOURCES bench_service.cpp
                  LIBS imucal::service imucal::simulation imucal::hardware)
 imucal_use_tcmalloc(bench_service)  # the allocator imucal runs with
+# Saving the service's state (issue 21): JSON against the compact state, full and incremental.
+imucal_add_bench(bench_state SOURCES bench_state.cpp LIBS imucal::service imucal::simulation)
+imucal_use_tcmalloc(bench_state)
 
 # Gyro bias while moving (issue 18, item 4): the online pipeline on 60 s smooth tumbles against
 # the bound of an ideal filter with the true calibrations (docs/online_gyro.md).

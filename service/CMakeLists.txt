@@ -6,6 +6,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 add_library(imucal_service
   src/service.cpp
   src/state_file.cpp
+  src/state_compact.cpp
   src/json_guard.cpp
   src/text.cpp
   src/run_loop.cpp

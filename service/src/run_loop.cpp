@@ -1,5 +1,6 @@
 #include <imucal/service/run_loop.hpp>
 #include <imucal/service/span_clock.hpp>
+#include <imucal/service/state_compact.hpp>
 #include <imucal/service/state_file.hpp>
 
 #include <imucal/hardware/source.hpp>
@@ -24,6 +25,7 @@ std::chrono::steady_clock::duration seconds(double s) {
 
 LoopKeeper::LoopKeeper(Service& service, const RunLoopOptions& options, RunLoopResult& result)
     : service_(service), o_(options), res_(result) {
+  if (isCompactStatePath(o_.state_path)) compact_ = std::make_unique<CompactStateWriter>(o_.state_path);
   const auto now = Clock::now();
   last_save_ = now - std::chrono::hours(1);
   last_checkpoint_ = now;
@@ -80,7 +82,8 @@ bool LoopKeeper::save() {
       succeeded();
     }
   }
-  if (auto why = saveStateFile(o_.state_path, service_.saveState())) {
+  if (auto why = compact_ ? compact_->saveDelta(service_.saveChanged(compact_->needsFull()))
+                          : saveStateFile(o_.state_path, service_.saveState())) {
     ++res_.failed_saves;
     res_.ok = false;
     res_.error = *why;
@@ -101,7 +104,17 @@ bool LoopKeeper::poll() {
     const bool due_checkpoint = o_.checkpoint_s > 0.0 && now - last_checkpoint_ >= seconds(o_.checkpoint_s);
     const bool rested = now - last_save_ >= 10 * Clock::duration(last_took_.load());
     const bool due = failing ? now >= retry_at_ : (due_change || due_checkpoint) && rested;
-    if (due && !in_flight_.valid()) {
+    if (due && !in_flight_.valid() && compact_) {
+      // Only the sensors that changed are copied here (all of them at the first save).
+      in_flight_ = std::async(std::launch::async, [this, delta = service_.saveChanged(compact_->needsFull())]() mutable {
+        const auto t0 = Clock::now();
+        auto why = compact_->saveDelta(std::move(delta));
+        last_took_.store((Clock::now() - t0).count());
+        return why;
+      });
+      service_.clearChanged();
+      last_save_ = last_checkpoint_ = now;
+    } else if (due && !in_flight_.valid()) {
       in_flight_ = std::async(std::launch::async, [this, path = o_.state_path, state = service_.saveState()] {
         const auto t0 = Clock::now();
         auto why = saveStateFile(path, state);

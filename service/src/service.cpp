@@ -111,6 +111,8 @@ struct Service::Imu {
   std::uint64_t nonfinite = 0;      ///< samples with a NaN or infinity (the estimators reject them)
   std::uint64_t out_of_range = 0;   ///< samples with a channel left out as out of range
   std::int64_t last_seen_ns = 0;    ///< the service's clock at its last sample (idle expiry)
+  bool unsaved = true;              ///< changed since the last saveChanged()
+  bool in_saved = false;            ///< in the last saveChanged()
   [[nodiscard]] bool calibrated() const { return acc[0].valid || acc[1].valid || acc[2].valid; }
   /// The sensor is estimated here (the gyro filter also needs the accelerometer).
   [[nodiscard]] bool has(Sensor k) const {
@@ -236,6 +238,7 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
   Imu* const found = sensorFor(sensor_id, channels != 0 ? channels : raw.present);
   if (found == nullptr) return;
   Imu& s = *found;
+  s.unsaved = true;  // its estimators change (saveChanged)
   // The pipeline needs increasing time: a stamp at or before the last one (a restarted source,
   // a clock reset) continues one nominal step after it. A stamp whose time would leave
   // ±kMaxStamp_ns is dropped (counted).
@@ -408,6 +411,7 @@ void Service::emitStatus(Imu& s, std::int64_t t_ns) {
 
 void Service::finish() {
   for (Imu* s : order_) {
+    s->unsaved = true;
     s->pipe.finish();
     for (Sensor k : {Sensor::accel, Sensor::mag}) {
       if (ellipsoidOf(s->pipe.run(), k) != nullptr) decideEllipsoid(*s, k, s->last_t_ns - s->offset_ns);
@@ -417,9 +421,7 @@ void Service::finish() {
   }
 }
 
-ServiceState Service::saveState() const {
-  ServiceState st;
-  st.settings = options_.online;
+std::vector<Service::Imu*> Service::savedSensors() const {
   // Every sensor with an accepted calibration; of the others, those with save_min_samples
   // samples, at most save_uncalibrated_max of them (the most samples first): a stream of ids
   // that never calibrate cannot grow the file (~13 KB of JSON per sensor).
@@ -433,22 +435,51 @@ ServiceState Service::saveState() const {
     unsure.resize(options_.save_uncalibrated_max);
   }
   std::sort(unsure.begin(), unsure.end());
-  for (const Imu* s : order_) {
-    if (!s->calibrated() && !std::binary_search(unsure.begin(), unsure.end(), s)) continue;
-    SensorState ss;
-    ss.id = s->id;
-    ss.channels = s->pipe.channels();
-    ss.samples = s->pipe.samples();
-    ss.accepted = s->acc;
-    const OnlineRun& run = s->pipe.run();
-    if (run.accel) ss.accel = run.accel->saveState();
-    if (run.mag) ss.mag = run.mag->saveState();
-    if (run.gyro) ss.gyro = run.gyro->saveState();
-    if (run.gyro_temp) ss.gyro_temp = run.gyro_temp->saveState();
-    ss.gyro_start_sample = run.gyro_start_sample;
-    st.sensors.push_back(std::move(ss));
+  std::vector<Imu*> out;
+  for (Imu* s : order_) {
+    if (s->calibrated() || std::binary_search(unsure.begin(), unsure.end(), s)) out.push_back(s);
   }
+  return out;
+}
+
+SensorState Service::snapshotOf(const Imu& s) {
+  SensorState ss;
+  ss.id = s.id;
+  ss.channels = s.pipe.channels();
+  ss.samples = s.pipe.samples();
+  ss.accepted = s.acc;
+  const OnlineRun& run = s.pipe.run();
+  if (run.accel) ss.accel = run.accel->saveState();
+  if (run.mag) ss.mag = run.mag->saveState();
+  if (run.gyro) ss.gyro = run.gyro->saveState();
+  if (run.gyro_temp) ss.gyro_temp = run.gyro_temp->saveState();
+  ss.gyro_start_sample = run.gyro_start_sample;
+  return ss;
+}
+
+ServiceState Service::saveState() const {
+  ServiceState st;
+  st.settings = options_.online;
+  for (const Imu* s : savedSensors()) st.sensors.push_back(snapshotOf(*s));
   return st;
+}
+
+StateDelta Service::saveChanged(bool all) {
+  StateDelta d;
+  d.settings = options_.online;
+  const std::vector<Imu*> saved = savedSensors();  // a subsequence of order_
+  std::size_t j = 0;
+  for (Imu* s : order_) {
+    const bool in = j < saved.size() && saved[j] == s;
+    if (in) {
+      ++j;
+      d.ids.push_back(s->id);
+      if (all || s->unsaved || !s->in_saved) d.changed.push_back(snapshotOf(*s));
+    }
+    s->in_saved = in;
+    s->unsaved = false;
+  }
+  return d;
 }
 
 std::optional<std::string> Service::restore(const ServiceState& state) {

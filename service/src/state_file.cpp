@@ -2,6 +2,8 @@
 #include <imucal/service/text.hpp>  // checkSensorId
 
 #include <imucal/service/json_guard.hpp>
+#include <imucal/service/state_compact.hpp>
+#include "state_doc.hpp"
 #include <imucal/version.hpp>
 
 #include <nlohmann/json.hpp>
@@ -12,6 +14,8 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <string_view>
+#include <unordered_set>
 #include <utility>
 
 #include <fcntl.h>
@@ -218,7 +222,7 @@ json settingsJson(const OnlineSettings& s) {
           {"gyro_noise_dps", s.gyro_noise_dps}};
 }
 
-std::string fnv1a64(const std::string& text) {
+std::string fnv1a64Impl(std::string_view text) {
   std::uint64_t h = 0xcbf29ce484222325ULL;
   for (unsigned char ch : text) {
     h ^= ch;
@@ -642,81 +646,77 @@ SensorState readSensor(const Node& n) {
 
 }  // namespace
 
-Result<std::string, std::string> encodeState(const ServiceState& state) {
-  json sensors = json::array();
-  for (std::size_t i = 0; i < state.sensors.size(); ++i) {
-    const SensorState& s = state.sensors[i];
-    const std::string where = "sensors[" + std::to_string(i) + "] \"" + printableBytes(s.id) + "\"";
-    // What the reader refuses is not written: a saved file always loads.
-    if (s.id.empty()) return Unexpected{"sensors[" + std::to_string(i) + "].id: empty"};
-    try {
-      (void)json(s.id).dump();
-    } catch (const json::exception&) {
-      return Unexpected{where + ".id: not valid UTF-8"};
-    }
-    for (const auto& [kind, e] : {std::pair{"accel", &s.accel}, std::pair{"mag", &s.mag}}) {
-      if (*e && (*e)->last_restart) {
-        if (auto why = restartReasonProblem((*e)->last_restart->reason)) {
-          return Unexpected{where + ".estimator." + kind + ".last_restart.reason: " + *why};
-        }
+namespace detail {
+
+std::string fnv1a64(std::string_view text) { return fnv1a64Impl(text); }
+
+Result<json, std::string> sensorDocument(const SensorState& s, std::size_t i) {
+  const std::string where = "sensors[" + std::to_string(i) + "] \"" + printableBytes(s.id) + "\"";
+  // What the reader refuses is not written: a saved file always loads.
+  if (s.id.empty()) return Unexpected{"sensors[" + std::to_string(i) + "].id: empty"};
+  try {
+    (void)json(s.id).dump();
+  } catch (const json::exception&) {
+    return Unexpected{where + ".id: not valid UTF-8"};
+  }
+  for (const auto& [kind, e] : {std::pair{"accel", &s.accel}, std::pair{"mag", &s.mag}}) {
+    if (*e && (*e)->last_restart) {
+      if (auto why = restartReasonProblem((*e)->last_restart->reason)) {
+        return Unexpected{where + ".estimator." + kind + ".last_restart.reason: " + *why};
       }
     }
-    json acc = json::object();
-    for (Sensor k : kSensors) acc[name(k)] = acceptedJson(s.accepted[index(k)]);
-    json est = json::object();
-    if (s.accel) est["accel"] = ellipsoidJson(*s.accel);
-    if (s.mag) est["mag"] = ellipsoidJson(*s.mag);
-    if (s.gyro) est["gyro"] = gyroJson(*s.gyro);
-    if (s.gyro_temp) est["gyro_temp"] = gyroTempJson(*s.gyro_temp);
-    est["gyro_start_sample"] = s.gyro_start_sample;
-    json one = {{"id", s.id}, {"channels", s.channels}, {"samples", s.samples}, {"accepted", acc}, {"estimator", est}};
-    std::string path = where;
-    if (auto bad = firstNonFinite(one, path)) return Unexpected{*bad};
-    sensors.push_back(std::move(one));
   }
-  json settings = settingsJson(state.settings);
+  json acc = json::object();
+  for (Sensor k : kSensors) acc[name(k)] = acceptedJson(s.accepted[index(k)]);
+  json est = json::object();
+  if (s.accel) est["accel"] = ellipsoidJson(*s.accel);
+  if (s.mag) est["mag"] = ellipsoidJson(*s.mag);
+  if (s.gyro) est["gyro"] = gyroJson(*s.gyro);
+  if (s.gyro_temp) est["gyro_temp"] = gyroTempJson(*s.gyro_temp);
+  est["gyro_start_sample"] = s.gyro_start_sample;
+  json one = {{"id", s.id}, {"channels", s.channels}, {"samples", s.samples}, {"accepted", acc}, {"estimator", est}};
+  std::string path = where;
+  if (auto bad = firstNonFinite(one, path)) return Unexpected{*bad};
+  try {
+    (void)one.dump();  // ill-formed UTF-8 in a text (an estimator's reason) throws here
+  } catch (const json::exception& e) {
+    return Unexpected{where + ": cannot encode: " + jsonErrorText(e)};
+  }
+  return one;
+}
+
+Result<json, std::string> settingsDocument(const OnlineSettings& s) {
+  json settings = settingsJson(s);
   std::string path = "settings";
   if (auto bad = firstNonFinite(settings, path)) return Unexpected{*bad};
-  json doc = {{"format", kStateFormat},
-              {"writer", kVersionText},
-              {"settings", std::move(settings)},
-              {"sensors", std::move(sensors)}};
+  return settings;
+}
+
+std::optional<std::string> formatProblem(const json& doc, const char* format, const std::string& where) {
+  if (!doc.is_object()) return where + ": not an object (not an imucal state file)";
+  auto f = doc.find("format");
+  if (f == doc.end() || !f->is_string()) return where + ": no \"format\" (not an imucal state file)";
+  if (const std::string have = f->get<std::string>(); have != format) {
+    // Another version of the state file, or another of imucal's files (a params file, a truth).
+    const std::string family = std::string(format).substr(0, std::string(format).find('/') + 1);
+    const bool same = have.rfind(family, 0) == 0;
+    return where + ": format \"" + printableBytes(have) + "\" is not " + format +
+           (same ? " (incompatible version)" : " (not a state file)");
+  }
+  return std::nullopt;
+}
+
+Result<SensorState, std::string> readSensorDocument(const json& j, const std::string& path) {
   try {
-    doc["checksum"] = fnv1a64(doc.dump());
-    return doc.dump() + "\n";
-  } catch (const json::exception& e) {  // ill-formed UTF-8 in a text (an estimator's reason)
-    return Unexpected{std::string("cannot encode: ") + jsonErrorText(e)};
+    return readSensor(Node(j, path));
+  } catch (const Bad& b) {
+    return Unexpected{b.what};
+  } catch (const std::exception& e) {  // a type the checks missed: refused, never a crash
+    return Unexpected{path + ": " + jsonErrorText(e)};
   }
 }
 
-Result<ServiceState, std::string> decodeState(const std::string& text, const std::string& where) {
-  const auto first = text.find_first_not_of(" \t\r\n");
-  if (first != std::string::npos && text[first] != '{') {
-    return Unexpected{where + ": not an imucal state file (not JSON: it begins with '" +
-                      printableBytes(std::string_view(text).substr(first, text.find('\n', first) - first), 20) + "')"};
-  }
-  auto parsed = parseJson<json>(text, where, kMaxStateFileBytes);
-  if (!parsed) return Unexpected{parsed.error()};
-  json doc = std::move(parsed).value();
-  if (!doc.is_object()) return Unexpected{where + ": not a JSON object"};
-  auto f = doc.find("format");
-  if (f == doc.end() || !f->is_string()) return Unexpected{where + ": no \"format\" (not an imucal state file)"};
-  if (const std::string format = f->get<std::string>(); format != kStateFormat) {
-    // Another version of the state file, or another of imucal's files (a params file, a truth).
-    const bool state = format.rfind("imucal.state/", 0) == 0;
-    return Unexpected{where + ": format \"" + printableBytes(format) + "\" is not " + kStateFormat +
-                      (state ? " (incompatible version)" : " (not a state file)")};
-  }
-  auto c = doc.find("checksum");
-  if (c == doc.end() || !c->is_string()) return Unexpected{where + ": no checksum"};
-  const std::string stored = c->get<std::string>();
-  json body = doc;
-  body.erase("checksum");
-  const std::string actual = fnv1a64(body.dump());
-  if (stored != actual) {
-    return Unexpected{where + ": checksum mismatch (stored " + stored + ", content " + actual +
-                      "): the file was modified or damaged"};
-  }
+Result<ServiceState, std::string> readStateBody(const json& doc, const std::string& where) {
   try {
     const Node root(doc, "");
     ServiceState st;
@@ -728,10 +728,11 @@ Result<ServiceState, std::string> decodeState(const std::string& text, const std
     }
     st.settings = readSettings(root.at("settings"));
     const Node sensors = root.at("sensors");
+    std::unordered_set<std::string> seen;
     for (std::size_t i = 0; i < sensors.size(); ++i) {
       st.sensors.push_back(readSensor(sensors.at(i)));
-      for (std::size_t j = 0; j + 1 < st.sensors.size(); ++j) {
-        if (st.sensors[j].id == st.sensors.back().id) sensors.at(i).fail("sensor id '" + printableBytes(st.sensors[j].id) + "' twice");
+      if (!seen.insert(st.sensors.back().id).second) {
+        sensors.at(i).fail("sensor id '" + printableBytes(st.sensors.back().id) + "' twice");
       }
     }
     return st;
@@ -742,14 +743,76 @@ Result<ServiceState, std::string> decodeState(const std::string& text, const std
   }
 }
 
+}  // namespace detail
+
+Result<std::string, std::string> encodeState(const ServiceState& state) {
+  json sensors = json::array();
+  for (std::size_t i = 0; i < state.sensors.size(); ++i) {
+    auto one = detail::sensorDocument(state.sensors[i], i);
+    if (!one) return Unexpected{one.error()};
+    sensors.push_back(std::move(one).value());
+  }
+  auto settings = detail::settingsDocument(state.settings);
+  if (!settings) return Unexpected{settings.error()};
+  json doc = {{"format", kStateFormat},
+              {"writer", kVersionText},
+              {"settings", std::move(settings).value()},
+              {"sensors", std::move(sensors)}};
+  try {
+    doc["checksum"] = fnv1a64Impl(doc.dump());
+    return doc.dump() + "\n";
+  } catch (const json::exception& e) {  // ill-formed UTF-8 in a text (an estimator's reason)
+    return Unexpected{std::string("cannot encode: ") + jsonErrorText(e)};
+  }
+}
+
+Result<ServiceState, std::string> decodeState(const std::string& text, const std::string& where) {
+  const auto first = text.find_first_not_of(" \t\r\n");
+  if (first != std::string::npos && text[first] != '{') {
+    if (isCompactState(text)) return decodeCompactState(text, where);
+    return Unexpected{where + ": not an imucal state file (not JSON: it begins with '" +
+                      printableBytes(std::string_view(text).substr(first, text.find('\n', first) - first), 20) + "')"};
+  }
+  auto parsed = parseJson<json>(text, where, kMaxStateFileBytes);
+  if (!parsed) return Unexpected{parsed.error()};
+  json doc = std::move(parsed).value();
+  if (!doc.is_object()) return Unexpected{where + ": not a JSON object"};
+  if (auto why = detail::formatProblem(doc, kStateFormat, where)) return Unexpected{*why};
+  auto c = doc.find("checksum");
+  if (c == doc.end() || !c->is_string()) return Unexpected{where + ": no checksum"};
+  const std::string stored = c->get<std::string>();
+  json body = doc;
+  body.erase("checksum");
+  const std::string actual = fnv1a64Impl(body.dump());
+  if (stored != actual) {
+    return Unexpected{where + ": checksum mismatch (stored " + stored + ", content " + actual +
+                      "): the file was modified or damaged"};
+  }
+  return detail::readStateBody(doc, where);
+}
+
 Result<std::optional<ServiceState>, std::string> loadStateFile(const std::string& path) {
+  return loadStateFile(path, nullptr);
+}
+
+Result<std::optional<ServiceState>, std::string> loadStateFile(const std::string& path, std::vector<std::string>* notes) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) {
     if (ec) return Unexpected{path + ": " + ec.message()};
+    // The journal of a compact state without its base: the base was removed (never by imucal).
+    if (std::filesystem::exists(compactJournalPath(path), ec)) {
+      return Unexpected{path + ": missing, but its journal " + compactJournalPath(path) +
+                        " is there (the state's base file was removed or renamed?)"};
+    }
     return std::optional<ServiceState>{};
   }
   auto text = readBoundedFile(path, kMaxStateFileBytes);
   if (!text) return Unexpected{text.error()};
+  if (isCompactState(text.value())) {
+    auto st = loadCompactStateFile(path, text.value(), notes);
+    if (!st) return Unexpected{st.error()};
+    return std::optional<ServiceState>{std::move(st).value()};
+  }
   auto st = decodeState(text.value(), path);
   if (!st) return Unexpected{st.error()};
   return std::optional<ServiceState>{std::move(st).value()};
@@ -766,8 +829,27 @@ std::optional<std::string> checkStateWritable(const std::string& path) {
 }
 
 std::optional<std::string> saveStateFile(const std::string& path, const ServiceState& state) {
+  if (isCompactStatePath(path)) return saveCompactStateFile(path, state);
   auto text = encodeState(state);
   if (!text) return path + ": not saved (the file is left as it was): " + text.error();
+  return detail::writeFileAtomically(path, text.value());
+}
+
+namespace detail {
+
+std::optional<std::string> fsyncFolderOf(const std::string& path) {
+  std::filesystem::path dir = std::filesystem::path(path).parent_path();
+  if (dir.empty()) dir = ".";
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd < 0) return dir.string() + ": cannot open: " + std::strerror(errno);
+  const bool ok = ::fsync(dfd) == 0;
+  const int err = errno;
+  ::close(dfd);
+  if (!ok) return dir.string() + ": fsync failed: " + std::strerror(err);
+  return std::nullopt;
+}
+
+std::optional<std::string> writeFileAtomically(const std::string& path, std::string_view body) {
   // A name of this save's own (two writers never share one), removed on every failure.
   std::string tmp = path + ".tmp.XXXXXX";
   const int fd = ::mkostemp(tmp.data(), O_CLOEXEC);
@@ -785,7 +867,6 @@ std::optional<std::string> saveStateFile(const std::string& path, const ServiceS
     return path + ": not saved (the file is left as it was): " + what + " of " + tmp + " failed: " + std::strerror(errno);
   };
   if (::fchmod(fd, 0644) != 0) return failed("chmod");  // mkstemp makes 0600; as a plain open did
-  const std::string& body = text.value();
   std::size_t off = 0;
   while (off < body.size()) {
     const ssize_t n = ::write(fd, body.data() + off, body.size() - off);
@@ -800,15 +881,11 @@ std::optional<std::string> saveStateFile(const std::string& path, const ServiceS
   if (::close(fd) != 0) return failed("close");
   if (::rename(tmp.c_str(), path.c_str()) != 0) return path + ": rename failed: " + std::strerror(errno);
   guard.renamed = true;
-  std::filesystem::path dir = std::filesystem::path(path).parent_path();
-  if (dir.empty()) dir = ".";
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    (void)::fsync(dfd);  // the rename is durable; failure here leaves a complete file either way
-    ::close(dfd);
-  }
+  (void)fsyncFolderOf(path);  // the rename is durable; failure here leaves a complete file either way
   return std::nullopt;
 }
+
+}  // namespace detail
 
 // --- the lock -----------------------------------------------------------------------------
 

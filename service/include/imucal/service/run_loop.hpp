@@ -3,12 +3,14 @@
 /// DDS (runDdsLoop, service_bridge.hpp). Both save the state file through a LoopKeeper and stop
 /// on a RunStop, which a signal handler may set.
 #include <imucal/service/service.hpp>
+#include <imucal/service/state_compact.hpp>
 
 #include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <functional>
 #include <future>
+#include <memory>
 #include <optional>
 #include <string>
 
@@ -75,7 +77,9 @@ class RunStop {
 /// save at a time, and the next one no sooner than 10 × the last one took after it (so saving
 /// takes at most ~10 % of a core however many sensors there are). save() is synchronous (the
 /// final save): it waits for a save in flight, then writes the current state, once; false when
-/// that failed.
+/// that failed. To a compact state file (*.cbor, state_compact.hpp) a save after the first one
+/// copies only the sensors that changed since the save before (Service::saveChanged) and appends
+/// them to its journal.
 class LoopKeeper {
  public:
   LoopKeeper(Service& service, const RunLoopOptions& options, RunLoopResult& result);
@@ -98,6 +102,7 @@ class LoopKeeper {
   std::atomic<Clock::rep> last_took_{0};                ///< duration of the last background save
   int failed_in_a_row_ = 0;
   Clock::time_point retry_at_;  ///< no save before this while saves fail
+  std::unique_ptr<CompactStateWriter> compact_;  ///< saves to a compact state file
 };
 
 /// Feeds a source's samples to the service under one sensor id, paced by --speed, saving the

@@ -189,6 +189,10 @@ class Service {
 
   /// The state to save (accepted calibrations and estimators of every sensor).
   [[nodiscard]] ServiceState saveState() const;
+  /// An incremental snapshot: the ids saveState() would hold and the states of those among them
+  /// that changed (a sample, an accepted change) or were not in the last saveChanged(); all:
+  /// every one of them. Copies only those (the run loop's saves to a compact state file).
+  [[nodiscard]] StateDelta saveChanged(bool all);
   /// Resumes from a loaded state; the error says what does not fit (settings that differ, an
   /// estimator state that does not hold). Call before the first update().
   [[nodiscard]] std::optional<std::string> restore(const ServiceState& state);
@@ -220,6 +224,8 @@ class Service {
   struct Imu;
   /// The sensor of id, made if new; nullptr (counted) for an id refused (bad, or beyond the cap).
   Imu* sensorFor(std::string_view id, std::uint8_t channels);
+  [[nodiscard]] std::vector<Imu*> savedSensors() const;  ///< the sensors a snapshot holds, in order
+  [[nodiscard]] static SensorState snapshotOf(const Imu& s);
   [[nodiscard]] std::int64_t now() const;
   void notice(const std::string& what) const;
   void decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns);

@@ -1,6 +1,8 @@
 #pragma once
 // The service's state file (`imucal run --state FILE`): the accepted calibration of every sensor
-// and the estimator state needed to resume, as versioned JSON with a checksum.
+// and the estimator state needed to resume, as versioned JSON with a checksum. A FILE named
+// *.cbor holds the same document in CBOR, with an incremental journal (state_compact.hpp); the
+// readers take either by its content, whatever the name.
 //
 //   {"format": "imucal.state/1", "writer": "imucal 0.2.0",
 //    "settings": {"accel_radius": 1, "mag_radius": 1, "forgetting_time_s": 0, ...},
@@ -73,6 +75,15 @@ struct ServiceState {
   std::vector<SensorState> sensors;
 };
 
+/// An incremental snapshot (Service::saveChanged): the ids of every sensor a full snapshot would
+/// hold, in its order, and the states of those among them that changed since the last snapshot.
+struct StateDelta {
+  std::string writer;
+  OnlineSettings settings;
+  std::vector<std::string> ids;
+  std::vector<SensorState> changed;  ///< each of them is in ids
+};
+
 inline constexpr const char* kStateFormat = "imucal.state/1";
 inline constexpr std::size_t kMaxWriterLength = 200;  ///< of ServiceState::writer [bytes]
 
@@ -86,11 +97,16 @@ inline constexpr std::size_t kMaxWriterLength = 200;  ///< of ServiceState::writ
 /// Loads FILE: nullopt when it does not exist, the state when it is valid, else an error saying
 /// what is wrong (the file is never modified).
 [[nodiscard]] Result<std::optional<ServiceState>, std::string> loadStateFile(const std::string& path);
+/// The same; what the user should know about a state that loads (a compact state's journal whose
+/// last save was cut short, a stale journal: state_compact.hpp) is added to notes.
+[[nodiscard]] Result<std::optional<ServiceState>, std::string> loadStateFile(const std::string& path,
+                                                                             std::vector<std::string>* notes);
 /// Whether saveStateFile can write FILE: its folder exists and is writable and FILE is not a
 /// folder; else why not. Checked at start, so that a service is not stopped hours later.
 [[nodiscard]] std::optional<std::string> checkStateWritable(const std::string& path);
 /// Writes FILE atomically (FILE.tmp.XXXXXX, fsync, rename, fsync of the folder); the error says
-/// why, and FILE is then as it was and no temporary file is left.
+/// why, and FILE is then as it was and no temporary file is left. A FILE named *.cbor is written
+/// compact (state_compact.hpp: a new base, its journal removed); any other name as JSON.
 [[nodiscard]] std::optional<std::string> saveStateFile(const std::string& path, const ServiceState& state);
 
 /// The exclusive lock of one state file (FILE.lock, flock), held while the object lives.
