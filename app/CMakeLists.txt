@@ -50,6 +50,7 @@ add_executable(imucal
   cmd_report.cpp
   cmd_run.cpp
   cmd_field.cpp
+  cmd_state.cpp
   field_option.cpp
 )
 target_link_libraries(imucal PRIVATE imucal_offline imucal_report imucal::service imucal::transport

@@ -262,7 +262,9 @@ int runRun(const RunArgs& a) {
   }
   std::optional<service::ServiceState> resumed;
   if (!a.state.empty() && !a.reset) {
-    auto loaded = service::loadStateFile(a.state);
+    std::vector<std::string> notes;  // a compact state's save cut short or stale journal, left out
+    auto loaded = service::loadStateFile(a.state, &notes);
+    for (const std::string& n : notes) std::cerr << "imucal run: note: " << terminalSafe(n) << "\n";
     if (!loaded) {
       return fail("cannot resume: " + loaded.error() +
                   "\n  the file is left as it is; if it is the state of an earlier run, --reset starts from scratch "
@@ -424,7 +426,7 @@ Command addRunCommand(CLI::App& root) {
   cmd->add_option("--source", a->source, "Where samples come from (default sim)");
   CLI::Option* sensor_id = cmd->add_option("--sensor-id", a->sensor_id, "sensor_id of a single-sensor source (1..63 bytes, default imu0; ros2: the frame_id)");
   sensor_id->check([](const std::string& id) { return service::checkSensorId(id).value_or(""); }, "1..63 bytes");
-  cmd->add_option("--state", a->state, "State file to resume from and save to (JSON)");
+  cmd->add_option("--state", a->state, "State file to resume from and save to: JSON, or compact (CBOR with an incremental journal) when its name ends in .cbor (imucal state show|convert)");
   cmd->add_flag("--reset", a->reset, "Start from scratch, ignoring (and then overwriting) --state");
   cmd->add_option("--domain", a->domain, "DDS domain id (0..230, default 0)")
       ->check(CLI::Range(0U, transport::kMaxDomainId));

@@ -36,6 +36,7 @@ Command addEchoCommand(CLI::App& root);  // cmd_echo.cpp (issue 4)
 Command addReportCommand(CLI::App& root);  // cmd_report.cpp (issue 7)
 Command addRunCommand(CLI::App& root);     // cmd_run.cpp (issue 4)
 Command addFieldCommand(CLI::App& root);   // cmd_field.cpp (issue 20): the World Magnetic Model
+Command addStateCommand(CLI::App& root);   // cmd_state.cpp (issue 21): show and convert a state file
 
 }  // namespace imucal::app
 

@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
                                 addCalibrateCommand(root), addFit2dCommand(root),
                                 addTwoPointCommand(root), addApplyCommand(root), addGyroCommand(root),
                                 addRecordCommand(root), addEchoCommand(root), addReportCommand(root),
-                                addRunCommand(root), addFieldCommand(root)};
+                                addRunCommand(root), addFieldCommand(root), addStateCommand(root)};
   if (reportUnknownCommand(root, argc, argv)) return kExitUsage;
   try {
     root.parse(argc, argv);

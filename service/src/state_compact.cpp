@@ -225,13 +225,16 @@ Result<ServiceState, std::string> loadCompactStateFile(const std::string& path, 
   std::uint64_t generation = 0;
   auto base = decodeCompactState(bytes, path, &generation);
   if (!base) return Unexpected{base.error()};
-  ServiceState st = std::move(base).value();
   const std::string jpath = compactJournalPath(path);
   std::error_code ec;
-  if (!std::filesystem::exists(jpath, ec)) return st;
+  if (!std::filesystem::exists(jpath, ec)) return std::move(base).value();
   auto text = readBoundedFile(jpath, kMaxStateFileBytes);
   if (!text) return Unexpected{text.error()};
-  const std::string_view j = text.value();
+  return applyCompactJournal(std::move(base).value(), generation, text.value(), jpath, notes);
+}
+
+Result<ServiceState, std::string> applyCompactJournal(ServiceState st, std::uint64_t generation, std::string_view j,
+                                                      const std::string& jpath, std::vector<std::string>* notes) {
   const auto note = [&](const std::string& what) {
     if (notes) notes->push_back(jpath + ": " + what);
   };

@@ -68,3 +68,8 @@ add_dependencies(app_apply_tests imucal)
 # Issue 20: calibrate's coverage and weak fits, --split, the Part 7 check, --out checked early.
 imucal_add_test(app_calibrate_tests SOURCES test_cli_calibrate.cpp LIBS nlohmann_json::nlohmann_json)
 add_dependencies(app_calibrate_tests imucal)
+
+# The compact state (issue 21): `imucal run --state FILE.cbor` and `imucal state show|convert`.
+imucal_add_test(app_state_tests SOURCES test_cli_state.cpp LIBS imucal::service nlohmann_json::nlohmann_json)
+add_dependencies(app_state_tests imucal)
+target_compile_definitions(app_state_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -68,6 +68,11 @@ inline constexpr const char* kStateJournalFormat = "imucal.state-journal/1";
 /// short, a stale journal).
 [[nodiscard]] Result<ServiceState, std::string> loadCompactStateFile(const std::string& path, std::string_view bytes,
                                                                     std::vector<std::string>* notes);
+/// The state st (a base of that generation) with the entries of the journal bytes applied
+/// (jpath: the journal's name in messages and notes).
+[[nodiscard]] Result<ServiceState, std::string> applyCompactJournal(ServiceState st, std::uint64_t generation,
+                                                                    std::string_view journal, const std::string& jpath,
+                                                                    std::vector<std::string>* notes);
 /// A full compact save: a new base written atomically, then its journal removed.
 [[nodiscard]] std::optional<std::string> saveCompactStateFile(const std::string& path, const ServiceState& state);
 
