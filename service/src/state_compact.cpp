@@ -54,7 +54,7 @@ Result<json, std::string> unseal(std::string_view bytes, const std::string& wher
                                  bool* checksum_bad = nullptr) {
   if (bytes.substr(0, kMagic.size()) != kMagic) return Unexpected{where + ": not a compact imucal state (no CBOR tag 55799 at its start)"};
   const std::string_view item = bytes.substr(kMagic.size());
-  auto size = cborItemSize(item, kMaxJsonDepth);
+  auto size = cborItemSize(bytes, kMaxJsonDepth, kMagic.size());  // offsets in messages: of the file
   if (!size) return Unexpected{where + ": not valid CBOR (truncated or corrupt?): " + size.error()};
   if (size.value() != item.size()) {
     return Unexpected{where + ": " + std::to_string(item.size() - size.value()) + " bytes after the document at " +
@@ -122,8 +122,8 @@ bool isCompactState(std::string_view bytes) { return bytes.substr(0, kMagic.size
 
 std::string compactJournalPath(const std::string& path) { return path + ".journal"; }
 
-Result<std::size_t, std::string> cborItemSize(std::string_view b, int max_depth) {
-  std::size_t pos = 0;
+Result<std::size_t, std::string> cborItemSize(std::string_view b, int max_depth, std::size_t from) {
+  std::size_t pos = from;
   std::vector<std::uint64_t> open{1};  // items still to read in each open array or map (the top: 1)
   while (!open.empty()) {
     if (open.back() == 0) {
@@ -190,7 +190,7 @@ Result<std::size_t, std::string> cborItemSize(std::string_view b, int max_depth)
         break;
     }
   }
-  return pos;
+  return pos - from;
 }
 
 Result<std::string, std::string> encodeCompactState(const ServiceState& state, std::uint64_t generation) {
@@ -249,7 +249,7 @@ Result<ServiceState, std::string> applyCompactJournal(ServiceState st, std::uint
       cut = rest.size() < kMagic.size() && kMagic.substr(0, rest.size()) == rest;
       if (!cut) return Unexpected{where + ": not a journal entry (no CBOR tag 55799): damaged"};
     } else {
-      auto item = cborItemSize(rest.substr(kMagic.size()), kMaxJsonDepth);
+      auto item = cborItemSize(j, kMaxJsonDepth, pos + kMagic.size());  // offsets: of the journal
       if (!item) {
         if (item.error().rfind("truncated", 0) != 0) return Unexpected{where + ": not valid CBOR: " + item.error()};
         cut = true;  // it runs past the end of the file: the last save was cut short

@@ -85,8 +85,11 @@ TEST_F(CliState, ADamagedCompactStateIsReportedNamingTheFileAndLeftAsItIsUntilRe
   const fs::path good = file("good.cbor");
   ASSERT_EQ(runService({"--speed", "max", "--duration", "40", "--state", good.string()}).exit_code, 0);
   const std::string bytes = readFile(good);
+  // A bit of a double's mantissa (after a 0xfb, the head of an 8-byte float, past the middle).
+  const std::size_t dbl = bytes.find('\xfb', bytes.size() / 2);
+  ASSERT_NE(dbl, std::string::npos);
   std::string flipped = bytes;
-  flipped[bytes.size() / 2] = static_cast<char>(flipped[bytes.size() / 2] ^ 0x01);
+  flipped[dbl + 6] = static_cast<char>(flipped[dbl + 6] ^ 0x01);
   struct Case {
     const char* name;
     std::string content;

@@ -52,10 +52,11 @@ inline constexpr const char* kStateJournalFormat = "imucal.state-journal/1";
 /// FILE.journal.
 [[nodiscard]] std::string compactJournalPath(const std::string& path);
 
-/// The size of the one CBOR data item at the start of bytes, or what is wrong with it (its byte
-/// offset): truncated, nested deeper than max_depth, a tag, an indefinite length, a reserved
-/// value, a text that is not UTF-8, an integer beyond 64 bits.
-[[nodiscard]] Result<std::size_t, std::string> cborItemSize(std::string_view bytes, int max_depth);
+/// The size of the one CBOR data item at byte `from` of bytes, or what is wrong with it (its byte
+/// offset in bytes): truncated, nested deeper than max_depth, a tag, an indefinite length, a
+/// reserved value, a text that is not UTF-8, an integer beyond 64 bits.
+[[nodiscard]] Result<std::size_t, std::string> cborItemSize(std::string_view bytes, int max_depth,
+                                                            std::size_t from = 0);
 
 /// The compact base of a state (generation G: 0 picks a random one).
 [[nodiscard]] Result<std::string, std::string> encodeCompactState(const ServiceState& state,
