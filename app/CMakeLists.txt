@@ -52,6 +52,7 @@ add_executable(imucal
   cmd_field.cpp
   cmd_security.cpp
   dds_options.cpp
+  cmd_state.cpp
   field_option.cpp
 )
 target_link_libraries(imucal PRIVATE imucal_offline imucal_report imucal::service imucal::transport

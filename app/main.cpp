@@ -90,7 +90,7 @@ int main(int argc, char** argv) {
                                 addTwoPointCommand(root), addApplyCommand(root), addGyroCommand(root),
                                 addRecordCommand(root), addEchoCommand(root), addReportCommand(root),
                                 addRunCommand(root), addFieldCommand(root),
-                                addSecurityCommand(root)};
+                                addSecurityCommand(root), addStateCommand(root)};
   if (reportUnknownCommand(root, argc, argv)) return kExitUsage;
   try {
     root.parse(argc, argv);

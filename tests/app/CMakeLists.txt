@@ -72,3 +72,8 @@ add_dependencies(app_calibrate_tests imucal)
 # skipped otherwise), plain and with DDS Security (docs/deployment.md).
 imucal_add_test(app_multihost_tests SOURCES test_multihost.cpp LIBS imucal::simulation nlohmann_json::nlohmann_json)
 add_dependencies(app_multihost_tests imucal)
+
+# The compact state (issue 21): `imucal run --state FILE.cbor` and `imucal state show|convert`.
+imucal_add_test(app_state_tests SOURCES test_cli_state.cpp LIBS imucal::service nlohmann_json::nlohmann_json)
+add_dependencies(app_state_tests imucal)
+target_compile_definitions(app_state_tests PRIVATE IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
