@@ -30,6 +30,7 @@ struct EchoArgs {
   std::uint32_t domain = 0;
   double timeout_s = 0.0;   // 0 = no timeout
   bool reliable = false;
+  bool batch = false;       // corrected: read imucal/corrected_batch
 };
 
 Json calibrationJson(const Calibration& c, Sensor kind) {
@@ -176,6 +177,20 @@ std::string line(const tp::CorrectedMessage& m, bool json) {
   return t;
 }
 
+/// What a reader of Msg takes, as the messages echo prints: a corrected batch is its samples.
+template <class Msg>
+struct Printed {
+  using type = Msg;
+  static void append(Msg&& m, std::vector<Msg>& out) { out.push_back(std::move(m)); }
+};
+template <>
+struct Printed<tp::CorrectedBatchMessage> {
+  using type = tp::CorrectedMessage;
+  static void append(tp::CorrectedBatchMessage&& m, std::vector<tp::CorrectedMessage>& out) {
+    for (tp::CorrectedMessage& c : m.samples) out.push_back(std::move(c));
+  }
+};
+
 template <class Msg>
 int echo(const EchoArgs& a, const char* topic) {
   std::atomic<bool>& stop = installStopSignals();
@@ -190,7 +205,8 @@ int echo(const EchoArgs& a, const char* topic) {
     const auto deadline =
         start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                     std::chrono::duration<double>(a.timeout_s));
-    std::vector<Msg> batch;
+    std::vector<Msg> taken;
+    std::vector<typename Printed<Msg>::type> batch;
     while (!stop.load()) {
       auto slice = std::chrono::nanoseconds(100ms);
       if (a.timeout_s > 0.0) {
@@ -199,8 +215,10 @@ int echo(const EchoArgs& a, const char* topic) {
         slice = std::min<std::chrono::nanoseconds>(slice, left);
       }
       batch.clear();
-      reader.takeWait(batch, slice);
-      for (const Msg& m : batch) {
+      taken.clear();
+      reader.takeWait(taken, slice);
+      for (Msg& m : taken) Printed<Msg>::append(std::move(m), batch);
+      for (const auto& m : batch) {
         if (!a.sensor_id.empty() && m.sensor_id != a.sensor_id) continue;
         std::cout << line(m, a.json) << '\n';
         if (++printed == a.count) break;
@@ -232,6 +250,7 @@ int runEcho(const EchoArgs& a) {
   if (a.topic == "raw") return echo<tp::RawMessage>(a, tp::kRawTopic);
   if (a.topic == "params") return echo<tp::ParamsMessage>(a, tp::kParamsTopic);
   if (a.topic == "status") return echo<tp::StatusMessage>(a, tp::kStatusTopic);
+  if (a.batch) return echo<tp::CorrectedBatchMessage>(a, tp::kCorrectedBatchTopic);
   return echo<tp::CorrectedMessage>(a, tp::kCorrectedTopic);
 }
 
@@ -264,7 +283,18 @@ Command addEchoCommand(CLI::App& root) {
   cmd->add_flag("--reliable", a->reliable,
                 "corrected: subscribe RELIABLE (matches only a service that publishes corrected "
                 "RELIABLE)");
-  return {cmd, [a] { return runEcho(*a); }, /*watches_stop=*/true};
+  cmd->add_flag("--batch", a->batch,
+                "corrected: read imucal/corrected_batch (imucal run --corrected batch|both) and print each "
+                "sample of each batch as a line of its own, the same line as from imucal/corrected; --count "
+                "counts samples");
+  return {cmd, [a] {
+            if (a->batch && a->topic != "corrected") {
+              std::cerr << "imucal echo: --batch is for corrected only\n";
+              return kExitUsage;
+            }
+            return runEcho(*a);
+          },
+          /*watches_stop=*/true};
 }
 
 }  // namespace imucal::app

@@ -50,6 +50,8 @@ struct RunArgs {
   double save_interval_s = 1.0;
   double checkpoint_s = 30.0;
   bool reliable_corrected = false;
+  std::string corrected = "sample";  ///< --corrected sample|batch|both|none (transport::CorrectedOutput)
+  double batch_ms = 0.0;             ///< --batch-ms: the longest a corrected batch is held [ms]
   std::string full_scale;      ///< "accel=16,gyro=2000,mag=4900" (any of them) [g, deg/s, uT]
   std::size_t max_sensors = 1024;
   double sensor_idle_s = -1.0;  ///< < 0: the defaults (300 s without a calibration, never with one)
@@ -221,6 +223,11 @@ int runRun(const RunArgs& a) {
   if (ros_out.frame_id.empty()) return fail("--frame-id: the frame id is empty", kExitUsage);
   ros_out.on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
 
+  const std::optional<transport::CorrectedOutput> corrected_out = transport::parseCorrectedOutput(a.corrected);
+  if (!corrected_out) return fail("--corrected '" + a.corrected + "': expected sample, batch, both or none", kExitUsage);
+  const bool batched = *corrected_out == transport::CorrectedOutput::batch || *corrected_out == transport::CorrectedOutput::both;
+  if (a.batch_ms > 0.0 && !batched) return fail("--batch-ms needs --corrected batch or both", kExitUsage);
+
   // The source's specification, parsed once; sim and replay are paced here, by --speed.
   const bool dds_source = a.source == "dds";
   // ros2:IMU[,MAG]: a ROS 2 driver over DDS (transport/ros_source.hpp), not in service::openSource.
@@ -294,7 +301,12 @@ int runRun(const RunArgs& a) {
     // Batched writes: the loops flush after every batch of samples (every sample when paced), so
     // a burst of corrected samples leaves in few datagrams (docs/dds.md).
     transport::setWriteBatching(true);
-    dds_sink.emplace(*participant, a.reliable_corrected);
+    dds_sink.emplace(*participant, transport::DdsSinkOptions{
+                                       .reliable_corrected = a.reliable_corrected,
+                                       .corrected = *corrected_out,
+                                       .batch_hold = std::chrono::microseconds(std::llround(a.batch_ms * 1e3)),
+                                       .batch_group = transport::kDefaultBatchGroup,
+                                       .clock_ns = {}});
     if (a.ros) ros_sink.emplace(*participant, *dds_sink, ros_out);
     if (dds_source) raw_reader.emplace(*participant);
   } catch (const std::exception& e) {
@@ -347,7 +359,10 @@ int runRun(const RunArgs& a) {
       }
     };
   }
-  const service::RunLoopResult res = src ? service::runSourceLoop(svc, *src, lo, stop) : transport::runDdsLoop(svc, *raw_reader, lo, stop);
+  // A held corrected batch waits at most --batch-ms (the DDS loop's idle tick is at most that).
+  const auto tick = std::chrono::microseconds(a.batch_ms > 0.0 ? std::min<long long>(5000, std::llround(a.batch_ms * 1e3)) : 5000);
+  const service::RunLoopResult res = src ? service::runSourceLoop(svc, *src, lo, stop) : transport::runDdsLoop(svc, *raw_reader, lo, stop, tick);
+  dds_sink->sendHeld();
   for (const auto& m : svc.summary()) std::cerr << sensorLine(m) << '\n' << restartLines(m);
   std::cerr << "imucal run: " << counted(res.samples, "sample") << " from "
             << (src ? src->describe() : "imucal/raw (" + std::to_string(svc.sensors()) + " sensors)");
@@ -451,7 +466,15 @@ Command addRunCommand(CLI::App& root) {
                   "Forget a sensor that sent nothing for this long [s of host time], calibrated or not (0: never; "
                   "default: 300 s for a sensor without an accepted calibration, never for one with)")
       ->check(finiteRange(0.0, 1e9));
-  cmd->add_flag("--reliable-corrected", a->reliable_corrected, "Publish imucal/corrected RELIABLE (default BEST_EFFORT)");
+  cmd->add_flag("--reliable-corrected", a->reliable_corrected, "Publish imucal/corrected (and corrected_batch) RELIABLE (default BEST_EFFORT)");
+  cmd->add_option("--corrected", a->corrected,
+                  "Corrected samples on imucal/corrected, one DDS sample each (sample: the default), on "
+                  "imucal/corrected_batch, up to 256 samples of any sensors per DDS sample (batch: a fraction "
+                  "of the DDS cost per sample, for fleets), both, or none");
+  cmd->add_option("--batch-ms", a->batch_ms,
+                  "--corrected batch|both: hold a batch for at most this long [ms] to fill it (0, the default: "
+                  "a batch leaves after every batch of raw samples taken; a full batch leaves at once)")
+      ->check(finiteRange(0.0, 1000.0));
   cmd->add_flag("--ros", a->ros,
                 "Also publish ROS 2 topics per sensor in NS (--ros-namespace): NS/imu/data_raw (sensor_msgs/Imu: "
                 "specific force [m/s^2], rate [rad/s], covariances, no orientation), NS/imu/mag (sensor_msgs/"

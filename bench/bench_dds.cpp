@@ -114,13 +114,22 @@ struct CurrentCalibrations {
   }
 };
 
-int relay(std::uint32_t domain, bool pipeline, bool batching, bool listener) {
+int relay(std::uint32_t domain, bool pipeline, bool batching, bool listener, bool batch_topic) {
   std::signal(SIGTERM, onTerm);
   std::signal(SIGINT, onTerm);
   tp::Participant p(domain);
   tp::setWriteBatching(batching);  // after the participant: Cyclone applies it to existing domains
   tp::RawReader in(p, {.reliable = std::nullopt, .depth = 4096, .topic = {}});
-  tp::CorrectedWriter out(p);
+  // imucal/corrected, or (--relay-batch) imucal/corrected_batch: a batch per take, full ones at once.
+  std::optional<tp::CorrectedWriter> out;
+  std::optional<tp::CorrectedBatchWriter> out_batch;
+  if (batch_topic) {
+    out_batch.emplace(p);
+  } else {
+    out.emplace(p);
+  }
+  tp::CorrectedBatchMessage held;
+  held.samples.reserve(tp::kCorrectedBatchMax);
   std::unordered_map<std::string, SensorState> sensors;
   imucal::OnlineSettings settings;
   settings.rate_hz = 100.0;
@@ -147,10 +156,23 @@ int relay(std::uint32_t domain, bool pipeline, bool batching, bool listener) {
       }
       c.sensor_id = raw.sensor_id;
       c.sample = imucal::correct(raw.sample, CurrentCalibrations(s.pipeline.run()).correction);
-      out.write(c);
+      if (out) {
+        out->write(c);
+      } else {
+        held.samples.push_back(c);
+        if (held.samples.size() == tp::kCorrectedBatchMax) {
+          out_batch->write(held);
+          held.samples.clear();
+        }
+      }
       ++n;
     }
-    out.flush();
+    if (out_batch && !held.samples.empty()) {
+      out_batch->write(held);
+      held.samples.clear();
+    }
+    if (out) out->flush();
+    if (out_batch) out_batch->flush();
     busy_ns += monoNs() - b0;
   };
   if (listener) {  // on Cyclone's receive thread, as `imucal run` does with a lone sample
@@ -276,12 +298,50 @@ enum class Taking { waitset, listener };
 
 const char* nameOf(Taking t) { return t == Taking::listener ? "listener" : "waitset"; }
 
+/// The corrected samples of one middle process: imucal/corrected, or imucal/corrected_batch
+/// (each batch's samples, in order).
+struct CorrectedIn {
+  std::optional<tp::CorrectedReader> one;
+  std::optional<tp::CorrectedBatchReader> batched;
+  std::vector<tp::CorrectedBatchMessage> batches;
+  CorrectedIn(tp::Participant& p, bool batch) {
+    const tp::EndpointOptions o{.reliable = std::nullopt, .depth = batch ? 256 : 4096, .topic = {}};
+    if (batch) {
+      batched.emplace(p, o);
+    } else {
+      one.emplace(p, o);
+    }
+  }
+  std::size_t take(std::vector<tp::CorrectedMessage>& out, std::size_t max) {
+    if (one) return one->take(out, max);
+    batches.clear();
+    batched->take(batches, std::max<std::size_t>(1, max / 16));
+    std::size_t n = 0;
+    for (const auto& b : batches) {
+      out.insert(out.end(), b.samples.begin(), b.samples.end());
+      n += b.samples.size();
+    }
+    return n;
+  }
+  bool wait(std::chrono::nanoseconds t) { return one ? one->wait(t) : batched->wait(t); }
+  void onDataAvailable(std::function<void()> f) {
+    if (one) {
+      one->onDataAvailable(std::move(f));
+    } else {
+      batched->onDataAvailable(std::move(f));
+    }
+  }
+  bool waitForWriters(std::size_t n, std::chrono::nanoseconds t) const {
+    return one ? one->waitForWriters(n, t) : batched->waitForWriters(n, t);
+  }
+};
+
 /// Writes the latency sensors' samples and takes the corrected ones as `taking` says; the latency
 /// of every corrected sample received. Paced (rate > 0): sensors × rate samples/s for seconds, in
 /// slices of slice_ns. Closed loop (rate 0): one sample in flight, the next written by the thread
 /// that took the last one's corrected sample (the listener or the waitset thread), as ddsperf's
 /// ping as fast as it goes does; a sample not back within 20 ms (best effort: lost) is replaced.
-PhaseResult runPhase(tp::RawWriter& w, tp::CorrectedReader& r, const Streams& streams,
+PhaseResult runPhase(tp::RawWriter& w, CorrectedIn& r, const Streams& streams,
                      std::size_t& cursor, int sensors, double rate, double seconds,
                      std::int64_t slice_ns, const std::string& prefix, Taking taking) {
   const bool closed = rate <= 0.0;
@@ -525,6 +585,13 @@ void printLatency(const char* what, const Latency& l) {
               what, l.median_us, l.p90_us, l.p99_us, l.max_us, l.n);
 }
 
+/// A process in the middle: the command, what to call it, and which corrected topic it writes.
+struct MiddleSpec {
+  std::string label;
+  std::vector<std::string> argv;  // {domain} replaced by its domain
+  bool batch = false;             // it writes imucal/corrected_batch
+};
+
 struct Args {
   int sensors = 1000;
   double rate = 100.0;
@@ -532,15 +599,28 @@ struct Args {
   int latency_sensors = 10;
   double latency_seconds = 5.0;
   std::uint32_t domain = 140;
-  std::string service;
+  std::vector<MiddleSpec> services;  // --service / --service-batch, in order
+  bool relay_too = false;       // --relay-too: the relay as one more middle process
   bool ddsperf = true;
   bool pipeline = true;
   bool batch = false;
   bool relay_listener = false;  // the relay takes in the reader's listener instead of a waitset thread
+  bool relay_batch = false;     // the relay writes imucal/corrected_batch (and is read so)
   int rounds = 3;               // latency rounds (ours and ddsperf paced, in both modes)
+  int throughput_rounds = 1;    // throughput phases per middle process, alternating between them
   bool concurrent = false;      // ddsperf runs at the same time as ours, not after it
   std::set<std::string> phases{"paced", "closed", "throughput"};  // --phases
   std::set<std::string> taking{"waitset", "listener"};             // --taking
+};
+
+/// A running middle process with this process's endpoints on its domain.
+struct Middle {
+  MiddleSpec spec;
+  std::uint32_t domain = 0;
+  pid_t pid = -1;
+  std::optional<tp::Participant> p;
+  std::optional<tp::RawWriter> w;
+  std::optional<CorrectedIn> r;
 };
 
 int measure(const Args& a, const char* self) {
@@ -551,150 +631,225 @@ int measure(const Args& a, const char* self) {
     std::ofstream(config) << tp::tunedLoopbackConfig();  // what the service runs with
   }
   std::printf("bench_dds: domain %u, loopback config (embedded; %s for ddsperf)\n", a.domain, config.c_str());
-  std::vector<std::string> mid = a.service.empty()
-                                     ? std::vector<std::string>{self, "--relay", "--domain", std::to_string(a.domain),
-                                                                a.pipeline ? "--relay" : "--no-pipeline",
-                                                                a.batch ? "--batch" : "--relay",
-                                                                a.relay_listener ? "--relay-listener" : "--relay"}
-                                     : splitWords(a.service);
-  const char* relay_kind = a.pipeline ? "bench_dds --relay (OnlinePipeline in the relay)"
-                                      : "bench_dds --relay --no-pipeline (copies raw to corrected)";
-  std::printf("middle process: %s%s\n", a.service.empty() ? relay_kind : a.service.c_str(),
-              a.service.empty() && a.relay_listener ? ", taking in a listener" : "");
-  const pid_t relay_pid = spawnArgs(mid, std::nullopt);
-  if (relay_pid <= 0) {
-    std::fprintf(stderr, "bench_dds: cannot start %s\n", mid.front().c_str());
-    return 1;
+  std::vector<MiddleSpec> specs = a.services;
+  if (specs.empty() || a.relay_too) {
+    MiddleSpec relay{a.pipeline ? "relay" : "copy-relay",
+                     {self, "--relay", "--domain", "{domain}", a.pipeline ? "--relay" : "--no-pipeline",
+                      a.batch ? "--batch" : "--relay", a.relay_listener ? "--relay-listener" : "--relay",
+                      a.relay_batch ? "--relay-batch" : "--relay"},
+                     a.relay_batch};
+    if (a.relay_batch) relay.label += "-batch";
+    specs.push_back(relay);
+  }
+  // Middle k on domain + 2k (ddsperf on domain + 1).
+  std::vector<Middle> mids(specs.size());
+  for (std::size_t k = 0; k < specs.size(); ++k) {
+    Middle& m = mids[k];
+    m.spec = specs[k];
+    m.domain = a.domain + 2 * static_cast<std::uint32_t>(k);
+    if (m.spec.argv.end() == std::find(m.spec.argv.begin(), m.spec.argv.end(), "{domain}") && k > 0) {
+      std::fprintf(stderr, "bench_dds: with several middle processes, each --service needs '--domain {domain}'\n");
+      return 2;
+    }
+    for (auto& w : m.spec.argv) {
+      if (w == "{domain}") w = std::to_string(m.domain);
+    }
+    std::string cmd;
+    for (const auto& w : m.spec.argv) cmd += (cmd.empty() ? "" : " ") + w;
+    std::printf("middle process %zu (%s, domain %u, reads %s): %s\n", k + 1, m.spec.label.c_str(), m.domain,
+                m.spec.batch ? tp::kCorrectedBatchTopic : tp::kCorrectedTopic, cmd.c_str());
+    m.pid = spawnArgs(m.spec.argv, std::nullopt);
+    if (m.pid <= 0) {
+      std::fprintf(stderr, "bench_dds: cannot start %s\n", m.spec.argv.front().c_str());
+      return 1;
+    }
   }
   int rc = 0;
   const Ddsperf ddsperf{a.domain + 1, config, dir};
   const int paced_hz = 100 * a.latency_sensors;
   {
-    tp::Participant p(a.domain);
-    tp::setWriteBatching(a.batch);
-    tp::RawWriter w(p, {.reliable = std::nullopt, .depth = 4096, .topic = {}});
-    tp::CorrectedReader r(p, {.reliable = std::nullopt, .depth = 4096, .topic = {}});
-    if (!w.waitForReaders(1, 10s) || !r.waitForWriters(1, 10s)) {
-      std::fprintf(stderr, "bench_dds: the middle process did not match within 10 s\n");
-      rc = 1;
-    } else {
+    for (Middle& m : mids) {
+      m.p.emplace(m.domain);
+      m.w.emplace(*m.p, tp::EndpointOptions{.reliable = std::nullopt, .depth = 4096, .topic = {}});
+      m.r.emplace(*m.p, m.spec.batch);
+    }
+    tp::setWriteBatching(a.batch);  // after the participants: Cyclone applies it to existing domains
+    for (Middle& m : mids) {
+      if (!m.w->waitForReaders(1, 10s) || !m.r->waitForWriters(1, 10s)) {
+        std::fprintf(stderr, "bench_dds: middle process %s did not match within 10 s\n", m.spec.label.c_str());
+        rc = 1;
+      }
+    }
+    if (rc == 0) {
       std::this_thread::sleep_for(500ms);  // discovery settles
-      const std::size_t need = static_cast<std::size_t>((a.rounds * 2 * a.latency_seconds + a.seconds) * std::max(1.0, a.rate)) + 16;
+      const std::size_t need = static_cast<std::size_t>((a.rounds * 2 * a.latency_seconds + a.seconds * a.throughput_rounds) * std::max(1.0, a.rate)) + 16;
       const Streams streams = imucal::bench::serviceStreams(16, std::min<std::size_t>(need, 20000));
-      std::size_t cursor = 0;
+      std::vector<std::size_t> cursor(mids.size(), 0);
       // Warm-up: the pipelines' first solves.
-      (void)runPhase(w, r, streams, cursor, a.latency_sensors, 100.0, 1.0, 1'000'000, "lat", Taking::waitset);
-      // Latency, in rounds: ours taken by a waitset, then ddsperf alike with waitsets, then the
-      // same with listeners (the middle process idles while ddsperf runs), so that both see the
-      // same moments of this shared machine; the ratio of each round, and their median. First
-      // paced (our sensors at 100 Hz, ddsperf at the same total rate), then closed loop (the next
-      // sample when the last came back; ddsperf's ping as fast as it goes).
-      // ddsperf prints half its round trip, its one-hop latency: process_pong records
+      for (std::size_t k = 0; k < mids.size(); ++k) {
+        (void)runPhase(*mids[k].w, *mids[k].r, streams, cursor[k], a.latency_sensors, 100.0, 1.0, 1'000'000, "lat", Taking::waitset);
+      }
+      // Latency, in rounds: each middle process's samples taken by a waitset, then ddsperf alike
+      // with waitsets, then the same with listeners (the middle processes idle while another
+      // runs), so that all see the same moments of this shared machine; the ratio of each round,
+      // and their median. First paced (our sensors at 100 Hz, ddsperf at the same total rate),
+      // then closed loop (the next sample when the last came back; ddsperf's ping as fast as it
+      // goes). ddsperf prints half its round trip, its one-hop latency: process_pong records
       // (now - source timestamp) / 2 (ddsperf.c; the same division is in Debian's 0.10.2 binary).
       auto latencyRounds = [&](bool closed) {
         const char* pacing = closed ? "closed_loop" : "paced";
         // Two closed loops at once would compete for the cores: only paced rounds run together.
         const bool together = a.concurrent && !closed;
         if (closed) {
-          std::printf("\nclosed loop: raw -> %s -> corrected (2 DDS hops), the next sample written when the last "
-                      "came back, %d sensors in turn, %d rounds of %.1f s per mode; ddsperf ping/pong as fast as "
-                      "it goes in between:\n",
-                      a.service.empty() ? "relay" : "service", a.latency_sensors, a.rounds, a.latency_seconds);
+          std::printf("\nclosed loop: raw -> middle -> corrected (2 DDS hops), the next sample written when the last "
+                      "came back, %d sensors in turn, %d rounds of %.1f s per mode and middle process; ddsperf "
+                      "ping/pong as fast as it goes in between:\n",
+                      a.latency_sensors, a.rounds, a.latency_seconds);
         } else {
-          std::printf("\npaced: raw -> %s -> corrected (2 DDS hops), %d sensors x 100 Hz, %d rounds of %.1f s per "
-                      "mode; ddsperf ping/pong paced at %d Hz %s:\n",
-                      a.service.empty() ? "relay" : "service", a.latency_sensors, a.rounds, a.latency_seconds,
-                      paced_hz, together ? "at the same time (on its own domain)" : "in between");
+          std::printf("\npaced: raw -> middle -> corrected (2 DDS hops), %d sensors x 100 Hz, %d rounds of %.1f s per "
+                      "mode and middle process; ddsperf ping/pong paced at %d Hz %s:\n",
+                      a.latency_sensors, a.rounds, a.latency_seconds, paced_hz,
+                      together ? "at the same time (on its own domain)" : "in between");
         }
-        std::vector<std::int64_t> pooled[2];
-        std::vector<double> ours[2], theirs[2], ratio[2];
+        const std::size_t nm = mids.size();
+        std::vector<std::array<std::vector<std::int64_t>, 2>> pooled(nm);
+        std::vector<std::array<std::vector<double>, 2>> ours(nm), ratio(nm), vs_first(nm);
+        std::array<std::vector<double>, 2> theirs, theirs_p99;
         for (int round = 0; round < a.rounds; ++round) {
           for (const Taking mode : {Taking::waitset, Taking::listener}) {
             if (a.taking.count(nameOf(mode)) == 0) continue;
             const int m = static_cast<int>(mode);
             std::optional<Latency> d;
             auto runDdsperf = [&] {
-              d = ddsperf.pingPong(a.latency_seconds, closed ? 0 : paced_hz, mode,
-                                   std::string(nameOf(mode)) + "_" + pacing);
+              d = ddsperf.pingPong(a.latency_seconds * static_cast<double>(together ? nm : 1), closed ? 0 : paced_hz,
+                                   mode, std::string(nameOf(mode)) + "_" + pacing);
             };
             std::thread beside;
             if (a.ddsperf && together) {
               beside = std::thread(runDdsperf);
               std::this_thread::sleep_for(1300ms);  // its discovery second, which it leaves out
             }
-            const PhaseResult l = runPhase(w, r, streams, cursor, a.latency_sensors, closed ? 0.0 : 100.0,
-                                           a.latency_seconds, 0, "lat", mode);
+            std::vector<PhaseResult> l(nm);
+            for (std::size_t k = 0; k < nm; ++k) {
+              l[k] = runPhase(*mids[k].w, *mids[k].r, streams, cursor[k], a.latency_sensors, closed ? 0.0 : 100.0,
+                              a.latency_seconds, 0, "lat", mode);
+            }
             if (beside.joinable()) {
               beside.join();
             } else if (a.ddsperf) {
               runDdsperf();
             }
-            const Slow slow = slowOf(l.samples_ns, 1'000'000);
-            std::printf("  round %d, %-8s: ours median %7.1f us p99 %7.1f us (%lu of %lu; over 1 ms: %zu in %zu runs, "
-                        "longest %zu)",
-                        round + 1, nameOf(mode), l.latency.median_us, l.latency.p99_us,
-                        static_cast<unsigned long>(l.received), static_cast<unsigned long>(l.written), slow.n,
-                        slow.runs, slow.longest);
-            ours[m].push_back(l.latency.median_us);
-            pooled[m].insert(pooled[m].end(), l.samples_ns.begin(), l.samples_ns.end());
             if (d) {
-              std::printf("; ddsperf one-hop median %6.1f us p99 %7.1f us; ours / its one-hop %.2f", d->median_us,
-                          d->p99_us, l.latency.median_us / d->median_us);
               theirs[m].push_back(d->median_us);
-              ratio[m].push_back(l.latency.median_us / d->median_us);
+              theirs_p99[m].push_back(d->p99_us);
             }
-            std::printf("\n");
+            for (std::size_t k = 0; k < nm; ++k) {
+              const Slow slow = slowOf(l[k].samples_ns, 1'000'000);
+              std::printf("  round %d, %-8s %-14s: median %7.1f us p99 %7.1f us (%lu of %lu; over 1 ms: %zu in %zu "
+                          "runs, longest %zu)",
+                          round + 1, nameOf(mode), mids[k].spec.label.c_str(), l[k].latency.median_us,
+                          l[k].latency.p99_us, static_cast<unsigned long>(l[k].received),
+                          static_cast<unsigned long>(l[k].written), slow.n, slow.runs, slow.longest);
+              ours[k][m].push_back(l[k].latency.median_us);
+              pooled[k][m].insert(pooled[k][m].end(), l[k].samples_ns.begin(), l[k].samples_ns.end());
+              if (k > 0) {
+                vs_first[k][m].push_back(l[k].latency.median_us / l[0].latency.median_us);
+                std::printf("; / %s %.2f", mids[0].spec.label.c_str(), vs_first[k][m].back());
+              }
+              if (d) {
+                ratio[k][m].push_back(l[k].latency.median_us / d->median_us);
+                std::printf("; / ddsperf one-hop %.2f", ratio[k][m].back());
+              }
+              std::printf("\n");
+            }
+            if (d) {
+              std::printf("  round %d, %-8s %-14s: one-hop median %7.1f us p99 %7.1f us\n", round + 1, nameOf(mode),
+                          "ddsperf", d->median_us, d->p99_us);
+            }
           }
         }
         for (const Taking mode : {Taking::waitset, Taking::listener}) {
           if (a.taking.count(nameOf(mode)) == 0) continue;
           const int m = static_cast<int>(mode);
-          const Latency all = latencyOf(pooled[m]);
-          const std::string what = std::string("raw written -> corrected taken, ") + pacing + ", " + nameOf(mode);
-          printLatency(what.c_str(), all);
-          std::printf("RESULT imucal %s taking=%s lat_median_us=%.1f lat_p99_us=%.1f round_medians_median_us=%.1f\n",
-                      pacing, nameOf(mode), all.median_us, all.p99_us, medianOf(ours[m]));
-          if (!ratio[m].empty()) {
-            std::printf("RESULT ratio %s taking=%s ddsperf_one_hop_median_us=%.1f imucal_median/ddsperf_one_hop=%.2f "
-                        "(median of %zu rounds, min %.2f, max %.2f; target <= 2)\n",
-                        pacing, nameOf(mode), medianOf(theirs[m]), medianOf(ratio[m]), ratio[m].size(),
-                        *std::min_element(ratio[m].begin(), ratio[m].end()),
-                        *std::max_element(ratio[m].begin(), ratio[m].end()));
+          for (std::size_t k = 0; k < nm; ++k) {
+            const Latency all = latencyOf(pooled[k][m]);
+            const std::string what = mids[k].spec.label + ": raw written -> corrected taken, " + pacing + ", " + nameOf(mode);
+            printLatency(what.c_str(), all);
+            std::printf("RESULT %s %s taking=%s lat_median_us=%.1f lat_p99_us=%.1f round_medians_median_us=%.1f\n",
+                        mids[k].spec.label.c_str(), pacing, nameOf(mode), all.median_us, all.p99_us, medianOf(ours[k][m]));
+            if (!ratio[k][m].empty()) {
+              std::printf("RESULT ratio %s %s taking=%s ddsperf_one_hop_median_us=%.1f median/ddsperf_one_hop=%.2f "
+                          "(median of %zu rounds, min %.2f, max %.2f); ddsperf p99 (median of rounds) %.1f us, "
+                          "pooled p99 / it %.2f\n",
+                          mids[k].spec.label.c_str(), pacing, nameOf(mode), medianOf(theirs[m]), medianOf(ratio[k][m]),
+                          ratio[k][m].size(), *std::min_element(ratio[k][m].begin(), ratio[k][m].end()),
+                          *std::max_element(ratio[k][m].begin(), ratio[k][m].end()), medianOf(theirs_p99[m]),
+                          all.p99_us / std::max(1e-9, medianOf(theirs_p99[m])));
+            }
+            if (!vs_first[k][m].empty()) {
+              std::printf("RESULT ratio %s/%s %s taking=%s median_ratio=%.2f (median of %zu rounds, min %.2f, max %.2f); "
+                          "pooled medians %.1f / %.1f us = %.2f\n",
+                          mids[k].spec.label.c_str(), mids[0].spec.label.c_str(), pacing, nameOf(mode),
+                          medianOf(vs_first[k][m]), vs_first[k][m].size(),
+                          *std::min_element(vs_first[k][m].begin(), vs_first[k][m].end()),
+                          *std::max_element(vs_first[k][m].begin(), vs_first[k][m].end()), all.median_us,
+                          latencyOf(pooled[0][m]).median_us, all.median_us / latencyOf(pooled[0][m]).median_us);
+            }
           }
         }
       };
       if (a.phases.count("paced") != 0) latencyRounds(false);
       if (a.phases.count("closed") != 0) latencyRounds(true);
       if (a.phases.count("throughput") != 0) {
-        const double cpu0 = cpuSeconds(relay_pid);
-        const long long overflows0 = udpRcvbufErrors();
-        const PhaseResult thr = runPhase(w, r, streams, cursor, a.sensors, a.rate, a.seconds, 1'000'000, "thr", Taking::waitset);
-        const double cpu_us = (cpuSeconds(relay_pid) - cpu0) * 1e6 / static_cast<double>(std::max<std::uint64_t>(1, thr.received));
-        // Out: corrected samples over the time until the last one arrived, so a service that falls
-        // behind (and drains its backlog after the writer stopped) is not credited with the in rate.
-        const double out_per_s = static_cast<double>(thr.received) / std::max(thr.seconds, thr.drained_seconds);
-        std::printf("  throughput phase: %d sensors x %.0f Hz for %.1f s: raw in %.0f /s, corrected out %.0f /s "
-                    "(last received %.1f s after the first write; received %lu of %lu, %.3f %% lost)\n",
-                    a.sensors, a.rate, thr.seconds, static_cast<double>(thr.written) / thr.seconds, out_per_s,
-                    thr.drained_seconds, static_cast<unsigned long>(thr.received),
-                    static_cast<unsigned long>(thr.written),
-                    100.0 * (1.0 - static_cast<double>(thr.received) / static_cast<double>(std::max<std::uint64_t>(1, thr.written))));
-        const long long overflows = udpRcvbufErrors() - overflows0;
-        std::printf("  UDP datagrams dropped by full socket receive buffers (the machine's RcvbufErrors): %lld\n",
-                    overflows0 < 0 ? -1 : overflows);
-        printLatency("raw written -> corrected taken (loaded)", thr.latency);
-        // The middle process's CPU per sample does not depend on what else the machine runs: the
-        // rate one core could sustain is 1e6 / cpu_us (its threads may use more than one core).
-        std::printf("  middle process CPU: %.2f us per sample over the throughput phase (one core: %.0f samples/s)\n",
-                    cpu_us, cpu_us > 0 ? 1e6 / cpu_us : 0.0);
-        std::printf("RESULT imucal cpu_us_per_sample=%.2f\n", cpu_us);
-        std::printf("RESULT imucal loaded_median_us=%.1f loaded_p99_us=%.1f in_per_s=%.0f out_per_s=%.0f\n",
-                    thr.latency.median_us, thr.latency.p99_us, static_cast<double>(thr.written) / thr.seconds, out_per_s);
+        std::vector<std::vector<double>> cpu(mids.size());
+        for (int round = 0; round < a.throughput_rounds; ++round) {
+          for (std::size_t k = 0; k < mids.size(); ++k) {
+            Middle& mid = mids[k];
+            const double cpu0 = cpuSeconds(mid.pid);
+            const long long overflows0 = udpRcvbufErrors();
+            const PhaseResult thr =
+                runPhase(*mid.w, *mid.r, streams, cursor[k], a.sensors, a.rate, a.seconds, 1'000'000, "thr", Taking::waitset);
+            const double cpu_us =
+                (cpuSeconds(mid.pid) - cpu0) * 1e6 / static_cast<double>(std::max<std::uint64_t>(1, thr.written));
+            cpu[k].push_back(cpu_us);
+            // Out: corrected samples over the time until the last one arrived, so a service that
+            // falls behind (and drains its backlog after the writer stopped) is not credited with
+            // the in rate.
+            const double out_per_s = static_cast<double>(thr.received) / std::max(thr.seconds, thr.drained_seconds);
+            std::printf("\n%s, throughput round %d: %d sensors x %.0f Hz for %.1f s: raw in %.0f /s, corrected out %.0f /s "
+                        "(last received %.1f s after the first write; received %lu of %lu, %.3f %% lost)\n",
+                        mid.spec.label.c_str(), round + 1, a.sensors, a.rate, thr.seconds,
+                        static_cast<double>(thr.written) / thr.seconds, out_per_s, thr.drained_seconds,
+                        static_cast<unsigned long>(thr.received), static_cast<unsigned long>(thr.written),
+                        100.0 * (1.0 - static_cast<double>(thr.received) / static_cast<double>(std::max<std::uint64_t>(1, thr.written))));
+            const long long overflows = udpRcvbufErrors() - overflows0;
+            std::printf("  UDP datagrams dropped by full socket receive buffers (the machine's RcvbufErrors): %lld\n",
+                        overflows0 < 0 ? -1 : overflows);
+            printLatency("raw written -> corrected taken (loaded)", thr.latency);
+            // The middle process's CPU per raw sample written does not depend on what else the
+            // machine runs: the rate one core could sustain is 1e6 / cpu_us (its threads may use
+            // more than one core).
+            std::printf("  middle process CPU: %.2f us per raw sample over the throughput phase (one core: %.0f samples/s)\n",
+                        cpu_us, cpu_us > 0 ? 1e6 / cpu_us : 0.0);
+            std::printf("RESULT %s cpu_us_per_sample=%.2f lost=%lu dropped_datagrams=%lld\n", mid.spec.label.c_str(), cpu_us,
+                        static_cast<unsigned long>(thr.written - std::min(thr.written, thr.received)), overflows);
+            std::printf("RESULT %s loaded_median_us=%.1f loaded_p99_us=%.1f in_per_s=%.0f out_per_s=%.0f\n",
+                        mid.spec.label.c_str(), thr.latency.median_us, thr.latency.p99_us,
+                        static_cast<double>(thr.written) / thr.seconds, out_per_s);
+          }
+        }
+        if (a.throughput_rounds > 1) {
+          for (std::size_t k = 0; k < mids.size(); ++k) {
+            std::printf("RESULT %s cpu_us_per_sample rounds:", mids[k].spec.label.c_str());
+            for (double c : cpu[k]) std::printf(" %.2f", c);
+            std::printf(" (median %.2f)\n", medianOf(cpu[k]));
+          }
+        }
       }
     }
   }
-  ::kill(relay_pid, SIGTERM);
-  waitPid(relay_pid);
+  for (Middle& m : mids) ::kill(m.pid, SIGTERM);
+  for (Middle& m : mids) waitPid(m.pid);
   if (a.ddsperf && rc == 0 && a.phases.count("throughput") != 0) {
     std::printf("\nddsperf (same config, 160-byte KS samples):\n");
     if (const std::optional<double> rate = ddsperf.pubSub(a.latency_seconds)) {
@@ -728,7 +883,18 @@ int main(int argc, char** argv) {
     else if (k == "--latency-sensors") a.latency_sensors = std::stoi(val());
     else if (k == "--latency-seconds") a.latency_seconds = std::stod(val());
     else if (k == "--domain") a.domain = static_cast<std::uint32_t>(std::stoul(val()));
-    else if (k == "--service") a.service = val();
+    else if (k == "--service" || k == "--service-batch") {
+      const std::vector<std::string> words = splitWords(val());
+      if (words.empty()) {
+        std::fprintf(stderr, "bench_dds: %s needs a command\n", k.c_str());
+        return 2;
+      }
+      const bool batch = k == "--service-batch";
+      a.services.push_back({"service" + std::to_string(a.services.size() + 1) + (batch ? "-batch" : ""), words, batch});
+    }
+    else if (k == "--relay-too") a.relay_too = true;
+    else if (k == "--relay-batch") a.relay_batch = true;
+    else if (k == "--throughput-rounds") a.throughput_rounds = std::max(1, std::stoi(val()));
     else if (k == "--no-ddsperf") a.ddsperf = false;
     else if (k == "--no-pipeline") a.pipeline = false;
     else if (k == "--batch") a.batch = true;
@@ -749,14 +915,15 @@ int main(int argc, char** argv) {
       }
     } else {
       std::fprintf(stderr, "usage: bench_dds [--sensors N] [--rate HZ] [--seconds S] [--latency-sensors N] "
-                           "[--latency-seconds S] [--domain D] [--service CMD] [--no-ddsperf] [--no-pipeline] [--batch] "
+                           "[--latency-seconds S] [--domain D] [--service CMD]... [--service-batch CMD]... [--relay-too] [--relay-batch] "
+                           "[--throughput-rounds N] [--no-ddsperf] [--no-pipeline] [--batch] "
                            "[--relay-listener] [--rounds N] [--concurrent] [--phases paced,closed,throughput] "
                            "[--taking waitset,listener]\n");
       return 2;
     }
   }
   try {
-    if (is_relay) return relay(a.domain, a.pipeline, a.batch, a.relay_listener);
+    if (is_relay) return relay(a.domain, a.pipeline, a.batch, a.relay_listener, a.relay_batch);
     return measure(a, "/proc/self/exe");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_dds: %s\n", e.what());

@@ -75,6 +75,11 @@ TEST_F(DdsCli, EchoUsageErrors) {
   for (const std::vector<std::string>& args :
        {std::vector<std::string>{kImucal, "echo", "bogus"},
         std::vector<std::string>{kImucal, "echo", "raw", "--domain", "231"},
+        std::vector<std::string>{kImucal, "echo", "raw", "--batch"},  // --batch is for corrected
+        std::vector<std::string>{kImucal, "run", "--source", "dds", "--corrected", "bogus"},
+        std::vector<std::string>{kImucal, "run", "--source", "dds", "--batch-ms", "5"},  // needs batch|both
+        std::vector<std::string>{kImucal, "run", "--source", "dds", "--corrected", "batch", "--batch-ms", "-1"},
+        std::vector<std::string>{kImucal, "run", "--source", "dds", "--corrected", "batch", "--batch-ms", "5000"},
         std::vector<std::string>{kImucal, "echo"}}) {
     Child c = spawn(args, "out", "err");
     EXPECT_EQ(waitExit(c), 2) << args.back();
@@ -140,6 +145,58 @@ TEST_F(DdsCli, SimulatePublishToEchoRawAcrossProcessesExactValues) {
   EXPECT_EQ(vec(t2["accel"]["b"]), accel.b);
   EXPECT_EQ(vec(t2["mag"]["b"]), gen.value().mag().b);
   EXPECT_EQ(vec(t2["gyro"]["bias_dps"]), gen.value().gyro().bias_dps);
+}
+
+// Issue 21: `run --corrected both` publishes every corrected sample on imucal/corrected and in a
+// batch on imucal/corrected_batch; `echo corrected --batch` prints each sample of each batch as
+// the very line `echo corrected` prints for it (JSON doubles are exact). Domain 205.
+TEST_F(DdsCli, EchoOfTheBatchTopicPrintsTheSameSamplesAsThePerSampleTopic) {
+  const std::string domain = "205";
+  Child run = spawn({kImucal, "run", "--source", "dds", "--corrected", "both", "--batch-ms", "20", "--domain", domain},
+                    "run.out", "run.err");
+  ASSERT_GT(run.pid, 0);
+  Child one = spawn({kImucal, "echo", "corrected", "--json", "--count", "400", "--domain", domain, "--timeout", "30"},
+                    "one.out", "one.err");
+  Child batch = spawn({kImucal, "echo", "corrected", "--batch", "--json", "--count", "400", "--domain", domain,
+                       "--timeout", "30"},
+                      "batch.out", "batch.err");
+  ASSERT_GT(one.pid, 0);
+  ASSERT_GT(batch.pid, 0);
+  std::this_thread::sleep_for(1500ms);  // both echoes matched before the samples (else a few are missed: tolerated below)
+  Child pub = spawn({kImucal, "simulate", "--publish", "--sensors", "2", "--rate", "100", "--duration", "12",
+                     "--domain", domain, "--seed", "3", "--wait-for-reader"},
+                    "pub.out", "pub.err");
+  ASSERT_GT(pub.pid, 0);
+  EXPECT_EQ(waitExit(one), 0) << readFile(one.err);
+  EXPECT_EQ(waitExit(batch), 0) << readFile(batch.err);
+  signalChild(pub.pid, SIGTERM);
+  waitExit(pub);
+  signalChild(run.pid, SIGTERM);
+  EXPECT_EQ(waitExit(run), 0) << readFile(run.err);
+
+  std::map<std::pair<std::string, std::int64_t>, std::string> by_sample;
+  for (const std::string& row : lines(one.out)) {
+    const Json j = Json::parse(row);
+    by_sample[{j["sensor_id"].get<std::string>(), j["stamp_ns"].get<std::int64_t>()}] = row;
+  }
+  const auto rows = lines(batch.out);
+  ASSERT_EQ(rows.size(), 400U);
+  std::size_t same = 0;
+  std::map<std::string, std::int64_t> last;
+  for (const std::string& row : rows) {
+    const Json j = Json::parse(row);
+    EXPECT_EQ(j["topic"], "corrected");
+    const std::string id = j["sensor_id"].get<std::string>();
+    const std::int64_t t = j["stamp_ns"].get<std::int64_t>();
+    EXPECT_TRUE(id == "sim0" || id == "sim1") << row;
+    if (last.count(id) != 0) EXPECT_EQ(t - last[id], 10'000'000) << row;  // every sample, in order (100 Hz)
+    last[id] = t;
+    const auto it = by_sample.find({id, t});
+    if (it == by_sample.end()) continue;  // not among the 400 the other echo printed
+    EXPECT_EQ(row, it->second);
+    ++same;
+  }
+  EXPECT_GE(same, 300U);  // both start at the first samples, give or take discovery
 }
 
 TEST_F(DdsCli, LateEchoParamsReceivesTheCurrentParamsOfEveryKey) {

@@ -100,6 +100,109 @@ TEST(DdsSink, AStatusCarriesTheEstimatorsRestartCountAndItsLatestRestart) {
   }
 }
 
+imucal::CorrectedSample correctedAt(std::int64_t t_ns) {
+  imucal::CorrectedSample c;
+  c.t_ns = t_ns;
+  c.accel_g = imucal::Vec3(0.0, 0.0, 1.0);
+  c.present = 3;
+  return c;
+}
+
+/// The samples (sensor_id, stamp) of the corrected batches available now, and how many batches.
+std::vector<std::pair<std::string, std::int64_t>> takeBatches(tp::CorrectedBatchReader& r, std::size_t& batches) {
+  std::vector<tp::CorrectedBatchMessage> got;
+  r.take(got);
+  batches = got.size();
+  std::vector<std::pair<std::string, std::int64_t>> v;
+  for (const auto& b : got) {
+    EXPECT_EQ(b.group, "all");
+    for (const auto& c : b.samples) v.emplace_back(c.sensor_id, c.sample.t_ns);
+  }
+  return v;
+}
+
+// Issue 21, the batch's bound: a corrected sample is held at most batch_hold of the sink's clock
+// (it leaves at the first flush at or after it), a full batch (256) leaves at once, and a held
+// batch leaves at sendHeld(). A reader in the same process receives a write at once (Cyclone
+// delivers locally in dds_write), so no wait is involved: the clock is the test's. Domain 203.
+TEST(DdsSink, ACorrectedBatchIsHeldAtMostBatchHoldAndAFullOneLeavesAtOnce) {
+  tp::Participant p(203);
+  tp::CorrectedBatchReader r(p, {.reliable = true, .depth = 0, .topic = {}});
+  tp::CorrectedReader one(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
+  std::int64_t now_ns = 1'000'000'000;
+  tp::DdsSink sink(p, tp::DdsSinkOptions{.reliable_corrected = true,
+                                         .corrected = tp::CorrectedOutput::batch,
+                                         .batch_hold = 20ms,
+                                         .batch_group = "all",
+                                         .clock_ns = [&] { return now_ns; }});
+  std::size_t batches = 0;
+  sink.onCorrected("a", correctedAt(1));
+  now_ns += 5'000'000;
+  sink.onCorrected("b", correctedAt(2));
+  sink.flush();
+  EXPECT_TRUE(takeBatches(r, batches).empty());
+  now_ns += 14'999'999;  // 1 ns short of 20 ms after the first sample
+  sink.flush();
+  EXPECT_TRUE(takeBatches(r, batches).empty());
+  EXPECT_EQ(sink.held(), 2U);
+  now_ns += 1;
+  sink.flush();
+  auto got = takeBatches(r, batches);
+  EXPECT_EQ(batches, 1U);
+  EXPECT_EQ(got, (std::vector<std::pair<std::string, std::int64_t>>{{"a", 1}, {"b", 2}}));
+  EXPECT_EQ(sink.held(), 0U);
+  // The next batch's 20 ms count from its own first sample.
+  sink.onCorrected("c", correctedAt(3));
+  now_ns += 19'000'000;
+  sink.flush();
+  EXPECT_TRUE(takeBatches(r, batches).empty());
+  // Full: the 256th sample sends the batch without a flush, the 257th starts the next one.
+  for (std::int64_t k = 0; k < 256; ++k) sink.onCorrected("d", correctedAt(100 + k));
+  got = takeBatches(r, batches);
+  EXPECT_EQ(batches, 1U);
+  ASSERT_EQ(got.size(), tp::kCorrectedBatchMax);
+  EXPECT_EQ(got.front(), (std::pair<std::string, std::int64_t>{"c", 3}));
+  EXPECT_EQ(got.back(), (std::pair<std::string, std::int64_t>{"d", 354}));
+  EXPECT_EQ(sink.held(), 1U);
+  sink.sendHeld();  // the end of a run: whatever is held, due or not
+  got = takeBatches(r, batches);
+  EXPECT_EQ(got, (std::vector<std::pair<std::string, std::int64_t>>{{"d", 355}}));
+  // --corrected batch writes nothing on imucal/corrected.
+  std::vector<tp::CorrectedMessage> singles;
+  EXPECT_EQ(one.take(singles), 0U);
+  EXPECT_EQ(sink.errors(), 0U) << sink.firstError();
+}
+
+// --corrected both: every sample on both topics; none: on neither; batch_hold 0: a batch at
+// every flush. Domain 204.
+TEST(DdsSink, BothPublishesEverySampleOnBothTopicsAndNoneOnNeither) {
+  tp::Participant p(204);
+  tp::CorrectedBatchReader r(p, {.reliable = true, .depth = 0, .topic = {}});
+  tp::CorrectedReader one(p, {.reliable = true, .depth = 0, .topic = {}});
+  std::size_t batches = 0;
+  {
+    tp::DdsSink both(p, tp::DdsSinkOptions{.reliable_corrected = true, .corrected = tp::CorrectedOutput::both});
+    for (std::int64_t k = 0; k < 5; ++k) both.onCorrected("x", correctedAt(k));
+    both.flush();
+    EXPECT_EQ(takeBatches(r, batches).size(), 5U);
+    EXPECT_EQ(batches, 1U);
+    std::vector<tp::CorrectedMessage> singles;
+    EXPECT_EQ(one.take(singles), 5U);
+  }
+  {
+    tp::DdsSink none(p, tp::DdsSinkOptions{.reliable_corrected = true, .corrected = tp::CorrectedOutput::none});
+    for (std::int64_t k = 0; k < 5; ++k) none.onCorrected("x", correctedAt(k));
+    none.flush();
+    EXPECT_TRUE(takeBatches(r, batches).empty());
+    std::vector<tp::CorrectedMessage> singles;
+    EXPECT_EQ(one.take(singles), 0U);
+  }
+  const tp::DdsSinkOptions no_group{.corrected = tp::CorrectedOutput::batch, .batch_group = ""};
+  EXPECT_THROW(tp::DdsSink(p, no_group), tp::Error);
+  EXPECT_EQ(tp::parseCorrectedOutput("batch"), tp::CorrectedOutput::batch);
+  EXPECT_EQ(tp::parseCorrectedOutput("Batch"), std::nullopt);
+}
+
 TEST(DdsLoop, EverySampleOfASlowStreamAndOfABurstIsCorrectedOnceInOrder) {
   tp::Participant p(135);
   tp::RawReader reader(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});  // KEEP_ALL: nothing dropped

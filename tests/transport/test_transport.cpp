@@ -9,6 +9,9 @@
 #include <dds/dds.h>
 
 #include <algorithm>
+#include <bit>
+#include <cstring>
+#include <limits>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -30,7 +33,7 @@ using namespace imucal;
 using namespace imucal::transport;
 using namespace std::chrono_literals;
 
-// Domains 100..129, 160 and 161 belong to the transport tests; one per test.
+// Domains 100..129, 160 and 161 belong to the transport tests; one per test (and 180: issue 21's).
 constexpr std::uint32_t kDomainBase = 100;
 constexpr std::uint32_t kConfigDomain = 160;  // TunedConfigAsksForABufferTheKernelGrants only
 constexpr std::uint32_t kFirstWaitDomain = 161;  // FirstWaitSeesWhatArrivedBeforeIt only
@@ -257,6 +260,77 @@ TEST(TransportRoundTrip, ParamsStatusCorrectedEveryFieldExact) {
     ASSERT_EQ(got.size(), 1U);
     EXPECT_EQ(got[0], m);
   }
+}
+
+/// Every double of a CorrectedSample, in order (bitwise comparison: NaN payloads, -0).
+std::vector<double> doublesOf(const CorrectedSample& c) {
+  std::vector<double> v;
+  for (const Vec3* x : {&c.accel_g, &c.accel_unit, &c.gyro_rad_s, &c.mag_uT, &c.mag_unit}) {
+    v.insert(v.end(), {x->x(), x->y(), x->z()});
+  }
+  return v;
+}
+
+// Issue 21: imucal/corrected_batch carries up to 256 samples of any sensors bit for bit, in
+// order, with its group; the writer refuses a batch over the bound and a bad group. Domain 180.
+TEST(TransportRoundTrip, CorrectedBatchEveryFieldBitExact) {
+  Participant p(180);
+  CorrectedBatchReader r(p, {.reliable = true, .depth = std::nullopt, .topic = {}});
+  CorrectedBatchWriter w(p, {.reliable = true, .depth = std::nullopt, .topic = {}});
+  std::mt19937_64 rng(21);
+  const double specials[] = {-0.0, std::numeric_limits<double>::denorm_min(), std::numeric_limits<double>::infinity(),
+                             std::bit_cast<double>(std::uint64_t{0x7ff8'0000'dead'beefULL}),  // a NaN with a payload
+                             -std::numeric_limits<double>::max()};
+  std::vector<CorrectedBatchMessage> sent(3);
+  sent[0].group = "shard 1/2 é";
+  sent[1].group = std::string(63, 'g');
+  sent[2].group = "all";
+  for (std::size_t b = 0; b < sent.size(); ++b) {
+    const std::size_t n = b == 0 ? kCorrectedBatchMax : (b == 1 ? 1 : 0);  // full, one, empty
+    for (std::size_t i = 0; i < n; ++i) {
+      CorrectedMessage m;
+      m.sensor_id = i % 7 == 0 ? std::string(63, static_cast<char>('a' + i % 26)) : "imu-" + std::to_string(i % 40);
+      m.sample.t_ns = -9'000'000'000'000'000'000LL + static_cast<std::int64_t>(i * 977);
+      m.sample.accel_g = randVec(rng);
+      m.sample.accel_unit = randVec(rng);
+      m.sample.gyro_rad_s = randVec(rng);
+      m.sample.mag_uT = randVec(rng);
+      m.sample.mag_unit = randVec(rng);
+      m.sample.accel_g(static_cast<int>(i % 3)) = specials[i % std::size(specials)];
+      m.sample.present = static_cast<std::uint8_t>(i % 32);
+      m.sample.accepted = {i % 2 == 0, i % 3 == 0, i % 5 == 0};
+      sent[b].samples.push_back(m);
+    }
+    w.write(sent[b]);
+  }
+  const auto got = takeN(r, sent.size());
+  ASSERT_EQ(got.size(), sent.size());
+  for (const CorrectedBatchMessage& g : got) {
+    const auto it = std::find_if(sent.begin(), sent.end(), [&](const auto& m) { return m.group == g.group; });
+    ASSERT_NE(it, sent.end()) << g.group;
+    ASSERT_EQ(g.samples.size(), it->samples.size()) << g.group;
+    for (std::size_t i = 0; i < g.samples.size(); ++i) {
+      const CorrectedMessage& a = it->samples[i];
+      const CorrectedMessage& b = g.samples[i];
+      EXPECT_EQ(b.sensor_id, a.sensor_id) << i;
+      EXPECT_EQ(b.sample.t_ns, a.sample.t_ns) << i;
+      EXPECT_EQ(b.sample.present, a.sample.present) << i;
+      EXPECT_EQ(b.sample.accepted, a.sample.accepted) << i;
+      const std::vector<double> x = doublesOf(a.sample), y = doublesOf(b.sample);
+      EXPECT_EQ(std::memcmp(x.data(), y.data(), x.size() * sizeof(double)), 0) << "sample " << i << " of " << g.group;
+    }
+  }
+  // Over the bound, and groups that are not 1..63 bytes of UTF-8: refused, nothing written.
+  CorrectedBatchMessage big;
+  big.samples.resize(kCorrectedBatchMax + 1, sent[0].samples[1]);
+  EXPECT_THROW(w.write(big), Error);
+  for (const std::string& bad : {std::string(), std::string(64, 'g'), std::string("a\xff")}) {
+    CorrectedBatchMessage m;
+    m.group = bad;
+    EXPECT_THROW(w.write(m), Error) << bad.size();
+  }
+  std::vector<CorrectedBatchMessage> more;
+  EXPECT_EQ(r.takeWait(more, 200ms), 0U);
 }
 
 TEST(TransportQos, LateJoinerGetsTheLatestParamsOfEveryKey) {

@@ -137,6 +137,12 @@ template <class Msg>
 struct Writer<Msg>::Impl {
   std::string topic;
   typename Traits<Msg>::Idl sample{};  ///< its strings point into the message being written
+  Impl() = default;
+  Impl(const Impl&) = delete;
+  Impl& operator=(const Impl&) = delete;
+  ~Impl() {  // a type whose toIdl keeps a buffer of its own in sample (a sequence) frees it
+    if constexpr (requires { Traits<Msg>::release(sample); }) Traits<Msg>::release(sample);
+  }
 };
 
 template <class Msg>

@@ -243,15 +243,89 @@ struct Traits<CorrectedMessage> {
   }
 };
 
+/// imucal/corrected_batch: the entries converted as Traits<CorrectedMessage> converts a sample;
+/// the writer's IDL sample keeps a buffer of kCorrectedBatchMax entries, allocated at the first
+/// write and reused (no allocation per write here).
+template <>
+struct Traits<CorrectedBatchMessage> {
+  using Idl = imucal_msg_CorrectedBatch;
+  static const dds_topic_descriptor_t* descriptor() { return &imucal_msg_CorrectedBatch_desc; }
+  static constexpr const char* topic = kCorrectedBatchTopic;
+  static constexpr QosDefaults qos = Traits<CorrectedMessage>::qos;  // whatever corrected's is
+  static_assert(kCorrectedBatchMax == imucal_msg_CORRECTED_BATCH_MAX);
+  template <class Entry>
+  static void toEntry(const CorrectedMessage& m, Entry& e) {
+    imucal_msg_Corrected d;
+    Traits<CorrectedMessage>::toIdl(m, d);
+    static_assert(sizeof(e.sensor_id) == sizeof(d.sensor_id));
+    std::memcpy(e.sensor_id, d.sensor_id, std::strlen(d.sensor_id) + 1);
+    e.stamp_ns = d.stamp_ns;
+    std::memcpy(e.accel_g, d.accel_g, sizeof e.accel_g);
+    std::memcpy(e.accel_unit, d.accel_unit, sizeof e.accel_unit);
+    std::memcpy(e.gyro_rad_s, d.gyro_rad_s, sizeof e.gyro_rad_s);
+    std::memcpy(e.mag_uT, d.mag_uT, sizeof e.mag_uT);
+    std::memcpy(e.mag_unit, d.mag_unit, sizeof e.mag_unit);
+    e.present = d.present;
+    e.accel_accepted = d.accel_accepted;
+    e.gyro_accepted = d.gyro_accepted;
+    e.mag_accepted = d.mag_accepted;
+  }
+  template <class Entry>
+  static void fromEntry(const Entry& e, CorrectedMessage& m) {
+    imucal_msg_Corrected d;
+    std::memcpy(d.sensor_id, e.sensor_id, sizeof d.sensor_id);
+    d.stamp_ns = e.stamp_ns;
+    std::memcpy(d.accel_g, e.accel_g, sizeof d.accel_g);
+    std::memcpy(d.accel_unit, e.accel_unit, sizeof d.accel_unit);
+    std::memcpy(d.gyro_rad_s, e.gyro_rad_s, sizeof d.gyro_rad_s);
+    std::memcpy(d.mag_uT, e.mag_uT, sizeof d.mag_uT);
+    std::memcpy(d.mag_unit, e.mag_unit, sizeof d.mag_unit);
+    d.present = e.present;
+    d.accel_accepted = e.accel_accepted;
+    d.gyro_accepted = e.gyro_accepted;
+    d.mag_accepted = e.mag_accepted;
+    Traits<CorrectedMessage>::fromIdl(d, m);
+  }
+  static void toIdl(const CorrectedBatchMessage& m, Idl& d) {
+    if (m.samples.size() > kCorrectedBatchMax) {
+      throw Error("a corrected batch of " + std::to_string(m.samples.size()) + " samples (at most " +
+                      std::to_string(kCorrectedBatchMax) + ")",
+                  0);
+    }
+    putId(m.group, d.group);
+    if (d.samples._buffer == nullptr) {
+      d.samples._buffer = static_cast<imucal_msg_CorrectedEntry*>(
+          dds_alloc(kCorrectedBatchMax * sizeof(imucal_msg_CorrectedEntry)));
+      if (d.samples._buffer == nullptr) throw Error("a corrected batch: out of memory", 0);
+      d.samples._maximum = static_cast<uint32_t>(kCorrectedBatchMax);
+      d.samples._release = false;  // freed by release(), not by Cyclone
+    }
+    for (std::size_t i = 0; i < m.samples.size(); ++i) toEntry(m.samples[i], d.samples._buffer[i]);
+    d.samples._length = static_cast<uint32_t>(m.samples.size());
+  }
+  static void fromIdl(const Idl& d, CorrectedBatchMessage& m) {
+    getString(d.group, m.group);
+    m.samples.resize(d.samples._length);
+    for (std::size_t i = 0; i < m.samples.size(); ++i) fromEntry(d.samples._buffer[i], m.samples[i]);
+  }
+  static void release(Idl& d) {
+    dds_free(d.samples._buffer);
+    d.samples._buffer = nullptr;
+    d.samples._maximum = d.samples._length = 0;
+  }
+};
+
 }  // namespace detail
 
 template class Writer<RawMessage>;
 template class Writer<ParamsMessage>;
 template class Writer<StatusMessage>;
 template class Writer<CorrectedMessage>;
+template class Writer<CorrectedBatchMessage>;
 template class Reader<RawMessage>;
 template class Reader<ParamsMessage>;
 template class Reader<StatusMessage>;
 template class Reader<CorrectedMessage>;
+template class Reader<CorrectedBatchMessage>;
 
 }  // namespace imucal::transport

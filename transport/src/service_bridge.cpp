@@ -14,12 +14,55 @@
 
 namespace imucal::transport {
 
+const char* name(CorrectedOutput c) {
+  switch (c) {
+    case CorrectedOutput::sample: return "sample";
+    case CorrectedOutput::batch: return "batch";
+    case CorrectedOutput::both: return "both";
+    case CorrectedOutput::none: return "none";
+  }
+  return "sample";
+}
+
+std::optional<CorrectedOutput> parseCorrectedOutput(std::string_view text) {
+  for (CorrectedOutput c : {CorrectedOutput::sample, CorrectedOutput::batch, CorrectedOutput::both, CorrectedOutput::none}) {
+    if (text == name(c)) return c;
+  }
+  return std::nullopt;
+}
+
 DdsSink::DdsSink(Participant& participant, bool reliable_corrected)
-    : params_(participant),
-      status_(participant),
-      corrected_(participant,
-                 EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt, {}}) {
+    : DdsSink(participant, DdsSinkOptions{.reliable_corrected = reliable_corrected}) {}
+
+DdsSink::DdsSink(Participant& participant, DdsSinkOptions options)
+    : o_(std::move(options)), params_(participant), status_(participant) {
+  // Both corrected topics through the same EndpointOptions (and Traits<CorrectedBatchMessage>
+  // takes Traits<CorrectedMessage>'s QoS): whatever applies to one applies to the other.
+  const EndpointOptions corrected{o_.reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt, {}};
+  if (o_.corrected == CorrectedOutput::sample || o_.corrected == CorrectedOutput::both) {
+    corrected_.emplace(participant, corrected);
+  }
+  if (o_.corrected == CorrectedOutput::batch || o_.corrected == CorrectedOutput::both) {
+    if (std::string why = sensorIdProblem(o_.batch_group); !why.empty()) throw Error("the batch group: " + why, 0);
+    corrected_batch_.emplace(participant, corrected);
+    batch_.group = o_.batch_group;
+    batch_.samples.reserve(kCorrectedBatchMax);
+  }
   sm_.writer.assign(kVersionText, std::min(std::strlen(kVersionText), kMaxWriterLength));  // the same on every status
+}
+
+DdsSink::~DdsSink() { sendHeld(); }
+
+std::int64_t DdsSink::now() const {
+  if (o_.clock_ns) return o_.clock_ns();
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+void DdsSink::writeBatch() {
+  if (batch_.samples.empty()) return;
+  survive([&] { corrected_batch_->write(batch_); });
+  batch_.samples.clear();  // keeps the capacity (and a write error loses this batch, counted)
 }
 
 void DdsSink::onParams(const service::ParamsUpdate& p) {
@@ -55,21 +98,37 @@ void DdsSink::onStatus(const service::StatusUpdate& s) {
 }
 
 void DdsSink::onCorrected(std::string_view sensor_id, const CorrectedSample& c) {
-  cm_.sensor_id.assign(sensor_id);
-  cm_.sample = c;
-  survive([&] { corrected_.write(cm_); });
+  if (corrected_) {
+    cm_.sensor_id.assign(sensor_id);
+    cm_.sample = c;
+    survive([&] { corrected_->write(cm_); });
+  }
+  if (corrected_batch_) {
+    if (batch_.samples.empty()) batch_first_ns_ = now();
+    CorrectedMessage& m = batch_.samples.emplace_back();  // within the reserved capacity
+    m.sensor_id.assign(sensor_id);
+    m.sample = c;
+    if (batch_.samples.size() == kCorrectedBatchMax) writeBatch();  // a full batch leaves at once
+  }
 }
 
 void DdsSink::flush() {
+  if (corrected_batch_ && !batch_.samples.empty() && now() - batch_first_ns_ >= o_.batch_hold.count()) writeBatch();
   survive([&] {
-    corrected_.flush();
+    if (corrected_batch_) corrected_batch_->flush();
+    if (corrected_) corrected_->flush();
     params_.flush();
     status_.flush();
   });
 }
 
+void DdsSink::sendHeld() {
+  writeBatch();
+  flush();
+}
+
 service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, const service::RunLoopOptions& o,
-                                  service::RunStop& stop) {
+                                  service::RunStop& stop, std::chrono::nanoseconds tick) {
   using Clock = std::chrono::steady_clock;
   // Who processes a raw sample (docs/service.md): Cyclone calls the reader's listener on its
   // receive thread once per sample it delivers. A sample that finds the receive thread rested
@@ -81,7 +140,8 @@ service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, cons
   // batch, so the receive thread keeps receiving (else the socket overflows and the reliable
   // raw topic slows to its repair rate) and the batched writes leave in few datagrams.
   constexpr Clock::duration kMinIdle = std::chrono::microseconds(10);
-  constexpr auto kWait = std::chrono::milliseconds(5);  // bounds a wake-up lost in a race
+  // Bounds a wake-up lost in a race, and how long a held corrected batch waits without data.
+  const auto kWait = std::max<std::chrono::nanoseconds>(tick, std::chrono::microseconds(100));
   service::RunLoopResult res;
   service::LoopKeeper keeper(svc, o, res);
   const auto start = Clock::now();
@@ -117,6 +177,7 @@ service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, cons
       any = true;
     }
     if (any) svc.flush();
+    return any;
   };
   auto nowTicks = [] { return Clock::now().time_since_epoch().count(); };
   reader.onDataAvailable([&] {
@@ -136,7 +197,9 @@ service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, cons
     std::unique_lock<std::mutex> lock(m);
     while (!stop.stopped() && !failure) {
       if (o.duration_s > 0.0 && Clock::now() - start >= std::chrono::duration<double>(o.duration_s)) break;
-      drain();  // also a sweep: data that arrived before the listener was set, or a lost wake-up
+      // Also a sweep: data that arrived before the listener was set, or a lost wake-up. Without
+      // data, the flush sends a held corrected batch that is due (DdsSinkOptions::batch_hold).
+      if (!drain()) svc.flush();
       if (!keeper.poll()) break;
       cv.wait_for(lock, kWait, [&] { return pending.load(std::memory_order_acquire) || stop.stopped(); });
     }

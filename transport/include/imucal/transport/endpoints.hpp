@@ -6,6 +6,7 @@
 ///   imucal/params      RELIABLE                 TRANSIENT_LOCAL  KEEP_LAST 1
 ///   imucal/status      RELIABLE                 TRANSIENT_LOCAL  KEEP_LAST 1
 ///   imucal/corrected   BEST_EFFORT (option)     VOLATILE         KEEP_LAST 8 (reader 64)
+///   imucal/corrected_batch  the QoS of imucal/corrected (the same QosDefaults)
 ///
 /// TRANSIENT_LOCAL writers also set the durability service to KEEP_LAST 1 with unlimited
 /// instances, so a late-joining reader receives the latest sample of every key.
@@ -110,14 +111,18 @@ using StatusWriter = Writer<StatusMessage>;
 using StatusReader = Reader<StatusMessage>;
 using CorrectedWriter = Writer<CorrectedMessage>;
 using CorrectedReader = Reader<CorrectedMessage>;
+using CorrectedBatchWriter = Writer<CorrectedBatchMessage>;
+using CorrectedBatchReader = Reader<CorrectedBatchMessage>;
 
 extern template class Writer<RawMessage>;
 extern template class Writer<ParamsMessage>;
 extern template class Writer<StatusMessage>;
 extern template class Writer<CorrectedMessage>;
+extern template class Writer<CorrectedBatchMessage>;
 extern template class Reader<RawMessage>;
 extern template class Reader<ParamsMessage>;
 extern template class Reader<StatusMessage>;
 extern template class Reader<CorrectedMessage>;
+extern template class Reader<CorrectedBatchMessage>;
 
 }  // namespace imucal::transport

@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace imucal::transport {
 
@@ -29,6 +30,11 @@ inline constexpr const char* kRawTopic = "imucal/raw";
 inline constexpr const char* kParamsTopic = "imucal/params";
 inline constexpr const char* kStatusTopic = "imucal/status";
 inline constexpr const char* kCorrectedTopic = "imucal/corrected";
+inline constexpr const char* kCorrectedBatchTopic = "imucal/corrected_batch";
+/// At most this many samples in one imucal/corrected_batch message (the IDL's CORRECTED_BATCH_MAX).
+inline constexpr std::size_t kCorrectedBatchMax = 256;
+/// The group of a CorrectedBatchMessage unless told otherwise.
+inline constexpr const char* kDefaultBatchGroup = "all";
 
 /// imucal/raw: one sample of one sensor (Sample::present says which channels are real).
 struct RawMessage {
@@ -77,6 +83,16 @@ struct CorrectedMessage {
   std::string sensor_id;
   CorrectedSample sample;  ///< t_ns is the raw sample's stamp [ns]
   friend bool operator==(const CorrectedMessage&, const CorrectedMessage&) = default;
+};
+
+/// imucal/corrected_batch (since issue 21): the corrected samples of several sensors in one
+/// message, in the order they were corrected. group (1..63 bytes, the key) names the publisher's
+/// set of sensors: "all" by default; publishers of disjoint sets use groups of their own.
+/// A writer refuses more than kCorrectedBatchMax samples (Error).
+struct CorrectedBatchMessage {
+  std::string group = kDefaultBatchGroup;
+  std::vector<CorrectedMessage> samples;
+  friend bool operator==(const CorrectedBatchMessage&, const CorrectedBatchMessage&) = default;
 };
 
 }  // namespace imucal::transport
