@@ -380,7 +380,8 @@ void Service::emitStatus(Imu& s, std::int64_t t_ns) {
     if (!s.has(k)) continue;
     CalibrationEstimate est;
     OnlineState state = OnlineState::collecting;
-    std::string reason;
+    std::string gyro_reason;
+    std::string_view reason;  // into the estimator's own text (no copy: issue 21's hot path)
     std::uint64_t restarts = 0;
     std::optional<RestartEvent> last;
     if (const OnlineEllipsoid* e = ellipsoidOf(run, k)) {
@@ -397,7 +398,8 @@ void Service::emitStatus(Imu& s, std::int64_t t_ns) {
         est = fromGyro(*run.gyro, run.gyro_temp);
         GyroVerdict v = gyroVerdict(run.gyro->estimate(), options_.gyro_gate);
         state = v.state;
-        reason = std::move(v.reason);
+        gyro_reason = std::move(v.reason);
+        reason = gyro_reason;
       }
     }
     est.stamp_ns = t_ns;

@@ -80,18 +80,20 @@ std::string terminalSafe(std::string_view text, bool keep_line_breaks) {
 
 
 std::optional<std::string> checkSensorId(std::string_view id) {
-  const std::string rule =
-      ": a sensor id has 1.." + std::to_string(kMaxSensorIdBytes) + " bytes of UTF-8 without control characters";
-  if (id.empty()) return "sensor id is empty" + rule;
+  // Built only for a refused id: a valid one allocates nothing (every DDS write checks its id).
+  const auto rule = [] {
+    return ": a sensor id has 1.." + std::to_string(kMaxSensorIdBytes) + " bytes of UTF-8 without control characters";
+  };
+  if (id.empty()) return "sensor id is empty" + rule();
   if (id.size() > kMaxSensorIdBytes) {
     return "sensor id '" + terminalSafe(id.substr(0, kMaxSensorIdBytes)) + "...' has " + std::to_string(id.size()) +
-           " bytes" + rule;
+           " bytes" + rule();
   }
   for (std::size_t i = 0; i < id.size();) {
     const std::ptrdiff_t n = utf8SequenceLength(id.substr(i));
-    if (n <= 0) return "sensor id '" + terminalSafe(id) + "' is not valid UTF-8 (byte " + std::to_string(i + 1) + ")" + rule;
+    if (n <= 0) return "sensor id '" + terminalSafe(id) + "' is not valid UTF-8 (byte " + std::to_string(i + 1) + ")" + rule();
     if (isControlSequence(id.substr(i), n)) {
-      return "sensor id '" + terminalSafe(id) + "' has a control character (byte " + std::to_string(i + 1) + ")" + rule;
+      return "sensor id '" + terminalSafe(id) + "' has a control character (byte " + std::to_string(i + 1) + ")" + rule();
     }
     i += static_cast<std::size_t>(n);
   }

@@ -47,3 +47,9 @@ imucal_add_test(transport_ros_tests
 imucal_add_test(transport_ros_source_tests
   SOURCES test_ros_source.cpp
   LIBS imucal::transport)
+
+# The per-sample path of run --source dds allocates nothing in steady state (issue 21): its own
+# binary, since tests/support/allocation_counter.hpp replaces the global operator new.
+imucal_add_test(transport_hot_path_tests
+  SOURCES test_hot_path_allocations.cpp
+  LIBS imucal::transport imucal::service imucal::simulation)
