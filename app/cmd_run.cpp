@@ -296,6 +296,7 @@ int runRun(const RunArgs& a) {
   std::optional<transport::DdsSink> dds_sink;
   std::optional<transport::RosSink> ros_sink;  // forwards to dds_sink
   std::optional<transport::RawReader> raw_reader;
+  std::optional<transport::RawBatchReader> raw_batch_reader;  // imucal/raw_batch, read with imucal/raw
   try {
     participant.emplace(static_cast<std::uint32_t>(a.domain));
     // Batched writes: the loops flush after every batch of samples (every sample when paced), so
@@ -308,7 +309,10 @@ int runRun(const RunArgs& a) {
                                        .batch_group = transport::kDefaultBatchGroup,
                                        .clock_ns = {}});
     if (a.ros) ros_sink.emplace(*participant, *dds_sink, ros_out);
-    if (dds_source) raw_reader.emplace(*participant);
+    if (dds_source) {
+      raw_reader.emplace(*participant);
+      raw_batch_reader.emplace(*participant);
+    }
   } catch (const std::exception& e) {
     return fail(std::string("DDS (domain ") + std::to_string(a.domain) + "): " + e.what());
   }
@@ -361,7 +365,7 @@ int runRun(const RunArgs& a) {
   }
   // A held corrected batch waits at most --batch-ms (the DDS loop's idle tick is at most that).
   const auto tick = std::chrono::microseconds(a.batch_ms > 0.0 ? std::min<long long>(5000, std::llround(a.batch_ms * 1e3)) : 5000);
-  const service::RunLoopResult res = src ? service::runSourceLoop(svc, *src, lo, stop) : transport::runDdsLoop(svc, *raw_reader, lo, stop, tick);
+  const service::RunLoopResult res = src ? service::runSourceLoop(svc, *src, lo, stop) : transport::runDdsLoop(svc, *raw_reader, lo, stop, raw_batch_reader ? &*raw_batch_reader : nullptr, tick);
   dds_sink->sendHeld();
   for (const auto& m : svc.summary()) std::cerr << sensorLine(m) << '\n' << restartLines(m);
   std::cerr << "imucal run: " << counted(res.samples, "sample") << " from "
@@ -406,7 +410,7 @@ Command addRunCommand(CLI::App& root) {
   CLI::App* cmd = root.add_subcommand(
       "run", "The calibration service: calibrate a live stream sample by sample, publish the result");
   cmd->footer(service::sourceSpecHelp() + transport::rosSourceHelp() +
-              "  dds   raw samples of every sensor_id on imucal/raw (DDS)\n"
+              "  dds   raw samples of every sensor_id on imucal/raw and imucal/raw_batch (DDS)\n"
               "\nThe default source is the simulator's service scenario (tumble, stillness, a\n"
               "magnetic disturbance, a drifting hard iron, gyro bias and scale). sim and replay\n"
               "are paced by their time stamps at --speed (1 = real time, max = as fast as possible).\n"

@@ -5,6 +5,16 @@
 //             [--latency-seconds 5] [--domain 140] [--service "imucal run --source dds ..."]
 //             [--no-ddsperf] [--no-pipeline] [--batch] [--relay-listener] [--rounds 3] [--concurrent]
 //             [--phases paced,closed,throughput] [--taking waitset,listener]
+//             [--service-batch CMD] [--service-batches CMD] [--relay-too] [--relay-batch]
+//             [--throughput-rounds N]
+//
+// Several middle processes in one run (issue 21): every --service (read on imucal/corrected),
+// --service-batch (read on imucal/corrected_batch) and --service-batches (fed imucal/raw_batch,
+// read on imucal/corrected_batch) is one, in order, and --relay-too adds the relay (with
+// --relay-batch it writes imucal/corrected_batch) as the first; each runs on a domain of its own (the first
+// on --domain, the next on --domain + 2, ...; ddsperf on --domain + 1), which each command names
+// as {domain}. Every latency round runs each of them in turn, then ddsperf, and prints each one's
+// ratio to the first one's; the throughput phase runs each in turn, --throughput-rounds times.
 //
 // --no-pipeline: the relay only copies raw to corrected (the DDS path alone); --batch: write
 // batching (transport::setWriteBatching) with a flush per slice / per taken batch;
@@ -336,12 +346,54 @@ struct CorrectedIn {
   }
 };
 
+/// The raw samples to one middle process: imucal/raw, or imucal/raw_batch (the samples written
+/// between two flushes in batches of up to 256: a 1 ms slice of the throughput phase, one
+/// sample in the latency phases).
+struct RawOut {
+  std::optional<tp::RawWriter> one;
+  std::optional<tp::RawBatchWriter> batched;
+  tp::RawBatchMessage held;
+  RawOut(tp::Participant& p, bool batch) {
+    const tp::EndpointOptions o{.reliable = std::nullopt, .depth = batch ? 256 : 4096, .topic = {}};
+    if (batch) {
+      batched.emplace(p, o);
+      held.samples.reserve(tp::kRawBatchMax);
+    } else {
+      one.emplace(p, o);
+    }
+  }
+  void write(const tp::RawMessage& m) {
+    if (one) {
+      one->write(m);
+      return;
+    }
+    held.samples.push_back(m);
+    if (held.samples.size() == tp::kRawBatchMax) send();
+  }
+  void send() {
+    if (held.samples.empty()) return;
+    batched->write(held);
+    held.samples.clear();
+  }
+  void flush() {
+    if (one) {
+      one->flush();
+    } else {
+      send();
+      batched->flush();
+    }
+  }
+  bool waitForReaders(std::size_t n, std::chrono::nanoseconds t) const {
+    return one ? one->waitForReaders(n, t) : batched->waitForReaders(n, t);
+  }
+};
+
 /// Writes the latency sensors' samples and takes the corrected ones as `taking` says; the latency
 /// of every corrected sample received. Paced (rate > 0): sensors × rate samples/s for seconds, in
 /// slices of slice_ns. Closed loop (rate 0): one sample in flight, the next written by the thread
 /// that took the last one's corrected sample (the listener or the waitset thread), as ddsperf's
 /// ping as fast as it goes does; a sample not back within 20 ms (best effort: lost) is replaced.
-PhaseResult runPhase(tp::RawWriter& w, CorrectedIn& r, const Streams& streams,
+PhaseResult runPhase(RawOut& w, CorrectedIn& r, const Streams& streams,
                      std::size_t& cursor, int sensors, double rate, double seconds,
                      std::int64_t slice_ns, const std::string& prefix, Taking taking) {
   const bool closed = rate <= 0.0;
@@ -590,6 +642,7 @@ struct MiddleSpec {
   std::string label;
   std::vector<std::string> argv;  // {domain} replaced by its domain
   bool batch = false;             // it writes imucal/corrected_batch
+  bool raw_batch = false;         // it is fed imucal/raw_batch
 };
 
 struct Args {
@@ -619,7 +672,7 @@ struct Middle {
   std::uint32_t domain = 0;
   pid_t pid = -1;
   std::optional<tp::Participant> p;
-  std::optional<tp::RawWriter> w;
+  std::optional<RawOut> w;
   std::optional<CorrectedIn> r;
 };
 
@@ -639,7 +692,7 @@ int measure(const Args& a, const char* self) {
                       a.relay_batch ? "--relay-batch" : "--relay"},
                      a.relay_batch};
     if (a.relay_batch) relay.label += "-batch";
-    specs.push_back(relay);
+    specs.insert(specs.begin(), relay);  // first: every other one's latency is also given as a ratio to it
   }
   // Middle k on domain + 2k (ddsperf on domain + 1).
   std::vector<Middle> mids(specs.size());
@@ -656,7 +709,8 @@ int measure(const Args& a, const char* self) {
     }
     std::string cmd;
     for (const auto& w : m.spec.argv) cmd += (cmd.empty() ? "" : " ") + w;
-    std::printf("middle process %zu (%s, domain %u, reads %s): %s\n", k + 1, m.spec.label.c_str(), m.domain,
+    std::printf("middle process %zu (%s, domain %u, fed %s, read on %s): %s\n", k + 1, m.spec.label.c_str(), m.domain,
+                m.spec.raw_batch ? tp::kRawBatchTopic : tp::kRawTopic,
                 m.spec.batch ? tp::kCorrectedBatchTopic : tp::kCorrectedTopic, cmd.c_str());
     m.pid = spawnArgs(m.spec.argv, std::nullopt);
     if (m.pid <= 0) {
@@ -670,7 +724,7 @@ int measure(const Args& a, const char* self) {
   {
     for (Middle& m : mids) {
       m.p.emplace(m.domain);
-      m.w.emplace(*m.p, tp::EndpointOptions{.reliable = std::nullopt, .depth = 4096, .topic = {}});
+      m.w.emplace(*m.p, m.spec.raw_batch);
       m.r.emplace(*m.p, m.spec.batch);
     }
     tp::setWriteBatching(a.batch);  // after the participants: Cyclone applies it to existing domains
@@ -883,14 +937,16 @@ int main(int argc, char** argv) {
     else if (k == "--latency-sensors") a.latency_sensors = std::stoi(val());
     else if (k == "--latency-seconds") a.latency_seconds = std::stod(val());
     else if (k == "--domain") a.domain = static_cast<std::uint32_t>(std::stoul(val()));
-    else if (k == "--service" || k == "--service-batch") {
+    else if (k == "--service" || k == "--service-batch" || k == "--service-batches") {
       const std::vector<std::string> words = splitWords(val());
       if (words.empty()) {
         std::fprintf(stderr, "bench_dds: %s needs a command\n", k.c_str());
         return 2;
       }
-      const bool batch = k == "--service-batch";
-      a.services.push_back({"service" + std::to_string(a.services.size() + 1) + (batch ? "-batch" : ""), words, batch});
+      const bool batch = k == "--service-batch" || k == "--service-batches";
+      const bool raw_batch = k == "--service-batches";
+      a.services.push_back({"service" + std::to_string(a.services.size() + 1) + (raw_batch ? "-batches" : batch ? "-batch" : ""),
+                            words, batch, raw_batch});
     }
     else if (k == "--relay-too") a.relay_too = true;
     else if (k == "--relay-batch") a.relay_batch = true;
@@ -915,7 +971,7 @@ int main(int argc, char** argv) {
       }
     } else {
       std::fprintf(stderr, "usage: bench_dds [--sensors N] [--rate HZ] [--seconds S] [--latency-sensors N] "
-                           "[--latency-seconds S] [--domain D] [--service CMD]... [--service-batch CMD]... [--relay-too] [--relay-batch] "
+                           "[--latency-seconds S] [--domain D] [--service CMD]... [--service-batch CMD]... [--service-batches CMD]... [--relay-too] [--relay-batch] "
                            "[--throughput-rounds N] [--no-ddsperf] [--no-pipeline] [--batch] "
                            "[--relay-listener] [--rounds N] [--concurrent] [--phases paced,closed,throughput] "
                            "[--taking waitset,listener]\n");

@@ -203,6 +203,54 @@ TEST(DdsSink, BothPublishesEverySampleOnBothTopicsAndNoneOnNeither) {
   EXPECT_EQ(tp::parseCorrectedOutput("Batch"), std::nullopt);
 }
 
+// Issue 21: runDdsLoop with imucal/raw_batch: every entry of every batch reaches the service
+// once, in order per sensor, next to samples of imucal/raw. Domain 206.
+TEST(DdsLoop, EveryEntryOfRawBatchesIsCorrectedOnceInOrder) {
+  tp::Participant p(206);
+  tp::RawReader reader(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
+  tp::RawBatchReader batches(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
+  tp::RawWriter writer(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
+  tp::RawBatchWriter batch_writer(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
+  RecordingSink sink;
+  svc::ServiceOptions so;
+  so.online.rate_hz = 100.0;
+  svc::Service service(so, sink);
+  svc::RunStop stop;
+  svc::RunLoopOptions o;
+  svc::RunLoopResult res;
+  std::thread loop([&] { res = tp::runDdsLoop(service, reader, o, stop, &batches); });
+
+  const std::vector<Sample> data = simulated(600);
+  std::size_t written = 0;
+  tp::RawBatchMessage b;
+  for (std::size_t k = 0; k < data.size(); ++k) {
+    for (const char* id : {"a", "b", "c"}) b.samples.push_back(tp::RawMessage{id, data[k]});
+    if (b.samples.size() + 3 > tp::kRawBatchMax || k % 50 == 49) {  // batches of 150 and 255 samples
+      batch_writer.write(b);
+      written += b.samples.size();
+      b.samples.clear();
+    }
+    if (k % 100 == 0) std::this_thread::sleep_for(2ms);  // some batches alone (the listener's path)
+    writer.write(tp::RawMessage{"single", data[k]});
+    ++written;
+  }
+  batch_writer.write(b);
+  written += b.samples.size();
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (sink.total() < written && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(10ms);
+  stop.stop();
+  loop.join();
+
+  EXPECT_TRUE(res.ok) << res.error;
+  EXPECT_EQ(res.samples, written);
+  const auto stamps = sink.stamps();
+  ASSERT_EQ(stamps.size(), 4U);
+  for (const auto& [id, v] : stamps) {
+    ASSERT_EQ(v.size(), data.size()) << id;
+    for (std::size_t k = 0; k < data.size(); ++k) ASSERT_EQ(v[k], data[k].t_ns) << id << " sample " << k;
+  }
+}
+
 TEST(DdsLoop, EverySampleOfASlowStreamAndOfABurstIsCorrectedOnceInOrder) {
   tp::Participant p(135);
   tp::RawReader reader(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});  // KEEP_ALL: nothing dropped

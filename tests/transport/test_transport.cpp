@@ -333,6 +333,50 @@ TEST(TransportRoundTrip, CorrectedBatchEveryFieldBitExact) {
   EXPECT_EQ(r.takeWait(more, 200ms), 0U);
 }
 
+// Issue 21: imucal/raw_batch carries up to 256 raw samples of any sensors bit for bit, in order;
+// over the bound is refused. Domain 202.
+TEST(TransportRoundTrip, RawBatchEveryFieldBitExact) {
+  Participant p(202);
+  RawBatchReader r(p);
+  RawBatchWriter w(p);
+  std::mt19937_64 rng(22);
+  RawBatchMessage sent;
+  sent.group = "gateway-3";
+  for (std::size_t i = 0; i < kRawBatchMax; ++i) {
+    RawMessage m;
+    m.sensor_id = i % 5 == 0 ? std::string(63, 'r') : "imu-" + std::to_string(i % 33);
+    m.sample.t_ns = 1'700'000'000'000'000'000LL + static_cast<std::int64_t>(i);
+    m.sample.accel_g = randVec(rng);
+    m.sample.gyro_dps = randVec(rng);
+    m.sample.mag_uT = randVec(rng);
+    m.sample.mag_uT(static_cast<int>(i % 3)) = i % 2 == 0 ? -0.0 : std::bit_cast<double>(std::uint64_t{0x7ff4'0000'0000'0001ULL});
+    m.sample.temp_c = std::ldexp(1.0, -1070 + static_cast<int>(i % 5));  // subnormal
+    m.sample.present = static_cast<std::uint8_t>(i % 32);
+    sent.samples.push_back(m);
+  }
+  w.write(sent);
+  const auto got = takeN(r, 1);
+  ASSERT_EQ(got.size(), 1U);
+  EXPECT_EQ(got[0].group, sent.group);
+  ASSERT_EQ(got[0].samples.size(), sent.samples.size());
+  for (std::size_t i = 0; i < sent.samples.size(); ++i) {
+    const RawMessage& a = sent.samples[i];
+    const RawMessage& b = got[0].samples[i];
+    EXPECT_EQ(b.sensor_id, a.sensor_id) << i;
+    EXPECT_EQ(b.sample.t_ns, a.sample.t_ns) << i;
+    EXPECT_EQ(b.sample.present, a.sample.present) << i;
+    const double x[10] = {a.sample.accel_g.x(), a.sample.accel_g.y(), a.sample.accel_g.z(), a.sample.gyro_dps.x(),
+                          a.sample.gyro_dps.y(), a.sample.gyro_dps.z(), a.sample.mag_uT.x(), a.sample.mag_uT.y(),
+                          a.sample.mag_uT.z(), a.sample.temp_c};
+    const double y[10] = {b.sample.accel_g.x(), b.sample.accel_g.y(), b.sample.accel_g.z(), b.sample.gyro_dps.x(),
+                          b.sample.gyro_dps.y(), b.sample.gyro_dps.z(), b.sample.mag_uT.x(), b.sample.mag_uT.y(),
+                          b.sample.mag_uT.z(), b.sample.temp_c};
+    EXPECT_EQ(std::memcmp(x, y, sizeof x), 0) << "sample " << i;
+  }
+  sent.samples.push_back(sent.samples.front());
+  EXPECT_THROW(w.write(sent), Error);
+}
+
 TEST(TransportQos, LateJoinerGetsTheLatestParamsOfEveryKey) {
   Participant p(kDomainBase + 7);
   ParamsWriter w(p);

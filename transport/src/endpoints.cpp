@@ -3,6 +3,7 @@
 #include <imucal/transport/endpoints.hpp>
 
 #include <algorithm>
+#include <cstddef>
 #include <cstring>
 
 #include "endpoint_impl.hpp"
@@ -315,6 +316,55 @@ struct Traits<CorrectedBatchMessage> {
   }
 };
 
+/// imucal/raw_batch: as the corrected batch. RawEntry has Raw's members in Raw's order (the IDL
+/// says so), so the two C structs have one layout and an entry is a Raw, copied whole.
+template <>
+struct Traits<RawBatchMessage> {
+  using Idl = imucal_msg_RawBatch;
+  static const dds_topic_descriptor_t* descriptor() { return &imucal_msg_RawBatch_desc; }
+  static constexpr const char* topic = kRawBatchTopic;
+  static constexpr QosDefaults qos = Traits<RawMessage>::qos;
+  static_assert(kRawBatchMax == imucal_msg_RAW_BATCH_MAX);
+  static_assert(sizeof(imucal_msg_RawEntry) == sizeof(imucal_msg_Raw) &&
+                offsetof(imucal_msg_RawEntry, present) == offsetof(imucal_msg_Raw, present) &&
+                offsetof(imucal_msg_RawEntry, temperature) == offsetof(imucal_msg_Raw, temperature) &&
+                offsetof(imucal_msg_RawEntry, stamp_ns) == offsetof(imucal_msg_Raw, stamp_ns));
+  static void toIdl(const RawBatchMessage& m, Idl& d) {
+    if (m.samples.size() > kRawBatchMax) {
+      throw Error("a raw batch of " + std::to_string(m.samples.size()) + " samples (at most " +
+                      std::to_string(kRawBatchMax) + ")",
+                  0);
+    }
+    putId(m.group, d.group);
+    if (d.samples._buffer == nullptr) {
+      d.samples._buffer = static_cast<imucal_msg_RawEntry*>(dds_alloc(kRawBatchMax * sizeof(imucal_msg_RawEntry)));
+      if (d.samples._buffer == nullptr) throw Error("a raw batch: out of memory", 0);
+      d.samples._maximum = static_cast<uint32_t>(kRawBatchMax);
+      d.samples._release = false;  // freed by release(), not by Cyclone
+    }
+    for (std::size_t i = 0; i < m.samples.size(); ++i) {
+      imucal_msg_Raw r;
+      Traits<RawMessage>::toIdl(m.samples[i], r);
+      std::memcpy(&d.samples._buffer[i], &r, sizeof r);
+    }
+    d.samples._length = static_cast<uint32_t>(m.samples.size());
+  }
+  static void fromIdl(const Idl& d, RawBatchMessage& m) {
+    getString(d.group, m.group);
+    m.samples.resize(d.samples._length);
+    for (std::size_t i = 0; i < m.samples.size(); ++i) {
+      imucal_msg_Raw r;
+      std::memcpy(&r, &d.samples._buffer[i], sizeof r);
+      Traits<RawMessage>::fromIdl(r, m.samples[i]);
+    }
+  }
+  static void release(Idl& d) {
+    dds_free(d.samples._buffer);
+    d.samples._buffer = nullptr;
+    d.samples._maximum = d.samples._length = 0;
+  }
+};
+
 }  // namespace detail
 
 template class Writer<RawMessage>;
@@ -322,10 +372,12 @@ template class Writer<ParamsMessage>;
 template class Writer<StatusMessage>;
 template class Writer<CorrectedMessage>;
 template class Writer<CorrectedBatchMessage>;
+template class Writer<RawBatchMessage>;
 template class Reader<RawMessage>;
 template class Reader<ParamsMessage>;
 template class Reader<StatusMessage>;
 template class Reader<CorrectedMessage>;
 template class Reader<CorrectedBatchMessage>;
+template class Reader<RawBatchMessage>;
 
 }  // namespace imucal::transport

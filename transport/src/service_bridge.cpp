@@ -128,7 +128,7 @@ void DdsSink::sendHeld() {
 }
 
 service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, const service::RunLoopOptions& o,
-                                  service::RunStop& stop, std::chrono::nanoseconds tick) {
+                                  service::RunStop& stop, RawBatchReader* batches, std::chrono::nanoseconds tick) {
   using Clock = std::chrono::steady_clock;
   // Who processes a raw sample (docs/service.md): Cyclone calls the reader's listener on its
   // receive thread once per sample it delivers. A sample that finds the receive thread rested
@@ -151,6 +151,8 @@ service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, cons
   std::atomic<Clock::rep> last_return{0};  // when the listener last returned
   std::vector<RawMessage> batch;
   batch.reserve(256);
+  std::vector<RawBatchMessage> taken_batches;  // imucal/raw_batch
+  taken_batches.reserve(8);
   std::optional<std::string> failure;
   // Takes everything available, runs it through the service, flushes; called with m held.
   auto drain = [&] {
@@ -176,11 +178,34 @@ service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, cons
       }
       any = true;
     }
+    while (batches != nullptr && !failure) {  // imucal/raw_batch: a few batches at a time
+      pending.store(false, std::memory_order_relaxed);
+      taken_batches.clear();
+      try {
+        if (batches->take(taken_batches, 8) == 0) break;
+      } catch (const std::exception& e) {
+        failure = std::string("imucal/raw_batch: ") + e.what();
+        break;
+      }
+      try {
+        for (const RawBatchMessage& b : taken_batches) {
+          const bool lone = taken_batches.size() == 1 && b.samples.size() == 1;
+          for (const RawMessage& s : b.samples) {
+            svc.update(s.sensor_id, s.sample, 0, lone);
+            ++res.samples;
+          }
+        }
+      } catch (const std::exception& e) {
+        failure = std::string("service: ") + e.what();
+        break;
+      }
+      any = true;
+    }
     if (any) svc.flush();
     return any;
   };
   auto nowTicks = [] { return Clock::now().time_since_epoch().count(); };
-  reader.onDataAvailable([&] {
+  const auto on_data = [&] {
     pending.store(true, std::memory_order_release);
     bool drained = false;
     if (Clock::duration(nowTicks() - last_return.load(std::memory_order_relaxed)) >= kMinIdle) {
@@ -192,7 +217,9 @@ service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, cons
     }
     if (!drained) cv.notify_one();  // cheap while this thread is busy draining (no waiter)
     last_return.store(nowTicks(), std::memory_order_relaxed);
-  });
+  };
+  reader.onDataAvailable(on_data);
+  if (batches != nullptr) batches->onDataAvailable(on_data);
   {
     std::unique_lock<std::mutex> lock(m);
     while (!stop.stopped() && !failure) {
@@ -205,6 +232,7 @@ service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, cons
     }
   }
   reader.onDataAvailable(nullptr);  // returns once a call in progress has ended
+  if (batches != nullptr) batches->onDataAvailable(nullptr);
   if (failure) {
     res.ok = false;
     res.error = *failure;

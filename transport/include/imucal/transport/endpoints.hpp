@@ -7,6 +7,7 @@
 ///   imucal/status      RELIABLE                 TRANSIENT_LOCAL  KEEP_LAST 1
 ///   imucal/corrected   BEST_EFFORT (option)     VOLATILE         KEEP_LAST 8 (reader 64)
 ///   imucal/corrected_batch  the QoS of imucal/corrected (the same QosDefaults)
+///   imucal/raw_batch   the QoS of imucal/raw
 ///
 /// TRANSIENT_LOCAL writers also set the durability service to KEEP_LAST 1 with unlimited
 /// instances, so a late-joining reader receives the latest sample of every key.
@@ -112,6 +113,8 @@ using StatusReader = Reader<StatusMessage>;
 using CorrectedWriter = Writer<CorrectedMessage>;
 using CorrectedReader = Reader<CorrectedMessage>;
 using CorrectedBatchWriter = Writer<CorrectedBatchMessage>;
+using RawBatchWriter = Writer<RawBatchMessage>;
+using RawBatchReader = Reader<RawBatchMessage>;
 using CorrectedBatchReader = Reader<CorrectedBatchMessage>;
 
 extern template class Writer<RawMessage>;
@@ -119,10 +122,12 @@ extern template class Writer<ParamsMessage>;
 extern template class Writer<StatusMessage>;
 extern template class Writer<CorrectedMessage>;
 extern template class Writer<CorrectedBatchMessage>;
+extern template class Writer<RawBatchMessage>;
 extern template class Reader<RawMessage>;
 extern template class Reader<ParamsMessage>;
 extern template class Reader<StatusMessage>;
 extern template class Reader<CorrectedMessage>;
 extern template class Reader<CorrectedBatchMessage>;
+extern template class Reader<RawBatchMessage>;
 
 }  // namespace imucal::transport

@@ -33,7 +33,10 @@ inline constexpr const char* kCorrectedTopic = "imucal/corrected";
 inline constexpr const char* kCorrectedBatchTopic = "imucal/corrected_batch";
 /// At most this many samples in one imucal/corrected_batch message (the IDL's CORRECTED_BATCH_MAX).
 inline constexpr std::size_t kCorrectedBatchMax = 256;
-/// The group of a CorrectedBatchMessage unless told otherwise.
+inline constexpr const char* kRawBatchTopic = "imucal/raw_batch";
+/// At most this many samples in one imucal/raw_batch message (the IDL's RAW_BATCH_MAX).
+inline constexpr std::size_t kRawBatchMax = 256;
+/// The group of a CorrectedBatchMessage or RawBatchMessage unless told otherwise.
 inline constexpr const char* kDefaultBatchGroup = "all";
 
 /// imucal/raw: one sample of one sensor (Sample::present says which channels are real).
@@ -83,6 +86,14 @@ struct CorrectedMessage {
   std::string sensor_id;
   CorrectedSample sample;  ///< t_ns is the raw sample's stamp [ns]
   friend bool operator==(const CorrectedMessage&, const CorrectedMessage&) = default;
+};
+
+/// imucal/raw_batch (since issue 21): raw samples of several sensors in one message, in order;
+/// group (1..63 bytes, the key) names the source. A writer refuses more than kRawBatchMax samples.
+struct RawBatchMessage {
+  std::string group = kDefaultBatchGroup;
+  std::vector<RawMessage> samples;
+  friend bool operator==(const RawBatchMessage&, const RawBatchMessage&) = default;
 };
 
 /// imucal/corrected_batch (since issue 21): the corrected samples of several sensors in one

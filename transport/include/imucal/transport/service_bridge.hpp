@@ -86,10 +86,13 @@ class DdsSink final : public service::ServiceSink {
 /// receive thread rested (10 µs since the reader's data-available listener last returned) is
 /// processed there; a stream is taken in batches on this thread, which the listener wakes. One
 /// mutex serialises the two.
-/// tick: the longest the service thread sleeps without data before it flushes the sink again
-/// (which sends a held corrected batch that is due: DdsSinkOptions::batch_hold).
+/// batches: also imucal/raw_batch (every entry as if it had come alone on imucal/raw, taken with
+/// the raw samples on the same paths). tick: the longest the service thread sleeps without data
+/// before it flushes the sink again (which sends a held corrected batch that is due:
+/// DdsSinkOptions::batch_hold).
 [[nodiscard]] service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader,
                                                 const service::RunLoopOptions& options, service::RunStop& stop,
+                                                RawBatchReader* batches = nullptr,
                                                 std::chrono::nanoseconds tick = std::chrono::milliseconds(5));
 
 }  // namespace imucal::transport
