@@ -62,3 +62,8 @@ imucal_add_test(transport_security_tests
 target_compile_definitions(transport_security_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests"
   IMUCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(transport_security_tests imucal secure_endpoint_helper)
+# The per-sample path of run --source dds allocates nothing in steady state (issue 21): its own
+# binary, since tests/support/allocation_counter.hpp replaces the global operator new.
+imucal_add_test(transport_hot_path_tests
+  SOURCES test_hot_path_allocations.cpp
+  LIBS imucal::transport imucal::service imucal::simulation)
