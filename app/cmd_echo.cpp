@@ -1,5 +1,6 @@
 // imucal echo params|status|corrected|raw: a DDS subscriber that prints what it receives, one line
 // per message (JSON lines with --json), for users and tests.
+#include <imucal/transport/standby.hpp>
 #include <imucal/transport/transport.hpp>
 
 #include <chrono>
@@ -8,6 +9,7 @@
 #include <memory>
 #include <optional>
 #include <sstream>
+#include <type_traits>
 
 #include "commands.hpp"
 #include "dds_cli.hpp"
@@ -133,6 +135,7 @@ std::string line(const tp::StatusMessage& m, bool json) {
                 {"estimate", calibrationJson(m.estimate, m.kind)},
                 {"accepted_version", m.accepted_version},
                 {"writer", m.writer},
+                {"shard", m.shard},
                 {"restarts", m.restarts},
                 {"restart", m.restarts == 0 ? Json(nullptr)
                                             : Json{{"stamp_ns", m.restart_stamp_ns},
@@ -142,6 +145,7 @@ std::string line(const tp::StatusMessage& m, bool json) {
   return "status " + terminalSafe(m.sensor_id) + " " + name(m.kind) + " " + name(m.state) +
          (m.kind == Sensor::gyro ? " samples=" + num(m.quality.samples) : qualityText(m.quality, m.kind)) +
          " accepted=v" + std::to_string(m.accepted_version) + " (" + terminalSafe(m.reason) + ")" +
+         (m.shard.empty() ? std::string() : " shard=" + terminalSafe(m.shard)) +
          (m.restarts == 0 ? std::string()
                           : " restarts=" + std::to_string(m.restarts) + " last=" + terminalSafe(m.restart_cause) +
                                 "@" + std::to_string(m.restart_stamp_ns) + "ns (" + terminalSafe(m.restart_reason) + ")");
@@ -176,6 +180,19 @@ std::string line(const tp::CorrectedMessage& m, bool json) {
   return t;
 }
 
+/// A params or status message whose version of its key goes back (a writer that lost the
+/// ownership, docs/standby.md) is dropped and counted; 0 in a status (none accepted) passes.
+template <class Msg>
+bool versionOk(tp::VersionGuard& guard, const Msg& m) {
+  if constexpr (std::is_same_v<Msg, tp::ParamsMessage>) {
+    return guard.accept(m.sensor_id, m.kind, m.version);
+  } else if constexpr (std::is_same_v<Msg, tp::StatusMessage>) {
+    return m.accepted_version == 0 || guard.accept(m.sensor_id, m.kind, m.accepted_version);
+  } else {
+    return true;
+  }
+}
+
 template <class Msg>
 int echo(const EchoArgs& a, const char* topic) {
   std::atomic<bool>& stop = installStopSignals();
@@ -186,6 +203,13 @@ int echo(const EchoArgs& a, const char* topic) {
     if (a.reliable) opt.reliable = true;
     tp::Reader<Msg> reader(participant, opt);
     std::uint64_t printed = 0;
+    tp::VersionGuard guard;
+    struct SayDropped {
+      const tp::VersionGuard& g;
+      ~SayDropped() {
+        if (g.dropped() != 0) std::cerr << "imucal echo: " << g.dropped() << " message(s) whose version went back dropped\n";
+      }
+    } say_dropped{guard};
     const auto start = std::chrono::steady_clock::now();
     const auto deadline =
         start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
@@ -202,6 +226,7 @@ int echo(const EchoArgs& a, const char* topic) {
       reader.takeWait(batch, slice);
       for (const Msg& m : batch) {
         if (!a.sensor_id.empty() && m.sensor_id != a.sensor_id) continue;
+        if (!versionOk(guard, m)) continue;
         std::cout << line(m, a.json) << '\n';
         if (++printed == a.count) break;
       }

@@ -5,6 +5,9 @@
 // accepted calibration versioned and applied to every sample, the results to a sink (DDS when
 // built with the transport), the state saved to --state and resumed from it.
 #include <atomic>
+#include <chrono>
+#include <climits>
+#include <cstdint>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -21,8 +24,10 @@
 #include <imucal/transport/ros_bridge.hpp>
 #include <imucal/transport/ros_source.hpp>
 #include <imucal/transport/service_bridge.hpp>
+#include <imucal/transport/standby.hpp>
 #include <imucal/service/run_loop.hpp>
 #include <imucal/service/service.hpp>
+#include <imucal/service/shard.hpp>
 #include <imucal/service/sources.hpp>
 #include <imucal/service/state_file.hpp>
 
@@ -56,6 +61,10 @@ struct RunArgs {
   bool ros = false;             ///< also publish the ROS 2 topics (transport/ros_bridge.hpp)
   std::optional<std::string> ros_namespace;  ///< --ros-namespace (default /imucal/{sensor_id})
   std::optional<std::string> frame_id;       ///< --frame-id (default {sensor_id})
+  std::int32_t strength = 0;  ///< --strength: OWNERSHIP_STRENGTH of the writers (docs/standby.md)
+  double lease_s = 1.0;       ///< --lease: their liveliness lease [s]
+  std::string shard;          ///< --shard i/n (service/shard.hpp)
+  std::string sensors;        ///< --sensors GLOB[,GLOB...]
 };
 
 /// Parses --full-scale "accel=16,gyro=2000,mag=4900" (any of the three, in any order) into fs;
@@ -205,6 +214,14 @@ int runRun(const RunArgs& a) {
     so.idle_calibrated_s = a.sensor_idle_s;
   }
   so.on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
+  service::ShardFilter shard;  // --shard / --sensors: the sensors this process runs
+  if (!a.shard.empty() || !a.sensors.empty()) {
+    if (!a.shard.empty() && !a.sensors.empty()) return fail("--shard and --sensors exclude each other", kExitUsage);
+    auto parsed = a.shard.empty() ? service::ShardFilter::parseGlobs(a.sensors) : service::ShardFilter::parseShard(a.shard);
+    if (!parsed) return fail(parsed.error(), kExitUsage);
+    shard = std::move(parsed).value();
+    so.owns = [&shard](std::string_view id) { return shard.owns(id); };
+  }
 
   if (auto why = so.validate()) return fail(*why, kExitUsage);
 
@@ -289,14 +306,20 @@ int runRun(const RunArgs& a) {
   std::optional<transport::DdsSink> dds_sink;
   std::optional<transport::RosSink> ros_sink;  // forwards to dds_sink
   std::optional<transport::RawReader> raw_reader;
+  std::optional<transport::ParamsWatch> params_watch;  // the versions of a standby (docs/standby.md)
   try {
     participant.emplace(static_cast<std::uint32_t>(a.domain));
     // Batched writes: the loops flush after every batch of samples (every sample when paced), so
     // a burst of corrected samples leaves in few datagrams (docs/dds.md).
     transport::setWriteBatching(true);
-    dds_sink.emplace(*participant, a.reliable_corrected);
+    dds_sink.emplace(*participant, a.reliable_corrected,
+                     transport::WriterOwnership{a.strength, std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                                std::chrono::duration<double>(a.lease_s))});
+    dds_sink->setShard(shard.describe());
     if (a.ros) ros_sink.emplace(*participant, *dds_sink, ros_out);
     if (dds_source) raw_reader.emplace(*participant);
+    params_watch.emplace(*participant, *dds_sink, a.strength);
+    params_watch->on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
   } catch (const std::exception& e) {
     return fail(std::string("DDS (domain ") + std::to_string(a.domain) + "): " + e.what());
   }
@@ -315,6 +338,7 @@ int runRun(const RunArgs& a) {
          << ", mag v" << m.version[2] << ")";
     }
     std::cerr << "imucal run: " << os.str() << '\n';
+    params_watch->poll(svc, std::chrono::nanoseconds::zero());  // what another service published already
     svc.publishAccepted();
     svc.flush();
   }
@@ -337,6 +361,7 @@ int runRun(const RunArgs& a) {
   lo.save_interval_s = a.save_interval_s;
   lo.checkpoint_s = a.checkpoint_s;
   lo.on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
+  lo.on_poll = [&params_watch](service::Service& running) { params_watch->poll(running); };
   LiveLine live;
   if (::isatty(STDERR_FILENO) == 1) {
     lo.on_tick = [&live](const service::Service& running, bool final) {
@@ -358,6 +383,13 @@ int runRun(const RunArgs& a) {
     if (d.bad_id != 0) std::cerr << "; " << d.bad_id << " with a bad sensor id dropped";
     if (d.over_cap != 0) std::cerr << "; " << d.over_cap << " of new ids beyond --max-sensors " << so.max_sensors << " refused";
     if (d.expired != 0) std::cerr << "; " << counted(d.expired, "idle sensor") << " forgotten";
+  }
+  if (svc.drops().other_shard != 0) std::cerr << "; " << svc.drops().other_shard << " of other shards' sensors ignored";
+  if (params_watch->takeOvers() != 0) {
+    std::cerr << "; took over from a stronger service " << counted(params_watch->takeOvers(), "time")
+              << " (calibrations published again above its versions)";
+  } else if (params_watch->quiet()) {
+    std::cerr << "; standby: a stronger service publishes params and status";
   }
   if (dds_sink->errors() != 0) std::cerr << "; " << dds_sink->errors() << " DDS write errors (first: " << dds_sink->firstError() << ")";
   if (ros_sink) {
@@ -451,6 +483,23 @@ Command addRunCommand(CLI::App& root) {
                   "Forget a sensor that sent nothing for this long [s of host time], calibrated or not (0: never; "
                   "default: 300 s for a sensor without an accepted calibration, never for one with)")
       ->check(finiteRange(0.0, 1e9));
+  cmd->add_option("--strength", a->strength,
+                  "OWNERSHIP_STRENGTH of the imucal/params, status and corrected writers (EXCLUSIVE): subscribers "
+                  "take each sensor from the strongest live service; a hot standby runs with a lower one "
+                  "(docs/standby.md) (default 0)")
+      ->check(CLI::Range(0, INT32_MAX));
+  cmd->add_option("--lease", a->lease_s,
+                  "Liveliness lease of those writers [s]: subscribers move to the next strongest service within "
+                  "this time after this one dies (default 1)")
+      ->check(finiteRange(0.01, 3600.0));
+  cmd->add_option("--shard", a->shard,
+                  "Run only shard i of n (i/n, 0 <= i < n): the sensors whose FNV-1a 64 hash of the sensor_id's bytes "
+                  "mod n is i (docs/standby.md); samples of the others are ignored and counted")
+      ->type_name("I/N");
+  cmd->add_option("--sensors", a->sensors,
+                  "Run only the sensors whose id matches one of these fnmatch patterns (GLOB[,GLOB...], e.g. 'left-*,imu?'); "
+                  "samples of the others are ignored and counted")
+      ->type_name("GLOB");
   cmd->add_flag("--reliable-corrected", a->reliable_corrected, "Publish imucal/corrected RELIABLE (default BEST_EFFORT)");
   cmd->add_flag("--ros", a->ros,
                 "Also publish ROS 2 topics per sensor in NS (--ros-namespace): NS/imu/data_raw (sensor_msgs/Imu: "

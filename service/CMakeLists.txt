@@ -11,6 +11,7 @@ add_library(imucal_service
   src/run_loop.cpp
   src/sources.cpp
   src/imu_mag_pairer.cpp
+  src/shard.cpp
 )
 add_library(imucal::service ALIAS imucal_service)
 target_include_directories(imucal_service PUBLIC

@@ -19,6 +19,7 @@ add_library(imucal_transport
   src/ros_bridge.cpp
   src/ros_source.cpp
   src/service_bridge.cpp
+  src/standby.cpp
 )
 add_library(imucal::transport ALIAS imucal_transport)
 target_include_directories(imucal_transport

@@ -70,6 +70,7 @@ int main(int argc, char** argv) {
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
   dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
   dds_qset_history(qos, DDS_HISTORY_KEEP_ALL, DDS_LENGTH_UNLIMITED);
+  dds_qset_ownership(qos, DDS_OWNERSHIP_EXCLUSIVE);  // imucal/params is EXCLUSIVE (docs/dds.md): a SHARED endpoint does not match
   const dds_entity_t reader = dds_create_reader(participant, topic, qos, nullptr);
   dds_delete_qos(qos);
   if (reader < 0) return fail("creating the reader", reader);

@@ -94,6 +94,7 @@ bool LoopKeeper::save() {
 
 bool LoopKeeper::poll() {
   const auto now = Clock::now();
+  if (o_.on_poll) o_.on_poll(service_);
   if (!o_.state_path.empty()) {
     if (!finishSave(false)) return false;
     const bool failing = failed_in_a_row_ > 0;  // then saves wait for retry_at_, and one is due then

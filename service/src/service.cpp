@@ -178,6 +178,10 @@ Service::Imu* Service::sensorFor(std::string_view id, std::uint8_t channels) {
     }
     return nullptr;
   }
+  if (options_.owns && !options_.owns(id)) {  // another shard's: no state, not counted as refused
+    ++drops_.other_shard;
+    return nullptr;
+  }
   if (order_.size() >= options_.max_sensors) {
     // Room from idle sensors, at most once a second of the service's clock (a sweep is O(sensors)).
     const std::int64_t t = now();
@@ -198,6 +202,13 @@ Service::Imu* Service::sensorFor(std::string_view id, std::uint8_t channels) {
   }
   const std::uint8_t ch = static_cast<std::uint8_t>(channels | bit(Channel::time));
   auto s = std::make_unique<Imu>(std::string(id), ch, options_.online);
+  if (!adopted_.empty()) {  // what the owner published before this sensor's first sample here
+    if (auto ad = adopted_.find(s->id); ad != adopted_.end()) {
+      s->acc = ad->second;
+      if (s->acc[index(Sensor::mag)].valid) s->mag_scale = magScale(s->acc[index(Sensor::mag)].est.cal, options_.mag_field_uT);
+      adopted_.erase(ad);
+    }
+  }
   Imu* p = s.get();
   sensors_.emplace(p->id, std::move(s));
   order_.push_back(p);
@@ -298,6 +309,7 @@ void Service::update(std::string_view sensor_id, const Sample& raw, std::uint8_t
 }
 
 void Service::decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns) {
+  if (following_) return;  // the owner decides (adopt())
   const OnlineEllipsoid* e = ellipsoidOf(s.pipe.run(), k);
   Accepted& a = s.acc[index(k)];
   bool changed = false;
@@ -315,7 +327,7 @@ void Service::decideEllipsoid(Imu& s, Sensor k, std::int64_t t_ns) {
     changed = true;
   }
   if (!changed) return;
-  ++a.version;
+  nextVersion(s, k, a);
   ++changes_;
   if (k == Sensor::mag) s.mag_scale = magScale(a.est.cal, options_.mag_field_uT);
   sink_.onParams(ParamsUpdate{s.id, k, &a, k == Sensor::mag ? s.mag_scale : 1.0});
@@ -338,6 +350,7 @@ void Service::noticeRestart(const Imu& s, Sensor k) {
 }
 
 void Service::decideGyro(Imu& s, std::int64_t t_ns) {
+  if (following_) return;
   const GyroFilter& g = *s.pipe.run().gyro;
   Accepted& a = s.acc[index(Sensor::gyro)];
   const GyroEstimate e = g.estimate();
@@ -357,7 +370,7 @@ void Service::decideGyro(Imu& s, std::int64_t t_ns) {
     changed = true;
   }
   if (!changed) return;
-  ++a.version;
+  nextVersion(s, Sensor::gyro, a);
   ++changes_;
   sink_.onParams(ParamsUpdate{s.id, Sensor::gyro, &a, 1.0});
 }
@@ -468,8 +481,13 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
   }
   std::vector<std::unique_ptr<Imu>> made;
   const std::int64_t t_now = now();
+  std::size_t other_shard = 0;
   for (const SensorState& ss : state.sensors) {
     if (auto why = checkSensorId(ss.id)) return *why;
+    if (options_.owns && !options_.owns(ss.id)) {  // another shard runs it now
+      ++other_shard;
+      continue;
+    }
     auto s = std::make_unique<Imu>(ss.id, ss.channels, options_.online);
     s->last_seen_ns = t_now;  // idle from the start of this run
     const std::string where = "sensor " + ss.id + ": ";
@@ -517,12 +535,79 @@ std::optional<std::string> Service::restore(const ServiceState& state) {
     sensors_.emplace(p->id, std::move(s));
     order_.push_back(p);
   }
+  if (other_shard != 0) {
+    notice(std::to_string(other_shard) + " sensor(s) of the state are not in this shard: left out (and out of the next save)");
+  }
   return std::nullopt;
+}
+
+void Service::nextVersion(const Imu& s, Sensor k, Accepted& a) const {
+  a.version = std::max(a.version, seenVersion(s.id, k)) + 1;
+}
+
+void Service::seenVersion(std::string_view sensor_id, Sensor k, std::uint64_t version) {
+  if (version == 0 || version >= kMaxSeenVersion || checkSensorId(sensor_id)) return;
+  if (options_.owns && !options_.owns(sensor_id)) return;
+  auto it = seen_.find(std::string(sensor_id));
+  if (it == seen_.end()) {
+    if (seen_.size() >= 4 * options_.max_sensors) return;
+    it = seen_.emplace(std::string(sensor_id), std::array<std::uint64_t, 3>{}).first;
+  }
+  std::uint64_t& v = it->second[index(k)];
+  v = std::max(v, version);
+}
+
+void Service::adopt(std::string_view sensor_id, Sensor k, const CalibrationEstimate& est, std::uint64_t version) {
+  if (version == 0 || version >= kMaxSeenVersion || checkSensorId(sensor_id)) return;
+  if (options_.owns && !options_.owns(sensor_id)) return;
+  seenVersion(sensor_id, k, version);
+  Accepted* a = nullptr;
+  Imu* s = nullptr;
+  if (auto it = sensors_.find(std::string(sensor_id)); it != sensors_.end()) {
+    s = it->second.get();
+    a = &s->acc[index(k)];
+  } else if (auto p = adopted_.find(std::string(sensor_id)); p != adopted_.end()) {
+    a = &p->second[index(k)];
+  } else if (adopted_.size() < 4 * options_.max_sensors) {
+    a = &adopted_.emplace(std::string(sensor_id), std::array<Accepted, 3>{}).first->second[index(k)];
+  }
+  if (a == nullptr) return;
+  if (a->valid && a->version > version) return;  // this one is newer
+  a->valid = true;
+  a->current = true;
+  a->est = est;
+  a->version = version;
+  if (s != nullptr && k == Sensor::mag) s->mag_scale = magScale(a->est.cal, options_.mag_field_uT);
+  ++changes_;
+}
+
+std::uint64_t Service::seenVersion(std::string_view sensor_id, Sensor k) const {
+  if (seen_.empty()) return 0;
+  auto it = seen_.find(std::string(sensor_id));
+  return it == seen_.end() ? 0 : it->second[index(k)];
+}
+
+std::size_t Service::takeOver() {
+  following_ = false;
+  std::size_t n = 0;
+  for (Imu* s : order_) {
+    for (Sensor k : kSensors) {
+      Accepted& a = s->acc[index(k)];
+      if (!a.valid) continue;
+      nextVersion(*s, k, a);
+      ++changes_;
+      ++n;
+      sink_.onParams(ParamsUpdate{s->id, k, &a, k == Sensor::mag ? s->mag_scale : 1.0});
+    }
+    s->last_status_ns = kNever;  // a status report with the next sample
+  }
+  return n;
 }
 
 void Service::publishAccepted() {
   for (Imu* s : order_) {
     for (Sensor k : kSensors) {
+      if (Accepted& a = s->acc[index(k)]; a.valid && seenVersion(s->id, k) >= a.version) nextVersion(*s, k, a);
       if (s->acc[index(k)].valid) {
         sink_.onParams(ParamsUpdate{s->id, k, &s->acc[index(k)], k == Sensor::mag ? s->mag_scale : 1.0});
       }

@@ -8,3 +8,8 @@ imucal_add_test(service_tests
 imucal_add_test(service_pairer_tests
   SOURCES test_imu_mag_pairer.cpp
   LIBS imucal::service)
+
+# The hot standby's version rule and the shards (service/shard.hpp), without DDS.
+imucal_add_test(service_standby_tests
+  SOURCES test_service_standby.cpp
+  LIBS imucal::service imucal::simulation)

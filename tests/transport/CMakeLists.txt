@@ -47,3 +47,11 @@ imucal_add_test(transport_ros_tests
 imucal_add_test(transport_ros_source_tests
   SOURCES test_ros_source.cpp
   LIBS imucal::transport)
+
+# The hot standby and the shards across processes (issue 21, docs/standby.md): kill -9 of the
+# primary, two shards of 40 sensors. Domains 165..179.
+imucal_add_test(transport_standby_tests
+  SOURCES test_standby_dds.cpp
+  LIBS imucal::transport imucal::service)
+target_compile_definitions(transport_standby_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
+add_dependencies(transport_standby_tests imucal)

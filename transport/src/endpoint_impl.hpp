@@ -40,6 +40,9 @@ struct QosDefaults {
   int writer_depth = 1;
   int reader_depth = 1;
   bool xcdr1 = false;  ///< set the data representation to XCDR1 explicitly (the ROS 2 topics)
+  /// OWNERSHIP EXCLUSIVE (readers and writers), with the writer's strength and liveliness lease
+  /// from WriterOwnership (the hot standby: docs/standby.md).
+  bool exclusive = false;
 };
 
 /// Per message type: `using Idl` (the idlc struct), `descriptor()`, `topic` (the default name;
@@ -60,7 +63,8 @@ struct Qos {
   ~Qos() { dds_delete_qos(q); }
 };
 
-inline void applyQos(const QosDefaults& d, const EndpointOptions& o, bool writer, dds_qos_t* q) {
+inline void applyQos(const QosDefaults& d, const EndpointOptions& o, bool writer, dds_qos_t* q,
+                     const WriterOwnership& own = {}) {
   const bool reliable = o.reliable.value_or(d.reliable);
   if (reliable) {
     dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
@@ -84,6 +88,17 @@ inline void applyQos(const QosDefaults& d, const EndpointOptions& o, bool writer
     }
   } else {
     dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
+  }
+  if (d.exclusive) {
+    dds_qset_ownership(q, DDS_OWNERSHIP_EXCLUSIVE);
+    if (writer) {
+      dds_qset_ownership_strength(q, own.strength);
+      const std::chrono::nanoseconds lease = own.lease;
+      if (lease.count() <= 0) throw Error("liveliness lease " + std::to_string(lease.count()) + " ns is not positive", 0);
+      // AUTOMATIC: Cyclone keeps it alive by the process's own traffic and its participant's
+      // liveliness messages, and a reader's proxy of it expires after the lease without them.
+      dds_qset_liveliness(q, DDS_LIVELINESS_AUTOMATIC, static_cast<dds_duration_t>(lease.count()));
+    }
   }
   if (d.xcdr1) {
     const dds_data_representation_id_t xcdr1 = DDS_DATA_REPRESENTATION_XCDR1;
@@ -140,12 +155,12 @@ struct Writer<Msg>::Impl {
 };
 
 template <class Msg>
-Writer<Msg>::Writer(Participant& participant, const EndpointOptions& options)
+Writer<Msg>::Writer(Participant& participant, const EndpointOptions& options, const WriterOwnership& ownership)
     : impl_(std::make_unique<Impl>()) {
   impl_->topic = topicName<Msg>(options);
   topic_ = createTopic<Msg>(participant, impl_->topic);
   Qos qos;
-  applyQos(Traits<Msg>::qos, options, true, qos.q);
+  applyQos(Traits<Msg>::qos, options, true, qos.q, ownership);
   writer_ = Entity(check(dds_create_writer(participant.handle(), topic_.get(), qos.q, nullptr),
                          ("creating a writer of " + impl_->topic).c_str()));
 }

@@ -146,7 +146,7 @@ struct Traits<ParamsMessage> {
   using Idl = imucal_msg_Params;
   static const dds_topic_descriptor_t* descriptor() { return &imucal_msg_Params_desc; }
   static constexpr const char* topic = kParamsTopic;
-  static constexpr QosDefaults qos{true, true, 1, 1};
+  static constexpr QosDefaults qos{true, true, 1, 1, false, true};  // EXCLUSIVE
   static void toIdl(const ParamsMessage& m, Idl& d) {
     putId(m.sensor_id, d.sensor_id);
     d.kind = transport::toIdl(m.kind);
@@ -170,7 +170,7 @@ struct Traits<StatusMessage> {
   using Idl = imucal_msg_Status;
   static const dds_topic_descriptor_t* descriptor() { return &imucal_msg_Status_desc; }
   static constexpr const char* topic = kStatusTopic;
-  static constexpr QosDefaults qos{true, true, 1, 1};
+  static constexpr QosDefaults qos{true, true, 1, 1, false, true};  // EXCLUSIVE
   static void toIdl(const StatusMessage& m, Idl& d) {
     putId(m.sensor_id, d.sensor_id);
     d.kind = transport::toIdl(m.kind);
@@ -189,6 +189,7 @@ struct Traits<StatusMessage> {
     d.restart_stamp_ns = m.restart_stamp_ns;
     putString(m.restart_cause, d.restart_cause);
     putString(m.restart_reason, d.restart_reason);
+    putString(m.shard, d.shard);
   }
   static void fromIdl(const Idl& d, StatusMessage& m) {
     getString(d.sensor_id, m.sensor_id);
@@ -204,6 +205,7 @@ struct Traits<StatusMessage> {
     m.restart_stamp_ns = d.restart_stamp_ns;
     getString(d.restart_cause, m.restart_cause);
     getString(d.restart_reason, m.restart_reason);
+    getString(d.shard, m.shard);
   }
 };
 
@@ -212,7 +214,7 @@ struct Traits<CorrectedMessage> {
   using Idl = imucal_msg_Corrected;
   static const dds_topic_descriptor_t* descriptor() { return &imucal_msg_Corrected_desc; }
   static constexpr const char* topic = kCorrectedTopic;
-  static constexpr QosDefaults qos{false, false, 8, 64};
+  static constexpr QosDefaults qos{false, false, 8, 64, false, true};  // EXCLUSIVE
   static void toIdl(const CorrectedMessage& m, Idl& d) {
     const CorrectedSample& c = m.sample;
     putId(m.sensor_id, d.sensor_id);

@@ -14,15 +14,17 @@
 
 namespace imucal::transport {
 
-DdsSink::DdsSink(Participant& participant, bool reliable_corrected)
-    : params_(participant),
-      status_(participant),
+DdsSink::DdsSink(Participant& participant, bool reliable_corrected, const WriterOwnership& ownership)
+    : params_(participant, {}, ownership),
+      status_(participant, {}, ownership),
       corrected_(participant,
-                 EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt, {}}) {
+                 EndpointOptions{reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt, {}},
+                 ownership) {
   sm_.writer.assign(kVersionText, std::min(std::strlen(kVersionText), kMaxWriterLength));  // the same on every status
 }
 
 void DdsSink::onParams(const service::ParamsUpdate& p) {
+  if (quiet_) return;
   pm_.sensor_id.assign(p.sensor_id);
   pm_.kind = p.kind;
   pm_.cal = p.accepted->est.cal;
@@ -33,6 +35,7 @@ void DdsSink::onParams(const service::ParamsUpdate& p) {
 }
 
 void DdsSink::onStatus(const service::StatusUpdate& s) {
+  if (quiet_) return;
   sm_.sensor_id.assign(s.sensor_id);
   sm_.kind = s.kind;
   sm_.stamp_ns = s.estimate->stamp_ns;

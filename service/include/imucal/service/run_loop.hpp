@@ -28,6 +28,10 @@ struct RunLoopOptions {
   /// Called about every tick_s of host time (live status line) and once at the end.
   std::function<void(const Service&, bool final)> on_tick;
   double tick_s = 0.5;
+  /// Called at every poll of the loop (between samples, on the thread that runs the service,
+  /// at least every 100 ms): what else the service is to be told (the versions other services
+  /// publish: transport::ParamsWatch, docs/standby.md). It keeps its own rate.
+  std::function<void(Service&)> on_poll;
   /// Told what the user should know while the loop runs (a long wait for a paced sample, a
   /// failed state save and its retry).
   std::function<void(const std::string&)> on_notice;

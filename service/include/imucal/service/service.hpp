@@ -15,7 +15,10 @@
 //   the accepted calibration was not current. When the estimator leaves `calibrated` (e.g. the
 //   board was re-magnetised and the estimator restarted), the accepted calibration stays in use
 //   and published but is marked not current (version + 1); a new acceptance makes it current
-//   again. Versions only move forward.
+//   again. Versions only move forward, also across services (a hot standby, docs/standby.md):
+//   the service is told the versions other services published for a key (seenVersion(), from
+//   imucal/params) and a new version of a key is max(its own, the highest seen) + 1, so the
+//   standby's first publication after it takes over continues above the primary's last.
 // Restarts: every restart of an ellipsoid is told at once (a status report of that sensor, with
 //   the restart count and the latest restart's time, cause and reason, and a notice), and counted
 //   in the summary.
@@ -129,6 +132,9 @@ struct ServiceOptions {
   /// (kReportedIds ids, kReportedRestarts restarts), the ids escaped (terminalSafe). Empty:
   /// nothing is told.
   std::function<void(const std::string&)> on_notice;
+  /// The ids this service runs (a shard: shard.hpp); empty: every id. A sample of another id is
+  /// ignored before any estimator (ServiceDrops::other_shard).
+  std::function<bool(std::string_view)> owns;
   /// The service's clock for idle expiry [ns, monotonic]; empty: std::chrono::steady_clock.
   std::function<std::int64_t()> clock_ns;
 
@@ -161,6 +167,9 @@ struct ServiceDrops {
   std::uint64_t bad_id = 0;         ///< a sensor id that checkSensorId() refuses
   std::uint64_t over_cap = 0;       ///< of a new id while max_sensors sensors were live
   std::uint64_t expired = 0;        ///< sensors forgotten as idle (not samples)
+  /// Samples of ids another shard runs (ServiceOptions::owns): ignored, not rejected, and not in
+  /// samples(); they create no sensor and count nothing towards max_sensors.
+  std::uint64_t other_shard = 0;
   [[nodiscard]] std::uint64_t samples() const { return no_stamp + bad_stamp + bad_id + over_cap; }
 };
 
@@ -192,8 +201,34 @@ class Service {
   /// Resumes from a loaded state; the error says what does not fit (settings that differ, an
   /// estimator state that does not hold). Call before the first update().
   [[nodiscard]] std::optional<std::string> restore(const ServiceState& state);
-  /// Re-announces the accepted calibration of every sensor (after a restore).
+  /// Re-announces the accepted calibration of every sensor (after a restore), each at a version
+  /// above the highest seen for its key (seenVersion()).
   void publishAccepted();
+
+  /// Another service (or this one) published version `version` of (sensor_id, k) on imucal/params
+  /// (the hot standby, docs/standby.md): this service's next version of that key will be above
+  /// it. Ids this service does not run (owns) are not kept, nor versions of kMaxSeenVersion or
+  /// more (they would overflow the IDL's uint32); at most 4 × max_sensors ids are kept.
+  void seenVersion(std::string_view sensor_id, Sensor k, std::uint64_t version);
+  /// A standby (a stronger service owns the topics): the owner published this accepted
+  /// calibration of (sensor_id, k) at `version`; it becomes this service's accepted calibration
+  /// (used to correct, the base of its version rule) and its version is seen (seenVersion).
+  /// For a sensor without samples here yet, it is kept (at most 4 × max_sensors ids) until the
+  /// first one. So at a switch the standby goes on with the owner's very calibration.
+  void adopt(std::string_view sensor_id, Sensor k, const CalibrationEstimate& est, std::uint64_t version);
+  /// Following (a standby while a stronger service lives): the accepted calibrations are only
+  /// the owner's (adopt()); this service's own accept decisions wait (its estimators run on).
+  /// takeOver() ends it.
+  void setFollowing(bool following) { following_ = following; }
+  [[nodiscard]] bool following() const { return following_; }
+  /// The highest version seen for the key (0: none).
+  [[nodiscard]] std::uint64_t seenVersion(std::string_view sensor_id, Sensor k) const;
+  /// This service has become the owner of imucal/params (the stronger one died or left): every
+  /// accepted calibration (the old owner's last, adopted) is published again at max(its version,
+  /// the highest seen) + 1; a status report follows with the next sample of each sensor. Returns
+  /// how many were published.
+  std::size_t takeOver();
+  static constexpr std::uint64_t kMaxSeenVersion = 0xFFFF'0000u;
 
   /// Accepted changes since the last clearChanged() (the state file is due).
   [[nodiscard]] std::uint64_t changes() const { return changes_; }
@@ -242,6 +277,13 @@ class Service {
   std::size_t reported_over_cap_ = 0;      ///< refused ids told
   std::size_t reported_restarts_ = 0;      ///< restarts told
   std::int64_t last_sweep_ns_ = 0;         ///< last expireIdle() from update()
+  /// The highest version seen per id and kind (seenVersion()).
+  std::unordered_map<std::string, std::array<std::uint64_t, 3>> seen_;
+  bool following_ = false;
+  /// Calibrations adopted (adopt()) for sensors without samples yet.
+  std::unordered_map<std::string, std::array<Accepted, 3>> adopted_;
+  /// The next version of a (a new accepted change): max(a.version, seen) + 1.
+  void nextVersion(const Imu& s, Sensor k, Accepted& a) const;
 };
 
 }  // namespace imucal::service

@@ -7,6 +7,13 @@
 ///   imucal/status      RELIABLE                 TRANSIENT_LOCAL  KEEP_LAST 1
 ///   imucal/corrected   BEST_EFFORT (option)     VOLATILE         KEEP_LAST 8 (reader 64)
 ///
+/// params, status and corrected are OWNERSHIP EXCLUSIVE (a hot standby, docs/standby.md): a
+/// reader takes each key from the strongest live writer only (WriterOwnership::strength); a
+/// writer of them offers LIVELINESS AUTOMATIC with WriterOwnership::lease (default kDefaultLease),
+/// so a reader moves to the next writer within that lease after the owner dies (kill -9 too).
+/// A SHARED reader does not match an EXCLUSIVE writer: every reader of these topics must be
+/// EXCLUSIVE too (these endpoints are).
+///
 /// TRANSIENT_LOCAL writers also set the durability service to KEEP_LAST 1 with unlimited
 /// instances, so a late-joining reader receives the latest sample of every key.
 /// A corrected reader is BEST_EFFORT by default so that it matches either kind of writer.
@@ -37,10 +44,24 @@ struct EndpointOptions {
   std::string topic;
 };
 
+/// The liveliness lease of the writers of the EXCLUSIVE topics unless WriterOwnership::lease says
+/// otherwise (`imucal run --lease`, default 1 s).
+inline constexpr std::chrono::nanoseconds kDefaultLease = std::chrono::seconds(1);
+
+/// A writer on an EXCLUSIVE topic (params, status, corrected; ignored on the others).
+struct WriterOwnership {
+  /// OWNERSHIP_STRENGTH: readers take each key from the strongest live writer [1].
+  std::int32_t strength = 0;
+  /// LIVELINESS AUTOMATIC with this lease: readers consider the writer gone when nothing came
+  /// from its process for this long [ns] (> 0).
+  std::chrono::nanoseconds lease = kDefaultLease;
+};
+
 template <class Msg>
 class Writer {
  public:
-  explicit Writer(Participant& participant, const EndpointOptions& options = {});
+  explicit Writer(Participant& participant, const EndpointOptions& options = {},
+                  const WriterOwnership& ownership = {});
   Writer(Writer&&) noexcept;
   Writer& operator=(Writer&&) noexcept;
   ~Writer();

@@ -22,6 +22,8 @@ inline std::string sensorIdProblem(const std::string& id) { return service::chec
 inline constexpr std::size_t kMaxReasonLength = 255;
 /// Status::restart_cause is truncated to this many bytes (the IDL's string<15>).
 inline constexpr std::size_t kMaxCauseLength = 15;
+/// Status::shard is truncated to this many bytes (the IDL's string<31>).
+inline constexpr std::size_t kMaxShardLength = 31;
 /// Status::writer is truncated to this many bytes (the IDL's string<63>).
 inline constexpr std::size_t kMaxWriterLength = 63;
 
@@ -69,6 +71,9 @@ struct StatusMessage {
   std::int64_t restart_stamp_ns = 0;  ///< sample time of the latest restart [ns] (0: none)
   std::string restart_cause;   ///< name(RestartCause) of the latest restart ("": none); cut to kMaxCauseLength
   std::string restart_reason;  ///< its reason in words ("": none); cut to kMaxReasonLength
+  /// The shard that runs the sensor (`imucal run --shard 1/2` → "1/2", --sensors → "glob:imu*";
+  /// "": every sensor); cut to kMaxShardLength (docs/standby.md).
+  std::string shard;
   friend bool operator==(const StatusMessage&, const StatusMessage&) = default;
 };
 

@@ -12,11 +12,18 @@ namespace imucal::transport {
 
 class DdsSink final : public service::ServiceSink {
  public:
-  /// Creates the three writers on the participant (throws Error).
-  explicit DdsSink(Participant& participant, bool reliable_corrected = false);
+  /// Creates the three writers on the participant (throws Error), EXCLUSIVE with this ownership
+  /// strength and liveliness lease (WriterOwnership; a hot standby: docs/standby.md).
+  explicit DdsSink(Participant& participant, bool reliable_corrected = false, const WriterOwnership& ownership = {});
   void onParams(const service::ParamsUpdate& p) override;
   void onStatus(const service::StatusUpdate& s) override;
   void onCorrected(std::string_view sensor_id, const CorrectedSample& c) override;
+  /// What every status says in its shard field (ShardFilter::describe(); "": every sensor).
+  void setShard(std::string_view shard) { sm_.shard.assign(shard.substr(0, kMaxShardLength)); }
+  /// While quiet, params and status are not written (a standby while a stronger service lives:
+  /// ParamsWatch, standby.hpp); corrected always is.
+  void setQuiet(bool quiet) { quiet_ = quiet; }
+  [[nodiscard]] bool quiet() const { return quiet_; }
   /// Flushes the three writers (the service enables write batching: docs/dds.md).
   void flush() override;
   /// Write errors survived (each also counted, the first kept in words).
@@ -41,6 +48,7 @@ class DdsSink final : public service::ServiceSink {
   CorrectedMessage cm_;
   std::uint64_t errors_ = 0;
   std::string first_error_;
+  bool quiet_ = false;
 };
 
 /// Takes raw samples from imucal/raw until stop (or duration_s of host time), feeding each to the
