@@ -184,6 +184,12 @@ TEST_F(Standby, KillingThePrimaryTheSubscriberGoesOnWithTheStandbyWithinTheLease
                            << " of t = " << 1e-9 * static_cast<double>(a->stamp_ns) << " s";
       worst = std::max(worst, move);
       ++compared;
+      if (move > 0.0) {
+        std::printf("  moved: %s %s v%u (t = %.2f s, b_std %.3g) -> v%u (t = %.2f s): %.3f std\n", std::get<0>(key).c_str(),
+                    imucal::name(std::get<1>(key)), it->second->version, 1e-9 * static_cast<double>(it->second->stamp_ns),
+                    std::get<1>(key) == Sensor::gyro ? it->second->cal.gyro_bias_std_dps(0) : it->second->cal.b_std(0),
+                    a->version, 1e-9 * static_cast<double>(a->stamp_ns), move);
+      }
     }
     EXPECT_GE(compared, 5);  // every accepted key: the new owner republished at the switch
     std::sort(gaps.begin(), gaps.end());

@@ -100,6 +100,15 @@ void ParamsWatch::poll(service::Service& svc, std::chrono::nanoseconds every) {
       const std::size_t n = svc.takeOver();
       svc.flush();
       if (on_notice) on_notice("taking over: no stronger service is alive; " + std::to_string(n) + " calibrations published again");
+      // A subscriber that noticed the old owner's end a little later than this service refused
+      // those (still owned by the dead writer): once more, at the same versions, 2 × 100 ms on.
+      again_ = 2;
+      again_at_ = now + std::chrono::milliseconds(100);
+    } else if (again_ > 0 && !quiet && now >= again_at_) {
+      --again_;
+      again_at_ = now + std::chrono::milliseconds(100);
+      svc.publishAccepted();
+      svc.flush();
     }
     sink_.setQuiet(quiet);
   } catch (const std::exception&) {  // counted; the service goes on (its own versions still increase)

@@ -70,6 +70,8 @@ class ParamsWatch {
   std::vector<ParamsMessage> batch_;
   std::chrono::steady_clock::time_point next_{};
   bool quiet_ = false;
+  int again_ = 0;  ///< re-announcements still due after a take-over
+  std::chrono::steady_clock::time_point again_at_{};
   std::uint64_t take_overs_ = 0;
   std::uint64_t errors_ = 0;
 };
