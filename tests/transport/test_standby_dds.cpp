@@ -40,7 +40,13 @@ using imucal::test::Child;
 using imucal::test::readFile;
 using imucal::test::signalChild;
 
-class Standby : public imucal::test::CliTest {};
+class Standby : public imucal::test::CliTest {
+ protected:
+  void SetUp() override {
+    CliTest::SetUp();
+    keep_dir_on_failure_ = true;  // the services' stderr (run<k>.stderr) tell what they saw
+  }
+};
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 

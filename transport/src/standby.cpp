@@ -17,6 +17,8 @@ struct ParamsWatch::Alive {
 };
 
 namespace {
+constexpr int kAgainMs[4] = {100, 250, 500, 1000};  ///< re-announcements after a take-over [ms]
+
 void onLiveliness(dds_entity_t /*reader*/, const dds_liveliness_changed_status_t st, void* arg) {
   auto* a = static_cast<ParamsWatch::Alive*>(arg);
   std::lock_guard lock(a->m);
@@ -43,6 +45,13 @@ ParamsWatch::ParamsWatch(Participant& participant, DdsSink& sink, std::int32_t s
 ParamsWatch::~ParamsWatch() { (void)dds_set_listener(reader_.handle(), nullptr); }
 
 bool ParamsWatch::strongerAlive(std::int32_t& stronger) {
+  // The status polled too (the listener did not fire in every run here): the writer it names last.
+  dds_liveliness_changed_status_t st{};
+  if (dds_get_liveliness_changed_status(reader_.handle(), &st) == DDS_RETCODE_OK &&
+      (st.alive_count_change != 0 || st.not_alive_count_change != 0)) {
+    std::lock_guard lock(alive_->m);
+    alive_->alive[static_cast<std::int64_t>(st.last_publication_handle)] = st.alive_count_change > 0;
+  }
   dds_instance_handle_t handles[64];
   const dds_return_t n = detail::check(dds_get_matched_publications(reader_.handle(), handles, 64),
                                        "the matched writers of imucal/params");
@@ -100,13 +109,13 @@ void ParamsWatch::poll(service::Service& svc, std::chrono::nanoseconds every) {
       const std::size_t n = svc.takeOver();
       svc.flush();
       if (on_notice) on_notice("taking over: no stronger service is alive; " + std::to_string(n) + " calibrations published again");
-      // A subscriber that noticed the old owner's end a little later than this service refused
-      // those (still owned by the dead writer): once more, at the same versions, 2 × 100 ms on.
-      again_ = 2;
-      again_at_ = now + std::chrono::milliseconds(100);
-    } else if (again_ > 0 && !quiet && now >= again_at_) {
-      --again_;
-      again_at_ = now + std::chrono::milliseconds(100);
+      // A subscriber that noticed the old owner's end later than this service refused those
+      // (still owned by the dead writer): again at the same versions, 0.1, 0.25, 0.5 and 1 s on.
+      again_ = 0;
+      taken_at_ = now;
+    } else if (!quiet && again_ < 4 && taken_at_ != std::chrono::steady_clock::time_point{} &&
+               now - taken_at_ >= std::chrono::milliseconds(kAgainMs[again_])) {
+      ++again_;
       svc.publishAccepted();
       svc.flush();
     }

@@ -70,8 +70,8 @@ class ParamsWatch {
   std::vector<ParamsMessage> batch_;
   std::chrono::steady_clock::time_point next_{};
   bool quiet_ = false;
-  int again_ = 0;  ///< re-announcements still due after a take-over
-  std::chrono::steady_clock::time_point again_at_{};
+  int again_ = 4;  ///< re-announcements done after the last take-over (4: all)
+  std::chrono::steady_clock::time_point taken_at_{};
   std::uint64_t take_overs_ = 0;
   std::uint64_t errors_ = 0;
 };
