@@ -6,14 +6,15 @@
 //     most the lease plus 100 ms, no params version goes back, and (first switch) the new
 //     owner's first params of every key equal the old owner's last within their standard
 //     deviation (the second switch's figure is printed: docs/standby.md, open).
-//     IMUCAL_STANDBY_SEED and IMUCAL_STANDBY_DOMAIN (165..178) vary it for
+//     IMUCAL_STANDBY_SEED and IMUCAL_STANDBY_DOMAIN (165..177) vary it for
 //     scripts/standby_study.sh, which prints each switch's line.
 //   Shards: 40 sensors, `run --shard 0/2` and `--shard 1/2`: the params and status of every
 //     sensor come from exactly one shard (Status.shard), the one FNV-1a 64 mod 2 names.
-// Domains 165..179 (165.. for the standby runs, 179 for the shards).
+// Domains 165..179 (165.. for the standby runs, 178 in process, 179 for the shards).
 #include <gtest/gtest.h>
 
 #include <imucal/service/shard.hpp>
+#include <imucal/transport/standby.hpp>
 #include <imucal/transport/transport.hpp>
 
 #include <algorithm>
@@ -73,6 +74,39 @@ double biasMoveInStd(const tp::ParamsMessage& a, const tp::ParamsMessage& b) {
   return worst;
 }
 
+TEST(VersionGuard, DropsAndCountsAVersionThatGoesBackPerKey) {
+  tp::VersionGuard g;
+  EXPECT_TRUE(g.accept("a", Sensor::accel, 3));
+  EXPECT_TRUE(g.accept("a", Sensor::accel, 3));  // the same again (a re-announcement) passes
+  EXPECT_TRUE(g.accept("a", Sensor::mag, 1));    // another key
+  EXPECT_TRUE(g.accept("b", Sensor::accel, 1));
+  EXPECT_FALSE(g.accept("a", Sensor::accel, 2));
+  EXPECT_TRUE(g.accept("a", Sensor::accel, 4));
+  EXPECT_EQ(g.dropped(), 1U);
+}
+
+TEST(Ownership, AnExclusiveReaderTakesEachKeyFromTheStrongestWriterOnly) {
+  tp::Participant p(178);
+  tp::ParamsReader reader(p, tp::EndpointOptions{std::nullopt, 0, {}});
+  tp::ParamsWriter weak(p, {}, tp::WriterOwnership{5, 1s});
+  tp::ParamsWriter strong(p, {}, tp::WriterOwnership{10, 1s});
+  ASSERT_TRUE(reader.waitForWriters(2, 5s));
+  tp::ParamsMessage m;
+  m.sensor_id = "x";
+  for (const auto& [w, v] : {std::pair{&weak, 1U}, {&strong, 2U}, {&weak, 3U}, {&strong, 4U}}) {
+    m.version = v;
+    w->write(m);
+  }
+  std::vector<tp::ParamsMessage> got;
+  for (const auto end = Clock::now() + 2s; got.size() < 2 && Clock::now() < end;) reader.takeWait(got, 50ms);
+  std::this_thread::sleep_for(100ms);
+  reader.take(got);
+  std::vector<std::uint32_t> versions;
+  for (const auto& g : got) versions.push_back(g.version);
+  // The weak writer owned the key until the strong one wrote; its later sample is not taken.
+  EXPECT_EQ(versions, (std::vector<std::uint32_t>{1, 2, 4}));
+}
+
 TEST_F(Standby, KillingThePrimaryTheSubscriberGoesOnWithTheStandbyWithinTheLease) {
   // Three services (strengths 10, 5, 1) on one stream: the owner is killed twice, so one run
   // holds two switches (the scenario takes ~20 s of real time to calibrate the accelerometers).
@@ -80,7 +114,7 @@ TEST_F(Standby, KillingThePrimaryTheSubscriberGoesOnWithTheStandbyWithinTheLease
   const std::uint64_t seed = env != nullptr ? std::strtoull(env, nullptr, 10) : 2121;
   const char* dom = std::getenv("IMUCAL_STANDBY_DOMAIN");
   const int domain_id = dom != nullptr ? std::atoi(dom) : 165;
-  ASSERT_TRUE(domain_id >= 165 && domain_id <= 178);
+  ASSERT_TRUE(domain_id >= 165 && domain_id <= 177);
   const double lease_s = 0.5;
   std::mt19937_64 rng(seed);  // the kill times
   const std::string domain = std::to_string(domain_id);
@@ -190,9 +224,11 @@ TEST_F(Standby, KillingThePrimaryTheSubscriberGoesOnWithTheStandbyWithinTheLease
       // (the standby → the third) is printed, not asserted: in 2 of 6 runs a key's first params
       // after it were the third's own later decision, 1.02-1.10 std away (docs/standby.md: the
       // subscriber had refused the take-over's re-announcements; open).
-      if (k == 0) EXPECT_LE(move, 1.0) << std::get<0>(key) << " " << imucal::name(std::get<1>(key)) << ": v" << it->second->version
+      if (k == 0) {
+        EXPECT_LE(move, 1.0) << std::get<0>(key) << " " << imucal::name(std::get<1>(key)) << ": v" << it->second->version
                            << " of t = " << 1e-9 * static_cast<double>(it->second->stamp_ns) << " s, then v" << a->version
                            << " of t = " << 1e-9 * static_cast<double>(a->stamp_ns) << " s";
+      }
       worst = std::max(worst, move);
       ++compared;
       if (move > 0.0) {
