@@ -67,3 +67,10 @@ add_dependencies(transport_security_tests imucal secure_endpoint_helper)
 imucal_add_test(transport_hot_path_tests
   SOURCES test_hot_path_allocations.cpp
   LIBS imucal::transport imucal::service imucal::simulation)
+# The hot standby and the shards across processes (issue 21, docs/standby.md): kill -9 of the
+# primary, two shards of 40 sensors. Domains 165..179.
+imucal_add_test(transport_standby_tests
+  SOURCES test_standby_dds.cpp
+  LIBS imucal::transport imucal::service)
+target_compile_definitions(transport_standby_tests PRIVATE IMUCAL_TEST_BINARY_DIR="${CMAKE_BINARY_DIR}/tests")
+add_dependencies(transport_standby_tests imucal)

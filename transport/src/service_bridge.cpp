@@ -31,20 +31,20 @@ std::optional<CorrectedOutput> parseCorrectedOutput(std::string_view text) {
   return std::nullopt;
 }
 
-DdsSink::DdsSink(Participant& participant, bool reliable_corrected)
-    : DdsSink(participant, DdsSinkOptions{.reliable_corrected = reliable_corrected}) {}
+DdsSink::DdsSink(Participant& participant, bool reliable_corrected, const WriterOwnership& ownership)
+    : DdsSink(participant, DdsSinkOptions{.reliable_corrected = reliable_corrected, .ownership = ownership}) {}
 
 DdsSink::DdsSink(Participant& participant, DdsSinkOptions options)
-    : o_(std::move(options)), params_(participant), status_(participant) {
+    : o_(std::move(options)), params_(participant, {}, o_.ownership), status_(participant, {}, o_.ownership) {
   // Both corrected topics through the same EndpointOptions (and Traits<CorrectedBatchMessage>
   // takes Traits<CorrectedMessage>'s QoS): whatever applies to one applies to the other.
   const EndpointOptions corrected{o_.reliable_corrected ? std::optional<bool>(true) : std::nullopt, std::nullopt, {}};
   if (o_.corrected == CorrectedOutput::sample || o_.corrected == CorrectedOutput::both) {
-    corrected_.emplace(participant, corrected);
+    corrected_.emplace(participant, corrected, o_.ownership);
   }
   if (o_.corrected == CorrectedOutput::batch || o_.corrected == CorrectedOutput::both) {
     if (std::string why = sensorIdProblem(o_.batch_group); !why.empty()) throw Error("the batch group: " + why, 0);
-    corrected_batch_.emplace(participant, corrected);
+    corrected_batch_.emplace(participant, corrected, o_.ownership);
     batch_.group = o_.batch_group;
     batch_.samples.reserve(kCorrectedBatchMax);
   }
@@ -66,6 +66,7 @@ void DdsSink::writeBatch() {
 }
 
 void DdsSink::onParams(const service::ParamsUpdate& p) {
+  if (quiet_) return;
   pm_.sensor_id.assign(p.sensor_id);
   pm_.kind = p.kind;
   pm_.cal = p.accepted->est.cal;
@@ -76,6 +77,7 @@ void DdsSink::onParams(const service::ParamsUpdate& p) {
 }
 
 void DdsSink::onStatus(const service::StatusUpdate& s) {
+  if (quiet_) return;
   sm_.sensor_id.assign(s.sensor_id);
   sm_.kind = s.kind;
   sm_.stamp_ns = s.estimate->stamp_ns;

@@ -30,20 +30,29 @@ struct DdsSinkOptions {
   std::string batch_group = kDefaultBatchGroup;  ///< CorrectedBatch.group (1..63 bytes)
   /// The sink's clock [ns, monotonic] (tests); empty: std::chrono::steady_clock.
   std::function<std::int64_t()> clock_ns;
+  /// Strength and liveliness lease of every writer (EXCLUSIVE topics; docs/standby.md).
+  WriterOwnership ownership{};
 };
 
 class DdsSink final : public service::ServiceSink {
  public:
-  /// Creates the three writers on the participant (throws Error).
-  explicit DdsSink(Participant& participant, bool reliable_corrected = false);
-  /// The writers options asks for: params, status, and the corrected topics of options.corrected
-  /// (throws Error; an invalid batch_group too).
+  /// Creates the three writers on the participant (throws Error), EXCLUSIVE with this ownership
+  /// strength and liveliness lease (WriterOwnership; a hot standby: docs/standby.md).
+  explicit DdsSink(Participant& participant, bool reliable_corrected = false, const WriterOwnership& ownership = {});
+  /// The writers options asks for: params, status, and the corrected topics of options.corrected,
+  /// all with options.ownership (throws Error; an invalid batch_group too).
   DdsSink(Participant& participant, DdsSinkOptions options);
   /// Sends a batch still held (sendHeld()).
   ~DdsSink() override;
   void onParams(const service::ParamsUpdate& p) override;
   void onStatus(const service::StatusUpdate& s) override;
   void onCorrected(std::string_view sensor_id, const CorrectedSample& c) override;
+  /// What every status says in its shard field (ShardFilter::describe(); "": every sensor).
+  void setShard(std::string_view shard) { sm_.shard.assign(shard.substr(0, kMaxShardLength)); }
+  /// While quiet, params and status are not written (a standby while a stronger service lives:
+  /// ParamsWatch, standby.hpp); corrected always is.
+  void setQuiet(bool quiet) { quiet_ = quiet; }
+  [[nodiscard]] bool quiet() const { return quiet_; }
   /// Flushes the writers (the service enables write batching: docs/dds.md); sends the corrected
   /// batch if it is due (DdsSinkOptions::batch_hold).
   void flush() override;
@@ -79,6 +88,7 @@ class DdsSink final : public service::ServiceSink {
   std::int64_t batch_first_ns_ = 0;  ///< the sink's clock at the held batch's first sample
   std::uint64_t errors_ = 0;
   std::string first_error_;
+  bool quiet_ = false;
 };
 
 /// Takes raw samples from imucal/raw until stop (or duration_s of host time), feeding each to the
