@@ -312,7 +312,6 @@ Command addEchoCommand(CLI::App& root) {
                 "corrected: subscribe RELIABLE (matches only a service that publishes corrected "
                 "RELIABLE)");
   addSecurityOptions(*cmd, a->security, "echo: app");
-  return {cmd, [a] { return runEcho(*a); }, /*watches_stop=*/true};
   cmd->add_flag("--batch", a->batch,
                 "corrected: read imucal/corrected_batch (imucal run --corrected batch|both) and print each "
                 "sample of each batch as a line of its own, the same line as from imucal/corrected; --count "
