@@ -317,7 +317,7 @@ struct CorrectedIn {
   std::optional<tp::CorrectedBatchReader> batched;
   std::vector<tp::CorrectedBatchMessage> batches;
   CorrectedIn(tp::Participant& p, bool batch) {
-    const tp::EndpointOptions o{.reliable = std::nullopt, .depth = batch ? 256 : 4096, .topic = {}};
+    const tp::EndpointOptions o{.reliable = std::nullopt, .depth = 4096, .topic = {}};
     if (batch) {
       batched.emplace(p, o);
     } else {

@@ -377,6 +377,32 @@ TEST(TransportRoundTrip, RawBatchEveryFieldBitExact) {
   EXPECT_THROW(w.write(sent), Error);
 }
 
+// Issue 21: one group holds a whole gateway's stream, so a raw_batch reader keeps
+// kRawBatchReaderDepth batches of it for a service that is behind (with raw's 256 it kept 0.26 s
+// of 1000 sensors × 100 Hz in batches of 100, and the bench lost 2-3 % of the raw samples while
+// the ellipsoids' first solves held the service); one more than that pushes out the oldest.
+// Domain 207.
+TEST(TransportQos, ARawBatchReaderKeepsItsDepthOfOneGroupWhileNothingIsTaken) {
+  Participant p(207);
+  RawBatchReader r(p);
+  RawBatchWriter w(p);
+  RawBatchMessage m;
+  m.group = "gateway";
+  m.samples.resize(1);
+  m.samples[0].sensor_id = "imu0";
+  const int n = kRawBatchReaderDepth + 1;
+  for (int i = 0; i < n; ++i) {  // local delivery: into the reader's history as written
+    m.samples[0].sample.t_ns = i;
+    w.write(m);
+  }
+  std::vector<RawBatchMessage> got;
+  while (r.take(got, 512) > 0) {
+  }
+  ASSERT_EQ(got.size(), static_cast<std::size_t>(kRawBatchReaderDepth));
+  EXPECT_EQ(got.front().samples.at(0).sample.t_ns, 1);  // the first one pushed out, in order after it
+  EXPECT_EQ(got.back().samples.at(0).sample.t_ns, n - 1);
+}
+
 TEST(TransportQos, LateJoinerGetsTheLatestParamsOfEveryKey) {
   Participant p(kDomainBase + 7);
   ParamsWriter w(p);

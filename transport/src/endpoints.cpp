@@ -325,7 +325,11 @@ struct Traits<RawBatchMessage> {
   using Idl = imucal_msg_RawBatch;
   static const dds_topic_descriptor_t* descriptor() { return &imucal_msg_RawBatch_desc; }
   static constexpr const char* topic = kRawBatchTopic;
-  static constexpr QosDefaults qos = Traits<RawMessage>::qos;
+  // raw's reliability, but one key holds a whole gateway's stream (raw keeps 256 samples per
+  // sensor: 2.56 s at 100 Hz): the reader keeps kRawBatchReaderDepth batches of a group, as
+  // long a stall of the service as raw allows at 1000 sensors × 100 Hz in batches of 100.
+  static constexpr QosDefaults qos{Traits<RawMessage>::qos.reliable, false, Traits<RawMessage>::qos.writer_depth,
+                                   kRawBatchReaderDepth};
   static_assert(kRawBatchMax == imucal_msg_RAW_BATCH_MAX);
   static_assert(sizeof(imucal_msg_RawEntry) == sizeof(imucal_msg_Raw) &&
                 offsetof(imucal_msg_RawEntry, present) == offsetof(imucal_msg_Raw, present) &&

@@ -7,7 +7,7 @@
 ///   imucal/status      RELIABLE                 TRANSIENT_LOCAL  KEEP_LAST 1
 ///   imucal/corrected   BEST_EFFORT (option)     VOLATILE         KEEP_LAST 8 (reader 64)
 ///   imucal/corrected_batch  the QoS of imucal/corrected (the same QosDefaults)
-///   imucal/raw_batch   the QoS of imucal/raw
+///   imucal/raw_batch   the QoS of imucal/raw, but the reader keeps kRawBatchReaderDepth per group
 ///
 /// params, status and corrected are OWNERSHIP EXCLUSIVE (a hot standby, docs/standby.md): a
 /// reader takes each key from the strongest live writer only (WriterOwnership::strength); a

@@ -38,6 +38,10 @@ inline constexpr std::size_t kCorrectedBatchMax = 256;
 inline constexpr const char* kRawBatchTopic = "imucal/raw_batch";
 /// At most this many samples in one imucal/raw_batch message (the IDL's RAW_BATCH_MAX).
 inline constexpr std::size_t kRawBatchMax = 256;
+/// The KEEP_LAST depth of an imucal/raw_batch reader, per group: 2560 batches, 2.56 s of a
+/// 1000-sensor, 100 Hz gateway that writes one batch a millisecond (at most 2560 × 256 samples,
+/// ~68 MB, held only while the service is behind).
+inline constexpr int kRawBatchReaderDepth = 2560;
 /// The group of a CorrectedBatchMessage or RawBatchMessage unless told otherwise.
 inline constexpr const char* kDefaultBatchGroup = "all";
 
