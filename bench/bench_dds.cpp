@@ -480,7 +480,13 @@ PhaseResult runPhase(RawOut& w, CorrectedIn& r, const Streams& streams,
           total, static_cast<std::uint64_t>(static_cast<double>(now - t0 + slice_ns) * total_rate / 1e9));
       while (written < due) writeOne();
       w.flush();
-      const std::int64_t next_due = t0 + static_cast<std::int64_t>(static_cast<double>(written + 1) * 1e9 / total_rate) - slice_ns;
+      // imucal/raw: wake for the next sample (a few per write, as sensors send them). imucal/raw_batch:
+      // wake when a whole slice is due, so that a batch holds a slice as a gateway's would (100 samples
+      // of 1000 sensors × 100 Hz per 1 ms; before session 15 the batches too held only the few
+      // samples due since the last write: 1-10, ~20 000 batches a second).
+      const std::int64_t next_due =
+          w.batched ? t0 + static_cast<std::int64_t>(static_cast<double>(written) * 1e9 / total_rate)
+                    : t0 + static_cast<std::int64_t>(static_cast<double>(written + 1) * 1e9 / total_rate) - slice_ns;
       const std::int64_t wait = next_due - monoNs();
       if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
     }
