@@ -378,9 +378,10 @@ TEST(TransportRoundTrip, RawBatchEveryFieldBitExact) {
 }
 
 // Issue 21: one group holds a whole gateway's stream, so a raw_batch reader keeps
-// kRawBatchReaderDepth batches of it for a service that is behind (with raw's 256 it kept 0.26 s
-// of 1000 sensors × 100 Hz in batches of 100, and the bench lost 2-3 % of the raw samples while
-// the ellipsoids' first solves held the service); one more than that pushes out the oldest.
+// kRawBatchReaderDepth batches of it for a service that is behind (raw's 256 were 0.26 s of a
+// gateway's 1 ms batches, 13 ms of the few-sample batches bench_dds sent, and the service lost
+// 2-3 % of the raw samples while the ellipsoids' first solves held it); one more than that
+// pushes out the oldest.
 // Domain 207.
 TEST(TransportQos, ARawBatchReaderKeepsItsDepthOfOneGroupWhileNothingIsTaken) {
   Participant p(207);
