@@ -41,7 +41,7 @@ std::uint64_t randomGeneration() {
 /// The CBOR of doc with its checksum (over the CBOR of doc without it), behind the magic.
 std::string sealed(json doc) {
   const std::vector<std::uint8_t> body = json::to_cbor(doc);
-  doc["checksum"] = detail::fnv1a64(std::string_view(reinterpret_cast<const char*>(body.data()), body.size()));
+  doc["checksum"] = detail::checksumOf(std::string_view(reinterpret_cast<const char*>(body.data()), body.size()));
   const std::vector<std::uint8_t> all = json::to_cbor(doc);
   std::string out(kMagic);
   out.append(reinterpret_cast<const char*>(all.data()), all.size());
@@ -73,7 +73,7 @@ Result<json, std::string> unseal(std::string_view bytes, const std::string& wher
   json body = doc;
   body.erase("checksum");
   const std::vector<std::uint8_t> cbor = json::to_cbor(body);
-  const std::string actual = detail::fnv1a64(std::string_view(reinterpret_cast<const char*>(cbor.data()), cbor.size()));
+  const std::string actual = detail::checksumOf(std::string_view(reinterpret_cast<const char*>(cbor.data()), cbor.size()));
   if (stored != actual) {
     if (checksum_bad) *checksum_bad = true;
     return Unexpected{where + ": checksum mismatch (stored " + printableBytes(stored) + ", content " + actual +

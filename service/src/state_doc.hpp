@@ -11,8 +11,8 @@
 
 namespace imucal::service::detail {
 
-/// FNV-1a 64 of text as "fnv1a64:0123456789abcdef".
-[[nodiscard]] std::string fnv1a64(std::string_view text);
+/// The checksum of text: FNV-1a 64 (service::fnv1a64, shard.hpp) as "fnv1a64:0123456789abcdef".
+[[nodiscard]] std::string checksumOf(std::string_view text);
 /// The tree of sensor i, or why it cannot be written (what the reader would refuse: names the
 /// sensor and the field).
 [[nodiscard]] Result<nlohmann::json, std::string> sensorDocument(const SensorState& s, std::size_t i);

@@ -3,6 +3,7 @@
 
 #include <imucal/service/json_guard.hpp>
 #include <imucal/service/state_compact.hpp>
+#include <imucal/service/shard.hpp>  // fnv1a64, the checksum
 #include "state_doc.hpp"
 #include <imucal/version.hpp>
 
@@ -220,17 +221,6 @@ json settingsJson(const OnlineSettings& s) {
           {"rate_hz", s.rate_hz},
           {"forgetting_time_s", s.forgetting_time_s},
           {"gyro_noise_dps", s.gyro_noise_dps}};
-}
-
-std::string fnv1a64Impl(std::string_view text) {
-  std::uint64_t h = 0xcbf29ce484222325ULL;
-  for (unsigned char ch : text) {
-    h ^= ch;
-    h *= 0x100000001b3ULL;
-  }
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
-  return std::string("fnv1a64:") + buf;
 }
 
 /// The first number of j that is not finite (nlohmann would write it as null, which no reader
@@ -648,7 +638,11 @@ SensorState readSensor(const Node& n) {
 
 namespace detail {
 
-std::string fnv1a64(std::string_view text) { return fnv1a64Impl(text); }
+std::string checksumOf(std::string_view text) {
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(service::fnv1a64(text)));
+  return std::string("fnv1a64:") + buf;
+}
 
 Result<json, std::string> sensorDocument(const SensorState& s, std::size_t i) {
   const std::string where = "sensors[" + std::to_string(i) + "] \"" + printableBytes(s.id) + "\"";
@@ -759,7 +753,7 @@ Result<std::string, std::string> encodeState(const ServiceState& state) {
               {"settings", std::move(settings).value()},
               {"sensors", std::move(sensors)}};
   try {
-    doc["checksum"] = fnv1a64Impl(doc.dump());
+    doc["checksum"] = detail::checksumOf(doc.dump());
     return doc.dump() + "\n";
   } catch (const json::exception& e) {  // ill-formed UTF-8 in a text (an estimator's reason)
     return Unexpected{std::string("cannot encode: ") + jsonErrorText(e)};
@@ -783,7 +777,7 @@ Result<ServiceState, std::string> decodeState(const std::string& text, const std
   const std::string stored = c->get<std::string>();
   json body = doc;
   body.erase("checksum");
-  const std::string actual = fnv1a64Impl(body.dump());
+  const std::string actual = detail::checksumOf(body.dump());
   if (stored != actual) {
     return Unexpected{where + ": checksum mismatch (stored " + stored + ", content " + actual +
                       "): the file was modified or damaged"};

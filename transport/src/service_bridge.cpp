@@ -156,51 +156,41 @@ service::RunLoopResult runDdsLoop(service::Service& svc, RawReader& reader, cons
   std::vector<RawBatchMessage> taken_batches;  // imucal/raw_batch
   taken_batches.reserve(8);
   std::optional<std::string> failure;
+  // Takes up to max messages of r into out: false when none came or the take failed (failure says why).
+  auto takeSome = [&](auto& r, auto& out, std::size_t max, const char* topic) {
+    pending.store(false, std::memory_order_relaxed);
+    out.clear();
+    try {
+      return r.take(out, max) > 0;
+    } catch (const std::exception& e) {
+      failure = std::string(topic) + ": " + e.what();
+      return false;
+    }
+  };
+  // Runs samples through the service (lone: its corrected vector leaves before the estimators
+  // run): false when the service threw (failure says why).
+  auto feed = [&](const std::vector<RawMessage>& samples, bool lone) {
+    try {
+      for (const RawMessage& s : samples) {
+        svc.update(s.sensor_id, s.sample, 0, lone);
+        ++res.samples;
+      }
+      return true;
+    } catch (const std::exception& e) {  // never through Cyclone's C frames (the listener)
+      failure = std::string("service: ") + e.what();
+      return false;
+    }
+  };
   // Takes everything available, runs it through the service, flushes; called with m held.
   auto drain = [&] {
     bool any = false;
-    while (!failure) {
-      pending.store(false, std::memory_order_relaxed);
-      batch.clear();
-      try {
-        if (reader.take(batch, 256) == 0) break;
-      } catch (const std::exception& e) {
-        failure = std::string("imucal/raw: ") + e.what();
-        break;
+    while (!failure && takeSome(reader, batch, 256, "imucal/raw") && feed(batch, batch.size() == 1)) any = true;
+    // imucal/raw_batch: a few batches at a time.
+    while (batches != nullptr && !failure && takeSome(*batches, taken_batches, 8, "imucal/raw_batch")) {
+      for (const RawBatchMessage& b : taken_batches) {
+        if (!feed(b.samples, taken_batches.size() == 1 && b.samples.size() == 1)) break;
       }
-      try {
-        const bool lone = batch.size() == 1;  // its corrected vector leaves before the estimators run
-        for (const RawMessage& s : batch) {
-          svc.update(s.sensor_id, s.sample, 0, lone);
-          ++res.samples;
-        }
-      } catch (const std::exception& e) {  // never through Cyclone's C frames (the listener)
-        failure = std::string("service: ") + e.what();
-        break;
-      }
-      any = true;
-    }
-    while (batches != nullptr && !failure) {  // imucal/raw_batch: a few batches at a time
-      pending.store(false, std::memory_order_relaxed);
-      taken_batches.clear();
-      try {
-        if (batches->take(taken_batches, 8) == 0) break;
-      } catch (const std::exception& e) {
-        failure = std::string("imucal/raw_batch: ") + e.what();
-        break;
-      }
-      try {
-        for (const RawBatchMessage& b : taken_batches) {
-          const bool lone = taken_batches.size() == 1 && b.samples.size() == 1;
-          for (const RawMessage& s : b.samples) {
-            svc.update(s.sensor_id, s.sample, 0, lone);
-            ++res.samples;
-          }
-        }
-      } catch (const std::exception& e) {
-        failure = std::string("service: ") + e.what();
-        break;
-      }
+      if (failure) break;
       any = true;
     }
     if (any) svc.flush();
