@@ -341,8 +341,12 @@ int runRun(const RunArgs& a) {
     dds_sink->setShard(shard.describe());
     if (a.ros) ros_sink.emplace(*participant, *dds_sink, ros_out);
     if (dds_source) {
-      raw_reader.emplace(*participant);
-      raw_batch_reader.emplace(*participant);
+      // At most 4 x --max-sensors sensor ids (and batch groups) held by each reader: a peer
+      // inventing ids costs a bounded amount of memory (docs/dds.md, a reader's bound on keys).
+      transport::EndpointOptions bounded;
+      bounded.max_instances = 4 * so.max_sensors;
+      raw_reader.emplace(*participant, bounded);
+      raw_batch_reader.emplace(*participant, bounded);
     }
     params_watch.emplace(*participant, *dds_sink, a.strength);
     params_watch->on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
@@ -413,6 +417,13 @@ int runRun(const RunArgs& a) {
     if (d.over_cap != 0) std::cerr << "; " << d.over_cap << " of new ids beyond --max-sensors " << so.max_sensors << " refused";
     if (d.expired != 0) std::cerr << "; " << counted(d.expired, "idle sensor") << " forgotten";
   }
+  if (raw_reader) {
+    const std::uint64_t refused = raw_reader->refusedNewKeys() + raw_batch_reader->refusedNewKeys();
+    if (refused != 0) {
+      std::cerr << "; " << counted(refused, "DDS sample") << " of new keys dropped while "
+                << 4 * so.max_sensors << " sensor ids or batch groups were held (4 x --max-sensors)";
+    }
+  }
   if (svc.drops().other_shard != 0) std::cerr << "; " << svc.drops().other_shard << " of other shards' sensors ignored";
   if (params_watch->takeOvers() != 0) {
     std::cerr << "; took over from a stronger service " << counted(params_watch->takeOvers(), "time")
@@ -466,9 +477,11 @@ Command addRunCommand(CLI::App& root) {
               "\nEvery source's samples pass one gate (docs/service.md, limits and bad input):\n"
               "values beyond --full-scale are left out, stamps beyond +-2^62 ns, sensor ids\n"
               "that are not 1..63 bytes of UTF-8 without control characters and new ids beyond\n"
-              "--max-sensors are dropped; all are counted in the summary. The state file keeps\n"
-              "the sensors with an accepted calibration and at most 128 others (of 10 samples\n"
-              "or more).\n"
+              "--max-sensors are dropped; all are counted in the summary. With --source dds the\n"
+              "raw readers hold at most 4 x --max-sensors keys (sensor ids, batch groups) at a\n"
+              "time; samples of new keys beyond are dropped and counted (keys whose writers are\n"
+              "gone make room again). The state file keeps the sensors with an accepted\n"
+              "calibration and at most 128 others (of 10 samples or more).\n"
               "\nWith --ros, per sensor S and NS = --ros-namespace with {sensor_id} = S (ROS 2 over\n"
               "the same DDS domain; docs/ros2.md):\n"
               "  rt/NS/imu/data_raw   sensor_msgs/Imu: linear_acceleration [m/s^2] (specific force,\n"

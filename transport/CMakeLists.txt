@@ -16,6 +16,7 @@ add_library(imucal_transport
   src/participant.cpp
   src/security.cpp
   src/endpoints.cpp
+  src/instance_gate.cpp
   src/ros_endpoints.cpp
   src/ros_bridge.cpp
   src/ros_source.cpp

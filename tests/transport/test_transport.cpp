@@ -16,6 +16,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <numbers>
 #include <random>
@@ -490,6 +491,53 @@ TEST(TransportReader, TakeRespectsMaxAndAppends) {
   EXPECT_EQ(all.size(), 590U);
   out.insert(out.end(), all.begin(), all.end());
   for (int i = 0; i < 600; ++i) EXPECT_EQ(out[static_cast<std::size_t>(i)].sample.t_ns, i);
+}
+
+// Domains 193 and 194: a reader's bound on keys (EndpointOptions::max_instances).
+TEST(TransportReader, SamplesOfNewKeysBeyondTheBoundAreDroppedAndCountedWhileKnownKeysGoOn) {
+  Participant p(193);
+  constexpr std::size_t kBound = 4;
+  RawReader r(p, {.reliable = std::nullopt, .depth = 0, .topic = {}, .max_instances = kBound});
+  RawWriter w(p, {.reliable = std::nullopt, .depth = 0, .topic = {}});
+  constexpr int kIds = 10;
+  constexpr int kEach = 5;
+  for (int i = 0; i < kEach; ++i) {
+    for (int id = 0; id < kIds; ++id) w.write(RawMessage{"k" + std::to_string(id), Sample{.t_ns = i}});
+  }
+  w.write(RawMessage{"k0", Sample{.t_ns = 100}});  // a key the reader holds: still taken
+  const auto got = takeN(r, kBound * kEach + 1);
+  std::map<std::string, int> per_key;
+  for (const auto& m : got) ++per_key[m.sensor_id];
+  // Local delivery is in write order, so the first kBound ids are the ones held.
+  const std::map<std::string, int> expected{{"k0", kEach + 1}, {"k1", kEach}, {"k2", kEach}, {"k3", kEach}};
+  EXPECT_EQ(per_key, expected);
+  EXPECT_EQ(r.refusedNewKeys(), static_cast<std::uint64_t>((kIds - kBound) * kEach));
+  std::vector<RawMessage> more;
+  EXPECT_EQ(r.take(more), 0U);  // nothing of the refused keys was kept
+}
+
+TEST(TransportReader, KeysWhoseWritersAreGoneMakeRoomForNewOnesAfterARefusal) {
+  Participant p(194);
+  RawReader r(p, {.reliable = std::nullopt, .depth = 0, .topic = {}, .max_instances = 2});
+  {
+    RawWriter gone(p);
+    gone.write(RawMessage{"a", Sample{.t_ns = 1}});
+    gone.write(RawMessage{"b", Sample{.t_ns = 1}});
+    ASSERT_EQ(takeN(r, 2).size(), 2U);
+  }  // its instances unregistered: the reader drops them once their last (invalid) sample is taken
+  RawWriter w(p);
+  w.write(RawMessage{"c", Sample{.t_ns = 2}});  // the gate still knows a and b: refused
+  EXPECT_EQ(r.refusedNewKeys(), 1U);
+  // The take after a refusal sweeps (at most once a second): it takes the invalid samples of a
+  // and b, after which the reader no longer holds them, and the gate forgets them.
+  std::vector<RawMessage> out;
+  EXPECT_EQ(r.take(out), 0U);
+  w.write(RawMessage{"c", Sample{.t_ns = 3}});
+  const auto got = takeN(r, 1);
+  ASSERT_EQ(got.size(), 1U);
+  EXPECT_EQ(got[0].sensor_id, "c");
+  EXPECT_EQ(got[0].sample.t_ns, 3);
+  EXPECT_EQ(r.refusedNewKeys(), 1U);
 }
 
 TEST(TransportReader, FirstWaitSeesWhatArrivedBeforeIt) {

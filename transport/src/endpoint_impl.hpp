@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "check.hpp"
+#include "instance_gate.hpp"
 
 namespace imucal::transport::detail {
 
@@ -140,6 +141,7 @@ namespace imucal::transport {
 using detail::applyQos;
 using detail::check;
 using detail::createTopic;
+using detail::InstanceGate;
 using detail::pollUntil;
 using detail::Qos;
 using detail::toDds;
@@ -221,7 +223,8 @@ struct Reader<Msg>::Impl {
   std::vector<dds_sample_info_t> infos = std::vector<dds_sample_info_t>(kBatch);
   std::function<void()> on_data;  ///< the DATA_AVAILABLE listener's target (onDataAvailable)
   std::string topic;
-  Impl() {
+  InstanceGate gate;  ///< the topic filter's argument: lives until the reader is gone
+  explicit Impl(std::size_t max_instances) : gate(max_instances) {
     for (std::size_t i = 0; i < kBatch; ++i) ptrs[i] = &samples[i];
   }
   Impl(const Impl&) = delete;
@@ -233,9 +236,10 @@ struct Reader<Msg>::Impl {
 
 template <class Msg>
 Reader<Msg>::Reader(Participant& participant, const EndpointOptions& options)
-    : impl_(std::make_unique<Impl>()) {
+    : impl_(std::make_unique<Impl>(options.max_instances)) {
   impl_->topic = topicName<Msg>(options);
   topic_ = createTopic<Msg>(participant, impl_->topic);
+  impl_->gate.installOn(topic_.get());  // a topic entity of this reader's own
   Qos qos;
   applyQos(Traits<Msg>::qos, options, false, qos.q);
   const std::string what = "creating a reader of " + impl_->topic;
@@ -280,7 +284,19 @@ std::size_t Reader<Msg>::take(std::vector<Msg>& out, std::size_t max) {
     }
     if (static_cast<std::size_t>(n) < want) break;
   }
+  if (im.gate.sweepMayBeDue()) im.gate.sweepIfDue([&](dds_instance_handle_t key) {
+    // Reads nothing (no sample here is ever READ: all are taken); only asks whether the
+    // reader still holds the instance.
+    const dds_return_t rc = dds_read_instance_mask(reader_.get(), im.ptrs.data(), im.infos.data(), 1, 1, key,
+                                                   DDS_READ_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_ANY_INSTANCE_STATE);
+    return rc != DDS_RETCODE_PRECONDITION_NOT_MET;
+  });
   return got;
+}
+
+template <class Msg>
+std::uint64_t Reader<Msg>::refusedNewKeys() const noexcept {
+  return impl_->gate.refused();
 }
 
 template <class Msg>

@@ -36,6 +36,9 @@
 
 namespace imucal::transport {
 
+/// EndpointOptions::max_instances unless set: a fleet of 16 384 sensors per reader.
+inline constexpr std::size_t kDefaultMaxInstances = 16384;
+
 struct EndpointOptions {
   /// Overrides the topic's default reliability (true = RELIABLE). Writers and readers must be
   /// compatible: a RELIABLE reader matches only a RELIABLE writer.
@@ -44,6 +47,11 @@ struct EndpointOptions {
   std::optional<int> depth;
   /// Overrides the topic name (the ROS 2 topics have one per sensor: ros.hpp); "" = the type's.
   std::string topic;
+  /// A reader's bound on the keys (sensor ids; batch groups) it holds at a time (>= 1): samples
+  /// of a new key beyond it are dropped and counted (Reader::refusedNewKeys), so a peer inventing
+  /// keys cannot grow the process; keys whose writers are gone make room again (docs/dds.md).
+  /// Ignored by writers.
+  std::size_t max_instances = kDefaultMaxInstances;
 };
 
 /// The liveliness lease of the writers of the EXCLUSIVE topics unless WriterOwnership::lease says
@@ -115,6 +123,9 @@ class Reader {
   [[nodiscard]] std::size_t matchedWriters() const;
   /// Waits until at least n writers are matched; false on timeout.
   bool waitForWriters(std::size_t n, std::chrono::nanoseconds timeout) const;
+  /// Samples dropped because they carried a new key while EndpointOptions::max_instances keys
+  /// were held (any thread).
+  [[nodiscard]] std::uint64_t refusedNewKeys() const noexcept;
   [[nodiscard]] std::int32_t handle() const noexcept { return reader_.get(); }
 
  private:
