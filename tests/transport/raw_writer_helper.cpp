@@ -7,6 +7,8 @@
 //   huge  1500 samples of "imu0" (a tumble), the 700th with accel x = 1e80 and mag y = -1e160
 //   ids   10 samples each of the ids "ba\xff", "" and "a\x1b[2J", then 1500 of "imu0"
 //   late  1500 samples of "imu0" whose first 300 carry neither gyro nor mag (not ready at boot)
+//   flood 10 samples of "imu0", one sample each of 2000 new ids "h0".."h1999" (a peer inventing
+//         sensor ids), then the other 1490 of "imu0"
 // Usage: raw_writer_helper DOMAIN CASE
 #include <imucal/transport/transport.hpp>
 
@@ -54,7 +56,7 @@ imucal_msg_Raw tumble(const std::string& id, int i) {
 
 int main(int argc, char** argv) {
   if (argc != 3) {
-    std::cerr << "usage: raw_writer_helper DOMAIN huge|ids|late\n";
+    std::cerr << "usage: raw_writer_helper DOMAIN huge|ids|late|flood\n";
     return 2;
   }
   const auto domain = static_cast<std::uint32_t>(std::atoi(argv[1]));
@@ -77,6 +79,13 @@ int main(int argc, char** argv) {
     for (int i = 0; i < 1500; ++i) {
       out.push_back(tumble("imu0", i));
       if (i < 300) out.back().present = static_cast<std::uint8_t>(Channel::time) | static_cast<std::uint8_t>(Channel::accel);
+    }
+  } else if (which == "flood") {
+    for (int i = 0; i < 1500; ++i) {
+      out.push_back(tumble("imu0", i));
+      if (i == 9) {
+        for (int k = 0; k < 2000; ++k) out.push_back(tumble("h" + std::to_string(k), i));
+      }
     }
   } else {
     std::cerr << "raw_writer_helper: unknown case " << which << '\n';

@@ -4,7 +4,7 @@
 // gate, a value of 1e80 made the saved state unloadable ("cannot resume: ... moments[25]: null")
 // and a non-UTF-8 sensor_id aborted the run at its save (an uncaught JSON type error); an empty
 // one was saved and refused at the next start; channels missing from the first sample were never
-// estimated. Domains 173 to 175.
+// estimated. Domains 173 to 175, and 196.
 #include <gtest/gtest.h>
 
 #include <csignal>
@@ -25,11 +25,12 @@ class RunDdsInput : public imucal::test::CliTest {
  protected:
   /// Runs the case on the domain: the run, the writer, SIGTERM, then the restart; returns the
   /// first run's and the restart's ends.
-  std::pair<Finished, Finished> feed(const std::string& which, const std::string& domain) {
+  std::pair<Finished, Finished> feed(const std::string& which, const std::string& domain,
+                                     const std::vector<std::string>& more = {}) {
     const std::string state = file("state.json").string();
-    Child run = imucal::test::spawnChild(
-        {kImucal, "run", "--source", "dds", "--state", state, "--domain", domain, "--reliable-corrected"},
-        {"/dev/null", "/dev/null", file("run.err")});
+    std::vector<std::string> argv{kImucal, "run", "--source", "dds", "--state", state, "--domain", domain, "--reliable-corrected"};
+    argv.insert(argv.end(), more.begin(), more.end());
+    Child run = imucal::test::spawnChild(argv, {"/dev/null", "/dev/null", file("run.err")});
     Child writer = imucal::test::spawnChild({kWriter, domain, which}, {"/dev/null", file("w.out"), file("w.err")});
     const Finished w = imucal::test::waitChild(writer);
     EXPECT_EQ(w.exit_code, 0) << w.err << "\nrun: " << readFile(file("run.err"));
@@ -74,6 +75,22 @@ TEST_F(RunDdsInput, BadSensorIdsAreDroppedToldOnceEscapedAndTheStateResumes) {
   EXPECT_EQ(again.exit_code, 0) << again.err;
   EXPECT_NE(again.err.find("resumed from " + file("state.json").string() + ": imu0 (1500 samples"), std::string::npos)
       << again.err;
+}
+
+TEST_F(RunDdsInput, APeerInventingSensorIdsIsCutOffAtTheReadersBoundAndTheKnownSensorGoesOn) {
+  // --max-sensors 2: the raw reader holds at most 8 keys, imu0 and the first 7 invented ids; the
+  // other 1993 invented ids' samples are dropped by the reader, and imu0 loses nothing.
+  const auto [first, again] = feed("flood", "196", {"--max-sensors", "2"});
+  EXPECT_EQ(first.signal, 0) << first.err;
+  EXPECT_EQ(first.exit_code, 0) << first.err;
+  const std::string& e = first.err;
+  EXPECT_NE(e.find("imu0: 1500 samples"), std::string::npos) << e;
+  EXPECT_NE(e.find("1993 DDS samples of new keys dropped while 8 sensor ids or batch groups were held"),
+            std::string::npos) << e;
+  // Of the 7 invented ids that passed, the service itself took one (2 sensors) and refused 6.
+  EXPECT_NE(e.find("imucal/raw (2 sensors)"), std::string::npos) << e;
+  EXPECT_NE(e.find("6 of new ids beyond --max-sensors 2 refused"), std::string::npos) << e;
+  EXPECT_EQ(again.exit_code, 0) << again.err;
 }
 
 TEST_F(RunDdsInput, ChannelsThatAppearLaterAreEstimatedAndSaved) {
