@@ -8,9 +8,10 @@
 //   mag SEC NANOSEC FRAME_ID MX MY MZ            [T]
 //
 // (values as strtod reads them, so "nan" and "inf" work: a test injects bad samples by writing
-// them). It waits up to 20 s for a matched reader on every topic, prints "ready", then paces the
-// messages by their stamps at SPEED × real time (a message stamped 0 goes with the one before),
-// waits 1 s for the last ones to leave and prints "sent N". The domain is created with the
+// them). It waits up to 20 s for a matched reader on every topic and 0.5 s more (the readers'
+// side of discovery), prints "ready", then paces the messages by their stamps at SPEED × real
+// time (a message stamped 0 goes with the one before), waits 1 s for the last ones to leave and
+// prints "sent N". The domain is created with the
 // loopback configuration (IMUCAL_LOOPBACK_XML_FILE). It ends after at most 120 s.
 // Usage: ros_ref_talker DOMAIN IMU_TOPIC MAG_TOPIC|- FILE SPEED
 #include <dds/dds.h>
@@ -99,6 +100,11 @@ int main(int argc, char** argv) {
     dds_delete(dom);
     return 1;
   }
+  // A writer matches a reader when it has learnt of the reader; the reader may learn of the writer
+  // later and, BEST_EFFORT, drops what arrives before. Without this pause the first Imu message was
+  // lost now and then under load (1 run in 12 on an idle machine, one ctest -j2 in many before)
+  // while the first MagneticField came through, so it paired with the second Imu message.
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
   std::printf("ready\n");
   std::fflush(stdout);
 
