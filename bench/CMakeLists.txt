@@ -48,6 +48,10 @@ add_executable(bench_dds bench_dds.cpp)
 target_link_libraries(bench_dds PRIVATE imucal::transport imucal::estimator imucal::simulation)
 imucal_configure_target(bench_dds)
 imucal_use_tcmalloc(bench_dds)  # like imucal: the benchmark's own writes and takes need the CPU too
+# A hostile peer writing samples under new keys (scripts/flood_study.sh; docs/dds.md, a reader's bound on keys).
+add_executable(study_flood study_flood.cpp)
+target_link_libraries(study_flood PRIVATE imucal::transport CLI11::CLI11)
+imucal_configure_target(study_flood)
 endif()
 
 # The service of `imucal run` in process, without DDS: CPU per raw sample for 1..1000 sensors.
