@@ -35,6 +35,7 @@ struct EchoArgs {
   bool reliable = false;
   SecurityOptions security;  // --security DIR --role NAME
   bool batch = false;       // corrected: read imucal/corrected_batch
+  std::size_t max_keys = transport::kDefaultMaxInstances;  // the reader's bound on keys
 };
 
 Json calibrationJson(const Calibration& c, Sensor kind) {
@@ -217,15 +218,22 @@ int echo(const EchoArgs& a, const char* topic) {
     tp::Participant participant(a.domain);
     tp::EndpointOptions opt;
     if (a.reliable) opt.reliable = true;
+    opt.max_instances = a.max_keys;
     tp::Reader<Msg> reader(participant, opt);
     std::uint64_t printed = 0;
     tp::VersionGuard guard;
     struct SayDropped {
       const tp::VersionGuard& g;
+      const tp::Reader<Msg>& r;
+      std::size_t max_keys;
       ~SayDropped() {
         if (g.dropped() != 0) std::cerr << "imucal echo: " << g.dropped() << " message(s) whose version went back dropped\n";
+        if (r.refusedNewKeys() != 0) {
+          std::cerr << "imucal echo: " << r.refusedNewKeys() << " message(s) of new keys dropped while " << max_keys
+                    << " keys were held (--max-keys)\n";
+        }
       }
-    } say_dropped{guard};
+    } say_dropped{guard, reader, a.max_keys};
     const auto start = std::chrono::steady_clock::now();
     const auto deadline =
         start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
@@ -311,6 +319,12 @@ Command addEchoCommand(CLI::App& root) {
   cmd->add_flag("--reliable", a->reliable,
                 "corrected: subscribe RELIABLE (matches only a service that publishes corrected "
                 "RELIABLE)");
+  cmd->add_option("--max-keys", a->max_keys,
+                  "Hold at most this many keys at a time (params and status: sensor id and kind; raw and "
+                  "corrected: sensor id; the batch topics: group); messages of new keys beyond are dropped "
+                  "and counted (docs/dds.md, a reader's bound on keys)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1} << 24U))
+      ->capture_default_str();
   addSecurityOptions(*cmd, a->security, "echo: app");
   cmd->add_flag("--batch", a->batch,
                 "corrected: read imucal/corrected_batch (imucal run --corrected batch|both) and print each "

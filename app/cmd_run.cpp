@@ -348,7 +348,7 @@ int runRun(const RunArgs& a) {
       raw_reader.emplace(*participant, bounded);
       raw_batch_reader.emplace(*participant, bounded);
     }
-    params_watch.emplace(*participant, *dds_sink, a.strength);
+    params_watch.emplace(*participant, *dds_sink, a.strength, 12 * so.max_sensors);  // 3 kinds, 4 x the ids
     params_watch->on_notice = [](const std::string& what) { std::cerr << "imucal run: " << what << '\n'; };
   } catch (const std::exception& e) {
     return fail(std::string("DDS (domain ") + std::to_string(a.domain) + "): " + e.what());

@@ -1,7 +1,7 @@
 // Cross-process DDS tests of the command line on loopback (issue 4): `imucal simulate --publish`
 // to `imucal echo raw` with the exact simulated values, a late-joining `imucal echo params` that
 // receives the current params of every key from a running publisher, and echo's timeout and
-// usage errors. Each test has its own DDS domain (113..129).
+// usage errors, and echo's bound on keys. Each test has its own DDS domain (113..129).
 #include <gtest/gtest.h>
 
 #include <imucal/simulation/scenario.hpp>
@@ -244,6 +244,31 @@ TEST_F(DdsCli, LateEchoParamsReceivesTheCurrentParamsOfEveryKey) {
     }
   }
   EXPECT_EQ(keys.size(), static_cast<std::size_t>(3 * kSensors));
+}
+
+TEST_F(DdsCli, EchoWithMaxKeysHoldsThatManyKeysAndCountsTheMessagesOfTheOthers) {
+  constexpr int kSensors = 4;  // 12 keys, each with its latest params for a late joiner
+  Child pub = spawn({kHelper, "116", std::to_string(kSensors), "30"}, "pub.out", "pub.err");
+  ASSERT_GT(pub.pid, 0);
+  for (int i = 0; i < 500 && readFile(pub.out).find("ready") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_NE(readFile(pub.out).find("ready"), std::string::npos) << readFile(pub.err);
+  Child echo = spawn({kImucal, "echo", "params", "--max-keys", "5", "--json", "--domain", "116", "--timeout", "3"},
+                     "echo.out", "echo.err");
+  const int rc = waitExit(echo);
+  signalChild(pub.pid, SIGTERM);
+  EXPECT_EQ(waitExit(pub), 0) << readFile(pub.err);
+  ASSERT_EQ(rc, 0) << readFile(echo.err);
+  std::set<std::pair<std::string, std::string>> keys;
+  for (const std::string& row : lines(echo.out)) {
+    const Json j = Json::parse(row);
+    keys.emplace(j["sensor_id"], j["kind"]);
+  }
+  EXPECT_EQ(keys.size(), 5U) << readFile(echo.out);
+  EXPECT_NE(readFile(echo.err).find("imucal echo: 7 message(s) of new keys dropped while 5 keys were held (--max-keys)"),
+            std::string::npos)
+      << readFile(echo.err);
 }
 
 }  // namespace

@@ -28,8 +28,9 @@ void onLiveliness(dds_entity_t /*reader*/, const dds_liveliness_changed_status_t
 }
 }  // namespace
 
-ParamsWatch::ParamsWatch(Participant& participant, DdsSink& sink, std::int32_t strength)
-    : reader_(participant), sink_(sink), strength_(strength), alive_(std::make_unique<Alive>()) {
+ParamsWatch::ParamsWatch(Participant& participant, DdsSink& sink, std::int32_t strength, std::size_t max_keys)
+    : reader_(participant, EndpointOptions{.reliable = std::nullopt, .depth = std::nullopt, .topic = {}, .max_instances = max_keys}),
+      sink_(sink), strength_(strength), alive_(std::make_unique<Alive>()) {
   batch_.reserve(256);
   dds_guid_t g{};
   detail::check(dds_get_guid(participant.handle(), &g), "the participant's GUID");

@@ -39,8 +39,10 @@ namespace imucal::transport {
 /// that runs the service: RunLoopOptions::on_poll).
 class ParamsWatch {
  public:
-  /// A params reader on the participant (throws Error); sink: the service's, of this strength.
-  ParamsWatch(Participant& participant, DdsSink& sink, std::int32_t strength);
+  /// A params reader on the participant (throws Error); sink: the service's, of this strength;
+  /// the reader holds at most max_keys (sensor_id, kind) keys (EndpointOptions::max_instances).
+  ParamsWatch(Participant& participant, DdsSink& sink, std::int32_t strength,
+              std::size_t max_keys = kDefaultMaxInstances);
   ~ParamsWatch();
   ParamsWatch(const ParamsWatch&) = delete;
   ParamsWatch& operator=(const ParamsWatch&) = delete;
