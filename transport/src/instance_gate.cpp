@@ -45,11 +45,6 @@ void InstanceGate::installOn(dds_entity_t topic) {
   check(dds_set_topic_filter_extended(topic, &filter), "setting a reader's bound on keys");
 }
 
-std::size_t InstanceGate::known() const {
-  const std::lock_guard<std::mutex> lock(m_);
-  return keys_.size();
-}
-
 void InstanceGate::sweepIfDue(const std::function<bool(dds_instance_handle_t)>& held) {
   std::vector<dds_instance_handle_t> candidates;
   std::uint64_t started = 0;

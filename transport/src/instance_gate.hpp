@@ -37,9 +37,6 @@ class InstanceGate {
 
   /// Samples of new keys refused since the gate was made.
   [[nodiscard]] std::uint64_t refused() const noexcept { return refused_.load(std::memory_order_relaxed); }
-  [[nodiscard]] std::size_t capacity() const noexcept { return capacity_; }
-  /// Keys known now (the reader holds at most these).
-  [[nodiscard]] std::size_t known() const;
 
   /// When a sample was refused since the last sweep and sweep_every has passed: forgets the keys
   /// `held` says the reader no longer holds (Cyclone drops an instance once its writers are gone
@@ -54,7 +51,7 @@ class InstanceGate {
 
   const std::size_t capacity_;
   const std::chrono::nanoseconds sweep_every_;
-  mutable std::mutex m_;
+  std::mutex m_;
   std::unordered_map<dds_instance_handle_t, std::uint64_t> keys_;  ///< key -> the epoch it last passed in
   std::uint64_t epoch_ = 0;
   std::atomic<bool> refused_since_sweep_{false};
