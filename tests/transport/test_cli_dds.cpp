@@ -33,6 +33,12 @@ using imucal::test::readFile;
 using imucal::test::signalChild;
 const std::string kHelper = IMUCAL_TEST_BINARY_DIR "/publish_params_helper";
 
+/// The exit status of the child, 128 + the signal that ended it, or -1.
+int waitExit(Child& c) {
+  const imucal::test::Finished f = imucal::test::waitChild(c);
+  return f.signal != 0 ? 128 + f.signal : f.exit_code;
+}
+
 /// Each test in a folder of its own; its children inherit stdin.
 class DdsCli : public imucal::test::CliTest {
  protected:
@@ -40,13 +46,28 @@ class DdsCli : public imucal::test::CliTest {
   Child spawn(const std::vector<std::string>& argv, const std::string& out, const std::string& err) {
     return imucal::test::spawnChild(argv, {"", file(out), file(err)});
   }
+  /// publish_params_helper on the domain for `sensors` sensors, once it says "ready" (a failed
+  /// assertion when it does not within 10 s); its output in pub.out and pub.err.
+  Child startParamsPublisher(const std::string& domain, int sensors) {
+    Child pub = spawn({kHelper, domain, std::to_string(sensors), "30"}, "pub.out", "pub.err");
+    EXPECT_GT(pub.pid, 0);
+    for (int i = 0; i < 500 && readFile(pub.out).find("ready") == std::string::npos; ++i) {
+      std::this_thread::sleep_for(20ms);
+    }
+    EXPECT_NE(readFile(pub.out).find("ready"), std::string::npos) << readFile(pub.err);
+    return pub;
+  }
+  /// Runs `imucal echo` with argv (after "echo") to its end, output in echo.out and echo.err,
+  /// then stops the publisher (SIGTERM: it must exit 0); echo's exit status.
+  int echoThenStop(Child& pub, std::vector<std::string> argv) {
+    argv.insert(argv.begin(), {kImucal, "echo"});
+    Child echo = spawn(argv, "echo.out", "echo.err");
+    const int rc = waitExit(echo);
+    signalChild(pub.pid, SIGTERM);
+    EXPECT_EQ(waitExit(pub), 0) << readFile(pub.err);
+    return rc;
+  }
 };
-
-/// The exit status of the child, 128 + the signal that ended it, or -1.
-int waitExit(Child& c) {
-  const imucal::test::Finished f = imucal::test::waitChild(c);
-  return f.signal != 0 ? 128 + f.signal : f.exit_code;
-}
 
 std::vector<std::string> lines(const fs::path& p) {
   std::vector<std::string> v;
@@ -201,22 +222,14 @@ TEST_F(DdsCli, EchoOfTheBatchTopicPrintsTheSameSamplesAsThePerSampleTopic) {
 
 TEST_F(DdsCli, LateEchoParamsReceivesTheCurrentParamsOfEveryKey) {
   constexpr int kSensors = 4;
-  Child pub = spawn({kHelper, "115", std::to_string(kSensors), "30"}, "pub.out", "pub.err");
-  ASSERT_GT(pub.pid, 0);
-  for (int i = 0; i < 500 && readFile(pub.out).find("ready") == std::string::npos; ++i) {
-    std::this_thread::sleep_for(20ms);
-  }
-  ASSERT_NE(readFile(pub.out).find("ready"), std::string::npos) << readFile(pub.err);
+  Child pub = startParamsPublisher("115", kSensors);
+  ASSERT_FALSE(HasFailure());
   // Everything was published before echo started.
-  Child echo = spawn({kImucal, "echo", "params", "--count", std::to_string(3 * kSensors), "--json",
-                      "--domain", "115", "--timeout", "15"},
-                     "echo.out", "echo.err");
-  const int rc = waitExit(echo);
-  signalChild(pub.pid, SIGTERM);
-  EXPECT_EQ(waitExit(pub), 0) << readFile(pub.err);
-  ASSERT_EQ(rc, 0) << readFile(echo.err);
+  const int rc =
+      echoThenStop(pub, {"params", "--count", std::to_string(3 * kSensors), "--json", "--domain", "115", "--timeout", "15"});
+  ASSERT_EQ(rc, 0) << readFile(file("echo.err"));
   std::set<std::pair<std::string, std::string>> keys;
-  for (const std::string& row : lines(echo.out)) {
+  for (const std::string& row : lines(file("echo.out"))) {
     const Json j = Json::parse(row);
     const std::string id = j["sensor_id"];
     const std::string kind = j["kind"];
@@ -248,27 +261,19 @@ TEST_F(DdsCli, LateEchoParamsReceivesTheCurrentParamsOfEveryKey) {
 
 TEST_F(DdsCli, EchoWithMaxKeysHoldsThatManyKeysAndCountsTheMessagesOfTheOthers) {
   constexpr int kSensors = 4;  // 12 keys, each with its latest params for a late joiner
-  Child pub = spawn({kHelper, "116", std::to_string(kSensors), "30"}, "pub.out", "pub.err");
-  ASSERT_GT(pub.pid, 0);
-  for (int i = 0; i < 500 && readFile(pub.out).find("ready") == std::string::npos; ++i) {
-    std::this_thread::sleep_for(20ms);
-  }
-  ASSERT_NE(readFile(pub.out).find("ready"), std::string::npos) << readFile(pub.err);
-  Child echo = spawn({kImucal, "echo", "params", "--max-keys", "5", "--json", "--domain", "116", "--timeout", "3"},
-                     "echo.out", "echo.err");
-  const int rc = waitExit(echo);
-  signalChild(pub.pid, SIGTERM);
-  EXPECT_EQ(waitExit(pub), 0) << readFile(pub.err);
-  ASSERT_EQ(rc, 0) << readFile(echo.err);
+  Child pub = startParamsPublisher("116", kSensors);
+  ASSERT_FALSE(HasFailure());
+  const int rc = echoThenStop(pub, {"params", "--max-keys", "5", "--json", "--domain", "116", "--timeout", "3"});
+  const std::string err = readFile(file("echo.err"));
+  ASSERT_EQ(rc, 0) << err;
   std::set<std::pair<std::string, std::string>> keys;
-  for (const std::string& row : lines(echo.out)) {
+  for (const std::string& row : lines(file("echo.out"))) {
     const Json j = Json::parse(row);
     keys.emplace(j["sensor_id"], j["kind"]);
   }
-  EXPECT_EQ(keys.size(), 5U) << readFile(echo.out);
-  EXPECT_NE(readFile(echo.err).find("imucal echo: 7 message(s) of new keys dropped while 5 keys were held (--max-keys)"),
-            std::string::npos)
-      << readFile(echo.err);
+  EXPECT_EQ(keys.size(), 5U) << readFile(file("echo.out"));
+  EXPECT_NE(err.find("imucal echo: 7 message(s) of new keys dropped while 5 keys were held (--max-keys)"), std::string::npos)
+      << err;
 }
 
 }  // namespace
