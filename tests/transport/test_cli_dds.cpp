@@ -210,7 +210,9 @@ TEST_F(DdsCli, EchoOfTheBatchTopicPrintsTheSameSamplesAsThePerSampleTopic) {
     const std::string id = j["sensor_id"].get<std::string>();
     const std::int64_t t = j["stamp_ns"].get<std::int64_t>();
     EXPECT_TRUE(id == "sim0" || id == "sim1") << row;
-    if (last.count(id) != 0) EXPECT_EQ(t - last[id], 10'000'000) << row;  // every sample, in order (100 Hz)
+    if (last.count(id) != 0) {
+      EXPECT_EQ(t - last[id], 10'000'000) << row;  // every sample, in order (100 Hz)
+    }
     last[id] = t;
     const auto it = by_sample.find({id, t});
     if (it == by_sample.end()) continue;  // not among the 400 the other echo printed

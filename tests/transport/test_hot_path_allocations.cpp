@@ -111,6 +111,6 @@ TEST_P(HotPath, TakeServiceAndWriteAllocateNothingInSteadyState) {
 
 INSTANTIATE_TEST_SUITE_P(Corrected, HotPath,
                          ::testing::Values(tp::CorrectedOutput::sample, tp::CorrectedOutput::batch),
-                         [](const auto& info) { return std::string(tp::name(info.param)); });
+                         [](const auto& p) { return std::string(tp::name(p.param)); });
 
 }  // namespace

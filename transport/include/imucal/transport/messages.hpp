@@ -86,7 +86,7 @@ struct StatusMessage {
   std::string restart_reason;  ///< its reason in words ("": none); cut to kMaxReasonLength
   /// The shard that runs the sensor (`imucal run --shard 1/2` → "1/2", --sensors → "glob:imu*";
   /// "": every sensor); cut to kMaxShardLength (docs/standby.md).
-  std::string shard;
+  std::string shard{};
   friend bool operator==(const StatusMessage&, const StatusMessage&) = default;
 };
 

@@ -29,7 +29,7 @@ struct DdsSinkOptions {
   std::chrono::nanoseconds batch_hold{0};
   std::string batch_group = kDefaultBatchGroup;  ///< CorrectedBatch.group (1..63 bytes)
   /// The sink's clock [ns, monotonic] (tests); empty: std::chrono::steady_clock.
-  std::function<std::int64_t()> clock_ns;
+  std::function<std::int64_t()> clock_ns{};
   /// Strength and liveliness lease of every writer (EXCLUSIVE topics; docs/standby.md).
   WriterOwnership ownership{};
 };
