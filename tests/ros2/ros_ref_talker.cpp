@@ -102,8 +102,8 @@ int main(int argc, char** argv) {
   }
   // A writer matches a reader when it has learnt of the reader; the reader may learn of the writer
   // later and, BEST_EFFORT, drops what arrives before. Without this pause the first Imu message was
-  // lost now and then under load (1 run in 12 on an idle machine, one ctest -j2 in many before)
-  // while the first MagneticField came through, so it paired with the second Imu message.
+  // lost now and then (1 run in 12 on an idle machine; once in a ctest -j2 before) while the
+  // first MagneticField came through, so it paired with the second Imu message.
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   std::printf("ready\n");
   std::fflush(stdout);
