@@ -319,6 +319,7 @@ int runRun(const RunArgs& a) {
   std::optional<transport::RosSink> ros_sink;  // forwards to dds_sink
   std::optional<transport::RawReader> raw_reader;
   std::optional<transport::RawBatchReader> raw_batch_reader;  // imucal/raw_batch, read with imucal/raw
+  const std::size_t raw_keys = 4 * so.max_sensors;  // each raw reader's bound on keys
   std::optional<transport::ParamsWatch> params_watch;  // the versions of a standby (docs/standby.md)
   try {
     participant.emplace(static_cast<std::uint32_t>(a.domain));
@@ -344,7 +345,7 @@ int runRun(const RunArgs& a) {
       // At most 4 x --max-sensors sensor ids (and batch groups) held by each reader: a peer
       // inventing ids costs a bounded amount of memory (docs/dds.md, a reader's bound on keys).
       transport::EndpointOptions bounded;
-      bounded.max_instances = 4 * so.max_sensors;
+      bounded.max_instances = raw_keys;
       raw_reader.emplace(*participant, bounded);
       raw_batch_reader.emplace(*participant, bounded);
     }
@@ -420,8 +421,8 @@ int runRun(const RunArgs& a) {
   if (raw_reader) {
     const std::uint64_t refused = raw_reader->refusedNewKeys() + raw_batch_reader->refusedNewKeys();
     if (refused != 0) {
-      std::cerr << "; " << counted(refused, "DDS sample") << " of new keys dropped while "
-                << 4 * so.max_sensors << " sensor ids or batch groups were held (4 x --max-sensors)";
+      std::cerr << "; " << counted(refused, "DDS sample") << " of new keys dropped while " << raw_keys
+                << " sensor ids or batch groups were held (4 x --max-sensors)";
     }
   }
   if (svc.drops().other_shard != 0) std::cerr << "; " << svc.drops().other_shard << " of other shards' sensors ignored";

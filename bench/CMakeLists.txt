@@ -49,8 +49,9 @@ target_link_libraries(bench_dds PRIVATE imucal::transport imucal::estimator imuc
 imucal_configure_target(bench_dds)
 imucal_use_tcmalloc(bench_dds)  # like imucal: the benchmark's own writes and takes need the CPU too
 # A hostile peer writing samples under new keys (scripts/flood_study.sh; docs/dds.md, a reader's bound on keys).
+find_package(CycloneDDS REQUIRED)
 add_executable(study_flood study_flood.cpp)
-target_link_libraries(study_flood PRIVATE imucal::transport CLI11::CLI11)
+target_link_libraries(study_flood PRIVATE imucal::transport imucal_idl CycloneDDS::ddsc CLI11::CLI11)  # the plain reader: the C API
 imucal_configure_target(study_flood)
 endif()
 

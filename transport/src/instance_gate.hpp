@@ -4,10 +4,11 @@
 //
 // Why a filter and not RESOURCE_LIMITS: a DDS reader keeps an instance for every key a live
 // writer has written, samples taken or not, so a peer inventing sensor ids grows it without
-// bound (measured: 380 MB in 15 s). RESOURCE_LIMITS.max_instances bounds that, but Cyclone 0.10
-// treats a RELIABLE sample it rejects as not delivered and retries it, which stalls delivery
-// from every writer (measured: the good writer's samples stopped too). A sample a topic filter
-// refuses counts as delivered and is dropped: the flood is cut off, the other writers go on.
+// bound (`scripts/flood_study.sh build ids 15 197 plain`: a plain reader grew by 655 MB in 18 s).
+// RESOURCE_LIMITS.max_instances bounds that, but Cyclone 0.10 treats a RELIABLE sample it rejects
+// as not delivered and retries it, which stalls delivery from every writer (`... limits`: the
+// good source's samples stopped too). A sample a topic filter refuses counts as delivered and is
+// dropped: the flood is cut off, the other writers go on.
 #include <dds/dds.h>
 
 #include <atomic>
